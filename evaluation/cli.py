@@ -1,0 +1,54 @@
+"""The ``graspling`` command line.
+
+Each sub-command lives in a module of :mod:`evaluation.commands` that defines
+``register(subparsers)``; the parser picks every such module up, so adding a
+command is adding a file. A command's handler takes the parsed arguments and
+returns an exit code. Errors of the :class:`~graspling.errors.GrasplingError`
+hierarchy are reported as one line and exit code 2, not as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import pkgutil
+import sys
+
+import evaluation.commands
+from graspling import GrasplingError, __version__
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="graspling",
+        description="Open-ended perception, concept learning and grasping on point clouds.")
+    parser.add_argument("--version", action="version", version=f"graspling {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="more logging (-v info, -vv debug)")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(evaluation.commands.__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"evaluation.commands.{info.name}")
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return 1
+    try:
+        return int(args.handler(args) or 0)
+    except GrasplingError as exc:
+        print(f"graspling {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,5 @@
+"""Sub-commands of ``graspling``: one module each, exposing ``register(subparsers)``.
+
+A module registers its parser with ``subparsers.add_parser(...)`` and sets
+``handler=`` through ``set_defaults``; see :mod:`evaluation.cli`.
+"""

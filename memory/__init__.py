@@ -1,0 +1,1 @@
+"""Memory: the Working Memory and the Perceptual Memory on LevelDB (plyvel)."""
