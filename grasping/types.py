@@ -1,0 +1,95 @@
+"""Result types of the grasp planner.
+
+Frames: every pose is in the world frame (z up, the table top's normal) unless a
+name says otherwise. Quaternions are ``(x, y, z, w)``, pybullet's order.
+
+The *gripper frame* of a :class:`Grasp` is the hand's frame at the grasp:
+its z axis is the approach direction (from the palm towards the object), its y axis
+the direction in which the fingers close, and x completes a right-handed frame.
+``position`` is the point between the fingertips where the object should be held.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class GraspStrategy(str, enum.Enum):
+    """The three heuristic strategies of Sect. 7 of the Naive Bayes paper."""
+
+    TOP = "top"                          # approach along -z, close along y, slices along x
+    HORIZONTAL_SIDE = "horizontal_side"  # approach along y, close along x, slices along z
+    VERTICAL_SIDE = "vertical_side"      # approach along y, close along z, slices along x (flat objects)
+    CENTROID_TOP = "centroid_top"        # the baseline: from above at the centroid only
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectFrame:
+    """The object-centric frame of Sect. 7: z along the table normal, x the main
+    horizontal axis pointing away from the arm's base, origin at the bounding box centre.
+
+    ``T_world_object`` maps object coordinates to the world; ``extent`` is the box's
+    full size along (x, y, z) of this frame.
+    """
+
+    T_world_object: np.ndarray
+    extent: np.ndarray
+
+    @property
+    def origin(self) -> np.ndarray:
+        return self.T_world_object[:3, 3]
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return self.T_world_object[:3, :3]
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """One grasp candidate in the world frame, ranked by ``score`` (higher is better)."""
+
+    strategy: GraspStrategy
+    position: np.ndarray                 # (3,) world, the point to hold
+    orientation: np.ndarray              # (4,) quaternion x, y, z, w of the gripper frame
+    width: float                         # object width between the fingers, metres
+    pre_grasp_position: np.ndarray       # (3,) behind the grasp along the approach
+    pre_grasp_orientation: np.ndarray    # (4,) usually equal to ``orientation``
+    score: float = 0.0
+    object_frame: ObjectFrame | None = None
+    approach: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    closing: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+
+    def rotation_matrix(self) -> np.ndarray:
+        """The gripper frame's rotation: columns (x, y = closing, z = approach)."""
+        z = np.asarray(self.approach, float)
+        y = np.asarray(self.closing, float)
+        return np.column_stack([np.cross(y, z), y, z])
+
+    def to_dict(self) -> dict:
+        return {"strategy": self.strategy.value, "position": np.asarray(self.position).tolist(),
+                "orientation_xyzw": np.asarray(self.orientation).tolist(), "width": float(self.width),
+                "pre_grasp_position": np.asarray(self.pre_grasp_position).tolist(),
+                "pre_grasp_orientation_xyzw": np.asarray(self.pre_grasp_orientation).tolist(),
+                "score": float(self.score), "approach": np.asarray(self.approach).tolist(),
+                "closing": np.asarray(self.closing).tolist()}
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """The planner's answer: ranked grasps (best first), the frame they came from,
+    the strategy Algorithm 1 chose, and why the list is empty when it is."""
+
+    grasps: tuple[Grasp, ...]
+    object_frame: ObjectFrame | None
+    chosen_strategy: GraspStrategy | None
+    reason: str | None = None
+
+    @property
+    def best(self) -> Grasp | None:
+        return self.grasps[0] if self.grasps else None
+
+    def __bool__(self) -> bool:
+        return bool(self.grasps)
