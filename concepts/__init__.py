@@ -1,1 +1,22 @@
-"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA). They see histograms, never clouds."""
+"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA).
+
+They see histograms of visual words, never clouds, and follow scikit-learn's
+estimator conventions (``fit``, ``partial_fit`` accepting new categories,
+``predict``, ``predict_proba``, learned state ending in ``_``).
+"""
+
+from concepts._validation import UNKNOWN, HistogramError, LabelError, check_histograms, check_labels
+from concepts.instance_based import DISTANCES, InstanceBasedLearner, histogram_distances
+from concepts.naive_bayes import IncrementalNaiveBayes
+
+__all__ = [
+    "UNKNOWN",
+    "HistogramError",
+    "LabelError",
+    "check_histograms",
+    "check_labels",
+    "IncrementalNaiveBayes",
+    "InstanceBasedLearner",
+    "DISTANCES",
+    "histogram_distances",
+]
