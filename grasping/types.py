@@ -46,6 +46,10 @@ class ObjectFrame:
     def rotation(self) -> np.ndarray:
         return self.T_world_object[:3, :3]
 
+    def to_dict(self) -> dict:
+        return {"T_world_object": np.asarray(self.T_world_object).tolist(),
+                "extent": np.asarray(self.extent).tolist()}
+
 
 @dataclass(frozen=True, eq=False)
 class Grasp:
@@ -86,6 +90,7 @@ class GraspPlan:
     object_frame: ObjectFrame | None
     chosen_strategy: GraspStrategy | None
     reason: str | None = None
+    rejected: dict = field(default_factory=dict)  # strategy -> {reason: number of slices}
 
     @property
     def best(self) -> Grasp | None:
@@ -93,3 +98,9 @@ class GraspPlan:
 
     def __bool__(self) -> bool:
         return bool(self.grasps)
+
+    def to_dict(self) -> dict:
+        return {"chosen_strategy": None if self.chosen_strategy is None else self.chosen_strategy.value,
+                "reason": self.reason, "rejected": dict(self.rejected),
+                "object_frame": None if self.object_frame is None else self.object_frame.to_dict(),
+                "grasps": [g.to_dict() for g in self.grasps]}

@@ -1,0 +1,183 @@
+"""The grasp planner: object cloud in, ranked world-frame grasps out (Sect. 7).
+
+>>> import numpy as np
+>>> from grasping import plan_grasps
+>>> rng = np.random.default_rng(0)
+>>> can = np.column_stack([0.5 + 0.033 * np.cos(t := rng.uniform(0, 2 * np.pi, 2000)),
+...                        0.033 * np.sin(t), rng.uniform(0.0, 0.12, 2000)])
+>>> plan = plan_grasps(can, table_plane=[0, 0, 1])
+>>> plan.chosen_strategy.value, round(plan.best.width, 3)
+('top', 0.066)
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from graspling.errors import CloudError, GraspPlanningError, InvalidInput
+from grasping.config import GraspConfig
+from grasping.frame import as_table_normal, object_frame, quaternion_from_matrix
+from grasping.strategies import (FALLBACK_ORDER, GEOMETRY, palm_fit, select_strategy,
+                                 strategy_candidates)
+from grasping.types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
+
+logger = logging.getLogger(__name__)
+
+#: Coordinates beyond this (metres) are not a tabletop: refuse them before they
+#: overflow the covariance.
+MAX_COORDINATE = 1.0e4
+
+_AXIS_NAMES = "xyz"
+
+
+def _as_object_points(points) -> np.ndarray:
+    raw = getattr(points, "points", points)
+    array = np.asarray(raw)
+    if array.dtype == object or not np.issubdtype(array.dtype, np.number):
+        raise CloudError(f"object points must be numeric, got dtype {array.dtype}")
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise CloudError(f"object points must have shape (N, 3), got {array.shape}")
+    array = np.asarray(array, dtype=np.float64)
+    finite = np.all(np.isfinite(array), axis=1)
+    if not finite.all():
+        logger.debug("dropping %d non-finite object points", int((~finite).sum()))
+        array = array[finite]
+    if len(array) and float(np.abs(array).max()) > MAX_COORDINATE:
+        raise CloudError(f"object points lie beyond {MAX_COORDINATE:g} m from the origin; "
+                         "are they in metres?")
+    return array
+
+
+def _as_base(arm_base) -> np.ndarray:
+    base = np.asarray(arm_base, dtype=np.float64).reshape(-1)
+    if base.shape != (3,) or not np.all(np.isfinite(base)):
+        raise InvalidInput(f"arm_base must be a finite 3-vector, got {arm_base!r}")
+    return base
+
+
+def _prepare(points, table_plane, arm_base, config):
+    config = GraspConfig() if config is None else config
+    if not isinstance(config, GraspConfig):
+        raise InvalidInput(f"config must be a GraspConfig, got {type(config).__name__}")
+    array = _as_object_points(points)
+    normal, offset = as_table_normal(table_plane)
+    base = _as_base(arm_base)
+    if len(array) < config.min_points:
+        return config, None, None, (f"too few points: {len(array)} finite points, "
+                                    f"need at least {config.min_points}")
+    frame, local = object_frame(array, normal, offset, base, config.box_to_table)
+    thin = [f"{_AXIS_NAMES[i]} = {frame.extent[i]:.4f} m"
+            for i in range(3) if frame.extent[i] < config.min_extent]
+    if thin:
+        kind = "flat" if len(thin) == 1 and frame.extent[2] < config.min_extent else "line or point"
+        return config, frame, None, (f"degenerate cloud ({kind}): box side(s) {', '.join(thin)} "
+                                     f"below min_extent {config.min_extent} m")
+    return config, frame, local, None
+
+
+def _world_grasp(strategy: GraspStrategy, frame: ObjectFrame, local_position: np.ndarray,
+                 approach_local, closing_local, width: float, score: float,
+                 config: GraspConfig) -> Grasp:
+    rotation = frame.rotation
+    position = frame.T_world_object[:3, :3] @ local_position + frame.origin
+    approach = rotation @ np.asarray(approach_local, dtype=np.float64)
+    closing = rotation @ np.asarray(closing_local, dtype=np.float64)
+    gripper = np.column_stack([np.cross(closing, approach), closing, approach])
+    quaternion = quaternion_from_matrix(gripper)
+    return Grasp(strategy=strategy, position=position, orientation=quaternion,
+                 width=float(width),
+                 pre_grasp_position=position - config.pre_grasp_distance * approach,
+                 pre_grasp_orientation=quaternion.copy(), score=float(score),
+                 object_frame=frame, approach=approach, closing=closing)
+
+
+def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
+                config: GraspConfig | None = None) -> GraspPlan:
+    """Plan ranked grasps for one object with the heuristics of Sect. 7.
+
+    Parameters
+    ----------
+    points
+        The object's points, ``(N, 3)`` in the world frame (or a
+        :class:`perception.PointCloud` / :class:`perception.ObjectCandidate`).
+        Non-finite rows are dropped.
+    table_plane
+        A :class:`perception.TablePlane` (its offset lets the box reach down to the
+        table) or the table's normal as a 3-vector.
+    arm_base
+        World position of the arm's base: the object's x axis points away from it.
+    config
+        :class:`GraspConfig`; the paper's values by default.
+
+    Returns
+    -------
+    GraspPlan
+        Grasps best first, all of one strategy: the one chosen by Algorithm 1, or,
+        when it has no valid candidate, the first in :data:`FALLBACK_ORDER` that
+        has. Empty, with ``reason`` set, for too few points, a degenerate cloud or
+        an object too wide for the gripper in every strategy.
+
+    Raises
+    ------
+    CloudError
+        Points of the wrong shape or type, a zero or non-finite normal.
+    InvalidInput
+        A bad ``arm_base`` or ``config``.
+    """
+    config, frame, local, reason = _prepare(points, table_plane, arm_base, config)
+    if reason is not None:
+        return GraspPlan((), frame, None, reason)
+    chosen = select_strategy(frame.extent)
+    order = FALLBACK_ORDER[chosen] if config.fallback else (chosen,)
+    rejected: dict[str, dict[str, int]] = {}
+    for strategy in order:
+        candidates = strategy_candidates(strategy, local, frame.extent, config)
+        rejected[strategy.value] = dict(candidates.rejected)
+        if len(candidates.widths) == 0:
+            logger.debug("%s: no valid candidate among %d slices (%s)", strategy.value,
+                         candidates.slice_count, candidates.rejected)
+            continue
+        geometry = GEOMETRY[strategy]
+        grasps = tuple(
+            _world_grasp(strategy, frame, position, geometry.approach, geometry.closing,
+                         width, score, config)
+            for position, width, score in zip(candidates.positions, candidates.widths,
+                                              candidates.scores))
+        return GraspPlan(grasps, frame, chosen, None, rejected)
+    summary = "; ".join(
+        f"{name}: " + ", ".join(f"{count} {why.replace('_', ' ')}" for why, count in counts.items())
+        for name, counts in rejected.items())
+    return GraspPlan((), frame, chosen,
+                     f"no valid grasp candidate (gripper {config.gripper_max_width} m): {summary}",
+                     rejected)
+
+
+def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
+                       config: GraspConfig | None = None) -> GraspPlan:
+    """The baseline: one grasp from above at the centroid of the points.
+
+    No strategy selection and no candidate search: the hand comes down along -z
+    to the points' centroid, closing along the object's y axis. The width (the y
+    extent of the whole cloud) is reported but not checked against the gripper,
+    so the comparison with :func:`plan_grasps` shows what the heuristics add.
+    Degenerate input gives an empty plan with a reason, as for :func:`plan_grasps`.
+    """
+    config, frame, local, reason = _prepare(points, table_plane, arm_base, config)
+    if reason is not None:
+        return GraspPlan((), frame, None, reason)
+    centroid = local.mean(axis=0)
+    width = float(np.ptp(local[:, 1]))
+    geometry = GEOMETRY[GraspStrategy.TOP]
+    score = float(palm_fit(np.array([width]), config.palm_width)[0])
+    grasp = _world_grasp(GraspStrategy.CENTROID_TOP, frame, centroid, geometry.approach,
+                         geometry.closing, width, score, config)
+    return GraspPlan((grasp,), frame, GraspStrategy.CENTROID_TOP, None)
+
+
+def require_grasp(plan: GraspPlan) -> Grasp:
+    """The plan's best grasp, or :class:`GraspPlanningError` with the plan's reason."""
+    if not plan.grasps:
+        raise GraspPlanningError(plan.reason or "no grasp planned")
+    return plan.grasps[0]

@@ -1,0 +1,200 @@
+"""The three heuristic grasp strategies and Algorithm 1 (Sect. 7 of the Naive Bayes paper).
+
+Everything here works in object coordinates (the box centred on the origin, axes
+of :func:`grasping.frame.object_frame`):
+
+============================  ==========  =========  ===============  ============
+strategy                      approach    closing    slices along     width from
+============================  ==========  =========  ===============  ============
+top                           -z          y          x                y extent
+horizontal side               -y          x          z                x extent
+vertical side (flat objects)  -y          z          x                z extent
+============================  ==========  =========  ===============  ============
+
+Each slice (an equal interval of the box along the slice axis) is one candidate;
+the slices at the two limits of the axis are rejected, as are slices wider than
+the gripper; the centred slice comes first, the others follow ranked by how well
+their width fits the palm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from grasping.config import GraspConfig
+from grasping.types import GraspStrategy
+
+
+@dataclass(frozen=True)
+class StrategyGeometry:
+    """Axes of one strategy in object coordinates (0 = x, 1 = y, 2 = z)."""
+
+    slice_axis: int
+    width_axis: int
+    approach: tuple[float, float, float]
+    closing: tuple[float, float, float]
+
+
+GEOMETRY: dict[GraspStrategy, StrategyGeometry] = {
+    GraspStrategy.TOP: StrategyGeometry(0, 1, (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    GraspStrategy.HORIZONTAL_SIDE: StrategyGeometry(2, 0, (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)),
+    GraspStrategy.VERTICAL_SIDE: StrategyGeometry(0, 2, (0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+}
+
+#: Which strategy to try after the one Algorithm 1 chose has no valid candidate:
+#: the top grasp is the most general one, so it comes next; the vertical side grasp
+#: (made for flat objects) comes last.
+FALLBACK_ORDER: dict[GraspStrategy, tuple[GraspStrategy, ...]] = {
+    GraspStrategy.TOP: (GraspStrategy.TOP, GraspStrategy.HORIZONTAL_SIDE,
+                        GraspStrategy.VERTICAL_SIDE),
+    GraspStrategy.HORIZONTAL_SIDE: (GraspStrategy.HORIZONTAL_SIDE, GraspStrategy.TOP,
+                                    GraspStrategy.VERTICAL_SIDE),
+    GraspStrategy.VERTICAL_SIDE: (GraspStrategy.VERTICAL_SIDE, GraspStrategy.TOP,
+                                  GraspStrategy.HORIZONTAL_SIDE),
+}
+
+
+def select_strategy(extent: np.ndarray) -> GraspStrategy:
+    """Algorithm 1: the strategy from the box's sizes ``|x|, |y|, |z|``.
+
+    >>> select_strategy(np.array([0.07, 0.07, 0.20])).value
+    'top'
+    >>> select_strategy(np.array([0.25, 0.24, 0.03])).value
+    'vertical_side'
+    >>> select_strategy(np.array([0.15, 0.05, 0.08])).value
+    'horizontal_side'
+    """
+    sx, sy, sz = (float(v) for v in extent)
+    if sz > sx and sz > sy:
+        return GraspStrategy.TOP
+    if sx > sz and sy > sz:
+        return GraspStrategy.VERTICAL_SIDE
+    return GraspStrategy.HORIZONTAL_SIDE
+
+
+def slice_count(length: float, config: GraspConfig) -> int:
+    """An odd number (>= 3) of equal slices, each at most ``config.slice_width`` long."""
+    n = int(np.ceil(length / config.slice_width - 1e-9))
+    n = max(n, 3)
+    if n % 2 == 0:
+        n += 1
+    limit = config.max_slices if config.max_slices % 2 else config.max_slices - 1
+    return max(3, min(n, limit))
+
+
+def slice_statistics(local: np.ndarray, axis: int, length: float, n: int
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Point count and per-axis minimum and maximum of every slice.
+
+    ``local`` are object coordinates; slice ``i`` covers
+    ``[-length/2 + i * length/n, -length/2 + (i + 1) * length/n)`` along ``axis``
+    (the last one closed). Empty slices have count 0 and NaN bounds.
+
+    Returns ``counts (n,)``, ``mins (n, 3)``, ``maxs (n, 3)``.
+    """
+    index = slice_index(local[:, axis], length, n)
+    counts = np.bincount(index, minlength=n)
+    order = np.argsort(index, kind="stable")
+    ordered = local[order]
+    filled = np.flatnonzero(counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])[filled]
+    mins = np.full((n, 3), np.nan)
+    maxs = np.full((n, 3), np.nan)
+    if len(filled):
+        mins[filled] = np.minimum.reduceat(ordered, starts, axis=0)
+        maxs[filled] = np.maximum.reduceat(ordered, starts, axis=0)
+    return counts, mins, maxs
+
+
+def slice_statistics_reference(local: np.ndarray, axis: int, length: float, n: int
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Plain loop over slices with boolean masks: the reference (and the naive
+    baseline of ``benchmarks/grasping.py``) for :func:`slice_statistics`."""
+    index = slice_index(local[:, axis], length, n)
+    counts = np.zeros(n, dtype=np.int64)
+    mins = np.full((n, 3), np.nan)
+    maxs = np.full((n, 3), np.nan)
+    for i in range(n):
+        members = local[index == i]
+        counts[i] = len(members)
+        if len(members):
+            mins[i] = members.min(axis=0)
+            maxs[i] = members.max(axis=0)
+    return counts, mins, maxs
+
+
+def slice_index(values: np.ndarray, length: float, n: int) -> np.ndarray:
+    step = length / n
+    index = np.floor((values + length / 2.0) / step).astype(np.int64)
+    return np.clip(index, 0, n - 1)
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """The valid candidates of one strategy, already ranked, in object coordinates."""
+
+    strategy: GraspStrategy
+    positions: np.ndarray      # (K, 3)
+    widths: np.ndarray         # (K,)
+    scores: np.ndarray         # (K,) decreasing
+    centred: np.ndarray        # (K,) bool, the slice around the origin
+    slice_count: int
+    rejected: dict[str, int]   # reason -> number of slices
+
+
+def palm_fit(widths: np.ndarray, palm_width: float) -> np.ndarray:
+    """How well a width fits the palm, in (0, 1]: 1 at the palm's size (Sect. 7)."""
+    return 1.0 / (1.0 + np.abs(widths - palm_width) / palm_width)
+
+
+def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.ndarray,
+                        config: GraspConfig) -> Candidates:
+    """Candidates of one strategy, ranked: centred slice first, then by palm fit."""
+    geometry = GEOMETRY[strategy]
+    length = float(extent[geometry.slice_axis])
+    n = slice_count(length, config)
+    counts, mins, maxs = slice_statistics(local, geometry.slice_axis, length, n)
+    step = length / n
+    centres = -length / 2.0 + (np.arange(n) + 0.5) * step
+    with np.errstate(invalid="ignore"):
+        widths = maxs[:, geometry.width_axis] - mins[:, geometry.width_axis]
+    mids = (mins + maxs) / 2.0
+
+    # Reasons in the order they are checked; a slice counts once, for its first reason.
+    reasons = np.full(n, "", dtype=object)
+    at_limit = np.zeros(n, dtype=bool)
+    at_limit[[0, n - 1]] = True
+    reasons[at_limit] = "at_box_limit"
+    sparse = (counts < config.min_points_per_slice) & (reasons == "")
+    reasons[sparse] = "too_few_points"
+    wide = (reasons == "") & (widths > config.gripper_max_width)
+    reasons[wide] = "wider_than_gripper"
+    thin = (reasons == "") & (widths < config.min_width)
+    reasons[thin] = "thinner_than_min_width"
+    valid = reasons == ""
+    rejected: dict[str, int] = {}
+    for reason in reasons[~valid]:
+        rejected[reason] = rejected.get(reason, 0) + 1
+
+    index = np.flatnonzero(valid)
+    positions = np.empty((len(index), 3))
+    positions[:] = mids[index]
+    positions[:, geometry.slice_axis] = centres[index]
+    if strategy is GraspStrategy.TOP:
+        # hold the slice a finger's depth below its top, never below its middle
+        positions[:, 2] = np.maximum(maxs[index, 2] - config.finger_depth, mids[index, 2])
+    elif strategy is GraspStrategy.VERTICAL_SIDE:
+        # pinch the rim of the flat object on the side the hand comes from (+y)
+        positions[:, 1] = np.maximum(maxs[index, 1] - config.rim_depth, mids[index, 1])
+
+    centre_slice = n // 2
+    centred = index == centre_slice
+    fit = palm_fit(widths[index], config.palm_width)
+    # Sect. 7: the centred slice is analysed first; the others are sorted by how
+    # much their width fits the palm (ties: nearer the centre first).
+    scores = fit + centred.astype(float)
+    order = np.lexsort((np.abs(index - centre_slice), -scores))
+    return Candidates(strategy, positions[order], widths[index][order], scores[order],
+                      centred[order], n, rejected)
