@@ -45,9 +45,12 @@ def horizontal_pca_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     which for a (near) zero or round covariance is a fixed in-plane direction.
     """
     u, v = _plane_basis(normal)
-    centred = points - points.mean(axis=0)
-    coords = np.column_stack([centred @ u, centred @ v])
-    cov = coords.T @ coords / max(len(points), 1)
+    # the 3 x 3 covariance projected on the plane equals the covariance of the
+    # projected points, and costs one pass over the cloud
+    columns = np.ascontiguousarray(points.T)
+    centred = columns - columns.mean(axis=1, keepdims=True)
+    basis = np.column_stack([u, v])
+    cov = basis.T @ (centred @ centred.T) @ basis / max(len(points), 1)
     eigenvalues, eigenvectors = np.linalg.eigh(cov)  # ascending
     major = eigenvectors[:, int(np.argmax(eigenvalues))]
     axis = major[0] * u + major[1] * v
@@ -89,16 +92,16 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
     x = horizontal_pca_axis(points, z)
     # Sect. 7: the sign of x is ambiguous after PCA; it is set to point away from
     # the arm base. The radial direction is measured in the table plane.
-    radial = points.mean(axis=0) - arm_base
+    radial = np.ascontiguousarray(points.T).mean(axis=1) - arm_base
     radial = radial - (radial @ z) * z
     side = float(radial @ x)
     if side < 0.0 or (side == 0.0 and float(np.sum(x)) < 0.0):
         x = -x
     y = np.cross(z, x)
     rotation = np.column_stack([x, y, z])
-    q = points @ rotation                   # coordinates along (x, y, z), world origin
-    lo = q.min(axis=0)
-    hi = q.max(axis=0)
+    q_columns = rotation.T @ points.T       # (3, N): coordinates along x, y, z
+    lo = q_columns.min(axis=1)              # reducing rows of a (3, N) array is the fast way
+    hi = q_columns.max(axis=1)
     if box_to_table and table_offset is not None:
         # the table lies at n . p = -d; the object stands on it
         lo[2] = min(lo[2], -table_offset)
@@ -107,7 +110,7 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
     transform[:3, :3] = rotation
     transform[:3, 3] = rotation @ centre_q
     frame = ObjectFrame(T_world_object=transform, extent=hi - lo)
-    return frame, q - centre_q
+    return frame, (q_columns - centre_q[:, None]).T
 
 
 def quaternion_from_matrix(rotation: np.ndarray) -> np.ndarray:
