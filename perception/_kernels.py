@@ -1,0 +1,178 @@
+"""Compiled hot loops of the perception pipeline (numba, cached on disk).
+
+Each kernel has a plain NumPy counterpart that the tests compare it to:
+
+- :func:`range_mask` / :func:`voxel_keys` / :func:`voxel_reduce` - the filters and
+  the voxel grid of :mod:`perception.preprocess` (reference: the NumPy code paths
+  in ``perception.preprocess._*_numpy``);
+- :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
+  (reference: :func:`perception.spin_images.spin_images_reference`).
+
+The kernels trust their inputs (finite, contiguous float64); the public functions
+that call them validate first.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_DBL_EPS = np.finfo(np.float64).eps
+_FLT_EPS = float(np.finfo(np.float32).eps)
+
+
+@njit(cache=True, nogil=True)
+def range_mask(points, min_sq, max_sq):
+    """True where the point is finite and ``min_sq <= |p|^2 <= max_sq``."""
+    n = points.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        d = x * x + y * y + z * z
+        # NaN fails every comparison; inf fails d <= max_sq for a finite max_sq
+        if d >= min_sq and d <= max_sq:
+            out[i] = True
+    return out
+
+
+@njit(cache=True, nogil=True)
+def voxel_keys(points, voxel_size):
+    """Linear index of each point's voxel on the grid of edge ``voxel_size`` anchored
+    at the cloud's minimum corner, and the grid's dimensions."""
+    n = points.shape[0]
+    lo = np.empty(3, dtype=np.int64)
+    hi = np.empty(3, dtype=np.int64)
+    cells = np.empty((n, 3), dtype=np.int64)
+    for j in range(3):
+        lo[j] = np.iinfo(np.int64).max
+        hi[j] = np.iinfo(np.int64).min
+    for i in range(n):
+        for j in range(3):
+            c = np.int64(math.floor(points[i, j] / voxel_size))
+            cells[i, j] = c
+            if c < lo[j]:
+                lo[j] = c
+            if c > hi[j]:
+                hi[j] = c
+    dims = hi - lo + 1
+    keys = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        keys[i] = ((cells[i, 0] - lo[0]) * dims[1] + (cells[i, 1] - lo[1])) * dims[2] + (cells[i, 2] - lo[2])
+    return keys, dims
+
+
+@njit(cache=True, nogil=True)
+def voxel_reduce(points, colors, keys, order):
+    """Runs of equal keys in ``order``: their starts, each point's voxel, and the
+    mean point (and mean colour, when ``colors`` has rows) of every voxel."""
+    n = order.shape[0]
+    voxel_of = np.empty(n, dtype=np.int64)
+    starts = np.empty(n + 1, dtype=np.int64)
+    v = -1
+    prev = np.int64(0)
+    for r in range(n):
+        i = order[r]
+        k = keys[i]
+        if r == 0 or k != prev:
+            v += 1
+            starts[v] = r
+            prev = k
+        voxel_of[i] = v
+    n_vox = v + 1
+    starts[n_vox] = n
+    has_colors = colors.shape[0] == n
+    centroid = np.zeros((n_vox, 3))
+    mean_color = np.zeros((n_vox if has_colors else 0, 3))
+    for vox in range(n_vox):
+        a, b = starts[vox], starts[vox + 1]
+        for r in range(a, b):
+            i = order[r]
+            for j in range(3):
+                centroid[vox, j] += points[i, j]
+                if has_colors:
+                    mean_color[vox, j] += colors[i, j]
+        inv = 1.0 / (b - a)
+        for j in range(3):
+            centroid[vox, j] *= inv
+            if has_colors:
+                mean_color[vox, j] *= inv
+    return starts[:n_vox + 1].copy(), voxel_of, centroid, mean_color
+
+
+@njit(cache=True, nogil=True)
+def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_width,
+                search_radius, support_angle_cos):
+    """Spin images of ``keypoints`` over ``surface``, exactly as PCL's
+    ``SpinImageEstimation::computeSiForPoint`` (non-radial, non-angular images).
+
+    For keypoint p with normal n (the rotation axis) and every surface point q with
+    |q - p| < search_radius: beta = (q - p).n, alpha = |(q - p) x n|; q votes into the
+    ``(image_width + 1) x (2 image_width + 1)`` grid of bin size
+    ``search_radius / image_width / sqrt(2)`` by bilinear interpolation, skipped when
+    the normals differ by more than the support angle (``support_angle_cos > 0``)
+    or q lies outside the cylinder. Each image is divided by its sum (when it has
+    more than one neighbour and a non-zero sum). Returns ``(M, rows * cols)``
+    row-major images and the neighbour count of each keypoint.
+    """
+    m = keypoints.shape[0]
+    n = surface.shape[0]
+    rows = image_width + 1
+    cols = 2 * image_width + 1
+    out = np.zeros((m, rows * cols))
+    counts = np.zeros(m, dtype=np.int64)
+    bin_size = search_radius / image_width / math.sqrt(2.0)
+    limit = bin_size * image_width
+    r2 = search_radius * search_radius
+    for k in range(m):
+        px, py, pz = keypoints[k, 0], keypoints[k, 1], keypoints[k, 2]
+        nx, ny, nz = keypoint_normals[k, 0], keypoint_normals[k, 1], keypoint_normals[k, 2]
+        image = np.zeros((rows, cols))
+        neighbours = 0
+        for i in range(n):
+            dx = surface[i, 0] - px
+            dy = surface[i, 1] - py
+            dz = surface[i, 2] - pz
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 >= r2:
+                continue
+            neighbours += 1
+            if support_angle_cos > 0.0:
+                cos_n = nx * surface_normals[i, 0] + ny * surface_normals[i, 1] + nz * surface_normals[i, 2]
+                cos_n = max(-1.0, min(1.0, cos_n))
+                if abs(cos_n) < support_angle_cos:  # counter-directed normals are allowed
+                    continue
+            norm = math.sqrt(d2)
+            if abs(norm) < 10 * _DBL_EPS:
+                continue  # the keypoint itself
+            cos_dir = (dx * nx + dy * ny + dz * nz) / norm
+            cos_dir = max(-1.0, min(1.0, cos_dir))
+            beta = norm * cos_dir
+            alpha = norm * math.sqrt(1.0 - cos_dir * cos_dir)
+            if abs(beta) >= limit or alpha >= limit:
+                continue  # outside the cylinder
+            beta_bin = math.floor(beta / bin_size) + image_width
+            alpha_bin = math.floor(alpha / bin_size)
+            if alpha_bin == image_width:
+                alpha_bin -= 1
+                alpha = bin_size * (alpha_bin + 1) - _DBL_EPS
+            if beta_bin == 2 * image_width:
+                beta_bin -= 1
+                beta = bin_size * (beta_bin - image_width + 1) - _DBL_EPS
+            a = alpha / bin_size - alpha_bin
+            b = beta / bin_size - beta_bin + image_width
+            ai = int(alpha_bin)
+            bi = int(beta_bin)
+            image[ai, bi] += (1 - a) * (1 - b)
+            image[ai + 1, bi] += a * (1 - b)
+            image[ai, bi + 1] += (1 - a) * b
+            image[ai + 1, bi + 1] += a * b
+        counts[k] = neighbours
+        total = image.sum()
+        if neighbours > 1 and total > 0.0:
+            image /= total
+        for r in range(rows):
+            for c in range(cols):
+                out[k, r * cols + c] = image[r, c]
+    return out, counts

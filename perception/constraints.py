@@ -1,0 +1,60 @@
+"""Detection constraints of Eq. 2 of the Naive Bayes paper,
+
+    psi_detection = C_table & C_track & C_size & ~(C_instructor | C_robot | C_edge).
+
+``C_table`` is the prism (points above the table), ``C_robot`` the robot-body
+filter of preprocessing, ``C_track`` the tracker's key-view rule
+(:mod:`perception.tracking`). This module holds the two geometric ones a cluster
+can fail on its own: ``C_size`` (the object is of a size the arm can handle) and
+``C_edge`` (the object is too close to the table's border, so probably cut off or
+hanging over it). Every rejected cluster records which constraint failed and by how
+much. The scene has no instructor model, so ``C_instructor`` is not evaluated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from graspling.config import StageConfig, require_non_negative, require_range
+from perception.prism import TableHull
+from perception.types import OrientedBox
+
+
+@dataclasses.dataclass(frozen=True)
+class ConstraintConfig(StageConfig):
+    """``C_size``: the largest side of the object's box must lie in
+    ``[min_size, max_size]`` metres; ``C_edge``: every point's projection must be at
+    least ``edge_margin`` metres inside the table hull. ``edge_margin = 0`` turns
+    ``C_edge`` off."""
+
+    min_size: float = 0.02
+    max_size: float = 0.5
+    edge_margin: float = 0.02
+
+    def validate(self) -> None:
+        require_non_negative("ConstraintConfig", min_size=self.min_size,
+                             edge_margin=self.edge_margin)
+        require_range("ConstraintConfig", "size", self.min_size, self.max_size)
+
+
+def check_size(box: OrientedBox, config: ConstraintConfig) -> str | None:
+    """``None`` when ``C_size`` holds, else why it does not."""
+    largest = float(box.extent.max())
+    if largest < config.min_size:
+        return f"C_size: largest side {largest:.3f} m < min_size {config.min_size} m"
+    if largest > config.max_size:
+        return f"C_size: largest side {largest:.3f} m > max_size {config.max_size} m"
+    return None
+
+
+def check_edge(points: np.ndarray, hull: TableHull, config: ConstraintConfig) -> str | None:
+    """``None`` when the object keeps ``edge_margin`` from the hull border (so
+    ``C_edge`` is false), else why it is rejected."""
+    if config.edge_margin <= 0 or len(points) == 0:
+        return None
+    closest = float(hull.border_distance(hull.to_plane_frame(points)[:, :2]).min())
+    if closest < config.edge_margin:
+        return f"C_edge: {closest:.3f} m from the table edge < edge_margin {config.edge_margin} m"
+    return None

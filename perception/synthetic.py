@@ -1,0 +1,168 @@
+"""A synthetic tabletop scene as a depth camera would see it, for tests and the demo.
+
+A table (a thin box) with a few boxes and cylinders standing on it is ray-cast
+with Open3D's ``RaycastingScene`` from a pinhole camera looking down at it. The
+result is an organised cloud in the camera frame (x right, y down, z forward, as a
+Kinect's), NaN where a ray hits nothing, with colours and mOSD-style labels
+(1 = table, 20-29 = first object, 30-39 = second, ...). Everything is drawn from
+one seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from graspling.errors import InvalidInput
+from perception.types import PointCloud
+
+TABLE_SIZE = (1.2, 0.8, 0.03)  # length (x), depth (y), thickness (m); table top at z = 0
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SceneObject:
+    """One object of a synthetic scene, in the world frame (table top is z = 0)."""
+
+    shape: str               # "box" or "cylinder"
+    center: np.ndarray       # centre of the footprint on the table
+    size: np.ndarray         # box: (sx, sy, sz); cylinder: (2 r, 2 r, height)
+    yaw: float
+    color: np.ndarray
+    label: int
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SyntheticScene:
+    """An organised cloud, the up direction in its frame, the camera pose
+    ``T_world_camera`` and the objects placed."""
+
+    cloud: PointCloud
+    up: np.ndarray
+    T_world_camera: np.ndarray
+    objects: tuple[SceneObject, ...]
+
+
+def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    forward = target - eye
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([right, down, forward])  # camera x, y, z in world
+    pose[:3, 3] = eye
+    return pose
+
+
+def _place_objects(rng: np.random.Generator, n_objects: int) -> list[SceneObject]:
+    palette = np.array([[0.85, 0.15, 0.1], [0.1, 0.55, 0.2], [0.15, 0.3, 0.85],
+                        [0.9, 0.75, 0.1], [0.6, 0.2, 0.7], [0.1, 0.7, 0.75],
+                        [0.95, 0.5, 0.1], [0.4, 0.4, 0.4]])
+    placed: list[SceneObject] = []
+    half_x, half_y = TABLE_SIZE[0] / 2 - 0.12, TABLE_SIZE[1] / 2 - 0.12
+    for attempt in range(400):
+        if len(placed) == n_objects:
+            break
+        shape = "box" if rng.random() < 0.5 else "cylinder"
+        if shape == "box":
+            size = np.array([rng.uniform(0.05, 0.14), rng.uniform(0.04, 0.1), rng.uniform(0.05, 0.2)])
+        else:
+            d = rng.uniform(0.05, 0.1)
+            size = np.array([d, d, rng.uniform(0.06, 0.2)])
+        center = np.array([rng.uniform(-half_x, half_x), rng.uniform(-half_y, half_y)])
+        radius = np.linalg.norm(size[:2]) / 2
+        if any(np.linalg.norm(center - o.center[:2]) < radius + np.linalg.norm(o.size[:2]) / 2 + 0.06
+               for o in placed):
+            continue
+        k = len(placed)
+        placed.append(SceneObject(shape, np.array([center[0], center[1], 0.0]), size,
+                                  float(rng.uniform(0, np.pi)), palette[k % len(palette)],
+                                  label=10 * (k + 2)))
+    if len(placed) < n_objects:
+        raise InvalidInput(f"cannot place {n_objects} objects apart on the table")
+    return placed
+
+
+def tabletop_scene(seed: int = 0, n_objects: int = 3, image_size: tuple[int, int] = (320, 240),
+                   noise: float = 0.001, camera_height: float = 0.7,
+                   camera_distance: float = 0.85) -> SyntheticScene:
+    """Render a table with ``n_objects`` boxes/cylinders into an organised cloud.
+
+    Parameters
+    ----------
+    seed : int
+        Draws the objects' shapes, sizes, poses and the depth noise.
+    n_objects : int
+        0..8 objects.
+    image_size : (width, height)
+        Of the virtual camera (focal length scaled from a Kinect's 525 px at 640).
+    noise : float
+        Standard deviation (m) of the depth noise at 1 m, growing with the square
+        of the depth as a structured-light sensor's does.
+    camera_height, camera_distance : float
+        Camera above the table top and behind the table centre (m).
+
+    Examples
+    --------
+    >>> scene = tabletop_scene(seed=3, n_objects=2, image_size=(64, 48))
+    >>> scene.cloud.grid_shape, sorted(set(scene.cloud.labels.tolist()) - {0})
+    ((48, 64), [1, 20, 30])
+    """
+    import open3d as o3d
+
+    if not 0 <= n_objects <= 8:
+        raise InvalidInput(f"n_objects must lie in 0..8, got {n_objects}")
+    width, height = (int(v) for v in image_size)
+    if width < 4 or height < 4:
+        raise InvalidInput(f"image_size too small: {image_size}")
+    rng = np.random.default_rng(seed)
+    objects = _place_objects(rng, n_objects)
+
+    scene = o3d.t.geometry.RaycastingScene()
+    tx, ty, tz = TABLE_SIZE
+    table = o3d.geometry.TriangleMesh.create_box(tx, ty, tz)
+    table.translate((-tx / 2, -ty / 2, -tz))
+    meshes = [(table, 1, np.array([0.55, 0.4, 0.25]))]
+    for obj in objects:
+        if obj.shape == "box":
+            mesh = o3d.geometry.TriangleMesh.create_box(*obj.size)
+            mesh.translate(-obj.size / 2 + np.array([0, 0, obj.size[2] / 2]))
+        else:
+            mesh = o3d.geometry.TriangleMesh.create_cylinder(obj.size[0] / 2, obj.size[2], resolution=40)
+            mesh.translate((0, 0, obj.size[2] / 2))
+        rot = o3d.geometry.get_rotation_matrix_from_xyz((0.0, 0.0, obj.yaw))
+        mesh.rotate(rot, center=(0, 0, 0))
+        mesh.translate(obj.center)
+        meshes.append((mesh, obj.label, obj.color))
+    geometry_label = []
+    geometry_color = []
+    for mesh, label, color in meshes:
+        scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+        geometry_label.append(label)
+        geometry_color.append(color)
+
+    eye = np.array([0.0, -camera_distance, camera_height])
+    pose = _look_at(eye, np.array([0.0, 0.0, 0.0]))
+    focal = 525.0 * width / 640.0
+    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    dirs_cam = np.stack([(u - width / 2) / focal, (v - height / 2) / focal, np.ones_like(u)], -1)
+    dirs_cam = dirs_cam.reshape(-1, 3)
+    dirs_world = dirs_cam @ pose[:3, :3].T
+    rays = np.hstack([np.broadcast_to(eye, dirs_world.shape), dirs_world]).astype(np.float32)
+    hit = scene.cast_rays(o3d.core.Tensor(rays))
+    t_hit = hit["t_hit"].numpy().astype(np.float64)
+    geom = hit["geometry_ids"].numpy().astype(np.int64)
+    valid = np.isfinite(t_hit)
+    depth = np.where(valid, t_hit, np.nan)            # z in the camera frame, since dirs_cam.z == 1
+    depth = depth + rng.normal(size=depth.shape) * noise * depth ** 2
+    points = dirs_cam * depth[:, None]
+    labels = np.zeros(len(points), dtype=np.int64)
+    colors = np.zeros((len(points), 3))
+    lab_arr, col_arr = np.array(geometry_label), np.array(geometry_color)
+    labels[valid] = lab_arr[geom[valid]]
+    shade = rng.uniform(0.9, 1.0, size=(int(valid.sum()), 1))
+    colors[valid] = np.clip(col_arr[geom[valid]] * shade, 0, 1)
+    up = pose[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    cloud = PointCloud(points, colors, labels=labels, grid_shape=(height, width))
+    return SyntheticScene(cloud, up, pose, tuple(objects))
