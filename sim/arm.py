@@ -1,0 +1,442 @@
+"""The JACO-style arm in a pybullet world: kinematics, IK and trajectory tracking.
+
+:class:`JacoArm` loads Graspling's own JACO2 model (``sim.jaco_model``) into a
+pybullet client, solves inverse kinematics with pybullet's null-space solver
+(joint limits, a rest pose, iterated refinement and a forward-kinematics check),
+and executes every motion as a ruckig trajectory (``sim.motion``) tracked by
+position control at the simulation rate.
+
+IK and FK run on a private kinematics-only copy of the arm in its own DIRECT
+client, so that asking "where would the hand be" never disturbs the simulated
+world.
+
+Examples
+--------
+>>> import pybullet
+>>> client = pybullet.connect(pybullet.DIRECT)
+>>> arm = JacoArm(client)
+>>> q = arm.inverse_kinematics([0.45, 0.0, 0.20], TOP_DOWN)
+>>> position, _ = arm.forward_kinematics(q)
+>>> bool(abs(position[0] - 0.45) < 1e-3)
+True
+>>> arm.close(); pybullet.disconnect(client)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import weakref
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pybullet as pb
+
+from graspling.config import StageConfig, require_positive
+from graspling.errors import IKFailure, InvalidConfig, InvalidInput, SimulationError
+from sim import jaco_model
+from sim.motion import JointTrajectory, MotionLimits, plan_joint_motion
+
+log = logging.getLogger(__name__)
+
+#: Gripper frame pointing straight down, fingers closing along world y (x, y, z, w).
+TOP_DOWN = (0.0, 1.0, 0.0, 0.0)
+
+#: A step callback advances the world by one physics step.
+StepFn = Callable[[], None]
+#: A monitor is called after every step of a motion; a string return aborts the motion.
+MonitorFn = Callable[[], "str | None"]
+
+
+@dataclass(frozen=True)
+class ArmConfig(StageConfig):
+    """Motion and IK settings of the arm.
+
+    Velocity limits are Kinova's (``j2n6s300.xacro``: 36 deg/s for joints 1-3,
+    48 deg/s for joints 4-6). Kinova's description gives no acceleration or jerk
+    limits; ours let a joint reach full speed in about 0.6 s (acceleration 1.0 and
+    1.3 rad/s^2) with 0.2 s jerk ramps (jerk 5 and 6.5 rad/s^3): a smooth profile
+    for a 5 kg arm with 160:1 harmonic drives, and slow enough that an object held
+    by friction stays in the hand.
+    """
+
+    velocity_scale: float = 1.0
+    acceleration_limits: tuple[float, ...] = (1.0, 1.0, 1.0, 1.3, 1.3, 1.3)
+    jerk_limits: tuple[float, ...] = (5.0, 5.0, 5.0, 6.5, 6.5, 6.5)
+    position_gain: float = 0.6
+    velocity_gain: float = 1.0
+    ik_iterations: int = 200            # pybullet solver iterations per call
+    ik_refinements: int = 12            # calls, each seeded by the previous answer
+    ik_restarts: int = 6                # extra seeds besides the rest pose and the current pose
+    ik_position_tolerance: float = 1e-3     # m
+    ik_orientation_tolerance: float = 1e-2  # rad
+    settle_tolerance: float = 2e-3      # rad: a motion ends when every joint is this close
+    max_settle_steps: int = 240         # steps of holding the target after the trajectory
+    rest_pose: tuple[float, ...] = jaco_model.READY_POSE
+    seed: int = 0
+
+    def validate(self) -> None:
+        require_positive("ArmConfig", velocity_scale=self.velocity_scale,
+                         position_gain=self.position_gain, velocity_gain=self.velocity_gain,
+                         ik_position_tolerance=self.ik_position_tolerance,
+                         ik_orientation_tolerance=self.ik_orientation_tolerance,
+                         settle_tolerance=self.settle_tolerance)
+        if self.velocity_scale > 1:
+            raise InvalidConfig(f"ArmConfig.velocity_scale must be <= 1 (the real arm's limits), "
+                                f"got {self.velocity_scale}")
+        for name in ("acceleration_limits", "jerk_limits", "rest_pose"):
+            if len(getattr(self, name)) != 6:
+                raise InvalidConfig(f"ArmConfig.{name} needs 6 values, got {getattr(self, name)}")
+        for name in ("ik_iterations", "ik_refinements", "max_settle_steps"):
+            if int(getattr(self, name)) < 1:
+                raise InvalidConfig(f"ArmConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if int(self.ik_restarts) < 0:
+            raise InvalidConfig(f"ArmConfig.ik_restarts must be >= 0, got {self.ik_restarts}")
+
+
+@dataclass
+class MotionRecord:
+    """What one executed motion did, sampled at every physics step.
+
+    ``commanded``/``measured`` are joint positions ``(K, 6)``, ``velocity`` the
+    measured joint velocities ``(K, 6)``; ``aborted`` holds the monitor's reason
+    when a monitor stopped the motion early.
+    """
+
+    trajectory: JointTrajectory
+    times: np.ndarray
+    commanded: np.ndarray
+    measured: np.ndarray
+    velocity: np.ndarray
+    steps: int
+    final_error: float
+    aborted: str | None = None
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1]) if len(self.times) else 0.0
+
+
+def _quat_angle(q1, q2) -> float:
+    """The rotation angle between two unit quaternions (x, y, z, w), rad."""
+    dot = abs(float(np.dot(np.asarray(q1, float), np.asarray(q2, float))))
+    return 2.0 * math.acos(min(1.0, dot))
+
+
+def _check_pose(position, orientation) -> tuple[np.ndarray, np.ndarray]:
+    p = np.asarray(position, dtype=float).reshape(-1)
+    q = np.asarray(orientation, dtype=float).reshape(-1)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise InvalidInput(f"pose position must be 3 finite numbers, got {np.asarray(position).tolist()}")
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+        raise InvalidInput(f"pose orientation must be a quaternion (x, y, z, w), got "
+                           f"{np.asarray(orientation).tolist()}")
+    return p, q / np.linalg.norm(q)
+
+
+class _Kinematics:
+    """A kinematics-only copy of the arm in a private DIRECT client."""
+
+    def __init__(self, urdf: Path, base_position, base_orientation) -> None:
+        self.client = pb.connect(pb.DIRECT)
+        self.body = pb.loadURDF(str(urdf), base_position, base_orientation, useFixedBase=True,
+                                physicsClientId=self.client)
+        self._finalizer = weakref.finalize(self, pb.disconnect, self.client)
+
+    def close(self) -> None:
+        self._finalizer()
+
+
+class JacoArm:
+    """The JACO-style arm loaded into a pybullet client.
+
+    Parameters
+    ----------
+    client : int
+        The pybullet client id of the world (``TabletopWorld.client``).
+    base_position, base_orientation : sequence of float
+        Where the base's mounting plate sits in the world (default: the origin,
+        on the table top, no rotation; the ready pose faces +x).
+    config : ArmConfig
+        Limits, gains and IK settings.
+    urdf_path : path, optional
+        Another URDF with the same joint and link names (default: our own model).
+    """
+
+    def __init__(self, client: int, base_position=(0.0, 0.0, 0.0),
+                 base_orientation=(0.0, 0.0, 0.0, 1.0), config: ArmConfig | None = None,
+                 urdf_path: str | Path | None = None,
+                 finger_friction: float = jaco_model.FINGER_FRICTION) -> None:
+        self.client = int(client)
+        self.config = config if config is not None else ArmConfig()
+        self.urdf_path = Path(urdf_path) if urdf_path is not None else jaco_model.jaco_urdf_path(
+            finger_friction=finger_friction)
+        try:
+            self.body = pb.loadURDF(str(self.urdf_path), list(base_position), list(base_orientation),
+                                    useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE,
+                                    physicsClientId=self.client)
+        except pb.error as exc:
+            raise SimulationError(f"cannot load the arm from {self.urdf_path}: {exc}") from exc
+        self._kin = _Kinematics(self.urdf_path, list(base_position), list(base_orientation))
+        joints = {}
+        links = {}
+        for index in range(pb.getNumJoints(self.body, physicsClientId=self.client)):
+            info = pb.getJointInfo(self.body, index, physicsClientId=self.client)
+            joints[info[1].decode()] = index
+            links[info[12].decode()] = index
+        self.joint_index = joints
+        self.link_index = links
+        try:
+            self.arm_joints = [joints[n] for n in jaco_model.ARM_JOINT_NAMES]
+            self.finger_joints = [joints[n] for n in jaco_model.FINGER_JOINT_NAMES]
+            self.finger_tip_joints = [joints[n] for n in jaco_model.FINGER_TIP_JOINT_NAMES]
+            self.grasp_link = links["grasp_frame"]
+        except KeyError as exc:
+            raise SimulationError(f"{self.urdf_path} lacks the joint or link {exc} of the JACO model") from exc
+        self.finger_links = sorted(links[n] for n in links if n.startswith("link_finger"))
+        self.movable_joints = [i for i in range(len(joints))
+                               if pb.getJointInfo(self.body, i, physicsClientId=self.client)[2]
+                               != pb.JOINT_FIXED]
+        self._arm_slots = [self.movable_joints.index(j) for j in self.arm_joints]
+        specs = {j.name: j for j in (*jaco_model.ARM_JOINTS, *jaco_model.FINGER_JOINTS,
+                                     *jaco_model.FINGER_TIP_JOINTS)}
+        names = {v: k for k, v in joints.items()}
+        self._movable_lower = [specs[names[j]].lower for j in self.movable_joints]
+        self._movable_upper = [specs[names[j]].upper for j in self.movable_joints]
+        self.lower = np.array([s.lower for s in jaco_model.ARM_JOINTS])
+        self.upper = np.array([s.upper for s in jaco_model.ARM_JOINTS])
+        self.effort = np.array([s.effort for s in jaco_model.ARM_JOINTS])
+        self.limits = MotionLimits(
+            velocity=tuple(s.velocity * self.config.velocity_scale for s in jaco_model.ARM_JOINTS),
+            acceleration=tuple(self.config.acceleration_limits),
+            jerk=tuple(self.config.jerk_limits))
+        self.time_step = float(pb.getPhysicsEngineParameters(
+            physicsClientId=self.client)["fixedTimeStep"])
+        self._rng = np.random.default_rng(self.config.seed)
+        self._target = np.asarray(self.config.rest_pose, float)
+        # pybullet's default joint damping would slow the fingers; arm joints keep none.
+        for j in self.movable_joints:
+            pb.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0,
+                              jointDamping=0.0, physicsClientId=self.client)
+        for link in self.finger_links:
+            pb.changeDynamics(self.body, link, lateralFriction=finger_friction,
+                              physicsClientId=self.client)
+        self.reset()
+
+    # --- state ------------------------------------------------------------------
+    def close(self) -> None:
+        """Release the private kinematics client (the world's body stays)."""
+        self._kin.close()
+
+    def joint_positions(self) -> np.ndarray:
+        states = pb.getJointStates(self.body, self.arm_joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states])
+
+    def joint_velocities(self) -> np.ndarray:
+        states = pb.getJointStates(self.body, self.arm_joints, physicsClientId=self.client)
+        return np.array([s[1] for s in states])
+
+    def grasp_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The gripper frame's current world pose: position and quaternion (x, y, z, w)."""
+        state = pb.getLinkState(self.body, self.grasp_link, computeForwardKinematics=True,
+                                physicsClientId=self.client)
+        return np.array(state[4]), np.array(state[5])
+
+    def reset(self, joint_positions=None) -> None:
+        """Teleport the arm to ``joint_positions`` (default: the rest pose) at rest,
+        with the fingers open, and hold it there. For set-up only: it skips physics."""
+        q = np.asarray(self.config.rest_pose if joint_positions is None else joint_positions, float)
+        if q.shape != (6,):
+            raise InvalidInput(f"JacoArm.reset needs 6 joint positions, got {q.shape}")
+        for j, value in zip(self.arm_joints, q):
+            pb.resetJointState(self.body, j, float(value), 0.0, physicsClientId=self.client)
+        for j in self.finger_joints + self.finger_tip_joints:
+            pb.resetJointState(self.body, j, 0.0, 0.0, physicsClientId=self.client)
+        self._target = q.copy()
+        self._command(q, np.zeros(6))
+
+    def _command(self, q, qd) -> None:
+        pb.setJointMotorControlArray(
+            self.body, self.arm_joints, pb.POSITION_CONTROL, targetPositions=list(map(float, q)),
+            targetVelocities=list(map(float, qd)), forces=self.effort.tolist(),
+            positionGains=[self.config.position_gain] * 6,
+            velocityGains=[self.config.velocity_gain] * 6, physicsClientId=self.client)
+
+    # --- kinematics ---------------------------------------------------------------
+    def forward_kinematics(self, joint_positions) -> tuple[np.ndarray, np.ndarray]:
+        """World pose of the gripper frame for the arm's joint positions (no physics)."""
+        q = np.asarray(joint_positions, float).reshape(-1)
+        if q.shape != (6,):
+            raise InvalidInput(f"forward_kinematics needs 6 joint positions, got {q.shape}")
+        kin = self._kin
+        for j, value in zip(self.arm_joints, q):
+            pb.resetJointState(kin.body, j, float(value), physicsClientId=kin.client)
+        state = pb.getLinkState(kin.body, self.grasp_link, computeForwardKinematics=True,
+                                physicsClientId=kin.client)
+        return np.array(state[4]), np.array(state[5])
+
+    def _wrap_near(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """Shift each joint by whole turns to lie nearest ``reference`` inside the limits
+        (joints 1, 4, 5, 6 span +-2 pi, so a solution has two or three equivalents)."""
+        out = q.copy()
+        for i in range(6):
+            candidates = out[i] + 2 * math.pi * np.arange(-2, 3)
+            candidates = candidates[(candidates >= self.lower[i] - 1e-9) & (candidates <= self.upper[i] + 1e-9)]
+            if len(candidates):
+                out[i] = candidates[np.argmin(np.abs(candidates - reference[i]))]
+        return np.clip(out, self.lower, self.upper)
+
+    def _solve_from(self, seed: np.ndarray, position, orientation) -> tuple[np.ndarray, float, float]:
+        """One IK attempt: a null-space solve (limits, rest pose) from ``seed``, then
+        plain damped-least-squares refinements from that answer, each checked by FK.
+        Returns the best joints found and their position and orientation errors."""
+        kin = self._kin
+        rest = [0.0] * len(self.movable_joints)
+        for slot, value in zip(self._arm_slots, self.config.rest_pose):
+            rest[slot] = float(value)
+        ranges = [u - l for l, u in zip(self._movable_lower, self._movable_upper)]
+        q = seed.copy()
+        best = (q, math.inf, math.inf)
+        for attempt in range(int(self.config.ik_refinements)):
+            for j, value in zip(self.arm_joints, q):
+                pb.resetJointState(kin.body, j, float(value), physicsClientId=kin.client)
+            if attempt == 0:
+                # the null-space solve pulls towards the rest pose inside the limits ...
+                solution = pb.calculateInverseKinematics(
+                    kin.body, self.grasp_link, list(position), list(orientation),
+                    lowerLimits=self._movable_lower, upperLimits=self._movable_upper,
+                    jointRanges=ranges, restPoses=rest,
+                    maxNumIterations=int(self.config.ik_iterations), residualThreshold=1e-6,
+                    physicsClientId=kin.client)
+            else:
+                # ... but converges loosely; plain DLS from its answer polishes it
+                solution = pb.calculateInverseKinematics(
+                    kin.body, self.grasp_link, list(position), list(orientation),
+                    maxNumIterations=int(self.config.ik_iterations), residualThreshold=1e-7,
+                    physicsClientId=kin.client)
+            q = self._wrap_near(np.array([solution[s] for s in self._arm_slots]), seed)
+            reached, quat = self.forward_kinematics(q)
+            position_error = float(np.linalg.norm(reached - position))
+            angle_error = _quat_angle(quat, orientation)
+            if position_error + 0.1 * angle_error < best[1] + 0.1 * best[2]:
+                best = (q, position_error, angle_error)
+            if (position_error <= 0.1 * self.config.ik_position_tolerance
+                    and angle_error <= 0.1 * self.config.ik_orientation_tolerance):
+                break
+        return best
+
+    def inverse_kinematics(self, position, orientation, seed=None) -> np.ndarray:
+        """Joint positions that put the gripper frame at the world pose.
+
+        Tries the rest pose, the given ``seed`` (default: the arm's current joints) and
+        a few seeded random restarts; each is refined by repeated calls of pybullet's
+        null-space IK and checked by forward kinematics. Among the solutions within
+        tolerance, the one closest to the seed is returned (the shortest motion).
+
+        Raises
+        ------
+        IKFailure
+            No joint configuration within the limits reaches the pose to within
+            ``ik_position_tolerance`` and ``ik_orientation_tolerance``.
+        """
+        position, orientation = _check_pose(position, orientation)
+        start = self.joint_positions() if seed is None else np.asarray(seed, float)
+        seeds = [start, np.asarray(self.config.rest_pose, float)]
+        seeds += [self._rng.uniform(np.maximum(self.lower, -math.pi), np.minimum(self.upper, 2 * math.pi))
+                  for _ in range(int(self.config.ik_restarts))]
+        found = []
+        closest = (math.inf, math.inf)
+        for candidate_seed in seeds:
+            q, position_error, angle_error = self._solve_from(candidate_seed, position, orientation)
+            if position_error < closest[0]:
+                closest = (position_error, angle_error)
+            if (position_error <= self.config.ik_position_tolerance
+                    and angle_error <= self.config.ik_orientation_tolerance):
+                found.append(self._wrap_near(q, start))
+                if len(found) >= 2:
+                    break
+        if not found:
+            raise IKFailure(f"no joint configuration reaches position {np.round(position, 4).tolist()} "
+                            f"orientation {np.round(orientation, 4).tolist()} (xyzw): best position "
+                            f"error {closest[0]:.4f} m, orientation error {closest[1]:.3f} rad")
+        return min(found, key=lambda q: float(np.abs(q - start).sum()))
+
+    # --- motion -------------------------------------------------------------------------
+    def plan_to(self, joint_positions, speed: float = 1.0) -> JointTrajectory:
+        """A ruckig trajectory from the last commanded target to ``joint_positions``."""
+        q = np.asarray(joint_positions, float).reshape(-1)
+        if q.shape != (6,) or np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9):
+            raise InvalidInput(f"joint target {np.round(q, 4).tolist()} outside the limits "
+                               f"[{self.lower.round(3).tolist()}, {self.upper.round(3).tolist()}]")
+        limits = self.limits if speed == 1.0 else self.limits.scaled(speed)
+        return plan_joint_motion(self._target, q, limits)
+
+    def follow(self, trajectory: JointTrajectory, step: StepFn,
+               monitor: MonitorFn | None = None) -> MotionRecord:
+        """Track the trajectory by position control, one target per physics step, then
+        hold the end until every joint is within ``settle_tolerance`` (or
+        ``max_settle_steps`` pass). ``monitor`` may abort after any step."""
+        times, q_ref, qd_ref, _ = trajectory.sample(self.time_step)
+        commanded, measured, velocity = [], [], []
+        aborted = None
+        steps = 0
+
+        def one(q, qd) -> str | None:
+            nonlocal steps
+            self._command(q, qd)
+            step()
+            steps += 1
+            states = pb.getJointStates(self.body, self.arm_joints, physicsClientId=self.client)
+            commanded.append(q)
+            measured.append([s[0] for s in states])
+            velocity.append([s[1] for s in states])
+            return monitor() if monitor is not None else None
+
+        for q, qd in zip(q_ref, qd_ref):
+            aborted = one(q, qd)
+            if aborted:
+                break
+        if aborted:
+            # stop where the arm is: the new target is the measured position
+            self._target = np.asarray(measured[-1])
+            self._command(self._target, np.zeros(6))
+        else:
+            self._target = np.asarray(trajectory.target)
+            for _ in range(int(self.config.max_settle_steps)):
+                if np.max(np.abs(np.asarray(measured[-1]) - self._target)) <= self.config.settle_tolerance:
+                    break
+                aborted = one(self._target, np.zeros(6))
+                if aborted:
+                    break
+        measured_arr = np.asarray(measured)
+        final_error = float(np.max(np.abs(measured_arr[-1] - trajectory.target)))
+        return MotionRecord(trajectory, np.arange(1, steps + 1) * self.time_step, np.asarray(commanded),
+                            measured_arr, np.asarray(velocity), steps, final_error, aborted)
+
+    def move_to_joints(self, joint_positions, step: StepFn, speed: float = 1.0,
+                       monitor: MonitorFn | None = None) -> MotionRecord:
+        """Plan with ruckig and execute a joint-space motion to ``joint_positions``."""
+        return self.follow(self.plan_to(joint_positions, speed), step, monitor)
+
+    def move_to_pose(self, position, orientation, step: StepFn, speed: float = 1.0,
+                     monitor: MonitorFn | None = None) -> MotionRecord:
+        """IK to the world pose (raises :class:`IKFailure`), then a joint-space motion."""
+        q = self.inverse_kinematics(position, orientation, seed=self._target)
+        return self.move_to_joints(q, step, speed, monitor)
+
+    def hold(self) -> None:
+        """Keep the last target (after an external disturbance of the motors)."""
+        self._command(self._target, np.zeros(6))
+
+    @property
+    def target(self) -> np.ndarray:
+        """The joint positions the arm is holding or moving towards."""
+        return self._target.copy()
+
+
+def step_function(client: int) -> StepFn:
+    """A plain ``stepSimulation`` for a client without a world object around it."""
+    return lambda: pb.stepSimulation(physicsClientId=client)

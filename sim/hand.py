@@ -1,0 +1,285 @@
+"""The JACO-style 3-finger underactuated hand: constant-velocity closing with a
+per-finger torque stop, and the torque/time series of every finger.
+
+The haptic behaviour follows the multimodal categorisation paper (Sect. 3.1):
+"the fingers are controlled to close at a constant velocity and stop when the
+torque reaches a predefined threshold value". Each finger's motor angle
+``theta_m`` advances at ``closing_velocity``; the motor drives the proximal joint
+through a stiff transmission spring and the distal joint through a weaker one
+(the underactuation: once the proximal phalanx is blocked, the distal one keeps
+curling around the object), so the joint torque
+
+    tau_proximal = k_p (theta_m - theta_p) - d_p * dtheta_p
+
+rises with the squeeze and its slope reflects how hard the object is. A finger
+stops when ``tau_proximal`` passes ``torque_threshold`` (or its joint limit or the
+timeout is reached) and then holds the object with that torque. Objects are held
+by friction between the pads and the object only; no constraint ever ties an
+object to the hand.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pybullet as pb
+
+from graspling.config import StageConfig, require_positive
+from graspling.errors import InvalidConfig
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class HandConfig(StageConfig):
+    """Closing behaviour of the hand.
+
+    ``closing_velocity`` is below Kinova's finger velocity limit (1 rad/s in
+    ``kinova_common.xacro``); ``max_torque`` is the finger joints' effort limit
+    there (2 N m). A 0.4 N m stop torque squeezes with roughly 6-8 N at the pads,
+    enough to hold a 0.5 kg object by friction (mu about 1) with three fingers.
+    """
+
+    closing_velocity: float = 0.8        # rad/s of the motor angle
+    opening_velocity: float = 1.0        # rad/s
+    torque_threshold: float = 0.4        # N m at the proximal joint: the stop
+    max_torque: float = 2.0              # N m, Kinova's finger effort limit
+    proximal_stiffness: float = 2.0      # N m / rad, motor -> proximal joint
+    proximal_damping: float = 0.01       # N m s / rad
+    distal_stiffness: float = 0.4        # N m / rad, motor -> distal joint (underactuation)
+    distal_damping: float = 0.002        # N m s / rad
+    distal_coupling: float = 0.6         # distal reference = coupling * motor angle
+    proximal_limit: float = 1.51         # rad, Kinova's finger joint range
+    distal_limit: float = 2.0            # rad
+    timeout: float = 3.0                 # s of closing before giving up
+    contact_grace: float = 0.05          # s the torque must stay above the threshold
+
+    def validate(self) -> None:
+        require_positive("HandConfig", closing_velocity=self.closing_velocity,
+                         opening_velocity=self.opening_velocity,
+                         torque_threshold=self.torque_threshold, max_torque=self.max_torque,
+                         proximal_stiffness=self.proximal_stiffness,
+                         distal_stiffness=self.distal_stiffness, timeout=self.timeout,
+                         proximal_limit=self.proximal_limit, distal_limit=self.distal_limit)
+        if self.torque_threshold >= self.max_torque:
+            raise InvalidConfig(f"HandConfig.torque_threshold ({self.torque_threshold}) must be "
+                                f"below max_torque ({self.max_torque})")
+        if not 0 <= self.distal_coupling <= 2:
+            raise InvalidConfig(f"HandConfig.distal_coupling must lie in [0, 2], got {self.distal_coupling}")
+
+
+@dataclass
+class FingerResult:
+    """How one finger closed: why it stopped, where, and its whole series.
+
+    ``stopped_by`` is ``"torque"`` (it met something and squeezed to the threshold),
+    ``"limit"`` (it closed fully on nothing) or ``"timeout"``. The series arrays are
+    sampled at every physics step of the closing: ``times`` (s since the closing
+    began), ``motor_angle``, ``proximal_angle``, ``distal_angle`` (rad),
+    ``proximal_torque``, ``distal_torque`` (N m) and ``contact_force`` (N, the sum
+    of normal forces between the finger's links and other bodies).
+    """
+
+    finger: int
+    stopped_by: str
+    stop_time: float
+    proximal_angle: float
+    distal_angle: float
+    torque: float
+    in_contact: bool
+    times: np.ndarray = field(repr=False)
+    motor_angle: np.ndarray = field(repr=False)
+    proximal_angles: np.ndarray = field(repr=False)
+    distal_angles: np.ndarray = field(repr=False)
+    proximal_torque: np.ndarray = field(repr=False)
+    distal_torque: np.ndarray = field(repr=False)
+    contact_force: np.ndarray = field(repr=False)
+
+    def to_dict(self, series: bool = False) -> dict:
+        out = {"finger": self.finger, "stopped_by": self.stopped_by, "stop_time": self.stop_time,
+               "proximal_angle": self.proximal_angle, "distal_angle": self.distal_angle,
+               "torque": self.torque, "in_contact": self.in_contact}
+        if series:
+            for name in ("times", "motor_angle", "proximal_angles", "distal_angles",
+                         "proximal_torque", "distal_torque", "contact_force"):
+                out[name] = getattr(self, name).tolist()
+        return out
+
+
+@dataclass
+class ClosingResult:
+    """The outcome of one ``close``: one :class:`FingerResult` per finger."""
+
+    fingers: tuple[FingerResult, ...]
+    duration: float
+
+    @property
+    def n_in_contact(self) -> int:
+        return sum(f.in_contact for f in self.fingers)
+
+    @property
+    def holding(self) -> bool:
+        """At least two fingers stopped on something (a finger 1 vs 2/3 pinch)."""
+        return sum(f.stopped_by == "torque" and f.in_contact for f in self.fingers) >= 2
+
+    def torque_series(self) -> np.ndarray:
+        """``(K, 3)`` proximal torques over the closing, one column per finger."""
+        return np.column_stack([f.proximal_torque for f in self.fingers])
+
+
+class JacoHand:
+    """The three fingers of a :class:`sim.arm.JacoArm`.
+
+    Parameters
+    ----------
+    arm : JacoArm
+        The arm whose body carries the finger joints.
+    config : HandConfig
+    """
+
+    def __init__(self, arm, config: HandConfig | None = None) -> None:
+        self.arm = arm
+        self.client = arm.client
+        self.body = arm.body
+        self.config = config if config is not None else HandConfig()
+        self.proximal = list(arm.finger_joints)
+        self.distal = list(arm.finger_tip_joints)
+        link_of_finger = {}
+        for i, (p, d) in enumerate(zip(self.proximal, self.distal)):
+            link_of_finger[p] = i
+            link_of_finger[d] = i
+        self._finger_of_link = link_of_finger   # link index == its joint index in pybullet
+        self.last_closing: ClosingResult | None = None
+
+    # --- state ---------------------------------------------------------------------
+    def joint_angles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Proximal and distal angles of the three fingers."""
+        states = pb.getJointStates(self.body, self.proximal + self.distal, physicsClientId=self.client)
+        angles = np.array([s[0] for s in states])
+        return angles[:3], angles[3:]
+
+    def finger_contacts(self, exclude_bodies=()) -> np.ndarray:
+        """Sum of normal forces (N) between each finger and other bodies."""
+        forces = np.zeros(3)
+        for contact in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client):
+            link, other = contact[3], contact[2]
+            if other == self.body or other in exclude_bodies:
+                continue
+            finger = self._finger_of_link.get(link)
+            if finger is not None:
+                forces[finger] += contact[9]
+        return forces
+
+    def contact_bodies(self) -> set[int]:
+        """Bodies any finger touches now."""
+        return {c[2] for c in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client)
+                if c[3] in self._finger_of_link and c[2] != self.body}
+
+    # --- motion --------------------------------------------------------------------------
+    def _hold_positions(self, proximal, distal, force: float) -> None:
+        pb.setJointMotorControlArray(
+            self.body, self.proximal + self.distal, pb.POSITION_CONTROL,
+            targetPositions=[float(v) for v in (*proximal, *distal)],
+            forces=[force] * 6, positionGains=[0.3] * 6, physicsClientId=self.client)
+
+    def open(self, step: Callable[[], None], max_steps: int | None = None) -> float:
+        """Open all fingers (position control to 0 at ``opening_velocity``); returns
+        the seconds it took. The motors keep the hand open afterwards."""
+        dt = self.arm.time_step
+        proximal, distal = self.joint_angles()
+        start = np.concatenate([proximal, distal])
+        duration = float(np.max(start)) / self.config.opening_velocity
+        n = max(1, int(np.ceil(duration / dt))) if max_steps is None else int(max_steps)
+        for k in range(1, n + 1):
+            fraction = min(1.0, k * dt / duration) if duration > 0 else 1.0
+            target = start * (1.0 - fraction)
+            self._hold_positions(target[:3], target[3:], self.config.max_torque)
+            step()
+        self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
+        for _ in range(int(0.1 / dt)):          # let them come to rest at the stops
+            step()
+        return (n + int(0.1 / dt)) * dt
+
+    def close(self, step: Callable[[], None]) -> ClosingResult:
+        """Close at constant velocity; each finger stops when its proximal joint torque
+        stays above ``torque_threshold`` for ``contact_grace`` seconds.
+
+        Returns
+        -------
+        ClosingResult
+            Per finger: why and when it stopped, and its torque/angle/contact series.
+        """
+        cfg = self.config
+        dt = self.arm.time_step
+        joints = self.proximal + self.distal
+        # free the joints from pybullet's built-in motors: torques are ours now
+        pb.setJointMotorControlArray(self.body, joints, pb.VELOCITY_CONTROL,
+                                     targetVelocities=[0.0] * 6, forces=[0.0] * 6,
+                                     physicsClientId=self.client)
+        proximal, distal = self.joint_angles()
+        motor = proximal.copy()
+        active = np.ones(3, bool)
+        above = np.zeros(3)
+        stopped_by = ["timeout"] * 3
+        stop_time = np.full(3, np.nan)
+        hold_torque = np.zeros(3)
+        series = {k: [] for k in ("t", "m", "p", "d", "tp", "td", "f")}
+        n_steps = int(np.ceil(cfg.timeout / dt))
+        for k in range(1, n_steps + 1):
+            states = pb.getJointStates(self.body, joints, physicsClientId=self.client)
+            q = np.array([s[0] for s in states])
+            qd = np.array([s[1] for s in states])
+            motor = np.where(active, np.minimum(motor + cfg.closing_velocity * dt,
+                                                cfg.proximal_limit + 0.3), motor)
+            tau_p = cfg.proximal_stiffness * (motor - q[:3]) - cfg.proximal_damping * qd[:3]
+            tau_d = (cfg.distal_stiffness * (cfg.distal_coupling * motor - q[3:])
+                     - cfg.distal_damping * qd[3:])
+            tau_p = np.clip(tau_p, -cfg.max_torque, cfg.max_torque)
+            tau_d = np.clip(tau_d, -cfg.max_torque, cfg.max_torque)
+            # a stopped finger keeps squeezing with the torque it stopped at
+            tau_p = np.where(active, tau_p, hold_torque)
+            pb.setJointMotorControlArray(self.body, joints, pb.TORQUE_CONTROL,
+                                         forces=[float(v) for v in (*tau_p, *tau_d)],
+                                         physicsClientId=self.client)
+            step()
+            forces = self.finger_contacts()
+            t = k * dt
+            for name, value in zip(series, (t, motor.copy(), q[:3], q[3:], tau_p, tau_d, forces)):
+                series[name].append(value)
+            for i in np.flatnonzero(active):
+                above[i] = above[i] + dt if tau_p[i] >= cfg.torque_threshold else 0.0
+                if above[i] >= cfg.contact_grace:
+                    stopped_by[i], stop_time[i], active[i] = "torque", t, False
+                    hold_torque[i] = cfg.torque_threshold
+                elif q[i] >= cfg.proximal_limit - 0.02:
+                    stopped_by[i], stop_time[i], active[i] = "limit", t, False
+                    hold_torque[i] = cfg.torque_threshold
+            if not active.any():
+                break
+        stop_time = np.where(np.isnan(stop_time), n_steps * dt, stop_time)
+        # Hand the squeeze to persistent motors, so it lasts through later arm motions:
+        # a velocity motor driving closed, limited to the stop torque, is a stalled motor.
+        pb.setJointMotorControlArray(
+            self.body, joints, pb.VELOCITY_CONTROL,
+            targetVelocities=[cfg.closing_velocity] * 6,
+            forces=[float(v) for v in (*hold_torque, *(hold_torque * cfg.distal_stiffness
+                                                        / cfg.proximal_stiffness))],
+            physicsClientId=self.client)
+        arrays = {name: np.asarray(values) for name, values in series.items()}
+        final_forces = arrays["f"][-1]
+        fingers = tuple(
+            FingerResult(finger=i + 1, stopped_by=stopped_by[i], stop_time=float(stop_time[i]),
+                         proximal_angle=float(arrays["p"][-1, i]), distal_angle=float(arrays["d"][-1, i]),
+                         torque=float(arrays["tp"][-1, i]), in_contact=bool(final_forces[i] > 0.0),
+                         times=arrays["t"], motor_angle=arrays["m"][:, i],
+                         proximal_angles=arrays["p"][:, i], distal_angles=arrays["d"][:, i],
+                         proximal_torque=arrays["tp"][:, i], distal_torque=arrays["td"][:, i],
+                         contact_force=arrays["f"][:, i])
+            for i in range(3))
+        result = ClosingResult(fingers, float(arrays["t"][-1]))
+        self.last_closing = result
+        log.debug("hand closed in %.2f s: %s", result.duration, [f.stopped_by for f in fingers])
+        return result

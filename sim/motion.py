@@ -1,0 +1,158 @@
+"""Time-optimal, jerk-limited joint-space motion with ruckig.
+
+Every motion of the arm is one ruckig trajectory from the current joint state
+(position, velocity, acceleration) to a target at rest, synchronised so that all
+joints arrive together, within per-joint velocity, acceleration and jerk limits.
+The arm (``sim.arm``) samples it at the simulation rate and tracks it by position
+control.
+
+Examples
+--------
+>>> limits = MotionLimits(velocity=(0.6, 0.6), acceleration=(1.0, 1.0), jerk=(5.0, 5.0))
+>>> trajectory = plan_joint_motion([0.0, 0.0], [1.0, -0.5], limits)
+>>> round(trajectory.duration, 3)
+2.467
+>>> q, qd, qdd = trajectory.at(trajectory.duration)
+>>> [round(v, 6) for v in q]
+[1.0, -0.5]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
+
+from graspling.errors import InvalidInput, MotionError
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """Per-joint kinematic limits: rad/s, rad/s^2, rad/s^3."""
+
+    velocity: tuple[float, ...]
+    acceleration: tuple[float, ...]
+    jerk: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        sizes = {len(self.velocity), len(self.acceleration), len(self.jerk)}
+        if len(sizes) != 1:
+            raise InvalidInput(f"MotionLimits: velocity, acceleration and jerk need one value "
+                               f"per joint, got lengths {sorted(sizes)}")
+        for name in ("velocity", "acceleration", "jerk"):
+            values = getattr(self, name)
+            if not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in values):
+                raise InvalidInput(f"MotionLimits.{name} must be positive and finite, got {values}")
+
+    @property
+    def dofs(self) -> int:
+        return len(self.velocity)
+
+    def scaled(self, factor: float) -> "MotionLimits":
+        """Slower limits (``factor`` in (0, 1]) for careful motions such as the approach:
+        velocity scales by ``factor``, acceleration by ``factor**2``, jerk by ``factor**3``
+        (the same motion in time stretched by ``1/factor``)."""
+        if not 0 < factor <= 1:
+            raise InvalidInput(f"MotionLimits.scaled: factor must lie in (0, 1], got {factor}")
+        return MotionLimits(tuple(v * factor for v in self.velocity),
+                            tuple(a * factor ** 2 for a in self.acceleration),
+                            tuple(j * factor ** 3 for j in self.jerk))
+
+
+class JointTrajectory:
+    """A planned ruckig trajectory: position, velocity and acceleration at any time."""
+
+    def __init__(self, trajectory: Trajectory, start: np.ndarray, target: np.ndarray,
+                 limits: MotionLimits) -> None:
+        self._trajectory = trajectory
+        self.start = start
+        self.target = target
+        self.limits = limits
+
+    @property
+    def duration(self) -> float:
+        """Seconds from start to rest at the target."""
+        return float(self._trajectory.duration)
+
+    @property
+    def dofs(self) -> int:
+        return len(self.start)
+
+    def at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, qd, qdd)`` at ``time`` seconds (clamped to the trajectory's span)."""
+        t = min(max(float(time), 0.0), self.duration)
+        q, qd, qdd = self._trajectory.at_time(t)
+        return np.asarray(q), np.asarray(qd), np.asarray(qdd)
+
+    def sample(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Times ``t_k = k dt`` up to and including the end, and ``(Q, QD, QDD)`` there,
+        each ``(K, dofs)``."""
+        if not dt > 0:
+            raise InvalidInput(f"JointTrajectory.sample: dt must be positive, got {dt}")
+        steps = max(1, int(math.ceil(self.duration / dt - 1e-9)))
+        times = np.minimum(np.arange(1, steps + 1) * dt, self.duration)
+        states = [self.at(t) for t in times]
+        return (times, np.array([s[0] for s in states]), np.array([s[1] for s in states]),
+                np.array([s[2] for s in states]))
+
+    def peak_velocity(self) -> np.ndarray:
+        """The largest absolute velocity each joint reaches (from ruckig's profiles)."""
+        _, _, qd, _ = self.sample(1e-3)
+        return np.abs(qd).max(axis=0)
+
+
+def _vector(name: str, values, dofs: int | None) -> np.ndarray:
+    array = np.asarray(values, dtype=float).reshape(-1)
+    if dofs is not None and array.shape != (dofs,):
+        raise InvalidInput(f"plan_joint_motion: {name} needs {dofs} values, got {array.shape[0]}")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInput(f"plan_joint_motion: {name} must be finite, got {array.tolist()}")
+    return array
+
+
+def plan_joint_motion(start, target, limits: MotionLimits, start_velocity=None,
+                      start_acceleration=None) -> JointTrajectory:
+    """Plan the time-optimal synchronised trajectory from ``start`` to rest at ``target``.
+
+    Parameters
+    ----------
+    start, target : array_like, shape (dofs,)
+        Joint positions, rad.
+    limits : MotionLimits
+        The velocity, acceleration and jerk bounds of each joint.
+    start_velocity, start_acceleration : array_like, optional
+        The current joint velocity and acceleration (zero when omitted), so that a
+        motion can start from a moving arm without a jump.
+
+    Raises
+    ------
+    InvalidInput
+        Wrong lengths or non-finite values.
+    MotionError
+        ruckig finds no trajectory (for example a start state already beyond the limits).
+    """
+    dofs = limits.dofs
+    q0 = _vector("start", start, dofs)
+    q1 = _vector("target", target, dofs)
+    v0 = np.zeros(dofs) if start_velocity is None else _vector("start_velocity", start_velocity, dofs)
+    a0 = (np.zeros(dofs) if start_acceleration is None
+          else _vector("start_acceleration", start_acceleration, dofs))
+    inp = InputParameter(dofs)
+    inp.current_position = q0.tolist()
+    inp.current_velocity = v0.tolist()
+    inp.current_acceleration = a0.tolist()
+    inp.target_position = q1.tolist()
+    inp.target_velocity = [0.0] * dofs
+    inp.target_acceleration = [0.0] * dofs
+    inp.max_velocity = list(limits.velocity)
+    inp.max_acceleration = list(limits.acceleration)
+    inp.max_jerk = list(limits.jerk)
+    inp.synchronization = Synchronization.Time   # all joints start and arrive together
+    trajectory = Trajectory(dofs)
+    result = Ruckig(dofs).calculate(inp, trajectory)
+    if result not in (Result.Working, Result.Finished):
+        raise MotionError(f"ruckig found no trajectory from {np.round(q0, 4).tolist()} to "
+                          f"{np.round(q1, 4).tolist()}: {result}")
+    return JointTrajectory(trajectory, q0, q1, limits)
