@@ -1,0 +1,203 @@
+"""The typed record layer: mappings of numbers, strings and numpy arrays as bytes.
+
+Every value Graspling writes to LevelDB is one *record*: a kind (``"view"``,
+``"object"``, ...), the schema version of that kind, and a payload mapping with
+string keys. Values may be ``None``, ``bool``, ``int``, ``float``, ``str``,
+``bytes``, lists/tuples and mappings of these, numpy scalars (stored as Python
+numbers) and numpy arrays of a numeric, boolean, fixed-width string (``U``/``S``)
+dtype, stored with their dtype (byte order included) and shape, so a record reads
+back identically on any machine.
+
+Byte layout of one stored value::
+
+    b"GL"  codec version (1 byte, = 1)  CRC-32 of the body (4 bytes, little endian)
+    body = msgpack array [kind: str, schema: int, payload: map]
+
+A numpy array inside the payload is the msgpack extension type 1 whose data is
+``len(dtype) (1 byte) | dtype.str | ndim (1 byte) | ndim x uint64 LE dims | raw C-order bytes``.
+The checksum turns a garbled value into :class:`~graspling.errors.CorruptRecord`
+instead of silently wrong numbers; msgpack is an open format, so an exported file
+can be read without Graspling.
+
+Examples
+--------
+>>> import numpy as np
+>>> raw = encode("view", {"histogram": np.arange(3.0), "category": "mug"})
+>>> kind, schema, payload = decode(raw, key=b"pm/view/mug")
+>>> kind, schema, payload["category"], payload["histogram"].tolist()
+('view', 1, 'mug', [0.0, 1.0, 2.0])
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import struct
+import zlib
+from collections.abc import Mapping
+from typing import Any
+
+import msgpack
+import numpy as np
+
+from graspling.errors import CorruptRecord, InvalidInput
+
+MAGIC = b"GL"
+CODEC_VERSION = 1
+_HEADER = struct.Struct("<2sBI")  # magic, codec version, crc32 of the body
+_ARRAY_EXT = 1
+_DIM = struct.Struct("<Q")
+
+#: Kinds of record this version reads, with the newest schema of each it understands.
+RECORD_SCHEMAS: dict[str, int] = {
+    "view": 1,          # a key view of an object: histogram + metadata
+    "category": 1,      # a category: its name, number of views, category model fields
+    "counters": 1,      # the counters of the Perceptual Memory
+    "model": 1,         # header of a learner's saved state (schema, fields)
+    "model_field": 1,   # one named array or scalar of a learner's state
+    "dictionary": 1,    # the visual-word dictionary: centres + parameters
+    "object": 1,        # an object of the Working Memory, by track id
+    "grasp": 1,         # one grasp trial outcome
+}
+
+_ALLOWED_KINDS = frozenset("biufcUS")  # bool, ints, floats, complex, fixed strings
+
+
+def _pack_array(array: np.ndarray) -> msgpack.ExtType:
+    if array.dtype.kind not in _ALLOWED_KINDS or array.dtype.fields is not None:
+        raise InvalidInput(f"cannot store a numpy array of dtype {array.dtype} "
+                           "(only numeric, boolean and fixed-width string arrays)")
+    if array.ndim > 32:
+        raise InvalidInput(f"cannot store an array of {array.ndim} dimensions")
+    dtype = array.dtype.str.encode("ascii")
+    head = bytes((len(dtype),)) + dtype + bytes((array.ndim,)) + b"".join(
+        _DIM.pack(n) for n in array.shape)
+    return msgpack.ExtType(_ARRAY_EXT, head + np.ascontiguousarray(array).tobytes())
+
+
+def _unpack_array(data: bytes) -> np.ndarray:
+    view = memoryview(data)
+    n = view[0]
+    dtype = np.dtype(bytes(view[1:1 + n]).decode("ascii"))
+    pos = 1 + n
+    ndim = view[pos]
+    pos += 1
+    shape = tuple(_DIM.unpack_from(view, pos + 8 * i)[0] for i in range(ndim))
+    pos += 8 * ndim
+    count = int(np.prod(shape, dtype=np.int64)) if shape else 1
+    if len(view) - pos != count * dtype.itemsize:
+        raise ValueError(f"array data has {len(view) - pos} bytes, expected "
+                         f"{count * dtype.itemsize} for {dtype} {shape}")
+    # frombuffer is read-only over msgpack's bytes; a copy gives the caller a normal array.
+    return np.frombuffer(view[pos:], dtype=dtype, count=count).reshape(shape).copy()
+
+
+def _default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return _pack_array(value)
+    if isinstance(value, np.generic):
+        if value.dtype.kind in _ALLOWED_KINDS:
+            if value.dtype.kind != "c":
+                return value.item()
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+    if isinstance(value, (set, frozenset)):
+        return sorted(value)
+    raise InvalidInput(f"cannot store a value of type {type(value).__name__} in a record "
+                       "(real numbers, strings, bytes, lists, mappings and numpy arrays "
+                       "only; complex numbers as arrays)")
+
+
+def _ext_hook(code: int, data: bytes) -> Any:
+    if code != _ARRAY_EXT:
+        raise ValueError(f"unknown msgpack extension type {code}")
+    return _unpack_array(data)
+
+
+def encode(kind: str, payload: Mapping[str, Any], schema: int | None = None) -> bytes:
+    """Serialise one record to the bytes stored in LevelDB.
+
+    Parameters
+    ----------
+    kind : str
+        The record kind, one of :data:`RECORD_SCHEMAS`.
+    payload : mapping of str to value
+        The record's fields (see the module docstring for the value types).
+    schema : int, optional
+        The schema version to stamp; the current one of ``kind`` by default.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    InvalidInput
+        A field name is not a string, or a value cannot be stored.
+    """
+    if not isinstance(payload, Mapping):
+        raise InvalidInput(f"a {kind} record must be a mapping, got {type(payload).__name__}")
+    for name in payload:
+        if not isinstance(name, str):
+            raise InvalidInput(f"{kind} record field names must be strings, got {name!r}")
+    try:
+        body = msgpack.packb([kind, RECORD_SCHEMAS[kind] if schema is None else schema,
+                              payload], default=_default, use_bin_type=True,
+                             strict_types=False)
+    except InvalidInput:
+        raise
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InvalidInput(f"cannot encode the {kind} record: {exc}") from exc
+    return _HEADER.pack(MAGIC, CODEC_VERSION, zlib.crc32(body)) + body
+
+
+def decode(raw: bytes, key: bytes, expect: str | None = None) -> tuple[str, int, dict[str, Any]]:
+    """Decode stored bytes back to ``(kind, schema, payload)``.
+
+    Parameters
+    ----------
+    raw : bytes
+        The stored value.
+    key : bytes
+        The key it was read from (named in the error message).
+    expect : str, optional
+        The kind the key must hold.
+
+    Raises
+    ------
+    CorruptRecord
+        The value is truncated or garbled (bad magic, checksum or msgpack), holds
+        another kind than expected, or was written by a newer or unknown schema.
+    """
+    where = key_text(key)
+    if len(raw) < _HEADER.size:
+        raise CorruptRecord(f"record {where} is truncated ({len(raw)} bytes)")
+    magic, version, crc = _HEADER.unpack_from(raw)
+    if magic != MAGIC:
+        raise CorruptRecord(f"record {where} is not a Graspling record (bad magic {magic!r})")
+    if version != CODEC_VERSION:
+        raise CorruptRecord(f"record {where} uses codec version {version}; this Graspling "
+                            f"reads version {CODEC_VERSION} (written by a newer release?)")
+    body = memoryview(raw)[_HEADER.size:]
+    if zlib.crc32(body) != crc:
+        raise CorruptRecord(f"record {where} is garbled or truncated (checksum mismatch)")
+    try:
+        kind, schema, payload = msgpack.unpackb(body, ext_hook=_ext_hook, raw=False,
+                                                use_list=True, strict_map_key=True)
+    except Exception as exc:  # msgpack raises many types for bad input; all mean corrupt
+        raise CorruptRecord(f"record {where} cannot be decoded: {exc}") from exc
+    if not isinstance(kind, str) or not isinstance(schema, int) or not isinstance(payload, dict):
+        raise CorruptRecord(f"record {where} has a malformed envelope")
+    known = RECORD_SCHEMAS.get(kind)
+    if known is None:
+        raise CorruptRecord(f"record {where} is of unknown kind {kind!r}")
+    if schema > known or schema < 1:
+        raise CorruptRecord(f"record {where} ({kind}) has schema {schema}; this Graspling "
+                            f"reads {kind} schema up to {known}")
+    if expect is not None and kind != expect:
+        raise CorruptRecord(f"record {where} holds a {kind} record where a {expect} was expected")
+    return kind, schema, payload
+
+
+def key_text(key: bytes) -> str:
+    """A printable form of a key for messages (NUL separators shown as ``|``)."""
+    return repr(key.replace(b"\x00", b"|").decode("utf-8", errors="backslashreplace"))

@@ -1,0 +1,337 @@
+"""The LevelDB store both memories live in: opening, locking, transactions, snapshots.
+
+:class:`MemoryStore` owns one plyvel database. It checks the store's format record
+on opening, turns plyvel's failures into the ``MemoryStoreError`` family, guards
+against use after :meth:`MemoryStore.close` from any thread, and offers the two
+primitives the memories are written against:
+
+* a *transaction* (``_write``): reads see the transaction's own pending writes, and
+  the whole of it reaches LevelDB as one write batch (all or nothing, optionally
+  synced to disk); writers in one process are serialised by one lock, so the
+  read-modify-write of counters is safe across threads;
+* a *snapshot* (``_reader``): every read of a recognition sees one version.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import plyvel
+
+from graspling import __version__
+from graspling.errors import (InvalidInput, MemoryStoreError, SchemaMismatch, StoreClosed,
+                              StoreLocked)
+
+log = logging.getLogger(__name__)
+
+#: Format of the store as a whole (key layout and codec). A newer Graspling that
+#: changes the layout compatibly keeps ``min_reader`` at 1 so this version still opens it.
+STORE_FORMAT = 1
+FORMAT_KEY = b"meta/format"
+
+
+def _plyvel_call(fn, *args, **kwargs):
+    """Call into plyvel, turning its errors into Graspling ones."""
+    try:
+        return fn(*args, **kwargs)
+    except RuntimeError as exc:  # plyvel: "Database is closed" / "snapshot is closed"
+        raise StoreClosed(f"the memory store is closed ({exc})") from exc
+    except plyvel.Error as exc:
+        raise MemoryStoreError(f"LevelDB failed: {exc}") from exc
+
+
+class _Guard:
+    """Counts operations in flight so that ``close`` waits for them and then refuses more."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._active = 0
+        self.closed = False
+
+    @contextlib.contextmanager
+    def use(self, path: Path) -> Iterator[None]:
+        with self._cond:
+            if self.closed:
+                raise StoreClosed(f"the memory store {path} is closed")
+            self._active += 1
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._active -= 1
+                if self._active == 0:
+                    self._cond.notify_all()
+
+    def shut(self) -> bool:
+        """Mark closed and wait for operations in flight; False if it was closed already."""
+        with self._cond:
+            if self.closed:
+                return False
+            self.closed = True
+            while self._active:
+                self._cond.wait()
+            return True
+
+
+class Transaction:
+    """Pending writes of one atomic update; reads see them before they are committed."""
+
+    def __init__(self, db: plyvel.DB, sync: bool) -> None:
+        self._db = db
+        self.sync = sync
+        self.ops: dict[bytes, bytes | None] = {}  # key -> value, None = delete
+
+    def get(self, key: bytes) -> bytes | None:
+        if key in self.ops:
+            return self.ops[key]
+        return _plyvel_call(self._db.get, key)
+
+    def put(self, key: bytes, value: bytes) -> None:
+        self.ops[key] = value
+
+    def delete(self, key: bytes) -> None:
+        self.ops[key] = None
+
+    def keys(self, prefix: bytes) -> list[bytes]:
+        """Keys under ``prefix`` as they will be after this transaction, in key order."""
+        stored = set(_plyvel_call(lambda: list(self._db.iterator(prefix=prefix,
+                                                                 include_value=False))))
+        for key, value in self.ops.items():
+            if key.startswith(prefix):
+                if value is None:
+                    stored.discard(key)
+                else:
+                    stored.add(key)
+        return sorted(stored)
+
+    def commit(self) -> None:
+        if not self.ops:
+            return
+        batch = self._db.write_batch(sync=self.sync)
+        for key, value in self.ops.items():
+            if value is None:
+                batch.delete(key)
+            else:
+                batch.put(key, value)
+        _plyvel_call(batch.write)
+
+
+class Reader:
+    """Reads from the live database or from one snapshot of it."""
+
+    def __init__(self, store: MemoryStore, source: Any) -> None:
+        self._store = store
+        self._source = source
+
+    def get(self, key: bytes) -> bytes | None:
+        with self._store._guard.use(self._store.path):
+            return _plyvel_call(self._source.get, key)
+
+    def scan(self, prefix: bytes, start: bytes | None = None,
+             stop: bytes | None = None) -> list[tuple[bytes, bytes]]:
+        """Every (key, value) under ``prefix`` (optionally within [start, stop)), in order."""
+        kwargs: dict[str, Any] = {"prefix": prefix} if start is None and stop is None else {
+            "start": start or prefix, "stop": stop or _prefix_end(prefix)}
+        with self._store._guard.use(self._store.path):
+            return _plyvel_call(lambda: list(self._source.iterator(**kwargs)))
+
+    def keys(self, prefix: bytes) -> list[bytes]:
+        with self._store._guard.use(self._store.path):
+            return _plyvel_call(lambda: list(self._source.iterator(prefix=prefix,
+                                                                   include_value=False)))
+
+    def last_key(self, prefix: bytes) -> bytes | None:
+        with self._store._guard.use(self._store.path):
+            return _plyvel_call(lambda: next(self._source.iterator(
+                prefix=prefix, reverse=True, include_value=False), None))
+
+    def count(self, prefix: bytes) -> int:
+        with self._store._guard.use(self._store.path):
+            return _plyvel_call(lambda: sum(1 for _ in self._source.iterator(
+                prefix=prefix, include_value=False)))
+
+
+def _prefix_end(prefix: bytes) -> bytes:
+    """The smallest key greater than every key starting with ``prefix``."""
+    trimmed = prefix.rstrip(b"\xff")
+    return trimmed[:-1] + bytes((trimmed[-1] + 1,))
+
+
+class MemoryStore:
+    """One LevelDB database holding the Working Memory and the Perceptual Memory.
+
+    Both memories share one database, under the key prefixes ``wm/`` and ``pm/``
+    (see :mod:`memory` for the whole key schema), so one lock file says who owns
+    the robot's memory and one format record guards it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Folder of the LevelDB database (created when missing and ``create`` is true).
+    create : bool
+        Create the store when it does not exist.
+    lock_timeout : float
+        Seconds to keep retrying while another process holds the store (0: fail at once).
+    cache_mb : int
+        Size of LevelDB's block cache in MiB.
+
+    Raises
+    ------
+    StoreLocked
+        Another process (or another open handle in this one) holds the store.
+    SchemaMismatch
+        The store was written by a Graspling with an incompatible format, or the
+        folder is a LevelDB database that is not a Graspling store.
+    MemoryStoreError
+        LevelDB cannot open the folder (missing with ``create=False``, not a
+        database, damaged).
+
+    Examples
+    --------
+    >>> import tempfile, numpy as np
+    >>> with MemoryStore(tempfile.mkdtemp()) as store:
+    ...     n = store.perceptual.teach_view("mug", np.ones(90), "mug_1")
+    ...     store.perceptual.counters()["views"]
+    1
+    """
+
+    def __init__(self, path: str | os.PathLike, *, create: bool = True,
+                 lock_timeout: float = 0.0, cache_mb: int = 8) -> None:
+        if not isinstance(path, (str, os.PathLike)):
+            raise InvalidInput(f"store path must be a str or path, got {type(path).__name__}")
+        self.path = Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise MemoryStoreError(f"memory store {self.path} is a file, not a LevelDB folder")
+        self._guard = _Guard()
+        self._write_lock = threading.RLock()
+        self._local = threading.local()
+        self._trace: list[list[tuple[bytes, bytes | None]]] | None = None
+        self._db = self._open(create, lock_timeout, cache_mb)
+        try:
+            self._check_format()
+        except BaseException:
+            self._db.close()
+            raise
+        from memory.perceptual import PerceptualMemory
+        from memory.working import WorkingMemory
+
+        self.perceptual = PerceptualMemory(self)
+        self.working = WorkingMemory(self)
+
+    # -- opening and closing ------------------------------------------------
+    def _open(self, create: bool, lock_timeout: float, cache_mb: int) -> plyvel.DB:
+        deadline = time.monotonic() + max(0.0, float(lock_timeout))
+        while True:
+            try:
+                return plyvel.DB(str(self.path), create_if_missing=create,
+                                 lru_cache_size=int(cache_mb) << 20)
+            except plyvel.IOError as exc:
+                text = str(exc)
+                if "lock" not in text.lower():
+                    raise MemoryStoreError(f"cannot open memory store {self.path}: {text}") from exc
+                if time.monotonic() >= deadline:
+                    raise StoreLocked(f"memory store {self.path} is held by another process "
+                                      "(or already open in this one); close it there first"
+                                      ) from exc
+                time.sleep(0.02)
+            except plyvel.Error as exc:
+                raise MemoryStoreError(f"cannot open memory store {self.path}: {exc}") from exc
+
+    def _check_format(self) -> None:
+        raw = _plyvel_call(self._db.get, FORMAT_KEY)
+        if raw is None:
+            has_keys = any(True for _ in self._db.iterator(include_value=False))
+            if has_keys:
+                raise SchemaMismatch(f"{self.path} is a LevelDB database but not a Graspling "
+                                     "memory store (no format record)")
+            record = {"format": STORE_FORMAT, "min_reader": STORE_FORMAT,
+                      "graspling": __version__}
+            _plyvel_call(self._db.put, FORMAT_KEY, json.dumps(record).encode(), sync=True)
+            return
+        try:
+            record = json.loads(raw)
+            fmt, min_reader = int(record["format"]), int(record.get("min_reader", record["format"]))
+        except (ValueError, KeyError, TypeError) as exc:
+            raise SchemaMismatch(f"memory store {self.path} has an unreadable format record "
+                                 f"{raw[:80]!r}") from exc
+        if min_reader > STORE_FORMAT:
+            raise SchemaMismatch(
+                f"memory store {self.path} was written by Graspling "
+                f"{record.get('graspling', '?')} in store format {fmt}, which needs a reader "
+                f"of format {min_reader}; this Graspling {__version__} reads format "
+                f"{STORE_FORMAT}. Upgrade Graspling or export/import the memory.")
+
+    @property
+    def closed(self) -> bool:
+        return self._guard.closed
+
+    def close(self) -> None:
+        """Close the store (waits for operations in flight; closing twice is harmless)."""
+        if self._guard.shut():
+            self._db.close()  # plyvel releases live snapshots and iterators itself
+
+    def __enter__(self) -> MemoryStore:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"MemoryStore({str(self.path)!r}{', closed' if self.closed else ''})"
+
+    # -- the primitives the memories use ---------------------------------------
+    @contextlib.contextmanager
+    def _write(self, sync: bool) -> Iterator[Transaction]:
+        """A transaction committed as one write batch; joins an enclosing ``bulk``."""
+        current = getattr(self._local, "txn", None)
+        if current is not None:
+            yield current
+            return
+        with self._guard.use(self.path), self._write_lock:
+            txn = Transaction(self._db, sync)
+            self._local.txn = txn
+            try:
+                yield txn
+            finally:
+                self._local.txn = None
+            txn.commit()
+            if self._trace is not None:
+                self._trace.append(list(txn.ops.items()))
+
+    @contextlib.contextmanager
+    def bulk(self, sync: bool = False) -> Iterator[None]:
+        """Group every write of this thread inside the block into one write batch.
+
+        For bulk loads: the operations of the block are applied all together at
+        its end (not synced by default: a crash may lose the whole block, never
+        part of it). An exception inside the block discards all of it. Other
+        threads' writes wait until the block ends.
+        """
+        with self._write(bool(sync)):
+            yield
+
+    def _reader(self) -> Reader:
+        return Reader(self, self._db)
+
+    @contextlib.contextmanager
+    def _snapshot(self) -> Iterator[Reader]:
+        with self._guard.use(self.path):
+            snap = _plyvel_call(self._db.snapshot)
+        try:
+            yield Reader(self, snap)
+        finally:
+            if not self._guard.closed:
+                with contextlib.suppress(RuntimeError):
+                    snap.release()
+
+    def _check_open(self) -> None:
+        if self._guard.closed:
+            raise StoreClosed(f"the memory store {self.path} is closed")
