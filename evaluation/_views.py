@@ -1,0 +1,56 @@
+"""Resolving a ``--dataset`` argument to labelled view histograms (shared by commands)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from evaluation.features import RepresentationConfig, ViewFeatures, compute_features
+
+SYNTHETIC = "synthetic"
+
+
+def default_cache_dir() -> Path:
+    """Feature cache: ``$GRASPLING_CACHE`` or ``~/.cache/graspling/features``."""
+    root = os.environ.get("GRASPLING_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "graspling" / "features"
+
+
+def add_dataset_arguments(parser, representation: bool = True) -> None:
+    parser.add_argument("--dataset", required=True,
+                        help="a dataset folder (Washington or category/instance/*.pcd|ply "
+                             "layout), 'builtin' (the simulator's rendered set), a features "
+                             ".npz written by Graspling, or 'synthetic' (seeded synthetic "
+                             "histograms, 37 categories)")
+    parser.add_argument("--cache-dir", type=Path, default=None,
+                        help="feature cache folder (default $GRASPLING_CACHE or "
+                             "~/.cache/graspling/features)")
+    if representation:
+        defaults = RepresentationConfig()
+        parser.add_argument("--voxel-size", type=float, default=defaults.voxel_size)
+        parser.add_argument("--dictionary-size", type=int, default=defaults.dictionary_size)
+        parser.add_argument("--image-width", type=int, default=defaults.image_width)
+        parser.add_argument("--support-length", type=float, default=defaults.support_length)
+
+
+def representation_from_args(args) -> RepresentationConfig:
+    return RepresentationConfig(voxel_size=args.voxel_size, dictionary_size=args.dictionary_size,
+                                image_width=args.image_width, support_length=args.support_length,
+                                dictionary_seed=int(getattr(args, "seed", 0) or 0))
+
+
+def resolve_views(args, jobs: int = 1, progress: bool = True) -> tuple[ViewFeatures, dict]:
+    """The histograms named by ``args.dataset`` and a description for the run record."""
+    from evaluation.datasets import load_dataset, synthetic_views
+
+    dataset = str(args.dataset)
+    if dataset == SYNTHETIC:
+        return synthetic_views(seed=int(args.seed)), {"dataset": SYNTHETIC, "seed": int(args.seed)}
+    if dataset.endswith(".npz"):
+        return ViewFeatures.load(dataset), {"dataset": dataset, "kind": "features"}
+    config = representation_from_args(args)
+    views = load_dataset(dataset)
+    cache = args.cache_dir or default_cache_dir()
+    features = compute_features(views, config, cache_dir=cache, jobs=jobs, progress=progress)
+    return features, {"dataset": str(views.root), "layout": views.layout,
+                      "representation": config.to_dict(), "cache_dir": str(cache)}

@@ -1,0 +1,342 @@
+"""Labelled view histograms, and computing them once per view and configuration.
+
+:class:`ViewFeatures` is what the simulated teacher and the sweeps consume: one
+bag-of-words histogram per object view with its category, object instance and a
+stable key (the view's file). :func:`compute_features` turns a
+:class:`~evaluation.datasets.ViewDataset` of cloud files into it through
+perception's public API (keypoints, spin images, the visual-word dictionary) and
+keeps a cache file keyed by a hash of the representation's configuration and the
+files' identities (path, size, modification time), so that repeated runs over the
+same data cost only learning.
+
+Cache layout (``cache_dir``): ``spin-<hash>.npz`` holds every view's spin images
+for one (VS, IW, SL) setting; ``features-<hash>.npz`` the histograms for one full
+(VS, DS, IW, SL, dictionary seed) setting.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
+
+import numpy as np
+
+from concepts._validation import check_histograms, check_labels
+from graspling.config import StageConfig, require_positive
+from graspling.errors import DatasetError, InvalidConfig
+
+if TYPE_CHECKING:  # pragma: no cover
+    from evaluation.datasets import ViewDataset
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ViewFeatures", "RepresentationConfig", "compute_features", "compute_spin_images",
+           "validate_for_protocol", "config_hash"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ViewFeatures:
+    """Histograms of labelled object views.
+
+    Attributes
+    ----------
+    histograms : ndarray (n_views, n_words), float64, finite, non-negative
+    categories : ndarray (n_views,), category label of each view
+    instances : ndarray (n_views,) of str, object instance of each view (CV groups)
+    keys : ndarray (n_views,) of str, a stable name of each view (its file)
+    """
+
+    histograms: np.ndarray
+    categories: np.ndarray
+    instances: np.ndarray
+    keys: np.ndarray
+
+    def __post_init__(self) -> None:
+        if isinstance(self.histograms, (list, tuple)) and self.histograms:
+            lengths = {np.asarray(h).shape for h in self.histograms}
+            if len(lengths) > 1:
+                first = np.asarray(self.histograms[0]).shape
+                bad = next(i for i, h in enumerate(self.histograms) if np.asarray(h).shape != first)
+                raise DatasetError(f"histogram of the wrong length: view {bad} has shape "
+                                   f"{np.asarray(self.histograms[bad]).shape}, the first has {first}")
+        if len(self.histograms) == 0:
+            raise DatasetError("empty dataset: no views")
+        histograms = check_histograms(self.histograms, owner="dataset")
+        n = histograms.shape[0]
+        categories = check_labels(self.categories, n, owner="dataset")
+        instances = np.asarray(self.instances).astype(str)
+        keys = np.asarray(self.keys).astype(str)
+        if instances.shape != (n,) or keys.shape != (n,):
+            raise DatasetError(f"dataset: {n} histograms but {instances.shape} instances and "
+                               f"{keys.shape} keys")
+        object.__setattr__(self, "histograms", histograms)
+        object.__setattr__(self, "categories", categories)
+        object.__setattr__(self, "instances", instances)
+        object.__setattr__(self, "keys", keys)
+
+    def __len__(self) -> int:
+        return self.histograms.shape[0]
+
+    @property
+    def n_words(self) -> int:
+        return self.histograms.shape[1]
+
+    def category_counts(self) -> dict[Any, int]:
+        names, counts = np.unique(self.categories, return_counts=True)
+        return {name.item() if hasattr(name, "item") else name: int(c)
+                for name, c in zip(names, counts)}
+
+    def select(self, index) -> "ViewFeatures":
+        return ViewFeatures(self.histograms[index], self.categories[index],
+                            self.instances[index], self.keys[index])
+
+    # -- files ---------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write an ``.npz`` that :meth:`load` (and ``graspling teach --dataset``) reads."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(tmp, histograms=self.histograms, categories=self.categories,
+                            instances=self.instances, keys=self.keys)
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ViewFeatures":
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return cls(data["histograms"], data["categories"], data["instances"], data["keys"])
+        except (OSError, KeyError, ValueError) as exc:
+            if isinstance(exc, DatasetError):
+                raise
+            raise DatasetError(f"cannot read view features {path}: {exc}") from exc
+
+
+def validate_for_protocol(views: ViewFeatures, teach_views: int = 3,
+                          n_words: int | None = None) -> None:
+    """Check, before any run starts, that ``views`` can serve the teaching protocol.
+
+    The protocol teaches each category with ``teach_views`` unseen views and then
+    asks at least one more, so every category needs ``teach_views + 1`` views, and
+    it needs two categories to ask anything at all.
+
+    Raises
+    ------
+    DatasetError
+        Empty dataset, a single category, a category with too few views, or
+        histograms whose length is not ``n_words`` (the dictionary size).
+    """
+    if len(views) == 0:
+        raise DatasetError("empty dataset: no views")
+    if n_words is not None and views.n_words != n_words:
+        raise DatasetError(f"histogram of the wrong length: {views.n_words} bins, the dictionary "
+                           f"has {n_words} words")
+    counts = views.category_counts()
+    if len(counts) < 2:
+        raise DatasetError(f"the protocol needs at least 2 categories, the dataset has "
+                           f"{len(counts)} ({sorted(map(str, counts))})")
+    need = teach_views + 1
+    few = {c: n for c, n in counts.items() if n < need}
+    if few:
+        listing = ", ".join(f"{c!s} ({n})" for c, n in sorted(few.items(), key=lambda kv: str(kv[0])))
+        raise DatasetError(f"categor{'y' if len(few) == 1 else 'ies'} with fewer than {need} "
+                           f"views ({teach_views} to teach, 1 to ask): {listing}")
+
+
+# -- the representation -----------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class RepresentationConfig(StageConfig):
+    """The four parameters of Table 1 of the Naive Bayes paper, with its defaults.
+
+    ``voxel_size`` (VS, m) picks keypoints; ``image_width`` (IW) and
+    ``support_length`` (SL, m) shape the spin images; ``dictionary_size`` (DS) is
+    the number of visual words; ``dictionary_seed`` seeds k-means;
+    ``dictionary_pool`` caps the spin images k-means sees.
+    """
+
+    voxel_size: float = 0.01
+    dictionary_size: int = 90
+    image_width: int = 4
+    support_length: float = 0.05
+    dictionary_seed: int = 0
+    dictionary_pool: int = 20000
+
+    def validate(self) -> None:
+        require_positive("RepresentationConfig", voxel_size=self.voxel_size,
+                         support_length=self.support_length)
+        for name in ("dictionary_size", "image_width", "dictionary_pool"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise InvalidConfig(f"RepresentationConfig.{name} must be a positive integer, "
+                                    f"got {value!r}")
+
+    def spin_key(self) -> dict[str, Any]:
+        return {"voxel_size": float(self.voxel_size), "image_width": int(self.image_width),
+                "support_length": float(self.support_length)}
+
+
+def config_hash(*parts: Any) -> str:
+    """A short stable hash of JSON-able parts (configuration and file identities)."""
+    text = json.dumps(parts, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _file_identity(paths: Iterable[Path]) -> list[tuple[str, int, int]]:
+    out = []
+    for p in paths:
+        st = Path(p).stat()
+        out.append((str(Path(p).resolve()), st.st_size, st.st_mtime_ns))
+    return out
+
+
+def _perception():
+    try:
+        import perception
+    except ImportError as exc:  # pragma: no cover - perception ships with Graspling
+        raise DatasetError(f"the perception package cannot be imported: {exc}") from exc
+    missing = [name for name in ("read_cloud", "compute_spin_images", "VisualWordDictionary")
+               if not hasattr(perception, name)]
+    if missing:
+        raise DatasetError(f"perception lacks {missing}: cannot compute view histograms from "
+                           "clouds in this build; pass precomputed features (.npz) instead")
+    return perception
+
+
+def _spin_config(perception, config: RepresentationConfig):
+    """perception's spin-image configuration for (VS, IW, SL), if it has a config class."""
+    cls = getattr(perception, "SpinImageConfig", None)
+    if cls is None:
+        return None
+    fields = {f.name for f in dataclasses.fields(cls)}
+    values = {}
+    for ours, candidates in (("voxel_size", ("voxel_size", "keypoint_voxel_size")),
+                             ("image_width", ("image_width", "width")),
+                             ("support_length", ("support_length", "support"))):
+        for name in candidates:
+            if name in fields:
+                values[name] = getattr(config, ours)
+                break
+    return cls(**values)
+
+
+def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
+                        cache_dir: str | Path | None = None, jobs: int = 1,
+                        progress: bool = False) -> list[np.ndarray]:
+    """Spin images of every view of ``dataset`` for (VS, IW, SL), cached per setting.
+
+    One ``(n_keypoints, (IW+1)(2IW+1))`` array per view, computed by
+    :func:`perception.compute_spin_images` (keypoints by voxel grid, spin images on
+    the whole object cloud) and read back from ``cache_dir`` on later calls.
+    """
+    paths = [record.path for record in dataset.records]
+    key = config_hash("spin-images-v1", config.spin_key(), _file_identity(paths))
+    cache = Path(cache_dir) / f"spin-{key}.npz" if cache_dir is not None else None
+    if cache is not None and cache.exists():
+        with np.load(cache, allow_pickle=False) as data:
+            flat, offsets = data["images"], data["offsets"]
+        log.info("spin images from cache %s", cache)
+        return [flat[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)]
+    perception = _perception()
+    spin_config = _spin_config(perception, config)
+
+    def one(record) -> np.ndarray:
+        cloud = dataset.read_view(record)
+        if spin_config is not None:
+            images = perception.compute_spin_images(cloud, spin_config)
+        else:
+            images = perception.compute_spin_images(
+                cloud, voxel_size=config.voxel_size, image_width=config.image_width,
+                support_length=config.support_length)
+        images = getattr(images, "descriptors", images)
+        return np.asarray(images, dtype=np.float64).reshape(len(images), -1)
+
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    results = Parallel(n_jobs=jobs, return_as="generator")(delayed(one)(r) for r in dataset.records)
+    images = list(tqdm(results, total=len(paths), desc="spin images", disable=not progress))
+    width = (config.image_width + 1) * (2 * config.image_width + 1)
+    images = [im if len(im) else np.zeros((0, width)) for im in images]
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
+        tmp = cache.with_name(cache.name + ".tmp.npz")
+        np.savez(tmp, images=np.concatenate(images, axis=0), offsets=offsets)
+        os.replace(tmp, cache)
+    return images
+
+
+def fit_dictionary(spin_images: Sequence[np.ndarray], config: RepresentationConfig):
+    """perception's :class:`VisualWordDictionary` fitted by k-means on a pool of spin images."""
+    perception = _perception()
+    pool = np.concatenate([im for im in spin_images if len(im)], axis=0)
+    if len(pool) > config.dictionary_pool:
+        rng = np.random.default_rng(config.dictionary_seed)
+        pool = pool[rng.choice(len(pool), config.dictionary_pool, replace=False)]
+    dictionary = _make_dictionary(perception, config)
+    return dictionary.fit(pool)
+
+
+def _make_dictionary(perception, config: RepresentationConfig):
+    cls = perception.VisualWordDictionary
+    import inspect
+
+    params = inspect.signature(cls).parameters
+    kwargs = {}
+    for name in ("n_words", "size", "dictionary_size", "n_clusters"):
+        if name in params:
+            kwargs[name] = config.dictionary_size
+            break
+    for name in ("seed", "random_state"):
+        if name in params:
+            kwargs[name] = config.dictionary_seed
+            break
+    return cls(**kwargs)
+
+
+def histograms_of(dictionary, spin_images: Sequence[np.ndarray], n_words: int) -> np.ndarray:
+    """Bag-of-words histogram of every view (nearest visual word of each spin image)."""
+    out = np.zeros((len(spin_images), n_words))
+    for i, images in enumerate(spin_images):
+        if len(images):
+            out[i] = np.asarray(dictionary.histogram(images), dtype=np.float64)
+    return out
+
+
+def compute_features(dataset: "ViewDataset", config: RepresentationConfig | None = None,
+                     cache_dir: str | Path | None = None, jobs: int = 1,
+                     progress: bool = False) -> ViewFeatures:
+    """Histograms of every view of ``dataset``, computed once per configuration and cached.
+
+    The dictionary is fitted (k-means, ``dictionary_seed``) on a pool of spin images
+    of the dataset's own views: the paper builds it from a separate exploration of
+    scenes (Sect. 4); with one labelled set at hand the pool comes from that set,
+    labels unused.
+    """
+    config = config or RepresentationConfig()
+    paths = [record.path for record in dataset.records]
+    key = config_hash("features-v1", config.to_dict(), _file_identity(paths))
+    cache = Path(cache_dir) / f"features-{key}.npz" if cache_dir is not None else None
+    if cache is not None and cache.exists():
+        log.info("view features from cache %s", cache)
+        return ViewFeatures.load(cache)
+    spin = compute_spin_images(dataset, config, cache_dir, jobs=jobs, progress=progress)
+    empty = [dataset.records[i].path for i, im in enumerate(spin) if len(im) == 0]
+    if len(empty) == len(spin):
+        raise DatasetError("no view gave any spin image: the clouds are empty or too sparse")
+    if empty:
+        log.warning("%d view(s) gave no spin image and get an empty histogram, e.g. %s",
+                    len(empty), empty[0])
+    dictionary = fit_dictionary(spin, config)
+    features = ViewFeatures(histograms_of(dictionary, spin, config.dictionary_size),
+                            dataset.categories(), dataset.instances(),
+                            np.asarray([str(p) for p in paths]))
+    if cache is not None:
+        features.save(cache)
+    return features
