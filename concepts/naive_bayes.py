@@ -262,6 +262,19 @@ class IncrementalNaiveBayes(ClassifierMixin, BaseEstimator):
             "n_views_seen": int(self.n_views_seen_),
         }
 
+    def save(self, memory, name: str = "naive_bayes") -> None:
+        """Store the model in a :class:`memory.PerceptualMemory` (one synced batch)."""
+        memory.save_model(name, self.get_state(), schema=_STATE_VERSION)
+
+    @classmethod
+    def load(cls, memory, name: str = "naive_bayes") -> "IncrementalNaiveBayes":
+        """The learner saved under ``name`` in a :class:`memory.PerceptualMemory`.
+
+        Raises ``MissingRecord`` when nothing was saved under ``name`` and
+        ``SchemaMismatch`` when a newer Graspling saved it.
+        """
+        return cls.from_state(memory.load_model(name, schema=_STATE_VERSION))
+
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> "IncrementalNaiveBayes":
         """Rebuild a learner from :meth:`get_state`'s mapping (inverse of it)."""

@@ -177,3 +177,28 @@ def test_any_chunking_of_partial_fit_equals_one_fit(chunks, seed):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         np.testing.assert_allclose(nb.predict_proba(X), ref.predict_proba(X), atol=1e-12)
+
+
+def test_save_and_load_through_the_perceptual_memory_predicts_identically(tmp_path):
+    from memory import MemoryStore
+
+    X, y = prototype_views(seed=7)
+    nb = IncrementalNaiveBayes(unknown_threshold=0.8).fit(X[:90], y[:90])
+    with MemoryStore(tmp_path / "store") as store:
+        nb.save(store.perceptual, "naive_bayes")
+    # a new store handle stands for a restarted process
+    with MemoryStore(tmp_path / "store") as store:
+        restored = IncrementalNaiveBayes.load(store.perceptual, "naive_bayes")
+    assert restored.get_params() == nb.get_params()
+    np.testing.assert_array_equal(restored.word_counts_, nb.word_counts_)
+    np.testing.assert_array_equal(restored.predict(X[90:]), nb.predict(X[90:]))
+    np.testing.assert_array_equal(restored.predict_proba(X[90:]), nb.predict_proba(X[90:]))
+    assert (restored.predict(X[90:]) == "Unknown").sum() == (nb.predict(X[90:]) == "Unknown").sum()
+
+
+def test_loading_a_learner_never_saved_is_a_named_error(tmp_path):
+    from memory import MemoryStore
+    from graspling.errors import MissingRecord
+
+    with MemoryStore(tmp_path / "store") as store, pytest.raises(MissingRecord):
+        IncrementalNaiveBayes.load(store.perceptual, "nothing_here")
