@@ -102,6 +102,8 @@ def _default(value: Any) -> Any:
         return {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
     if isinstance(value, (set, frozenset)):
         return sorted(value)
+    if isinstance(value, int):
+        raise InvalidInput(f"cannot store the integer {value}: it does not fit in 64 bits")
     raise InvalidInput(f"cannot store a value of type {type(value).__name__} in a record "
                        "(real numbers, strings, bytes, lists, mappings and numpy arrays "
                        "only; complex numbers as arrays)")
