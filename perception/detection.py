@@ -191,3 +191,15 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     log.info("detect_objects: table %d inliers, %d candidates (%d kept)", plane.inlier_count,
              len(candidates), sum(c.kept for c in candidates))
     return TableScene(plane, table_cloud, hull.vertices, tuple(candidates), cloud=full)
+
+
+def scene_labels(scene: TableScene, n_points: int) -> np.ndarray:
+    """Per input point: ``0`` nothing, ``1`` table, ``2 + i`` the ``i``-th candidate of
+    ``scene.candidates``. ``n_points`` is the size of the cloud given to
+    :func:`detect_objects` (``H * W`` for an organised one); points are found through
+    the image indices the clouds carry."""
+    labels = np.zeros(int(n_points), dtype=np.int64)
+    labels[scene.table_cloud.grid_indices()] = 1
+    for i, candidate in enumerate(scene.candidates):
+        labels[candidate.cloud.grid_indices()] = 2 + i
+    return labels

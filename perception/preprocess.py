@@ -29,13 +29,16 @@ log = logging.getLogger(__name__)
 class PreprocessConfig(StageConfig):
     """Filters applied before the table is searched.
 
-    ``min_range``/``max_range`` bound the distance from the sensor origin (metres);
-    ``voxel_size`` is the edge of the downsampling grid (``0`` turns it off; PCL's
-    tabletop pipelines use 1 cm); ``max_points`` refuses clouds larger than that.
+    ``min_range``/``max_range`` bound the distance from the sensor origin (metres;
+    1.5 m is the pass-through limit of PCL's tabletop tutorials, beyond which a
+    Kinect's depth is too coarse for objects and walls start competing with the
+    table); ``voxel_size`` is the edge of the downsampling grid (``0`` turns it
+    off; PCL's tabletop pipelines use 1 cm); ``max_points`` refuses clouds larger
+    than that.
     """
 
     min_range: float = 0.0
-    max_range: float = 3.0
+    max_range: float = 1.5
     voxel_size: float = 0.01
     max_points: int = 10_000_000
 

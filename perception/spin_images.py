@@ -1,0 +1,260 @@
+"""Object representation (Sect. 5 of the Naive Bayes paper): keypoints on a voxel
+grid, surface normals, and a spin image of the object's surface around every
+keypoint, laid out and voted exactly as PCL's ``SpinImageEstimation``.
+
+A spin image of keypoint ``p`` with normal ``n`` is a 2D histogram over the
+surface points ``q`` within the support: ``alpha = |(q - p) x n|`` (distance from
+the normal line, ``IW + 1`` rows) and ``beta = (q - p) . n`` (signed height along
+it, ``2 IW + 1`` columns), bins of ``SL / IW / sqrt(2)``, each point spread over
+four bins by bilinear interpolation, the image divided by its sum. PCL takes the
+"support length" as the radius of the neighbour search (``setRadiusSearch``), and
+so do we; the defaults are the paper's best (Table 1): VS = 0.01 m, IW = 4,
+SL = 0.05 m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from graspling.config import StageConfig, require_non_negative, require_positive
+from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
+from perception import _kernels
+from perception.preprocess import voxel_grid, voxel_groups
+from perception.types import PointCloud
+
+
+@dataclasses.dataclass(frozen=True)
+class DescriptorConfig(StageConfig):
+    """Keypoints, normals and spin images.
+
+    ``voxel_size`` (VS): keypoint grid. ``image_width`` (IW) and ``support_length``
+    (SL): the spin image. ``support_angle_cos``: surface points whose normal makes a
+    larger angle with the keypoint's are skipped (PCL's default 0 keeps all).
+    ``normal_radius``/``normal_max_nn``: Open3D's hybrid neighbourhood for normals,
+    which are oriented towards ``viewpoint`` (the sensor). ``surface_voxel_size``:
+    the object's cloud is first thinned to this grid for normals and spin images
+    (``0`` keeps every point), the paper's "downsampling filter ... to balance
+    computational efficiency and robustness".
+    """
+
+    voxel_size: float = 0.01
+    image_width: int = 4
+    support_length: float = 0.05
+    support_angle_cos: float = 0.0
+    normal_radius: float = 0.02
+    normal_max_nn: int = 30
+    surface_voxel_size: float = 0.005
+    viewpoint: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def validate(self) -> None:
+        require_positive("DescriptorConfig", voxel_size=self.voxel_size,
+                         support_length=self.support_length, normal_radius=self.normal_radius)
+        require_non_negative("DescriptorConfig", surface_voxel_size=self.surface_voxel_size)
+        if not isinstance(self.image_width, int) or self.image_width < 1:
+            raise InvalidConfig(f"DescriptorConfig.image_width must be a positive int, "
+                                f"got {self.image_width!r}")
+        if not isinstance(self.normal_max_nn, int) or self.normal_max_nn < 3:
+            raise InvalidConfig(f"DescriptorConfig.normal_max_nn must be an int >= 3, "
+                                f"got {self.normal_max_nn!r}")
+        if not 0.0 <= self.support_angle_cos <= 1.0:
+            raise InvalidConfig(f"DescriptorConfig.support_angle_cos must lie in [0, 1], "
+                                f"got {self.support_angle_cos!r}")
+        if len(tuple(self.viewpoint)) != 3:
+            raise InvalidConfig("DescriptorConfig.viewpoint must have 3 coordinates")
+
+    @property
+    def n_bins(self) -> int:
+        """Length of one spin image: ``(IW + 1) * (2 IW + 1)``."""
+        return (self.image_width + 1) * (2 * self.image_width + 1)
+
+
+class SpinImages(NamedTuple):
+    """Keypoint positions ``(M, 3)`` and their spin images ``(M, (IW+1)(2IW+1))``."""
+
+    keypoints: np.ndarray
+    spin_images: np.ndarray
+
+
+def voxel_keypoints(points: np.ndarray, voxel_size: float = 0.01) -> np.ndarray:
+    """Indices of the keypoints: in every occupied voxel, the real point nearest the
+    voxel's centroid (PCL's ``VoxelGrid`` output snapped back to the cloud, as in
+    the paper). Sorted by voxel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pts = np.array([[0.001, 0, 0], [0.004, 0, 0], [0.009, 0, 0], [0.025, 0, 0]])
+    >>> voxel_keypoints(pts, 0.01).tolist()
+    [1, 3]
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.int64)
+    order, starts, voxel_of = voxel_groups(points, voxel_size)
+    counts = np.diff(starts).astype(np.float64)
+    centroid = np.stack([np.bincount(voxel_of, points[:, i], len(counts)) for i in range(3)],
+                        axis=1) / counts[:, None]
+    dist = np.einsum("ij,ij->i", points - centroid[voxel_of], points - centroid[voxel_of])
+    ranked = np.lexsort((np.arange(len(points)), dist, voxel_of))
+    return ranked[starts[:-1]]
+
+
+def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None) -> np.ndarray:
+    """Unit normals by Open3D (PCA of a hybrid radius/k-NN neighbourhood), oriented
+    towards ``config.viewpoint``. A point without enough neighbours gets the unit
+    vector towards the viewpoint."""
+    import open3d as o3d
+
+    config = config or DescriptorConfig()
+    points = np.asarray(points, dtype=np.float64)
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    legacy.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
+        radius=config.normal_radius, max_nn=config.normal_max_nn))
+    legacy.orient_normals_towards_camera_location(np.asarray(config.viewpoint, dtype=np.float64))
+    normals = np.asarray(legacy.normals, dtype=np.float64)
+    length = np.linalg.norm(normals, axis=1)
+    bad = ~np.isfinite(length) | (length < 0.5)
+    if bad.any():
+        towards = np.asarray(config.viewpoint, dtype=np.float64) - points[bad]
+        towards_len = np.linalg.norm(towards, axis=1, keepdims=True)
+        towards = np.where(towards_len > 0, towards / np.maximum(towards_len, 1e-300),
+                           np.array([0.0, 0.0, 1.0]))
+        normals[bad] = towards
+    return normals
+
+
+def _check_spin_inputs(keypoints, keypoint_normals, surface, surface_normals):
+    arrays = []
+    for name, value in (("keypoints", keypoints), ("keypoint_normals", keypoint_normals),
+                        ("surface", surface), ("surface_normals", surface_normals)):
+        array = np.ascontiguousarray(value, dtype=np.float64)
+        if array.ndim != 2 or array.shape[1] != 3:
+            raise InvalidInput(f"{name} must have shape (N, 3), got {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise InvalidInput(f"{name} must be finite")
+        arrays.append(array)
+    if len(arrays[0]) != len(arrays[1]) or len(arrays[2]) != len(arrays[3]):
+        raise InvalidInput("points and normals must have the same length")
+    return arrays
+
+
+def spin_images_reference(keypoints, keypoint_normals, surface, surface_normals,
+                          image_width: int = 4, support_length: float = 0.05,
+                          support_angle_cos: float = 0.0) -> np.ndarray:
+    """Plain NumPy spin images, line by line PCL's ``computeSiForPoint`` (the
+    reference the numba kernel :func:`perception._kernels.spin_images` is tested
+    against)."""
+    keypoints, keypoint_normals, surface, surface_normals = _check_spin_inputs(
+        keypoints, keypoint_normals, surface, surface_normals)
+    iw = int(image_width)
+    rows, cols = iw + 1, 2 * iw + 1
+    bin_size = support_length / iw / math.sqrt(2.0)
+    eps = np.finfo(np.float64).eps
+    out = np.zeros((len(keypoints), rows * cols))
+    for k, (origin, axis) in enumerate(zip(keypoints, keypoint_normals)):
+        direction = surface - origin
+        sq = np.einsum("ij,ij->i", direction, direction)
+        neighbours = np.flatnonzero(sq < support_length ** 2)
+        image = np.zeros((rows, cols))
+        for i in neighbours:
+            if support_angle_cos > 0.0:
+                cos_n = float(np.clip(axis @ surface_normals[i], -1.0, 1.0))
+                if abs(cos_n) < support_angle_cos:
+                    continue
+            norm = math.sqrt(sq[i])
+            if norm < 10 * eps:
+                continue
+            cos_dir = float(np.clip(direction[i] @ axis / norm, -1.0, 1.0))
+            beta = norm * cos_dir
+            alpha = norm * math.sqrt(1.0 - cos_dir * cos_dir)
+            if abs(beta) >= bin_size * iw or alpha >= bin_size * iw:
+                continue
+            beta_bin = math.floor(beta / bin_size) + iw
+            alpha_bin = math.floor(alpha / bin_size)
+            if alpha_bin == iw:
+                alpha_bin -= 1
+                alpha = bin_size * (alpha_bin + 1) - eps
+            if beta_bin == 2 * iw:
+                beta_bin -= 1
+                beta = bin_size * (beta_bin - iw + 1) - eps
+            a = alpha / bin_size - alpha_bin
+            b = beta / bin_size - beta_bin + iw
+            image[alpha_bin, beta_bin] += (1 - a) * (1 - b)
+            image[alpha_bin + 1, beta_bin] += a * (1 - b)
+            image[alpha_bin, beta_bin + 1] += (1 - a) * b
+            image[alpha_bin + 1, beta_bin + 1] += a * b
+        if len(neighbours) > 1 and image.sum() > 0:
+            image /= image.sum()
+        out[k] = image.reshape(-1)
+    return out
+
+
+def spin_images(keypoints, keypoint_normals, surface, surface_normals,
+                image_width: int = 4, support_length: float = 0.05,
+                support_angle_cos: float = 0.0) -> np.ndarray:
+    """Spin images of ``keypoints`` over ``surface`` (numba kernel; see
+    :func:`spin_images_reference` for the definition). Returns ``(M, (IW+1)(2IW+1))``."""
+    keypoints, keypoint_normals, surface, surface_normals = _check_spin_inputs(
+        keypoints, keypoint_normals, surface, surface_normals)
+    images, _ = _kernels.spin_images(keypoints, keypoint_normals, surface, surface_normals,
+                                     int(image_width), float(support_length),
+                                     float(support_angle_cos))
+    return images
+
+
+def object_surface(cloud: PointCloud, config: DescriptorConfig) -> PointCloud:
+    """The object's cloud thinned to ``config.surface_voxel_size`` (finite points only)."""
+    finite = np.isfinite(cloud.points).all(axis=1)
+    if not finite.all():
+        cloud = cloud.select(np.flatnonzero(finite))
+    if config.surface_voxel_size > 0 and len(cloud):
+        cloud = voxel_grid(cloud, config.surface_voxel_size).cloud
+    return cloud
+
+
+def compute_spin_images(cloud: PointCloud | np.ndarray,
+                        config: DescriptorConfig | None = None) -> SpinImages:
+    """Keypoints and spin images of one object's cloud.
+
+    Parameters
+    ----------
+    cloud : PointCloud or (N, 3) array
+        The object's points (NaN rows are dropped).
+    config : DescriptorConfig, optional
+
+    Returns
+    -------
+    SpinImages
+        ``keypoints (M, 3)``: the voxel-nearest real points (VS grid);
+        ``spin_images (M, (IW+1)(2IW+1))``: each normalised to sum 1.
+
+    Raises
+    ------
+    EmptyCloud
+        No finite point.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> plane = np.c_[rng.uniform(-0.05, 0.05, (400, 2)), np.full(400, 1.0)]
+    >>> kp, si = compute_spin_images(plane)
+    >>> si.shape[1], bool(np.allclose(si.sum(axis=1), 1.0))
+    (45, True)
+    """
+    config = config or DescriptorConfig()
+    cloud = PointCloud.from_any(cloud)
+    surface = object_surface(cloud, config)
+    surface.require_points("object cloud")
+    normals = estimate_normals(surface.points, config)
+    key_idx = voxel_keypoints(surface.points, config.voxel_size)
+    images, _ = _kernels.spin_images(surface.points[key_idx], normals[key_idx], surface.points,
+                                     normals, config.image_width, config.support_length,
+                                     config.support_angle_cos)
+    return SpinImages(surface.points[key_idx], images)
