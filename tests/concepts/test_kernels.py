@@ -1,0 +1,118 @@
+"""The compiled Gibbs kernels against their plain-Python references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from concepts import _kernels
+
+
+def _problem(seed: int, n_tokens: int = 150, n_docs: int = 4, n_words: int = 11, k: int = 3):
+    rng = np.random.default_rng(seed)
+    word = rng.integers(n_words, size=n_tokens).astype(np.int64)
+    mod = (word >= 6).astype(np.int64)              # two modalities: 6 and 5 features
+    doc = np.sort(rng.integers(n_docs, size=n_tokens)).astype(np.int64)
+    z = rng.integers(k, size=n_tokens).astype(np.int64)
+    alpha = np.array([0.5, 1.0, 2.0])[:k]
+    pi = np.array([0.2, 0.7])
+    w_pi = pi * np.array([6.0, 5.0])
+    return rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gibbs_sweeps_match_reference_assignment_for_assignment(seed):
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(seed)
+    counts = _kernels.count_assignments(word, mod, doc, z, n_docs, n_words, 2, 3)
+    counts_ref = [c.copy() for c in counts]
+    u = rng.random((4, word.shape[0]))
+    z_fast, z_ref = z.copy(), z.copy()
+    _kernels.gibbs_sweeps(word, mod, doc, z_fast, u, *counts, alpha, pi, w_pi)
+    _kernels.gibbs_sweeps_reference(word, mod, doc, z_ref, u, *counts_ref, alpha, pi, w_pi)
+    assert np.array_equal(z_fast, z_ref)
+    assert (z_fast != z).sum() > 10        # the sweeps did move tokens
+    for fast, ref in zip(counts, counts_ref):
+        assert np.array_equal(fast, ref)
+
+
+def test_gibbs_sweeps_keep_counts_consistent_with_assignments():
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(5, n_tokens=400)
+    n_dk, n_wk, n_mk = _kernels.count_assignments(word, mod, doc, z, n_docs, n_words, 2, 3)
+    _kernels.gibbs_sweeps(word, mod, doc, z, rng.random((3, 400)), n_dk, n_wk, n_mk, alpha, pi, w_pi)
+    expected = _kernels.count_assignments(word, mod, doc, z, n_docs, n_words, 2, 3)
+    for got, want in zip((n_dk, n_wk, n_mk), expected):
+        assert np.array_equal(got, want)
+
+
+def test_gibbs_sweep_follows_the_conditional_of_eq_2():
+    # one token, the rest fixed: the empirical choice frequency approaches Eq. 2
+    alpha = np.array([1.0, 1.0])
+    pi = np.array([0.5])
+    w_pi = pi * 2
+    word = np.array([0, 0, 1], dtype=np.int64)
+    mod = np.zeros(3, dtype=np.int64)
+    doc = np.zeros(3, dtype=np.int64)
+    base = np.array([0, 1, 1], dtype=np.int64)
+    # with token 0 removed: n_dk = [0, 2]; n_wk[0] = [0, 1]; n_mk = [0, 2]
+    p = np.array([(0 + 1) * (0 + .5) / (0 + 1), (2 + 1) * (1 + .5) / (2 + 1)])
+    p /= p.sum()
+    u = np.random.default_rng(0).random(4000)
+    hits = 0
+    for value in u:
+        z = base.copy()
+        counts = _kernels.count_assignments(word, mod, doc, z, 1, 2, 1, 2)
+        _kernels.gibbs_sweeps(word[:1], mod[:1], doc[:1], z[:1], np.array([[value]]),
+                              *counts, alpha, pi, w_pi)
+        hits += z[0] == 0
+    assert abs(hits / 4000 - p[0]) < 0.02
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_infer_theta_matches_reference(seed):
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(seed)
+    _, n_wk, n_mk = _kernels.count_assignments(word, mod, doc, z, n_docs, n_words, 2, 3)
+    test = _problem(seed + 100, n_tokens=60, n_docs=3)
+    t_word, t_mod, t_doc = test[1], test[2], test[3]
+    ptr = np.searchsorted(t_doc, np.arange(4)).astype(np.int64)
+    z0 = test[4]
+    u = rng.random((6, t_word.shape[0]))
+    theta_fast, theta_ref = np.empty((3, 3)), np.empty((3, 3))
+    z_fast, z_ref = z0.copy(), z0.copy()
+    _kernels.infer_theta(t_word, t_mod, ptr, z_fast, u, n_wk, n_mk, alpha, pi, w_pi, 2, theta_fast)
+    _kernels.infer_theta_reference(t_word, t_mod, ptr, z_ref, u, n_wk, n_mk, alpha, pi, w_pi, 2, theta_ref)
+    assert np.array_equal(z_fast, z_ref)
+    np.testing.assert_allclose(theta_fast, theta_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(theta_fast.sum(axis=1), 1.0)
+
+
+def test_infer_theta_objects_do_not_influence_each_other():
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(7)
+    _, n_wk, n_mk = _kernels.count_assignments(word, mod, doc, z, n_docs, n_words, 2, 3)
+    t_word = np.array([0, 1, 2, 7, 8, 3, 3, 9], dtype=np.int64)
+    t_mod = (t_word >= 6).astype(np.int64)
+    z0 = np.array([0, 1, 2, 0, 1, 2, 0, 1], dtype=np.int64)
+    u = rng.random((5, 8))
+    both = np.empty((2, 3))
+    _kernels.infer_theta(t_word, t_mod, np.array([0, 5, 8]), z0.copy(), u, n_wk, n_mk,
+                         alpha, pi, w_pi, 1, both)
+    second = np.empty((1, 3))
+    _kernels.infer_theta(t_word[5:], t_mod[5:], np.array([0, 3]), z0[5:].copy(), u[:, 5:], n_wk, n_mk,
+                         alpha, pi, w_pi, 1, second)
+    np.testing.assert_allclose(both[1], second[0], rtol=0, atol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n_tokens=st.integers(1, 60), k=st.integers(1, 3))
+def test_kernel_and_reference_agree_on_random_problems(seed, n_tokens, k):
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(seed, n_tokens=n_tokens, k=k)
+    z = z % k
+    counts = _kernels.count_assignments(word, mod, doc, z, n_docs, n_words, 2, k)
+    counts_ref = [c.copy() for c in counts]
+    u = rng.random((2, n_tokens))
+    z_fast, z_ref = z.copy(), z.copy()
+    _kernels.gibbs_sweeps(word, mod, doc, z_fast, u, *counts, alpha, pi, w_pi)
+    _kernels.gibbs_sweeps_reference(word, mod, doc, z_ref, u, *counts_ref, alpha, pi, w_pi)
+    assert np.array_equal(z_fast, z_ref)
+    assert np.all(counts[0] >= 0) and counts[0].sum() == n_tokens
