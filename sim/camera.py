@@ -1,0 +1,383 @@
+"""A Kinect-like RGB-D camera rendered by pybullet.
+
+Frames
+------
+The camera's pose is ``T_world_camera`` (4 x 4), mapping camera coordinates to the
+world. The camera frame is the *optical* frame: x to the right of the image, y
+down the image, z forward along the optical axis (the ROS ``*_optical_frame``
+convention). Depth is the z coordinate in that frame (not the range along the ray),
+as a Kinect reports it. Pixel ``(row v, column u)`` looks along the ray through
+its centre, ``x = (u - cx) z / fx``, ``y = (v - cy) z / fy`` with
+``cx = W / 2 - 0.5`` and ``cy = H / 2 - 0.5`` (the principal point at the image
+centre, as pybullet's symmetric projection has it).
+
+Depth
+-----
+pybullet returns the OpenGL depth buffer ``d`` in [0, 1]; with the projection's
+near and far planes the metric depth is exactly ``z = f n / (f - (f - n) d)``.
+
+Noise (structured light)
+------------------------
+A Kinect measures disparity ``delta = f_x b / z`` against a projected pattern
+(baseline ``b`` = 7.5 cm) and reports it in 1/8 pixel steps. The model adds
+Gaussian disparity noise (so depth noise grows as ``z^2 sigma_d / (f_x b)``, the
+range-squared law of Khoshelham and Elberink 2012), quantises the disparity, and
+drops returns at grazing angles (the pattern is not seen on surfaces nearly
+parallel to the ray) and next to depth discontinuities (the pattern is broken on
+edges), plus everything out of the sensor's range. ``NoiseConfig(enabled=False)``
+turns all of it off except the range limits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from graspling.config import StageConfig, require_positive, require_probability, require_range
+from graspling.errors import CameraError, InvalidConfig
+from perception.types import PointCloud
+
+#: OpenGL camera axes (x right, y up, z backward) expressed in the optical frame.
+_OPTICAL_FROM_GL = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class CameraConfig(StageConfig):
+    """Image size and optics. Defaults: Kinect v1 (640 x 480, 57 x 43 deg field of view).
+
+    ``vertical_fov_deg`` sets the focal length (square pixels): 43 deg gives
+    ``f = 609`` px and a horizontal field of view of 55.4 deg.
+    """
+
+    width: int = 640
+    height: int = 480
+    vertical_fov_deg: float = 43.0
+    near: float = 0.1           # clipping planes of the rendering (metres)
+    far: float = 6.0
+    min_range: float = 0.4      # the sensor returns nothing nearer or farther (Kinect ~0.4-4.5 m)
+    max_range: float = 4.5
+
+    def validate(self) -> None:
+        if not (isinstance(self.width, int) and isinstance(self.height, int)) or self.width < 8 or self.height < 8:
+            raise InvalidConfig(f"CameraConfig: width/height must be integers >= 8, got {self.width}x{self.height}")
+        require_positive("CameraConfig", near=self.near, far=self.far, max_range=self.max_range)
+        if not 1.0 <= self.vertical_fov_deg <= 170.0:
+            raise InvalidConfig(f"CameraConfig.vertical_fov_deg must lie in [1, 170], got {self.vertical_fov_deg}")
+        require_range("CameraConfig", "near/far", self.near, self.far)
+        require_range("CameraConfig", "min_range/max_range", self.min_range, self.max_range)
+
+    @property
+    def focal_length(self) -> float:
+        return (self.height / 2.0) / math.tan(math.radians(self.vertical_fov_deg) / 2.0)
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        """``K`` (3 x 3) in pixel units, principal point at the image centre."""
+        f = self.focal_length
+        return np.array([[f, 0.0, self.width / 2.0 - 0.5],
+                         [0.0, f, self.height / 2.0 - 0.5],
+                         [0.0, 0.0, 1.0]])
+
+    @property
+    def horizontal_fov_deg(self) -> float:
+        return math.degrees(2.0 * math.atan((self.width / 2.0) / self.focal_length))
+
+
+@dataclass(frozen=True)
+class NoiseConfig(StageConfig):
+    """Structured-light depth noise; the defaults are a Kinect v1's.
+
+    ``disparity_sigma_px`` = 0.08 px gives about 1.8 mm depth noise at 1 m and
+    7 mm at 2 m; ``disparity_step_px`` = 1/8 is the Kinect's sub-pixel step
+    (2.7 mm depth steps at 1 m).
+    """
+
+    enabled: bool = True
+    baseline: float = 0.075
+    disparity_sigma_px: float = 0.08
+    disparity_step_px: float = 0.125
+    grazing_start_deg: float = 72.0   # returns start to go missing beyond this incidence angle
+    grazing_end_deg: float = 85.0     # ... and are all gone beyond this one
+    edge_jump: float = 0.02           # depth step (m, per metre of range) that marks an edge
+    edge_dropout: float = 0.5         # probability of losing a pixel on an edge
+    color_sigma: float = 2.0          # colour noise, in 8-bit levels
+
+    def validate(self) -> None:
+        require_positive("NoiseConfig", baseline=self.baseline, disparity_step_px=self.disparity_step_px,
+                         edge_jump=self.edge_jump)
+        if self.disparity_sigma_px < 0 or self.color_sigma < 0:
+            raise InvalidConfig("NoiseConfig: noise levels must be >= 0")
+        require_range("NoiseConfig", "grazing_start_deg/grazing_end_deg", self.grazing_start_deg,
+                      self.grazing_end_deg)
+        if not 0 <= self.grazing_start_deg <= 90:
+            raise InvalidConfig(f"NoiseConfig.grazing_start_deg must lie in [0, 90], got {self.grazing_start_deg}")
+        require_probability("NoiseConfig", edge_dropout=self.edge_dropout)
+
+
+@dataclass(frozen=True, eq=False)
+class RGBDFrame:
+    """One capture.
+
+    ``rgb`` (H, W, 3) uint8; ``depth`` (H, W) float64 metres along the optical
+    axis, NaN where the sensor returned nothing; ``segmentation`` (H, W) int32
+    pybullet body ids (-1 for background), the ground truth of which body each
+    pixel sees; ``cloud`` the organised point cloud in the camera (optical) frame,
+    with colours and the segmentation as labels; ``T_world_camera`` its pose.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    segmentation: np.ndarray
+    cloud: PointCloud
+    T_world_camera: np.ndarray
+    intrinsics: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.depth.shape
+
+    def mask(self, body_id: int) -> np.ndarray:
+        """Ground-truth pixel mask (H, W) of one body."""
+        return self.segmentation == body_id
+
+    def cloud_in_world(self) -> PointCloud:
+        """The same organised cloud with points in the world frame."""
+        return transform_cloud(self.cloud, self.T_world_camera)
+
+
+def transform_cloud(cloud: PointCloud, T: np.ndarray) -> PointCloud:
+    """Apply a 4 x 4 transform to a cloud's points (and normals); NaNs stay NaN."""
+    T = np.asarray(T, dtype=np.float64)
+    points = cloud.points @ T[:3, :3].T + T[:3, 3]
+    normals = None if cloud.normals is None else cloud.normals @ T[:3, :3].T
+    return dataclasses.replace(cloud, points=points, normals=normals)
+
+
+# -- geometry ---------------------------------------------------------------
+def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """``T_world_camera`` of an optical frame at ``eye`` whose z axis points at ``target``.
+
+    Examples
+    --------
+    >>> T = look_at([0, 0, 1], [0, 0, 0], up=[1, 0, 0])
+    >>> T[:3, 2].round(6).tolist()   # optical axis straight down
+    [0.0, 0.0, -1.0]
+    """
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    forward = target - eye
+    norm = np.linalg.norm(forward)
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise CameraError(f"look_at: eye {eye.tolist()} and target {target.tolist()} coincide")
+    z = forward / norm
+    x = np.cross(z, up)  # image x (right) = forward x up, so image y (down) is opposite up
+    if np.linalg.norm(x) < 1e-9:
+        raise CameraError("look_at: the up vector is parallel to the viewing direction")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, y, z])
+    T[:3, 3] = eye
+    return T
+
+
+def check_pose(T_world_camera: np.ndarray) -> np.ndarray:
+    T = np.asarray(T_world_camera, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise CameraError(f"T_world_camera must be a finite 4 x 4 matrix, got shape {T.shape}")
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise CameraError("T_world_camera's rotation is not a proper rotation matrix")
+    return T
+
+
+def view_matrix(T_world_camera: np.ndarray) -> list[float]:
+    """pybullet's view matrix (column-major 16 floats) for an optical-frame pose."""
+    T_world_gl = np.array(T_world_camera, dtype=np.float64)
+    T_world_gl[:3, :3] = T_world_gl[:3, :3] @ _OPTICAL_FROM_GL
+    return np.linalg.inv(T_world_gl).T.reshape(-1).tolist()
+
+
+def projection_matrix(config: CameraConfig) -> list[float]:
+    """OpenGL projection (column-major) matching :attr:`CameraConfig.intrinsics`."""
+    n, f = config.near, config.far
+    t = math.tan(math.radians(config.vertical_fov_deg) / 2.0)
+    aspect = config.width / config.height
+    P = np.array([[1.0 / (aspect * t), 0, 0, 0],
+                  [0, 1.0 / t, 0, 0],
+                  [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)],
+                  [0, 0, -1, 0]])
+    return P.T.reshape(-1).tolist()
+
+
+def depth_buffer_to_metres(buffer: np.ndarray, near: float, far: float) -> np.ndarray:
+    """Exact inversion of the OpenGL depth buffer: ``z = f n / (f - (f - n) d)``.
+
+    Examples
+    --------
+    >>> float(depth_buffer_to_metres(np.array([0.0]), 0.1, 10.0)[0])
+    0.1
+    """
+    d = np.asarray(buffer, dtype=np.float64)
+    return far * near / (far - (far - near) * d)
+
+
+def back_project(depth: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
+    """Organised ``(H*W, 3)`` points in the optical frame; NaN depth gives NaN points."""
+    depth = np.asarray(depth, dtype=np.float64)
+    h, w = depth.shape
+    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
+    u = (np.arange(w, dtype=np.float64) - cx) / fx
+    v = (np.arange(h, dtype=np.float64) - cy) / fy
+    points = np.empty((h, w, 3))
+    points[..., 0] = depth * u[None, :]
+    points[..., 1] = depth * v[:, None]
+    points[..., 2] = depth
+    return points.reshape(-1, 3)
+
+
+def project(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
+    """Pixel coordinates ``(N, 2)`` as (column u, row v) of optical-frame points."""
+    points = np.asarray(points, dtype=np.float64)
+    z = points[:, 2]
+    u = intrinsics[0, 0] * points[:, 0] / z + intrinsics[0, 2]
+    v = intrinsics[1, 1] * points[:, 1] / z + intrinsics[1, 2]
+    return np.column_stack([u, v])
+
+
+def surface_normals(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Per-pixel normals of an organised cloud from central differences (NaN at holes)."""
+    grid = points.reshape(*shape, 3)
+    du = np.full_like(grid, np.nan)
+    dv = np.full_like(grid, np.nan)
+    du[:, 1:-1] = grid[:, 2:] - grid[:, :-2]
+    dv[1:-1] = grid[2:] - grid[:-2]
+    n = np.cross(du, dv)
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = n / length
+    # Orient towards the camera (the optical-frame origin).
+    flip = np.einsum("...i,...i->...", n, grid) > 0
+    n[flip] *= -1
+    return n.reshape(-1, 3)
+
+
+def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: NoiseConfig,
+                           rng: np.random.Generator) -> np.ndarray:
+    """Apply the Kinect-like noise model to a clean depth image (NaN = no return).
+
+    1. Missing returns at grazing incidence: the probability of dropping a pixel
+       rises linearly from 0 at ``grazing_start_deg`` to 1 at ``grazing_end_deg``.
+    2. Missing returns on depth discontinuities: a pixel whose 4-neighbour depth
+       differs by more than ``edge_jump * z`` is dropped with ``edge_dropout``.
+    3. Disparity ``f b / z`` plus Gaussian noise, quantised to
+       ``disparity_step_px``, converted back to depth.
+    """
+    depth = np.array(depth, dtype=np.float64)
+    if not config.enabled:
+        return depth
+    h, w = depth.shape
+    valid = np.isfinite(depth)
+    points = back_project(depth, intrinsics)
+    normals = surface_normals(points, (h, w)).reshape(h, w, 3)
+    rays = points.reshape(h, w, 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_incidence = np.abs(np.einsum("...i,...i->...", normals, rays)) / np.linalg.norm(rays, axis=-1)
+    angle = np.degrees(np.arccos(np.clip(cos_incidence, 0.0, 1.0)))
+    span = max(config.grazing_end_deg - config.grazing_start_deg, 1e-9)
+    p_drop = np.clip((angle - config.grazing_start_deg) / span, 0.0, 1.0)
+    p_drop = np.where(np.isfinite(p_drop), p_drop, 0.0)
+    drop = rng.random((h, w)) < p_drop
+
+    padded = np.pad(np.where(valid, depth, np.inf), 1, mode="edge")
+    jump = np.zeros((h, w))
+    centre = padded[1:-1, 1:-1]
+    for dy, dx in ((0, 1), (2, 1), (1, 0), (1, 2)):
+        neighbour = padded[dy:dy + h, dx:dx + w]
+        with np.errstate(invalid="ignore"):
+            jump = np.fmax(jump, np.abs(neighbour - centre))
+    edge = valid & (jump > config.edge_jump * np.where(valid, depth, 1.0))
+    drop |= edge & (rng.random((h, w)) < config.edge_dropout)
+
+    fb = intrinsics[0, 0] * config.baseline
+    with np.errstate(invalid="ignore", divide="ignore"):
+        disparity = fb / depth
+    disparity = disparity + rng.normal(0.0, config.disparity_sigma_px, size=(h, w))
+    disparity = np.round(disparity / config.disparity_step_px) * config.disparity_step_px
+    with np.errstate(invalid="ignore", divide="ignore"):
+        noisy = fb / disparity
+    noisy[~valid | drop | ~(disparity > 0)] = np.nan
+    return noisy
+
+
+class Camera:
+    """An RGB-D camera at a pose, rendering one pybullet world.
+
+    Parameters
+    ----------
+    config : CameraConfig
+    noise : NoiseConfig
+    T_world_camera : (4, 4) array
+        Pose of the optical frame in the world.
+    """
+
+    def __init__(self, config: CameraConfig | None = None, noise: NoiseConfig | None = None,
+                 T_world_camera: np.ndarray | None = None) -> None:
+        self.config = config or CameraConfig()
+        self.noise = noise or NoiseConfig()
+        self._pose = check_pose(np.eye(4) if T_world_camera is None else T_world_camera)
+        self._projection = projection_matrix(self.config)
+
+    @property
+    def T_world_camera(self) -> np.ndarray:
+        return self._pose.copy()
+
+    @T_world_camera.setter
+    def T_world_camera(self, T: np.ndarray) -> None:
+        self._pose = check_pose(T)
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        return self.config.intrinsics
+
+    def render(self, client: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Raw render: rgb (H, W, 3) uint8, clean depth in metres (NaN beyond range), segmentation."""
+        import pybullet as p
+
+        cfg = self.config
+        try:
+            _, _, rgba, buffer, seg = p.getCameraImage(
+                cfg.width, cfg.height, viewMatrix=view_matrix(self._pose),
+                projectionMatrix=self._projection, renderer=p.ER_TINY_RENDERER,
+                shadow=1, lightDirection=[0.4, -0.3, 1.0], physicsClientId=client)
+        except p.error as exc:
+            raise CameraError(f"pybullet cannot render: {exc}") from exc
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(cfg.height, cfg.width, 4)
+        buffer = np.asarray(buffer, dtype=np.float64).reshape(cfg.height, cfg.width)
+        seg = np.asarray(seg, dtype=np.int32).reshape(cfg.height, cfg.width)
+        depth = depth_buffer_to_metres(buffer, cfg.near, cfg.far)
+        depth[(buffer >= 1.0) | (depth < cfg.min_range) | (depth > cfg.max_range)] = np.nan
+        return np.ascontiguousarray(rgba[..., :3]), depth, seg
+
+    def capture(self, client: int, rng: np.random.Generator | None = None,
+                noise: bool | None = None) -> RGBDFrame:
+        """Render, add sensor noise (unless ``noise`` is False), back-project."""
+        rgb, depth, seg = self.render(client)
+        use_noise = self.noise.enabled if noise is None else bool(noise)
+        if use_noise:
+            rng = rng if rng is not None else np.random.default_rng(0)
+            depth = structured_light_noise(depth, self.intrinsics, self.noise, rng)
+            if self.noise.color_sigma > 0:
+                jitter = rng.normal(0.0, self.noise.color_sigma, size=rgb.shape)
+                rgb = np.clip(rgb + jitter, 0, 255).astype(np.uint8)
+        points = back_project(depth, self.intrinsics)
+        colors = rgb.reshape(-1, 3).astype(np.float64) / 255.0
+        cloud = PointCloud(points, colors=colors, labels=seg.reshape(-1), grid_shape=depth.shape)
+        return RGBDFrame(rgb=rgb, depth=depth, segmentation=seg, cloud=cloud,
+                         T_world_camera=self.T_world_camera, intrinsics=self.intrinsics)
+
+    def to_dict(self) -> dict:
+        return {"config": self.config.to_dict(), "noise": self.noise.to_dict(),
+                "T_world_camera": self._pose.tolist(), "intrinsics": self.intrinsics.tolist()}

@@ -1,0 +1,488 @@
+"""The object library: one description of an object over three sources.
+
+An :class:`ObjectSpec` says what an object is (name, category, instance), what it
+looks like (visual mesh, colour), how it collides (collision mesh of convex
+pieces), how large it is (scale), and its physical properties (mass, friction,
+softness, the contents that rattle when it is shaken). Three sources give specs:
+
+1. :func:`builtin_library` - the parametric set of :mod:`sim.builtin_objects`,
+   generated in code (no files needed);
+2. :func:`pybullet_library` - the real objects shipped in ``pybullet_data``;
+3. :func:`folder_library` - a folder of meshes, either laid out like OCRTOC
+   (one folder per object with ``model.urdf`` and meshes, plus a
+   ``categories.csv`` naming each object's category and best mesh) or as a
+   plain ``category/instance/mesh.obj|stl|ply`` tree.
+
+:func:`load_library` picks the source from a string (``"builtin"``,
+``"pybullet"`` or a path). :func:`create_body` puts a spec into a pybullet world.
+
+Object frame: the mesh's coordinates after ``mesh_rpy`` and ``scale`` are applied,
+so that the object stands upright with z up.
+
+Examples
+--------
+>>> library = builtin_library()
+>>> len(library.categories) >= 10
+True
+>>> library["mug_1"].category
+'mug'
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import logging
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Iterable, Iterator, Sequence
+
+import numpy as np
+
+from graspling.errors import InvalidConfig, ObjectLoadError
+from sim import builtin_objects
+
+log = logging.getLogger(__name__)
+
+MESH_SUFFIXES = (".obj", ".stl", ".ply")
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """Everything needed to put one object into the world.
+
+    Parameters
+    ----------
+    name : str
+        Unique name of the object (the instance name, e.g. ``"mug_2"``).
+    category : str
+        Its category (``"mug"``).
+    visual_mesh : Path
+        Mesh drawn by the camera (OBJ, or STL; other formats are converted).
+    collision_mesh : Path or None
+        OBJ whose ``o`` groups are convex pieces; ``None`` uses the visual mesh's
+        convex hull.
+    scale : float or (3,) tuple
+        Scale from mesh units to metres; must be positive.
+    mass : float
+        kg (> 0).
+    friction : float
+        Lateral (Coulomb) friction coefficient.
+    softness : float
+        0 rigid .. 1 very soft; sets the contact stiffness and damping.
+    rattle : str or None
+        What is inside and rattles when shaken (``"rice"``, ``"liquid"``), for the
+        sound sense; ``None`` for nothing.
+    color : (4,) tuple or None
+        RGBA in [0, 1]; ``None`` keeps the mesh's own material and texture.
+    mesh_rpy : (3,) tuple
+        Roll, pitch, yaw (rad) turning the mesh upright (z up).
+    instance : str
+        Instance name within the category (Washington layout folder).
+    source : str
+        ``"builtin"``, ``"pybullet"`` or ``"folder"``.
+    """
+
+    name: str
+    category: str
+    visual_mesh: Path
+    collision_mesh: Path | None = None
+    scale: float | tuple[float, float, float] = 1.0
+    mass: float = 0.1
+    friction: float = 0.8
+    rolling_friction: float = 0.0005
+    spinning_friction: float = 0.001
+    restitution: float = 0.0
+    softness: float = 0.0
+    rattle: str | None = None
+    color: tuple[float, float, float, float] | None = None
+    mesh_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    instance: str = ""
+    source: str = "folder"
+    metadata: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise InvalidConfig("ObjectSpec.name must not be empty")
+        object.__setattr__(self, "visual_mesh", Path(self.visual_mesh))
+        if self.collision_mesh is not None:
+            object.__setattr__(self, "collision_mesh", Path(self.collision_mesh))
+        if not self.instance:
+            object.__setattr__(self, "instance", self.name)
+        scale = np.broadcast_to(np.asarray(self.scale, dtype=np.float64), (3,))
+        if not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+            raise InvalidConfig(f"object {self.name!r}: scale must be positive, got {self.scale!r}")
+        for label, value in (("mass", self.mass),):
+            if not math.isfinite(value) or value <= 0:
+                raise InvalidConfig(f"object {self.name!r}: {label} must be positive, got {value!r}")
+        for label, value in (("friction", self.friction), ("rolling_friction", self.rolling_friction),
+                             ("spinning_friction", self.spinning_friction),
+                             ("restitution", self.restitution)):
+            if not math.isfinite(value) or value < 0:
+                raise InvalidConfig(f"object {self.name!r}: {label} must be >= 0, got {value!r}")
+        if not 0.0 <= self.softness <= 1.0:
+            raise InvalidConfig(f"object {self.name!r}: softness must lie in [0, 1], got {self.softness!r}")
+        if self.color is not None:
+            color = tuple(float(c) for c in self.color)
+            if len(color) == 3:
+                color += (1.0,)
+            if len(color) != 4 or not all(0.0 <= c <= 1.0 for c in color):
+                raise InvalidConfig(f"object {self.name!r}: color must be RGB(A) in [0, 1], got {self.color!r}")
+            object.__setattr__(self, "color", color)
+
+    @property
+    def scale3(self) -> tuple[float, float, float]:
+        s = np.broadcast_to(np.asarray(self.scale, dtype=np.float64), (3,))
+        return (float(s[0]), float(s[1]), float(s[2]))
+
+    def contact_parameters(self) -> tuple[float, float] | None:
+        """``(contact_stiffness, contact_damping)`` for pybullet, ``None`` when rigid.
+
+        Stiffness falls from 1e5 N/m (hard plastic feel) at softness 0+ to 1e2 N/m
+        (a sponge ball) at softness 1, log-linearly; damping is set for a damping
+        ratio near 1 at the object's mass, so soft contacts do not bounce.
+        """
+        if self.softness <= 0.0:
+            return None
+        stiffness = 10.0 ** (5.0 - 3.0 * self.softness)
+        damping = 2.0 * math.sqrt(stiffness * self.mass)
+        return stiffness, damping
+
+    def fingerprint(self) -> str:
+        """Hash of what makes this object look and behave as it does (for caches)."""
+        h = hashlib.sha1()
+        for part in (self.name, self.category, str(self.scale3), str(self.mass), str(self.friction),
+                     str(self.softness), str(self.color), str(self.mesh_rpy)):
+            h.update(part.encode())
+        for path in (self.visual_mesh, self.collision_mesh):
+            if path is not None and path.exists():
+                stat = path.stat()
+                h.update(f"{path}:{stat.st_size}".encode())
+        return h.hexdigest()[:16]
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "category": self.category, "instance": self.instance,
+                "source": self.source, "visual_mesh": str(self.visual_mesh),
+                "collision_mesh": None if self.collision_mesh is None else str(self.collision_mesh),
+                "scale": list(self.scale3), "mass": self.mass, "friction": self.friction,
+                "softness": self.softness, "rattle": self.rattle,
+                "color": None if self.color is None else list(self.color),
+                "mesh_rpy": list(self.mesh_rpy)}
+
+
+class ObjectLibrary(Sequence[ObjectSpec]):
+    """An ordered, name-indexed collection of :class:`ObjectSpec`."""
+
+    def __init__(self, specs: Iterable[ObjectSpec], name: str = "library") -> None:
+        self.name = name
+        self._specs = list(specs)
+        self._by_name: dict[str, ObjectSpec] = {}
+        for spec in self._specs:
+            if spec.name in self._by_name:
+                raise InvalidConfig(f"{name}: two objects named {spec.name!r}")
+            self._by_name[spec.name] = spec
+
+    def __len__(self) -> int:
+        return len(self._specs)
+
+    def __iter__(self) -> Iterator[ObjectSpec]:
+        return iter(self._specs)
+
+    def __getitem__(self, key):  # type: ignore[override]
+        if isinstance(key, str):
+            try:
+                return self._by_name[key]
+            except KeyError:
+                raise ObjectLoadError(f"{self.name}: no object named {key!r}; "
+                                      f"known: {sorted(self._by_name)[:20]}") from None
+        return self._specs[key]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    @property
+    def categories(self) -> list[str]:
+        return sorted({s.category for s in self._specs})
+
+    def of_category(self, category: str) -> list[ObjectSpec]:
+        return [s for s in self._specs if s.category == category]
+
+    def select(self, categories: Iterable[str] | None = None,
+               names: Iterable[str] | None = None) -> "ObjectLibrary":
+        cats = None if categories is None else set(categories)
+        wanted = None if names is None else set(names)
+        return ObjectLibrary([s for s in self._specs
+                              if (cats is None or s.category in cats)
+                              and (wanted is None or s.name in wanted)], self.name)
+
+    def __repr__(self) -> str:
+        return f"ObjectLibrary({self.name!r}, {len(self)} objects, {len(self.categories)} categories)"
+
+
+# -- source 1: built-in -----------------------------------------------------
+def builtin_library(cache_dir: str | Path | None = None,
+                    categories: Iterable[str] | None = None) -> ObjectLibrary:
+    """The parametric set (10 categories x 3 instances), meshes cached as OBJ."""
+    cats = None if categories is None else list(categories)
+    specs = []
+    for shape in builtin_objects.builtin_shapes(cats):
+        visual, collision = builtin_objects.write_shape(shape, None if cache_dir is None else Path(cache_dir))
+        specs.append(ObjectSpec(
+            name=shape.instance, category=shape.category, instance=shape.instance,
+            visual_mesh=visual, collision_mesh=collision, mass=shape.mass, friction=shape.friction,
+            softness=shape.softness, rattle=shape.rattle, color=shape.color, source="builtin",
+            metadata={"parameters": shape.parameters}))
+    return ObjectLibrary(specs, "builtin")
+
+
+# -- source 2: pybullet_data -----------------------------------------------
+# (name, category, visual, collision, target size of the largest side in metres,
+#  mesh roll-pitch-yaw to stand it upright, mass, colour or None for its texture)
+_PYBULLET_OBJECTS = [
+    ("pb_mug", "mug", "objects/mug.obj", "objects/mug_col.obj", None, (0, 0, 0), 0.25, (0.9, 0.9, 0.85, 1)),
+    ("pb_duck", "duck", "duck.obj", "duck_vhacd.obj", 0.09, (math.pi / 2, 0, 0), 0.08, None),
+    ("pb_teddy", "teddy", "teddy2_VHACD_CHs.obj", "teddy2_VHACD_CHs.obj", 0.11, (math.pi / 2, 0, 0), 0.10,
+     (0.60, 0.40, 0.22, 1)),
+    ("pb_bunny", "bunny", "bunny.obj", None, 0.09, (math.pi / 2, 0, 0), 0.10, (0.85, 0.80, 0.70, 1)),
+    ("pb_lego", "lego", "lego/lego.obj", "lego/lego_vhacd.obj", 0.032, (0, 0, 0), 0.01, (0.85, 0.1, 0.1, 1)),
+    ("pb_jenga", "jenga", "jenga/jenga.obj", None, 0.075, (0, 0, 0), 0.02, None),
+    ("pb_domino", "domino", "domino/domino.obj", None, 0.05, (math.pi / 2, 0, 0), 0.02, None),
+    ("pb_soccerball", "ball", "soccerball.obj", None, 0.08, (0, 0, 0), 0.08, None),
+    ("pb_torus", "torus", "torus/torus_textured.obj", None, 0.09, (math.pi / 2, 0, 0), 0.05, None),
+    ("pb_tray", "tray", "tray/tray_textured4.obj", "tray/tray_textured4.obj", 0.25, (0, 0, 0), 0.3, None),
+]
+
+# jenga's mesh is a unit cube the URDF stretches to a block.
+_PYBULLET_SCALE = {"pb_jenga": (0.075, 0.025, 0.015)}
+
+
+def pybullet_library() -> ObjectLibrary:
+    """The objects inside ``pybullet_data``, scaled to real tabletop sizes."""
+    import pybullet_data
+
+    root = Path(pybullet_data.getDataPath())
+    specs = []
+    for name, category, visual, collision, size, rpy, mass, color in _PYBULLET_OBJECTS:
+        visual_path = root / visual
+        if name in _PYBULLET_SCALE:
+            scale: float | tuple = _PYBULLET_SCALE[name]
+        elif size is None:
+            scale = 1.0
+        else:
+            scale = size / float(mesh_extent(visual_path, name).max())
+        specs.append(ObjectSpec(name=name, category=category, instance=name, visual_mesh=visual_path,
+                                collision_mesh=None if collision is None else root / collision,
+                                scale=scale, mass=mass, color=color, mesh_rpy=rpy, source="pybullet",
+                                softness=0.6 if category == "teddy" else 0.0))
+    return ObjectLibrary(specs, "pybullet")
+
+
+# -- source 3: a folder ------------------------------------------------------
+def folder_library(path: str | Path, scale: float = 1.0) -> ObjectLibrary:
+    """Objects from a folder: OCRTOC layout (``categories.csv``) or ``category/instance/mesh``.
+
+    Raises
+    ------
+    ObjectLoadError
+        The folder does not exist, has neither a ``categories.csv`` nor the plain
+        layout, or names a mesh that is not there.
+    """
+    root = Path(path)
+    if not root.is_dir():
+        raise ObjectLoadError(f"object folder {root} does not exist")
+    if (root / "categories.csv").exists():
+        return _ocrtoc_library(root, scale)
+    specs = []
+    for category_dir in sorted(p for p in root.iterdir() if p.is_dir()):
+        for instance_dir in sorted(p for p in category_dir.iterdir() if p.is_dir()):
+            meshes = sorted(p for p in instance_dir.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+            if not meshes:
+                continue
+            preferred = [m for m in meshes if m.stem in ("mesh", "textured", "model")]
+            mesh = (preferred or meshes)[0]
+            collision = next((m for m in meshes if m.stem == "collision" and m.suffix == ".obj"), None)
+            specs.append(ObjectSpec(name=instance_dir.name, category=category_dir.name,
+                                    instance=instance_dir.name, visual_mesh=mesh, collision_mesh=collision,
+                                    scale=scale, source="folder"))
+    if not specs:
+        raise ObjectLoadError(
+            f"object folder {root} has no categories: expected a categories.csv (OCRTOC layout) "
+            f"or category/instance/mesh.obj|stl|ply folders")
+    return ObjectLibrary(specs, root.name)
+
+
+def _ocrtoc_library(root: Path, scale: float) -> ObjectLibrary:
+    with open(root / "categories.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows or "object" not in rows[0] or "category" not in rows[0]:
+        raise ObjectLoadError(f"{root / 'categories.csv'}: needs columns 'object' and 'category'")
+    specs = []
+    for row in rows:
+        name, category = row["object"].strip(), row["category"].strip()
+        folder = root / name
+        if not folder.is_dir():
+            raise ObjectLoadError(f"object {name!r}: folder {folder} named in categories.csv is missing")
+        best = (row.get("best_mesh") or "").strip() or "textured.obj"
+        visual = folder / best
+        if not visual.exists():
+            visual = folder / "collision.obj"
+        mass, friction = 0.1, 0.8
+        urdf = folder / "model.urdf"
+        if urdf.exists():
+            mass, friction = _urdf_mass_friction(urdf, name)
+        collision = folder / "collision.obj"
+        specs.append(ObjectSpec(name=name, category=category, instance=name, visual_mesh=visual,
+                                collision_mesh=collision if collision.exists() else None,
+                                scale=scale, mass=mass, friction=max(friction, 0.5), source="folder",
+                                metadata={"coarse_category": row.get("coarse_category", category)}))
+    return ObjectLibrary(specs, root.name)
+
+
+def _urdf_mass_friction(urdf: Path, name: str) -> tuple[float, float]:
+    try:
+        tree = ET.parse(urdf)
+    except ET.ParseError as exc:
+        raise ObjectLoadError(f"object {name!r}: cannot parse {urdf}: {exc}") from exc
+    mass_el = tree.find(".//inertial/mass")
+    friction_el = tree.find(".//contact/lateral_friction")
+    mass = float(mass_el.get("value", 0.1)) if mass_el is not None else 0.1
+    friction = float(friction_el.get("value", 0.8)) if friction_el is not None else 0.8
+    return (mass if mass > 0 else 0.1), friction
+
+
+def load_library(source: str | Path | ObjectLibrary, cache_dir: str | Path | None = None) -> ObjectLibrary:
+    """``"builtin"``, ``"pybullet"``, a folder path, or a library (returned as is)."""
+    if isinstance(source, ObjectLibrary):
+        return source
+    if str(source) == "builtin":
+        return builtin_library(cache_dir)
+    if str(source) == "pybullet":
+        return pybullet_library()
+    return folder_library(source)
+
+
+# -- meshes --------------------------------------------------------------------
+def read_mesh_vertices(path: Path, name: str) -> np.ndarray:
+    """The vertices of an OBJ/STL/PLY mesh, ``(V, 3)``; :class:`ObjectLoadError` if unreadable."""
+    path = Path(path)
+    if not path.exists():
+        raise ObjectLoadError(f"object {name!r}: mesh {path} does not exist")
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        rows = []
+        try:
+            with open(path, errors="replace") as handle:
+                for line in handle:
+                    if line.startswith("v "):
+                        rows.append(line.split()[1:4])
+            vertices = np.asarray(rows, dtype=np.float64)
+        except (ValueError, OSError) as exc:
+            raise ObjectLoadError(f"object {name!r}: cannot read mesh {path}: {exc}") from exc
+    elif suffix in (".stl", ".ply"):
+        import open3d as o3d
+
+        mesh = o3d.io.read_triangle_mesh(str(path))
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    else:
+        raise ObjectLoadError(f"object {name!r}: unsupported mesh format {path.suffix!r} ({path})")
+    if vertices.ndim != 2 or len(vertices) < 4 or not np.all(np.isfinite(vertices)):
+        raise ObjectLoadError(f"object {name!r}: mesh {path} has no usable vertices")
+    return vertices
+
+
+def mesh_extent(path: Path, name: str) -> np.ndarray:
+    v = read_mesh_vertices(path, name)
+    return v.max(axis=0) - v.min(axis=0)
+
+
+def _as_obj(path: Path, name: str, cache_dir: Path | None) -> Path:
+    """pybullet reads OBJ and STL; convert PLY (and anything else Open3D reads) to OBJ once."""
+    if path.suffix.lower() in (".obj", ".stl"):
+        return path
+    import open3d as o3d
+
+    digest = hashlib.sha1(f"{path.resolve()}:{path.stat().st_mtime_ns}".encode()).hexdigest()[:12]
+    target = Path(cache_dir or builtin_objects.default_cache_dir()) / "meshes" / "converted" / f"{digest}.obj"
+    if not target.exists():
+        mesh = o3d.io.read_triangle_mesh(str(path))
+        if len(mesh.triangles) == 0:
+            raise ObjectLoadError(f"object {name!r}: mesh {path} has no triangles")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        mesh.compute_vertex_normals()
+        if not o3d.io.write_triangle_mesh(str(target), mesh, write_triangle_uvs=False):
+            raise ObjectLoadError(f"object {name!r}: cannot convert {path} to OBJ")
+    return target
+
+
+def mesh_frame_offset(spec: ObjectSpec) -> list[float]:
+    """Shift putting the object frame's origin at the bottom centre of the upright mesh.
+
+    The mesh is turned by ``mesh_rpy`` and scaled; the offset moves the centre of its
+    bounding box in x, y and its lowest point to the origin, so that an object's pose
+    is the point it stands on, whatever the mesh file's own origin.
+    """
+    from scipy.spatial.transform import Rotation
+
+    vertices = read_mesh_vertices(spec.visual_mesh, spec.name) * np.asarray(spec.scale3)
+    upright = vertices @ Rotation.from_euler("xyz", spec.mesh_rpy).as_matrix().T
+    low, high = upright.min(axis=0), upright.max(axis=0)
+    return [float(-(low[0] + high[0]) / 2), float(-(low[1] + high[1]) / 2), float(-low[2])]
+
+
+def create_body(spec: ObjectSpec, client: int, position=(0.0, 0.0, 0.0),
+                orientation=(0.0, 0.0, 0.0, 1.0), cache_dir: Path | None = None) -> int:
+    """Create the object's rigid body in a pybullet world; returns its body id.
+
+    ``orientation`` is a quaternion in pybullet's (x, y, z, w) order.
+
+    Raises
+    ------
+    ObjectLoadError
+        A mesh is missing or pybullet cannot load it (the message names the object).
+    """
+    import pybullet as p
+
+    read_mesh_vertices(spec.visual_mesh, spec.name)  # clear error before pybullet's own
+    visual = _as_obj(spec.visual_mesh, spec.name, cache_dir)
+    collision = spec.collision_mesh
+    if collision is not None:
+        read_mesh_vertices(collision, spec.name)
+        collision = _as_obj(collision, spec.name, cache_dir)
+    else:
+        collision = visual
+    frame = p.getQuaternionFromEuler(spec.mesh_rpy)
+    scale = list(spec.scale3)
+    offset = mesh_frame_offset(spec)
+    visual_kwargs = dict(shapeType=p.GEOM_MESH, fileName=str(visual), meshScale=scale,
+                         visualFramePosition=offset, visualFrameOrientation=frame,
+                         physicsClientId=client)
+    if spec.color is not None:
+        visual_kwargs["rgbaColor"] = list(spec.color)
+    try:
+        visual_id = p.createVisualShape(**visual_kwargs)
+        collision_id = p.createCollisionShape(p.GEOM_MESH, fileName=str(collision), meshScale=scale,
+                                              collisionFramePosition=offset,
+                                              collisionFrameOrientation=frame, physicsClientId=client)
+    except p.error as exc:
+        raise ObjectLoadError(f"object {spec.name!r}: pybullet cannot load {spec.visual_mesh}: {exc}") from exc
+    if visual_id < 0 or collision_id < 0:
+        raise ObjectLoadError(f"object {spec.name!r}: pybullet cannot load mesh {spec.visual_mesh}")
+    body = p.createMultiBody(baseMass=spec.mass, baseCollisionShapeIndex=collision_id,
+                             baseVisualShapeIndex=visual_id, basePosition=list(position),
+                             baseOrientation=list(orientation), physicsClientId=client)
+    if body < 0:
+        raise ObjectLoadError(f"object {spec.name!r}: pybullet refused to create the body")
+    dynamics = dict(lateralFriction=spec.friction, rollingFriction=spec.rolling_friction,
+                    spinningFriction=spec.spinning_friction, restitution=spec.restitution)
+    contact = spec.contact_parameters()
+    if contact is not None:
+        dynamics.update(contactStiffness=contact[0], contactDamping=contact[1])
+    p.changeDynamics(body, -1, physicsClientId=client, **dynamics)
+    return body
+
+
+def with_scale(spec: ObjectSpec, factor: float) -> ObjectSpec:
+    """A copy of ``spec`` scaled by ``factor`` (validated like any spec)."""
+    return replace(spec, scale=tuple(s * factor for s in spec.scale3))
