@@ -79,9 +79,9 @@ class ViewDataset:
         """The view's cloud as a :class:`perception.types.PointCloud`."""
         if record.kind == "depthcrop":
             return read_depth_crop(record.path)
-        from evaluation.features import _perception
+        from evaluation.features import _perception_api
 
-        return _perception().read_cloud(record.path)
+        return _perception_api("read_cloud")(record.path)
 
 
 def _natural_key(text: str) -> list[Any]:

@@ -28,7 +28,7 @@ import numpy as np
 
 from concepts._validation import check_histograms, check_labels
 from graspling.config import StageConfig, require_positive
-from graspling.errors import DatasetError, InvalidConfig
+from graspling.errors import DatasetError, EmptyCloud, InvalidConfig
 
 if TYPE_CHECKING:  # pragma: no cover
     from evaluation.datasets import ViewDataset
@@ -195,34 +195,30 @@ def _file_identity(paths: Iterable[Path]) -> list[tuple[str, int, int]]:
     return out
 
 
-def _perception():
-    try:
-        import perception
-    except ImportError as exc:  # pragma: no cover - perception ships with Graspling
-        raise DatasetError(f"the perception package cannot be imported: {exc}") from exc
-    missing = [name for name in ("read_cloud", "compute_spin_images", "VisualWordDictionary")
-               if not hasattr(perception, name)]
-    if missing:
-        raise DatasetError(f"perception lacks {missing}: cannot compute view histograms from "
-                           "clouds in this build; pass precomputed features (.npz) instead")
-    return perception
+_PERCEPTION_MODULES = ("perception", "perception.spin_images", "perception.dictionary",
+                       "perception.bag_of_words", "perception.words", "perception.representation")
 
 
-def _spin_config(perception, config: RepresentationConfig):
-    """perception's spin-image configuration for (VS, IW, SL), if it has a config class."""
-    cls = getattr(perception, "SpinImageConfig", None)
-    if cls is None:
-        return None
-    fields = {f.name for f in dataclasses.fields(cls)}
-    values = {}
-    for ours, candidates in (("voxel_size", ("voxel_size", "keypoint_voxel_size")),
-                             ("image_width", ("image_width", "width")),
-                             ("support_length", ("support_length", "support"))):
-        for name in candidates:
-            if name in fields:
-                values[name] = getattr(config, ours)
-                break
-    return cls(**values)
+def _perception_api(name: str):
+    """A public name of perception's representation API (the package first, then its modules)."""
+    import importlib
+
+    for module_name in _PERCEPTION_MODULES:
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError:
+            continue
+        if hasattr(module, name):
+            return getattr(module, name)
+    raise DatasetError(f"perception has no {name!r} in this build: cannot compute view "
+                       "histograms from clouds; pass precomputed features (.npz) instead")
+
+
+def _descriptor_config(config: RepresentationConfig):
+    """perception's spin-image configuration (``DescriptorConfig``) for (VS, IW, SL)."""
+    cls = _perception_api("DescriptorConfig")
+    return cls(voxel_size=float(config.voxel_size), image_width=int(config.image_width),
+               support_length=float(config.support_length))
 
 
 def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
@@ -242,27 +238,23 @@ def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
             flat, offsets = data["images"], data["offsets"]
         log.info("spin images from cache %s", cache)
         return [flat[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)]
-    perception = _perception()
-    spin_config = _spin_config(perception, config)
+    compute = _perception_api("compute_spin_images")
+    descriptor = _descriptor_config(config)
+    width = descriptor.n_bins
 
     def one(record) -> np.ndarray:
-        cloud = dataset.read_view(record)
-        if spin_config is not None:
-            images = perception.compute_spin_images(cloud, spin_config)
-        else:
-            images = perception.compute_spin_images(
-                cloud, voxel_size=config.voxel_size, image_width=config.image_width,
-                support_length=config.support_length)
-        images = getattr(images, "descriptors", images)
-        return np.asarray(images, dtype=np.float64).reshape(len(images), -1)
+        try:
+            result = compute(dataset.read_view(record), descriptor)
+        except EmptyCloud:
+            return np.zeros((0, width))  # an empty crop: an empty histogram, logged below
+        images = np.asarray(getattr(result, "spin_images", result), dtype=np.float64)
+        return images.reshape(len(images), width)
 
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 
     results = Parallel(n_jobs=jobs, return_as="generator")(delayed(one)(r) for r in dataset.records)
     images = list(tqdm(results, total=len(paths), desc="spin images", disable=not progress))
-    width = (config.image_width + 1) * (2 * config.image_width + 1)
-    images = [im if len(im) else np.zeros((0, width)) for im in images]
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
@@ -274,18 +266,18 @@ def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
 
 def fit_dictionary(spin_images: Sequence[np.ndarray], config: RepresentationConfig):
     """perception's :class:`VisualWordDictionary` fitted by k-means on a pool of spin images."""
-    perception = _perception()
     pool = np.concatenate([im for im in spin_images if len(im)], axis=0)
     if len(pool) > config.dictionary_pool:
         rng = np.random.default_rng(config.dictionary_seed)
         pool = pool[rng.choice(len(pool), config.dictionary_pool, replace=False)]
-    dictionary = _make_dictionary(perception, config)
+    dictionary = _make_dictionary(config)
     return dictionary.fit(pool)
 
 
-def _make_dictionary(perception, config: RepresentationConfig):
-    cls = perception.VisualWordDictionary
+def _make_dictionary(config: RepresentationConfig):
     import inspect
+
+    cls = _perception_api("VisualWordDictionary")
 
     params = inspect.signature(cls).parameters
     kwargs = {}

@@ -106,7 +106,8 @@ class ExperimentResult:
     stop_reason: str
     metrics: dict[str, float]
     category_order: list[Any]
-    introductions: list[dict[str, Any]]   # iteration (asks so far), category, n_known, views stored
+    introductions: list[dict[str, Any]]   # iteration (asks so far), category, n_known,
+                                          # views stored so far, the taught views' keys
     crossings: list[dict[str, Any]]       # iteration, n_known, success
     trace: AskTrace
 
@@ -171,7 +172,8 @@ class SimulatedTeacher:
             learner.partial_fit(X[index], np.repeat(labels[index[:1]], len(index)))
             stored += len(index)
             introductions.append({"iteration": len(trace), "category": category,
-                                  "n_known": len(introductions) + 1, "stored": stored})
+                                  "n_known": len(introductions) + 1, "stored": stored,
+                                  "views": [str(keys[i]) for i in index]})
 
         introduce(order[0])
         stop_reason = "all_learned"
