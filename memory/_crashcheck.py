@@ -89,9 +89,19 @@ class CrashReport:
 
 def verify(path: str | Path, acked_max: int, checked_upto: int) -> tuple[int, list[str]]:
     """Reopen the store and check it; returns (events present, problems found)."""
-    from memory import MemoryStore
+    from graspling.errors import MemoryStoreError
 
     problems: list[str] = []
+    try:
+        return _verify(path, acked_max, checked_upto, problems), problems
+    except MemoryStoreError as exc:  # an unreadable record is a failure to report, too
+        problems.append(f"{type(exc).__name__}: {exc}")
+        return -1, problems
+
+
+def _verify(path, acked_max: int, checked_upto: int, problems: list[str]) -> int:
+    from memory import MemoryStore
+
     with MemoryStore(path, lock_timeout=10.0) as store, store.perceptual.snapshot() as pm:
         counters = pm.counters()
         views = pm.views()
@@ -130,7 +140,7 @@ def verify(path: str | Path, acked_max: int, checked_upto: int) -> tuple[int, li
             state = pm.load_model(LEARNER)
             if state["events"] != n or not np.array_equal(state["sum"], sum(sums.values())):
                 problems.append(f"learner state says {state['events']} events, {n} present")
-    return n, problems
+    return n
 
 
 def run(path: str | Path, kills: int, seed: int = 0, max_delay: float = 0.12,
