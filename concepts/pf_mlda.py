@@ -2,10 +2,11 @@
 
 Sect. 4.3 and Algorithm 1 of the online MLDA paper; Sect. II-B of the
 long-term learning paper. Each particle is an online MLDA model with its own
-alpha and forgetting factor lambda. When an object arrives every particle
-learns it (Eq. 7-12). If the teacher gave words for the object, each particle
-is weighted by how well it predicts those words from the perceptual
-modalities alone, P(w^w | w^v, w^a, w^h) (Eq. 14); then
+alpha and forgetting factor lambda. When an object arrives and the teacher
+gave words for it, each particle is first weighted by how well it predicts
+those words from the perceptual modalities alone, P(w^w | w^v, w^a, w^h)
+(Eq. 14), before it learns the object (see :meth:`PFoMLDA._select` for why
+before); then
 
 * the counts of the best-predicting model are copied over the worst ones, as
   the initial values of the next step ("the model parameters with high
@@ -13,9 +14,10 @@ modalities alone, P(w^w | w^v, w^a, w^h) (Eq. 14); then
   with low accuracy"), and
 * the particles' (alpha, lambda) are resampled in proportion to the weights
   (systematic resampling) and jittered, so that new hyperparameters near the
-  good ones are tried at the next object.
+  good ones are tried.
 
-Recognition and recall use the particle with the highest weight.
+Then every particle learns the object (Eq. 7-12). Recognition and recall use
+the particle with the highest weight.
 """
 
 from __future__ import annotations
@@ -126,7 +128,6 @@ class PFoMLDA(_MultimodalLDABase):
 
     # -- parameters ----------------------------------------------------------
     def _check_params(self) -> None:
-        super()._check_params()
         if not isinstance(self.n_particles, (int, np.integer)) or self.n_particles < 1:
             raise InvalidConfig(f"n_particles must be an integer >= 1, got {self.n_particles!r}")
         lo, hi = self.alpha_range
@@ -140,6 +141,7 @@ class PFoMLDA(_MultimodalLDABase):
             raise InvalidConfig(f"replace_fraction must lie in [0, 1), got {self.replace_fraction!r}")
         if self.alpha_jitter < 0 or self.forgetting_jitter < 0:
             raise InvalidConfig("jitters must be non-negative")
+        super()._check_params()
 
     # -- the model used for prediction ---------------------------------------
     def _model_counts(self):

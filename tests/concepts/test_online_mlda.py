@@ -1,0 +1,109 @@
+"""Online MLDA: the forgetting factor (Eq. 12), one-object updates and persistence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from concepts.clustering_metrics import categorization_accuracy
+from concepts.online_mlda import OnlineMLDA
+from graspling.errors import InvalidConfig
+from tests.concepts.test_mlda import two_category_data
+
+
+def _one(X, j):
+    return [x[j:j + 1] for x in X]
+
+
+def test_online_mlda_learns_objects_one_at_a_time():
+    X, labels = two_category_data(n_per=10)
+    order = np.random.default_rng(0).permutation(20)
+    model = OnlineMLDA(n_components=2, forgetting_factor=0.1, random_state=0)
+    for j in order:
+        model.partial_fit(_one(X, j))
+    assert model.n_objects_seen_ == 20
+    assert model.theta_.shape == (20, 2)
+    assert categorization_accuracy(labels, model.predict(X)) == 1.0
+
+
+def test_forgetting_factor_scales_the_counts_eq_12():
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, forgetting_factor=0.25, random_state=0).partial_fit(_one(X, 0))
+    total_before = model.n_wk_.sum()
+    per_modality_before = model.n_mk_.sum(axis=1)
+    model.partial_fit(_one(X, 9))
+    new_tokens = sum(x[9].sum() for x in X)
+    assert model.n_wk_.sum() == pytest.approx(0.75 * total_before + new_tokens)
+    new_per_modality = np.array([x[9].sum() for x in X])
+    np.testing.assert_allclose(model.n_mk_.sum(axis=1), 0.75 * per_modality_before + new_per_modality)
+    # N_mk stays the sum of N_mwk over the modality's features (Eq. 9)
+    np.testing.assert_allclose(model.n_mk_[0], model.n_wk_[:4].sum(axis=0))
+
+
+def test_forgetting_factor_one_keeps_only_the_last_object():
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, forgetting_factor=1.0, random_state=0)
+    for j in (0, 3, 12):
+        model.partial_fit(_one(X, j))
+    expected = np.concatenate([x[12] for x in X])
+    np.testing.assert_allclose(model.n_wk_.sum(axis=1), expected)
+
+
+def test_zero_forgetting_accumulates_everything():
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, forgetting_factor=0.0, random_state=0).fit(X)
+    np.testing.assert_allclose(model.n_wk_.sum(axis=1), np.concatenate([x.sum(axis=0) for x in X]))
+
+
+def test_data_is_not_kept_after_the_update():
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, random_state=0).fit(X)
+    kept = [v for v in vars(model).values() if isinstance(v, np.ndarray)]
+    assert all(v.size <= model.n_wk_.size or v is model.theta_ for v in kept)
+    assert not hasattr(model, "z_")
+
+
+def test_online_is_reproducible_from_the_seed():
+    X, _ = two_category_data()
+    a = OnlineMLDA(n_components=2, random_state=7).fit(X)
+    b = OnlineMLDA(n_components=2, random_state=7).fit(X)
+    np.testing.assert_array_equal(a.n_wk_, b.n_wk_)
+
+
+def test_recall_words_after_online_learning():
+    X, labels = two_category_data(n_per=10)
+    model = OnlineMLDA(n_components=2, random_state=0).fit([x[np.random.default_rng(1).permutation(20)]
+                                                            for x in X])
+    p = model.recall([X[0], X[1], None], 2)
+    assert np.array_equal(p.argmax(axis=1), labels)
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5, True])
+def test_forgetting_factor_out_of_range(value):
+    X, _ = two_category_data()
+    with pytest.raises(InvalidConfig, match="forgetting_factor"):
+        OnlineMLDA(n_components=2, forgetting_factor=value).fit(X)
+
+
+def test_state_round_trip_and_continue_learning():
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, random_state=0).fit([x[:10] for x in X])
+    restored = OnlineMLDA().set_state(model.get_state())
+    assert restored.n_objects_seen_ == 10
+    np.testing.assert_array_equal(restored.transform(X), model.transform(X))
+    restored.partial_fit([x[10:] for x in X])
+    assert restored.n_objects_seen_ == 16
+
+
+def test_state_saved_in_the_perceptual_memory(tmp_path):
+    memory = pytest.importorskip("memory")
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, weights=(20, 20, 5), random_state=0,
+                       modality_names=("visual", "audio", "words")).fit(X)
+    with memory.MemoryStore(tmp_path / "mem") as store:
+        store.perceptual.save_model("online_mlda", model.get_state())
+    with memory.MemoryStore(tmp_path / "mem") as store:
+        state = store.perceptual.load_model("online_mlda")
+    restored = OnlineMLDA().set_state(state)
+    assert restored.modality_names_ == ["visual", "audio", "words"]
+    np.testing.assert_array_equal(restored.recall(X, "words"), model.recall(X, "words"))
