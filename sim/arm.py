@@ -24,11 +24,10 @@ True
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -189,23 +188,32 @@ class JacoArm:
             links[info[12].decode()] = index
         self.joint_index = joints
         self.link_index = links
-        try:
-            self.arm_joints = [joints[n] for n in jaco_model.ARM_JOINT_NAMES]
-            self.finger_joints = [joints[n] for n in jaco_model.FINGER_JOINT_NAMES]
-            self.finger_tip_joints = [joints[n] for n in jaco_model.FINGER_TIP_JOINT_NAMES]
-            self.grasp_link = links["grasp_frame"]
-        except KeyError as exc:
-            raise SimulationError(f"{self.urdf_path} lacks the joint or link {exc} of the JACO model") from exc
-        self.finger_links = sorted(links[n] for n in links if n.startswith("link_finger"))
+
+        def find(table: dict[str, int], name: str) -> int:
+            # our names, or Kinova's with the model prefix ("j2n6s300_joint_1")
+            matches = [i for n, i in table.items() if n == name or n.endswith("_" + name)]
+            if len(matches) != 1:
+                raise SimulationError(f"{self.urdf_path} has {len(matches)} joints/links named "
+                                      f"{name!r}; a JACO model needs exactly one")
+            return matches[0]
+
+        self.arm_joints = [find(joints, n) for n in jaco_model.ARM_JOINT_NAMES]
+        self.finger_joints = [find(joints, n) for n in jaco_model.FINGER_JOINT_NAMES]
+        self.finger_tip_joints = [find(joints, n) for n in jaco_model.FINGER_TIP_JOINT_NAMES]
+        self.grasp_link = find(links, "grasp_frame")
+        self.finger_links = sorted(self.finger_joints + self.finger_tip_joints)
         self.movable_joints = [i for i in range(len(joints))
                                if pb.getJointInfo(self.body, i, physicsClientId=self.client)[2]
                                != pb.JOINT_FIXED]
         self._arm_slots = [self.movable_joints.index(j) for j in self.arm_joints]
-        specs = {j.name: j for j in (*jaco_model.ARM_JOINTS, *jaco_model.FINGER_JOINTS,
-                                     *jaco_model.FINGER_TIP_JOINTS)}
-        names = {v: k for k, v in joints.items()}
-        self._movable_lower = [specs[names[j]].lower for j in self.movable_joints]
-        self._movable_upper = [specs[names[j]].upper for j in self.movable_joints]
+        # limits from our specs (Kinova's continuous joints carry none in the URDF)
+        spec_of = {}
+        for specs, indices in ((jaco_model.ARM_JOINTS, self.arm_joints),
+                               (jaco_model.FINGER_JOINTS, self.finger_joints),
+                               (jaco_model.FINGER_TIP_JOINTS, self.finger_tip_joints)):
+            spec_of.update(zip(indices, specs))
+        self._movable_lower = [spec_of[j].lower if j in spec_of else -math.pi for j in self.movable_joints]
+        self._movable_upper = [spec_of[j].upper if j in spec_of else math.pi for j in self.movable_joints]
         self.lower = np.array([s.lower for s in jaco_model.ARM_JOINTS])
         self.upper = np.array([s.upper for s in jaco_model.ARM_JOINTS])
         self.effort = np.array([s.effort for s in jaco_model.ARM_JOINTS])

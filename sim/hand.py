@@ -56,6 +56,11 @@ class HandConfig(StageConfig):
     distal_limit: float = 2.0            # rad
     timeout: float = 3.0                 # s of closing before giving up
     contact_grace: float = 0.05          # s the torque must stay above the threshold
+    # Two torque-controlled sides pinching a free object make a neutral equilibrium
+    # (the object drifts towards the weaker side). So finger 1, which faces fingers
+    # 2 and 3 alone, holds its stop angle stiffly, a wall; fingers 2 and 3 keep
+    # pressing with the stop torque: the squeeze stays defined and the object stays.
+    squeeze_overshoot: float = 0.3       # rad past the stop angle a pressing finger aims at
 
     def validate(self) -> None:
         require_positive("HandConfig", closing_velocity=self.closing_velocity,
@@ -63,7 +68,8 @@ class HandConfig(StageConfig):
                          torque_threshold=self.torque_threshold, max_torque=self.max_torque,
                          proximal_stiffness=self.proximal_stiffness,
                          distal_stiffness=self.distal_stiffness, timeout=self.timeout,
-                         proximal_limit=self.proximal_limit, distal_limit=self.distal_limit)
+                         proximal_limit=self.proximal_limit, distal_limit=self.distal_limit,
+                         squeeze_overshoot=self.squeeze_overshoot)
         if self.torque_threshold >= self.max_torque:
             raise InvalidConfig(f"HandConfig.torque_threshold ({self.torque_threshold}) must be "
                                 f"below max_torque ({self.max_torque})")
@@ -153,6 +159,7 @@ class JacoHand:
             link_of_finger[d] = i
         self._finger_of_link = link_of_finger   # link index == its joint index in pybullet
         self.last_closing: ClosingResult | None = None
+        self._held = np.zeros(3)
 
     # --- state ---------------------------------------------------------------------
     def joint_angles(self) -> tuple[np.ndarray, np.ndarray]:
@@ -178,12 +185,40 @@ class JacoHand:
         return {c[2] for c in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client)
                 if c[3] in self._finger_of_link and c[2] != self.body}
 
+    def _hold_finger(self, finger: int, proximal: float, distal: float) -> None:
+        """Hand a stopped finger to pybullet's persistent motors, so that the grip
+        lasts through later arm motions: finger 1 holds its angles stiffly (up to
+        ``max_torque``); fingers 2 and 3 aim ``squeeze_overshoot`` past their stop
+        angle with the force capped at the stop torque, i.e. they keep pressing."""
+        cfg = self.config
+        if finger == 0:
+            targets, forces = (proximal, distal), (cfg.max_torque, cfg.max_torque)
+        else:
+            targets = (min(proximal + cfg.squeeze_overshoot, cfg.proximal_limit),
+                       min(distal + cfg.squeeze_overshoot, cfg.distal_limit))
+            forces = (cfg.torque_threshold,
+                      cfg.torque_threshold * cfg.distal_stiffness / cfg.proximal_stiffness)
+        pb.setJointMotorControlArray(self.body, [self.proximal[finger], self.distal[finger]],
+                                     pb.POSITION_CONTROL, targetPositions=list(targets),
+                                     forces=list(forces), positionGains=[0.5, 0.5],
+                                     physicsClientId=self.client)
+        self._held[finger] = forces[0] if finger else cfg.torque_threshold
+
+    def _held_torque(self) -> np.ndarray:
+        states = pb.getJointStates(self.body, self.proximal, physicsClientId=self.client)
+        return np.array([s[3] for s in states])
+
     # --- motion --------------------------------------------------------------------------
     def _hold_positions(self, proximal, distal, force: float) -> None:
         pb.setJointMotorControlArray(
             self.body, self.proximal + self.distal, pb.POSITION_CONTROL,
             targetPositions=[float(v) for v in (*proximal, *distal)],
             forces=[force] * 6, positionGains=[0.3] * 6, physicsClientId=self.client)
+
+    def hold_open(self) -> None:
+        """Command the fingers open (after a teleporting reset); no physics steps."""
+        self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
+        self._held[:] = 0.0
 
     def open(self, step: Callable[[], None], max_steps: int | None = None) -> float:
         """Open all fingers (position control to 0 at ``opening_velocity``); returns
@@ -199,6 +234,7 @@ class JacoHand:
             self._hold_positions(target[:3], target[3:], self.config.max_torque)
             step()
         self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
+        self._held[:] = 0.0
         for _ in range(int(0.1 / dt)):          # let them come to rest at the stops
             step()
         return (n + int(0.1 / dt)) * dt
@@ -225,7 +261,6 @@ class JacoHand:
         above = np.zeros(3)
         stopped_by = ["timeout"] * 3
         stop_time = np.full(3, np.nan)
-        hold_torque = np.zeros(3)
         series = {k: [] for k in ("t", "m", "p", "d", "tp", "td", "f")}
         n_steps = int(np.ceil(cfg.timeout / dt))
         for k in range(1, n_steps + 1):
@@ -239,11 +274,13 @@ class JacoHand:
                      - cfg.distal_damping * qd[3:])
             tau_p = np.clip(tau_p, -cfg.max_torque, cfg.max_torque)
             tau_d = np.clip(tau_d, -cfg.max_torque, cfg.max_torque)
-            # a stopped finger keeps squeezing with the torque it stopped at
-            tau_p = np.where(active, tau_p, hold_torque)
-            pb.setJointMotorControlArray(self.body, joints, pb.TORQUE_CONTROL,
-                                         forces=[float(v) for v in (*tau_p, *tau_d)],
-                                         physicsClientId=self.client)
+            live = np.flatnonzero(active)
+            pb.setJointMotorControlArray(
+                self.body, [self.proximal[i] for i in live] + [self.distal[i] for i in live],
+                pb.TORQUE_CONTROL, forces=[float(v) for v in (*tau_p[live], *tau_d[live])],
+                physicsClientId=self.client)
+            # a stopped finger is held by its persistent motors (see _hold_finger)
+            tau_p = np.where(active, tau_p, self._held_torque())
             step()
             forces = self.finger_contacts()
             t = k * dt
@@ -253,21 +290,16 @@ class JacoHand:
                 above[i] = above[i] + dt if tau_p[i] >= cfg.torque_threshold else 0.0
                 if above[i] >= cfg.contact_grace:
                     stopped_by[i], stop_time[i], active[i] = "torque", t, False
-                    hold_torque[i] = cfg.torque_threshold
+                    self._hold_finger(i, q[i], q[3 + i])
                 elif q[i] >= cfg.proximal_limit - 0.02:
                     stopped_by[i], stop_time[i], active[i] = "limit", t, False
-                    hold_torque[i] = cfg.torque_threshold
+                    self._hold_finger(i, q[i], q[3 + i])
             if not active.any():
                 break
         stop_time = np.where(np.isnan(stop_time), n_steps * dt, stop_time)
-        # Hand the squeeze to persistent motors, so it lasts through later arm motions:
-        # a velocity motor driving closed, limited to the stop torque, is a stalled motor.
-        pb.setJointMotorControlArray(
-            self.body, joints, pb.VELOCITY_CONTROL,
-            targetVelocities=[cfg.closing_velocity] * 6,
-            forces=[float(v) for v in (*hold_torque, *(hold_torque * cfg.distal_stiffness
-                                                        / cfg.proximal_stiffness))],
-            physicsClientId=self.client)
+        q = np.array([s[0] for s in pb.getJointStates(self.body, joints, physicsClientId=self.client)])
+        for i in np.flatnonzero(active):      # timed out: hold where it is
+            self._hold_finger(i, q[i], q[3 + i])
         arrays = {name: np.asarray(values) for name, values in series.items()}
         final_forces = arrays["f"][-1]
         fingers = tuple(

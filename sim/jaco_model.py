@@ -305,12 +305,21 @@ def kinova_urdf_from_xacro(kinova_dir: str | Path, model: str = "j2n6s300",
         text = re.sub(r'<xacro:include filename="[^"]*kinova\.gazebo"\s*/>', "", text)
         text = re.sub(r'<xacro:gazebo_config[^>]*/>', "", text)
         text = text.replace("package://kinova_description/meshes/", f"{kinova_dir / 'meshes'}/")
-        text = re.sub(r'(meshes/[A-Za-z0-9_]+)\.dae', r'\1.STL', text)
+        text = text.replace('.dae"', '.STL"')
         (work / "urdf" / xacro_file.name).write_text(text)
     try:
         document = xacro.process_file(str(work / "urdf" / source.name))
     except Exception as exc:  # xacro raises its own and XML errors
         raise ObjectLoadError(f"Kinova model {model!r}: xacro failed: {exc}") from exc
+    text = document.toprettyxml(indent="  ")
+    if f"{model}_link_6" in text:
+        # our grasp_frame, so that sim.arm.JacoArm can drive Kinova's model too
+        frame = (f'  <link name="{model}_grasp_frame">'
+                 + _inertial(1e-5, (0, 0, 0), (1e-9, 1e-9, 1e-9)) + '  </link>\n'
+                 f'  <joint name="{model}_joint_grasp_frame" type="fixed"><parent link="{model}_link_6"/>'
+                 f'<child link="{model}_grasp_frame"/><origin xyz="0 0 {-GRASP_DEPTH}" '
+                 f'rpy="{_f(GRASP_FRAME_RPY)}"/></joint>\n')
+        text = text.replace("</robot>", frame + "</robot>")
     out = work / f"{model}.urdf"
-    out.write_text(document.toprettyxml(indent="  "))
+    out.write_text(text)
     return out

@@ -1,0 +1,367 @@
+"""The robot's narrow interface: what a trial or scenario may ask of the arm.
+
+:class:`SimulatedRobot` puts the JACO-style arm and hand into a world and offers
+``reset``, ``observe``, ``move_to_pose``, ``open_hand``, ``close_hand`` and
+``execute_grasp`` - nothing else - in the dm_control spirit of keeping physics
+apart from the task, so that a real robot could stand behind the same methods.
+
+``execute_grasp`` performs the grasp scenario of Sect. 7 of the Naive Bayes
+paper: go to the pre-grasp pose behind the grasp along the approach, approach
+the grasp point slowly, close the hand, lift, carry to the place pose and
+release. Every motion is a ruckig trajectory; the object is held by friction
+only.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+
+from graspling.config import StageConfig, require_positive
+from graspling.errors import IKFailure, InvalidConfig, InvalidInput, SimulationError
+from sim.arm import ArmConfig, JacoArm, MotionRecord
+from sim.hand import ClosingResult, HandConfig, JacoHand
+
+log = logging.getLogger(__name__)
+
+
+class GraspStage(str, enum.Enum):
+    """The stages of a grasp execution, in order."""
+
+    PLANNING = "planning"
+    PRE_GRASP = "pre_grasp"
+    APPROACH = "approach"
+    CLOSE = "close"
+    LIFT = "lift"
+    CARRY = "carry"
+    RELEASE = "release"
+    DONE = "done"
+
+
+class FailureReason(str, enum.Enum):
+    """Why a grasp failed (the stage it failed in is in the result)."""
+
+    UNREACHABLE = "unreachable"                        # IK found no joints for a pose
+    COLLISION_ON_APPROACH = "collision_on_approach"    # hit something or pushed the object
+    EMPTY_HAND = "empty_hand"                          # fingers closed on nothing
+    SLIPPED = "slipped"                                # lost during lift or carry
+
+
+@dataclass(frozen=True)
+class RobotConfig(StageConfig):
+    """How carefully the robot moves in a grasp (speeds are fractions of the arm's limits)."""
+
+    transit_speed: float = 1.0
+    approach_speed: float = 0.3
+    lift_speed: float = 0.5
+    carry_speed: float = 0.7
+    #: the target counts as pushed (a collision) when it moves this far during the approach
+    push_tolerance: float = 0.02
+    #: after the lift, the object must have risen by this fraction of the lift height
+    min_lift_fraction: float = 0.6
+    #: the object may drift this far from where it sat in the hand after the close
+    hold_tolerance: float = 0.03
+    #: the approach counts as blocked when the hand stops this far from the grasp point
+    blocked_tolerance: float = 0.01
+    retreat_height: float = 0.10
+    release_settle_time: float = 0.3
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    hand: HandConfig = field(default_factory=HandConfig)
+
+    def validate(self) -> None:
+        require_positive("RobotConfig", transit_speed=self.transit_speed,
+                         approach_speed=self.approach_speed, lift_speed=self.lift_speed,
+                         carry_speed=self.carry_speed, push_tolerance=self.push_tolerance,
+                         min_lift_fraction=self.min_lift_fraction, hold_tolerance=self.hold_tolerance,
+                         retreat_height=self.retreat_height, blocked_tolerance=self.blocked_tolerance,
+                         release_settle_time=self.release_settle_time)
+        for name in ("transit_speed", "approach_speed", "lift_speed", "carry_speed", "min_lift_fraction"):
+            if getattr(self, name) > 1:
+                raise InvalidConfig(f"RobotConfig.{name} must be <= 1, got {getattr(self, name)}")
+
+
+@dataclass
+class ExecutionResult:
+    """The outcome of :meth:`SimulatedRobot.execute_grasp`.
+
+    ``stage`` is the last stage reached (where it failed, or ``done``); ``failure``
+    one of :class:`FailureReason` or ``None``. ``object_displacement`` is the target's
+    final position minus its initial one (m, world); ``approach_displacement`` how far
+    it was pushed before the lift; ``lift_height`` how far it rose with the hand.
+    ``timings`` holds the simulated seconds of each stage and ``wall_time`` the
+    real seconds of the whole execution.
+    """
+
+    success: bool
+    stage: GraspStage
+    failure: FailureReason | None
+    object_id: int | None
+    object_displacement: np.ndarray
+    approach_displacement: float
+    lift_height: float
+    timings: dict[str, float]
+    wall_time: float
+    closing: ClosingResult | None = None
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"success": self.success, "stage": self.stage.value,
+                "failure": self.failure.value if self.failure else None,
+                "object_id": self.object_id,
+                "object_displacement": np.asarray(self.object_displacement).tolist(),
+                "approach_displacement": self.approach_displacement,
+                "lift_height": self.lift_height, "timings": dict(self.timings),
+                "wall_time": self.wall_time, "message": self.message,
+                "fingers": [f.to_dict() for f in self.closing.fingers] if self.closing else None}
+
+
+class _Abort(Exception):
+    def __init__(self, stage: GraspStage, reason: FailureReason, message: str) -> None:
+        super().__init__(message)
+        self.stage, self.reason, self.message = stage, reason, message
+
+
+class SimulatedRobot:
+    """The JACO-style arm and hand in a world, behind a narrow interface.
+
+    Parameters
+    ----------
+    world
+        Anything with ``client`` (a pybullet client id), ``step(n)`` and
+        ``capture()``: a :class:`sim.world.TabletopWorld`.
+    arm : JacoArm, optional
+        An arm already loaded into ``world.client`` (default: a new one at the origin).
+    config : RobotConfig, optional
+    """
+
+    def __init__(self, world, arm: JacoArm | None = None, config: RobotConfig | None = None) -> None:
+        self.world = world
+        self.config = config if config is not None else RobotConfig()
+        self.arm = arm if arm is not None else JacoArm(world.client, config=self.config.arm)
+        if self.arm.client != world.client:
+            raise SimulationError("the arm lives in another pybullet client than the world")
+        self.hand = JacoHand(self.arm, self.config.hand)
+        self.client = world.client
+
+    # --- the interface -----------------------------------------------------------------
+    def _step(self) -> None:
+        self.world.step(1)
+
+    def reset(self):
+        """Arm at its rest pose, hand open; returns :meth:`observe`."""
+        self.arm.reset()
+        self.hand.hold_open()
+        self.world.step(1)
+        return self.observe()
+
+    def observe(self):
+        """The world camera's current frame (``world.capture()``)."""
+        return self.world.capture()
+
+    def move_to_pose(self, position, quaternion, speed: float = 1.0) -> MotionRecord:
+        """Move the gripper frame to a world pose (quaternion x, y, z, w) by one ruckig
+        motion; raises :class:`graspling.errors.IKFailure` when it is out of reach."""
+        return self.arm.move_to_pose(position, quaternion, self._step, speed=speed)
+
+    def open_hand(self) -> float:
+        """Open the fingers; returns the seconds it took."""
+        return self.hand.open(self._step)
+
+    def close_hand(self) -> ClosingResult:
+        """Close at constant velocity with the per-finger torque stop."""
+        return self.hand.close(self._step)
+
+    # --- grasp execution -----------------------------------------------------------------
+    def _object_bodies(self) -> list[int]:
+        bodies = []
+        for index in range(pb.getNumBodies(physicsClientId=self.client)):
+            body = pb.getBodyUniqueId(index, physicsClientId=self.client)
+            if body == self.arm.body:
+                continue
+            if pb.getDynamicsInfo(body, -1, physicsClientId=self.client)[0] > 0:
+                bodies.append(body)
+        return bodies
+
+    def _nearest_object(self, point: np.ndarray) -> int | None:
+        best, best_distance = None, 0.10   # a grasp more than 10 cm from any object has none
+        for body in self._object_bodies():
+            lo, hi = (np.array(v) for v in pb.getAABB(body, -1, physicsClientId=self.client))
+            distance = float(np.linalg.norm(np.maximum(0.0, np.maximum(lo - point, point - hi))))
+            if distance < best_distance:
+                best, best_distance = body, distance
+        return best
+
+    def _position(self, body: int) -> np.ndarray:
+        return np.array(pb.getBasePositionAndOrientation(body, physicsClientId=self.client)[0])
+
+    def _in_hand(self, body: int, offset0: np.ndarray) -> tuple[bool, float]:
+        """Whether the fingers touch ``body`` and how far it drifted from ``offset0``
+        (its position in the gripper frame right after closing)."""
+        touching = body in self.hand.contact_bodies()
+        drift = float(np.linalg.norm(self._offset_in_hand(body) - offset0))
+        return touching and drift <= self.config.hold_tolerance, drift
+
+    def _offset_in_hand(self, body: int) -> np.ndarray:
+        position, quaternion = self.arm.grasp_pose()
+        R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+        return R.T @ (self._position(body) - position)
+
+    def _approach_monitor(self, target: int | None, start: np.ndarray | None):
+        finger_links = set(self.arm.finger_links)
+        arm_body = self.arm.body
+
+        def monitor() -> str | None:
+            for contact in pb.getContactPoints(bodyA=arm_body, physicsClientId=self.client):
+                other, link = contact[2], contact[3]
+                if other == arm_body or link == -1:
+                    continue          # the base sits on the table by design
+                if other != target:
+                    return f"arm link {link} touched body {other}"
+                if link not in finger_links:
+                    return f"arm link {link} (not a finger) touched the target"
+            if target is not None and start is not None:
+                pushed = float(np.linalg.norm(self._position(target) - start))
+                if pushed > self.config.push_tolerance:
+                    return f"the target was pushed {pushed:.3f} m"
+            return None
+        return monitor
+
+    def _plan(self, poses: list[tuple[str, np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+        """IK for every pose of the scenario up front, each seeded by the previous one,
+        so that an unreachable pose fails the grasp before the arm moves."""
+        joints, seed = {}, self.arm.target
+        for name, position, orientation in poses:
+            try:
+                seed = self.arm.inverse_kinematics(position, orientation, seed=seed)
+            except IKFailure as exc:
+                raise _Abort(GraspStage.PLANNING, FailureReason.UNREACHABLE, f"{name}: {exc}") from exc
+            joints[name] = seed
+        return joints
+
+    def execute_grasp(self, grasp, place_position=None, lift_height: float = 0.15,
+                      object_id: int | None = None) -> ExecutionResult:
+        """Pre-grasp, approach, close, lift, carry to ``place_position`` and release.
+
+        Parameters
+        ----------
+        grasp : grasping.types.Grasp
+            Poses in the world frame; ``orientation`` is the gripper frame's quaternion.
+        place_position : array_like (3,), optional
+            Where the grasp point is put down (default: back where it was grasped).
+        lift_height : float
+            How far the object is lifted straight up after the close, m.
+        object_id : int, optional
+            The target body (default: the dynamic body nearest the grasp point).
+
+        Returns
+        -------
+        ExecutionResult
+            Never raises for a failed grasp: the failure is in the result.
+        """
+        if not np.isfinite(lift_height) or lift_height <= 0:
+            raise InvalidInput(f"execute_grasp: lift_height must be positive, got {lift_height}")
+        wall = time.perf_counter()
+        dt = self.arm.time_step
+        grasp_position = np.asarray(grasp.position, float)
+        orientation = np.asarray(grasp.orientation, float)
+        pre_position = np.asarray(grasp.pre_grasp_position, float)
+        pre_orientation = np.asarray(grasp.pre_grasp_orientation, float)
+        place = grasp_position if place_position is None else np.asarray(place_position, float)
+        if place.shape != (3,) or not np.all(np.isfinite(place)):
+            raise InvalidInput(f"execute_grasp: place_position must be 3 finite numbers, got {place_position}")
+        up = np.array([0.0, 0.0, lift_height])
+        target = object_id if object_id is not None else self._nearest_object(grasp_position)
+        start = self._position(target) if target is not None else None
+        timings: dict[str, float] = {}
+        stage = GraspStage.PLANNING
+        closing = None
+        lifted = 0.0
+        pushed = 0.0
+
+        def timed(name: str, steps: int) -> None:
+            timings[name] = timings.get(name, 0.0) + steps * dt
+
+        def move(name: str, q, speed: float, monitor=None, abort_stage=None) -> MotionRecord:
+            record = self.arm.move_to_joints(q, self._step, speed=speed, monitor=monitor)
+            timed(name, record.steps)
+            if record.aborted:
+                raise _Abort(abort_stage, FailureReason.COLLISION_ON_APPROACH, record.aborted)
+            return record
+
+        try:
+            plan = self._plan([
+                ("pre_grasp", pre_position, pre_orientation),
+                ("grasp", grasp_position, orientation),
+                ("lift", grasp_position + up, orientation),
+                ("carry", place + up, orientation),
+                ("place", place, orientation),
+                ("retreat", place + up * (self.config.retreat_height / lift_height), orientation),
+            ])
+            stage = GraspStage.PRE_GRASP
+            timed("open", int(round(self.hand.open(self._step) / dt)))
+            move("pre_grasp", plan["pre_grasp"], self.config.transit_speed,
+                 self._approach_monitor(None, None), GraspStage.PRE_GRASP)
+            stage = GraspStage.APPROACH
+            move("approach", plan["grasp"], self.config.approach_speed,
+                 self._approach_monitor(target, start), GraspStage.APPROACH)
+            short = float(np.linalg.norm(self.arm.grasp_pose()[0] - grasp_position))
+            if short > self.config.blocked_tolerance:
+                raise _Abort(stage, FailureReason.COLLISION_ON_APPROACH,
+                             f"the hand was blocked {short:.3f} m short of the grasp point")
+            stage = GraspStage.CLOSE
+            closing = self.hand.close(self._step)
+            timed("close", int(round(closing.duration / dt)))
+            if target is not None:
+                pushed = float(np.linalg.norm(self._position(target) - start))
+            touching = target is not None and target in self.hand.contact_bodies()
+            if not closing.holding or not touching:
+                raise _Abort(stage, FailureReason.EMPTY_HAND,
+                             "the fingers closed without holding the object "
+                             f"({[f.stopped_by for f in closing.fingers]})")
+            offset = self._offset_in_hand(target)
+            z_before = self._position(target)[2]
+            stage = GraspStage.LIFT
+            move("lift", plan["lift"], self.config.lift_speed)
+            lifted = float(self._position(target)[2] - z_before)
+            held, drift = self._in_hand(target, offset)
+            if not held or lifted < self.config.min_lift_fraction * lift_height:
+                raise _Abort(stage, FailureReason.SLIPPED,
+                             f"object rose {lifted:.3f} m of {lift_height:.3f} m, drifted {drift:.3f} m")
+            stage = GraspStage.CARRY
+            move("carry", plan["carry"], self.config.carry_speed)
+            held, drift = self._in_hand(target, offset)
+            if not held:
+                raise _Abort(stage, FailureReason.SLIPPED, f"object drifted {drift:.3f} m in the hand")
+            stage = GraspStage.RELEASE
+            move("place", plan["place"], self.config.lift_speed)
+            timed("release", int(round(self.hand.open(self._step) / dt)))
+            move("retreat", plan["retreat"], self.config.lift_speed)
+            settle = int(round(self.config.release_settle_time / dt))
+            self.world.step(settle)
+            timed("release", settle)
+            stage = GraspStage.DONE
+            success, failure, message = True, None, "grasped, carried and released"
+        except _Abort as abort:
+            success, failure, message = False, abort.reason, abort.message
+            stage = abort.stage
+            log.info("grasp failed at %s: %s (%s)", stage.value, failure.value, message)
+            if stage not in (GraspStage.PLANNING, GraspStage.PRE_GRASP):
+                # back off: open the hand and withdraw along the approach
+                timed("recover", int(round(self.hand.open(self._step) / dt)))
+                try:
+                    q = self.arm.inverse_kinematics(self.arm.grasp_pose()[0] + np.array([0, 0, 0.08]),
+                                                    self.arm.grasp_pose()[1])
+                    timed("recover", self.arm.move_to_joints(q, self._step, speed=0.5).steps)
+                except IKFailure:
+                    log.info("could not withdraw after the failure")
+        displacement = self._position(target) - start if target is not None else np.zeros(3)
+        return ExecutionResult(success=success, stage=stage, failure=failure, object_id=target,
+                               object_displacement=displacement, approach_displacement=pushed,
+                               lift_height=lifted, timings=timings,
+                               wall_time=time.perf_counter() - wall, closing=closing, message=message)
