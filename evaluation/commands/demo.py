@@ -1,0 +1,84 @@
+"""``graspling demo --out DIR``: the perception pipeline end to end on a synthetic
+tabletop scene: segment it, describe every object as a bag of visual words."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from evaluation.reporting import prepare_out, run_record, write_json
+from evaluation.segmentation_eval import (evaluate_scene, plot_segmentation, scene_summary,
+                                          write_object_clouds)
+
+
+def run(args: argparse.Namespace) -> int:
+    from perception.describe import describe_object, spin_image_pool
+    from perception.detection import DetectionConfig, detect_objects
+    from perception.dictionary import VisualWordDictionary
+    from perception.io import write_cloud
+    from perception.spin_images import DescriptorConfig
+    from perception.synthetic import tabletop_scene
+
+    out = prepare_out(args.out)
+    synthetic = tabletop_scene(seed=args.seed, n_objects=args.objects,
+                               image_size=(args.width, args.height))
+    cloud = synthetic.cloud
+    write_cloud(out / "scene.pcd", cloud)
+    config = DetectionConfig()
+    timings: dict[str, float] = {}
+    scene = detect_objects(cloud, config, up=synthetic.up, timings=timings)
+    descriptor = DescriptorConfig()
+    start = time.perf_counter()
+    pool = spin_image_pool(scene.objects, descriptor)
+    n_words = min(args.words, len(np.unique(pool, axis=0))) if len(pool) else 0
+    views = []
+    if n_words:
+        dictionary = VisualWordDictionary(n_words=n_words, seed=args.seed).fit(pool)
+        dictionary.save(out / "dictionary.npz")
+        views = [describe_object(obj, dictionary, descriptor) for obj in scene.objects]
+    timings["describe"] = time.perf_counter() - start
+    score = evaluate_scene(cloud.labels, scene, len(cloud))
+    files = write_object_clouds(scene, out)
+    png = plot_segmentation(cloud, scene, out / "segmentation.png",
+                            title=f"synthetic scene (seed {args.seed}): {len(scene.objects)} of "
+                                  f"{len(synthetic.objects)} objects found")
+    record = run_record("demo", {"detection": config, "descriptor": descriptor,
+                                 "n_words": n_words}, seed=args.seed)
+    result = {**record,
+              "scene": {"objects_placed": [{"shape": o.shape, "size": o.size.tolist(),
+                                            "center": o.center.tolist(), "label": o.label}
+                                           for o in synthetic.objects],
+                        "image_size": [args.width, args.height]},
+              **scene_summary(scene, timings),
+              "segmentation_score": score,
+              "views": [{"id": v.candidate.cluster_id, "keypoints": len(v.keypoints),
+                         "histogram": v.histogram.tolist(),
+                         "color_histogram": v.color_histogram.tolist()
+                         if v.color_histogram is not None else None} for v in views],
+              "object_files": files, "segmentation_png": png.name}
+    write_json(out / "result.json", result)
+    print(f"synthetic scene: {len(synthetic.objects)} objects placed, {len(scene.objects)} found "
+          f"(table IoU {score['table_iou']:.3f}, {score['gt_found']}/{score['n_gt_objects']} "
+          f"objects at IoU >= 0.5)")
+    for view in views:
+        print(f"  object {view.candidate.cluster_id}: {len(view.keypoints)} spin images -> "
+              f"{int(np.count_nonzero(view.histogram))} distinct visual words")
+    print(f"report: {out / 'result.json'} (picture: {png})")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "demo", help="run the perception pipeline on a synthetic tabletop scene",
+        description="Render a synthetic tabletop scene, segment it, build a visual-word "
+                    "dictionary from its objects and describe each of them; writes "
+                    "result.json, segmentation.png, the scene and object clouds to --out.")
+    parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--objects", type=int, default=4, help="objects on the table (0-8)")
+    parser.add_argument("--words", type=int, default=90, help="dictionary size N (paper: 90)")
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--height", type=int, default=480)
+    parser.set_defaults(handler=run)

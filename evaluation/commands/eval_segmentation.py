@@ -1,0 +1,47 @@
+"""``graspling eval-segmentation SCENES_DIR --out DIR``: score the segmentation on
+labelled scenes (mOSD layout)."""
+
+from __future__ import annotations
+
+import argparse
+
+from evaluation.commands.segment import add_detection_options, detection_config_from_args
+from evaluation.reporting import prepare_out, run_record, write_json
+from evaluation.segmentation_eval import (IOU_THRESHOLD, evaluate_directory, plot_evaluation,
+                                          write_rows_csv)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = detection_config_from_args(args)
+    out = prepare_out(args.out)
+    image_dir = out / "scenes" if args.images else None
+    rows, summary = evaluate_directory(args.scenes_dir, config, args.include_rejected,
+                                       args.jobs, image_dir)
+    record = run_record("eval-segmentation", config, scenes_dir=str(args.scenes_dir),
+                        include_rejected=args.include_rejected, iou_threshold=IOU_THRESHOLD)
+    write_json(out / "result.json", {**record, **summary, "rows": rows})
+    write_rows_csv(rows, out / "scenes.csv")
+    plot_evaluation(rows, summary, out / "evaluation.png")
+    print(f"{summary['scenes']} scenes: table IoU {summary['table_iou_mean']:.3f}, "
+          f"object precision {summary['object_precision']:.3f}, "
+          f"recall {summary['object_recall']:.3f} "
+          f"({summary['detected_objects']} detected, {summary['gt_objects']} labelled)")
+    print(f"wrote {out / 'result.json'}, {out / 'scenes.csv'}, {out / 'evaluation.png'}")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "eval-segmentation", help="score table and object segmentation on labelled scenes",
+        description="For every labelled scene (mOSD layout: label 0 invalid, 1-9 table, one "
+                    "decade per object) measure the table IoU and, per object, the IoU of "
+                    "the best-matching detection; precision and recall at IoU >= 0.5.")
+    parser.add_argument("scenes_dir", help="folder of labelled .pcd scenes")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--include-rejected", action="store_true",
+                        help="count clusters rejected by C_size/C_edge as detections too")
+    parser.add_argument("--jobs", type=int, default=1, help="parallel scenes (joblib)")
+    parser.add_argument("--images", action="store_true",
+                        help="also write each scene's segmentation.png into DIR/scenes/")
+    add_detection_options(parser)
+    parser.set_defaults(handler=run)

@@ -1,0 +1,308 @@
+"""Segmentation results and their evaluation against labelled scenes.
+
+The labelled scenes follow the mOSD layout: per point a label, 0 invalid, 1-9 the
+supporting table, and one decade per object (20-29 the first, 30-39 the second...;
+the parts of one object share its decade). For each scene the table's IoU with the
+table labels is measured, and per ground-truth object the IoU of the best-matching
+detected object; an object counts as found at IoU >= 0.5 (recall), a detection as
+correct when it matches some object at IoU >= 0.5 (precision).
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import re
+import time
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from graspling.errors import DatasetError, GrasplingError
+from perception.detection import DetectionConfig, detect_objects, scene_labels
+from perception.io import read_cloud, write_cloud
+from perception.types import PointCloud, TableScene
+
+log = logging.getLogger(__name__)
+
+IOU_THRESHOLD = 0.5
+
+
+# -- what a segmentation run writes -------------------------------------------
+def scene_summary(scene: TableScene, timings: dict | None = None) -> dict:
+    """The JSON-ready description of a detection result."""
+    return {
+        "table": {"normal": scene.plane.normal.tolist(), "offset": scene.plane.offset,
+                  "inlier_count": scene.plane.inlier_count,
+                  "table_points": len(scene.table_cloud),
+                  "hull": scene.hull.tolist()},
+        "n_candidates": len(scene.candidates),
+        "n_objects": len(scene.objects),
+        "objects": [c.to_dict() for c in scene.candidates],
+        "timings_ms": {k: 1000 * v for k, v in (timings or {}).items()},
+    }
+
+
+def write_object_clouds(scene: TableScene, out: Path) -> list[str]:
+    """One PLY per candidate (``objects/object_<id>.ply``); returns the paths."""
+    paths = []
+    for candidate in scene.candidates:
+        path = out / "objects" / f"object_{candidate.cluster_id:02d}.ply"
+        write_cloud(path, candidate.cloud)
+        paths.append(str(path.relative_to(out)))
+    return paths
+
+
+def _label_colors(n: int) -> np.ndarray:
+    """Distinct RGB colours: 0 black (nothing), 1 grey (table), then tab20."""
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab20"]
+    colors = np.zeros((n, 3))
+    if n > 1:
+        colors[1] = (0.6, 0.6, 0.6)
+    for i in range(2, n):
+        colors[i] = cmap((i - 2) % 20)[:3]
+    return colors
+
+
+def plot_segmentation(cloud: PointCloud, scene: TableScene, path: str | Path,
+                      title: str = "") -> Path:
+    """Draw the segmentation: for an organised cloud the image-plane label map next to
+    the colour image (rejected objects hatched in dark red and named), otherwise a
+    top view onto the table plane. Kept objects are numbered with their cluster id."""
+    from evaluation.reporting import pyplot
+
+    plt = pyplot()
+    labels = scene_labels(scene, len(cloud))
+    palette = _label_colors(len(scene.candidates) + 2)
+    for i, cand in enumerate(scene.candidates):
+        if not cand.kept:
+            palette[2 + i] = (0.45, 0.05, 0.05)
+    path = Path(path)
+    if cloud.grid_shape is not None:
+        h, w = cloud.grid_shape
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+        if cloud.colors is not None:
+            rgb = np.where(np.isfinite(cloud.points).all(axis=1)[:, None], cloud.colors, 0.0)
+            axes[0].imshow(rgb.reshape(h, w, 3))
+            axes[0].set_title("colour")
+        else:
+            axes[0].imshow(cloud.points[:, 2].reshape(h, w), cmap="viridis")
+            axes[0].set_title("depth (m)")
+        axes[1].imshow(palette[labels].reshape(h, w, 3), interpolation="nearest")
+        axes[1].set_title("segmentation: grey table, colours objects, dark red rejected")
+        for i, cand in enumerate(scene.candidates):
+            pix = cand.cloud.grid_indices()
+            r, c = np.divmod(pix, w)
+            text = str(cand.cluster_id) if cand.kept else f"{cand.cluster_id}: {cand.reject_reason.split(':')[0]}"
+            axes[1].text(np.median(c), np.median(r), text, color="white", fontsize=8,
+                         ha="center", va="center", bbox=dict(facecolor="black", alpha=0.5, pad=1))
+        for ax in axes:
+            ax.set_axis_off()
+    else:
+        fig, ax = plt.subplots(figsize=(7, 6))
+        basis = scene.plane.basis()
+        origin = scene.plane.project(scene.hull.mean(axis=0, keepdims=True))[0]
+        pts = scene.cloud.points if scene.cloud is not None else cloud.points
+
+        def uv(points):
+            return (np.asarray(points) - origin) @ basis[:, :2]
+
+        table_uv = uv(scene.table_cloud.points[::max(1, len(scene.table_cloud) // 20000)])
+        ax.scatter(table_uv[:, 0], table_uv[:, 1], s=1, color=palette[1], label="table")
+        hull_uv = uv(scene.hull)
+        ax.plot(*np.vstack([hull_uv, hull_uv[:1]]).T, color="k", lw=1)
+        for i, cand in enumerate(scene.candidates):
+            p = uv(cand.points)
+            ax.scatter(p[:, 0], p[:, 1], s=2, color=palette[2 + i])
+            c = uv(cand.centroid[None])[0]
+            text = str(cand.cluster_id) if cand.kept else f"{cand.cluster_id} rejected"
+            ax.text(c[0], c[1], text, fontsize=8, ha="center",
+                    bbox=dict(facecolor="white", alpha=0.6, pad=1))
+        ax.set_aspect("equal")
+        ax.set_xlabel("u on the table (m)")
+        ax.set_ylabel("v on the table (m)")
+        ax.set_title("top view onto the table plane")
+        del pts
+    kept = len(scene.objects)
+    fig.suptitle(title or f"{kept} object(s) kept, {len(scene.rejected)} rejected")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+# -- evaluation against mOSD labels --------------------------------------------
+def ground_truth(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """From mOSD labels: ``valid`` (label != 0), ``table`` (1-9) and ``object_id``
+    (``label // 10`` for labels >= 10, else 0)."""
+    labels = np.asarray(labels, dtype=np.int64)
+    valid = labels != 0
+    table = (labels >= 1) & (labels <= 9)
+    object_id = np.where(labels >= 10, labels // 10, 0)
+    return valid, table, object_id
+
+
+def _iou_matrix(gt: np.ndarray, pred: np.ndarray, n_gt: int, n_pred: int) -> np.ndarray:
+    """IoU of every ground-truth object (1..n_gt) with every prediction (1..n_pred);
+    id 0 is the background in both."""
+    joint = np.bincount(gt * (n_pred + 1) + pred, minlength=(n_gt + 1) * (n_pred + 1))
+    joint = joint.reshape(n_gt + 1, n_pred + 1)
+    inter = joint[1:, 1:].astype(np.float64)
+    gt_size = joint[1:, :].sum(axis=1)[:, None]
+    pred_size = joint[:, 1:].sum(axis=0)[None, :]
+    union = gt_size + pred_size - inter
+    return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+
+
+def evaluate_scene(labels: np.ndarray, scene: TableScene | None, n_points: int,
+                   include_rejected: bool = False) -> dict:
+    """Table IoU and object matches of one scene (``scene`` None: nothing detected)."""
+    valid, gt_table, gt_object = ground_truth(labels)
+    gt_ids = np.unique(gt_object[valid & (gt_object > 0)])
+    gt_index = np.zeros(int(gt_object.max()) + 1, dtype=np.int64)
+    gt_index[gt_ids] = np.arange(1, len(gt_ids) + 1)
+    gt = np.where(valid, gt_index[gt_object], 0)
+    if scene is None:
+        pred_table = np.zeros(n_points, dtype=bool)
+        pred = np.zeros(n_points, dtype=np.int64)
+        n_pred = 0
+    else:
+        pred_labels = scene_labels(scene, n_points)
+        pred_table = pred_labels == 1
+        chosen = [i for i, c in enumerate(scene.candidates) if include_rejected or c.kept]
+        remap = np.zeros(len(scene.candidates) + 2, dtype=np.int64)
+        remap[np.asarray(chosen, dtype=np.int64) + 2] = np.arange(1, len(chosen) + 1)
+        pred = remap[pred_labels]
+        n_pred = len(chosen)
+    pred = np.where(valid, pred, 0)
+    inter = np.count_nonzero(pred_table & gt_table & valid)
+    union = np.count_nonzero((pred_table | gt_table) & valid)
+    table_iou = inter / union if union else 0.0
+    iou = _iou_matrix(gt, pred, len(gt_ids), n_pred)
+    best_gt = iou.max(axis=1) if n_pred else np.zeros(len(gt_ids))
+    best_pred = iou.max(axis=0) if len(gt_ids) else np.zeros(n_pred)
+    return {
+        "table_iou": float(table_iou),
+        "n_gt_objects": int(len(gt_ids)),
+        "n_detected": int(n_pred),
+        "gt_found": int(np.count_nonzero(best_gt >= IOU_THRESHOLD)),
+        "detections_correct": int(np.count_nonzero(best_pred >= IOU_THRESHOLD)),
+        "best_iou_per_object": [round(float(v), 4) for v in best_gt],
+        "mean_best_iou": float(best_gt.mean()) if len(best_gt) else 0.0,
+    }
+
+
+def natural_key(path: Path) -> list:
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", path.name)]
+
+
+def scene_files(scenes_dir: str | Path) -> list[Path]:
+    scenes_dir = Path(scenes_dir)
+    if not scenes_dir.is_dir():
+        raise DatasetError(f"scenes folder not found: {scenes_dir}")
+    files = sorted((p for p in scenes_dir.iterdir() if p.suffix.lower() in (".pcd", ".ply")),
+                   key=natural_key)
+    if not files:
+        raise DatasetError(f"no .pcd/.ply scenes in {scenes_dir}")
+    return files
+
+
+def evaluate_file(path: Path, config: DetectionConfig, include_rejected: bool = False,
+                  image_dir: Path | None = None) -> dict:
+    """Read, segment and score one labelled scene (one row of the evaluation)."""
+    cloud = read_cloud(path)
+    if cloud.labels is None:
+        raise DatasetError(f"{path}: no label field; eval-segmentation needs labelled scenes")
+    start = time.perf_counter()
+    error = None
+    try:
+        scene = detect_objects(cloud, config)
+    except GrasplingError as exc:  # a scene with no table still counts, as a miss
+        scene, error = None, f"{type(exc).__name__}: {exc}"
+    elapsed = time.perf_counter() - start
+    row = {"scene": path.name, **evaluate_scene(cloud.labels, scene, len(cloud), include_rejected),
+           "n_rejected": 0 if scene is None else len(scene.rejected),
+           "seconds": elapsed, "error": error}
+    if image_dir is not None and scene is not None:
+        plot_segmentation(cloud, scene, image_dir / f"{path.stem}.png",
+                          title=f"{path.name}: table IoU {row['table_iou']:.2f}, "
+                                f"{row['gt_found']}/{row['n_gt_objects']} objects found")
+    return row
+
+
+def aggregate(rows: Sequence[dict]) -> dict:
+    """Micro-averaged precision and recall over all scenes, mean table IoU."""
+    n_gt = sum(r["n_gt_objects"] for r in rows)
+    n_det = sum(r["n_detected"] for r in rows)
+    found = sum(r["gt_found"] for r in rows)
+    correct = sum(r["detections_correct"] for r in rows)
+    return {
+        "scenes": len(rows),
+        "table_iou_mean": float(np.mean([r["table_iou"] for r in rows])) if rows else 0.0,
+        "object_precision": correct / n_det if n_det else 0.0,
+        "object_recall": found / n_gt if n_gt else 0.0,
+        "gt_objects": n_gt,
+        "detected_objects": n_det,
+        "mean_best_iou": float(np.mean([v for r in rows for v in r["best_iou_per_object"]]))
+        if n_gt else 0.0,
+        "scenes_without_table": sum(1 for r in rows if r["error"]),
+    }
+
+
+def evaluate_directory(scenes_dir: str | Path, config: DetectionConfig | None = None,
+                       include_rejected: bool = False, jobs: int = 1,
+                       image_dir: Path | None = None) -> tuple[list[dict], dict]:
+    """Evaluate every labelled scene of a folder; returns ``(rows, summary)``."""
+    from joblib import Parallel, delayed
+    from tqdm import tqdm
+
+    config = config or DetectionConfig()
+    files = scene_files(scenes_dir)
+    if jobs == 1:
+        rows = [evaluate_file(p, config, include_rejected, image_dir)
+                for p in tqdm(files, desc="scenes", unit="scene", leave=False)]
+    else:
+        rows = Parallel(n_jobs=jobs)(delayed(evaluate_file)(p, config, include_rejected, image_dir)
+                                     for p in files)
+    return rows, aggregate(rows)
+
+
+CSV_COLUMNS = ("scene", "table_iou", "n_gt_objects", "n_detected", "gt_found",
+               "detections_correct", "mean_best_iou", "n_rejected", "seconds", "error")
+
+
+def write_rows_csv(rows: Iterable[dict], path: Path) -> Path:
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=CSV_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow(row)
+    return path
+
+
+def plot_evaluation(rows: Sequence[dict], summary: dict, path: Path) -> Path:
+    """Per-scene bars: table IoU and the share of objects found, with the totals."""
+    from evaluation.reporting import pyplot
+
+    plt = pyplot()
+    names = [r["scene"].rsplit(".", 1)[0] for r in rows]
+    x = np.arange(len(rows))
+    found = [r["gt_found"] / r["n_gt_objects"] if r["n_gt_objects"] else 0.0 for r in rows]
+    fig, ax = plt.subplots(figsize=(max(8, 0.28 * len(rows)), 4.5))
+    ax.bar(x - 0.2, [r["table_iou"] for r in rows], width=0.4, label="table IoU")
+    ax.bar(x + 0.2, found, width=0.4, label="objects found (IoU >= 0.5)")
+    ax.set_xticks(x, names, rotation=90, fontsize=7)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("fraction")
+    ax.legend(loc="lower right")
+    ax.set_title(f"{summary['scenes']} scenes: table IoU {summary['table_iou_mean']:.3f}, "
+                 f"object precision {summary['object_precision']:.3f}, "
+                 f"recall {summary['object_recall']:.3f}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
