@@ -68,7 +68,7 @@ def concordance(c1, c2, *, permute: bool = True) -> float:
     a = _labels(c1, "c1")
     b = _labels(c2, "c2")
     if a.shape != b.shape:
-        raise InvalidInput(f"{a.shape[0]} labels against {b.shape[0]}")
+        raise InvalidInput(f"{a.shape[0]} labels against {b.shape[0]} predictions")
     if not permute:
         return float(np.mean(a == b))
     table, _, _ = contingency(a, b)
