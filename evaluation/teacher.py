@@ -254,13 +254,15 @@ def _one_run(views: ViewFeatures, learner, seed: int, config: TeacherConfig) -> 
 
 def run_experiments(views: ViewFeatures, learner, runs: int = 10, seed: int = 0, jobs: int = 1,
                     config: TeacherConfig | None = None, scheduler: str | None = None,
-                    progress: bool = False) -> list[ExperimentResult]:
+                    progress: bool = False, scheduler_timeout: float = 30.0
+                    ) -> list[ExperimentResult]:
     """``runs`` independent experiments (different category orders) through joblib.
 
     ``scheduler`` is the address of a Dask distributed scheduler: the same joblib
     calls then run on its workers through joblib's ``dask`` backend (needs the
     optional ``dask[distributed]``; install ``graspling[dask]``). Results come back
-    in run order whatever finishes first.
+    in run order whatever finishes first. joblib sizes its batches by the cluster's
+    worker threads; a cluster of one thread makes it run the batch in the caller.
 
     Raises
     ------
@@ -280,7 +282,7 @@ def run_experiments(views: ViewFeatures, learner, runs: int = 10, seed: int = 0,
     client = None
     try:
         if scheduler:
-            client = _dask_client(scheduler)
+            client = _dask_client(scheduler, scheduler_timeout)
             backend = parallel_config(backend="dask")
         else:
             backend = parallel_config(n_jobs=jobs)
@@ -296,13 +298,13 @@ def run_experiments(views: ViewFeatures, learner, runs: int = 10, seed: int = 0,
     return results
 
 
-def _dask_client(address: str):
+def _dask_client(address: str, timeout: float):
     try:
         from distributed import Client
     except ImportError as exc:
         raise InvalidConfig("--scheduler needs Dask's distributed scheduler: "
                             "pip install 'graspling[dask]'") from exc
     try:
-        return Client(address, timeout=30, set_as_default=True)
+        return Client(address, timeout=timeout, set_as_default=True)
     except (OSError, TimeoutError, ValueError) as exc:
         raise InvalidConfig(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
