@@ -8,6 +8,11 @@ estimator conventions (``fit``, ``partial_fit`` accepting new categories,
 from concepts._validation import UNKNOWN, HistogramError, LabelError, check_histograms, check_labels
 from concepts.instance_based import DISTANCES, InstanceBasedLearner, histogram_distances
 from concepts.naive_bayes import IncrementalNaiveBayes
+from concepts.mlda import MLDA, MissingModality, ModalityError
+from concepts.online_mlda import OnlineMLDA
+from concepts.pf_mlda import PFoMLDA
+from concepts.clustering_metrics import categorization_accuracy, concordance, match_categories
+from concepts.word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
 
 __all__ = [
     "UNKNOWN",
@@ -19,4 +24,15 @@ __all__ = [
     "InstanceBasedLearner",
     "DISTANCES",
     "histogram_distances",
+    "MLDA",
+    "OnlineMLDA",
+    "PFoMLDA",
+    "ModalityError",
+    "MissingModality",
+    "categorization_accuracy",
+    "concordance",
+    "match_categories",
+    "recall_words",
+    "tfidf_word_probabilities",
+    "word_precision_recall",
 ]
