@@ -35,7 +35,14 @@ def gibbs_sweeps(word, mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_pi):
     """
     n_sweeps, n_tokens = u.shape
     n_topics = n_dk.shape[1]
+    n_mod = n_mk.shape[0]
     cum = np.empty(n_topics)
+    # 1 / (N_mk + W_m pi_m), kept up to date for the two entries a token moves
+    # between, so the inner loop multiplies instead of dividing K times
+    inv = np.empty((n_mod, n_topics))
+    for m in range(n_mod):
+        for k in range(n_topics):
+            inv[m, k] = 1.0 / (n_mk[m, k] + w_pi[m])
     for s in range(n_sweeps):
         for t in range(n_tokens):
             w = word[t]
@@ -45,11 +52,11 @@ def gibbs_sweeps(word, mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_pi):
             n_dk[d, k_old] -= 1.0
             n_wk[w, k_old] -= 1.0
             n_mk[m, k_old] -= 1.0
+            inv[m, k_old] = 1.0 / (n_mk[m, k_old] + w_pi[m])
             total = 0.0
             p_m = pi[m]
-            wp_m = w_pi[m]
             for k in range(n_topics):
-                total += (n_dk[d, k] + alpha[k]) * (n_wk[w, k] + p_m) / (n_mk[m, k] + wp_m)
+                total += (n_dk[d, k] + alpha[k]) * (n_wk[w, k] + p_m) * inv[m, k]
                 cum[k] = total
             threshold = u[s, t] * total
             k_new = n_topics - 1
@@ -61,23 +68,27 @@ def gibbs_sweeps(word, mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_pi):
             n_dk[d, k_new] += 1.0
             n_wk[w, k_new] += 1.0
             n_mk[m, k_new] += 1.0
+            inv[m, k_new] = 1.0 / (n_mk[m, k_new] + w_pi[m])
 
 
 def gibbs_sweeps_reference(word, mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_pi):
     """Plain-Python twin of :func:`gibbs_sweeps` (same arithmetic, same order)."""
     n_sweeps, n_tokens = u.shape
     n_topics = n_dk.shape[1]
+    inv = [[1.0 / (float(n_mk[m, k]) + float(w_pi[m])) for k in range(n_topics)]
+           for m in range(n_mk.shape[0])]
     for s in range(n_sweeps):
         for t in range(n_tokens):
             w, m, d, k_old = int(word[t]), int(mod[t]), int(doc[t]), int(z[t])
             n_dk[d, k_old] -= 1.0
             n_wk[w, k_old] -= 1.0
             n_mk[m, k_old] -= 1.0
+            inv[m][k_old] = 1.0 / (float(n_mk[m, k_old]) + float(w_pi[m]))
             cum = []
             total = 0.0
             for k in range(n_topics):
                 total += (float(n_dk[d, k]) + float(alpha[k])) * (float(n_wk[w, k]) + float(pi[m])) \
-                    / (float(n_mk[m, k]) + float(w_pi[m]))
+                    * inv[m][k]
                 cum.append(total)
             threshold = float(u[s, t]) * total
             k_new = n_topics - 1
@@ -89,6 +100,7 @@ def gibbs_sweeps_reference(word, mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_
             n_dk[d, k_new] += 1.0
             n_wk[w, k_new] += 1.0
             n_mk[m, k_new] += 1.0
+            inv[m][k_new] = 1.0 / (float(n_mk[m, k_new]) + float(w_pi[m]))
 
 
 # ---------------------------------------------------------------------------
