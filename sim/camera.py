@@ -7,9 +7,12 @@ world. The camera frame is the *optical* frame: x to the right of the image, y
 down the image, z forward along the optical axis (the ROS ``*_optical_frame``
 convention). Depth is the z coordinate in that frame (not the range along the ray),
 as a Kinect reports it. Pixel ``(row v, column u)`` looks along the ray through
-its centre, ``x = (u - cx) z / fx``, ``y = (v - cy) z / fy`` with
-``cx = W / 2 - 0.5`` and ``cy = H / 2 - 0.5`` (the principal point at the image
-centre, as pybullet's symmetric projection has it).
+its sample point, ``x = (u - cx) z / fx``, ``y = (v - cy) z / fy`` with
+``cx = W / 2`` and ``cy = H / 2 - 1``. The projection is symmetric, but pybullet's
+TinyRenderer samples pixel ``(u, v)`` at the image-plane point ``(u, H - 1 - v)``
+of its bottom-up pixel-corner grid, not at the pixel's centre; the principal point
+above is where that puts the optical axis (measured: a box's rendered top face is
+centred on its true position to within 0.1 px, see tests/sim/test_camera.py).
 
 Depth
 -----
@@ -75,10 +78,10 @@ class CameraConfig(StageConfig):
 
     @property
     def intrinsics(self) -> np.ndarray:
-        """``K`` (3 x 3) in pixel units, principal point at the image centre."""
+        """``K`` (3 x 3) in pixel units; the principal point is TinyRenderer's (module doc)."""
         f = self.focal_length
-        return np.array([[f, 0.0, self.width / 2.0 - 0.5],
-                         [0.0, f, self.height / 2.0 - 0.5],
+        return np.array([[f, 0.0, self.width / 2.0],
+                         [0.0, f, self.height / 2.0 - 1.0],
                          [0.0, 0.0, 1.0]])
 
     @property
@@ -173,7 +176,7 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
         raise CameraError(f"look_at: eye {eye.tolist()} and target {target.tolist()} coincide")
     z = forward / norm
     x = np.cross(z, up)  # image x (right) = forward x up, so image y (down) is opposite up
-    if np.linalg.norm(x) < 1e-9:
+    if np.linalg.norm(x) < 1e-6 * max(np.linalg.norm(up), 1e-12):
         raise CameraError("look_at: the up vector is parallel to the viewing direction")
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
