@@ -1,0 +1,501 @@
+"""Grasp trials of Sect. 8.3 of the Naive Bayes paper, in simulation.
+
+The protocol: 21 household objects, each put on the table in 6 orientations 60
+degrees apart (126 trials). In each trial the robot looks at the table, finds
+the object (``perception.detect_objects``, robot points removed), plans a grasp
+(``grasping.plan_grasps``) and executes it (``sim.robot.SimulatedRobot``:
+pre-grasp, approach, close, lift, carry to the place pose, release). A trial
+succeeds when the object was lifted, carried to the place pose without slipping
+and set down there (it rests within ``set_down_tolerance`` of where the hand put
+it). The centroid-top baseline (``grasping.centroid_top_grasp``) runs on the same
+objects, orientations and seeds in the same run, so the report shows what the
+heuristics add.
+
+Every outcome is written to the Working Memory (``memory.WorkingMemory.record_grasp``)
+with the grasp, the object and the reason of any failure.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from graspling.config import StageConfig, require_non_negative, require_positive
+from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
+from grasping import GraspConfig, GraspPlan, centroid_top_grasp, plan_grasps
+
+log = logging.getLogger(__name__)
+
+PLANNERS = ("heuristic", "centroid_top")
+
+#: 21 objects of ``../shared/data/meshes/ocrtoc`` a JACO hand could hold in life:
+#: each has one side under the hand's 12 cm opening, weighs well under the arm's
+#: 1.6 kg payload, and stands stably on the table. Left out: the books, book
+#: holders, large clear boxes, the dish rack, the pitcher and the power drill
+#: (too large or too heavy for a three-finger grasp), cutlery, screwdrivers,
+#: scissors and thin markers lying flat (under 2 cm tall: the fingers would hit
+#: the table), and duplicates of the chosen kinds.
+OCRTOC_SELECTION = (
+    "plastic_apple", "plastic_orange", "plastic_pear", "plastic_lemon", "plastic_banana",
+    "cleanser", "conditioner", "repellent", "potato_chip_1", "green_bowl", "mug", "blue_cup",
+    "blue_tea_box", "orion_pie", "pudding_box", "suger_1", "glue_2", "soap", "large_marker",
+    "round_plate_1", "remote_controller_1",
+)
+
+#: Trial outcomes that are not one of the robot's execution failures.
+NOT_DETECTED = "not_detected"
+NO_GRASP = "no_grasp_planned"
+NOT_SET_DOWN = "not_set_down"
+
+
+@dataclass(frozen=True)
+class GraspTrialsConfig(StageConfig):
+    """The protocol of Sect. 8.3 and the scene it runs in.
+
+    ``object_xy`` is where each object is put (m, world; the arm's base at the
+    origin facing +x); ``place_xy`` where the robot carries it; the place height is
+    the grasp height (Sect. 7: the end-effector's height at the grasp is kept as the
+    height for placing). ``set_down_tolerance`` bounds how far from where the hand
+    released it the object may come to rest (a set-down without slipping).
+    ``min_cluster_points`` lowers perception's minimum cluster size (in 1 cm voxels)
+    so that thin objects such as markers are detected.
+    """
+
+    n_objects: int = 21
+    orientations: int = 6
+    yaw_step_deg: float = 60.0
+    object_xy: tuple[float, float] = (0.45, 0.0)
+    place_xy: tuple[float, float] = (0.35, -0.30)
+    lift_height: float = 0.15
+    set_down_tolerance: float = 0.05
+    baseline: bool = True
+    min_cluster_points: int = 20
+    detection_radius: float = 0.15
+    #: joint 1 is turned this far from the rest pose while the camera looks, so that
+    #: the arm (between the camera and the table in its rest pose) is out of view
+    observe_turn: float = 1.6
+    thumbnail_size: tuple[int, int] = (200, 150)
+    jobs: int = 1
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+
+    def validate(self) -> None:
+        owner = type(self).__name__
+        for name in ("n_objects", "orientations", "min_cluster_points", "jobs"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise InvalidConfig(f"{owner}.{name} must be a positive integer, got {value!r}")
+        require_positive(owner, lift_height=self.lift_height,
+                         set_down_tolerance=self.set_down_tolerance,
+                         detection_radius=self.detection_radius)
+        require_non_negative(owner, yaw_step_deg=self.yaw_step_deg)
+        for name in ("object_xy", "place_xy", "thumbnail_size"):
+            value = getattr(self, name)
+            if len(value) != 2 or not all(math.isfinite(float(v)) for v in value):
+                raise InvalidConfig(f"{owner}.{name} needs two finite numbers, got {value!r}")
+        if min(self.thumbnail_size) < 16:
+            raise InvalidConfig(f"{owner}.thumbnail_size is too small: {self.thumbnail_size}")
+        if not isinstance(self.grasp, GraspConfig):
+            raise InvalidConfig(f"{owner}.grasp must be a GraspConfig")
+
+
+@dataclass(frozen=True, eq=False)
+class TrialResult:
+    """One grasp attempt on one object in one orientation by one planner."""
+
+    object: str
+    category: str
+    orientation: int
+    yaw_deg: float
+    planner: str
+    success: bool
+    stage: str
+    failure: str | None
+    message: str
+    chosen_strategy: str | None = None
+    strategy: str | None = None
+    width: float | None = None
+    candidates: int = 0
+    points: int = 0
+    plan_reason: str | None = None
+    planning_ms: float = 0.0
+    simulated_s: float = 0.0
+    wall_s: float = 0.0
+    grasp: dict | None = None
+    object_frame: dict | None = None
+    image: np.ndarray | None = field(default=None, repr=False)
+
+    CSV_FIELDS = ("object", "category", "orientation", "yaw_deg", "planner", "success", "stage",
+                  "failure", "chosen_strategy", "strategy", "width", "candidates", "points",
+                  "planning_ms", "simulated_s", "wall_s", "plan_reason", "message")
+
+    def row(self) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in self.CSV_FIELDS}
+
+    def memory_record(self) -> dict[str, Any]:
+        """The Working Memory's grasp record: the grasp, the object, the outcome."""
+        record = {k: v for k, v in self.row().items() if v is not None}
+        record["success"] = bool(self.success)
+        if self.grasp is not None:
+            record["grasp"] = self.grasp
+        if self.object_frame is not None:
+            record["object_frame"] = self.object_frame
+        return record
+
+
+# -- objects ------------------------------------------------------------------
+def select_objects(library, n: int = 21) -> list:
+    """The trial objects of a library.
+
+    For the OCRTOC meshes, :data:`OCRTOC_SELECTION`; otherwise ``n`` objects taken
+    round-robin over the categories (first instances of every category, then second
+    instances, ...), so that the set is as varied as the library allows. A library
+    with fewer objects gives all of them.
+    """
+    names = [spec.name for spec in library]
+    if all(name in names for name in OCRTOC_SELECTION):
+        return [library[name] for name in OCRTOC_SELECTION[:n]]
+    by_category: dict[str, list] = {}
+    for spec in library:
+        by_category.setdefault(spec.category, []).append(spec)
+    chosen = []
+    depth = 0
+    while len(chosen) < min(n, len(names)):
+        for specs in by_category.values():
+            if depth < len(specs) and len(chosen) < n:
+                chosen.append(specs[depth])
+        depth += 1
+    return chosen
+
+
+# -- perception in the world frame ----------------------------------------------
+def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
+    """The object's points and the table plane in the world frame, from one frame.
+
+    Runs the detection chain in the camera frame with the robot's own pixels
+    removed (``C_robot``), then keeps the detected object whose centroid is
+    nearest ``near_xy`` (within ``detection_radius``). Returns ``(points, plane)``
+    or ``(None, reason)``.
+    """
+    from perception import ClusteringConfig, DetectionConfig, TablePlane, detect_objects
+
+    T = np.asarray(frame.T_world_camera, dtype=np.float64)
+    R, t = T[:3, :3], T[:3, 3]
+    detection = DetectionConfig(clustering=ClusteringConfig(min_size=config.min_cluster_points))
+    robot_mask = np.asarray(frame.segmentation).reshape(-1) == robot_body
+    try:
+        scene = detect_objects(frame.cloud, detection, up=R.T @ np.array([0.0, 0.0, 1.0]),
+                               robot=robot_mask)
+    except GrasplingError as exc:
+        return None, f"detection failed: {type(exc).__name__}: {exc}"
+    best, best_distance = None, config.detection_radius
+    for candidate in scene.objects:
+        centre = R @ candidate.centroid + t
+        distance = float(np.linalg.norm(centre[:2] - np.asarray(near_xy, float)))
+        if distance < best_distance:
+            best, best_distance = candidate, distance
+    if best is None:
+        found = [c.reject_reason or "kept" for c in scene.candidates]
+        return None, f"no object detected within {config.detection_radius} m of {tuple(near_xy)} ({found})"
+    normal = R @ scene.plane.normal
+    plane = TablePlane(normal, scene.plane.offset - float(normal @ t))
+    points = best.points @ R.T + t
+    return points, plane
+
+
+# -- the moment of lifting --------------------------------------------------------
+class _LiftWatcher:
+    """The world as the robot sees it (``client``, ``step``, ``capture``), which also
+    renders a thumbnail the first time the target has risen ``rise`` above its start
+    (the moment of lifting)."""
+
+    def __init__(self, world, rise: float, size, look_at_xy) -> None:
+        import pybullet as pb
+
+        self._pb = pb
+        self.world = world
+        self.client = world.client
+        self.rise = rise
+        self.size = (int(size[0]), int(size[1]))
+        self.body: int | None = None
+        self.z0 = 0.0
+        self.image: np.ndarray | None = None
+        self._count = 0
+        x, y = (float(v) for v in look_at_xy)
+        self._view = pb.computeViewMatrix([x + 0.35, y - 0.55, 0.45], [x - 0.02, y, 0.10], [0, 0, 1])
+        self._projection = pb.computeProjectionMatrixFOV(55.0, self.size[0] / self.size[1], 0.05, 3.0)
+
+    def watch(self, body: int) -> None:
+        """Watch a new target from where it rests now."""
+        self.body = body
+        self.z0 = self._z()
+        self.image = None
+
+    def _z(self) -> float:
+        return float(self._pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)[0][2])
+
+    def step(self, n: int = 1) -> None:
+        self.world.step(n)
+        self._count += n
+        if (self.image is None and self.body is not None and self._count % 8 == 0
+                and self._z() - self.z0 >= self.rise):
+            self.image = self.render()
+
+    def capture(self, *args, **kwargs):
+        return self.world.capture(*args, **kwargs)
+
+    def render(self) -> np.ndarray:
+        pb = self._pb
+        width, height = self.size
+        _, _, rgba, _, _ = pb.getCameraImage(width, height, self._view, self._projection,
+                                             renderer=pb.ER_TINY_RENDERER,
+                                             physicsClientId=self.client)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+
+# -- one trial --------------------------------------------------------------------
+def _plan(planner: str, points, plane, config: GraspTrialsConfig) -> tuple[GraspPlan, float]:
+    start = time.perf_counter()
+    if planner == "heuristic":
+        plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
+    else:
+        plan = centroid_top_grasp(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
+    return plan, (time.perf_counter() - start) * 1e3
+
+
+def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, planner: str,
+              config: GraspTrialsConfig, seed: int) -> TrialResult:
+    """Place ``spec`` in its ``orientation``, look, plan with ``planner``, execute.
+
+    ``robot`` is a :class:`sim.robot.SimulatedRobot` driving ``watcher`` (the world
+    seen through :class:`_LiftWatcher`)."""
+    wall = time.perf_counter()
+    yaw_deg = orientation * config.yaw_step_deg
+    base = dict(object=spec.name, category=spec.category, orientation=orientation,
+                yaw_deg=yaw_deg, planner=planner)
+    world.reset()
+    q_observe = np.asarray(robot.arm.config.rest_pose, float).copy()
+    q_observe[0] = np.clip(q_observe[0] + config.observe_turn, robot.arm.lower[0], robot.arm.upper[0])
+    robot.arm.reset(q_observe)
+    robot.hand.hold_open()
+    placed = world.add_object(spec, xy=config.object_xy, yaw=math.radians(yaw_deg), seed=seed)
+    watcher.watch(placed.body_id)
+    frame = world.capture()
+    points, plane = observe_object(frame, robot.arm.body, config.object_xy, config)
+    if points is None:
+        return TrialResult(**base, success=False, stage="perception", failure=NOT_DETECTED,
+                           message=plane, image=watcher.render(),
+                           wall_s=time.perf_counter() - wall)
+    plan, planning_ms = _plan(planner, points, plane, config)
+    common = dict(base, chosen_strategy=None if plan.chosen_strategy is None else plan.chosen_strategy.value,
+                  candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,
+                  planning_ms=planning_ms,
+                  object_frame=None if plan.object_frame is None else plan.object_frame.to_dict())
+    grasp = plan.best
+    if grasp is None:
+        return TrialResult(**common, success=False, stage="planning", failure=NO_GRASP,
+                           message=plan.reason or "", image=watcher.render(),
+                           wall_s=time.perf_counter() - wall)
+    place = np.array([config.place_xy[0], config.place_xy[1], grasp.position[2]])
+    start = np.asarray(world.object_pose(placed)[:3, 3])
+    outcome = robot.execute_grasp(grasp, place_position=place, lift_height=config.lift_height,
+                                     object_id=placed.body_id)
+    success, failure, stage, message = (outcome.success, outcome.failure and outcome.failure.value,
+                                        outcome.stage.value, outcome.message)
+    if success:
+        # set down where the hand put it: the object keeps its offset from the grasp point
+        expected = place[:2] + (start[:2] - grasp.position[:2])
+        final = np.asarray(world.object_pose(placed)[:3, 3])
+        miss = float(np.linalg.norm(final[:2] - expected))
+        if miss > config.set_down_tolerance or final[2] < -0.02:
+            success, failure, stage = False, NOT_SET_DOWN, "release"
+            message = f"released, but came to rest {miss:.3f} m from where it was put down"
+    image = watcher.image if watcher.image is not None else watcher.render()
+    return TrialResult(**common, success=success, stage=stage, failure=failure, message=message,
+                       strategy=grasp.strategy.value, width=float(grasp.width),
+                       grasp=grasp.to_dict(), simulated_s=float(sum(outcome.timings.values())),
+                       wall_s=time.perf_counter() - wall, image=image)
+
+
+def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
+                      planners: Sequence[str]) -> list[TrialResult]:
+    """All orientations of one object with every planner, in a world of its own."""
+    from sim.robot import SimulatedRobot
+    from sim.world import TabletopWorld, WorldConfig
+
+    results = []
+    with TabletopWorld(WorldConfig(seed=seed)) as world:
+        watcher = _LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
+                               config.object_xy)
+        robot = SimulatedRobot(watcher)
+        try:
+            for orientation in range(config.orientations):
+                for planner in planners:
+                    trial_seed = seed * 1000 + orientation
+                    try:
+                        result = run_trial(world, robot, watcher, spec, orientation, planner, config,
+                                           trial_seed)
+                    except GrasplingError as exc:
+                        # e.g. the object does not settle: the trial cannot start
+                        result = TrialResult(object=spec.name, category=spec.category,
+                                             orientation=orientation,
+                                             yaw_deg=orientation * config.yaw_step_deg,
+                                             planner=planner, success=False, stage="setup",
+                                             failure=type(exc).__name__, message=str(exc))
+                    log.info("%s #%d %s: %s %s", spec.name, orientation, planner,
+                             "success" if result.success else "failure", result.failure or "")
+                    results.append(result)
+        finally:
+            robot.arm.close()
+    return results
+
+
+# -- the whole run -------------------------------------------------------------------
+def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int = 0,
+                     memory=None, progress: bool = False) -> list[TrialResult]:
+    """Run the protocol on the objects of ``library`` (see :func:`select_objects`).
+
+    ``memory`` is a :class:`memory.WorkingMemory` (or None): every trial outcome is
+    recorded there. Objects run in parallel with joblib (``config.jobs``), each in
+    its own world, so the result does not depend on the number of jobs.
+    """
+    from joblib import Parallel, delayed
+
+    config = config or GraspTrialsConfig()
+    specs = select_objects(library, config.n_objects)
+    if not specs:
+        raise InvalidInput("the object library is empty")
+    planners = PLANNERS if config.baseline else PLANNERS[:1]
+    jobs = [delayed(run_object_trials)(spec, config, seed + index, planners)
+            for index, spec in enumerate(specs)]
+    iterator = Parallel(n_jobs=config.jobs, return_as="generator")(jobs)
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(iterator, total=len(jobs), desc="grasp trials", unit="object")
+    results: list[TrialResult] = []
+    for object_results in iterator:
+        results.extend(object_results)
+        if memory is not None:
+            for result in object_results:
+                memory.record_grasp(result.memory_record(), sync=False)
+    return results
+
+
+def _rate(items: Iterable[TrialResult]) -> dict[str, Any]:
+    items = list(items)
+    successes = sum(r.success for r in items)
+    return {"trials": len(items), "successes": successes,
+            "success_rate": successes / len(items) if items else None}
+
+
+def summarise(results: Sequence[TrialResult], planner: str = "heuristic") -> dict[str, Any]:
+    """``trials``, ``successes``, ``success_rate`` and the breakdowns of one planner."""
+    mine = [r for r in results if r.planner == planner]
+    summary = _rate(mine)
+    summary["per_object"] = {name: _rate(r for r in mine if r.object == name)
+                             for name in dict.fromkeys(r.object for r in mine)}
+    summary["per_category"] = {name: _rate(r for r in mine if r.category == name)
+                               for name in sorted({r.category for r in mine})}
+    summary["per_strategy"] = {name: _rate(r for r in mine if (r.strategy or "none") == name)
+                               for name in sorted({r.strategy or "none" for r in mine})}
+    summary["per_chosen_strategy"] = {
+        name: _rate(r for r in mine if (r.chosen_strategy or "none") == name)
+        for name in sorted({r.chosen_strategy or "none" for r in mine})}
+    failures: dict[str, int] = {}
+    for r in mine:
+        if not r.success:
+            failures[r.failure or "unknown"] = failures.get(r.failure or "unknown", 0) + 1
+    summary["per_failure_reason"] = dict(sorted(failures.items()))
+    summary["objects_grasped_at_least_once"] = sum(
+        v["successes"] > 0 for v in summary["per_object"].values())
+    summary["planning_ms_median"] = float(np.median([r.planning_ms for r in mine])) if mine else None
+    return summary
+
+
+def write_csv(path: str | Path, results: Sequence[TrialResult]) -> Path:
+    path = Path(path)
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=TrialResult.CSV_FIELDS)
+        writer.writeheader()
+        for result in results:
+            row = result.row()
+            for key in ("width", "planning_ms", "simulated_s", "wall_s"):
+                if row[key] is not None:
+                    row[key] = f"{row[key]:.4f}"
+            writer.writerow(row)
+    return path
+
+
+def contact_sheet(path: str | Path, results: Sequence[TrialResult], planner: str,
+                  columns: int | None = None) -> Path:
+    """One thumbnail per trial (rows: objects, columns: orientations), each framed
+    green for a success and red for a failure, labelled with the strategy or the
+    failure reason."""
+    import cv2
+
+    mine = [r for r in results if r.planner == planner]
+    if not mine:
+        raise InvalidInput(f"no trials of planner {planner!r} for a contact sheet")
+    objects = list(dict.fromkeys(r.object for r in mine))
+    columns = columns or max(r.orientation for r in mine) + 1
+    sample = next((r.image for r in mine if r.image is not None), None)
+    h, w = (150, 200) if sample is None else sample.shape[:2]
+    label_w, border = 150, 4
+    sheet = np.full((len(objects) * (h + border) + 40, label_w + columns * (w + border), 3), 255, np.uint8)
+    cv2.putText(sheet, f"{planner}: {sum(r.success for r in mine)}/{len(mine)} grasps succeeded",
+                (8, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 2, cv2.LINE_AA)
+    for result in mine:
+        row, col = objects.index(result.object), result.orientation
+        y0, x0 = 40 + row * (h + border), label_w + col * (w + border)
+        image = result.image if result.image is not None else np.full((h, w, 3), 200, np.uint8)
+        colour = (40, 170, 40) if result.success else (210, 40, 40)
+        tile = image.copy()
+        cv2.rectangle(tile, (0, 0), (w - 1, h - 1), colour, 4)
+        text = result.strategy or "-"
+        text += " ok" if result.success else f" {result.failure}"
+        cv2.putText(tile, f"{int(result.yaw_deg)} deg", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(tile, text[:30], (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
+        sheet[y0:y0 + h, x0:x0 + w] = tile
+        if col == 0:
+            cv2.putText(sheet, result.object[:18], (6, y0 + h // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        (0, 0, 0), 1, cv2.LINE_AA)
+    path = Path(path)
+    cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    return path
+
+
+def success_plot(path: str | Path, summaries: dict[str, dict]) -> Path:
+    """Bar chart of the success rate per object, one bar per planner."""
+    from evaluation.reporting import pyplot
+
+    plt = pyplot()
+    names = list(next(iter(summaries.values()))["per_object"])
+    fig, ax = plt.subplots(figsize=(max(8, 0.55 * len(names)), 4.5))
+    width = 0.8 / len(summaries)
+    for k, (planner, summary) in enumerate(summaries.items()):
+        rates = [summary["per_object"].get(n, {}).get("success_rate") or 0.0 for n in names]
+        ax.bar(np.arange(len(names)) + k * width - 0.4 + width / 2, rates, width,
+               label=f"{planner} ({summary['success_rate']:.0%})")
+    ax.set_xticks(np.arange(len(names)))
+    ax.set_xticklabels(names, rotation=60, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate over orientations")
+    ax.legend()
+    ax.set_title("Grasp trials (Sect. 8.3)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def to_jsonable_results(results: Sequence[TrialResult]) -> list[dict[str, Any]]:
+    return [{k: v for k, v in dataclasses.asdict(r).items() if k != "image"} for r in results]
