@@ -11,9 +11,10 @@ SYNTHETIC = "synthetic"
 
 
 def default_cache_dir() -> Path:
-    """Feature cache: ``$GRASPLING_CACHE`` or ``~/.cache/graspling/features``."""
+    """Feature cache: ``features/`` under ``$GRASPLING_CACHE`` or ``~/.cache/graspling``
+    (the root the simulator caches its rendered sets in)."""
     root = os.environ.get("GRASPLING_CACHE")
-    return Path(root) if root else Path.home() / ".cache" / "graspling" / "features"
+    return (Path(root) if root else Path.home() / ".cache" / "graspling") / "features"
 
 
 def add_dataset_arguments(parser, representation: bool = True) -> None:
@@ -23,8 +24,8 @@ def add_dataset_arguments(parser, representation: bool = True) -> None:
                              ".npz written by Graspling, or 'synthetic' (seeded synthetic "
                              "histograms, 37 categories)")
     parser.add_argument("--cache-dir", type=Path, default=None,
-                        help="feature cache folder (default $GRASPLING_CACHE or "
-                             "~/.cache/graspling/features)")
+                        help="feature cache folder (default features/ under $GRASPLING_CACHE "
+                             "or ~/.cache/graspling)")
     if representation:
         defaults = RepresentationConfig()
         parser.add_argument("--voxel-size", type=float, default=defaults.voxel_size)

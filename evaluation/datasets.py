@@ -161,7 +161,7 @@ def builtin_dataset(min_views: int = 4, cache_dir: str | Path | None = None) -> 
     except ImportError as exc:  # pragma: no cover - sim ships with Graspling
         raise DatasetError(f"the built-in dataset needs the sim package: {exc}") from exc
     render = None
-    for name in ("builtin_view_dataset", "render_builtin_dataset", "cached_builtin_dataset"):
+    for name in ("builtin_dataset", "builtin_view_dataset", "render_builtin_dataset"):
         render = getattr(sim, name, None)
         if render is not None:
             break
@@ -169,8 +169,7 @@ def builtin_dataset(min_views: int = 4, cache_dir: str | Path | None = None) -> 
         raise DatasetError("the built-in dataset is not available: this build's sim package has "
                            "no view-dataset renderer (render one with `graspling render-dataset "
                            "--objects builtin --out DIR` and pass --dataset DIR)")
-    folder = render(cache_dir) if cache_dir is not None else render()
-    folder = getattr(folder, "root", folder)
+    folder = render(cache_dir=cache_dir) if cache_dir is not None else render()
     return load_dataset(Path(folder), min_views=min_views)
 
 

@@ -297,7 +297,7 @@ def histograms_of(dictionary, spin_images: Sequence[np.ndarray], n_words: int) -
     out = np.zeros((len(spin_images), n_words))
     for i, images in enumerate(spin_images):
         if len(images):
-            out[i] = np.asarray(dictionary.histogram(images), dtype=np.float64)
+            out[i] = np.asarray(dictionary.transform(images), dtype=np.float64)
     return out
 
 

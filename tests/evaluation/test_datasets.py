@@ -1,0 +1,156 @@
+"""Dataset loaders (Washington, its cropped variant, generic, built-in) and the feature cache."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evaluation.datasets import (WASHINGTON_INTRINSICS, load_dataset, read_depth_crop,
+                                 synthetic_views)
+from evaluation.features import RepresentationConfig, ViewFeatures, compute_features
+from graspling.errors import DatasetError
+
+
+def shape_view(kind: str, size: float, seed: int, n: int = 400) -> np.ndarray:
+    """Points on a box or a cylinder surface, seen from a seeded random yaw, 0.8 m away."""
+    rng = np.random.default_rng(seed)
+    if kind == "box":
+        p = rng.uniform(-1, 1, (n, 3))
+        axis = rng.integers(0, 3, n)
+        p[np.arange(n), axis] = np.sign(p[np.arange(n), axis]) + (p[np.arange(n), axis] == 0)
+        p *= size * np.array([1.0, 0.6, 0.8]) / 2
+    else:
+        theta = rng.uniform(0, 2 * np.pi, n)
+        p = np.c_[size / 3 * np.cos(theta), size / 3 * np.sin(theta), rng.uniform(0, size, n)]
+    yaw = rng.uniform(0, 2 * np.pi)
+    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    return p @ rot.T + [0.0, 0.0, 0.8]
+
+
+def write_washington(root, categories=("box", "can"), instances=2, views=4, suffix=".pcd"):
+    from perception import write_cloud
+
+    for ci, c in enumerate(categories):
+        for i in range(1, instances + 1):
+            for v in range(1, views + 1):
+                kind = "box" if c == "box" else "cylinder"
+                points = shape_view(kind, 0.06 + 0.02 * i, seed=100 * ci + 10 * i + v)
+                write_cloud(root / c / f"{c}_{i}" / f"{c}_{i}_1_{v}{suffix}", points)
+    return root
+
+
+def test_washington_layout_is_read_as_it_is(tmp_path):
+    root = write_washington(tmp_path / "rgbd")
+    ds = load_dataset(root)
+    assert ds.layout == "washington" and len(ds) == 16
+    assert ds.category_counts() == {"box": 8, "can": 8}
+    assert ds.instances()[0] == "box/box_1" and ds.records[0].view == "1_1"
+    # natural order: view 2 before view 10 would come; here 1..4 in order
+    assert [r.view for r in ds.records[:4]] == ["1_1", "1_2", "1_3", "1_4"]
+    cloud = ds.read_view(ds.records[0])
+    assert cloud.points.shape == (400, 3)
+
+
+def test_generic_layout_with_ply(tmp_path):
+    from perception import write_cloud
+
+    for c in ("bowl", "cup"):
+        for inst in ("small", "large"):
+            for v in range(2):
+                write_cloud(tmp_path / c / inst / f"view{v}.ply", shape_view("cylinder", 0.1, v))
+    ds = load_dataset(tmp_path)
+    assert ds.layout == "generic"
+    assert ds.category_counts() == {"bowl": 4, "cup": 4}
+    assert sorted(set(ds.instances())) == ["bowl/large", "bowl/small", "cup/large", "cup/small"]
+
+
+def write_depth_crop(folder, stem, depth_mm, mask, loc):
+    import cv2
+
+    folder.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(folder / f"{stem}_depthcrop.png"), depth_mm.astype(np.uint16))
+    cv2.imwrite(str(folder / f"{stem}_maskcrop.png"), (mask * 255).astype(np.uint8))
+    (folder / f"{stem}_loc.txt").write_text(f"{loc[0]},{loc[1]}\n")
+
+
+def test_cropped_variant_is_back_projected_with_the_kinect_intrinsics(tmp_path):
+    depth = np.full((20, 30), 800, dtype=np.uint16)
+    depth[0, 0] = 0  # a missing return
+    mask = np.zeros((20, 30), dtype=np.uint8)
+    mask[5:15, 10:25] = 1
+    write_depth_crop(tmp_path / "mug" / "mug_1", "mug_1_1_1", depth, mask, (300, 200))
+    cloud = read_depth_crop(tmp_path / "mug" / "mug_1" / "mug_1_1_1_depthcrop.png")
+    assert cloud.points.shape == (10 * 15, 3)
+    f, cx, cy = WASHINGTON_INTRINSICS
+    # pixel (row 5, col 10) of the crop is (210, 305) in the image
+    expected = [(10 + 300 - cx) * 0.8 / f, (5 + 200 - cy) * 0.8 / f, 0.8]
+    np.testing.assert_allclose(cloud.points[0], expected)
+    for v in range(2, 5):
+        write_depth_crop(tmp_path / "mug" / "mug_1", f"mug_1_1_{v}", depth, mask, (300, 200))
+    ds = load_dataset(tmp_path)
+    assert ds.layout == "washington" and {r.kind for r in ds.records} == {"depthcrop"}
+    assert len(ds) == 4 and ds.read_view(ds.records[1]).points.shape == (150, 3)
+
+
+def test_bad_dataset_folders_are_named_errors(tmp_path):
+    with pytest.raises(DatasetError, match="not found"):
+        load_dataset(tmp_path / "nowhere")
+    (tmp_path / "empty" / "mug" / "mug_1").mkdir(parents=True)
+    with pytest.raises(DatasetError, match="empty dataset"):
+        load_dataset(tmp_path / "empty")
+    root = write_washington(tmp_path / "small", views=1)  # 2 views per category
+    with pytest.raises(DatasetError, match=r"fewer than 4 views: box \(2\), can \(2\)"):
+        load_dataset(root)
+
+
+def test_builtin_dataset_comes_from_the_simulator(tmp_path, monkeypatch):
+    import sim
+
+    root = write_washington(tmp_path / "rendered")
+    monkeypatch.setattr(sim, "builtin_dataset", lambda **kw: root)
+    ds = load_dataset("builtin")
+    assert ds.root == root and len(ds) == 16
+
+
+def test_builtin_without_a_renderer_is_a_clear_error(monkeypatch):
+    import sim
+
+    monkeypatch.delattr(sim, "builtin_dataset", raising=False)
+    with pytest.raises(DatasetError, match="render-dataset"):
+        load_dataset("builtin")
+
+
+@pytest.mark.slow
+def test_features_are_computed_through_perception_and_cached(tmp_path, monkeypatch):
+    import evaluation.features as features
+
+    ds = load_dataset(write_washington(tmp_path / "rgbd"))
+    config = RepresentationConfig(voxel_size=0.02, dictionary_size=8, dictionary_pool=2000)
+    first = compute_features(ds, config, cache_dir=tmp_path / "cache")
+    assert first.histograms.shape == (16, 8)
+    assert (first.histograms.sum(axis=1) > 0).all()  # every view has keypoints
+    assert first.categories.tolist() == ds.categories().tolist()
+    assert sorted(p.name.split("-")[0] for p in (tmp_path / "cache").iterdir()) == [
+        "features", "spin"]
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the cache should have answered")
+
+    monkeypatch.setattr(features, "_perception_api", forbidden)
+    again = compute_features(ds, config, cache_dir=tmp_path / "cache")
+    np.testing.assert_array_equal(again.histograms, first.histograms)
+    # another dictionary size reuses the cached spin images (only k-means runs again)
+    monkeypatch.undo()
+    other = compute_features(ds, config.replace(dictionary_size=5), cache_dir=tmp_path / "cache")
+    assert other.histograms.shape == (16, 5)
+    np.testing.assert_array_equal(other.histograms.sum(axis=1), first.histograms.sum(axis=1))
+
+
+def test_features_file_round_trip(tmp_path):
+    views = synthetic_views(n_categories=3, instances_per_category=2, views_per_instance=4)
+    loaded = ViewFeatures.load(views.save(tmp_path / "v.npz"))
+    np.testing.assert_array_equal(loaded.histograms, views.histograms)
+    assert loaded.categories.tolist() == views.categories.tolist()
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(DatasetError, match="cannot read"):
+        ViewFeatures.load(tmp_path / "bad.npz")
