@@ -135,15 +135,26 @@ def find_table(cloud: PointCloud | np.ndarray, config: TableConfig | None = None
             break
         normal, offset = np.asarray(model[:3], dtype=np.float64), float(model[3])
         inliers = remaining[inl]
-        if config.refit and len(inliers) >= 3:
-            normal_ls, offset_ls = fit_plane_least_squares(points[inliers])
-            if np.all(np.isfinite(normal_ls)):
-                # Keep the refit only when it explains at least as many points: a
-                # least-squares plane can be dragged by outliers RANSAC accepted.
+        if config.refit:
+            # Least-squares refit on the inliers, repeated while the inlier set still
+            # changes (a local optimisation step, as in LO-RANSAC): the fixed point no
+            # longer depends on which minimal sample Open3D's threads happened to draw.
+            for _ in range(5):
+                if len(inliers) < 3:
+                    break
+                normal_ls, offset_ls = fit_plane_least_squares(points[inliers])
+                if not np.all(np.isfinite(normal_ls)):
+                    break
                 dist = np.abs(points[remaining] @ normal_ls + offset_ls)
                 refit_inl = remaining[dist <= config.distance_threshold]
-                if len(refit_inl) >= len(inliers) * 0.95:
-                    normal, offset, inliers = normal_ls, offset_ls, refit_inl
+                # keep the refit only when it explains about as many points: a
+                # least-squares plane can be dragged by outliers RANSAC accepted
+                if len(refit_inl) < len(inliers) * 0.95:
+                    break
+                changed = not np.array_equal(refit_inl, inliers)
+                normal, offset, inliers = normal_ls, offset_ls, refit_inl
+                if not changed:
+                    break
         length = np.linalg.norm(normal)
         normal, offset = normal / length, offset / length
         if up_vec is not None:

@@ -1,0 +1,73 @@
+"""Preprocessing: invalid returns, range, voxel grid with trace, robot removal."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from graspling.errors import CloudError, CloudTooLarge, InvalidConfig
+from perception.preprocess import (PreprocessConfig, _voxelize_numpy, preprocess, voxel_grid,
+                                   voxel_groups)
+from perception.types import OrientedBox, PointCloud
+
+
+def test_nan_inf_and_out_of_range_points_are_dropped():
+    pts = np.array([[0, 0, 1.0], [np.nan, 0, 1], [np.inf, 0, 0], [0, 0, 2.0], [0, 0, 0.1]])
+    out = preprocess(pts, PreprocessConfig(min_range=0.2, max_range=1.5, voxel_size=0))
+    np.testing.assert_array_equal(out.cloud.points, [[0, 0, 1.0]])
+    np.testing.assert_array_equal(out.cloud.indices, [0])
+
+
+def test_voxel_grid_centroids_and_trace_back_to_points():
+    pts = np.array([[0.001, 0.001, 0.001], [0.009, 0.009, 0.009], [0.015, 0.0, 0.0]])
+    colors = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]])
+    grid = voxel_grid(PointCloud(pts, colors), 0.01)
+    np.testing.assert_allclose(grid.cloud.points, [[0.005, 0.005, 0.005], [0.015, 0, 0]])
+    np.testing.assert_allclose(grid.cloud.colors, [[0.5, 0, 0.5], [0, 1, 0]])
+    np.testing.assert_array_equal(grid.voxel_of, [0, 0, 1])
+    np.testing.assert_array_equal(grid.cloud.indices, [0, 2])
+    np.testing.assert_array_equal(grid.expand([False, True]), [False, False, True])
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 300), st.just(3)),
+              elements=st.floats(-2, 2)),
+       st.sampled_from([0.005, 0.01, 0.05, 0.3]))
+def test_voxel_kernel_matches_numpy_reference(pts, size):
+    order, starts, voxel_of = voxel_groups(pts, size)
+    ref_of, ref_centroid = _voxelize_numpy(pts, size)
+    np.testing.assert_array_equal(voxel_of, ref_of)
+    grid = voxel_grid(PointCloud(pts), size)
+    np.testing.assert_allclose(grid.cloud.points, ref_centroid, atol=1e-12)
+    # every voxel's run in `order` holds exactly its points
+    for v in range(len(starts) - 1):
+        assert set(voxel_of[order[starts[v]:starts[v + 1]]].tolist()) == {v}
+
+
+def test_robot_boxes_and_mask_remove_points():
+    pts = np.array([[0, 0, 1.0], [0.5, 0, 1.0], [0, 0.5, 1.0]])
+    box = OrientedBox([0.5, 0, 1.0], np.eye(3), [0.1, 0.1, 0.1])
+    out = preprocess(pts, PreprocessConfig(voxel_size=0), robot=[box])
+    np.testing.assert_array_equal(out.cloud.indices, [0, 2])
+    out = preprocess(pts, PreprocessConfig(voxel_size=0), robot=np.array([True, False, False]))
+    np.testing.assert_array_equal(out.cloud.indices, [1, 2])
+    with pytest.raises(CloudError, match="robot mask"):
+        preprocess(pts, robot=np.array([True, False]))
+
+
+def test_bad_input_and_config_raise_named_errors():
+    with pytest.raises(CloudError, match=r"shape \(N, 3\)"):
+        preprocess(np.zeros((4, 2)))
+    with pytest.raises(CloudError, match="numeric"):
+        preprocess(np.array([["a", "b", "c"]]))
+    with pytest.raises(CloudTooLarge):
+        preprocess(np.zeros((11, 3)), PreprocessConfig(max_points=10))
+    with pytest.raises(InvalidConfig):
+        PreprocessConfig(min_range=2.0, max_range=1.0)
+    with pytest.raises(InvalidConfig):
+        PreprocessConfig(voxel_size=-0.01)
+
+
+def test_all_nan_cloud_preprocesses_to_empty():
+    out = preprocess(np.full((50, 3), np.nan))
+    assert len(out.cloud) == 0 and len(out.downsampled) == 0
