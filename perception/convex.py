@@ -1,0 +1,713 @@
+"""Segmentation by local convexity: split touching and stacked objects.
+
+Euclidean cluster extraction merges objects that touch. This stage, in the spirit of
+the Locally Convex Connected Patches (LCCP) of Stein et al. (2014, "Object
+Partitioning using Local Convexity", CVPR), groups the points above the table into
+small surface patches (supervoxel-like: voxel-seeded clustering by position and
+normal), builds the adjacency graph of the patches, cuts the edges where two
+patches meet in a concave join (the convexity criterion with its angle threshold
+and the sanity criterion for singular configurations), takes the connected
+components of what remains, merges small fragments back into their best
+neighbour, and finally splits stacked boxes where a table-parallel face separates
+them.
+
+The entry point :func:`convex_segments` is what :func:`perception.detect_objects`
+calls when ``ClusteringConfig.method == "convex"``: it takes the cloud above the
+table and the table plane and returns one integer label per point (``-1`` for
+points dropped as noise).
+
+Examples
+--------
+>>> import numpy as np
+>>> from perception.convex import ConvexSegmentationConfig, convex_segments
+>>> from perception.types import TablePlane
+>>> rng = np.random.default_rng(0)
+>>> # two 6 cm cubes side by side (touching), seen from a sensor at the origin
+>>> cubes = [rng.uniform([x, -0.03, 0.0], [x + 0.06, 0.03, 0.06], (4000, 3))
+...          for x in (-0.06, 0.0)]
+>>> labels = convex_segments(np.vstack(cubes) + [0, 0, -0.8],
+...                          TablePlane([0, 0, 1], 0.8), ConvexSegmentationConfig())
+>>> labels.shape
+(8000,)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import logging
+import time
+import math
+
+import numpy as np
+import open3d as o3d
+from scipy import sparse
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from graspling.config import (StageConfig, require_non_negative, require_positive,
+                              require_probability)
+from graspling.errors import CloudError, InvalidConfig
+from perception.types import PointCloud, TablePlane
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ConvexSegmentationConfig", "ConvexSegmentation", "convex_segments",
+           "segment_convex"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ConvexSegmentationConfig(StageConfig):
+    """Parameters of the local-convexity segmentation (chosen on the mOSD learn scenes).
+
+    Attributes
+    ----------
+    voxel_size : float
+        Edge (m) of the voxel grid the points are pooled into before anything else
+        (LCCP's voxel resolution, 0.0075 m in the paper). It bounds the work on a
+        full-resolution cloud; on the pipeline's cloud, already downsampled to
+        :class:`~perception.preprocess.PreprocessConfig`'s 0.01 m grid, it changes
+        next to nothing. Smaller keeps thin parts and sharp creases but costs time
+        roughly with the voxel count. The sizes below count points of the cloud
+        given, as ``ClusteringConfig.min_size`` does (points of the downsampled
+        cloud); scale them up for a full-resolution cloud.
+    seed_size : float
+        Spacing (m) of the patch seeds (LCCP's seed resolution, 0.03 m in the
+        paper and here). Larger patches average away sensor noise in their normals but blur
+        small objects and narrow faces into their neighbours.
+    normal_radius : float
+        Radius (m) of the neighbourhood the voxel normals are estimated on. Larger
+        is smoother on noisy Kinect depth, smaller keeps creases sharp.
+    normal_max_nn : int
+        Cap on the neighbours used per normal (bounds the time on dense regions).
+    spatial_weight, normal_weight : float
+        Weights of the distance to the seed (in seed sizes) and of the normal
+        difference ``1 - n . n_seed`` in the patch assignment (LCCP uses 1 and 4).
+        A heavier normal weight makes patches stop at creases.
+    patch_iterations : int
+        Rounds of assignment / seed update of the patches (2-3 converge).
+    connect_radius : float
+        Two voxels closer than this (m) are adjacent; it is the Euclidean
+        clustering tolerance of this stage (objects further apart never merge).
+    concavity_angle : float
+        Degrees. A concave join whose normals differ by more than this is cut
+        (LCCP's beta_thresh, 10 degrees). Lower splits more (bowls and the noisy
+        round objects fall apart), higher keeps shallow creases between objects.
+    sanity_check : bool
+        Apply LCCP's sanity criterion: a join is also cut when the vector between
+        the patches is nearly parallel to the intersection line of their planes
+        (a singular, step-like configuration that looks convex by the normals alone).
+    sanity_max_angle, sanity_offset, sanity_slope : float
+        The threshold of the sanity criterion as a function of the normals' angle
+        beta: ``theta_thresh(beta) = max_angle / (1 + exp(-slope (beta - offset)))``
+        (degrees; LCCP uses 60, 25 and 0.25).
+    smoothness_check : bool
+        Also cut joins between nearly parallel patches that are offset along their
+        normals by more than ``smoothness_threshold`` seed sizes (a step, e.g. a box
+        face standing proud of its neighbour), as PCL's LCCP smoothness check does.
+    smoothness_threshold : float
+        See ``smoothness_check``; lower cuts more steps but also cuts noisy joins.
+    min_fragment_points : int
+        Segments of fewer points than this are merged into the adjacent segment they
+        share the most joins with (LCCP's small-segment merging). Higher removes more
+        spurious pieces (noisy rims, handles) but swallows small objects that touch a
+        large one.
+    min_segment_points : int
+        Segments still smaller than this after merging (isolated specks) are dropped
+        as noise (label -1): the ``min_size`` of Euclidean clustering.
+    stack_split : bool
+        Split a segment where a table-parallel face of it lies well below its top
+        and the points above that face stand on it (stacked boxes).
+    stack_min_height : float
+        Metres; a stacked part must rise at least this much above the supporting face,
+        and the supporting face must lie at least this high above the table.
+    stack_min_face_fraction : float
+        The supporting face must hold at least this fraction of the segment's points.
+    stack_face_tolerance : float
+        Degrees; how close to the table normal a point normal must be for the point to
+        count as lying on a table-parallel face.
+    min_split_points : int
+        Connected clusters of fewer points than this are returned unsplit (a few
+        points have no reliable normals). Clusters that are a line or a flat sheet
+        (by the spread of their points) or whose neighbouring normals disagree
+        (mean ``|n_i . n_j|`` over the joins below ``min_normal_coherence``) also pass
+        through unsplit.
+    min_normal_coherence : float
+        See ``min_split_points``; real surfaces give 0.8-1, isotropic noise 0.5.
+    viewpoint : tuple of float
+        Sensor position in the cloud's frame; normals are turned towards it.
+    """
+
+    voxel_size: float = 0.005
+    seed_size: float = 0.03
+    normal_radius: float = 0.02
+    normal_max_nn: int = 30
+    spatial_weight: float = 1.0
+    normal_weight: float = 4.0
+    patch_iterations: int = 2
+    connect_radius: float = 0.015
+    concavity_angle: float = 20.0
+    sanity_check: bool = True
+    sanity_max_angle: float = 60.0
+    sanity_offset: float = 25.0
+    sanity_slope: float = 0.25
+    smoothness_check: bool = True
+    smoothness_threshold: float = 0.25
+    min_fragment_points: int = 100
+    min_segment_points: int = 100
+    stack_split: bool = True
+    stack_min_height: float = 0.02
+    stack_min_face_fraction: float = 0.1
+    stack_face_tolerance: float = 20.0
+    min_split_points: int = 50
+    min_normal_coherence: float = 0.6
+    viewpoint: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def validate(self) -> None:
+        owner = type(self).__name__
+        require_positive(owner, voxel_size=self.voxel_size, seed_size=self.seed_size,
+                         normal_radius=self.normal_radius, connect_radius=self.connect_radius,
+                         sanity_max_angle=self.sanity_max_angle, sanity_slope=self.sanity_slope,
+                         stack_min_height=self.stack_min_height,
+                         stack_face_tolerance=self.stack_face_tolerance)
+        require_non_negative(owner, spatial_weight=self.spatial_weight,
+                             normal_weight=self.normal_weight,
+                             smoothness_threshold=self.smoothness_threshold,
+                             sanity_offset=self.sanity_offset,
+                             stack_min_face_fraction=self.stack_min_face_fraction)
+        require_probability(owner, min_normal_coherence=self.min_normal_coherence)
+        for name in ("normal_max_nn", "patch_iterations", "min_fragment_points",
+                     "min_segment_points", "min_split_points"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InvalidConfig(f"{owner}.{name} must be a non-negative integer, got {value!r}")
+        if self.normal_max_nn < 3:
+            raise InvalidConfig(f"{owner}.normal_max_nn must be at least 3, got {self.normal_max_nn}")
+        if not 0.0 < self.concavity_angle < 90.0:
+            raise InvalidConfig(f"{owner}.concavity_angle must lie in (0, 90) degrees, "
+                                f"got {self.concavity_angle!r}")
+        if self.seed_size < self.voxel_size:
+            raise InvalidConfig(f"{owner}.seed_size ({self.seed_size}) must be at least "
+                                f"voxel_size ({self.voxel_size})")
+        if self.stack_min_face_fraction > 1.0:
+            raise InvalidConfig(f"{owner}.stack_min_face_fraction must lie in [0, 1], "
+                                f"got {self.stack_min_face_fraction!r}")
+        viewpoint = np.asarray(self.viewpoint, dtype=float)
+        if viewpoint.shape != (3,) or not np.isfinite(viewpoint).all():
+            raise InvalidConfig(f"{owner}.viewpoint must be three finite numbers, "
+                                f"got {self.viewpoint!r}")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ConvexSegmentation:
+    """What the stage computed, for pictures and diagnostics.
+
+    ``labels`` has one entry per input point (``-1`` = dropped); the voxel, patch and
+    edge arrays describe the patch graph the decision was made on; ``timings`` holds
+    the seconds spent in each step.
+    """
+
+    labels: np.ndarray
+    voxel_of_point: np.ndarray
+    voxel_centers: np.ndarray
+    voxel_normals: np.ndarray
+    patch_of_voxel: np.ndarray
+    patch_centers: np.ndarray
+    patch_normals: np.ndarray
+    patch_edges: np.ndarray          # (E, 2) patch index pairs, i < j
+    edge_convex: np.ndarray          # (E,) True where the join was kept
+    segment_of_patch: np.ndarray
+    stack_splits: int
+    timings: dict
+
+    @property
+    def n_segments(self) -> int:
+        return int(self.labels.max()) + 1 if len(self.labels) and self.labels.max() >= 0 else 0
+
+
+# -- voxels, normals, adjacency ------------------------------------------------
+def _voxelize(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pool points into a voxel grid: (voxel of each point, voxel centroids, counts)."""
+    keys = np.floor((points - points.min(axis=0)) / size).astype(np.int64)
+    dims = keys.max(axis=0) + 1
+    linear = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    _, voxel_of_point, counts = np.unique(linear, return_inverse=True, return_counts=True)
+    voxel_of_point = voxel_of_point.ravel()
+    centers = np.empty((len(counts), 3))
+    for axis in range(3):
+        centers[:, axis] = np.bincount(voxel_of_point, points[:, axis], len(counts)) / counts
+    return voxel_of_point, centers, counts
+
+
+def _voxel_normals(centers: np.ndarray, config: ConvexSegmentationConfig
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Normals of the voxel centroids turned towards the sensor, and a validity mask
+    (a normal needs at least three neighbours spanning a plane)."""
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centers))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
+        radius=config.normal_radius, max_nn=config.normal_max_nn))
+    cloud.orient_normals_towards_camera_location(np.asarray(config.viewpoint, dtype=float))
+    normals = np.asarray(cloud.normals).copy()
+    length = np.linalg.norm(normals, axis=1)
+    valid = np.isfinite(length) & (length > 0.5)
+    normals[~valid] = 0.0
+    normals[valid] /= length[valid, None]
+    return normals, valid
+
+
+def _pairs(centers: np.ndarray, radius: float) -> np.ndarray:
+    """All voxel pairs closer than ``radius`` (the adjacency graph), as ``(E, 2)``."""
+    if len(centers) < 2:
+        return np.empty((0, 2), dtype=np.int64)
+    return cKDTree(centers).query_pairs(radius, output_type="ndarray").astype(np.int64)
+
+
+def _components(n: int, edges: np.ndarray) -> np.ndarray:
+    graph = sparse.coo_matrix((np.ones(len(edges), dtype=np.int8), (edges[:, 0], edges[:, 1])),
+                              shape=(n, n))
+    return csgraph.connected_components(graph, directed=False)[1]
+
+
+def _group_means(groups: np.ndarray, n: int, values: np.ndarray, weights: np.ndarray
+                 ) -> np.ndarray:
+    total = np.bincount(groups, weights, n)
+    out = np.empty((n, values.shape[1]))
+    for axis in range(values.shape[1]):
+        out[:, axis] = np.bincount(groups, weights * values[:, axis], n)
+    return out / np.maximum(total, 1e-12)[:, None]
+
+
+# -- patches (supervoxel-like) -------------------------------------------------
+def _patches(centers: np.ndarray, normals: np.ndarray, counts: np.ndarray,
+             voxel_edges: np.ndarray, config: ConvexSegmentationConfig) -> np.ndarray:
+    """Group voxels into small surface patches by position and normal.
+
+    Seeds are one voxel per cell of a grid of ``seed_size`` (the voxel nearest the
+    cell's mean); each voxel then joins the nearby seed minimising
+    ``w_s (d / seed_size)^2 + w_n (1 - n . n_seed)^2`` (the distance of VCCS
+    supervoxels, without colour), and the seeds move to the mean position and normal
+    of their voxels, for ``patch_iterations`` rounds. A patch that is not connected in
+    the voxel graph (it jumped a gap) is split into its connected parts, so that a
+    patch never bridges two objects that do not touch.
+    """
+    n = len(centers)
+    seed_size = config.seed_size
+    cells = np.floor((centers - centers.min(axis=0)) / seed_size).astype(np.int64)
+    dims = cells.max(axis=0) + 1
+    linear = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+    _, cell_of_voxel = np.unique(linear, return_inverse=True)
+    cell_of_voxel = cell_of_voxel.ravel()
+    n_cells = int(cell_of_voxel.max()) + 1
+    cell_mean = _group_means(cell_of_voxel, n_cells, centers, counts.astype(float))
+    gap = np.linalg.norm(centers - cell_mean[cell_of_voxel], axis=1)
+    order = np.lexsort((gap, cell_of_voxel))
+    first = np.r_[True, cell_of_voxel[order][1:] != cell_of_voxel[order][:-1]]
+    seeds = order[first]
+    seed_pos, seed_nrm = centers[seeds].copy(), normals[seeds].copy()
+    assignment = cell_of_voxel
+    k = min(8, len(seeds))
+    for _ in range(max(config.patch_iterations, 1)):
+        dist, near = cKDTree(seed_pos).query(centers, k=k)
+        dist, near = dist.reshape(n, k), near.reshape(n, k)
+        cos = np.einsum("nj,nkj->nk", normals, seed_nrm[near])
+        cost = (config.spatial_weight * (dist / seed_size) ** 2
+                + config.normal_weight * (1.0 - cos) ** 2)
+        assignment = near[np.arange(n), np.argmin(cost, axis=1)]
+        used, assignment = np.unique(assignment, return_inverse=True)
+        assignment = assignment.ravel()
+        weights = counts.astype(float)
+        seed_pos = _group_means(assignment, len(used), centers, weights)
+        summed = _group_means(assignment, len(used), normals, weights)
+        length = np.linalg.norm(summed, axis=1)
+        seed_nrm = np.where(length[:, None] > 1e-9, summed / np.maximum(length, 1e-9)[:, None], 0.0)
+        k = min(8, len(used))
+    # Keep only joins inside a patch and split patches into their connected parts.
+    inside = voxel_edges[assignment[voxel_edges[:, 0]] == assignment[voxel_edges[:, 1]]]
+    return _components(n, inside)
+
+
+# -- the convexity of a join (Stein et al. 2014, Sec. 3) -----------------------
+def join_is_convex(c1: np.ndarray, n1: np.ndarray, c2: np.ndarray, n2: np.ndarray,
+                   config: ConvexSegmentationConfig) -> np.ndarray:
+    """Decide for each join between two patches whether it is kept (convex or flat).
+
+    Parameters
+    ----------
+    c1, n1, c2, n2 : (E, 3) arrays
+        Centroids and unit normals of the two patches of each join.
+    config : ConvexSegmentationConfig
+
+    Returns
+    -------
+    (E,) bool
+        True where the join is kept.
+
+    Notes
+    -----
+    With ``d = (c1 - c2) / |c1 - c2|`` a join is convex when ``(n1 - n2) . d > 0``
+    (the basic criterion of LCCP: the angle of n1 to d is smaller than that of n2).
+    A concave join is still kept when the normals differ by less than
+    ``concavity_angle`` (beta_thresh; sensor noise on a flat or slightly curved
+    surface). The sanity criterion cuts a join whose connecting vector lies within
+    ``theta_thresh(beta)`` of the intersection line ``s = n1 x n2`` of the two
+    planes: then the patches do not meet along a crease but sit side by side along
+    it, a singular configuration where the criterion above is meaningless.
+    ``theta_thresh`` rises as a sigmoid of beta, so that nearly parallel patches,
+    whose ``s`` is noise, are never cut by it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> cfg = ConvexSegmentationConfig()
+    >>> top, side = np.array([[0, 0, 1.0]]), np.array([[1.0, 0, 0]])
+    >>> bool(join_is_convex(np.array([[0, 0, 0.01]]), top, np.array([[0.01, 0, 0]]), side, cfg)[0])
+    True
+    >>> bool(join_is_convex(np.array([[-0.01, 0, 0]]), top, np.array([[0, 0, 0.01]]), -side, cfg)[0])
+    False
+    """
+    delta = c1 - c2
+    length = np.linalg.norm(delta, axis=1)
+    d = delta / np.maximum(length, 1e-12)[:, None]
+    cos_beta = np.clip(np.einsum("ij,ij->i", n1, n2), -1.0, 1.0)
+    beta = np.degrees(np.arccos(cos_beta))
+    convex = np.einsum("ij,ij->i", n1 - n2, d) > 0.0
+    keep = convex | (beta < config.concavity_angle)
+    if config.sanity_check:
+        s = np.cross(n1, n2)
+        s_len = np.linalg.norm(s, axis=1)
+        cos_theta = np.abs(np.einsum("ij,ij->i", s, d)) / np.maximum(s_len, 1e-12)
+        theta = np.degrees(np.arccos(np.clip(cos_theta, 0.0, 1.0)))
+        theta_thresh = config.sanity_max_angle / (
+            1.0 + np.exp(-config.sanity_slope * (beta - config.sanity_offset)))
+        keep &= ~((s_len > 1e-9) & (theta < theta_thresh))
+    if config.smoothness_check:
+        # A step between nearly parallel patches: each centroid lies off the other's
+        # plane by more than the threshold (in seed sizes).
+        off1 = np.abs(np.einsum("ij,ij->i", delta, n2))
+        off2 = np.abs(np.einsum("ij,ij->i", delta, n1))
+        step = np.minimum(off1, off2) > config.smoothness_threshold * config.seed_size
+        keep &= ~(step & (beta < config.concavity_angle))
+    return keep
+
+
+# -- merging fragments ----------------------------------------------------------
+def _merge_fragments(segment: np.ndarray, sizes: np.ndarray, seg_edges: np.ndarray,
+                     weights: np.ndarray, min_points: int) -> np.ndarray:
+    """Merge segments smaller than ``min_points`` into the neighbour they share the
+    most joins with (smallest first, repeatedly), as LCCP merges small segments."""
+    n = len(sizes)
+    if n < 2 or len(seg_edges) == 0 or min_points <= 0:
+        return np.arange(n)
+    adjacency = sparse.coo_matrix(
+        (np.r_[weights, weights], (np.r_[seg_edges[:, 0], seg_edges[:, 1]],
+                                    np.r_[seg_edges[:, 1], seg_edges[:, 0]])),
+        shape=(n, n)).tocsr()
+    neighbours = [dict(zip(adjacency.indices[adjacency.indptr[i]:adjacency.indptr[i + 1]].tolist(),
+                           adjacency.data[adjacency.indptr[i]:adjacency.indptr[i + 1]].tolist()))
+                  for i in range(n)]
+    parent = np.arange(n)
+    size = sizes.astype(np.int64).copy()
+    pending = sorted((int(size[i]), i) for i in range(n) if size[i] < min_points)
+    heapq.heapify(pending)
+    while pending:
+        s, i = heapq.heappop(pending)
+        if parent[i] != i or size[i] != s or size[i] >= min_points or not neighbours[i]:
+            continue
+        target = max(neighbours[i].items(), key=lambda kv: (kv[1], size[kv[0]]))[0]
+        parent[i] = target
+        size[target] += size[i]
+        for other, w in neighbours[i].items():
+            if other == target:
+                continue
+            neighbours[other].pop(i, None)
+            neighbours[other][target] = neighbours[other].get(target, 0) + w
+            neighbours[target][other] = neighbours[target].get(other, 0) + w
+        neighbours[target].pop(i, None)
+        neighbours[i] = {}
+        if size[target] < min_points:
+            heapq.heappush(pending, (int(size[target]), target))
+    # Resolve chains of merges.
+    while True:
+        grand = parent[parent]
+        if np.array_equal(grand, parent):
+            return parent
+        parent = grand
+
+
+# -- stacked boxes ----------------------------------------------------------------
+def _stack_split(heights: np.ndarray, up: np.ndarray, uv: np.ndarray,
+                 config: ConvexSegmentationConfig) -> np.ndarray | None:
+    """Find a table-parallel face that carries the rest of a segment.
+
+    ``heights`` are the voxels' heights above the table, ``up`` the cosine of their
+    normals to the table normal, ``uv`` their coordinates in the table plane. Returns
+    a boolean mask of the voxels standing on the face (the upper object), or None
+    when there is no such face. The face must be a level of upward-facing voxels
+    holding at least ``stack_min_face_fraction`` of the segment, at least
+    ``stack_min_height`` above the table, with at least as many voxels again rising
+    ``stack_min_height`` above it; and it must lie beside what stands on it, not
+    inside it (the bottom of a bowl or a mug is a face enclosed by its own walls).
+    """
+    n = len(heights)
+    face = up > math.cos(math.radians(config.stack_face_tolerance))
+    if face.sum() < config.stack_min_face_fraction * n:
+        return None
+    bin_size = 2.0 * config.voxel_size
+    levels = np.floor(heights[face] / bin_size).astype(np.int64)
+    values, counts = np.unique(levels, return_counts=True)
+    # a face spreads over two bins when its height falls near a bin border
+    mass = counts + np.r_[counts[1:], 0] * (np.diff(values, append=values[-1] + 2) == 1)
+    best = None
+    for value, m in sorted(zip(values.tolist(), mass.tolist()), key=lambda vm: -vm[1]):
+        if m < config.stack_min_face_fraction * n:
+            break
+        level = (value + 2) * bin_size  # top of the (two-bin) face band
+        if level - bin_size < config.stack_min_height:
+            continue
+        upper = heights > level + config.stack_min_height * 0.5
+        if upper.sum() < config.stack_min_face_fraction * n:
+            continue
+        if heights[upper].max() < level + config.stack_min_height:
+            continue
+        on_face = face & (np.abs(heights - (value + 1) * bin_size) <= bin_size)
+        if _encloses(uv[upper], uv[on_face].mean(axis=0)):
+            continue
+        best = upper
+        break
+    return best
+
+
+def _encloses(polygon_points: np.ndarray, point: np.ndarray) -> bool:
+    """True when ``point`` lies inside the 2-D convex hull of ``polygon_points``."""
+    if len(polygon_points) < 3:
+        return False
+    from scipy.spatial import ConvexHull, QhullError
+    try:
+        hull = ConvexHull(polygon_points)
+    except QhullError:
+        return False
+    return bool(np.all(hull.equations[:, :2] @ point + hull.equations[:, 2] <= 0.0))
+
+
+def _degenerate(centers: np.ndarray, normals: np.ndarray, normal_ok: np.ndarray,
+                edges: np.ndarray, n_points: int, config: ConvexSegmentationConfig
+                ) -> str | None:
+    """Why a connected cluster must pass through unsplit, or None when it can be split.
+
+    ``centers``/``normals``/``normal_ok`` are the cluster's voxels, ``edges`` its
+    voxel joins (indices into them), ``n_points`` its number of input points."""
+    if n_points < config.min_split_points or len(centers) < 4:
+        return "too few points"
+    if normal_ok.mean() < 0.5:
+        return "bad normals"
+    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(np.cov(centers.T)), 0.0))
+    if spread[1] < config.voxel_size:
+        return "line"
+    if spread[0] < 0.2 * config.voxel_size:
+        return "flat sheet"
+    both = normal_ok[edges[:, 0]] & normal_ok[edges[:, 1]]
+    if both.any():
+        e = edges[both]
+        coherence = np.abs(np.einsum("ij,ij->i", normals[e[:, 0]], normals[e[:, 1]])).mean()
+        if coherence < config.min_normal_coherence:
+            return f"incoherent normals (mean |cos| {coherence:.2f})"
+    return None
+
+
+# -- the stage --------------------------------------------------------------------
+def _resolve_config(config) -> ConvexSegmentationConfig:
+    if config is None:
+        return ConvexSegmentationConfig()
+    if isinstance(config, ConvexSegmentationConfig):
+        return config
+    if isinstance(config, dict):
+        return ConvexSegmentationConfig.from_dict(config)
+    # a DetectionConfig (or any configuration) carrying this stage's as ``.convex``
+    if hasattr(config, "convex"):
+        return _resolve_config(config.convex)
+    raise InvalidConfig(f"convex segmentation needs a ConvexSegmentationConfig, got "
+                        f"{type(config).__name__}")
+
+
+def _empty_result(n_points: int, timings: dict) -> ConvexSegmentation:
+    none = np.empty(0, dtype=np.int64)
+    return ConvexSegmentation(np.full(n_points, -1, dtype=np.int64),
+                              np.zeros(n_points, dtype=np.int64), np.empty((0, 3)),
+                              np.empty((0, 3)), none, np.empty((0, 3)), np.empty((0, 3)),
+                              np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=bool),
+                              none, 0, timings)
+
+
+def _segment_graph(segment: np.ndarray, patch_edges: np.ndarray, joins: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Joins between segments: unique pairs and the number of voxel joins behind each."""
+    sa, sb = segment[patch_edges[:, 0]], segment[patch_edges[:, 1]]
+    between = sa != sb
+    if not between.any():
+        return np.empty((0, 2), dtype=np.int64), np.empty(0)
+    pair = np.sort(np.column_stack([sa[between], sb[between]]), axis=1)
+    edges, inverse = np.unique(pair, axis=0, return_inverse=True)
+    return edges, np.bincount(inverse.ravel(), joins[between])
+
+
+def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
+                   config: ConvexSegmentationConfig | None = None) -> ConvexSegmentation:
+    """Segment the points above the table at concave joins and stacking faces.
+
+    Parameters
+    ----------
+    cloud_above : PointCloud or (N, 3) array
+        The points above the table (the output of the prism), in the sensor frame.
+    plane : TablePlane
+        The table, normal pointing up.
+    config : ConvexSegmentationConfig, optional
+
+    Returns
+    -------
+    ConvexSegmentation
+        Per-point labels and the patch graph behind them.
+
+    Raises
+    ------
+    CloudError
+        When the points are not a finite ``(N, 3)`` array.
+    InvalidConfig
+        When ``plane`` or ``config`` is not what is expected.
+    """
+    config = _resolve_config(config)
+    cloud = PointCloud.from_any(cloud_above)
+    points = cloud.points
+    if not np.isfinite(points).all():
+        raise CloudError("convex segmentation needs finite points; drop NaN/inf first")
+    if not isinstance(plane, TablePlane):
+        raise InvalidConfig(f"plane must be a TablePlane, got {type(plane).__name__}")
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = now - clock
+        clock = now
+
+    if len(points) == 0:
+        return _empty_result(0, timings)
+    voxel_of_point, centers, counts = _voxelize(points, config.voxel_size)
+    n_vox = len(centers)
+    lap("voxels")
+    if n_vox >= 3:
+        normals, normal_ok = _voxel_normals(centers, config)
+    else:
+        normals, normal_ok = np.zeros((n_vox, 3)), np.zeros(n_vox, dtype=bool)
+    lap("normals")
+    voxel_edges = _pairs(centers, config.connect_radius)
+    cluster_of_voxel = _components(n_vox, voxel_edges)
+    lap("adjacency")
+    patch_of_voxel = _patches(centers, normals, counts, voxel_edges, config)
+    n_patch = int(patch_of_voxel.max()) + 1
+    weight = counts.astype(float)
+    patch_centers = _group_means(patch_of_voxel, n_patch, centers, weight)
+    summed = _group_means(patch_of_voxel, n_patch, normals, weight * normal_ok)
+    length = np.linalg.norm(summed, axis=1)
+    patch_ok = length > 0.5  # the patch's voxel normals broadly agree
+    patch_normals = summed / np.maximum(length, 1e-12)[:, None]
+    patch_points = np.bincount(patch_of_voxel, counts, n_patch)
+    lap("patches")
+
+    a, b = patch_of_voxel[voxel_edges[:, 0]], patch_of_voxel[voxel_edges[:, 1]]
+    cross = a != b
+    if cross.any():
+        pair = np.sort(np.column_stack([a[cross], b[cross]]), axis=1)
+        patch_edges, joins = np.unique(pair, axis=0, return_counts=True)
+    else:
+        patch_edges, joins = np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=np.int64)
+    i, j = patch_edges[:, 0], patch_edges[:, 1]
+    keep = join_is_convex(patch_centers[i], patch_normals[i], patch_centers[j],
+                          patch_normals[j], config)
+    keep |= ~(patch_ok[i] & patch_ok[j])  # no reliable normal: no evidence to cut
+    # Degenerate clusters pass through unsplit: keep every join inside them.
+    n_clusters = int(cluster_of_voxel.max()) + 1
+    splittable = np.ones(n_clusters, dtype=bool)
+    order = np.argsort(cluster_of_voxel, kind="stable")
+    bounds = np.searchsorted(cluster_of_voxel[order], np.arange(n_clusters + 1))
+    edge_cluster = cluster_of_voxel[voxel_edges[:, 0]]
+    edge_order = np.argsort(edge_cluster, kind="stable")
+    edge_bounds = np.searchsorted(edge_cluster[edge_order], np.arange(n_clusters + 1))
+    local = np.empty(n_vox, dtype=np.int64)
+    for c in range(n_clusters):
+        members = order[bounds[c]:bounds[c + 1]]
+        local[members] = np.arange(len(members))
+        edges = local[voxel_edges[edge_order[edge_bounds[c]:edge_bounds[c + 1]]]]
+        reason = _degenerate(centers[members], normals[members], normal_ok[members], edges,
+                             int(counts[members].sum()), config)
+        if reason is not None:
+            splittable[c] = False
+            log.debug("cluster %d (%d voxels) passes unsplit: %s", c, len(members), reason)
+    cluster_of_patch = np.empty(n_patch, dtype=np.int64)
+    cluster_of_patch[patch_of_voxel] = cluster_of_voxel
+    keep |= ~splittable[cluster_of_patch[i]]
+    lap("convexity")
+
+    segment = _components(n_patch, patch_edges[keep])
+    seg_points = np.bincount(segment, patch_points)
+    seg_edges, seg_weights = _segment_graph(segment, patch_edges, joins)
+    merged = _merge_fragments(segment, seg_points, seg_edges, seg_weights,
+                              config.min_fragment_points)
+    segment = np.unique(merged[segment], return_inverse=True)[1].ravel()
+    seg_of_voxel = segment[patch_of_voxel]
+    lap("segments")
+
+    stack_splits = 0
+    if config.stack_split:
+        up = (normals @ plane.normal) * normal_ok
+        heights = plane.distance(centers)
+        uv = centers @ plane.basis()[:, :2]
+        next_label = int(seg_of_voxel.max()) + 1
+        queue = list(range(next_label))
+        depth = dict.fromkeys(queue, 0)
+        while queue:
+            s = queue.pop()
+            members = np.flatnonzero(seg_of_voxel == s)
+            if (counts[members].sum() < config.min_split_points or depth[s] >= 3
+                    or not splittable[cluster_of_voxel[members[0]]]):
+                continue
+            upper = _stack_split(heights[members], up[members], uv[members], config)
+            if upper is None:
+                continue
+            seg_of_voxel[members[upper]] = next_label
+            depth[s] += 1
+            depth[next_label] = depth[s]
+            queue += [s, next_label]
+            next_label += 1
+            stack_splits += 1
+    lap("stacks")
+
+    sizes = np.bincount(seg_of_voxel, counts)
+    kept = np.flatnonzero(sizes >= config.min_segment_points)
+    # deterministic numbering: larger segments first, ties by their first voxel
+    first = np.full(len(sizes), n_vox)
+    np.minimum.at(first, seg_of_voxel, np.arange(n_vox))
+    kept = kept[np.lexsort((first[kept], -sizes[kept]))]
+    relabel = np.full(len(sizes), -1, dtype=np.int64)
+    relabel[kept] = np.arange(len(kept))
+    labels = relabel[seg_of_voxel[voxel_of_point]]
+    lap("labels")
+    log.debug("convex segmentation: %d points, %d voxels, %d patches, %d joins (%d cut), "
+              "%d segments, %d stack splits", len(points), n_vox, n_patch, len(patch_edges),
+              int((~keep).sum()), len(kept), stack_splits)
+    return ConvexSegmentation(labels, voxel_of_point, centers, normals, patch_of_voxel,
+                              patch_centers, patch_normals, patch_edges, keep,
+                              relabel[segment], stack_splits, timings)
+
+
+def convex_segments(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
+                    config=None) -> np.ndarray:
+    """Labels of the local-convexity segmentation, one per point of ``cloud_above``.
+
+    The hook of :func:`perception.detect_objects` for ``ClusteringConfig.method ==
+    "convex"``. ``config`` is a :class:`ConvexSegmentationConfig`, a mapping of its
+    fields, an object carrying one as ``.convex`` (``DetectionConfig``; None there
+    means the defaults), or None for the defaults. Labels are ``0..K-1`` (largest
+    segment first) and ``-1`` for points dropped as noise.
+    """
+    return segment_convex(cloud_above, plane, config).labels
