@@ -49,8 +49,7 @@ class HandConfig(StageConfig):
     max_torque: float = 2.0              # N m, Kinova's finger effort limit
     proximal_stiffness: float = 2.0      # N m / rad, motor -> proximal joint
     proximal_damping: float = 0.01       # N m s / rad
-    distal_stiffness: float = 0.4        # N m / rad, motor -> distal joint (underactuation)
-    distal_damping: float = 0.002        # N m s / rad
+    distal_torque: float = 0.2           # N m the distal linkage yields at (underactuation)
     distal_coupling: float = 0.6         # distal reference = coupling * motor angle
     proximal_limit: float = 1.51         # rad, Kinova's finger joint range
     distal_limit: float = 2.0            # rad
@@ -67,7 +66,7 @@ class HandConfig(StageConfig):
                          opening_velocity=self.opening_velocity,
                          torque_threshold=self.torque_threshold, max_torque=self.max_torque,
                          proximal_stiffness=self.proximal_stiffness,
-                         distal_stiffness=self.distal_stiffness, timeout=self.timeout,
+                         distal_torque=self.distal_torque, timeout=self.timeout,
                          proximal_limit=self.proximal_limit, distal_limit=self.distal_limit,
                          squeeze_overshoot=self.squeeze_overshoot)
         if self.torque_threshold >= self.max_torque:
@@ -196,8 +195,7 @@ class JacoHand:
         else:
             targets = (min(proximal + cfg.squeeze_overshoot, cfg.proximal_limit),
                        min(distal + cfg.squeeze_overshoot, cfg.distal_limit))
-            forces = (cfg.torque_threshold,
-                      cfg.torque_threshold * cfg.distal_stiffness / cfg.proximal_stiffness)
+            forces = (cfg.torque_threshold, cfg.distal_torque)
         pb.setJointMotorControlArray(self.body, [self.proximal[finger], self.distal[finger]],
                                      pb.POSITION_CONTROL, targetPositions=list(targets),
                                      forces=list(forces), positionGains=[0.5, 0.5],
@@ -251,9 +249,9 @@ class JacoHand:
         cfg = self.config
         dt = self.arm.time_step
         joints = self.proximal + self.distal
-        # free the joints from pybullet's built-in motors: torques are ours now
-        pb.setJointMotorControlArray(self.body, joints, pb.VELOCITY_CONTROL,
-                                     targetVelocities=[0.0] * 6, forces=[0.0] * 6,
+        # free the proximal joints from pybullet's built-in motors: their torque is ours
+        pb.setJointMotorControlArray(self.body, self.proximal, pb.VELOCITY_CONTROL,
+                                     targetVelocities=[0.0] * 3, forces=[0.0] * 3,
                                      physicsClientId=self.client)
         proximal, distal = self.joint_angles()
         motor = proximal.copy()
@@ -267,17 +265,20 @@ class JacoHand:
             states = pb.getJointStates(self.body, joints, physicsClientId=self.client)
             q = np.array([s[0] for s in states])
             qd = np.array([s[1] for s in states])
+            tau_d = np.array([s[3] for s in states[3:]])    # the distal motors' last torque
             motor = np.where(active, np.minimum(motor + cfg.closing_velocity * dt,
                                                 cfg.proximal_limit + 0.3), motor)
             tau_p = cfg.proximal_stiffness * (motor - q[:3]) - cfg.proximal_damping * qd[:3]
-            tau_d = (cfg.distal_stiffness * (cfg.distal_coupling * motor - q[3:])
-                     - cfg.distal_damping * qd[3:])
             tau_p = np.clip(tau_p, -cfg.max_torque, cfg.max_torque)
-            tau_d = np.clip(tau_d, -cfg.max_torque, cfg.max_torque)
             live = np.flatnonzero(active)
             pb.setJointMotorControlArray(
-                self.body, [self.proximal[i] for i in live] + [self.distal[i] for i in live],
-                pb.TORQUE_CONTROL, forces=[float(v) for v in (*tau_p[live], *tau_d[live])],
+                self.body, [self.proximal[i] for i in live],
+                pb.TORQUE_CONTROL, forces=[float(v) for v in tau_p[live]],
+                physicsClientId=self.client)
+            pb.setJointMotorControlArray(
+                self.body, [self.distal[i] for i in live], pb.POSITION_CONTROL,
+                targetPositions=[float(min(cfg.distal_coupling * motor[i], cfg.distal_limit)) for i in live],
+                forces=[cfg.distal_torque] * len(live), positionGains=[0.3] * len(live),
                 physicsClientId=self.client)
             # a stopped finger is held by its persistent motors (see _hold_finger)
             tau_p = np.where(active, tau_p, self._held_torque())

@@ -1,0 +1,146 @@
+"""The arm: IK with limits and FK check, IKFailure, and ruckig motions tracked at 240 Hz."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+from scipy.spatial.transform import Rotation
+
+from graspling.errors import IKFailure, InvalidConfig, InvalidInput
+from sim.arm import TOP_DOWN, ArmConfig, JacoArm, step_function
+
+
+@pytest.fixture(scope="module")
+def scene():
+    """The arm at the origin on a ground plane (the table top, z = 0)."""
+    client = pb.connect(pb.DIRECT)
+    pb.setGravity(0, 0, -9.81, physicsClientId=client)
+    pb.setTimeStep(1 / 240, physicsClientId=client)
+    plane = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client),
+                               physicsClientId=client)
+    arm = JacoArm(client)
+    yield client, arm, plane
+    arm.close()
+    pb.disconnect(client)
+
+
+def _table_poses(n, seed):
+    """Grasp-like poses over the tabletop: from above with a random yaw, the approach
+    tilted up to 15 deg away from the base, heights 4-30 cm. (Steeper tilts close
+    to the base leave the arm's workspace: IK rightly fails on some of them.)"""
+    rng = np.random.default_rng(seed)
+    poses = []
+    while len(poses) < n:
+        position = np.array([rng.uniform(0.28, 0.60), rng.uniform(-0.30, 0.30), rng.uniform(0.04, 0.30)])
+        yaw = rng.uniform(-math.pi / 2, math.pi / 2)
+        tilt = rng.uniform(0.0, math.radians(15))
+        towards = math.atan2(position[1], position[0])
+        rotation = (Rotation.from_euler("z", towards) * Rotation.from_euler("y", -tilt)
+                    * Rotation.from_quat(TOP_DOWN) * Rotation.from_euler("z", yaw))
+        poses.append((position, rotation.as_quat()))
+    return poses
+
+
+def test_ik_solution_is_within_the_limits_and_verified_by_fk(scene):
+    _, arm, _ = scene
+    for position, quaternion in _table_poses(8, seed=1):
+        q = arm.inverse_kinematics(position, quaternion)
+        assert np.all(q >= arm.lower) and np.all(q <= arm.upper)
+        reached, orientation = arm.forward_kinematics(q)
+        assert np.linalg.norm(reached - position) < arm.config.ik_position_tolerance
+        angle = 2 * math.acos(min(1.0, abs(float(np.dot(orientation, quaternion)))))
+        assert angle < arm.config.ik_orientation_tolerance
+
+
+def test_gripper_frame_axes_follow_the_grasp_convention(scene):
+    """z of the gripper frame = approach (palm -> object), y = closing direction."""
+    _, arm, _ = scene
+    q = arm.inverse_kinematics([0.45, 0.0, 0.15], TOP_DOWN)
+    _, orientation = arm.forward_kinematics(q)
+    R = np.array(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+    np.testing.assert_allclose(R[:, 2], [0, 0, -1], atol=1e-2)
+    np.testing.assert_allclose(np.abs(R[:, 1]), [0, 1, 0], atol=1e-2)
+
+
+def test_ik_does_not_disturb_the_world(scene):
+    client, arm, _ = scene
+    before = arm.joint_positions()
+    arm.inverse_kinematics([0.5, 0.2, 0.1], TOP_DOWN)
+    arm.forward_kinematics(arm.config.rest_pose)
+    np.testing.assert_array_equal(arm.joint_positions(), before)
+
+
+@pytest.mark.parametrize("position", [[1.5, 0.0, 0.2], [0.0, 0.0, -0.6], [0.2, 0.9, 0.3]])
+def test_out_of_reach_raises_ik_failure_naming_the_pose(scene, position):
+    _, arm, _ = scene
+    with pytest.raises(IKFailure, match=r"position \[" + str(round(position[0], 4))):
+        arm.inverse_kinematics(position, TOP_DOWN)
+
+
+def test_bad_pose_input_is_rejected(scene):
+    _, arm, _ = scene
+    with pytest.raises(InvalidInput, match="3 finite"):
+        arm.inverse_kinematics([0.4, 0.0], TOP_DOWN)
+    with pytest.raises(InvalidInput, match="quaternion"):
+        arm.inverse_kinematics([0.4, 0.0, 0.2], [0, 0, 0, 0])
+    with pytest.raises(InvalidInput, match="outside the limits"):
+        arm.plan_to([0, 0, 0, 0, 0, 0])     # joint 2 and 3 cannot be 0
+    with pytest.raises(InvalidConfig):
+        ArmConfig(velocity_scale=1.5)
+    with pytest.raises(InvalidConfig):
+        ArmConfig(acceleration_limits=(1.0, 1.0))
+
+
+def test_arm_reaches_20_table_poses_within_5_mm_and_the_velocity_limits(scene):
+    client, arm, _ = scene
+    arm.reset()
+    step = step_function(client)
+    limits = np.array(arm.limits.velocity)
+    errors, peak_ratio, durations = [], 0.0, []
+    for position, quaternion in _table_poses(20, seed=2):
+        record = arm.move_to_pose(position, quaternion, step)
+        reached, _ = arm.grasp_pose()
+        errors.append(float(np.linalg.norm(reached - position)))
+        # executed (measured) joint velocities, every 240 Hz step
+        peak_ratio = max(peak_ratio, float(np.max(np.abs(record.velocity) / limits)))
+        durations.append(record.trajectory.duration)
+        assert record.aborted is None
+        # the motion followed the ruckig plan closely all the way
+        assert np.max(np.abs(record.measured - record.commanded)) < 0.02
+    assert max(errors) < 5e-3, errors
+    assert peak_ratio <= 1.01, peak_ratio      # within the limits up to 1 % tracking overshoot
+    assert peak_ratio > 0.9                    # and the motions are time-optimal, not crawling
+    assert min(durations) > 0.3
+
+
+def test_slower_motion_takes_longer_and_stays_slower(scene):
+    client, arm, _ = scene
+    arm.reset()
+    step = step_function(client)
+    q = arm.inverse_kinematics([0.35, -0.2, 0.1], TOP_DOWN)
+    fast = arm.move_to_joints(q, step)
+    arm.reset()
+    slow = arm.move_to_joints(q, step, speed=0.3)
+    assert slow.trajectory.duration == pytest.approx(fast.trajectory.duration / 0.3, rel=1e-6)
+    assert np.max(np.abs(slow.velocity) / np.array(arm.limits.velocity)) <= 0.3 * 1.01
+
+
+def test_monitor_aborts_a_motion_and_the_arm_stops_there(scene):
+    client, arm, _ = scene
+    arm.reset()
+    q = arm.inverse_kinematics([0.5, 0.25, 0.1], TOP_DOWN)
+    calls = []
+
+    def monitor():
+        calls.append(1)
+        return "stop" if len(calls) == 100 else None
+
+    record = arm.move_to_joints(q, step_function(client), monitor=monitor)
+    assert record.aborted == "stop" and record.steps == 100
+    np.testing.assert_allclose(arm.target, record.measured[-1])
+    for _ in range(120):
+        pb.stepSimulation(physicsClientId=client)
+    assert np.max(np.abs(arm.joint_positions() - record.measured[-1])) < 0.01
