@@ -1,0 +1,35 @@
+"""The HSV colour histogram (OpenCV)."""
+
+import numpy as np
+import pytest
+
+from graspling.errors import EmptyCloud, InvalidInput
+from perception.color import color_histogram
+
+
+def test_pure_colours_fall_in_their_hue_bins():
+    rgb = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+    for colour, hue_bin in zip(rgb, (0, 2, 4)):  # 0, 120, 240 degrees with 6 hue bins
+        h = color_histogram(colour[None], bins=(6, 2, 2)).reshape(6, 2, 2)
+        assert h[hue_bin, 1, 1] == 1.0
+
+
+def test_histogram_is_normalised_and_sized_by_bins(rng):
+    h = color_histogram(rng.random((500, 3)), bins=(8, 4, 4))
+    assert h.shape == (128,) and h.sum() == pytest.approx(1.0) and h.min() >= 0
+
+
+def test_grey_has_zero_saturation():
+    h = color_histogram(np.full((10, 3), 0.5), bins=4).reshape(4, 4, 4)
+    assert h[:, 0, :].sum() == 1.0 and h[:, :, 1].sum() == 1.0  # V = 0.5 just below 2/4
+
+
+def test_bad_colours_raise():
+    with pytest.raises(EmptyCloud):
+        color_histogram(np.zeros((0, 3)))
+    with pytest.raises(InvalidInput):
+        color_histogram(np.zeros((4, 4)))
+    with pytest.raises(InvalidInput):
+        color_histogram(np.array([[np.nan, 0, 0]]))
+    with pytest.raises(InvalidInput):
+        color_histogram(np.zeros((4, 3)), bins=(0, 1, 1))

@@ -1,0 +1,124 @@
+"""Keypoints, normals and spin images (PCL's SpinImageEstimation layout and voting)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
+from perception.spin_images import (DescriptorConfig, compute_spin_images, estimate_normals,
+                                    spin_images, spin_images_reference, voxel_keypoints)
+
+IW, SL = 4, 0.05
+BIN = SL / IW / math.sqrt(2)
+Z = np.array([[0.0, 0.0, 1.0]])
+
+
+def _image(surface, normals=None, **kw):
+    surface = np.asarray(surface, float)
+    normals = np.tile(Z, (len(surface), 1)) if normals is None else np.asarray(normals, float)
+    return spin_images(np.zeros((1, 3)), Z, surface, normals, **kw)[0].reshape(IW + 1, 2 * IW + 1)
+
+
+def test_layout_is_rows_alpha_columns_beta_with_bilinear_votes():
+    # the keypoint itself (skipped) and one point at alpha = 1.5 bins, beta = 0.5 bins
+    image = _image([[0, 0, 0], [1.5 * BIN, 0, 0.5 * BIN]])
+    expected = np.zeros((IW + 1, 2 * IW + 1))
+    expected[1:3, IW:IW + 2] = 0.25
+    np.testing.assert_allclose(image, expected, atol=1e-12)
+
+
+def test_points_below_the_keypoint_vote_into_the_left_columns():
+    image = _image([[0, 0, 0], [0.25 * BIN, 0, -2.0 * BIN], [0.25 * BIN, 0, -2.0 * BIN]])
+    # beta = -2 bins: column IW - 2 exactly (b = 0), alpha = 0.25: rows 0 and 1
+    np.testing.assert_allclose(image[0, IW - 2], 0.75, atol=1e-12)
+    np.testing.assert_allclose(image[1, IW - 2], 0.25, atol=1e-12)
+    assert image.sum() == pytest.approx(1.0)
+
+
+def test_points_outside_the_support_cylinder_do_not_vote():
+    # inside the search sphere (|q| < SL) but alpha >= SL / sqrt(2)
+    image = _image([[0, 0, 0], [0.9 * SL, 0, 0], [BIN, 0, 0]])
+    assert image.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(image[1, IW], 1.0, atol=1e-12)
+    lonely = _image([[0, 0, 0], [0.9 * SL, 0, 0]])
+    assert lonely.sum() == 0.0  # nothing voted: left unnormalised (PCL would give NaN)
+
+
+def test_support_angle_skips_turned_normals_but_keeps_counter_directed_ones():
+    pts = [[0, 0, 0], [BIN, 0, 0], [2 * BIN, 0, 0]]
+    normals = [[0, 0, 1.0], [1.0, 0, 0], [0, 0, -1.0]]
+    image = _image(pts, normals, support_angle_cos=0.5)
+    np.testing.assert_allclose(image[2, IW], 1.0, atol=1e-12)  # only the flipped one
+    image = _image(pts, normals)
+    np.testing.assert_allclose(image[[1, 2], IW], [0.5, 0.5], atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 60), st.just(3)), elements=st.floats(-0.06, 0.06)),
+       arrays(np.float64, st.tuples(st.integers(1, 60), st.just(3)), elements=st.floats(-1, 1)),
+       st.integers(1, 6), st.floats(0.01, 0.1), st.sampled_from([0.0, 0.3, 0.9]))
+def test_kernel_matches_the_numpy_reference(surface, raw_normals, iw, sl, angle_cos):
+    n = len(surface)
+    normals = np.resize(raw_normals, (n, 3)) + np.array([0, 0, 1e-3])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    keys = surface[: max(1, n // 3)]
+    fast = spin_images(keys, normals[: len(keys)], surface, normals, iw, sl, angle_cos)
+    ref = spin_images_reference(keys, normals[: len(keys)], surface, normals, iw, sl, angle_cos)
+    assert fast.shape == (len(keys), (iw + 1) * (2 * iw + 1))
+    np.testing.assert_allclose(fast, ref, atol=1e-12)
+    sums = fast.sum(axis=1)
+    assert np.all((np.abs(sums - 1) < 1e-9) | (sums == 0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 80), st.just(3)), elements=st.floats(-0.1, 0.1)),
+       st.sampled_from([0.01, 0.02, 0.05]))
+def test_keypoints_are_the_real_points_nearest_each_voxel_centroid(pts, vs):
+    keys = voxel_keypoints(pts, vs)
+    cells = np.floor(pts / vs).astype(np.int64)
+    unique = np.unique(cells, axis=0)
+    assert len(keys) == len(unique)
+    for k in keys:
+        members = np.flatnonzero((cells == cells[k]).all(axis=1))
+        centroid = pts[members].mean(axis=0)
+        d = np.linalg.norm(pts[members] - centroid, axis=1)
+        assert np.linalg.norm(pts[k] - centroid) <= d.min() + 1e-15
+
+
+def test_normals_of_a_plane_face_the_viewpoint(rng):
+    pts = np.c_[rng.uniform(-0.1, 0.1, (500, 2)), np.full(500, 1.0)]
+    normals = estimate_normals(pts)
+    np.testing.assert_allclose(normals, np.tile([0, 0, -1.0], (500, 1)), atol=1e-6)
+
+
+def test_spin_images_of_a_plane_lie_on_the_beta_zero_columns(rng):
+    pts = np.c_[rng.uniform(-0.08, 0.08, (3000, 2)), np.full(3000, 1.0)]
+    keypoints, images = compute_spin_images(pts)
+    assert images.shape == (len(keypoints), 45)
+    np.testing.assert_allclose(images.sum(axis=1), 1.0)
+    grid = images.reshape(-1, IW + 1, 2 * IW + 1)
+    assert np.all(grid[:, :, [0, 1, 2, 6, 7, 8]].sum(axis=(1, 2)) < 1e-6)
+    # 16 cm square, 1 cm keypoint voxels: one keypoint per voxel
+    assert 200 < len(keypoints) <= 17 * 17
+
+
+def test_descriptor_config_and_inputs_are_checked():
+    assert DescriptorConfig().n_bins == 45
+    with pytest.raises(InvalidConfig):
+        DescriptorConfig(image_width=0)
+    with pytest.raises(InvalidConfig):
+        DescriptorConfig(support_angle_cos=1.5)
+    with pytest.raises(EmptyCloud):
+        compute_spin_images(np.full((5, 3), np.nan))
+    with pytest.raises(InvalidInput):
+        spin_images(np.zeros((1, 3)), np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
+    with pytest.raises(InvalidInput):
+        spin_images(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((3, 3)), np.zeros((3, 3)))
+
+
+def test_single_point_object_has_one_empty_spin_image():
+    keypoints, images = compute_spin_images(np.array([[0.0, 0.0, 1.0]]))
+    assert keypoints.shape == (1, 3) and np.all(images == 0)
