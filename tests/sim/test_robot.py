@@ -1,0 +1,189 @@
+"""The narrow robot interface: execute_grasp end to end on a minimal scene, each
+failure reason, and the real tabletop world."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from grasping.types import Grasp, GraspStrategy
+from graspling.errors import IKFailure, InvalidConfig, InvalidInput
+from sim.arm import TOP_DOWN
+from sim.robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
+
+
+class PlaneWorld:
+    """The least a robot needs of a world: a client, ``step`` and ``capture``
+    (here a tiny camera image), with a ground plane as the table top."""
+
+    def __init__(self) -> None:
+        self.client = pb.connect(pb.DIRECT)
+        pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        pb.setTimeStep(1 / 240, physicsClientId=self.client)
+        self.plane = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=self.client),
+                                        physicsClientId=self.client)
+        pb.changeDynamics(self.plane, -1, lateralFriction=0.8, physicsClientId=self.client)
+        self.captures = 0
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(int(n)):
+            pb.stepSimulation(physicsClientId=self.client)
+
+    def capture(self):
+        self.captures += 1
+        view = pb.computeViewMatrix([0.9, -0.5, 0.6], [0.4, 0.0, 0.1], [0, 0, 1])
+        projection = pb.computeProjectionMatrixFOV(55, 4 / 3, 0.05, 4.0)
+        _, _, rgb, _, _ = pb.getCameraImage(80, 60, view, projection, renderer=pb.ER_TINY_RENDERER,
+                                            physicsClientId=self.client)
+        return np.reshape(rgb, (60, 80, 4))[:, :, :3]
+
+    def add_box(self, xy, half_extents, mass=0.2, friction=1.0) -> int:
+        shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half_extents, physicsClientId=self.client)
+        visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half_extents, rgbaColor=[0.8, 0.2, 0.2, 1],
+                                      physicsClientId=self.client)
+        body = pb.createMultiBody(mass, shape, visual, [xy[0], xy[1], half_extents[2]],
+                                  physicsClientId=self.client)
+        pb.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=self.client)
+        self.step(60)
+        return body
+
+    def position(self, body) -> np.ndarray:
+        return np.array(pb.getBasePositionAndOrientation(body, physicsClientId=self.client)[0])
+
+    def close(self) -> None:
+        pb.disconnect(self.client)
+
+
+def top_grasp(x, y, z, width=0.06, standoff=0.15) -> Grasp:
+    """A hand-written grasp from above: approach -z, fingers closing along y."""
+    position = np.array([x, y, z])
+    return Grasp(strategy=GraspStrategy.TOP, position=position, orientation=np.array(TOP_DOWN),
+                 width=width, pre_grasp_position=position + [0.0, 0.0, standoff],
+                 pre_grasp_orientation=np.array(TOP_DOWN))
+
+
+@pytest.fixture
+def world():
+    w = PlaneWorld()
+    yield w
+    w.close()
+
+
+@pytest.fixture
+def robot(world):
+    r = SimulatedRobot(world)
+    r.reset()
+    yield r
+    r.arm.close()
+
+
+def test_reset_and_observe_use_the_world(robot, world):
+    frame = robot.reset()
+    assert frame.shape == (60, 80, 3) and world.captures == 2      # the fixture reset once
+    np.testing.assert_allclose(robot.arm.joint_positions(), robot.arm.config.rest_pose, atol=1e-6)
+    record = robot.move_to_pose([0.40, -0.20, 0.20], TOP_DOWN)
+    assert np.linalg.norm(robot.arm.grasp_pose()[0] - [0.40, -0.20, 0.20]) < 5e-3
+    assert record.trajectory.duration > 0
+    with pytest.raises(IKFailure):
+        robot.move_to_pose([2.0, 0.0, 0.2], TOP_DOWN)
+
+
+def test_grasp_from_above_picks_carries_and_places_a_box(robot, world):
+    box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
+    start = world.position(box)
+    place = np.array([0.40, -0.15, 0.05])
+    result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05), place_position=place)
+    assert isinstance(result, ExecutionResult)
+    assert result.success, result.message
+    assert result.stage is GraspStage.DONE and result.failure is None
+    assert result.object_id == box
+    assert result.lift_height > 0.6 * 0.15
+    assert result.approach_displacement < 0.02           # the slow approach barely pushed it
+    end = world.position(box)
+    # the box now stands on the table near the place position
+    assert abs(end[2] - start[2]) < 0.005
+    assert np.linalg.norm(end[:2] - place[:2]) < 0.04
+    np.testing.assert_allclose(result.object_displacement, end - start, atol=1e-9)
+    assert pb.getNumConstraints(physicsClientId=world.client) == 0      # friction only
+    for stage in ("pre_grasp", "approach", "close", "lift", "carry", "place", "release"):
+        assert result.timings[stage] > 0
+    assert result.timings["approach"] > result.timings["pre_grasp"] * 0.5   # the approach is slow
+    assert all(f.stopped_by == "torque" for f in result.closing.fingers)
+    assert result.to_dict()["failure"] is None
+
+
+def test_unreachable_grasp_fails_before_the_arm_moves(robot, world):
+    before = robot.arm.joint_positions()
+    result = robot.execute_grasp(top_grasp(1.30, 0.0, 0.05))
+    assert not result.success
+    assert result.failure is FailureReason.UNREACHABLE and result.stage is GraspStage.PLANNING
+    assert "1.3" in result.message
+    np.testing.assert_allclose(robot.arm.joint_positions(), before, atol=1e-9)
+
+
+def test_closing_on_air_is_an_empty_hand(robot, world):
+    world.add_box((0.45, 0.25), [0.025, 0.025, 0.04])
+    result = robot.execute_grasp(top_grasp(0.40, -0.20, 0.05))
+    assert not result.success
+    assert result.failure is FailureReason.EMPTY_HAND and result.stage is GraspStage.CLOSE
+    assert all(f.stopped_by == "limit" for f in result.closing.fingers)
+
+
+def test_a_grasp_too_low_collides_on_the_approach(robot, world):
+    box = world.add_box((0.45, 0.0), [0.025, 0.03, 0.04])
+    # the grasp point 5 cm below the top would put the palm into the box
+    result = robot.execute_grasp(top_grasp(0.45, 0.0, 0.0))
+    assert not result.success
+    assert result.failure is FailureReason.COLLISION_ON_APPROACH
+    assert result.stage is GraspStage.APPROACH
+    assert result.object_id == box
+
+
+def test_a_slippery_heavy_object_slips_on_the_lift(robot, world):
+    box = world.add_box((0.45, 0.0), [0.025, 0.03, 0.04], mass=1.5, friction=0.05)
+    result = robot.execute_grasp(top_grasp(0.45, 0.0, 0.05))
+    assert not result.success
+    assert result.failure is FailureReason.SLIPPED and result.stage is GraspStage.LIFT
+    assert result.lift_height < 0.6 * 0.15
+    assert world.position(box)[2] < 0.06          # it stayed on (or fell back to) the table
+
+
+def test_bad_arguments_are_rejected(robot, world):
+    with pytest.raises(InvalidInput, match="lift_height"):
+        robot.execute_grasp(top_grasp(0.45, 0.0, 0.05), lift_height=0.0)
+    with pytest.raises(InvalidInput, match="place_position"):
+        robot.execute_grasp(top_grasp(0.45, 0.0, 0.05), place_position=[0.4, 0.1])
+    with pytest.raises(InvalidConfig):
+        RobotConfig(approach_speed=2.0)
+
+
+@pytest.mark.slow
+def test_grasp_in_the_tabletop_world(tmp_path):
+    """The arm in the real world of sim.world: pick a built-in box from above."""
+    from sim.objects import builtin_library
+    from sim.world import TabletopWorld
+
+    with TabletopWorld() as world:
+        library = builtin_library(cache_dir=tmp_path)
+        spec = next(s for s in library if s.category == "box" and s.scale3 is not None)
+        placed = world.add_object(spec, xy=(0.45, 0.05), yaw=0.0)
+        lo, hi = (np.array(v) for v in pb.getAABB(placed.body_id, -1, physicsClientId=world.client))
+        robot = SimulatedRobot(world)
+        try:
+            robot.reset()
+            size = hi - lo
+            axis = 0 if size[0] < size[1] else 1      # close across the narrower side
+            yaw_quat = pb.getQuaternionFromEuler([0.0, 0.0, np.pi / 2 if axis == 0 else 0.0])
+            orientation = np.array(pb.multiplyTransforms([0, 0, 0], yaw_quat, [0, 0, 0], TOP_DOWN)[1])
+            centre = (lo + hi) / 2
+            position = np.array([centre[0], centre[1], hi[2] - min(0.03, size[2] / 2)])
+            grasp = Grasp(GraspStrategy.TOP, position, orientation, float(size[axis]),
+                          position + [0, 0, 0.15], orientation)
+            result = robot.execute_grasp(grasp, place_position=[0.40, -0.15, position[2]])
+            assert result.success, result.message
+            assert result.object_id == placed.body_id
+            end = world.object_pose(placed)[:3, 3]
+            assert np.linalg.norm(end[:2] - [0.40, -0.15]) < 0.05
+        finally:
+            robot.arm.close()
