@@ -21,6 +21,8 @@ Examples
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import os
 from dataclasses import dataclass, field
@@ -326,7 +328,7 @@ _INSTANCES: list[tuple[str, dict, float, tuple, dict]] = [
     ("bowl", dict(rb=0.040, rt=0.085, h=0.045, t=0.006, tb=0.006), 0.30, (0.25, 0.55, 0.75, 1), {}),
     ("plate", dict(rb=0.055, rt=0.100, h=0.020, t=0.004, tb=0.005), 0.35, (0.96, 0.96, 0.94, 1), {}),
     ("plate", dict(rb=0.045, rt=0.085, h=0.018, t=0.004, tb=0.005), 0.25, (0.85, 0.40, 0.25, 1), {}),
-    ("plate", dict(rb=0.050, rt=0.110, h=0.025, t=0.005, tb=0.005), 0.40, (0.30, 0.45, 0.30, 1), {}),
+    ("plate", dict(rb=0.050, rt=0.110, h=0.032, t=0.005, tb=0.005), 0.40, (0.30, 0.45, 0.30, 1), {}),
     ("bottle", dict(r=0.032, h=0.220, rn=0.012), 0.45, (0.20, 0.55, 0.85, 1), {"rattle": "liquid"}),
     ("bottle", dict(r=0.038, h=0.200, rn=0.014), 0.50, (0.15, 0.60, 0.30, 1), {"rattle": "liquid"}),
     ("bottle", dict(r=0.028, h=0.180, rn=0.011), 0.30, (0.90, 0.90, 0.95, 1), {"rattle": "pills"}),
@@ -341,10 +343,10 @@ _INSTANCES: list[tuple[str, dict, float, tuple, dict]] = [
     ("ball", dict(r=0.030), 0.16, (0.20, 0.45, 0.85, 1), {"friction": 0.9}),
     ("book", dict(x=0.150, y=0.105, z=0.022), 0.25, (0.30, 0.20, 0.55, 1), {}),
     ("book", dict(x=0.180, y=0.120, z=0.030), 0.40, (0.70, 0.15, 0.20, 1), {}),
-    ("book", dict(x=0.130, y=0.090, z=0.015), 0.15, (0.20, 0.55, 0.50, 1), {}),
+    ("book", dict(x=0.120, y=0.085, z=0.012), 0.12, (0.20, 0.55, 0.50, 1), {}),
     ("marker", dict(r=0.012, l=0.140), 0.02, (0.10, 0.10, 0.10, 1), {}),
-    ("marker", dict(r=0.015, l=0.180), 0.04, (0.15, 0.35, 0.85, 1), {}),
-    ("marker", dict(r=0.018, l=0.220), 0.08, (0.70, 0.50, 0.30, 1), {}),
+    ("marker", dict(r=0.010, l=0.170), 0.03, (0.15, 0.35, 0.85, 1), {}),
+    ("marker", dict(r=0.020, l=0.200), 0.08, (0.70, 0.50, 0.30, 1), {}),
 ]
 
 
@@ -396,7 +398,11 @@ def default_cache_dir() -> Path:
 
 def write_shape(shape: BuiltinShape, cache_dir: Path | None = None) -> tuple[Path, Path]:
     """Write (or reuse) a shape's ``visual.obj`` and ``collision.obj``; return both paths."""
-    folder = Path(cache_dir or default_cache_dir()) / "meshes" / f"builtin-v{GENERATOR_VERSION}" / shape.instance
+    # The folder name carries a hash of the shape's parameters, so that a changed
+    # table of instances never picks up stale meshes from an older cache.
+    digest = hashlib.sha1(json.dumps([shape.category, shape.parameters], sort_keys=True).encode()).hexdigest()[:8]
+    folder = (Path(cache_dir or default_cache_dir()) / "meshes" / f"builtin-v{GENERATOR_VERSION}"
+              / f"{shape.instance}-{digest}")
     visual, collision = folder / "visual.obj", folder / "collision.obj"
     if not (visual.exists() and collision.exists()):
         write_obj(visual, [shape.visual], normals=True)

@@ -245,7 +245,7 @@ _PYBULLET_OBJECTS = [
     ("pb_duck", "duck", "duck.obj", "duck_vhacd.obj", 0.09, (math.pi / 2, 0, 0), 0.08, None),
     ("pb_teddy", "teddy", "teddy2_VHACD_CHs.obj", "teddy2_VHACD_CHs.obj", 0.11, (math.pi / 2, 0, 0), 0.10,
      (0.60, 0.40, 0.22, 1)),
-    ("pb_bunny", "bunny", "bunny.obj", None, 0.09, (math.pi / 2, 0, 0), 0.10, (0.85, 0.80, 0.70, 1)),
+    ("pb_bunny", "bunny", "bunny.obj", None, 0.09, (0, 0, 0), 0.10, (0.85, 0.80, 0.70, 1)),
     ("pb_lego", "lego", "lego/lego.obj", "lego/lego_vhacd.obj", 0.032, (0, 0, 0), 0.01, (0.85, 0.1, 0.1, 1)),
     ("pb_jenga", "jenga", "jenga/jenga.obj", None, 0.075, (0, 0, 0), 0.02, None),
     ("pb_domino", "domino", "domino/domino.obj", None, 0.05, (math.pi / 2, 0, 0), 0.02, None),

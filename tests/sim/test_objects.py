@@ -1,0 +1,211 @@
+"""The object library: built-in shapes, pybullet_data objects, mesh folders, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from graspling.errors import InvalidConfig, ObjectLoadError
+from sim import builtin_objects
+from sim.builtin_objects import builtin_shapes, hull, revolve, write_obj
+from sim.objects import (ObjectSpec, builtin_library, folder_library, load_library,
+                         pybullet_library)
+from sim.world import TabletopWorld, WorldConfig
+from tests.helpers import shared_path
+
+REQUIRED = {"mug", "cup", "bowl", "plate", "bottle", "can", "box", "ball", "book", "marker"}
+
+
+@pytest.fixture(scope="module")
+def world():
+    with TabletopWorld() as w:
+        yield w
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory):
+    return builtin_library(tmp_path_factory.mktemp("cache"))
+
+
+def test_builtin_set_has_every_category_with_differing_instances(library):
+    assert REQUIRED <= set(library.categories)
+    for category in REQUIRED:
+        shapes = [s for s in builtin_shapes([category])]
+        assert len(shapes) >= 3
+        extents = np.array([s.visual.extent() for s in shapes])
+        # instances differ in size and in proportions (height / width)
+        assert np.ptp(extents.max(axis=1)) > 0.005
+        if category != "ball":  # a sphere has one proportion
+            proportions = np.sort(extents, axis=1) / extents.max(axis=1, keepdims=True)
+            assert np.ptp(proportions, axis=0).max() > 0.02
+    assert all(0 < s.mass < 1 for s in library)
+    assert len({s.name for s in library}) == len(library)
+
+
+def test_builtin_meshes_are_closed_outward_and_stand_on_the_table():
+    for shape in builtin_shapes():
+        mesh = shape.visual
+        assert mesh.signed_volume() > 0, shape.instance
+        assert mesh.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-9)
+        # closed: every edge (between vertex positions) is shared by exactly two faces
+        _, ids = np.unique(np.round(mesh.vertices, 9), axis=0, return_inverse=True)
+        faces = ids.reshape(-1)[mesh.faces]
+        edges = np.sort(np.vstack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+        _, counts = np.unique(edges, axis=0, return_counts=True)
+        if shape.category != "mug":  # the handle tube is open where it meets the body
+            assert np.all(counts == 2), shape.instance
+        for piece in shape.collision:
+            assert piece.signed_volume() > 0
+
+
+def test_containers_have_several_convex_pieces_and_solids_one():
+    for shape in builtin_shapes():
+        if shape.category in ("mug", "cup", "bowl", "plate"):
+            assert len(shape.collision) > 12
+        else:
+            assert len(shape.collision) == 1
+
+
+def test_a_ball_dropped_into_a_bowl_rests_inside_it(library, world):
+    # A convex hull would hold the ball at the rim; real pieces let it reach the floor.
+    world.reset()
+    bowl = world.add_object(library["bowl_1"], xy=(0.45, 0.0))
+    ball = dataclasses.replace(library["ball_3"], name="probe", mass=0.05)
+    placed = world.add_object(ball, xy=(0.45, 0.0))
+    bottom = placed.position[2]
+    assert bottom < 0.015  # the bowl's floor is 6 mm thick; its rim is 60 mm high
+    assert np.linalg.norm(placed.position[:2] - bowl.position[:2]) < 0.04
+    world.reset()
+
+
+def test_obj_written_once_and_reused(tmp_path):
+    shape = builtin_shapes(["can"])[0]
+    visual, collision = builtin_objects.write_shape(shape, tmp_path)
+    stamp = visual.stat().st_mtime_ns
+    again, _ = builtin_objects.write_shape(shape, tmp_path)
+    assert again == visual and visual.stat().st_mtime_ns == stamp
+    text = collision.read_text()
+    assert text.count("\no ") == len(shape.collision)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.005, 0.1), st.floats(0.0, 0.2)), min_size=2, max_size=6))
+def test_revolved_profiles_are_closed_with_positive_volume(samples):
+    samples = sorted(samples, key=lambda rz: rz[1])
+    z = np.cumsum([0.01 + s[1] for s in samples])
+    profile = [(0.0, 0.0)] + [(r, float(h)) for (r, _), h in zip(samples, z)] + [(0.0, float(z[-1]))]
+    mesh = revolve(profile, segments=16)
+    assert mesh.signed_volume() > 0
+    # Its volume is that of the stacked frusta (Pappus), to within the polygon's shortfall.
+    radii = [0.0] + [r for r, _ in samples] + [0.0]
+    heights = [0.0] + list(z) + [float(z[-1])]
+    exact = sum(np.pi * (h1 - h0) * (r0 * r0 + r0 * r1 + r1 * r1) / 3
+                for r0, r1, h0, h1 in zip(radii[:-1], radii[1:], heights[:-1], heights[1:]))
+    polygon = 16 / (2 * np.pi) * np.sin(2 * np.pi / 16)  # area ratio of a 16-gon to its circle
+    assert mesh.signed_volume() == pytest.approx(exact * polygon, rel=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_hull_pieces_are_convex(seed):
+    points = np.random.default_rng(seed).normal(size=(30, 3))
+    mesh = hull(points)
+    a, b, c = (mesh.vertices[mesh.faces[:, k]] for k in range(3))
+    normals = np.cross(b - a, c - a)
+    # every vertex lies on or behind every face plane
+    side = np.einsum("fk,vfk->vf", normals, mesh.vertices[:, None, :] - a[None])
+    assert side.max() < 1e-9
+
+
+def test_pybullet_objects_load_and_settle(world):
+    library = pybullet_library()
+    expected = {"pb_mug", "pb_duck", "pb_teddy", "pb_bunny", "pb_lego", "pb_jenga", "pb_domino",
+                "pb_soccerball", "pb_torus", "pb_tray"}
+    assert expected == {s.name for s in library}
+    spots = [(x, y) for x in (0.3, 0.5, 0.68) for y in (-0.28, -0.09, 0.1, 0.29)]
+    world.reset()
+    for spec, xy in zip(library, spots):
+        placed = world.add_object(spec, xy=xy, yaw=0.4, seed=1)
+        low, high = (np.asarray(v) for v in _aabb(world, placed.body_id))
+        assert high[2] < 0.3 and 0.01 < (high - low).max() < 0.4, spec.name   # tabletop size
+        gaps = [c[8] for c in _contacts(world, placed.body_id, world.table_id)]
+        assert gaps and min(gaps) > -0.005 and max(gaps) < 0.005, spec.name  # resting on the top
+    world.reset()
+
+
+def _contacts(world, a, b):
+    import pybullet as p
+
+    return p.getContactPoints(a, b, physicsClientId=world.client)
+
+
+def _aabb(world, body):
+    import pybullet as p
+
+    return p.getAABB(body, -1, physicsClientId=world.client)
+
+
+def test_ocrtoc_folder_loads_categories_and_meshes(world):
+    root = shared_path("meshes", "ocrtoc")
+    library = folder_library(root)
+    assert len(library) > 80 and len(library.categories) > 20
+    assert library["bowl"].category == "bowl"
+    assert library["blue_cup"].visual_mesh.name in ("textured.obj", "collision.obj")
+    world.reset()
+    for name, xy in (("bowl", (0.35, -0.15)), ("blue_cup", (0.55, 0.15))):
+        placed = world.add_object(library[name], xy=xy)
+        assert placed.T_world_object[2, 2] > 0.95  # upright
+    world.reset()
+
+
+def test_plain_category_instance_layout(tmp_path, world):
+    can = builtin_shapes(["can"])[0]
+    write_obj(tmp_path / "can" / "can_a" / "mesh.obj", [can.visual])
+    import open3d as o3d
+
+    mesh = o3d.geometry.TriangleMesh.create_box(0.05, 0.04, 0.03)
+    (tmp_path / "box" / "box_a").mkdir(parents=True)
+    o3d.io.write_triangle_mesh(str(tmp_path / "box" / "box_a" / "mesh.ply"), mesh)
+    library = load_library(tmp_path)
+    assert library.categories == ["box", "can"]
+    world.reset()
+    placed = world.add_object(library["box_a"], xy=(0.45, 0.1))
+    low, high = (np.asarray(v) for v in _aabb(world, placed.body_id))
+    # pybullet's bounding box adds its collision margin (a few mm) on every side
+    np.testing.assert_allclose(np.sort(high - low), [0.03, 0.04, 0.05], atol=0.006)
+    world.reset()
+
+
+def test_bad_input_gives_named_errors(tmp_path, world):
+    broken = tmp_path / "broken.obj"
+    broken.write_text("this is not a mesh\n")
+    with pytest.raises(ObjectLoadError, match="'teapot'"):
+        world.add_object(ObjectSpec("teapot", "pot", broken), xy=(0.45, 0.0))
+    with pytest.raises(ObjectLoadError, match="'ghost'.*does not exist"):
+        world.add_object(ObjectSpec("ghost", "pot", tmp_path / "nowhere.obj"), xy=(0.45, 0.0))
+    with pytest.raises(InvalidConfig, match="'flat'.*scale"):
+        ObjectSpec("flat", "thing", broken, scale=0.0)
+    with pytest.raises(InvalidConfig, match="'heavy'.*mass"):
+        ObjectSpec("heavy", "thing", broken, mass=-1.0)
+    (tmp_path / "loose").mkdir()
+    (tmp_path / "loose" / "model.obj").write_text("v 0 0 0\n")
+    with pytest.raises(ObjectLoadError, match="no categories"):
+        folder_library(tmp_path / "loose")
+    with pytest.raises(ObjectLoadError, match="does not exist"):
+        folder_library(tmp_path / "missing")
+    with pytest.raises(ObjectLoadError, match="no object named 'unicorn'"):
+        builtin_library()["unicorn"]
+    assert len(world.objects) == 0
+
+
+def test_softness_sets_contact_stiffness():
+    ball = builtin_library()["ball_1"]
+    stiffness, damping = ball.contact_parameters()
+    assert 1e2 <= stiffness < 1e4 and damping > 0
+    assert builtin_library()["can_1"].contact_parameters() is None
+    with pytest.raises(InvalidConfig, match="softness"):
+        dataclasses.replace(ball, softness=2.0)
