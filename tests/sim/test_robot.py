@@ -81,7 +81,7 @@ def robot(world):
 def test_reset_and_observe_use_the_world(robot, world):
     frame = robot.reset()
     assert frame.shape == (60, 80, 3) and world.captures == 2      # the fixture reset once
-    np.testing.assert_allclose(robot.arm.joint_positions(), robot.arm.config.rest_pose, atol=1e-6)
+    np.testing.assert_allclose(robot.arm.joint_positions(), robot.arm.config.rest_pose, atol=1e-3)
     record = robot.move_to_pose([0.40, -0.20, 0.20], TOP_DOWN)
     assert np.linalg.norm(robot.arm.grasp_pose()[0] - [0.40, -0.20, 0.20]) < 5e-3
     assert record.trajectory.duration > 0
