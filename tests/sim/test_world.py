@@ -1,0 +1,122 @@
+"""The tabletop world: table and frames, placing objects, settling, stepping, reset."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graspling.errors import InvalidConfig, ObjectNotSettled, SimulationError
+from sim.objects import builtin_library
+from sim.world import TabletopWorld, WorldConfig
+
+
+@pytest.fixture(scope="module")
+def library():
+    return builtin_library()
+
+
+@pytest.fixture
+def world():
+    with TabletopWorld() as w:
+        yield w
+
+
+def test_table_top_is_the_plane_z0_in_front_of_the_arm(world):
+    import pybullet as p
+
+    assert isinstance(world.client, int) and world.client >= 0
+    (x0, x1), (y0, y1) = world.config.table_bounds
+    assert x0 == pytest.approx(-0.05) and x1 == pytest.approx(1.15)
+    assert (y0, y1) == pytest.approx((-0.5, 0.5))
+    # A ray straight down hits the table top at z = 0 anywhere in the objects' area.
+    for x, y in ((0.25, -0.35), (0.7, 0.35), (0.0, 0.0)):
+        hit = p.rayTest([x, y, 0.5], [x, y, -0.5], physicsClientId=world.client)[0]
+        assert hit[0] == world.table_id
+        assert hit[3][2] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_default_camera_looks_down_from_behind_the_arm(world):
+    T = world.camera.T_world_camera
+    assert T[0, 3] < 0 and T[2, 3] > 0.6        # behind the base, above the table
+    assert T[2, 2] < -0.5                        # optical axis pointing down
+    centre = np.array([0.45, 0.0, 0.0])
+    assert 1.0 < np.linalg.norm(centre - T[:3, 3]) < 1.2
+
+
+def test_added_object_settles_upright_where_asked(world, library):
+    placed = world.add_object(library["can_1"], xy=(0.40, -0.10), yaw=0.7, seed=3)
+    T = placed.T_world_object
+    np.testing.assert_allclose(T[:2, 3], [0.40, -0.10], atol=0.005)
+    assert abs(T[2, 3]) < 0.003                      # its bottom on the table top
+    assert T[2, 2] > 0.999                           # upright
+    yaw = np.arctan2(T[1, 0], T[0, 0])
+    assert yaw == pytest.approx(0.7, abs=0.05)
+    assert placed in world.objects and placed.settle_steps > 0
+    # Resting means resting: stepping on does not move it.
+    world.step(240)
+    np.testing.assert_allclose(world.object_pose(placed)[:3, 3], T[:3, 3], atol=5e-4)
+
+
+def test_placement_is_deterministic_for_a_seed(library):
+    poses = []
+    for _ in range(2):
+        with TabletopWorld() as w:
+            poses.append(w.add_object(library["bottle_1"], xy=(0.5, 0.1), yaw=0.2, seed=11).T_world_object)
+    np.testing.assert_array_equal(poses[0], poses[1])
+
+
+def test_several_objects_are_seen_in_the_segmentation(world, library):
+    spots = [(0.3, -0.2), (0.45, 0.0), (0.6, 0.2)]
+    placed = [world.add_object(library[n], xy=xy, seed=i)
+              for i, (n, xy) in enumerate(zip(("mug_1", "box_1", "ball_2"), spots))]
+    frame = world.capture(noise=False)
+    ids = set(np.unique(frame.segmentation).tolist())
+    assert {p.body_id for p in placed} <= ids and world.table_id in ids
+    # Each object's ground-truth points, in the world frame, lie around its position.
+    world_points = frame.cloud_in_world().points
+    for p in placed:
+        pts = world_points[frame.mask(p.body_id).reshape(-1)]
+        assert len(pts) > 200
+        assert np.linalg.norm(np.median(pts[:, :2], axis=0) - p.position[:2]) < 0.05
+        assert pts[:, 2].min() > -0.002
+
+
+def test_remove_and_reset(world, library):
+    a = world.add_object(library["cup_1"], xy=(0.35, 0.0))
+    b = world.add_object(library["cup_2"], xy=(0.55, 0.0))
+    world.remove_object(a)
+    assert [o.name for o in world.objects] == ["cup_2"]
+    with pytest.raises(SimulationError):
+        world.remove_object(a)
+    world.reset()
+    assert world.objects == ()
+    frame = world.capture(noise=False)
+    assert b.body_id not in np.unique(frame.segmentation)
+
+
+def test_object_that_will_not_settle_is_named(library):
+    with TabletopWorld(WorldConfig(settle_timeout=0.02)) as w:
+        with pytest.raises(ObjectNotSettled, match="'ball_1'"):
+            w.add_object(library["ball_1"], xy=(0.45, 0.0))
+        assert w.objects == ()
+    with TabletopWorld() as w:
+        with pytest.raises(ObjectNotSettled, match="'can_1'.*off the table"):
+            w.add_object(library["can_1"], xy=(2.0, 0.0))
+
+
+def test_invalid_world_config_is_named():
+    with pytest.raises(InvalidConfig, match="time_step"):
+        WorldConfig(time_step=0.5)
+    with pytest.raises(InvalidConfig, match="table_size"):
+        WorldConfig(table_size=(0.0, 1.0))
+
+
+def test_noise_is_seeded_by_the_world(library):
+    frames = []
+    for _ in range(2):
+        with TabletopWorld(WorldConfig(seed=5)) as w:
+            w.add_object(library["box_1"], xy=(0.45, 0.0))
+            frames.append(w.capture())
+    np.testing.assert_array_equal(frames[0].depth, frames[1].depth)
+    np.testing.assert_array_equal(frames[0].rgb, frames[1].rgb)
+    assert np.isnan(frames[0].depth).any()  # noise drops some returns
