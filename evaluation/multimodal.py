@@ -17,11 +17,18 @@ number with the paper's, only in their trends.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from graspling.errors import InvalidInput
+from concepts.clustering_metrics import categorization_accuracy
+from concepts.mlda import MLDA
+from concepts.online_mlda import OnlineMLDA
+from concepts.pf_mlda import PFoMLDA
+from concepts.word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
+from graspling.config import StageConfig, require_positive
+from graspling.errors import InvalidConfig, InvalidInput
 
 MODALITIES = ("visual", "audio", "haptic", "words")
 
@@ -188,3 +195,168 @@ def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: 
                                category_names=tuple(c[0] for c in CATEGORIES),
                                lexicon=tuple(lexicon), descriptions=tuple(descriptions),
                                seed=seed, sizes=sizes)
+
+
+# ---------------------------------------------------------------------------
+# The experiments of Sect. 5.3-5.5 of the online MLDA paper on this object set
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MLDAEvalConfig(StageConfig):
+    """Settings of ``graspling mlda-eval`` (paper values where it has them)."""
+
+    n_objects: int = 50
+    n_categories: int = 11                      # K = 11 (Sect. 5.1)
+    trials: int = 5                             # the paper averages 100 trials
+    weights: tuple = (200, 200, 200, 50)        # tokens per object: visual, audio, haptic, words
+    alpha: float = 1.0
+    pi: float = 1.0
+    batch_iter: int = 200
+    online_iter: int = 50
+    transform_iter: int = 30
+    forgetting_factor: float = 0.1              # the paper's best fixed lambda
+    n_particles: int = 30
+    word_counts: tuple = (5, 20, 35, 50)        # objects given words (Fig. 11-12)
+    forgetting_factors: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+    forgetting_words: int = 15                  # Sect. 5.4: words on 15 objects
+    forgetting_every: int = 5                   # evaluate every this many learned objects
+    threshold_step: float = 0.01                # A grid (the paper: 0.001)
+    mds_snapshots: tuple = (1, 10, 25, 50)
+    mds_words: int = 35
+    vb_iter: int = 10                           # VB LDA converges within ~10 passes here
+
+    def validate(self) -> None:
+        require_positive("MLDAEvalConfig", n_objects=self.n_objects, trials=self.trials,
+                         batch_iter=self.batch_iter, online_iter=self.online_iter,
+                         transform_iter=self.transform_iter, n_particles=self.n_particles,
+                         forgetting_every=self.forgetting_every, threshold_step=self.threshold_step)
+        if self.n_objects < self.n_categories:
+            raise InvalidConfig("MLDAEvalConfig: need at least one object per category")
+        if any(not 0 <= w <= self.n_objects for w in self.word_counts):
+            raise InvalidConfig("MLDAEvalConfig.word_counts must lie in [0, n_objects]")
+        if any(not 0.0 <= f <= 1.0 for f in self.forgetting_factors):
+            raise InvalidConfig("MLDAEvalConfig.forgetting_factors must lie in [0, 1]")
+
+
+def _learners(cfg: MLDAEvalConfig, seed: int) -> dict:
+    common = dict(n_components=cfg.n_categories, pi=cfg.pi, weights=cfg.weights,
+                  transform_iter=cfg.transform_iter, modality_names=MODALITIES, random_state=seed)
+    return {
+        "gibbs_batch": lambda: MLDA(alpha=cfg.alpha, n_iter=cfg.batch_iter, **common),
+        "gibbs_online": lambda: OnlineMLDA(alpha=cfg.alpha, n_iter=cfg.online_iter,
+                                           forgetting_factor=cfg.forgetting_factor, **common),
+        "pfomlda": lambda: PFoMLDA(n_particles=cfg.n_particles, n_iter=cfg.online_iter, **common),
+    }
+
+
+def _vb_labels(X: list, k: int, seed: int, max_iter: int = 10) -> np.ndarray:
+    """The baseline a user would pick: scikit-learn's VB LDA on the concatenated histograms."""
+    from sklearn.decomposition import LatentDirichletAllocation
+
+    stacked = np.hstack([x for x in X])
+    lda = LatentDirichletAllocation(n_components=k, learning_method="batch", max_iter=max_iter,
+                                    random_state=seed)
+    return lda.fit_transform(stacked).argmax(axis=1)
+
+
+def _learn_online(model, X: list, order: np.ndarray):
+    for j in order:
+        model.partial_fit([x[j:j + 1] for x in X])
+    return model
+
+
+def accuracy_vs_words_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, trial_seed: int) -> dict:
+    """One trial of Sect. 5.3: every method, every number of objects given words."""
+    rng = np.random.default_rng(trial_seed)
+    word_order = rng.permutation(data.n_objects)
+    order = rng.permutation(data.n_objects)
+    out: dict = {}
+    for n_words in cfg.word_counts:
+        X = data.as_list(word_order[:n_words])
+        learners = _learners(cfg, trial_seed)
+        labels = {"vb_batch": _vb_labels(X, cfg.n_categories, trial_seed, cfg.vb_iter),
+                  "gibbs_batch": learners["gibbs_batch"]().fit(X).labels_,
+                  "gibbs_online": _learn_online(learners["gibbs_online"](), X, order).predict(X),
+                  "pfomlda": _learn_online(learners["pfomlda"](), X, order).predict(X)}
+        out[n_words] = {name: {"accuracy": categorization_accuracy(data.labels, lab),
+                               "labels": lab.tolist()} for name, lab in labels.items()}
+    return out
+
+
+def forgetting_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, trial_seed: int) -> dict:
+    """One trial of Sect. 5.4: accuracy on all objects while learning one by one (Fig. 14)."""
+    rng = np.random.default_rng(trial_seed)
+    X = data.as_list(rng.permutation(data.n_objects)[:cfg.forgetting_words])
+    order = rng.permutation(data.n_objects)
+    checkpoints = sorted({1, *range(cfg.forgetting_every, data.n_objects + 1, cfg.forgetting_every),
+                          data.n_objects})
+    learners = _learners(cfg, trial_seed)
+    curves: dict[str, list[float]] = {}
+
+    def run_online(model, name):
+        accs, seen = [], 0
+        for n in checkpoints:
+            _learn_online(model, X, order[seen:n])
+            seen = n
+            accs.append(categorization_accuracy(data.labels, model.predict(X)))
+        curves[name] = accs
+
+    for lam in cfg.forgetting_factors:
+        run_online(learners["gibbs_online"]().set_params(forgetting_factor=lam), f"lambda={lam:.1f}")
+    run_online(learners["pfomlda"](), "pfomlda")
+    batch = []
+    for n in checkpoints:
+        model = learners["gibbs_batch"]().fit([x[order[:n]] for x in X])
+        batch.append(categorization_accuracy(data.labels, model.predict(X)))
+    curves["gibbs_batch"] = batch
+    return {"checkpoints": checkpoints, "curves": curves}
+
+
+def word_recall_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, trial_seed: int) -> dict:
+    """One trial of Sect. 5.5: words of held-out objects (one per category) from perception."""
+    rng = np.random.default_rng(trial_seed)
+    test = np.array([rng.choice(np.flatnonzero(data.labels == c)) for c in range(data.n_categories)])
+    train = rng.permutation(np.setdiff1d(np.arange(data.n_objects), test))
+    model = _learners(cfg, trial_seed)["gibbs_online"]()
+    _learn_online(model, data.as_list(objects=train), np.arange(train.size))
+    X_test = data.as_list(objects=test)
+    theta = model.transform(X_test, ignore=["words"])
+    beta_w = model.beta_[3]
+    plain = theta @ beta_w
+    lo, hi = model._offsets[3], model._offsets[4]
+    tfidf = tfidf_word_probabilities(theta, beta_w, model.n_wk_[lo:hi].T)
+    grounded = data.grounded_words()[test]
+    grid = np.round(np.arange(0.0, 1.0 + 1e-9, cfg.threshold_step), 6)
+    out = {"A": grid.tolist()}
+    for name, p in (("plain", plain), ("tfidf", tfidf)):
+        rows = [word_precision_recall(recall_words(p, A), grounded) for A in grid]
+        out[name] = {"precision": [r.precision for r in rows], "recall": [r.recall for r in rows],
+                     "n_estimated": [r.n_estimated for r in rows]}
+        top = [[data.lexicon[i] for i in np.flatnonzero(recall_words(p[j], 0.5)[0])]
+               for j in range(test.size)]
+        out[name]["words_at_A_0.5"] = dict(zip([data.category_names[c] for c in data.labels[test]], top))
+    out["function_word_share"] = {
+        name: float(p[:, [data.lexicon.index(w) for w in FUNCTION_WORDS]].sum(axis=1).mean())
+        for name, p in (("plain", plain), ("tfidf", tfidf))}
+    return out
+
+
+def mds_snapshots(data: MultimodalObjectSet, cfg: MLDAEvalConfig, seed: int) -> dict:
+    """theta of every object at several points of online learning, mapped by MDS (Fig. 13)."""
+    from sklearn.manifold import MDS
+
+    rng = np.random.default_rng(seed)
+    X = data.as_list(rng.permutation(data.n_objects)[:cfg.mds_words])
+    order = rng.permutation(data.n_objects)
+    model = _learners(cfg, seed)["gibbs_online"]()
+    seen, frames = 0, []
+    for n in cfg.mds_snapshots:
+        n = min(n, data.n_objects)
+        _learn_online(model, X, order[seen:n])
+        seen = n
+        theta = model.transform(X)
+        # Euclidean distances between thetas (the default metric in every scikit-learn version)
+        options = {"init": "classical_mds"} if "init" in inspect.signature(MDS).parameters else {}
+        embedding = MDS(n_components=2, random_state=seed, n_init=1, **options).fit_transform(theta)
+        frames.append({"n_learned": n, "xy": embedding,
+                       "accuracy": categorization_accuracy(data.labels, theta.argmax(axis=1))})
+    return {"frames": frames}
