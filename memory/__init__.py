@@ -1,4 +1,4 @@
-"""Memory: the Working Memory and the Perceptual Memory on LevelDB (plyvel).
+r"""Memory: the Working Memory and the Perceptual Memory on LevelDB (plyvel).
 
 Sect. 3 of the Naive Bayes paper keeps two memories in LevelDB: the *Working
 Memory* (the live world model every module hands to the next, and the grasp
@@ -22,24 +22,24 @@ by a prefix scan, and clearing the world model is a range delete of ``wm/obj/``.
 Key schema
 ----------
 Names (categories, view ids, learner names, state fields) are UTF-8 without NUL
-and end with a NUL (shown ``\\0``) where more follows, so ``mug`` never matches the
+and end with a NUL (shown ``\0``) where more follows, so ``mug`` never matches the
 prefix of ``mug2``; integers are 16-digit lower-case hex, so byte order is numeric
 order. Every value is a record (:mod:`memory.records`) except where noted.
 
-================================================  ==========  =====================================
-key                                               record      read by
-================================================  ==========  =====================================
-``meta/format``                                   JSON text   opening (store format, min reader)
-``pm/dict``                                       dictionary  ``load_dictionary()``
-``pm/counters``                                   counters    ``counters()``
-``pm/cat/<category>``                             category    ``category(c)``; scan ``pm/cat/``
-``pm/view/<category>\\0<view_id>``                 view        ``views(c)``: scan ``pm/view/<c>\\0``
-``pm/track/<track_id:016x>\\0<category>\\0<view>`` (empty)     ``views_of_track(t)``: index scan
-``pm/model/<name>\\0``                             model       header of a learner state
-``pm/model/<name>\\0<field>``                      model_field one state array/scalar; scan all
-``wm/obj/<track_id:016x>``                        object      ``objects()``: scan ``wm/obj/``
-``wm/grasp/<time_ns:016x>``                       grasp       ``grasp_trials(since, until)``: range
-================================================  ==========  =====================================
+=================================================  ===========  ==================================
+key                                                record       read by
+=================================================  ===========  ==================================
+``meta/format``                                    JSON text    opening (store format, min reader)
+``pm/dict``                                        dictionary   ``load_dictionary()``
+``pm/counters``                                    counters     ``counters()``
+``pm/cat/<category>``                              category     ``category(c)``; scan ``pm/cat/``
+``pm/view/<category>\0<view_id>``                  view         ``views(c)``: scan ``pm/view/<c>\0``
+``pm/track/<track_id:016x>\0<category>\0<view>``   (empty)      ``views_of_track(t)``: index scan
+``pm/model/<name>\0``                              model        a learner state's header
+``pm/model/<name>\0<field>``                       model_field  one state field; scan for all
+``wm/obj/<track_id:016x>``                         object       ``objects()``: scan ``wm/obj/``
+``wm/grasp/<time_ns:016x>``                        grasp        ``grasp_trials(since, until)``
+=================================================  ===========  ==================================
 
 Atomicity and durability
 ------------------------

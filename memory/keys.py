@@ -46,6 +46,8 @@ def name_bytes(what: str, name: object) -> bytes:
 
 def check_uint(what: str, value: object) -> int:
     """A non-negative integer below 2**63 (numpy integers accepted, bool refused)."""
+    if type(value) is int and 0 <= value < 2 ** 63:  # the common case, without the ABC check
+        return value
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         if isinstance(value, float) and math.isnan(value):
             raise InvalidInput(f"{what} is NaN; expected a non-negative integer")

@@ -69,7 +69,8 @@ class Dictionary:
 def _check_mapping(what: str, value: object, *, finite: bool) -> dict[str, Any]:
     if value is None:
         return {}
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+    if type(value) is not dict and dataclasses.is_dataclass(value) and \
+            not isinstance(value, type):
         value = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
     if not isinstance(value, Mapping):
         raise InvalidInput(f"{what} must be a mapping, got {type(value).__name__}")
@@ -84,12 +85,17 @@ def _check_mapping(what: str, value: object, *, finite: bool) -> dict[str, Any]:
 
 def _check_finite(what: str, value: object) -> None:
     """Counts and statistics: refuse NaN and infinities (also inside arrays and lists)."""
-    if isinstance(value, (float, np.floating)):
+    kind = type(value)
+    if kind is np.ndarray:
+        if value.dtype.kind in "fc" and not np.isfinite(value).all():
+            raise InvalidInput(f"{what} contains NaN or infinite values; counts must be finite")
+    elif kind is int or kind is str or kind is bool or value is None:
+        return
+    elif isinstance(value, (float, np.floating)):
         if not math.isfinite(value):
             raise InvalidInput(f"{what} is {value}; counts must be finite numbers")
     elif isinstance(value, np.ndarray):
-        if value.dtype.kind in "fc" and not np.isfinite(value).all():
-            raise InvalidInput(f"{what} contains NaN or infinite values; counts must be finite")
+        _check_finite(what, np.asarray(value))
     elif isinstance(value, (list, tuple)):
         for i, item in enumerate(value):
             _check_finite(f"{what}[{i}]", item)
@@ -388,26 +394,24 @@ class PerceptualMemory(PerceptualReads):
                 raise InvalidInput(f"view {view_id!r} of category {category!r} is already "
                                    "stored; a view is taught once")
             cat_key = K.category_key(cat)
-            raw = txn.get(cat_key)
-            if raw is None:
-                record = {"name": category, "n_views": 0, "model": {}}
+            old = txn.record(cat_key, "category")
+            if old is None:
+                record = {"name": category, "n_views": 1, "model": update}
             else:
-                record = decode(raw, cat_key, expect="category")[2]
-            record["n_views"] = int(record["n_views"]) + 1
-            record["model"].update(update)
-            cat_raw = encode("category", record)
+                record = {**old, "n_views": int(old["n_views"]) + 1,
+                          "model": {**old["model"], **update}}
             counts = self._counts(txn)
             counts["views"] += 1
             counts["teaches"] += 1
             counts["corrections"] += bool(correction)
-            counts["categories"] += raw is None
+            counts["categories"] += old is None
             if learner_ops is not None:
                 self._model_ops(txn, *learner_ops)
             txn.put(view_key, view_raw)
             if track_id is not None:
                 txn.put(K.track_key(track_id, cat, vid), b"")
-            txn.put(cat_key, cat_raw)
-            txn.put(K.COUNTERS, encode("counters", counts))
+            txn.put_record(cat_key, "category", record)
+            txn.put_record(K.COUNTERS, "counters", counts)
         return record["n_views"]
 
     def correct_view(self, category: str, histogram: np.ndarray, view_id: str,
@@ -419,10 +423,8 @@ class PerceptualMemory(PerceptualReads):
 
     @staticmethod
     def _counts(txn: Transaction) -> dict[str, int]:
-        raw = txn.get(K.COUNTERS)
-        if raw is None:
-            return dict.fromkeys(COUNTER_NAMES, 0)
-        p = decode(raw, K.COUNTERS, expect="counters")[2]
+        """A fresh copy of the counters as the transaction sees them."""
+        p = txn.record(K.COUNTERS, "counters") or {}
         return {name: int(p.get(name, 0)) for name in COUNTER_NAMES}
 
     def delete_category(self, category: str, *, sync: bool = True) -> int:
@@ -452,7 +454,7 @@ class PerceptualMemory(PerceptualReads):
             counts = self._counts(txn)
             counts["views"] -= len(view_keys)
             counts["categories"] -= 1
-            txn.put(K.COUNTERS, encode("counters", counts))
+            txn.put_record(K.COUNTERS, "counters", counts)
         return len(view_keys)
 
     @staticmethod

@@ -31,6 +31,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import math
 import struct
 import zlib
 from collections.abc import Mapping
@@ -62,33 +63,51 @@ RECORD_SCHEMAS: dict[str, int] = {
 _ALLOWED_KINDS = frozenset("biufcUS")  # bool, ints, floats, complex, fixed strings
 
 
+_HEADS: dict[tuple[str, tuple[int, ...]], bytes] = {}  # (dtype, shape) -> ext header
+
+
 def _pack_array(array: np.ndarray) -> msgpack.ExtType:
-    if array.dtype.kind not in _ALLOWED_KINDS or array.dtype.fields is not None:
-        raise InvalidInput(f"cannot store a numpy array of dtype {array.dtype} "
-                           "(only numeric, boolean and fixed-width string arrays)")
-    if array.ndim > 32:
-        raise InvalidInput(f"cannot store an array of {array.ndim} dimensions")
-    dtype = array.dtype.str.encode("ascii")
-    head = bytes((len(dtype),)) + dtype + bytes((array.ndim,)) + b"".join(
-        _DIM.pack(n) for n in array.shape)
-    return msgpack.ExtType(_ARRAY_EXT, head + np.ascontiguousarray(array).tobytes())
+    spec = (array.dtype.str, array.shape)
+    head = _HEADS.get(spec)
+    if head is None:
+        if array.dtype.kind not in _ALLOWED_KINDS or array.dtype.fields is not None:
+            raise InvalidInput(f"cannot store a numpy array of dtype {array.dtype} "
+                               "(only numeric, boolean and fixed-width string arrays)")
+        if array.ndim > 32:
+            raise InvalidInput(f"cannot store an array of {array.ndim} dimensions")
+        dtype = array.dtype.str.encode("ascii")
+        head = bytes((len(dtype),)) + dtype + bytes((array.ndim,)) + b"".join(
+            _DIM.pack(n) for n in array.shape)
+        if len(_HEADS) < 4096:  # the shapes a robot stores repeat; bound it all the same
+            _HEADS[spec] = head
+    # tobytes is C order for any layout. tuple.__new__ skips ExtType's own argument
+    # checks (a third of the cost of a small array); code and data are valid here.
+    return tuple.__new__(msgpack.ExtType, (_ARRAY_EXT, head + array.tobytes()))
+
+
+_SPECS: dict[bytes, tuple[np.dtype, tuple[int, ...], int]] = {}  # ext header -> parsed
 
 
 def _unpack_array(data: bytes) -> np.ndarray:
-    view = memoryview(data)
-    n = view[0]
-    dtype = np.dtype(bytes(view[1:1 + n]).decode("ascii"))
-    pos = 1 + n
-    ndim = view[pos]
-    pos += 1
-    shape = tuple(_DIM.unpack_from(view, pos + 8 * i)[0] for i in range(ndim))
-    pos += 8 * ndim
-    count = int(np.prod(shape, dtype=np.int64)) if shape else 1
-    if len(view) - pos != count * dtype.itemsize:
-        raise ValueError(f"array data has {len(view) - pos} bytes, expected "
+    n = data[0]
+    head_len = 2 + n + 8 * data[1 + n]
+    head = data[:head_len]
+    spec = _SPECS.get(head)
+    if spec is None:
+        dtype = np.dtype(head[1:1 + n].decode("ascii"))
+        ndim = head[1 + n]
+        shape = tuple(_DIM.unpack_from(head, 2 + n + 8 * i)[0] for i in range(ndim))
+        if len(head) != head_len:
+            raise ValueError("array header is truncated")
+        spec = (dtype, shape, math.prod(shape))
+        if len(_SPECS) < 4096:
+            _SPECS[head] = spec
+    dtype, shape, count = spec
+    if len(data) - head_len != count * dtype.itemsize:
+        raise ValueError(f"array data has {len(data) - head_len} bytes, expected "
                          f"{count * dtype.itemsize} for {dtype} {shape}")
     # frombuffer is read-only over msgpack's bytes; a copy gives the caller a normal array.
-    return np.frombuffer(view[pos:], dtype=dtype, count=count).reshape(shape).copy()
+    return np.frombuffer(data, dtype=dtype, count=count, offset=head_len).reshape(shape).copy()
 
 
 def _default(value: Any) -> Any:

@@ -27,6 +27,7 @@ from typing import Any
 import plyvel
 
 from graspling import __version__
+from memory.records import decode, encode
 from graspling.errors import (InvalidInput, MemoryStoreError, SchemaMismatch, StoreClosed,
                               StoreLocked)
 
@@ -49,26 +50,29 @@ def _plyvel_call(fn, *args, **kwargs):
 
 
 class _Guard:
-    """Counts operations in flight so that ``close`` waits for them and then refuses more."""
+    """Counts operations in flight so that ``close`` waits for them and then refuses more.
 
-    def __init__(self) -> None:
-        self._cond = threading.Condition()
+    Used as ``with guard:`` around every call into LevelDB (a plain class rather
+    than a generator context manager: it runs on every read and write).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._cond = threading.Condition(threading.Lock())
         self._active = 0
+        self._path = path
         self.closed = False
 
-    @contextlib.contextmanager
-    def use(self, path: Path) -> Iterator[None]:
+    def __enter__(self) -> None:
         with self._cond:
             if self.closed:
-                raise StoreClosed(f"the memory store {path} is closed")
+                raise StoreClosed(f"the memory store {self._path} is closed")
             self._active += 1
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._active -= 1
-                if self._active == 0:
-                    self._cond.notify_all()
+
+    def __exit__(self, *exc_info: object) -> None:
+        with self._cond:
+            self._active -= 1
+            if self._active == 0 and self.closed:
+                self._cond.notify_all()
 
     def shut(self) -> bool:
         """Mark closed and wait for operations in flight; False if it was closed already."""
@@ -82,12 +86,20 @@ class _Guard:
 
 
 class Transaction:
-    """Pending writes of one atomic update; reads see them before they are committed."""
+    """Pending writes of one atomic update; reads see them before they are committed.
 
-    def __init__(self, db: plyvel.DB, sync: bool) -> None:
+    ``record``/``put_record`` read and write decoded records through a cache of the
+    committed ones (counters, category records) kept by the store: only the
+    process holding the LevelDB lock writes, and all its writes pass through a
+    transaction, so the cache cannot go stale. Keys written as bytes drop out of it.
+    """
+
+    def __init__(self, db: plyvel.DB, sync: bool, cache: dict[bytes, dict]) -> None:
         self._db = db
         self.sync = sync
         self.ops: dict[bytes, bytes | None] = {}  # key -> value, None = delete
+        self._cache = cache
+        self._decoded: dict[bytes, dict] = {}     # pending records by key, as written
 
     def get(self, key: bytes) -> bytes | None:
         if key in self.ops:
@@ -96,9 +108,29 @@ class Transaction:
 
     def put(self, key: bytes, value: bytes) -> None:
         self.ops[key] = value
+        self._decoded.pop(key, None)
 
     def delete(self, key: bytes) -> None:
         self.ops[key] = None
+        self._decoded.pop(key, None)
+
+    def record(self, key: bytes, kind: str) -> dict | None:
+        """The decoded record at ``key`` as this transaction sees it (do not mutate it)."""
+        if key in self._decoded:
+            return self._decoded[key]
+        if key not in self.ops and key in self._cache:
+            return self._cache[key]
+        raw = self.get(key)
+        if raw is None:
+            return None
+        payload = decode(raw, key, expect=kind)[2]
+        if key not in self.ops:
+            self._cache[key] = payload
+        return payload
+
+    def put_record(self, key: bytes, kind: str, payload: dict) -> None:
+        self.ops[key] = encode(kind, payload)
+        self._decoded[key] = payload
 
     def keys(self, prefix: bytes) -> list[bytes]:
         """Keys under ``prefix`` as they will be after this transaction, in key order."""
@@ -121,7 +153,16 @@ class Transaction:
                 batch.delete(key)
             else:
                 batch.put(key, value)
-        _plyvel_call(batch.write)
+        try:
+            _plyvel_call(batch.write)
+        except BaseException:
+            self._cache.clear()
+            raise
+        for key in self.ops:
+            if key in self._decoded:
+                self._cache[key] = self._decoded[key]
+            else:
+                self._cache.pop(key, None)
 
 
 class Reader:
@@ -132,7 +173,7 @@ class Reader:
         self._source = source
 
     def get(self, key: bytes) -> bytes | None:
-        with self._store._guard.use(self._store.path):
+        with self._store._guard:
             return _plyvel_call(self._source.get, key)
 
     def scan(self, prefix: bytes, start: bytes | None = None,
@@ -140,21 +181,21 @@ class Reader:
         """Every (key, value) under ``prefix`` (optionally within [start, stop)), in order."""
         kwargs: dict[str, Any] = {"prefix": prefix} if start is None and stop is None else {
             "start": start or prefix, "stop": stop or _prefix_end(prefix)}
-        with self._store._guard.use(self._store.path):
+        with self._store._guard:
             return _plyvel_call(lambda: list(self._source.iterator(**kwargs)))
 
     def keys(self, prefix: bytes) -> list[bytes]:
-        with self._store._guard.use(self._store.path):
+        with self._store._guard:
             return _plyvel_call(lambda: list(self._source.iterator(prefix=prefix,
                                                                    include_value=False)))
 
     def last_key(self, prefix: bytes) -> bytes | None:
-        with self._store._guard.use(self._store.path):
+        with self._store._guard:
             return _plyvel_call(lambda: next(self._source.iterator(
                 prefix=prefix, reverse=True, include_value=False), None))
 
     def count(self, prefix: bytes) -> int:
-        with self._store._guard.use(self._store.path):
+        with self._store._guard:
             return _plyvel_call(lambda: sum(1 for _ in self._source.iterator(
                 prefix=prefix, include_value=False)))
 
@@ -163,6 +204,49 @@ def _prefix_end(prefix: bytes) -> bytes:
     """The smallest key greater than every key starting with ``prefix``."""
     trimmed = prefix.rstrip(b"\xff")
     return trimmed[:-1] + bytes((trimmed[-1] + 1,))
+
+
+class _WriteScope:
+    """``with store._write(sync) as txn``: the write lock, a transaction, its commit.
+
+    Inside a ``bulk`` block of the same thread it joins the bulk's transaction. A
+    plain class rather than a generator context manager: it runs on every write.
+    """
+
+    __slots__ = ("_store", "_sync", "_txn", "_outer")
+
+    def __init__(self, store: MemoryStore, sync: bool) -> None:
+        self._store = store
+        self._sync = sync
+
+    def __enter__(self) -> Transaction:
+        store = self._store
+        current = getattr(store._local, "txn", None)
+        self._outer = current is None
+        if not self._outer:
+            return current
+        store._guard.__enter__()
+        try:
+            store._write_lock.acquire()
+        except BaseException:
+            store._guard.__exit__(None, None, None)
+            raise
+        self._txn = store._local.txn = Transaction(store._db, self._sync, store._cache)
+        return self._txn
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if not self._outer:
+            return
+        store = self._store
+        try:
+            store._local.txn = None
+            if exc_type is None:
+                self._txn.commit()
+                if store._trace is not None:
+                    store._trace.append(list(self._txn.ops.items()))
+        finally:
+            store._write_lock.release()
+            store._guard.__exit__(None, None, None)
 
 
 class MemoryStore:
@@ -210,8 +294,9 @@ class MemoryStore:
         self.path = Path(path)
         if self.path.exists() and not self.path.is_dir():
             raise MemoryStoreError(f"memory store {self.path} is a file, not a LevelDB folder")
-        self._guard = _Guard()
+        self._guard = _Guard(self.path)
         self._write_lock = threading.RLock()
+        self._cache: dict[bytes, dict] = {}  # committed hot records, see Transaction
         self._local = threading.local()
         self._trace: list[list[tuple[bytes, bytes | None]]] | None = None
         self._db = self._open(create, lock_timeout, cache_mb)
@@ -232,7 +317,7 @@ class MemoryStore:
         while True:
             try:
                 return plyvel.DB(str(self.path), create_if_missing=create,
-                                 lru_cache_size=int(cache_mb) << 20)
+                                 lru_cache_size=int(cache_mb) << 20, bloom_filter_bits=10)
             except plyvel.IOError as exc:
                 text = str(exc)
                 if "lock" not in text.lower():
@@ -275,6 +360,9 @@ class MemoryStore:
 
     def close(self) -> None:
         """Close the store (waits for operations in flight; closing twice is harmless)."""
+        if getattr(self._local, "txn", None) is not None:
+            raise MemoryStoreError(f"cannot close the memory store {self.path} inside one of "
+                                   "its own write blocks (bulk); leave the block first")
         if self._guard.shut():
             self._db.close()  # plyvel releases live snapshots and iterators itself
 
@@ -288,23 +376,9 @@ class MemoryStore:
         return f"MemoryStore({str(self.path)!r}{', closed' if self.closed else ''})"
 
     # -- the primitives the memories use ---------------------------------------
-    @contextlib.contextmanager
-    def _write(self, sync: bool) -> Iterator[Transaction]:
+    def _write(self, sync: bool) -> _WriteScope:
         """A transaction committed as one write batch; joins an enclosing ``bulk``."""
-        current = getattr(self._local, "txn", None)
-        if current is not None:
-            yield current
-            return
-        with self._guard.use(self.path), self._write_lock:
-            txn = Transaction(self._db, sync)
-            self._local.txn = txn
-            try:
-                yield txn
-            finally:
-                self._local.txn = None
-            txn.commit()
-            if self._trace is not None:
-                self._trace.append(list(txn.ops.items()))
+        return _WriteScope(self, sync)
 
     @contextlib.contextmanager
     def bulk(self, sync: bool = False) -> Iterator[None]:
@@ -323,7 +397,7 @@ class MemoryStore:
 
     @contextlib.contextmanager
     def _snapshot(self) -> Iterator[Reader]:
-        with self._guard.use(self.path):
+        with self._guard:
             snap = _plyvel_call(self._db.snapshot)
         try:
             yield Reader(self, snap)
