@@ -143,6 +143,10 @@ FINGER_FRICTION = 1.2
 #: own "home" faces sideways).
 READY_POSE = (2.990, 3.549, 1.402, -0.319, 1.166, -0.470)
 
+#: Out of the world camera's view (it looks over the base at the table): the hand
+#: parked behind the base at (-0.30, 0, 0.35); only the shoulder stays in the image.
+PARK_POSE = (2.449, 0.988, 1.335, -1.712, 2.244, 0.494)
+
 ARM_JOINT_NAMES = tuple(j.name for j in ARM_JOINTS)
 FINGER_JOINT_NAMES = tuple(j.name for j in FINGER_JOINTS)
 FINGER_TIP_JOINT_NAMES = tuple(j.name for j in FINGER_TIP_JOINTS)

@@ -25,6 +25,7 @@ import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput, SimulationError
+from sim import jaco_model
 from sim.arm import ArmConfig, JacoArm, MotionRecord
 from sim.hand import ClosingResult, HandConfig, JacoHand
 
@@ -71,6 +72,9 @@ class RobotConfig(StageConfig):
     blocked_tolerance: float = 0.01
     retreat_height: float = 0.10
     release_settle_time: float = 0.3
+    #: where the arm waits, out of the camera's view; reset() and every grasp end there
+    park_pose: tuple[float, ...] = jaco_model.PARK_POSE
+    return_to_park: bool = True
     arm: ArmConfig = field(default_factory=ArmConfig)
     hand: HandConfig = field(default_factory=HandConfig)
 
@@ -81,6 +85,8 @@ class RobotConfig(StageConfig):
                          min_lift_fraction=self.min_lift_fraction, hold_tolerance=self.hold_tolerance,
                          retreat_height=self.retreat_height, blocked_tolerance=self.blocked_tolerance,
                          release_settle_time=self.release_settle_time)
+        if len(self.park_pose) != 6:
+            raise InvalidConfig(f"RobotConfig.park_pose needs 6 joint positions, got {self.park_pose}")
         for name in ("transit_speed", "approach_speed", "lift_speed", "carry_speed", "min_lift_fraction"):
             if getattr(self, name) > 1:
                 raise InvalidConfig(f"RobotConfig.{name} must be <= 1, got {getattr(self, name)}")
@@ -154,8 +160,8 @@ class SimulatedRobot:
         self.world.step(1)
 
     def reset(self):
-        """Arm at its rest pose, hand open; returns :meth:`observe`."""
-        self.arm.reset()
+        """Arm parked out of the camera's view, hand open; returns :meth:`observe`."""
+        self.arm.reset(self.config.park_pose)
         self.hand.hold_open()
         self.world.step(1)
         return self.observe()
@@ -168,6 +174,10 @@ class SimulatedRobot:
         """Move the gripper frame to a world pose (quaternion x, y, z, w) by one ruckig
         motion; raises :class:`graspling.errors.IKFailure` when it is out of reach."""
         return self.arm.move_to_pose(position, quaternion, self._step, speed=speed)
+
+    def park(self) -> MotionRecord:
+        """Move (by ruckig) to the park pose, out of the camera's view."""
+        return self.arm.move_to_joints(self.config.park_pose, self._step)
 
     def open_hand(self) -> float:
         """Open the fingers; returns the seconds it took."""
@@ -235,7 +245,9 @@ class SimulatedRobot:
     def _plan(self, poses: list[tuple[str, np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
         """IK for every pose of the scenario up front, each seeded by the previous one,
         so that an unreachable pose fails the grasp before the arm moves."""
-        joints, seed = {}, self.arm.target
+        # the first pose is seeded by the ready pose (the elbow-up family over the table),
+        # the others by their predecessor, so the scenario stays in one IK branch
+        joints, seed = {}, np.asarray(self.arm.config.rest_pose, float)
         for name, position, orientation in poses:
             try:
                 seed = self.arm.inverse_kinematics(position, orientation, seed=seed)
@@ -345,6 +357,8 @@ class SimulatedRobot:
             settle = int(round(self.config.release_settle_time / dt))
             self.world.step(settle)
             timed("release", settle)
+            if self.config.return_to_park:
+                timed("park", self.park().steps)
             stage = GraspStage.DONE
             success, failure, message = True, None, "grasped, carried and released"
         except _Abort as abort:
@@ -360,6 +374,8 @@ class SimulatedRobot:
                     timed("recover", self.arm.move_to_joints(q, self._step, speed=0.5).steps)
                 except IKFailure:
                     log.info("could not withdraw after the failure")
+            if self.config.return_to_park and stage is not GraspStage.PLANNING:
+                timed("park", self.park().steps)
         displacement = self._position(target) - start if target is not None else np.zeros(3)
         return ExecutionResult(success=success, stage=stage, failure=failure, object_id=target,
                                object_displacement=displacement, approach_displacement=pushed,

@@ -81,7 +81,7 @@ def robot(world):
 def test_reset_and_observe_use_the_world(robot, world):
     frame = robot.reset()
     assert frame.shape == (60, 80, 3) and world.captures == 2      # the fixture reset once
-    np.testing.assert_allclose(robot.arm.joint_positions(), robot.arm.config.rest_pose, atol=1e-3)
+    np.testing.assert_allclose(robot.arm.joint_positions(), robot.config.park_pose, atol=1e-3)
     record = robot.move_to_pose([0.40, -0.20, 0.20], TOP_DOWN)
     assert np.linalg.norm(robot.arm.grasp_pose()[0] - [0.40, -0.20, 0.20]) < 5e-3
     assert record.trajectory.duration > 0
@@ -185,5 +185,10 @@ def test_grasp_in_the_tabletop_world(tmp_path):
             assert result.object_id == placed.body_id
             end = world.object_pose(placed)[:3, 3]
             assert np.linalg.norm(end[:2] - [0.40, -0.15]) < 0.05
+            # back in the park pose the camera sees the object again, the arm hardly
+            assert "park" in result.timings
+            frame = robot.observe()
+            assert frame.mask(placed.body_id).sum() > 300
+            assert frame.mask(robot.arm.body).mean() < 0.08
         finally:
             robot.arm.close()
