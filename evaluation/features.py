@@ -157,7 +157,8 @@ class RepresentationConfig(StageConfig):
     ``voxel_size`` (VS, m) picks keypoints; ``image_width`` (IW) and
     ``support_length`` (SL, m) shape the spin images; ``dictionary_size`` (DS) is
     the number of visual words; ``dictionary_seed`` seeds k-means;
-    ``dictionary_pool`` caps the spin images k-means sees.
+    ``dictionary_pool`` caps the spin images k-means sees; ``dictionary_n_init`` is
+    its number of restarts.
     """
 
     voxel_size: float = 0.01
@@ -166,11 +167,12 @@ class RepresentationConfig(StageConfig):
     support_length: float = 0.05
     dictionary_seed: int = 0
     dictionary_pool: int = 20000
+    dictionary_n_init: int = 3
 
     def validate(self) -> None:
         require_positive("RepresentationConfig", voxel_size=self.voxel_size,
                          support_length=self.support_length)
-        for name in ("dictionary_size", "image_width", "dictionary_pool"):
+        for name in ("dictionary_size", "image_width", "dictionary_pool", "dictionary_n_init"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise InvalidConfig(f"RepresentationConfig.{name} must be a positive integer, "
@@ -271,7 +273,13 @@ def fit_dictionary(spin_images: Sequence[np.ndarray], config: RepresentationConf
         rng = np.random.default_rng(config.dictionary_seed)
         pool = pool[rng.choice(len(pool), config.dictionary_pool, replace=False)]
     dictionary = _make_dictionary(config)
-    return dictionary.fit(pool)
+    from threadpoolctl import threadpool_limits
+
+    # One BLAS/OpenMP thread: on a shared two-core machine k-means' OpenMP threads
+    # spin against each other (measured 20x slower on a 1500-image pool); parallel
+    # work goes through joblib over views, folds and runs instead.
+    with threadpool_limits(limits=1):
+        return dictionary.fit(pool)
 
 
 def _make_dictionary(config: RepresentationConfig):
@@ -289,6 +297,8 @@ def _make_dictionary(config: RepresentationConfig):
         if name in params:
             kwargs[name] = config.dictionary_seed
             break
+    if "n_init" in params:
+        kwargs["n_init"] = config.dictionary_n_init
     return cls(**kwargs)
 
 

@@ -19,6 +19,9 @@ def shape_view(kind: str, size: float, seed: int, n: int = 400) -> np.ndarray:
         axis = rng.integers(0, 3, n)
         p[np.arange(n), axis] = np.sign(p[np.arange(n), axis]) + (p[np.arange(n), axis] == 0)
         p *= size * np.array([1.0, 0.6, 0.8]) / 2
+    elif kind == "sphere":
+        p = rng.normal(size=(n, 3))
+        p *= size / 2 / np.linalg.norm(p, axis=1, keepdims=True)
     else:
         theta = rng.uniform(0, 2 * np.pi, n)
         p = np.c_[size / 3 * np.cos(theta), size / 3 * np.sin(theta), rng.uniform(0, size, n)]
@@ -33,7 +36,7 @@ def write_washington(root, categories=("box", "can"), instances=2, views=4, suff
     for ci, c in enumerate(categories):
         for i in range(1, instances + 1):
             for v in range(1, views + 1):
-                kind = "box" if c == "box" else "cylinder"
+                kind = {"box": "box", "ball": "sphere"}.get(c, "cylinder")
                 points = shape_view(kind, 0.06 + 0.02 * i, seed=100 * ci + 10 * i + v)
                 write_cloud(root / c / f"{c}_{i}" / f"{c}_{i}_1_{v}{suffix}", points)
     return root
