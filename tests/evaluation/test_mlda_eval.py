@@ -1,0 +1,98 @@
+"""The synthetic multimodal object set and the ``graspling mlda-eval`` command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from evaluation.cli import main
+from evaluation.multimodal import CATEGORIES, MLDAEvalConfig, make_multimodal_objects
+from graspling.errors import InvalidConfig, InvalidInput
+
+
+def test_object_set_is_deterministic_and_shaped_like_the_paper():
+    a = make_multimodal_objects(seed=4)
+    b = make_multimodal_objects(seed=4)
+    c = make_multimodal_objects(seed=5)
+    for m in a.histograms:
+        np.testing.assert_array_equal(a.histograms[m], b.histograms[m])
+    assert not np.array_equal(a.histograms["visual"], c.histograms["visual"])
+    assert a.sizes == {"visual": 500, "audio": 50, "haptic": 15, "words": len(a.lexicon)}
+    assert np.bincount(a.labels).tolist() == [5] * 6 + [4] * 5
+    assert a.histograms["haptic"].sum(axis=1).tolist() == [162 * 5] * 50
+    # every object's description is in its word histogram
+    for j, said in enumerate(a.descriptions):
+        assert a.histograms["words"][j].sum() == len(said)
+
+
+def _mean_profile(data, modality, category):
+    h = data.histograms[modality][data.labels == category]
+    return (h / h.sum(axis=1, keepdims=True)).mean(axis=0)
+
+
+def test_look_alike_categories_differ_in_another_sense():
+    data = make_multimodal_objects(seed=0)
+    names = [c[0] for c in CATEGORIES]
+    plastic, glass, shampoo = (names.index(n) for n in ("plastic bottle", "glass bottle", "shampoo"))
+
+    def nearest(m, c):
+        d = [np.abs(_mean_profile(data, m, c) - _mean_profile(data, m, o)).sum() if o != c else np.inf
+             for o in range(len(names))]
+        return int(np.argmin(d))
+
+    # glass bottles are the category that looks most like plastic bottles, shampoo the one
+    # that sounds most like them; and the look-alike does not sound alike (and the reverse)
+    assert nearest("visual", plastic) == glass and nearest("audio", plastic) == shampoo
+    assert nearest("audio", plastic) != glass and nearest("visual", plastic) != shampoo
+
+
+def test_as_list_hides_words_of_objects_not_taught():
+    data = make_multimodal_objects(seed=0)
+    X = data.as_list([0, 3])
+    assert X[3][[0, 3]].sum() > 0 and X[3][np.r_[1, 2, 4:50]].sum() == 0
+    assert data.as_list(drop=("words",))[3] is None
+
+
+def test_bad_generator_and_config_values():
+    with pytest.raises(InvalidInput, match="at least 11"):
+        make_multimodal_objects(n_objects=5)
+    with pytest.raises(InvalidConfig, match="word_counts"):
+        MLDAEvalConfig(word_counts=(5, 80))
+    with pytest.raises(InvalidConfig, match="forgetting_factors"):
+        MLDAEvalConfig(forgetting_factors=(0.1, 1.2))
+
+
+@pytest.mark.slow
+def test_mlda_eval_command_writes_summary_and_figures(tmp_path):
+    config = tmp_path / "small.toml"
+    config.write_text(
+        "n_objects = 22\ntrials = 1\nbatch_iter = 40\nonline_iter = 15\ntransform_iter = 10\n"
+        "n_particles = 4\nword_counts = [5, 22]\nforgetting_factors = [0.1, 1.0]\n"
+        "forgetting_every = 11\nthreshold_step = 0.1\nmds_snapshots = [1, 22]\nmds_words = 10\n")
+    out = tmp_path / "out"
+    assert main(["mlda-eval", "--out", str(out), "--config", str(config), "--seed", "1"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["command"] == "mlda-eval" and summary["seed"] == 1
+    assert summary["data"]["synthetic"] is True
+    for n in ("5", "22"):
+        for method in ("vb_batch", "gibbs_batch", "gibbs_online", "pfomlda"):
+            assert 1 / 11 <= summary["accuracy_vs_words"][n][method]["mean"] <= 1.0
+    assert summary["forgetting"]["checkpoints"] == [1, 11, 22]
+    assert set(summary["forgetting"]["final_accuracy"]) == {"lambda=0.1", "lambda=1.0", "pfomlda",
+                                                           "gibbs_batch"}
+    recall = summary["word_recall"]["at_A_0.5"]
+    assert recall["plain"]["n_estimated"] >= recall["tfidf"]["n_estimated"] > 0
+    shares = summary["word_recall"]["function_word_share"]
+    assert shares["tfidf"]["mean"] < shares["plain"]["mean"]
+    for name in summary["figures"]:
+        assert (out / name).stat().st_size > 10_000
+    assert len(summary["figures"]) == 5
+
+
+def test_mlda_eval_rejects_a_bad_config(tmp_path, capsys):
+    config = tmp_path / "bad.toml"
+    config.write_text("n_objects = 5\n")
+    assert main(["mlda-eval", "--out", str(tmp_path / "o"), "--config", str(config)]) == 2
+    assert "InvalidConfig" in capsys.readouterr().err
