@@ -13,7 +13,7 @@ Examples
 >>> round(trajectory.duration, 3)
 2.467
 >>> q, qd, qdd = trajectory.at(trajectory.duration)
->>> [round(v, 6) for v in q]
+>>> [round(float(v), 6) for v in q]
 [1.0, -0.5]
 """
 
