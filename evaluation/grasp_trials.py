@@ -66,7 +66,8 @@ class GraspTrialsConfig(StageConfig):
     height for placing). ``set_down_tolerance`` bounds how far from where the hand
     released it the object may come to rest (a set-down without slipping).
     ``min_cluster_points`` lowers perception's minimum cluster size (in 1 cm voxels)
-    so that thin objects such as markers are detected.
+    so that thin objects such as markers are detected. ``grasp`` is the planner's
+    configuration, :meth:`grasping.GraspConfig.for_jaco` by default.
     """
 
     n_objects: int = 21
@@ -84,7 +85,7 @@ class GraspTrialsConfig(StageConfig):
     observe_turn: float = 1.6
     thumbnail_size: tuple[int, int] = (200, 150)
     jobs: int = 1
-    grasp: GraspConfig = field(default_factory=GraspConfig)
+    grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
 
     def validate(self) -> None:
         owner = type(self).__name__
@@ -289,6 +290,9 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
     watcher.watch(placed.body_id)
     frame = world.capture()
     points, plane = observe_object(frame, robot.arm.body, config.object_xy, config)
+    # back to the ready pose (hand above the table) by a real motion, so that the
+    # grasp starts where the robot's scenario expects it
+    robot.arm.move_to_joints(robot.arm.config.rest_pose, watcher.step)
     if points is None:
         return TrialResult(**base, success=False, stage="perception", failure=NOT_DETECTED,
                            message=plane, image=watcher.render(),

@@ -53,6 +53,17 @@ class GraspConfig(StageConfig):
         When the table plane (with its offset) is known, extend the box down to the
         table: a partial view seen from above misses the object's lower part, but
         the object stands on the table.
+    side_grasp_min_height
+        Horizontal side-grasp candidates held lower than this above the
+        box's bottom (the table) are rejected: the palm, about 4 cm in radius around
+        the approach axis on the JACO, would hit the table. 0 (the paper) turns the
+        check off.
+    vertical_side_tilt_deg
+        The vertical side grasp approaches "in the vertical plane along the y-axis"
+        (Sect. 7). At 0 the approach is horizontal (-y) and the fingers close along
+        z; a tilt turns the approach down by this angle within the object's yz-plane
+        (the closing direction turns with it), so the palm passes above a flat
+        object's rim instead of through the table.
     fallback
         Try the next strategy when the one chosen by Algorithm 1 has no valid
         candidate (the order is given in :data:`grasping.planner.FALLBACK_ORDER`).
@@ -70,7 +81,22 @@ class GraspConfig(StageConfig):
     min_points: int = 10
     min_extent: float = 0.002
     box_to_table: bool = True
+    side_grasp_min_height: float = 0.0
+    vertical_side_tilt_deg: float = 0.0
     fallback: bool = True
+
+    @classmethod
+    def for_jaco(cls, **overrides) -> "GraspConfig":
+        """The paper's values plus two settings for the JACO hand at a table.
+
+        The horizontal side grasp keeps the grasp point at least 5 cm above the
+        table (the palm's radius plus a margin), and the vertical side grasp tilts
+        its approach 70 degrees down within the vertical plane, so the palm passes
+        over a flat object's rim. Found in the simulated grasp trials: with the
+        paper's literal poses every side grasp of a low object touches the table.
+        """
+        values = {"side_grasp_min_height": 0.05, "vertical_side_tilt_deg": 70.0, **overrides}
+        return cls(**values)
 
     def validate(self) -> None:
         owner = type(self).__name__
@@ -79,7 +105,12 @@ class GraspConfig(StageConfig):
                          pre_grasp_distance=self.pre_grasp_distance,
                          min_extent=self.min_extent)
         require_non_negative(owner, min_width=self.min_width, finger_depth=self.finger_depth,
-                             rim_depth=self.rim_depth)
+                             rim_depth=self.rim_depth,
+                             side_grasp_min_height=self.side_grasp_min_height)
+        if not (isinstance(self.vertical_side_tilt_deg, (int, float))
+                and 0.0 <= self.vertical_side_tilt_deg <= 80.0):
+            raise InvalidConfig(f"{owner}.vertical_side_tilt_deg must lie in [0, 80], "
+                                f"got {self.vertical_side_tilt_deg!r}")
         for name in ("max_slices", "min_points_per_slice", "min_points"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:

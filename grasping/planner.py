@@ -20,7 +20,7 @@ from graspling.errors import CloudError, GraspPlanningError, InvalidInput
 from grasping.config import GraspConfig
 from grasping.frame import as_table_normal, object_frame, quaternion_from_matrix
 from grasping.strategies import (FALLBACK_ORDER, GEOMETRY, palm_fit, select_strategy,
-                                 strategy_candidates)
+                                 strategy_axes, strategy_candidates)
 from grasping.types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
 
 logger = logging.getLogger(__name__)
@@ -139,10 +139,9 @@ def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
             logger.debug("%s: no valid candidate among %d slices (%s)", strategy.value,
                          candidates.slice_count, candidates.rejected)
             continue
-        geometry = GEOMETRY[strategy]
+        approach, closing = strategy_axes(strategy, config)
         grasps = tuple(
-            _world_grasp(strategy, frame, position, geometry.approach, geometry.closing,
-                         width, score, config)
+            _world_grasp(strategy, frame, position, approach, closing, width, score, config)
             for position, width, score in zip(candidates.positions, candidates.widths,
                                               candidates.scores))
         return GraspPlan(grasps, frame, chosen, None, rejected)

@@ -56,6 +56,21 @@ FALLBACK_ORDER: dict[GraspStrategy, tuple[GraspStrategy, ...]] = {
 }
 
 
+def strategy_axes(strategy: GraspStrategy, config: GraspConfig
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Approach and closing directions of a strategy in object coordinates.
+
+    The vertical side grasp turns both down by ``config.vertical_side_tilt_deg``
+    within the yz-plane: approach ``(0, -cos t, -sin t)``, closing
+    ``(0, -sin t, cos t)`` (``t = 0``: the paper's -y and z).
+    """
+    geometry = GEOMETRY[strategy]
+    if strategy is GraspStrategy.VERTICAL_SIDE and config.vertical_side_tilt_deg:
+        t = np.deg2rad(config.vertical_side_tilt_deg)
+        return (np.array([0.0, -np.cos(t), -np.sin(t)]), np.array([0.0, -np.sin(t), np.cos(t)]))
+    return np.array(geometry.approach), np.array(geometry.closing)
+
+
 def select_strategy(extent: np.ndarray) -> GraspStrategy:
     """Algorithm 1: the strategy from the box's sizes ``|x|, |y|, |z|``.
 
@@ -173,6 +188,11 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
     reasons[wide] = "wider_than_gripper"
     thin = (reasons == "") & (widths < config.min_width)
     reasons[thin] = "thinner_than_min_width"
+    if strategy is GraspStrategy.HORIZONTAL_SIDE and config.side_grasp_min_height > 0:
+        # the height the grasp would be held at above the box's bottom (the table)
+        held = centres + length / 2.0
+        low = (reasons == "") & (held < config.side_grasp_min_height)
+        reasons[low] = "too_close_to_table"
     valid = reasons == ""
     rejected: dict[str, int] = {}
     for reason in reasons[~valid]:

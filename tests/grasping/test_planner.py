@@ -272,3 +272,39 @@ def test_config_from_toml(tmp_path):
     config = GraspConfig.from_toml(path, "grasping")
     assert config.palm_width == 0.04 and config.slice_width == 0.01
     assert config.gripper_max_width == 0.12
+
+
+# -- settings for the hand at a table -------------------------------------------
+def test_side_grasp_min_height_moves_the_grasp_up_or_falls_back():
+    points = box_surface((0.10, 0.05, 0.09), xy=(0.5, 0.0))
+    plan = plan_grasps(points, TABLE, config=GraspConfig(side_grasp_min_height=0.05))
+    assert plan.best.strategy is GraspStrategy.HORIZONTAL_SIDE
+    assert all(g.position[2] >= 0.05 - 1e-9 for g in plan.grasps)
+    assert plan.rejected["horizontal_side"]["too_close_to_table"] >= 1
+    low = box_surface((0.10, 0.05, 0.06), xy=(0.5, 0.0))
+    plan = plan_grasps(low, TABLE, config=GraspConfig(side_grasp_min_height=0.07))
+    assert plan.chosen_strategy is GraspStrategy.HORIZONTAL_SIDE
+    assert plan.best.strategy is GraspStrategy.TOP
+
+
+@pytest.mark.parametrize("tilt", [0.0, 30.0, 70.0])
+def test_vertical_side_tilt_turns_approach_and_closing_in_the_yz_plane(tilt):
+    points = plate_surface(0.12, 0.025, xy=(0.5, 0.05))
+    plan = plan_grasps(points, TABLE, config=GraspConfig(vertical_side_tilt_deg=tilt))
+    best = plan.best
+    R = plan.object_frame.rotation
+    t = np.deg2rad(tilt)
+    np.testing.assert_allclose(R.T @ best.approach, [0, -np.cos(t), -np.sin(t)], atol=1e-9)
+    np.testing.assert_allclose(R.T @ best.closing, [0, -np.sin(t), np.cos(t)], atol=1e-9)
+    assert best.pre_grasp_position[2] > best.position[2] - 1e-12
+    np.testing.assert_allclose(matrix_from_quaternion(best.orientation), best.rotation_matrix(),
+                               atol=1e-9)
+
+
+def test_jaco_preset_keeps_paper_values_and_adds_hand_settings():
+    config = GraspConfig.for_jaco()
+    assert config.gripper_max_width == 0.12 and config.palm_width == 0.05
+    assert config.side_grasp_min_height == 0.05 and config.vertical_side_tilt_deg == 70.0
+    assert GraspConfig.for_jaco(palm_width=0.04).palm_width == 0.04
+    with pytest.raises(InvalidConfig):
+        GraspConfig(vertical_side_tilt_deg=95.0)

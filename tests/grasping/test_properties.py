@@ -14,6 +14,7 @@ from perception.types import TablePlane
 from tests.grasping.shapes import box_surface, cylinder_surface
 
 CONFIG = GraspConfig()
+JACO = GraspConfig.for_jaco()
 PROPERTY = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
@@ -68,6 +69,7 @@ def test_random_boxes(sx, sy, sz, yaw, x, y, n, noise, seed):
     points = points + rng.normal(0.0, noise, points.shape)
     plan = plan_grasps(points, TablePlane([0, 0, 1], 0.0))
     check_plan(plan)
+    check_plan(plan_grasps(points, TablePlane([0, 0, 1], 0.0), config=JACO), JACO)
     if min(sx, sy, sz) > 0.13 and n >= 1000:
         assert not plan.grasps      # too wide for the hand whichever way it comes
 
