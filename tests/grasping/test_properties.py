@@ -70,8 +70,8 @@ def test_random_boxes(sx, sy, sz, yaw, x, y, n, noise, seed):
     plan = plan_grasps(points, TablePlane([0, 0, 1], 0.0))
     check_plan(plan)
     check_plan(plan_grasps(points, TablePlane([0, 0, 1], 0.0), config=JACO), JACO)
-    if min(sx, sy, sz) > 0.13 and n >= 1000:
-        assert not plan.grasps      # too wide for the hand whichever way it comes
+    # (no claim that a large cube gets no grasp: PCA of a square footprint is
+    # ambiguous, and a slice through a corner of a turned box can be narrow)
 
 
 @PROPERTY
