@@ -56,6 +56,7 @@ def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 
 def _place_objects(rng: np.random.Generator, n_objects: int) -> list[SceneObject]:
+    # sizes are kept large enough for PCL's minimum cluster of 100 one-centimetre voxels
     palette = np.array([[0.85, 0.15, 0.1], [0.1, 0.55, 0.2], [0.15, 0.3, 0.85],
                         [0.9, 0.75, 0.1], [0.6, 0.2, 0.7], [0.1, 0.7, 0.75],
                         [0.95, 0.5, 0.1], [0.4, 0.4, 0.4]])
@@ -66,10 +67,10 @@ def _place_objects(rng: np.random.Generator, n_objects: int) -> list[SceneObject
             break
         shape = "box" if rng.random() < 0.5 else "cylinder"
         if shape == "box":
-            size = np.array([rng.uniform(0.05, 0.14), rng.uniform(0.04, 0.1), rng.uniform(0.05, 0.2)])
+            size = np.array([rng.uniform(0.06, 0.14), rng.uniform(0.05, 0.1), rng.uniform(0.1, 0.22)])
         else:
-            d = rng.uniform(0.05, 0.1)
-            size = np.array([d, d, rng.uniform(0.06, 0.2)])
+            d = rng.uniform(0.06, 0.1)
+            size = np.array([d, d, rng.uniform(0.12, 0.22)])
         center = np.array([rng.uniform(-half_x, half_x), rng.uniform(-half_y, half_y)])
         radius = np.linalg.norm(size[:2]) / 2
         if any(np.linalg.norm(center - o.center[:2]) < radius + np.linalg.norm(o.size[:2]) / 2 + 0.06

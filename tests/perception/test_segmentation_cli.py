@@ -1,0 +1,130 @@
+"""The segmentation commands (segment, eval-segmentation, demo) and the scoring."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from evaluation.cli import main
+from evaluation.segmentation_eval import aggregate, evaluate_scene
+from perception import detect_objects, tabletop_scene, write_cloud
+from perception.types import PointCloud
+from tests.helpers import shared_path
+
+
+@pytest.fixture(scope="module")
+def scene_file(tmp_path_factory):
+    synthetic = tabletop_scene(seed=11, n_objects=3, image_size=(200, 150))
+    path = tmp_path_factory.mktemp("scenes") / "scene0.pcd"
+    write_cloud(path, synthetic.cloud)
+    return path, synthetic
+
+
+def test_segment_writes_result_objects_and_picture(tmp_path, scene_file, capsys):
+    path, synthetic = scene_file
+    assert main(["segment", str(path), "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["command"] == "segment" and "preprocess" in result["config"]
+    assert result["table"]["inlier_count"] > 0
+    np.testing.assert_allclose(np.linalg.norm(result["table"]["normal"]), 1.0)
+    assert result["n_objects"] == 3
+    for obj, ply in zip(result["objects"], result["object_files"]):
+        assert set(obj) >= {"id", "point_count", "centroid", "bounding_box", "kept", "reject_reason"}
+        assert (tmp_path / ply).stat().st_size > 100
+    png = (tmp_path / "segmentation.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    assert "3 object(s) kept" in capsys.readouterr().out
+
+
+def test_segment_of_an_unorganised_cloud_draws_a_top_view(tmp_path, scene_file):
+    path, synthetic = scene_file
+    cloud = synthetic.cloud
+    finite = np.isfinite(cloud.points).all(axis=1)
+    ply = write_cloud(tmp_path / "flat.ply", PointCloud(cloud.points[finite], cloud.colors[finite]))
+    assert main(["segment", str(ply), "--out", str(tmp_path / "out"), "--no-ply"]) == 0
+    result = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert result["input"]["organized"] is False and result["n_objects"] == 3
+    assert result["object_files"] == []
+    assert (tmp_path / "out" / "segmentation.png").stat().st_size > 10_000
+
+
+def test_segment_errors_are_one_line_exit_2(tmp_path, capsys):
+    assert main(["segment", str(tmp_path / "absent.pcd"), "--out", str(tmp_path)]) == 2
+    assert "CloudFormatError" in capsys.readouterr().err
+    write_cloud(tmp_path / "wall.pcd", np.c_[np.full(2000, 1.0), np.random.default_rng(0).random((2000, 2))])
+    assert main(["segment", str(tmp_path / "wall.pcd"), "--out", str(tmp_path), "--up", "0", "0", "1"]) == 2
+    assert "NoTableFound" in capsys.readouterr().err
+
+
+def test_scores_of_a_hand_made_segmentation():
+    synthetic = tabletop_scene(seed=2, n_objects=2, image_size=(160, 120))
+    scene = detect_objects(synthetic.cloud, up=synthetic.up)
+    perfect = evaluate_scene(synthetic.cloud.labels, scene, len(synthetic.cloud))
+    assert perfect["n_gt_objects"] == perfect["gt_found"] == perfect["detections_correct"] == 2
+    assert perfect["table_iou"] > 0.95
+    nothing = evaluate_scene(synthetic.cloud.labels, None, len(synthetic.cloud))
+    assert nothing["table_iou"] == 0.0 and nothing["gt_found"] == 0 and nothing["n_detected"] == 0
+    summary = aggregate([dict(perfect, error=None), dict(nothing, error="NoTableFound")])
+    assert summary["object_recall"] == 0.5 and summary["object_precision"] == 1.0
+    assert summary["scenes_without_table"] == 1
+
+
+def test_iou_counts_object_parts_of_one_decade_together():
+    labels = np.array([0, 1, 1, 21, 22, 22, 30, 30])
+    from perception.types import TableScene, TablePlane, ObjectCandidate, OrientedBox
+
+    def cand(idx, k):
+        c = PointCloud(np.zeros((len(idx), 3)), indices=np.array(idx))
+        return ObjectCandidate(c, np.zeros(3), OrientedBox(np.zeros(3), np.eye(3), np.ones(3)), k)
+
+    scene = TableScene(TablePlane([0, 0, 1.0], 0), PointCloud(np.zeros((2, 3)), indices=np.array([1, 2])),
+                       np.zeros((3, 3)), (cand([3, 4, 5], 0), cand([6], 1)))
+    row = evaluate_scene(labels, scene, len(labels))
+    assert row["table_iou"] == 1.0
+    assert row["best_iou_per_object"] == [1.0, 0.5]
+    assert row["gt_found"] == 2
+
+
+def test_eval_segmentation_writes_json_csv_and_plot(tmp_path, scene_file):
+    path, _ = scene_file
+    second = tabletop_scene(seed=12, n_objects=2, image_size=(200, 150))
+    write_cloud(path.parent / "scene1.pcd", second.cloud)
+    out = tmp_path / "eval"
+    assert main(["eval-segmentation", str(path.parent), "--out", str(out)]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["scenes"] == 2 and result["object_recall"] == 1.0
+    assert result["object_precision"] == 1.0 and result["table_iou_mean"] > 0.9
+    rows = list(csv.DictReader((out / "scenes.csv").open()))
+    assert [r["scene"] for r in rows] == ["scene0.pcd", "scene1.pcd"]
+    assert (out / "evaluation.png").stat().st_size > 10_000
+
+
+def test_eval_segmentation_needs_labels(tmp_path):
+    write_cloud(tmp_path / "plain.pcd", np.random.default_rng(1).random((100, 3)))
+    assert main(["eval-segmentation", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert main(["eval-segmentation", str(tmp_path / "none"), "--out", str(tmp_path / "o")]) == 2
+
+
+@pytest.mark.slow
+def test_eval_segmentation_on_real_mosd_box_scenes(tmp_path):
+    folder = tmp_path / "mosd"
+    folder.mkdir()
+    for i in (0, 13):
+        (folder / f"learn{i}.pcd").symlink_to(shared_path("scenes", "mosd", "learn", f"learn{i}.pcd"))
+    assert main(["eval-segmentation", str(folder), "--out", str(tmp_path / "o")]) == 0
+    result = json.loads((tmp_path / "o" / "result.json").read_text())
+    # separate boxes on a table: every box found, table almost exact
+    assert result["object_recall"] == 1.0 and result["object_precision"] == 1.0
+    assert result["table_iou_mean"] > 0.98
+
+
+def test_demo_writes_a_report(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--width", "240", "--height", "180", "--objects", "3"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["segmentation_score"]["gt_found"] == 3
+    assert len(result["views"]) == 3
+    assert all(sum(v["histogram"]) > 0 for v in result["views"])
+    assert (out / "segmentation.png").exists() and (out / "dictionary.npz").exists()
+    assert "report:" in capsys.readouterr().out
