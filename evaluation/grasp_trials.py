@@ -80,9 +80,6 @@ class GraspTrialsConfig(StageConfig):
     baseline: bool = True
     min_cluster_points: int = 20
     detection_radius: float = 0.15
-    #: joint 1 is turned this far from the rest pose while the camera looks, so that
-    #: the arm (between the camera and the table in its rest pose) is out of view
-    observe_turn: float = 1.6
     thumbnail_size: tuple[int, int] = (200, 150)
     jobs: int = 1
     grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
@@ -282,16 +279,15 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
     base = dict(object=spec.name, category=spec.category, orientation=orientation,
                 yaw_deg=yaw_deg, planner=planner)
     world.reset()
-    q_observe = np.asarray(robot.arm.config.rest_pose, float).copy()
-    q_observe[0] = np.clip(q_observe[0] + config.observe_turn, robot.arm.lower[0], robot.arm.upper[0])
-    robot.arm.reset(q_observe)
+    # the arm waits parked out of the camera's view while the object is put down
+    robot.arm.reset(robot.config.park_pose)
     robot.hand.hold_open()
     placed = world.add_object(spec, xy=config.object_xy, yaw=math.radians(yaw_deg), seed=seed)
     watcher.watch(placed.body_id)
-    frame = world.capture()
+    frame = robot.observe()
     points, plane = observe_object(frame, robot.arm.body, config.object_xy, config)
-    # back to the ready pose (hand above the table) by a real motion, so that the
-    # grasp starts where the robot's scenario expects it
+    # to the ready pose (hand above the table) by a real motion first: a joint-space
+    # motion straight from the park pose to a side pre-grasp can sweep through the object
     robot.arm.move_to_joints(robot.arm.config.rest_pose, watcher.step)
     if points is None:
         return TrialResult(**base, success=False, stage="perception", failure=NOT_DETECTED,
@@ -331,14 +327,15 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
 def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
                       planners: Sequence[str]) -> list[TrialResult]:
     """All orientations of one object with every planner, in a world of its own."""
-    from sim.robot import SimulatedRobot
+    from sim.robot import RobotConfig, SimulatedRobot
     from sim.world import TabletopWorld, WorldConfig
 
     results = []
     with TabletopWorld(WorldConfig(seed=seed)) as world:
         watcher = _LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
                                config.object_xy)
-        robot = SimulatedRobot(watcher)
+        # every trial starts from a reset, so the robot need not park after a grasp
+        robot = SimulatedRobot(watcher, config=RobotConfig(return_to_park=False))
         try:
             for orientation in range(config.orientations):
                 for planner in planners:
