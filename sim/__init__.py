@@ -11,9 +11,17 @@ from sim.objects import (ObjectLibrary, ObjectSpec, builtin_library, folder_libr
                          pybullet_library)
 from sim.render import RenderConfig, builtin_dataset, render_dataset, viewpoints
 from sim.world import PlacedObject, TabletopWorld, WorldConfig
+# the arm, its hand and the robot interface
+from sim.arm import TOP_DOWN, ArmConfig, JacoArm, MotionRecord
+from sim.hand import ClosingResult, FingerResult, HandConfig, JacoHand
+from sim.motion import JointTrajectory, MotionLimits, plan_joint_motion
+from sim.robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
 
 __all__ = ["Camera", "CameraConfig", "NoiseConfig", "ObjectLibrary", "ObjectSpec", "PlacedObject",
            "RGBDFrame", "RenderConfig", "TabletopWorld", "WorldConfig", "back_project",
            "builtin_dataset", "builtin_library", "depth_buffer_to_metres", "folder_library",
            "load_library", "look_at", "pybullet_library", "render_dataset", "structured_light_noise",
-           "transform_cloud", "viewpoints"]
+           "transform_cloud", "viewpoints",
+           "TOP_DOWN", "ArmConfig", "JacoArm", "MotionRecord", "ClosingResult", "FingerResult",
+           "HandConfig", "JacoHand", "JointTrajectory", "MotionLimits", "plan_joint_motion",
+           "ExecutionResult", "FailureReason", "GraspStage", "RobotConfig", "SimulatedRobot"]
