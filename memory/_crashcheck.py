@@ -58,7 +58,8 @@ def child(path: str) -> None:
     counts = {c: models[c].model["word_counts"] if c in models else np.zeros(N_BINS)
               for c in (event_category(k) for k in range(N_CATEGORIES))}
     total = pm.load_model(LEARNER)["sum"] if start else np.zeros(N_BINS)
-    print("ready", start, flush=True)
+    sys.stdout.write(f"ready {start}\n")
+    sys.stdout.flush()
     i = start
     while True:
         h = event_histogram(i)
@@ -69,7 +70,9 @@ def child(path: str) -> None:
                       model_update={"word_counts": counts[cat], "last_event": i},
                       track_id=i, correction=bool(i % 3 == 0),
                       learner=(LEARNER, {"events": i + 1, "sum": total}), sync=True)
-        print(i, flush=True)  # the acknowledgement: the batch is on disk
+        # The acknowledgement (the batch is on disk): one write call, one pipe write.
+        sys.stdout.write(f"{i}\n")
+        sys.stdout.flush()
         i += 1
 
 
@@ -155,8 +158,11 @@ def run(path: str | Path, kills: int, seed: int = 0, max_delay: float = 0.12,
     checked_upto = 0
     acked_max = -1
     for _ in range(kills):
+        # Unbuffered pipes: readline must not read ahead into a buffer that
+        # communicate() (which reads the file descriptors directly) would never see.
         proc = subprocess.Popen([sys.executable, "-m", "memory._crashcheck", "child", str(path)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                                bufsize=0)
         try:
             first = proc.stdout.readline()
             if not first.startswith(b"ready"):
