@@ -84,12 +84,13 @@ def check_histograms(X, *, n_features: int | None = None, owner: str = "learner"
         raise HistogramError(f"{owner}: 0 feature(s) (shape={array.shape}) while a minimum of 1 "
                              "is required.")
     array = np.ascontiguousarray(array, dtype=np.float64)
-    if not np.isfinite(array).all():
-        rows = np.flatnonzero(~np.isfinite(array).all(axis=1))
-        kind = "NaN" if np.isnan(array).any() else "infinity"
-        raise HistogramError(f"{owner}: histograms contain {kind} (Input contains NaN or inf) "
-                             f"in row(s) {rows[:10].tolist()}")
-    if (array < 0).any():
+    # fast path (two reductions): min >= 0 fails on NaN and negatives, the sum on inf
+    if not (array.min() >= 0.0 and np.isfinite(array.sum())):
+        if not np.isfinite(array).all():
+            rows = np.flatnonzero(~np.isfinite(array).all(axis=1))
+            kind = "NaN" if np.isnan(array).any() else "infinity"
+            raise HistogramError(f"{owner}: histograms contain {kind} (Input contains NaN or "
+                                 f"inf) in row(s) {rows[:10].tolist()}")
         rows = np.flatnonzero((array < 0).any(axis=1))
         raise HistogramError(f"{owner}: Negative values in data passed as histograms (word "
                              f"counts cannot be negative) in row(s) {rows[:10].tolist()}")

@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from concepts._validation import (UNKNOWN, HistogramError, LabelError, check_fitted,
@@ -159,10 +158,15 @@ class IncrementalNaiveBayes(ClassifierMixin, BaseEstimator):
         self._add_classes(labels, X.shape[1])
         rows = np.searchsorted(self.classes_, y)
         # Sect. 6.1: s_ik <- s_ik + h_i for every taught view; the prior counts views.
-        np.add.at(self.word_counts_, rows, X)
-        np.add.at(self.class_count_, rows, 1.0)
+        if len(rows) == 1:  # the teacher's usual step: one view (np.add.at costs more)
+            self.word_counts_[rows[0]] += X[0]
+            self.class_count_[rows[0]] += 1.0
+        else:
+            np.add.at(self.word_counts_, rows, X)
+            np.add.at(self.class_count_, rows, 1.0)
+            rows = np.unique(rows)
         self.n_views_seen_ += X.shape[0]
-        self._update_log_probabilities(np.unique(rows))
+        self._update_log_probabilities(rows)
         return self
 
     def _add_classes(self, labels: np.ndarray, n_words: int) -> None:
@@ -176,6 +180,11 @@ class IncrementalNaiveBayes(ClassifierMixin, BaseEstimator):
             self.class_log_prior_ = np.zeros(n)
             self.n_views_seen_ = 0
             return
+        if (self.classes_.dtype.kind == "U") == (labels.dtype.kind == "U"):
+            pos = np.searchsorted(self.classes_, labels)
+            if (pos < len(self.classes_)).all() and (self.classes_[np.minimum(
+                    pos, len(self.classes_) - 1)] == labels).all():
+                return  # every label is a known category: nothing to insert
         merged, old_rows = merge_classes(self.classes_, labels)
         if len(merged) == len(self.classes_):
             return
@@ -219,7 +228,10 @@ class IncrementalNaiveBayes(ClassifierMixin, BaseEstimator):
     def predict_log_proba(self, X) -> np.ndarray:
         """Log of the normalised posterior ``p(C_k | h)`` (Eq. 5 with ``p(h)`` restored)."""
         ocs = self.object_category_similarity(X)
-        return ocs - logsumexp(ocs, axis=1, keepdims=True)
+        # log-sum-exp by hand (scipy's costs ~0.4 ms per call on one view)
+        top = ocs.max(axis=1, keepdims=True)
+        top[~np.isfinite(top)] = 0.0
+        return ocs - (top + np.log(np.exp(ocs - top).sum(axis=1, keepdims=True)))
 
     def predict_proba(self, X) -> np.ndarray:
         """Normalised posterior ``p(C_k | h)``; columns follow ``classes_``."""
