@@ -291,7 +291,17 @@ class MemoryStore:
                  lock_timeout: float = 0.0, cache_mb: int = 8) -> None:
         if not isinstance(path, (str, os.PathLike)):
             raise InvalidInput(f"store path must be a str or path, got {type(path).__name__}")
-        self.path = Path(path)
+        text = os.fspath(path)
+        if not isinstance(text, str) or not text or "\x00" in text:
+            raise InvalidInput(f"store path must be a non-empty text path without NUL, "
+                               f"got {path!r}")
+        if isinstance(lock_timeout, bool) or not isinstance(lock_timeout, (int, float)) or \
+                not 0 <= lock_timeout < float("inf"):
+            raise InvalidInput(f"lock_timeout must be a finite number of seconds >= 0, "
+                               f"got {lock_timeout!r}")
+        if isinstance(cache_mb, bool) or not isinstance(cache_mb, int) or cache_mb < 1:
+            raise InvalidInput(f"cache_mb must be an int >= 1, got {cache_mb!r}")
+        self.path = Path(text)
         if self.path.exists() and not self.path.is_dir():
             raise MemoryStoreError(f"memory store {self.path} is a file, not a LevelDB folder")
         self._guard = _Guard(self.path)

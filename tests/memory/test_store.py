@@ -91,8 +91,14 @@ def test_foreign_or_damaged_databases_are_refused(tmp_path):
         MemoryStore(tmp_path / "file")
     with pytest.raises(MemoryStoreError, match="cannot open"):
         MemoryStore(tmp_path / "absent", create=False)
-    with pytest.raises(InvalidInput, match="store path"):
-        MemoryStore(3)
+    for bad in (3, "", "a\x00b", b"bytes"):
+        with pytest.raises(InvalidInput, match="store path"):
+            MemoryStore(bad)
+    for bad in (-1, float("nan"), float("inf"), "1", True):
+        with pytest.raises(InvalidInput, match="lock_timeout"):
+            MemoryStore(tmp_path / "t", lock_timeout=bad)
+    with pytest.raises(InvalidInput, match="cache_mb"):
+        MemoryStore(tmp_path / "t", cache_mb=0)
 
 
 def test_every_use_after_close_is_store_closed(tmp_path):
