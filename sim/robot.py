@@ -75,6 +75,8 @@ class RobotConfig(StageConfig):
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
     park_pose: tuple[float, ...] = jaco_model.PARK_POSE
     return_to_park: bool = True
+    #: a grasp starting further than this (rad, any joint) from the ready pose goes through it
+    via_ready_threshold: float = 1.0
     arm: ArmConfig = field(default_factory=ArmConfig)
     hand: HandConfig = field(default_factory=HandConfig)
 
@@ -317,6 +319,12 @@ class SimulatedRobot:
             ])
             stage = GraspStage.PRE_GRASP
             timed("open", int(round(self.hand.open(self._step) / dt)))
+            ready = np.asarray(self.arm.config.rest_pose, float)
+            if np.max(np.abs(self.arm.target - ready)) > self.config.via_ready_threshold:
+                # from far away (the park pose) go through the ready pose above the table:
+                # one joint-space motion from behind the base could sweep through objects
+                move("pre_grasp", ready, self.config.transit_speed,
+                     self._approach_monitor(None, None), GraspStage.PRE_GRASP)
             move("pre_grasp", plan["pre_grasp"], self.config.transit_speed,
                  self._approach_monitor(None, None), GraspStage.PRE_GRASP)
             stage = GraspStage.APPROACH
