@@ -95,3 +95,35 @@ def test_bad_input_and_parameters():
         InstanceBasedLearner(n_neighbors=0).fit([[1, 2]], ["a"])
     with pytest.raises(NotFitted):
         InstanceBasedLearner().predict([[1, 2]])
+
+
+# -- the shared input checks never crash with a foreign exception ---------------------
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.extra import numpy as hnp  # noqa: E402
+
+from concepts import check_histograms, check_labels  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(hnp.arrays(dtype=st.sampled_from([np.float64, np.float32, np.int64, np.int8]),
+                  shape=hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=5)))
+def test_check_histograms_accepts_or_names_the_problem(array):
+    try:
+        out = check_histograms(array)
+    except HistogramError:
+        return
+    assert out.ndim == 2 and out.dtype == np.float64 and out.shape[0] >= 1
+    assert np.isfinite(out).all() and (out >= 0).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(st.text(max_size=4), st.integers(-5, 5), st.floats(allow_nan=True),
+                          st.none(), st.booleans()), min_size=1, max_size=6))
+def test_check_labels_accepts_or_names_the_problem(labels):
+    try:
+        out = check_labels(labels, len(labels))
+    except LabelError:
+        return
+    assert len(out) == len(labels) and out.dtype.kind in "Ui"
+    assert "Unknown" not in out.tolist()
