@@ -144,9 +144,9 @@ class ConvexSegmentationConfig(StageConfig):
     normal_max_nn: int = 30
     spatial_weight: float = 1.0
     normal_weight: float = 4.0
-    patch_iterations: int = 2
+    patch_iterations: int = 3
     connect_radius: float = 0.015
-    concavity_angle: float = 20.0
+    concavity_angle: float = 25.0
     sanity_check: bool = True
     sanity_max_angle: float = 60.0
     sanity_offset: float = 25.0
@@ -326,6 +326,40 @@ def _patches(centers: np.ndarray, normals: np.ndarray, counts: np.ndarray,
     return _components(n, inside)
 
 
+def _patch_normals(patch_of_voxel: np.ndarray, n_patch: int, centers: np.ndarray,
+                   normals: np.ndarray, normal_ok: np.ndarray, weight: np.ndarray,
+                   patch_centers: np.ndarray, config: ConvexSegmentationConfig
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """A normal per patch, and whether it can be trusted.
+
+    The plane fitted to the patch's own voxels (smallest principal axis of their
+    scatter) is sharper than the mean of the voxel normals, which are estimated on a
+    wider neighbourhood and so blur a crease into a bevel; the mean voxel normal only
+    orients it and stands in where the patch is too small or too thin to fit a plane.
+    A patch whose voxel normals disagree (their mean has length below 0.5) has no
+    reliable normal.
+    """
+    mean = _group_means(patch_of_voxel, n_patch, normals, weight * normal_ok)
+    length = np.linalg.norm(mean, axis=1)
+    ok = length > 0.5
+    mean = mean / np.maximum(length, 1e-12)[:, None]
+    offset = centers - patch_centers[patch_of_voxel]
+    total = np.maximum(np.bincount(patch_of_voxel, weight, n_patch), 1e-12)
+    cov = np.empty((n_patch, 3, 3))
+    for r in range(3):
+        for c in range(r, 3):
+            cov[:, r, c] = cov[:, c, r] = np.bincount(
+                patch_of_voxel, weight * offset[:, r] * offset[:, c], n_patch) / total
+    values, vectors = np.linalg.eigh(cov)
+    fitted = vectors[:, :, 0]
+    voxels = np.bincount(patch_of_voxel, minlength=n_patch)
+    # a plane needs a few voxels spread in two directions
+    planar = (voxels >= 4) & (np.sqrt(np.maximum(values[:, 1], 0.0)) > 0.5 * config.voxel_size)
+    sign = np.where(np.einsum("ij,ij->i", fitted, mean) < 0.0, -1.0, 1.0)
+    out = np.where(planar[:, None], fitted * sign[:, None], mean)
+    return out, ok
+
+
 # -- the convexity of a join (Stein et al. 2014, Sec. 3) -----------------------
 def join_is_convex(c1: np.ndarray, n1: np.ndarray, c2: np.ndarray, n2: np.ndarray,
                    config: ConvexSegmentationConfig) -> np.ndarray:
@@ -446,47 +480,65 @@ def _stack_split(heights: np.ndarray, up: np.ndarray, uv: np.ndarray,
     holding at least ``stack_min_face_fraction`` of the segment, at least
     ``stack_min_height`` above the table, with at least as many voxels again rising
     ``stack_min_height`` above it; and it must lie beside what stands on it, not
-    inside it (the bottom of a bowl or a mug is a face enclosed by its own walls).
+    inside it (the bottom of a bowl or a mug is a face enclosed by its own walls), and
+    the walls of what stands on it must end at the face.
     """
     n = len(heights)
     face = up > math.cos(math.radians(config.stack_face_tolerance))
     if face.sum() < config.stack_min_face_fraction * n:
         return None
     bin_size = 2.0 * config.voxel_size
-    levels = np.floor(heights[face] / bin_size).astype(np.int64)
+    face_index = np.flatnonzero(face)
+    levels = np.floor(heights[face_index] / bin_size).astype(np.int64)
     values, counts = np.unique(levels, return_counts=True)
     # a face spreads over two bins when its height falls near a bin border
-    mass = counts + np.r_[counts[1:], 0] * (np.diff(values, append=values[-1] + 2) == 1)
-    best = None
-    for value, m in sorted(zip(values.tolist(), mass.tolist()), key=lambda vm: -vm[1]):
-        if m < config.stack_min_face_fraction * n:
+    following = np.r_[counts[1:], 0] * (np.diff(values, append=values[-1] + 2) == 1)
+    mass = counts + following
+    for k in np.argsort(-mass, kind="stable"):
+        if mass[k] < config.stack_min_face_fraction * n:
             break
-        level = (value + 2) * bin_size  # top of the (two-bin) face band
-        if level - bin_size < config.stack_min_height:
+        on_face = np.zeros(n, dtype=bool)
+        on_face[face_index[(levels == values[k]) | (levels == values[k] + 1)]] = True
+        level = float(np.median(heights[on_face]))
+        if level < config.stack_min_height:
             continue
-        upper = heights > level + config.stack_min_height * 0.5
+        upper = heights > level + 0.5 * config.stack_min_height
         if upper.sum() < config.stack_min_face_fraction * n:
             continue
         if heights[upper].max() < level + config.stack_min_height:
             continue
-        on_face = face & (np.abs(heights - (value + 1) * bin_size) <= bin_size)
-        if _encloses(uv[upper], uv[on_face].mean(axis=0)):
+        # A face seen inside the footprint of what rises above it is enclosed by it
+        # (the bottom of a bowl or a mug); a supporting face is seen where the object
+        # on it does not cover it, so outside its footprint.
+        if np.mean(_inside_hull(uv[upper], uv[on_face], margin=config.voxel_size)) > 0.5:
             continue
-        best = upper
-        break
-    return best
+        # What stands on the face ends there: the walls of the upper part do not go
+        # on down past the face (which is what a taller object standing beside a lower
+        # one looks like). Look under the lowest band of the upper part.
+        bottom = upper & (heights < level + 0.5 * config.stack_min_height + bin_size)
+        below = heights < level - bin_size
+        if bottom.any() and below.any():
+            gap, _ = cKDTree(uv[below]).query(uv[bottom], distance_upper_bound=config.seed_size / 2)
+            if np.mean(np.isfinite(gap)) > 0.5:
+                continue
+        return upper
+    return None
 
 
-def _encloses(polygon_points: np.ndarray, point: np.ndarray) -> bool:
-    """True when ``point`` lies inside the 2-D convex hull of ``polygon_points``."""
-    if len(polygon_points) < 3:
-        return False
+def _inside_hull(polygon_points: np.ndarray, queries: np.ndarray, margin: float = 0.0
+                 ) -> np.ndarray:
+    """Which ``queries`` lie inside the 2-D convex hull of ``polygon_points`` shrunk by
+    ``margin`` (all False when the hull is degenerate)."""
     from scipy.spatial import ConvexHull, QhullError
+
+    inside = np.zeros(len(queries), dtype=bool)
+    if len(polygon_points) < 3 or len(queries) == 0:
+        return inside
     try:
         hull = ConvexHull(polygon_points)
     except QhullError:
-        return False
-    return bool(np.all(hull.equations[:, :2] @ point + hull.equations[:, 2] <= 0.0))
+        return inside
+    return np.all(queries @ hull.equations[:, :2].T + hull.equations[:, 2] <= -margin, axis=1)
 
 
 def _degenerate(centers: np.ndarray, normals: np.ndarray, normal_ok: np.ndarray,
@@ -607,10 +659,8 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     n_patch = int(patch_of_voxel.max()) + 1
     weight = counts.astype(float)
     patch_centers = _group_means(patch_of_voxel, n_patch, centers, weight)
-    summed = _group_means(patch_of_voxel, n_patch, normals, weight * normal_ok)
-    length = np.linalg.norm(summed, axis=1)
-    patch_ok = length > 0.5  # the patch's voxel normals broadly agree
-    patch_normals = summed / np.maximum(length, 1e-12)[:, None]
+    patch_normals, patch_ok = _patch_normals(patch_of_voxel, n_patch, centers, normals,
+                                             normal_ok, weight, patch_centers, config)
     patch_points = np.bincount(patch_of_voxel, counts, n_patch)
     lap("patches")
 

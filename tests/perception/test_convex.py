@@ -1,0 +1,376 @@
+"""Local-convexity segmentation: the convexity and sanity criteria, touching and
+stacked boxes split, degenerate clusters passed through, real mOSD scenes better
+than Euclidean clustering."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from graspling.errors import CloudError, InvalidConfig
+from perception.convex import (ConvexSegmentationConfig, _merge_fragments, _stack_split,
+                               convex_segments, join_is_convex, segment_convex)
+from perception.types import PointCloud, TablePlane
+from tests.helpers import shared_path
+
+# -- a small ray-cast scene of boxes on a table, seen by a Kinect-like camera --------
+EYE = np.array([0.25, -0.55, 0.5])
+
+
+def _camera_pose() -> np.ndarray:
+    forward = -EYE / np.linalg.norm(EYE)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    return np.column_stack([right, down, forward])  # camera axes in the world
+
+
+def render_boxes(boxes, size=(320, 240), noise=0.0005, seed=0, table=True):
+    """Ray-cast axis-aligned boxes ``(x0, y0, z0, x1, y1, z1)`` (world, table top z=0).
+
+    Returns the organised camera-frame cloud (NaN where nothing is hit), the label of
+    each point (0 nothing, 1 table, 2 + k box k) and the table plane in camera frame.
+    """
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    meshes = []
+    if table:
+        top = o3d.geometry.TriangleMesh.create_box(1.0, 1.0, 0.02)
+        top.translate((-0.5, -0.5, -0.02))
+        meshes.append(top)
+    for x0, y0, z0, x1, y1, z1 in boxes:
+        box = o3d.geometry.TriangleMesh.create_box(x1 - x0, y1 - y0, z1 - z0)
+        box.translate((x0, y0, z0))
+        meshes.append(box)
+    for mesh in meshes:
+        scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+    rot = _camera_pose()
+    width, height = size
+    focal = 525.0 * width / 640.0
+    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    dirs = np.stack([(u - width / 2) / focal, (v - height / 2) / focal, np.ones_like(u)], -1)
+    dirs = dirs.reshape(-1, 3)
+    rays = np.hstack([np.broadcast_to(EYE, dirs.shape), dirs @ rot.T]).astype(np.float32)
+    hit = scene.cast_rays(o3d.core.Tensor(rays))
+    t = hit["t_hit"].numpy().astype(np.float64)
+    geometry = hit["geometry_ids"].numpy().astype(np.int64)
+    rng = np.random.default_rng(seed)
+    depth = np.where(np.isfinite(t), t, np.nan) * (1.0 + rng.normal(size=t.shape) * noise)
+    points = dirs * depth[:, None]
+    offset = 1 if table else 2
+    labels = np.where(np.isfinite(t), geometry + offset, 0)
+    up = rot.T @ np.array([0.0, 0.0, 1.0])
+    plane = TablePlane(up, EYE[2])  # world z = 0  <=>  up_cam . p_cam + eye_z = 0
+    return points, labels, plane
+
+
+def objects_above(boxes, **kwargs):
+    """The points of the boxes at least 1 cm above the table (as the prism gives)."""
+    points, labels, plane = render_boxes(boxes, **kwargs)
+    keep = (labels >= 2) & (plane.distance(np.nan_to_num(points)) > 0.01)
+    return points[keep], labels[keep], plane
+
+
+def best_iou(truth: np.ndarray, found: np.ndarray) -> np.ndarray:
+    """For each true object, the IoU of the segment that overlaps it best."""
+    out = []
+    for obj in np.unique(truth):
+        t = truth == obj
+        out.append(max((np.sum(t & (found == s)) / np.sum(t | (found == s))
+                        for s in np.unique(found[found >= 0])), default=0.0))
+    return np.array(out)
+
+
+# -- configuration ----------------------------------------------------------------
+def test_config_defaults_are_documented_values_and_round_trip():
+    config = ConvexSegmentationConfig()
+    assert config.concavity_angle == 25.0 and config.seed_size == 0.03
+    assert config.sanity_max_angle == 60.0 and config.sanity_offset == 25.0
+    assert ConvexSegmentationConfig.from_dict(config.to_dict()) == config
+
+
+@pytest.mark.parametrize("change", [
+    {"voxel_size": 0.0}, {"seed_size": 0.001}, {"concavity_angle": 95.0},
+    {"concavity_angle": 0.0}, {"min_fragment_points": -1}, {"min_split_points": 2.5},
+    {"normal_max_nn": 2}, {"viewpoint": (0.0, np.nan, 0.0)}, {"min_normal_coherence": 1.5},
+    {"stack_min_face_fraction": 2.0}, {"connect_radius": -0.01}])
+def test_config_rejects_bad_values(change):
+    with pytest.raises(InvalidConfig):
+        ConvexSegmentationConfig(**change)
+
+
+def test_config_is_found_on_a_detection_config():
+    from perception.detection import DetectionConfig
+
+    points, _, plane = objects_above([(-0.06, -0.03, 0, 0.0, 0.03, 0.06)])
+    custom = ConvexSegmentationConfig(min_segment_points=10 ** 6)  # drops everything
+    labels = convex_segments(points, plane, DetectionConfig(convex=custom))
+    assert np.all(labels == -1)
+    assert np.all(convex_segments(points, plane, DetectionConfig()) == 0)
+    with pytest.raises(InvalidConfig):
+        convex_segments(points, plane, config=3.0)
+
+
+# -- the convexity of one join ------------------------------------------------------
+CFG = ConvexSegmentationConfig()
+
+
+def _one(c1, n1, c2, n2, config=CFG):
+    as2 = (lambda v: np.asarray([v], dtype=float))
+    n1, n2 = as2(n1), as2(n2)
+    n1 /= np.linalg.norm(n1)
+    n2 /= np.linalg.norm(n2)
+    return bool(join_is_convex(as2(c1), n1, as2(c2), n2, config)[0])
+
+
+def test_box_edge_is_convex_and_table_corner_is_concave():
+    # top face and side face of a box meet in a convex edge
+    assert _one([0, 0, 0.02], [0, 0, 1], [0.02, 0, 0], [1, 0, 0])
+    # a box's side standing on the table: concave, 90 degrees, cut
+    assert not _one([-0.02, 0, 0], [0, 0, 1], [0, 0, 0.02], [-1, 0, 0])
+
+
+def test_shallow_concavity_below_the_threshold_is_kept():
+    tilt = np.radians(10.0)  # 10 degrees < 25 degrees: sensor noise on a flat face
+    n2 = [np.sin(tilt), 0, np.cos(tilt)]
+    assert not _one([-0.02, 0, 0], [0, 0, 1], [0.02, 0, 0.0035], [-x for x in n2[:1]] + n2[1:],
+                    ConvexSegmentationConfig(concavity_angle=5.0))
+    assert _one([-0.02, 0, 0], [0, 0, 1], [0.02, 0, 0.0035], [-n2[0], 0, n2[2]])
+
+
+def test_sanity_criterion_cuts_a_join_along_the_crease_line():
+    # Two faces of a 90 degree crease along y; the patches sit side by side *along*
+    # the crease (connecting vector parallel to n1 x n2): singular, cut when checked.
+    n1, n2 = [0, 0, 1], [1, 0, 0]
+    c1, c2 = [0, 0, 0], [0, 0.03, 0]
+    assert not _one(c1, n1, c2, n2)
+    assert _one(c1, n1, c2, n2, ConvexSegmentationConfig(sanity_check=False)) in (True, False)
+    # the same faces meeting across the crease are a plain convex edge
+    assert _one([0, 0, 0.02], n1, [0.02, 0, 0], n2)
+
+
+def test_smoothness_check_cuts_a_step_between_parallel_faces():
+    # two horizontal patches, one 2 cm higher than the other (a step)
+    assert not _one([0, 0, 0], [0, 0, 1], [0.03, 0, 0.02], [0, 0, 1])
+    assert _one([0, 0, 0], [0, 0, 1], [0.03, 0, 0.02], [0, 0, 1],
+                ConvexSegmentationConfig(smoothness_check=False))
+
+
+unit = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
+    lambda v: 0.1 < np.linalg.norm(v))
+point = st.tuples(st.floats(-0.1, 0.1), st.floats(-0.1, 0.1), st.floats(-0.1, 0.1))
+
+
+@settings(max_examples=150, deadline=None)
+@given(c1=point, n1=unit, c2=point, n2=unit, angle=st.floats(0, 2 * np.pi),
+       shift=point)
+def test_join_decision_is_symmetric_and_rigid_invariant(c1, n1, c2, n2, angle, shift):
+    if np.linalg.norm(np.subtract(c1, c2)) < 1e-3:
+        return
+    base = _one(c1, n1, c2, n2)
+    assert _one(c2, n2, c1, n1) == base
+    cos, sin = np.cos(angle), np.sin(angle)
+    rot = np.array([[cos, -sin, 0], [sin, cos, 0], [0, 0, 1]])
+    moved = _one(rot @ c1 + shift, rot @ n1, rot @ c2 + shift, rot @ n2)
+    # only decisions sitting exactly on a threshold may flip by rounding
+    assert moved == base or _near_threshold(c1, n1, c2, n2)
+
+
+def _near_threshold(c1, n1, c2, n2) -> bool:
+    n1 = np.asarray(n1) / np.linalg.norm(n1)
+    n2 = np.asarray(n2) / np.linalg.norm(n2)
+    d = np.subtract(c1, c2)
+    d = d / np.linalg.norm(d)
+    beta = np.degrees(np.arccos(np.clip(n1 @ n2, -1, 1)))
+    return abs((n1 - n2) @ d) < 1e-9 or abs(beta - CFG.concavity_angle) < 1e-6
+
+
+# -- fragments -----------------------------------------------------------------------
+def test_small_fragment_merges_into_the_neighbour_it_shares_most_joins_with():
+    sizes = np.array([5.0, 200.0, 300.0, 3.0])
+    edges = np.array([[0, 1], [0, 2], [1, 2]])
+    weights = np.array([1.0, 3.0, 9.0])
+    parent = _merge_fragments(np.arange(4), sizes, edges, weights, min_points=50)
+    assert parent.tolist() == [2, 1, 2, 3]  # segment 3 has no neighbour: stays alone
+
+
+def test_fragment_merging_chains_until_big_enough():
+    sizes = np.array([10.0, 10.0, 500.0])
+    edges = np.array([[0, 1], [1, 2]])
+    parent = _merge_fragments(np.arange(3), sizes, edges, np.array([5.0, 1.0]), min_points=50)
+    assert parent.tolist() == [2, 2, 2]
+
+
+# -- synthetic scenes --------------------------------------------------------------------
+TOUCHING = [(-0.10, -0.04, 0.0, 0.0, 0.04, 0.12),    # a tall box
+            (0.0, -0.02, 0.0, 0.08, 0.05, 0.07)]     # a lower one pressed against it
+
+
+def test_touching_boxes_are_split_where_euclidean_clustering_merges_them():
+    from perception.clustering import euclidean_clusters
+
+    points, truth, plane = objects_above(TOUCHING)
+    euclid = euclidean_clusters(points, tolerance=0.01, min_size=50)
+    assert len(np.unique(euclid[euclid >= 0])) == 1
+    labels = convex_segments(points, plane)
+    assert len(np.unique(labels[labels >= 0])) == 2
+    assert best_iou(truth, labels).min() > 0.9
+
+
+def test_stacked_box_is_split_from_the_box_it_stands_on():
+    stack = [(-0.10, -0.07, 0.0, 0.10, 0.07, 0.06), (-0.07, -0.02, 0.06, 0.03, 0.05, 0.14)]
+    points, truth, plane = objects_above(stack)
+    result = segment_convex(points, plane)
+    assert result.n_segments == 2
+    assert best_iou(truth, result.labels).min() > 0.9
+
+
+def test_stack_split_alone_separates_a_stack_when_no_join_is_cut():
+    stack = [(-0.10, -0.07, 0.0, 0.10, 0.07, 0.06), (-0.07, -0.02, 0.06, 0.03, 0.05, 0.14)]
+    points, truth, plane = objects_above(stack)
+    # with every join kept (no concavity cut, no checks) only the stacking face splits
+    lenient = dict(concavity_angle=89.9, sanity_check=False, smoothness_check=False)
+    merged = segment_convex(points, plane, ConvexSegmentationConfig(stack_split=False, **lenient))
+    assert merged.n_segments == 1
+    split = segment_convex(points, plane, ConvexSegmentationConfig(**lenient))
+    assert split.stack_splits == 1 and split.n_segments == 2
+    assert best_iou(truth, split.labels).min() > 0.8
+
+
+def test_stack_split_leaves_the_bottom_of_a_bowl_alone():
+    # a ring wall around an upward-facing bottom: the face is enclosed by what rises above
+    angle = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    ring = np.column_stack([np.cos(angle), np.sin(angle)]) * 0.06
+    heights_wall = np.repeat(np.linspace(0.03, 0.09, 12), len(angle))
+    uv_wall = np.tile(ring, (12, 1))
+    rng = np.random.default_rng(0)
+    uv_bottom = rng.uniform(-0.04, 0.04, (600, 2))
+    heights = np.r_[heights_wall, np.full(600, 0.03)]
+    up = np.r_[np.zeros(len(heights_wall)), np.ones(600)]
+    uv = np.vstack([uv_wall, uv_bottom])
+    assert _stack_split(heights, up, uv, CFG) is None
+    # the same face beside the wall instead of inside it is a stacking face
+    assert _stack_split(heights, up, np.vstack([uv_wall, uv_bottom + [0.2, 0.0]]), CFG) is not None
+
+
+def test_single_box_stays_one_segment_and_labels_are_deterministic():
+    points, truth, plane = objects_above([(-0.05, -0.04, 0.0, 0.05, 0.04, 0.15)])
+    first = convex_segments(points, plane)
+    assert np.all(first == 0)
+    assert np.array_equal(first, convex_segments(points.copy(), plane))
+
+
+def test_the_detection_chain_uses_the_convex_method_on_request():
+    from perception.clustering import ClusteringConfig
+    from perception.detection import DetectionConfig, detect_objects
+
+    points, labels, plane = render_boxes(TOUCHING, size=(320, 240))
+    cloud = PointCloud(points, grid_shape=(240, 320))
+    up = plane.normal
+    found = {}
+    for method in ("euclidean", "convex"):
+        config = DetectionConfig(clustering=ClusteringConfig(method=method))
+        found[method] = detect_objects(cloud, config, up=up).objects
+    assert len(found["euclidean"]) == 1
+    assert len(found["convex"]) == 2
+    for obj in found["convex"]:
+        truth = labels[obj.cloud.grid_indices()]
+        assert np.bincount(truth).max() / len(truth) > 0.9
+
+
+# -- degenerate input passes through unsplit ---------------------------------------------
+PLANE = TablePlane([0.0, 0.0, 1.0], 0.8)  # table at z = -0.8, sensor at the origin
+
+
+def test_flat_sheet_line_and_noise_blob_pass_through_unsplit(rng):
+    sheet = np.column_stack([rng.uniform(-0.1, 0.1, 3000), rng.uniform(-0.1, 0.1, 3000),
+                             np.full(3000, -0.75) + rng.normal(0, 3e-4, 3000)])
+    line = np.column_stack([np.linspace(-0.1, 0.1, 400), np.zeros(400), np.full(400, -0.7)])
+    blob = rng.uniform(-0.03, 0.03, (3000, 3)) + [0.3, 0.0, -0.7]
+    for points in (sheet, line, blob):
+        labels = convex_segments(points, PLANE)
+        assert np.all(labels == 0), np.unique(labels)
+
+
+def test_few_points_and_repeated_points_never_fail():
+    few = np.array([[0.0, 0.0, -0.7], [0.001, 0.0, -0.7], [0.0, 0.002, -0.7]])
+    config = ConvexSegmentationConfig(min_segment_points=1)
+    assert convex_segments(few, PLANE, config).tolist() == [0, 0, 0]
+    assert convex_segments(few, PLANE).tolist() == [-1, -1, -1]  # below min_segment_points
+    same = np.tile([[0.1, 0.1, -0.7]], (500, 1))
+    assert np.all(convex_segments(same, PLANE) == 0)
+    assert convex_segments(few[:1], PLANE, config).tolist() == [0]
+    assert convex_segments(np.empty((0, 3)), PLANE).shape == (0,)
+
+
+def test_two_degenerate_clusters_side_by_side_keep_their_own_labels(rng):
+    line = np.column_stack([np.linspace(-0.1, 0.1, 400), np.zeros(400), np.full(400, -0.7)])
+    blob = rng.uniform(-0.03, 0.03, (3000, 3)) + [0.3, 0.0, -0.7]
+    labels = convex_segments(np.vstack([line, blob]), PLANE)
+    assert len(set(labels[:400])) == 1 and len(set(labels[400:])) == 1
+    assert labels[0] != labels[400]
+
+
+def test_bad_input_gives_named_errors():
+    with pytest.raises(CloudError):
+        convex_segments(np.array([[0.0, np.nan, 0.0]] * 10), PLANE)
+    with pytest.raises(CloudError):
+        convex_segments(np.zeros((10, 2)), PLANE)
+    with pytest.raises(InvalidConfig):
+        convex_segments(np.zeros((10, 3)), plane=(0, 0, 1, 0))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 400), scale=st.floats(0.001, 0.3))
+def test_random_clouds_never_fail_and_labels_are_consistent(seed, n, scale):
+    points = np.random.default_rng(seed).normal(size=(n, 3)) * scale + [0, 0, -0.7]
+    labels = convex_segments(points, PLANE, ConvexSegmentationConfig(min_segment_points=1))
+    assert labels.shape == (n,)
+    if n:
+        kept = np.unique(labels[labels >= 0])
+        assert kept.tolist() == list(range(len(kept)))  # 0..K-1, no gaps
+
+
+# -- real scenes -------------------------------------------------------------------------
+def _mosd_scene(index: int):
+    import open3d as o3d
+
+    path = shared_path("scenes", "mosd", "learn", f"learn{index}.pcd")
+    cloud = o3d.t.io.read_point_cloud(str(path))
+    points = cloud.point["positions"].numpy().astype(np.float64)
+    labels = cloud.point["label"].numpy().ravel().astype(np.int64)
+    return PointCloud(points, grid_shape=(480, 640)), labels
+
+
+def _recall_precision(scene, truth_labels):
+    from perception.detection import scene_labels
+
+    found = scene_labels(scene, len(truth_labels)) - 2  # -2 nothing, -1 table
+    truth = np.where(truth_labels >= 20, truth_labels // 10, 0)
+    objects = [o for o in np.unique(truth) if o > 0]
+    segments = [s for s in np.unique(found) if s >= 0]
+    iou = np.array([[np.sum((truth == o) & (found == s)) / np.sum((truth == o) | (found == s))
+                     for s in segments] for o in objects]).reshape(len(objects), len(segments))
+    recall = float(np.mean(iou.max(axis=1) >= 0.5)) if segments else 0.0
+    precision = float(np.mean(iou.max(axis=0) >= 0.5)) if segments else 0.0
+    return recall, precision
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [17, 19, 20, 25])
+def test_real_stacked_and_touching_scenes_are_better_than_euclidean(index):
+    from perception.clustering import ClusteringConfig
+    from perception.detection import DetectionConfig, detect_objects
+
+    cloud, truth = _mosd_scene(index)
+    scores = {}
+    for method in ("euclidean", "convex"):
+        config = DetectionConfig(clustering=ClusteringConfig(method=method))
+        scene = detect_objects(cloud, config)
+        scores[method] = _recall_precision(scene, truth)
+    euclid, convex = scores["euclidean"], scores["convex"]
+    assert convex[0] == 1.0 and convex[1] == 1.0, scores
+    assert convex[0] > euclid[0], scores
