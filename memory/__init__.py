@@ -59,21 +59,17 @@ Learner persistence interface
 -----------------------------
 A learner (``concepts``) persists as a *state*: a mapping of field name to numpy
 array, int, float, str, bool, None, list or nested mapping, plus an integer state
-schema that the learner bumps when its layout changes::
+schema that the learner bumps when its layout changes. ``concepts``'
+``IncrementalNaiveBayes.save(memory)`` / ``IncrementalNaiveBayes.load(memory)`` are
+written this way (``tests/memory/test_learner_persistence.py`` restarts the
+process between them and gets every prediction back bit for bit)::
 
-    class IncrementalNaiveBayes:
-        STATE_SCHEMA = 1
+    def save(self, memory: PerceptualMemory, name: str = "naive_bayes") -> None:
+        memory.save_model(name, self.get_state(), schema=STATE_SCHEMA)
 
-        def save(self, memory: PerceptualMemory, name: str = "naive_bayes") -> None:
-            memory.save_model(name, {"classes": list(self.classes_),
-                                     "word_counts": self.word_counts_,
-                                     "n_views": self.n_views_seen_,
-                                     "params": self.get_params()}, schema=self.STATE_SCHEMA)
-
-        @classmethod
-        def load(cls, memory: PerceptualMemory, name: str = "naive_bayes"):
-            state = memory.load_model(name, schema=cls.STATE_SCHEMA)
-            ...
+    @classmethod
+    def load(cls, memory: PerceptualMemory, name: str = "naive_bayes"):
+        return cls.from_state(memory.load_model(name, schema=STATE_SCHEMA))
 
 * ``save_model(name, state, schema=1, sync=True)`` writes the header and one
   record per field in one batch, dropping fields of the previous save;
@@ -88,6 +84,16 @@ schema that the learner bumps when its layout changes::
   one prefix scan;
 * the visual-word dictionary: ``save_dictionary(centers, params)`` /
   ``load_dictionary() -> Dictionary(centers, params, time_ns)``.
+
+Working Memory
+--------------
+``store.working``: ``put_object(track_id, record)`` (a mapping or a dataclass such
+as ``perception.types.OrientedBox``, stored field by field; not synced by default,
+it is the live world model), ``update_object(track_id, fields)`` (e.g. the
+recognised label), ``get_object``, ``objects() -> {track_id: record}``,
+``remove_object``, ``clear_objects``; ``record_grasp(trial)`` (must hold
+``success``; synced; keyed by a strictly increasing time stamp) and
+``grasp_trials(since_ns, until_ns)``; ``snapshot()``.
 
 Examples
 --------
