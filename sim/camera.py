@@ -62,6 +62,7 @@ class CameraConfig(StageConfig):
     far: float = 6.0
     min_range: float = 0.4      # the sensor returns nothing nearer or farther (Kinect ~0.4-4.5 m)
     max_range: float = 4.5
+    shadows: bool = False       # cast shadows in the colour image (about twice the render time)
 
     def validate(self) -> None:
         if not (isinstance(self.width, int) and isinstance(self.height, int)) or self.width < 8 or self.height < 8:
@@ -251,20 +252,38 @@ def project(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
 
 
 def surface_normals(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Per-pixel normals of an organised cloud from central differences (NaN at holes)."""
-    grid = points.reshape(*shape, 3)
-    du = np.full_like(grid, np.nan)
-    dv = np.full_like(grid, np.nan)
-    du[:, 1:-1] = grid[:, 2:] - grid[:, :-2]
-    dv[1:-1] = grid[2:] - grid[:-2]
-    n = np.cross(du, dv)
-    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    """Per-pixel unit normals of an organised cloud from central differences, facing
+    the camera (NaN at holes and on the image border)."""
+    nx, ny, nz = _normal_components(points.reshape(*shape, 3))
+    length = np.sqrt(nx * nx + ny * ny + nz * nz)
     with np.errstate(invalid="ignore", divide="ignore"):
-        n = n / length
-    # Orient towards the camera (the optical-frame origin).
-    flip = np.einsum("...i,...i->...", n, grid) > 0
+        n = np.stack([nx, ny, nz], axis=-1) / length[..., None]
+    grid = points.reshape(*shape, 3)
+    flip = np.einsum("...i,...i->...", n, grid) > 0  # orient towards the optical centre
     n[flip] *= -1
     return n.reshape(-1, 3)
+
+
+def _normal_components(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Components of ``d/du x d/dv`` (central differences), component-wise for speed."""
+    h, w, _ = grid.shape
+    du = np.full((h, w, 3), np.nan)
+    dv = np.full((h, w, 3), np.nan)
+    du[:, 1:-1] = grid[:, 2:] - grid[:, :-2]
+    dv[1:-1] = grid[2:] - grid[:-2]
+    ax, ay, az = du[..., 0], du[..., 1], du[..., 2]
+    bx, by, bz = dv[..., 0], dv[..., 1], dv[..., 2]
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+def incidence_cosine(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``|cos|`` of the angle between each pixel's ray and its surface normal (NaN at holes)."""
+    grid = points.reshape(*shape, 3)
+    nx, ny, nz = _normal_components(grid)
+    x, y, z = grid[..., 0], grid[..., 1], grid[..., 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.abs(nx * x + ny * y + nz * z) / np.sqrt(
+            (nx * nx + ny * ny + nz * nz) * (x * x + y * y + z * z))
 
 
 def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: NoiseConfig,
@@ -283,12 +302,9 @@ def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: No
         return depth
     h, w = depth.shape
     valid = np.isfinite(depth)
-    points = back_project(depth, intrinsics)
-    normals = surface_normals(points, (h, w)).reshape(h, w, 3)
-    rays = points.reshape(h, w, 3)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cos_incidence = np.abs(np.einsum("...i,...i->...", normals, rays)) / np.linalg.norm(rays, axis=-1)
-    angle = np.degrees(np.arccos(np.clip(cos_incidence, 0.0, 1.0)))
+    cos_incidence = incidence_cosine(back_project(depth, intrinsics), (h, w))
+    with np.errstate(invalid="ignore"):
+        angle = np.degrees(np.arccos(np.minimum(cos_incidence, 1.0)))
     span = max(config.grazing_end_deg - config.grazing_start_deg, 1e-9)
     p_drop = np.clip((angle - config.grazing_start_deg) / span, 0.0, 1.0)
     p_drop = np.where(np.isfinite(p_drop), p_drop, 0.0)
@@ -354,7 +370,7 @@ class Camera:
             _, _, rgba, buffer, seg = p.getCameraImage(
                 cfg.width, cfg.height, viewMatrix=view_matrix(self._pose),
                 projectionMatrix=self._projection, renderer=p.ER_TINY_RENDERER,
-                shadow=1, lightDirection=[0.4, -0.3, 1.0], physicsClientId=client)
+                shadow=int(bool(cfg.shadows)), lightDirection=[0.4, -0.3, 1.0], physicsClientId=client)
         except p.error as exc:
             raise CameraError(f"pybullet cannot render: {exc}") from exc
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(cfg.height, cfg.width, 4)
@@ -373,7 +389,7 @@ class Camera:
             rng = rng if rng is not None else np.random.default_rng(0)
             depth = structured_light_noise(depth, self.intrinsics, self.noise, rng)
             if self.noise.color_sigma > 0:
-                jitter = rng.normal(0.0, self.noise.color_sigma, size=rgb.shape)
+                jitter = rng.standard_normal(size=rgb.shape, dtype=np.float32) * np.float32(self.noise.color_sigma)
                 rgb = np.clip(rgb + jitter, 0, 255).astype(np.uint8)
         points = back_project(depth, self.intrinsics)
         colors = rgb.reshape(-1, 3).astype(np.float64) / 255.0

@@ -1,0 +1,154 @@
+"""Speed of the simulation: rendering a frame, views per second, physics steps per second.
+
+* ``frame``: one 640 x 480 RGB-D frame through pybullet's TinyRenderer, split into
+  the raw render (``getCameraImage`` plus the exact depth conversion), the
+  back-projection to an organised cloud, and the structured-light noise model;
+  the back-projection is compared with Open3D's ``create_from_depth_image`` (the
+  peer library doing the same job) in the same process.
+* ``views``: views per second of the dataset renderer (render, noise, detection,
+  crop selection, PCD and mask written), per object, on one core.
+* ``steps``: physics steps per second of a tabletop world with five objects;
+  :func:`bench_steps` takes a ``setup`` callable so the arm can be added to the
+  same world and timed the same way.
+
+Prints the figures and writes ``sim.json`` to ``--out`` (default out/bench).
+
+    .venv/bin/python benchmarks/sim.py --out out/bench
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from evaluation.reporting import run_record, write_json  # noqa: E402
+from sim.camera import back_project, structured_light_noise  # noqa: E402
+from sim.objects import builtin_library  # noqa: E402
+from sim.render import RenderConfig, render_object  # noqa: E402
+from sim.world import TabletopWorld, WorldConfig  # noqa: E402
+
+logger = logging.getLogger("benchmarks.sim")
+
+FIVE = (("mug_1", (0.35, -0.2)), ("bottle_1", (0.5, 0.0)), ("box_1", (0.6, 0.22)),
+        ("bowl_1", (0.35, 0.18)), ("can_2", (0.62, -0.2)))
+
+
+def median_time(fn, repeats: int) -> float:
+    fn()  # warm up
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def five_object_world(config: WorldConfig | None = None) -> TabletopWorld:
+    library = builtin_library()
+    world = TabletopWorld(config)
+    for i, (name, xy) in enumerate(FIVE):
+        world.add_object(library[name], xy=xy, yaw=0.3 * i, seed=i)
+    return world
+
+
+def bench_frame(repeats: int) -> dict:
+    import open3d as o3d
+
+    world = five_object_world()
+    camera = world.camera
+    rgb, depth, _ = camera.render(world.client)
+    K = camera.intrinsics
+    rng = np.random.default_rng(0)
+    o3d_depth = o3d.geometry.Image(np.nan_to_num(depth, nan=0.0).astype(np.float32))
+    o3d_k = o3d.camera.PinholeCameraIntrinsic(depth.shape[1], depth.shape[0], K[0, 0], K[1, 1],
+                                              K[0, 2], K[1, 2])
+
+    def open3d_back_project():
+        o3d.geometry.PointCloud.create_from_depth_image(o3d_depth, o3d_k, depth_scale=1.0,
+                                                        depth_trunc=10.0, project_valid_depth_only=False)
+
+    figures = {
+        "render_s": median_time(lambda: camera.render(world.client), repeats),
+        "back_project_s": median_time(lambda: back_project(depth, K), repeats),
+        "open3d_back_project_s": median_time(open3d_back_project, repeats),
+        "noise_s": median_time(lambda: structured_light_noise(depth, K, camera.noise, rng), repeats),
+        "capture_clean_s": median_time(lambda: world.capture(noise=False), repeats),
+        "capture_noisy_s": median_time(lambda: world.capture(noise=True), repeats),
+    }
+    figures["back_project_speedup_vs_open3d"] = figures["open3d_back_project_s"] / figures["back_project_s"]
+    figures["render_and_back_project_s"] = figures["capture_clean_s"]
+    figures["frames_per_second_clean"] = 1.0 / figures["capture_clean_s"]
+    figures["frames_per_second_noisy"] = 1.0 / figures["capture_noisy_s"]
+    figures["size"] = [world.config.camera.width, world.config.camera.height]
+    world.close()
+    return figures
+
+
+def bench_views(objects: tuple[str, ...], views: int) -> dict:
+    library = builtin_library()
+    config = RenderConfig(views_per_object=views, preview=False)
+    per_object = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        render_object(library["can_3"], Path(tmp) / "warm", config.replace(views_per_object=1))
+        for name in objects:
+            start = time.perf_counter()
+            render_object(library[name], Path(tmp) / name, config)
+            seconds = time.perf_counter() - start
+            per_object[name] = {"seconds": seconds, "views_per_second": views / seconds}
+    rates = [v["views_per_second"] for v in per_object.values()]
+    return {"views_per_object": views, "per_object": per_object,
+            "views_per_second_median": statistics.median(rates)}
+
+
+def bench_steps(setup: Callable[[TabletopWorld], None] | None = None, steps: int = 2400,
+                repeats: int = 3) -> dict:
+    """Steps per second of the five-object world; ``setup(world)`` may add more (the arm)."""
+    world = five_object_world()
+    if setup is not None:
+        setup(world)
+    seconds = median_time(lambda: world.step(steps), repeats)
+    world.close()
+    return {"bodies": 5, "steps": steps, "steps_per_second": steps / seconds,
+            "real_time_factor": steps * world.config.time_step / seconds}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/bench")
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--views", type=int, default=6)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+
+    frame = bench_frame(args.repeats)
+    views = bench_views(("mug_1", "bowl_2", "marker_2"), args.views)
+    steps = bench_steps()
+    print(f"640x480 frame: render {frame['render_s'] * 1e3:.1f} ms, back-project "
+          f"{frame['back_project_s'] * 1e3:.1f} ms (Open3D {frame['open3d_back_project_s'] * 1e3:.1f} ms, "
+          f"x{frame['back_project_speedup_vs_open3d']:.2f}), noise {frame['noise_s'] * 1e3:.1f} ms")
+    print(f"capture clean {frame['capture_clean_s'] * 1e3:.1f} ms ({frame['frames_per_second_clean']:.1f} fps), "
+          f"noisy {frame['capture_noisy_s'] * 1e3:.1f} ms ({frame['frames_per_second_noisy']:.1f} fps)")
+    print(f"dataset renderer: {views['views_per_second_median']:.2f} views/s per core "
+          + ", ".join(f"{k} {v['views_per_second']:.2f}" for k, v in views["per_object"].items()))
+    print(f"physics, five objects: {steps['steps_per_second']:.0f} steps/s "
+          f"({steps['real_time_factor']:.1f}x real time)")
+    path = write_json(Path(args.out) / "sim.json",
+                      {**run_record("bench-sim", {"repeats": args.repeats, "views": args.views}),
+                       "frame": frame, "views": views, "steps": steps})
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
