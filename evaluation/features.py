@@ -9,9 +9,10 @@ keeps a cache file keyed by a hash of the representation's configuration and the
 files' identities (path, size, modification time), so that repeated runs over the
 same data cost only learning.
 
-Cache layout (``cache_dir``): ``spin-<hash>.npz`` holds every view's spin images
-for one (VS, IW, SL) setting; ``features-<hash>.npz`` the histograms for one full
-(VS, DS, IW, SL, dictionary seed) setting.
+Cache layout (``cache_dir``): ``spin-<hash>.npz`` holds the spin images of every
+view ever seen for one (VS, IW, SL) setting, by view identity (so a new view costs
+only itself); ``features-<hash>.npz`` the histograms of one dataset for one full
+(VS, DS, IW, SL, dictionary) setting.
 """
 
 from __future__ import annotations
@@ -230,16 +231,42 @@ def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
 
     One ``(n_keypoints, (IW+1)(2IW+1))`` array per view, computed by
     :func:`perception.compute_spin_images` (keypoints by voxel grid, spin images on
-    the whole object cloud) and read back from ``cache_dir`` on later calls.
+    the whole object cloud). The cache file of a setting maps each view's identity
+    (path, size, modification time) to its spin images, so later calls compute only
+    views that are new or changed.
     """
-    paths = [record.path for record in dataset.records]
-    key = config_hash("spin-images-v1", config.spin_key(), _file_identity(paths))
+    identities = [json.dumps(i) for i in _file_identity(r.path for r in dataset.records)]
+    key = config_hash("spin-images-v2", config.spin_key())
     cache = Path(cache_dir) / f"spin-{key}.npz" if cache_dir is not None else None
+    known: dict[str, np.ndarray] = {}
     if cache is not None and cache.exists():
-        with np.load(cache, allow_pickle=False) as data:
-            flat, offsets = data["images"], data["offsets"]
-        log.info("spin images from cache %s", cache)
-        return [flat[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)]
+        try:
+            with np.load(cache, allow_pickle=False) as data:
+                flat, offsets, names = data["images"], data["offsets"], data["views"]
+            known = {str(n): flat[offsets[i]:offsets[i + 1]] for i, n in enumerate(names)}
+        except (OSError, KeyError, ValueError) as exc:  # a damaged cache is recomputed
+            log.warning("ignoring unreadable spin-image cache %s: %s", cache, exc)
+    missing = [i for i, ident in enumerate(identities) if ident not in known]
+    if missing:
+        log.info("spin images: %d of %d views to compute (VS=%s IW=%s SL=%s)", len(missing),
+                 len(identities), config.voxel_size, config.image_width, config.support_length)
+        computed = _spin_images_of(dataset, [dataset.records[i] for i in missing], config,
+                                   jobs, progress)
+        known.update({identities[i]: im for i, im in zip(missing, computed)})
+        if cache is not None:
+            names = list(known)
+            images = [known[n] for n in names]
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
+            tmp = cache.with_name(cache.name + f".{os.getpid()}.tmp.npz")
+            np.savez(tmp, images=np.concatenate(images, axis=0), offsets=offsets,
+                     views=np.asarray(names, dtype=str))
+            os.replace(tmp, cache)
+    return [known[ident] for ident in identities]
+
+
+def _spin_images_of(dataset: "ViewDataset", records, config: RepresentationConfig, jobs: int,
+                    progress: bool) -> list[np.ndarray]:
     compute = _perception_api("compute_spin_images")
     descriptor = _descriptor_config(config)
     width = descriptor.n_bins
@@ -248,22 +275,15 @@ def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
         try:
             result = compute(dataset.read_view(record), descriptor)
         except EmptyCloud:
-            return np.zeros((0, width))  # an empty crop: an empty histogram, logged below
+            return np.zeros((0, width))  # an empty crop: an empty histogram, logged later
         images = np.asarray(getattr(result, "spin_images", result), dtype=np.float64)
         return images.reshape(len(images), width)
 
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 
-    results = Parallel(n_jobs=jobs, return_as="generator")(delayed(one)(r) for r in dataset.records)
-    images = list(tqdm(results, total=len(paths), desc="spin images", disable=not progress))
-    if cache is not None:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
-        tmp = cache.with_name(cache.name + ".tmp.npz")
-        np.savez(tmp, images=np.concatenate(images, axis=0), offsets=offsets)
-        os.replace(tmp, cache)
-    return images
+    results = Parallel(n_jobs=jobs, return_as="generator")(delayed(one)(r) for r in records)
+    return list(tqdm(results, total=len(records), desc="spin images", disable=not progress))
 
 
 def fit_dictionary(spin_images: Sequence[np.ndarray], config: RepresentationConfig):

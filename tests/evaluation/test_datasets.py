@@ -157,3 +157,31 @@ def test_features_file_round_trip(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     with pytest.raises(DatasetError, match="cannot read"):
         ViewFeatures.load(tmp_path / "bad.npz")
+
+
+@pytest.mark.slow
+def test_spin_image_cache_computes_only_new_views(tmp_path, monkeypatch):
+    import evaluation.features as features
+    from evaluation.features import compute_spin_images
+
+    root = write_washington(tmp_path / "rgbd")
+    config = RepresentationConfig(voxel_size=0.02)
+    before = load_dataset(root)
+    first = compute_spin_images(before, config, tmp_path / "cache")
+    # one more view of each category: only those two are computed
+    from perception import write_cloud
+
+    write_cloud(root / "box" / "box_1" / "box_1_1_9.pcd", shape_view("box", 0.08, 99))
+    write_cloud(root / "can" / "can_1" / "can_1_1_9.pcd", shape_view("cylinder", 0.08, 98))
+    computed = []
+    original = features._spin_images_of
+    monkeypatch.setattr(features, "_spin_images_of",
+                        lambda ds, records, *a: computed.extend(records) or original(ds, records, *a))
+    grown = load_dataset(root)
+    second = compute_spin_images(grown, config, tmp_path / "cache")
+    assert sorted(r.view for r in computed) == ["1_9", "1_9"]
+    old = {r.path: im for r, im in zip(before.records, first)}
+    for record, images in zip(grown.records, second):
+        if record.view != "1_9":
+            np.testing.assert_array_equal(images, old[record.path])
+    assert len(second) == len(first) + 2
