@@ -9,6 +9,7 @@ is documented in :mod:`memory`.
 from __future__ import annotations
 
 import contextlib
+import copy
 import dataclasses
 import datetime as _dt
 import math
@@ -379,7 +380,10 @@ class PerceptualMemory(PerceptualReads):
         vid = K.name_bytes("view_id", view_id)
         h = _check_histogram(histogram)
         meta = _check_mapping("metadata", metadata, finite=False)
-        update = _check_mapping("model_update", model_update, finite=True)
+        # Own copies: the category record is cached, and a caller may later change
+        # its arrays in place (``word_counts += h``).
+        update = {k: copy.deepcopy(v) for k, v in
+                  _check_mapping("model_update", model_update, finite=True).items()}
         if track_id is not None:
             track_id = K.check_uint("track_id", track_id)
         if not isinstance(correction, (bool, np.bool_)):

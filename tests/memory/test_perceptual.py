@@ -110,6 +110,18 @@ def test_bad_teach_input_is_named_and_writes_nothing(store, kwargs, match):
     assert store._reader().keys(K.PM) == []
 
 
+def test_changing_an_update_array_afterwards_changes_nothing_stored(store):
+    pm = store.perceptual
+    counts, prior = np.ones(3), np.ones(2)
+    pm.teach_view("mug", np.ones(3), "v0", model_update={"counts": counts, "prior": prior})
+    counts += 5  # the learner keeps updating its own arrays in place
+    prior += 7
+    pm.teach_view("mug", np.ones(3), "v1", model_update={"counts": counts.copy()})
+    model = pm.category("mug").model
+    np.testing.assert_array_equal(model["counts"], np.full(3, 6.0))
+    np.testing.assert_array_equal(model["prior"], np.ones(2))
+
+
 def test_a_view_is_taught_once(store):
     pm = store.perceptual
     pm.teach_view("mug", np.ones(3), "v")
