@@ -6,7 +6,9 @@ Each kernel has a plain NumPy counterpart that the tests compare it to:
   the voxel grid of :mod:`perception.preprocess` (reference: the NumPy code paths
   in ``perception.preprocess._*_numpy``);
 - :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
-  (reference: :func:`perception.spin_images.spin_images_reference`).
+  (reference: :func:`perception.spin_images.spin_images_reference`);
+- :func:`nearest_words` - the nearest visual word of each spin image (reference:
+  ``perception.dictionary._nearest_words_numpy``).
 
 The kernels trust their inputs (finite, contiguous float64); the public functions
 that call them validate first.
@@ -118,6 +120,10 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
     """
     m = keypoints.shape[0]
     n = surface.shape[0]
+    # Only surface points with |x - p_x| < radius can be neighbours: visit them through
+    # the points sorted by x. The votes of one image are summed in that order.
+    by_x = np.argsort(surface[:, 0])
+    xs = surface[by_x, 0]
     rows = image_width + 1
     cols = 2 * image_width + 1
     out = np.zeros((m, rows * cols))
@@ -130,7 +136,10 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
         nx, ny, nz = keypoint_normals[k, 0], keypoint_normals[k, 1], keypoint_normals[k, 2]
         image = np.zeros((rows, cols))
         neighbours = 0
-        for i in range(n):
+        lo = np.searchsorted(xs, px - search_radius)
+        hi = np.searchsorted(xs, px + search_radius)
+        for r_ in range(lo, hi):
+            i = by_x[r_]
             dx = surface[i, 0] - px
             dy = surface[i, 1] - py
             dz = surface[i, 2] - pz
@@ -176,3 +185,24 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
             for c in range(cols):
                 out[k, r * cols + c] = image[r, c]
     return out, counts
+
+
+@njit(cache=True, nogil=True)
+def nearest_words(features, words):
+    """Index of the nearest word (squared Euclidean distance, first on ties)."""
+    m, d = features.shape
+    k = words.shape[0]
+    out = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        best = np.inf
+        arg = 0
+        for w in range(k):
+            acc = 0.0
+            for j in range(d):
+                diff = features[i, j] - words[w, j]
+                acc += diff * diff
+            if acc < best:
+                best = acc
+                arg = w
+        out[i] = arg
+    return out

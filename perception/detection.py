@@ -167,7 +167,8 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     candidates = []
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters:
-        order = np.argsort(point_label, kind="stable")
+        labelled = np.flatnonzero(point_label >= 0)
+        order = labelled[np.argsort(point_label[labelled], kind="stable")]
         bounds = np.searchsorted(point_label[order], np.arange(n_clusters + 1))
         down_order = np.argsort(labels, kind="stable")
         down_bounds = np.searchsorted(labels[down_order], np.arange(n_clusters + 1))

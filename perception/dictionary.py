@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from graspling.errors import DictionaryError, InvalidInput, NotFitted
+from perception import _kernels
 
 log = logging.getLogger(__name__)
 
@@ -30,6 +31,12 @@ def _check_features(features, n_features: int | None = None, name: str = "spin i
         raise DictionaryError(f"{name} have {array.shape[1]} bins, the dictionary's words "
                               f"{n_features}")
     return array
+
+
+def _nearest_words_numpy(features: np.ndarray, words: np.ndarray) -> np.ndarray:
+    """Plain NumPy nearest word (the reference of ``_kernels.nearest_words``)."""
+    dist = ((features[:, None, :] - words[None, :, :]) ** 2).sum(axis=2)
+    return np.argmin(dist, axis=1).astype(np.int64)
 
 
 class VisualWordDictionary:
@@ -128,10 +135,7 @@ class VisualWordDictionary:
         features = _check_features(spin_images, self.n_features_in_)
         if len(features) == 0:
             return np.zeros(0, dtype=np.int64)
-        sq = (np.einsum("ij,ij->i", features, features)[:, None]
-              - 2.0 * features @ self.words_.T
-              + np.einsum("ij,ij->i", self.words_, self.words_)[None, :])
-        return np.argmin(sq, axis=1).astype(np.int64)
+        return _kernels.nearest_words(features, np.ascontiguousarray(self.words_))
 
     def transform(self, spin_images) -> np.ndarray:
         """The view's histogram ``h = [h_1 .. h_N]``: how many of its spin images have

@@ -107,11 +107,10 @@ def _voxelize(points: np.ndarray, colors: np.ndarray | None, voxel_size: float):
         return (np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros(0, np.int64),
                 np.zeros((0, 3)), None if colors is None else np.zeros((0, 3)))
     points = np.ascontiguousarray(points, dtype=np.float64)
-    extent = np.ptp(points, axis=0) / voxel_size + 1
-    if float(np.prod(extent)) >= 2.0 ** 62:
+    keys, dims = _kernels.voxel_keys(points, float(voxel_size))
+    if float(np.prod(dims.astype(np.float64))) >= 2.0 ** 62:  # the linear keys overflowed
         raise CloudError(f"cloud extent {np.ptp(points, axis=0)} m is too large for a "
                          f"{voxel_size} m voxel grid")
-    keys, _ = _kernels.voxel_keys(points, float(voxel_size))
     order = np.argsort(keys, kind="stable")
     col = np.zeros((0, 3)) if colors is None else np.ascontiguousarray(colors, dtype=np.float64)
     starts, voxel_of, centroid, mean_color = _kernels.voxel_reduce(points, col, keys, order)

@@ -106,10 +106,13 @@ class PointCloud:
     def select(self, mask_or_index: np.ndarray) -> "PointCloud":
         """A new, unorganised cloud with the chosen points (boolean mask or indices)."""
         sel = np.asarray(mask_or_index)
-        take = (lambda a: None if a is None else a[sel])
+        if sel.dtype == bool:
+            sel = np.flatnonzero(sel)
+        # np.take along axis 0 is an order of magnitude faster than a[sel] on (N, 3)
+        take = (lambda a: None if a is None else np.take(a, sel, axis=0))
         return PointCloud(
-            self.points[sel], take(self.colors), take(self.normals), take(self.labels),
-            grid_shape=None, indices=self.grid_indices()[sel],
+            take(self.points), take(self.colors), take(self.normals), take(self.labels),
+            grid_shape=None, indices=np.take(self.grid_indices(), sel),
             source_shape=self.source_shape)
 
     def with_normals(self, normals: np.ndarray) -> "PointCloud":

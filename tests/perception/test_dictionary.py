@@ -72,3 +72,12 @@ def test_object_views_from_a_scene_have_word_and_colour_histograms():
     assert sum(len(v.spin_images) for v in views) == len(pool)
     # differently coloured objects have different dominant hue bins
     assert len({int(np.argmax(v.color_histogram)) for v in views}) == 3
+
+
+def test_nearest_word_kernel_matches_numpy(pool):
+    from perception._kernels import nearest_words
+    from perception.dictionary import _nearest_words_numpy
+
+    rng = np.random.default_rng(9)
+    words = rng.random((17, 45))
+    np.testing.assert_array_equal(nearest_words(pool, words), _nearest_words_numpy(pool, words))
