@@ -360,3 +360,149 @@ def mds_snapshots(data: MultimodalObjectSet, cfg: MLDAEvalConfig, seed: int) -> 
         frames.append({"n_learned": n, "xy": embedding,
                        "accuracy": categorization_accuracy(data.labels, theta.argmax(axis=1))})
     return {"frames": frames}
+
+
+# ---------------------------------------------------------------------------
+# Senses acquired in simulation: haptic (Eq. 1 fit), auditory (MFCC), codebooks
+# ---------------------------------------------------------------------------
+def arctan_model(t, a, b, c, d):
+    """p(t) = a atan(b (t + c)) + d (Eq. 1 of the online MLDA paper)."""
+    return a * np.arctan(b * (t + c)) + d
+
+
+def fit_arctan(times, values) -> np.ndarray:
+    """Fit Eq. 1 to one sensor's time series; returns (a, b, c, d).
+
+    Starting values from the series itself: a from half its rise over pi/2, c
+    from the time it crosses half its range (the contact), b from the slope
+    there; bounds keep a and b non-negative (a pressure that rises) and c within
+    the recorded time, so the fit cannot wander to a flat line far away.
+
+    Raises
+    ------
+    InvalidInput
+        Fewer than 4 samples, mismatched lengths or non-finite values.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 2, 200)
+    >>> a, b, c, d = fit_arctan(t, 0.3 * np.arctan(8 * (t - 1.2)) + 0.5)
+    >>> round(float(a), 2), round(float(b), 1), round(float(c), 2)
+    (0.3, 8.0, -1.2)
+    """
+    from scipy.optimize import curve_fit
+
+    t = np.asarray(times, dtype=np.float64)
+    p = np.asarray(values, dtype=np.float64)
+    if t.ndim != 1 or t.shape != p.shape or t.size < 4:
+        raise InvalidInput(f"fit_arctan needs two equal 1-D series of >= 4 samples, got {t.shape}, {p.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
+        raise InvalidInput("fit_arctan: the series contain NaN or infinite values")
+    span = float(t[-1] - t[0]) or 1.0
+    lo, hi = float(p.min()), float(p.max())
+    rise = max(hi - lo, 1e-9)
+    half = np.flatnonzero(p >= lo + 0.5 * rise)
+    t_half = float(t[half[0]]) if half.size else float(t[t.size // 2])
+    slope = float(np.max(np.abs(np.gradient(p, t)))) if np.ptp(t) > 0 else 1.0
+    a0 = rise / np.pi
+    b0 = max(slope / max(a0, 1e-9), 1.0 / span)
+    p0 = [a0, b0, -t_half, lo + 0.5 * rise]
+    bounds = ([0.0, 1e-3 / span, -float(t[-1]) - span, lo - rise],
+              [10.0 * rise + 1e-6, 1e4 / span, -float(t[0]) + span, hi + rise])
+    p0 = np.clip(p0, np.array(bounds[0]) + 1e-12, np.array(bounds[1]) - 1e-12)
+    try:
+        params, _ = curve_fit(arctan_model, t, p, p0=p0, bounds=bounds, maxfev=5000)
+    except (RuntimeError, ValueError):
+        params = p0  # no convergence: keep the data-driven start (still a fair summary)
+    return np.asarray(params, dtype=np.float64)
+
+
+def histogram_codebook(features: np.ndarray, n_words: int, seed: int = 0):
+    """k-means codebook of feature vectors (scikit-learn), standardised per dimension.
+
+    Returns a function mapping an (n, dim) array to a histogram of n_words bins.
+    """
+    from sklearn.cluster import KMeans
+
+    x = np.asarray(features, dtype=np.float64)
+    if x.ndim != 2 or x.shape[0] < n_words:
+        raise InvalidInput(f"a codebook of {n_words} words needs at least {n_words} feature vectors, "
+                           f"got {x.shape[0] if x.ndim == 2 else x.shape}")
+    mean, std = x.mean(axis=0), x.std(axis=0)
+    std[std == 0] = 1.0
+    km = KMeans(n_clusters=n_words, n_init=4, random_state=seed).fit((x - mean) / std)
+
+    def quantise(vectors: np.ndarray) -> np.ndarray:
+        v = (np.asarray(vectors, dtype=np.float64) - mean) / std
+        if v.shape[0] == 0:
+            return np.zeros(n_words)
+        return np.bincount(km.predict(v), minlength=n_words).astype(np.float64)
+
+    return quantise
+
+
+#: contents that rattle: (mode frequencies Hz, decay s, impacts per strong jerk)
+CONTENTS_SOUND = {
+    "rice": ((5200.0, 7100.0, 9300.0), 0.004, 12),
+    "beans": ((2300.0, 3400.0, 4700.0), 0.010, 6),
+    "beads": ((4100.0, 6300.0), 0.008, 8),
+    "pills": ((3600.0, 5900.0), 0.006, 7),
+    "liquid": ((180.0, 420.0, 650.0), 0.060, 2),
+}
+
+
+def synthesize_shake_sound(times, accelerations, rattle: str | None, softness: float,
+                           sample_rate: int = 16000, seed: int = 0) -> np.ndarray:
+    """Sound of a shake from the object's recorded motion.
+
+    The contents are not simulated as bodies: each time the held object's
+    acceleration along the shake changes sign with a strong jerk, the contents
+    hit the wall, and every hit rings damped modes at the contents' frequencies
+    (:data:`CONTENTS_SOUND`), damped further by a soft container. Motor noise
+    (broadband, scaled by the motion's speed) is always there; an object with
+    nothing inside makes only that.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.asarray(times, dtype=np.float64)
+    acc = np.asarray(accelerations, dtype=np.float64)
+    n = int(np.ceil((t[-1] - t[0]) * sample_rate)) + 1 if t.size > 1 else sample_rate // 10
+    sound = 0.002 * rng.standard_normal(n)
+    speed = np.interp(np.arange(n) / sample_rate + t[0], t, np.abs(np.cumsum(acc) * np.gradient(t))) \
+        if t.size > 1 else np.zeros(n)
+    sound *= 1.0 + 4.0 * speed / (speed.max() + 1e-9)
+    if rattle is None or rattle not in CONTENTS_SOUND or t.size < 3:
+        return sound.astype(np.float32)
+    freqs, decay, per_jerk = CONTENTS_SOUND[rattle]
+    decay *= 1.0 - 0.7 * softness
+    jerk = np.abs(np.diff(acc))
+    strong = np.flatnonzero((np.sign(acc[1:]) != np.sign(acc[:-1])) & (jerk > 0.25 * (jerk.max() + 1e-9)))
+    ring = np.arange(int(6 * decay * sample_rate) + 1) / sample_rate
+    for i in strong:
+        strength = jerk[i] / (jerk.max() + 1e-9)
+        for _ in range(rng.poisson(per_jerk)):
+            start = int((t[i] - t[0] + rng.exponential(0.01)) * sample_rate)
+            if start >= n:
+                continue
+            tone = sum(np.sin(2 * np.pi * f * (1 + 0.03 * rng.standard_normal()) * ring) for f in freqs)
+            hit = 0.3 * strength * rng.uniform(0.5, 1.0) * np.exp(-ring / decay) * tone
+            stop = min(n, start + hit.size)
+            sound[start:stop] += hit[: stop - start]
+    return sound.astype(np.float32)
+
+
+def mfcc_frames(sound: np.ndarray, sample_rate: int = 16000, n_mfcc: int = 13,
+                energy_ratio: float = 0.1) -> np.ndarray:
+    """13 MFCCs of every frame louder than ``energy_ratio`` x the loudest (librosa).
+
+    Quiet frames are dropped as motor noise (Sect. 3.1); a shake where nothing
+    is louder keeps its loudest frames so the object still has a sound histogram.
+    """
+    import librosa
+
+    y = np.asarray(sound, dtype=np.float32)
+    if y.ndim != 1 or y.size < 512:
+        raise InvalidInput(f"sound must be a 1-D signal of >= 512 samples, got shape {y.shape}")
+    mfcc = librosa.feature.mfcc(y=y, sr=sample_rate, n_mfcc=n_mfcc, n_fft=512, hop_length=256)
+    energy = librosa.feature.rms(y=y, frame_length=512, hop_length=256)[0][: mfcc.shape[1]]
+    keep = energy >= energy_ratio * energy.max()
+    return mfcc[:, keep].T
