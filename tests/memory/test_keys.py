@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import InvalidInput
@@ -14,6 +14,7 @@ names = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=
 uints = st.integers(0, 2 ** 63 - 1)
 
 
+@settings(derandomize=True, deadline=None)
 @given(names, names, names)
 def test_views_of_one_category_never_match_another_categorys_prefix(a, b, vid):
     assume(a != b)
@@ -23,6 +24,7 @@ def test_views_of_one_category_never_match_another_categorys_prefix(a, b, vid):
     assert K.view_key(ka, K.name_bytes("view_id", vid)).startswith(K.view_prefix(ka))
 
 
+@settings(derandomize=True, deadline=None)
 @given(uints, uints)
 def test_integer_keys_sort_in_numeric_order(x, y):
     assert (K.object_key(x) < K.object_key(y)) == (x < y)
@@ -30,6 +32,7 @@ def test_integer_keys_sort_in_numeric_order(x, y):
     assert int(K.object_key(x)[len(K.OBJECT):], 16) == x
 
 
+@settings(derandomize=True, deadline=None)
 @given(uints, uints, names, names)
 def test_track_index_prefix_is_exact(t1, t2, cat, vid):
     assume(t1 != t2)

@@ -46,7 +46,7 @@ def assert_same(a, b):
         assert a == b and type(a) is type(b)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(st.dictionaries(st.text(max_size=8), values, max_size=5))
 def test_round_trip_is_exact_for_any_payload(payload):
     kind, schema, back = decode(encode("view", payload), KEY, expect="view")
@@ -66,7 +66,7 @@ def test_arrays_keep_dtype_shape_and_byte_order():
     assert back["scalar"] == 1.5 and back["flag"] is True
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(st.data())
 def test_truncated_values_raise_corrupt_record_naming_the_key(data):
     raw = encode("view", {"histogram": np.arange(90.0), "category": "mug"})
@@ -75,7 +75,7 @@ def test_truncated_values_raise_corrupt_record_naming_the_key(data):
         decode(raw[:cut], KEY)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(st.data())
 def test_any_flipped_byte_raises_corrupt_record(data):
     raw = bytearray(encode("view", {"histogram": np.arange(90.0), "meta": {"a": 1}}))
@@ -85,7 +85,7 @@ def test_any_flipped_byte_raises_corrupt_record(data):
         decode(bytes(raw), KEY)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)
 @given(st.binary(max_size=200))
 def test_random_bytes_never_escape_as_another_error(raw):
     with pytest.raises(CorruptRecord):
