@@ -6,8 +6,9 @@ Two implementations give the same partition: connected components of the
 ``tolerance``-graph built from a KD-tree (SciPy's ``cKDTree.query_pairs`` +
 ``csgraph.connected_components``) and Open3D's DBSCAN with ``min_points=1`` (every
 point is then a core point, so DBSCAN's clusters are exactly those components).
-benchmarks/perception.py times both on the PCL scenes; the KD-tree graph was the
-faster there (about 3x on the milk scene), so it is the default.
+benchmarks/perception.py times both on the PCL scenes: on the milk scene's ~2000
+points above the table the KD-tree graph took about 2/3 of DBSCAN's time, on the
+mug scene's few hundred they are on a par, so the KD-tree graph is the default.
 """
 
 from __future__ import annotations
