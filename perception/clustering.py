@@ -6,7 +6,7 @@ Two implementations give the same partition: connected components of the
 ``tolerance``-graph built from a KD-tree (SciPy's ``cKDTree.query_pairs`` +
 ``csgraph.connected_components``) and Open3D's DBSCAN with ``min_points=1`` (every
 point is then a core point, so DBSCAN's clusters are exactly those components).
-benchmarks/perception.py times both on the PCL scenes: on the milk scene's ~2000
+benchmarks/perception.py times both on the PCL scenes: on the milk scene's ~1600
 points above the table the KD-tree graph took about 2/3 of DBSCAN's time, on the
 mug scene's few hundred they are on a par, so the KD-tree graph is the default.
 """
