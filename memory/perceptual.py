@@ -382,7 +382,7 @@ class PerceptualMemory(PerceptualReads):
         meta = _check_mapping("metadata", metadata, finite=False)
         # Own copies: the category record is cached, and a caller may later change
         # its arrays in place (``word_counts += h``).
-        update = {k: copy.deepcopy(v) for k, v in
+        update = {k: v.copy() if type(v) is np.ndarray else copy.deepcopy(v) for k, v in
                   _check_mapping("model_update", model_update, finite=True).items()}
         if track_id is not None:
             track_id = K.check_uint("track_id", track_id)
