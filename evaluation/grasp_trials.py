@@ -80,13 +80,16 @@ class GraspTrialsConfig(StageConfig):
     baseline: bool = True
     min_cluster_points: int = 20
     detection_radius: float = 0.15
+    #: when the best grasp is out of the arm's reach (the arm has not moved yet),
+    #: the next grasps of the plan's ranking are tried, up to this many in all
+    max_ranked_grasps: int = 3
     thumbnail_size: tuple[int, int] = (200, 150)
     jobs: int = 1
     grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
 
     def validate(self) -> None:
         owner = type(self).__name__
-        for name in ("n_objects", "orientations", "min_cluster_points", "jobs"):
+        for name in ("n_objects", "orientations", "min_cluster_points", "jobs", "max_ranked_grasps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidConfig(f"{owner}.{name} must be a positive integer, got {value!r}")
@@ -121,6 +124,7 @@ class TrialResult:
     strategy: str | None = None
     width: float | None = None
     candidates: int = 0
+    grasp_rank: int = 0
     points: int = 0
     plan_reason: str | None = None
     planning_ms: float = 0.0
@@ -131,7 +135,7 @@ class TrialResult:
     image: np.ndarray | None = field(default=None, repr=False)
 
     CSV_FIELDS = ("object", "category", "orientation", "yaw_deg", "planner", "success", "stage",
-                  "failure", "chosen_strategy", "strategy", "width", "candidates", "points",
+                  "failure", "chosen_strategy", "strategy", "width", "candidates", "grasp_rank", "points",
                   "planning_ms", "simulated_s", "wall_s", "plan_reason", "message")
 
     def row(self) -> dict[str, Any]:
@@ -174,38 +178,54 @@ def select_objects(library, n: int = 21) -> list:
 
 
 # -- perception in the world frame ----------------------------------------------
-def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
-    """The object's points and the table plane in the world frame, from one frame.
+@dataclass(frozen=True, eq=False)
+class SeenObject:
+    """One detected object: its candidate in the camera frame (what the descriptors
+    see, the sensor at the origin) and its points and centroid in the world frame."""
+
+    candidate: Any
+    points: np.ndarray
+    centroid: np.ndarray
+
+
+def detect_in_world(frame, robot_body: int, min_cluster_points: int = 20):
+    """Detected objects and the table plane in the world frame, from one RGB-D frame.
 
     Runs the detection chain in the camera frame with the robot's own pixels
-    removed (``C_robot``), then keeps the detected object whose centroid is
-    nearest ``near_xy`` (within ``detection_radius``). Returns ``(points, plane)``
-    or ``(None, reason)``.
+    removed (``C_robot``). Returns ``(objects, plane)``; raises the perception
+    errors (``NoTableFound``, ``EmptyCloud``) when there is no table to be seen.
     """
     from perception import ClusteringConfig, DetectionConfig, TablePlane, detect_objects
 
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
     R, t = T[:3, :3], T[:3, 3]
-    detection = DetectionConfig(clustering=ClusteringConfig(min_size=config.min_cluster_points))
+    detection = DetectionConfig(clustering=ClusteringConfig(min_size=min_cluster_points))
     robot_mask = np.asarray(frame.segmentation).reshape(-1) == robot_body
+    scene = detect_objects(frame.cloud, detection, up=R.T @ np.array([0.0, 0.0, 1.0]),
+                           robot=robot_mask)
+    normal = R @ scene.plane.normal
+    plane = TablePlane(normal, scene.plane.offset - float(normal @ t))
+    objects = [SeenObject(c, c.points @ R.T + t, R @ c.centroid + t) for c in scene.objects]
+    return objects, plane
+
+
+def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
+    """The points (world frame) of the detected object nearest ``near_xy`` (within
+    ``detection_radius``) and the table plane: ``(points, plane)``, or
+    ``(None, reason)`` when there is none."""
     try:
-        scene = detect_objects(frame.cloud, detection, up=R.T @ np.array([0.0, 0.0, 1.0]),
-                               robot=robot_mask)
+        objects, plane = detect_in_world(frame, robot_body, config.min_cluster_points)
     except GrasplingError as exc:
         return None, f"detection failed: {type(exc).__name__}: {exc}"
     best, best_distance = None, config.detection_radius
-    for candidate in scene.objects:
-        centre = R @ candidate.centroid + t
-        distance = float(np.linalg.norm(centre[:2] - np.asarray(near_xy, float)))
+    for seen in objects:
+        distance = float(np.linalg.norm(seen.centroid[:2] - np.asarray(near_xy, float)))
         if distance < best_distance:
-            best, best_distance = candidate, distance
+            best, best_distance = seen, distance
     if best is None:
-        found = [c.reject_reason or "kept" for c in scene.candidates]
-        return None, f"no object detected within {config.detection_radius} m of {tuple(near_xy)} ({found})"
-    normal = R @ scene.plane.normal
-    plane = TablePlane(normal, scene.plane.offset - float(normal @ t))
-    points = best.points @ R.T + t
-    return points, plane
+        return None, (f"no object detected within {config.detection_radius} m of "
+                      f"{tuple(near_xy)} ({len(objects)} elsewhere)")
+    return best.points, plane
 
 
 # -- the moment of lifting --------------------------------------------------------
@@ -298,20 +318,29 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
                   candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,
                   planning_ms=planning_ms,
                   object_frame=None if plan.object_frame is None else plan.object_frame.to_dict())
-    grasp = plan.best
-    if grasp is None:
+    if not plan.grasps:
         return TrialResult(**common, success=False, stage="planning", failure=NO_GRASP,
                            message=plan.reason or "", image=watcher.render(),
                            wall_s=time.perf_counter() - wall)
-    place = np.array([config.place_xy[0], config.place_xy[1], grasp.position[2]])
+    from sim.robot import FailureReason, GraspStage
+
     start = np.asarray(world.object_pose(placed)[:3, 3])
-    outcome = robot.execute_grasp(grasp, place_position=place, lift_height=config.lift_height,
-                                     object_id=placed.body_id)
+    target = np.asarray(config.place_xy, dtype=np.float64)
+    for rank, grasp in enumerate(plan.grasps[:config.max_ranked_grasps]):
+        # the object's centre, not the grasp point, goes to the place: the hand puts
+        # the grasp point down at the place plus the grasp's offset from the centre
+        place = np.append(target + (grasp.position[:2] - start[:2]), grasp.position[2])
+        outcome = robot.execute_grasp(grasp, place_position=place, lift_height=config.lift_height,
+                                      object_id=placed.body_id)
+        # out of reach before the arm moved: the world is unchanged, try the next grasp
+        if not (outcome.failure is FailureReason.UNREACHABLE
+                and outcome.stage is GraspStage.PLANNING):
+            break
     success, failure, stage, message = (outcome.success, outcome.failure and outcome.failure.value,
                                         outcome.stage.value, outcome.message)
     if success:
-        # set down where the hand put it: the object keeps its offset from the grasp point
-        expected = place[:2] + (start[:2] - grasp.position[:2])
+        # set down where the hand put it, without slipping on the way
+        expected = target
         final = np.asarray(world.object_pose(placed)[:3, 3])
         miss = float(np.linalg.norm(final[:2] - expected))
         if miss > config.set_down_tolerance or final[2] < -0.02:
@@ -319,7 +348,7 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
             message = f"released, but came to rest {miss:.3f} m from where it was put down"
     image = watcher.image if watcher.image is not None else watcher.render()
     return TrialResult(**common, success=success, stage=stage, failure=failure, message=message,
-                       strategy=grasp.strategy.value, width=float(grasp.width),
+                       strategy=grasp.strategy.value, width=float(grasp.width), grasp_rank=rank,
                        grasp=grasp.to_dict(), simulated_s=float(sum(outcome.timings.values())),
                        wall_s=time.perf_counter() - wall, image=image)
 

@@ -1,0 +1,56 @@
+"""``graspling serve-meal``: the serve-a-meal demonstration of Sect. 8.4."""
+
+from __future__ import annotations
+
+import logging
+
+log = logging.getLogger(__name__)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "serve-meal", help="teach the meal's categories, then detect, recognise, pick and place",
+        description="Starts with an empty memory in DIR/memory; a simulated user shows the "
+                    "objects of a meal with their labels; then the robot detects and "
+                    "recognises the objects laid on the table, serves the one nearest its "
+                    "base at its category's place, and repeats. Writes DIR/report.json, "
+                    "DIR/step_NN.png (what the robot saw and chose at each step) and "
+                    "DIR/served.png.")
+    p.add_argument("--objects", default="builtin",
+                   help="object library: builtin, pybullet or a folder (needs the meal's categories)")
+    p.add_argument("--meal", default=None,
+                   help="comma-separated categories to serve (default: mug,bowl,cup,bottle)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--config", default=None, help="TOML file with a [serve_meal] section")
+    p.add_argument("--out", required=True, help="output folder (must not hold a memory yet)")
+    p.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from evaluation.reporting import prepare_out, run_record, write_json
+    from evaluation.serve_meal import ServeMealConfig, run_serve_meal
+    from graspling.errors import InvalidInput
+    from memory import MemoryStore
+    from sim.objects import load_library
+
+    config = (ServeMealConfig.from_toml(args.config, "serve_meal") if args.config
+              else ServeMealConfig())
+    if args.meal:
+        config = config.replace(meal=tuple(c.strip() for c in args.meal.split(",") if c.strip()))
+    out = prepare_out(args.out)
+    if (out / "memory").exists():
+        raise InvalidInput(f"{out / 'memory'} already exists: the demonstration starts with an "
+                           f"empty memory, choose a new --out")
+    library = load_library(args.objects)
+    with MemoryStore(out / "memory") as store:
+        report = run_serve_meal(library, store, config, seed=args.seed, out=out)
+        report["memory"] = {"views": store.perceptual.counters().get("views"),
+                            "grasp_records": len(store.working.grasp_trials())}
+    record = run_record("serve-meal", config.to_dict(), seed=args.seed,
+                        objects_source=str(args.objects))
+    record.update(report)
+    write_json(out / "report.json", record)
+    print(f"served {report['served']}/{report['objects']} objects in {report['picks']} picks "
+          f"({report['successful_picks']} successful); recognition accuracy "
+          f"{report['recognition_accuracy']:.0%}; {report['wall_time_s']:.0f} s; wrote {out}")
+    return 0
