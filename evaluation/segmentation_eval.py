@@ -5,7 +5,12 @@ supporting table, and one decade per object (20-29 the first, 30-39 the second..
 the parts of one object share its decade). For each scene the table's IoU with the
 table labels is measured, and per ground-truth object the IoU of the best-matching
 detected object; an object counts as found at IoU >= 0.5 (recall), a detection as
-correct when it matches some object at IoU >= 0.5 (precision).
+correct when it matches some object at IoU >= 0.5 (precision). Beside them, the
+segmentation errors: an object is over-segmented when two or more detections each
+hold at least ``PART_SHARE`` of its points, a detection under-segmented when it
+holds at least ``PART_SHARE`` of the points of each of two or more objects. Scenes
+named like the mOSD files (``learn17.pcd``, ``test43.pcd``) are also reported per
+scene group (boxes, stacked, occluded, cylindrical, ...).
 """
 
 from __future__ import annotations
@@ -27,6 +32,40 @@ from perception.types import PointCloud, TableScene
 log = logging.getLogger(__name__)
 
 IOU_THRESHOLD = 0.5
+PART_SHARE = 0.1  # share of an object's points that counts as "a part of it"
+
+# Scene groups of the mOSD sets, by file number (from the dataset's README).
+MOSD_GROUPS = {
+    "learn": (("boxes", 0, 16), ("stacked", 17, 24), ("occluded", 25, 32),
+              ("cylindrical", 33, 44)),
+    "test": (("boxes", 0, 15), ("stacked", 16, 23), ("occluded", 24, 30),
+             ("cylindrical", 31, 42), ("mixed", 43, 54), ("complex", 55, 65)),
+}
+
+
+def scene_group(name: str) -> str | None:
+    """The mOSD group of a scene file (``"learn17.pcd"`` -> ``"stacked"``), or None."""
+    match = re.fullmatch(r"(learn|test)(\d+)(\.\w+)?", Path(name).name)
+    if not match:
+        return None
+    number = int(match.group(2))
+    for group, low, high in MOSD_GROUPS[match.group(1)]:
+        if low <= number <= high:
+            return group
+    return None
+
+
+def segmentation_errors(gt: np.ndarray, pred: np.ndarray, n_gt: int, n_pred: int
+                        ) -> tuple[int, int]:
+    """``(over, under)``: objects split over several detections, detections spread
+    over several objects (each part holding >= ``PART_SHARE`` of an object)."""
+    joint = np.bincount(gt * (n_pred + 1) + pred, minlength=(n_gt + 1) * (n_pred + 1))
+    joint = joint.reshape(n_gt + 1, n_pred + 1)
+    inter = joint[1:, 1:]
+    gt_size = joint[1:, :].sum(axis=1)[:, None]
+    holds = inter >= PART_SHARE * np.maximum(gt_size, 1)
+    holds &= inter > 0
+    return int(np.count_nonzero(holds.sum(axis=1) >= 2)), int(np.count_nonzero(holds.sum(axis=0) >= 2))
 
 
 # -- what a segmentation run writes -------------------------------------------
@@ -62,8 +101,9 @@ def _label_colors(n: int) -> np.ndarray:
     colors = np.zeros((n, 3))
     if n > 1:
         colors[1] = (0.6, 0.6, 0.6)
-    for i in range(2, n):
-        colors[i] = cmap((i - 2) % 20)[:3]
+    for i in range(2, n):  # the strong tab20 colours first, then their light twins
+        k = i - 2
+        colors[i] = cmap((2 * k) % 20 + (k // 10) % 2)[:3]
     return colors
 
 
@@ -91,8 +131,10 @@ def plot_segmentation(cloud: PointCloud, scene: TableScene, path: str | Path,
         else:
             axes[0].imshow(cloud.points[:, 2].reshape(h, w), cmap="viridis")
             axes[0].set_title("depth (m)")
-        axes[1].imshow(palette[labels].reshape(h, w, 3), interpolation="nearest")
-        axes[1].set_title("segmentation: grey table, colours objects, dark red rejected")
+            rgb = np.repeat(_normalised_depth(cloud.points[:, 2])[:, None], 3, axis=1)
+        axes[1].imshow(_overlay(rgb, labels, palette, (h, w)), interpolation="nearest")
+        axes[1].set_title("segments over the image (white edges), table grey, "
+                          "dark red rejected", fontsize=9)
         for i, cand in enumerate(scene.candidates):
             pix = cand.cloud.grid_indices()
             r, c = np.divmod(pix, w)
@@ -133,6 +175,32 @@ def plot_segmentation(cloud: PointCloud, scene: TableScene, path: str | Path,
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def _normalised_depth(z: np.ndarray) -> np.ndarray:
+    finite = np.isfinite(z)
+    out = np.zeros(len(z))
+    if finite.any():
+        low, high = np.percentile(z[finite], [1, 99])
+        out[finite] = 1.0 - np.clip((z[finite] - low) / max(high - low, 1e-9), 0, 1)
+    return out
+
+
+def _overlay(rgb: np.ndarray, labels: np.ndarray, palette: np.ndarray,
+             shape: tuple[int, int]) -> np.ndarray:
+    """Segment colours blended over the image, the rest dimmed, and a white line where
+    two segments (or a segment and the background) meet, so splits and merges show."""
+    h, w = shape
+    base = rgb.reshape(h, w, 3)
+    lab = labels.reshape(h, w)
+    colour = palette[lab]
+    out = np.where((lab >= 2)[..., None], 0.35 * base + 0.65 * colour,
+                   np.where((lab == 1)[..., None], 0.6 * base + 0.4 * colour, 0.45 * base))
+    edge = np.zeros((h, w), dtype=bool)
+    edge[:, 1:] |= (lab[:, 1:] != lab[:, :-1]) & ((lab[:, 1:] >= 2) | (lab[:, :-1] >= 2))
+    edge[1:, :] |= (lab[1:, :] != lab[:-1, :]) & ((lab[1:, :] >= 2) | (lab[:-1, :] >= 2))
+    out[edge] = 1.0
+    return np.clip(out, 0.0, 1.0)
 
 
 # -- evaluation against mOSD labels --------------------------------------------
@@ -185,12 +253,15 @@ def evaluate_scene(labels: np.ndarray, scene: TableScene | None, n_points: int,
     iou = _iou_matrix(gt, pred, len(gt_ids), n_pred)
     best_gt = iou.max(axis=1) if n_pred else np.zeros(len(gt_ids))
     best_pred = iou.max(axis=0) if len(gt_ids) else np.zeros(n_pred)
+    over, under = segmentation_errors(gt, pred, len(gt_ids), n_pred)
     return {
         "table_iou": float(table_iou),
         "n_gt_objects": int(len(gt_ids)),
         "n_detected": int(n_pred),
         "gt_found": int(np.count_nonzero(best_gt >= IOU_THRESHOLD)),
         "detections_correct": int(np.count_nonzero(best_pred >= IOU_THRESHOLD)),
+        "over_segmented": over,
+        "under_segmented": under,
         "best_iou_per_object": [round(float(v), 4) for v in best_gt],
         "mean_best_iou": float(best_gt.mean()) if len(best_gt) else 0.0,
     }
@@ -224,7 +295,7 @@ def evaluate_file(path: Path, config: DetectionConfig, include_rejected: bool = 
     except GrasplingError as exc:  # a scene with no table still counts, as a miss
         scene, error = None, f"{type(exc).__name__}: {exc}"
     elapsed = time.perf_counter() - start
-    row = {"scene": path.name, **evaluate_scene(cloud.labels, scene, len(cloud), include_rejected),
+    row = {"scene": path.name, "group": scene_group(path.name), **evaluate_scene(cloud.labels, scene, len(cloud), include_rejected),
            "n_rejected": 0 if scene is None else len(scene.rejected),
            "seconds": elapsed, "error": error}
     if image_dir is not None and scene is not None:
@@ -234,8 +305,10 @@ def evaluate_file(path: Path, config: DetectionConfig, include_rejected: bool = 
     return row
 
 
-def aggregate(rows: Sequence[dict]) -> dict:
-    """Micro-averaged precision and recall over all scenes, mean table IoU."""
+def aggregate(rows: Sequence[dict], by_group: bool = True) -> dict:
+    """Micro-averaged precision and recall over all scenes, mean table IoU, the over-
+    and under-segmentation rates (per labelled object and per detection), and the
+    same per scene group when the scenes have one."""
     n_gt = sum(r["n_gt_objects"] for r in rows)
     n_det = sum(r["n_detected"] for r in rows)
     found = sum(r["gt_found"] for r in rows)
@@ -250,7 +323,20 @@ def aggregate(rows: Sequence[dict]) -> dict:
         "mean_best_iou": float(np.mean([v for r in rows for v in r["best_iou_per_object"]]))
         if n_gt else 0.0,
         "scenes_without_table": sum(1 for r in rows if r["error"]),
+        "over_segmentation_rate": (sum(r.get("over_segmented", 0) for r in rows) / n_gt
+                                   if n_gt else 0.0),
+        "under_segmentation_rate": (sum(r.get("under_segmented", 0) for r in rows) / n_det
+                                    if n_det else 0.0),
+        **({"groups": _group_summaries(rows)} if by_group else {}),
     }
+
+
+def _group_summaries(rows: Sequence[dict]) -> dict:
+    groups: dict[str, list[dict]] = {}
+    for row in rows:
+        if row.get("group"):
+            groups.setdefault(row["group"], []).append(row)
+    return {name: aggregate(members, by_group=False) for name, members in groups.items()}
 
 
 def evaluate_directory(scenes_dir: str | Path, config: DetectionConfig | None = None,
@@ -271,8 +357,9 @@ def evaluate_directory(scenes_dir: str | Path, config: DetectionConfig | None = 
     return rows, aggregate(rows)
 
 
-CSV_COLUMNS = ("scene", "table_iou", "n_gt_objects", "n_detected", "gt_found",
-               "detections_correct", "mean_best_iou", "n_rejected", "seconds", "error")
+CSV_COLUMNS = ("scene", "group", "table_iou", "n_gt_objects", "n_detected", "gt_found",
+               "detections_correct", "over_segmented", "under_segmented", "mean_best_iou",
+               "n_rejected", "seconds", "error")
 
 
 def write_rows_csv(rows: Iterable[dict], path: Path) -> Path:

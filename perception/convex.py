@@ -126,6 +126,19 @@ class ConvexSegmentationConfig(StageConfig):
     stack_face_tolerance : float
         Degrees; how close to the table normal a point normal must be for the point to
         count as lying on a table-parallel face.
+    container_merge : bool
+        Join the parts of an open container (bowl, pot, mug) that the view shows
+        apart: the inside of its far wall and the outside of its near wall are
+        neither adjacent nor convex to each other, but their top edges lie on one
+        circle, the rim. Two segments are joined when they come within
+        ``container_gap`` (m) of each other, their tops lie within
+        ``container_rim_band`` of each other, and the points of both in that band
+        below the top fit one circle to ``container_rim_tolerance`` of its radius
+        (RMS distance; each side's own points too). On the learn scenes the
+        containers' sides fit to at most 0.07, neighbouring objects to 0.16 or worse.
+    container_gap, container_rim_band, container_rim_tolerance : float
+        See ``container_merge``. A wider gap or tolerance joins more, including
+        neighbouring objects of equal height.
     min_split_points : int
         Connected clusters of fewer points than this are returned unsplit (a few
         points have no reliable normals). Clusters that are a line or a flat sheet
@@ -159,6 +172,10 @@ class ConvexSegmentationConfig(StageConfig):
     stack_min_height: float = 0.02
     stack_min_face_fraction: float = 0.1
     stack_face_tolerance: float = 20.0
+    container_merge: bool = True
+    container_gap: float = 0.045
+    container_rim_band: float = 0.015
+    container_rim_tolerance: float = 0.1
     min_split_points: int = 50
     min_normal_coherence: float = 0.6
     viewpoint: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -169,7 +186,10 @@ class ConvexSegmentationConfig(StageConfig):
                          normal_radius=self.normal_radius, connect_radius=self.connect_radius,
                          sanity_max_angle=self.sanity_max_angle, sanity_slope=self.sanity_slope,
                          stack_min_height=self.stack_min_height,
-                         stack_face_tolerance=self.stack_face_tolerance)
+                         stack_face_tolerance=self.stack_face_tolerance,
+                         container_gap=self.container_gap,
+                         container_rim_band=self.container_rim_band,
+                         container_rim_tolerance=self.container_rim_tolerance)
         require_non_negative(owner, spatial_weight=self.spatial_weight,
                              normal_weight=self.normal_weight,
                              smoothness_threshold=self.smoothness_threshold,
@@ -541,6 +561,57 @@ def _inside_hull(polygon_points: np.ndarray, queries: np.ndarray, margin: float 
     return np.all(queries @ hull.equations[:, :2].T + hull.equations[:, 2] <= -margin, axis=1)
 
 
+def _rim_fit(uv: np.ndarray) -> tuple[float, float]:
+    """Least-squares circle through 2-D points (Kasa's algebraic fit): ``(radius,
+    RMS distance of the points from the circle)``; ``(0, inf)`` when ill-posed."""
+    if len(uv) < 6:
+        return 0.0, math.inf
+    design = np.column_stack([2.0 * uv, np.ones(len(uv))])
+    target = np.einsum("ij,ij->i", uv, uv)
+    (a, b, c), *_ = np.linalg.lstsq(design, target, rcond=None)
+    radius_sq = c + a * a + b * b
+    if not np.isfinite(radius_sq) or radius_sq <= 0.0:
+        return 0.0, math.inf
+    radius = math.sqrt(radius_sq)
+    residual = np.linalg.norm(uv - [a, b], axis=1) - radius
+    return radius, float(np.sqrt(np.mean(residual ** 2)))
+
+
+def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.ndarray,
+                     uv: np.ndarray, config: ConvexSegmentationConfig) -> list[tuple[int, int]]:
+    """Pairs of segments that are the two sides of one open container (see
+    ``ConvexSegmentationConfig.container_merge``)."""
+    n_seg = int(seg_of_voxel.max()) + 1 if len(seg_of_voxel) else 0
+    members = [np.flatnonzero(seg_of_voxel == s) for s in range(n_seg)]
+    tops = [float(np.percentile(heights[m], 98)) if len(m) else -math.inf for m in members]
+    rims = [m[heights[m] > top - config.container_rim_band] for m, top in zip(members, tops)]
+    low = [centers[m].min(axis=0) if len(m) else None for m in members]
+    high = [centers[m].max(axis=0) if len(m) else None for m in members]
+    pairs = []
+    for a in range(n_seg):
+        for b in range(a + 1, n_seg):
+            if len(rims[a]) < 3 or len(rims[b]) < 3:
+                continue
+            if abs(tops[a] - tops[b]) > config.container_rim_band:
+                continue
+            if (np.any(low[a] > high[b] + config.container_gap)
+                    or np.any(low[b] > high[a] + config.container_gap)):
+                continue
+            gap = cKDTree(centers[members[a]]).query(
+                centers[members[b]], distance_upper_bound=config.container_gap)[0]
+            if not np.isfinite(gap).any():
+                continue
+            rim = uv[np.r_[rims[a], rims[b]]]
+            radius, rms = _rim_fit(rim)
+            tolerance = config.container_rim_tolerance * radius
+            if not (0.02 <= radius <= 0.3 and rms <= tolerance):
+                continue
+            # each side alone must be an arc of a circle too, not a filled top face
+            if max(_rim_fit(uv[rims[a]])[1], _rim_fit(uv[rims[b]])[1]) <= tolerance:
+                pairs.append((a, b))
+    return pairs
+
+
 def _degenerate(centers: np.ndarray, normals: np.ndarray, normal_ok: np.ndarray,
                 edges: np.ndarray, n_points: int, config: ConvexSegmentationConfig
                 ) -> str | None:
@@ -732,6 +803,17 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
             stack_splits += 1
     lap("stacks")
 
+    if config.container_merge and n_vox:
+        heights = plane.distance(centers)
+        uv = centers @ plane.basis()[:, :2]
+        pairs = _container_pairs(seg_of_voxel, centers, heights, uv, config)
+        if pairs:
+            n_seg = int(seg_of_voxel.max()) + 1
+            joined = _components(n_seg, np.asarray(pairs, dtype=np.int64))
+            seg_of_voxel = joined[seg_of_voxel]
+            log.debug("joined %d container side(s)", len(pairs))
+    lap("containers")
+
     sizes = np.bincount(seg_of_voxel, counts)
     kept = np.flatnonzero(sizes >= config.min_segment_points)
     # deterministic numbering: larger segments first, ties by their first voxel
@@ -741,13 +823,15 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     relabel = np.full(len(sizes), -1, dtype=np.int64)
     relabel[kept] = np.arange(len(kept))
     labels = relabel[seg_of_voxel[voxel_of_point]]
+    segment_of_patch = np.empty(n_patch, dtype=np.int64)
+    segment_of_patch[patch_of_voxel] = relabel[seg_of_voxel]
     lap("labels")
     log.debug("convex segmentation: %d points, %d voxels, %d patches, %d joins (%d cut), "
               "%d segments, %d stack splits", len(points), n_vox, n_patch, len(patch_edges),
               int((~keep).sum()), len(kept), stack_splits)
     return ConvexSegmentation(labels, voxel_of_point, centers, normals, patch_of_voxel,
                               patch_centers, patch_normals, patch_edges, keep,
-                              relabel[segment], stack_splits, timings)
+                              segment_of_patch, stack_splits, timings)
 
 
 def convex_segments(cloud_above: PointCloud | np.ndarray, plane: TablePlane,

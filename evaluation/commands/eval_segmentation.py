@@ -25,7 +25,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"{summary['scenes']} scenes: table IoU {summary['table_iou_mean']:.3f}, "
           f"object precision {summary['object_precision']:.3f}, "
           f"recall {summary['object_recall']:.3f} "
-          f"({summary['detected_objects']} detected, {summary['gt_objects']} labelled)")
+          f"({summary['detected_objects']} detected, {summary['gt_objects']} labelled); "
+          f"over-segmented {summary['over_segmentation_rate']:.3f} of objects, "
+          f"under-segmented {summary['under_segmentation_rate']:.3f} of detections")
+    for name, group in summary.get("groups", {}).items():
+        print(f"  {name:12s} {group['scenes']:3d} scenes: precision {group['object_precision']:.3f}, "
+              f"recall {group['object_recall']:.3f}, over {group['over_segmentation_rate']:.3f}, "
+              f"under {group['under_segmentation_rate']:.3f}")
     print(f"wrote {out / 'result.json'}, {out / 'scenes.csv'}, {out / 'evaluation.png'}")
     return 0
 
@@ -35,7 +41,8 @@ def register(subparsers) -> None:
         "eval-segmentation", help="score table and object segmentation on labelled scenes",
         description="For every labelled scene (mOSD layout: label 0 invalid, 1-9 table, one "
                     "decade per object) measure the table IoU and, per object, the IoU of "
-                    "the best-matching detection; precision and recall at IoU >= 0.5.")
+                    "the best-matching detection; precision and recall at IoU >= 0.5, over- and "
+                    "under-segmentation rates; per scene group for mOSD file names.")
     parser.add_argument("scenes_dir", help="folder of labelled .pcd scenes")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--include-rejected", action="store_true",

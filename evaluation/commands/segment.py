@@ -18,7 +18,9 @@ log = logging.getLogger(__name__)
 def add_detection_options(parser: argparse.ArgumentParser) -> None:
     """Options shared by the segmentation commands."""
     parser.add_argument("--method", choices=("euclidean", "convex"), default=None,
-                        help="segmentation of the points above the table (default: euclidean)")
+                        help="segmentation of the points above the table: convex (local "
+                             "convexity, splits touching and stacked objects; the default) "
+                             "or euclidean (the paper's Euclidean clustering)")
     parser.add_argument("--config", metavar="TOML",
                         help="detection configuration (DetectionConfig fields; a [detection] "
                              "section if present)")
@@ -40,9 +42,17 @@ def detection_config_from_args(args: argparse.Namespace):
         except (OSError, tomllib.TOMLDecodeError) as exc:
             raise InvalidInput(f"cannot read configuration {args.config}: {exc}") from exc
         config = DetectionConfig.from_dict(data.get("detection", data))
-    if getattr(args, "method", None):
-        config = config.replace(clustering=config.clustering.replace(method=args.method))
+    method = getattr(args, "method", None)
+    if method is None and not _sets_method(data if getattr(args, "config", None) else {}):
+        method = "convex"  # the command's default; a --config naming a method keeps it
+    if method:
+        config = config.replace(clustering=config.clustering.replace(method=method))
     return config
+
+
+def _sets_method(data: dict) -> bool:
+    section = data.get("detection", data)
+    return isinstance(section.get("clustering"), dict) and "method" in section["clustering"]
 
 
 def run(args: argparse.Namespace) -> int:

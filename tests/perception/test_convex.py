@@ -374,3 +374,34 @@ def test_real_stacked_and_touching_scenes_are_better_than_euclidean(index):
     euclid, convex = scores["euclidean"], scores["convex"]
     assert convex[0] == 1.0 and convex[1] == 1.0, scores
     assert convex[0] > euclid[0], scores
+
+
+# -- open containers seen in two parts ----------------------------------------------------
+def _wall(angles, radius, heights, centre=(0.0, 0.0)):
+    a, h = np.meshgrid(angles, heights)
+    uv = np.column_stack([np.cos(a.ravel()), np.sin(a.ravel())]) * radius + centre
+    return uv, h.ravel()
+
+
+def test_the_two_sides_of_a_container_are_joined_by_their_rim():
+    from perception.convex import _container_pairs
+
+    near_uv, near_h = _wall(np.linspace(-2.9, -0.25, 40), 0.08, np.linspace(0.02, 0.10, 9))
+    far_uv, far_h = _wall(np.linspace(0.25, 2.9, 40), 0.075, np.linspace(0.05, 0.10, 6))
+    uv = np.vstack([near_uv, far_uv])
+    heights = np.r_[near_h, far_h]
+    centers = np.column_stack([uv, heights])
+    seg = np.r_[np.zeros(len(near_h), dtype=np.int64), np.ones(len(far_h), dtype=np.int64)]
+    assert _container_pairs(seg, centers, heights, uv, CFG) == [(0, 1)]
+    # the far side replaced by a filled lid of another object at the same height
+    rng = np.random.default_rng(1)
+    lid_uv = rng.uniform(-0.04, 0.04, (300, 2)) + [0.0, 0.13]
+    uv2 = np.vstack([near_uv, lid_uv])
+    heights2 = np.r_[near_h, np.full(300, 0.1)]
+    centers2 = np.column_stack([uv2, heights2])
+    seg2 = np.r_[np.zeros(len(near_h), dtype=np.int64), np.ones(300, dtype=np.int64)]
+    assert _container_pairs(seg2, centers2, heights2, uv2, CFG) == []
+    # the same two sides too far apart in height are not one rim
+    heights3 = np.r_[near_h, far_h + 0.05]
+    centers3 = np.column_stack([uv, heights3])
+    assert _container_pairs(seg, centers3, heights3, uv, CFG) == []
