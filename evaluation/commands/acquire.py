@@ -1,0 +1,451 @@
+"""``graspling acquire --objects N --out DIR``: look at, grasp and shake objects in simulation.
+
+Sect. 3 of the online MLDA paper, on the simulated arm:
+
+* visual: the camera looks at the object from several viewpoints around it;
+  each view is detected (RANSAC table, clustering) and described by spin
+  images, quantised by a k-means visual-word dictionary fitted on all views
+  (the project's shape words; DSIFT would need texture the renderer lacks);
+* haptic: the hand closes on the object five times at constant velocity until
+  the torque stop (``sim.hand``); every finger gives two series, its proximal
+  joint torque and its pad's normal contact force; each series is fitted by
+  Eq. 1 (SciPy curve fitting), (a, b) is its feature, and a 15-word k-means
+  codebook turns an object's 30 features into a histogram. Softness comes from
+  the object's contact stiffness and damping in pybullet;
+* auditory: the arm lifts the object and shakes it up and down (ruckig
+  motions); the object's motion is recorded at every physics step and the
+  sound synthesised from it (:func:`evaluation.multimodal.synthesize_shake_sound`:
+  the contents are modelled, not simulated as bodies); quiet frames are
+  dropped, 13 MFCCs per frame (librosa), a 50-word codebook;
+* words: the simulated teacher names the category, the colour, hard or soft,
+  makes a sound or not.
+
+Writes ``histograms.npz`` (the four histograms of every object, labels,
+names), ``objects.json`` and ``summary.json``, a plot of tactile series with
+their fits and a spectrogram of a shake, and categorises the acquired set with
+batch MLDA as a check. A modality the robot failed to acquire for an object
+(no grasp found, object dropped) is left empty: MLDA treats it as unobserved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from evaluation.reporting import prepare_out, pyplot, run_record, write_json
+from graspling.config import StageConfig, require_positive
+from graspling.errors import GrasplingError, InvalidInput
+
+log = logging.getLogger(__name__)
+
+SAMPLE_RATE = 16000
+FUNCTION_WORDS = ("this", "is", "a")
+COLOUR_NAMES = {"red": (0.85, 0.1, 0.1), "green": (0.15, 0.6, 0.3), "blue": (0.2, 0.4, 0.85),
+                "yellow": (0.9, 0.8, 0.15), "orange": (0.9, 0.55, 0.2), "white": (0.92, 0.92, 0.92),
+                "black": (0.1, 0.1, 0.1), "brown": (0.5, 0.3, 0.15), "purple": (0.5, 0.2, 0.6),
+                "gray": (0.5, 0.5, 0.5)}
+
+
+@dataclass(frozen=True)
+class AcquireConfig(StageConfig):
+    """How the robot explores each object (paper values where it has them)."""
+
+    n_views: int = 4                 # viewpoints around the object (the paper: 36)
+    view_radius: float = 0.45        # m from the object, horizontally
+    view_height: float = 0.55        # m above the table
+    n_grasps: int = 5                # Sect. 3.1: five grasps
+    grasp_jitter: float = 0.01       # m, the grasp point moves a little between grasps
+    shake_cycles: int = 4
+    shake_amplitude: float = 0.05    # m up and down
+    lift_height: float = 0.12
+    visual_words: int = 50
+    haptic_words: int = 15           # Sect. 3.2.3
+    audio_words: int = 50            # Sect. 3.2.2
+    object_xy: tuple = (0.45, 0.0)
+    min_cluster_points: int = 20
+
+    def validate(self) -> None:
+        require_positive("AcquireConfig", n_views=self.n_views, view_radius=self.view_radius,
+                         view_height=self.view_height, n_grasps=self.n_grasps,
+                         shake_cycles=self.shake_cycles, shake_amplitude=self.shake_amplitude,
+                         lift_height=self.lift_height, visual_words=self.visual_words,
+                         haptic_words=self.haptic_words, audio_words=self.audio_words)
+
+
+@dataclass
+class Acquired:
+    """Raw senses of one object before quantisation."""
+
+    name: str
+    category: str
+    spin_images: list = field(default_factory=list)        # one (n, D) array per view
+    haptic_features: np.ndarray | None = None              # (n_series, 2): (a, b) of Eq. 1
+    series: list = field(default_factory=list)             # (label, times, values, params)
+    sound: np.ndarray | None = None
+    words: tuple = ()
+    failures: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+
+
+class _Recorder:
+    """The world as the robot sees it, recording the held object's motion at every step."""
+
+    def __init__(self, world) -> None:
+        self.world = world
+        self.client = world.client
+        self.body: int | None = None
+        self.t: list[float] = []
+        self.v: list[float] = []
+        self._time = 0.0
+
+    def start(self, body: int) -> None:
+        self.body, self.t, self.v, self._time = body, [], [], 0.0
+
+    def stop(self) -> None:
+        self.body = None
+
+    def step(self, n: int = 1) -> None:
+        import pybullet as pb
+
+        for _ in range(n):
+            self.world.step(1)
+            self._time += self.world.config.time_step
+            if self.body is not None:
+                v = pb.getBaseVelocity(self.body, physicsClientId=self.client)[0]
+                self.t.append(self._time)
+                self.v.append(v[2])
+
+    def capture(self, *args, **kwargs):
+        return self.world.capture(*args, **kwargs)
+
+
+def teacher_words(spec, rng: np.random.Generator) -> tuple[str, ...]:
+    """What the simulated teacher says about an object: its name and attributes, in a few words."""
+    words = [spec.category, spec.category]
+    if spec.color is not None:
+        rgb = np.asarray(spec.color[:3])
+        words.append(min(COLOUR_NAMES, key=lambda n: float(np.sum((np.asarray(COLOUR_NAMES[n]) - rgb) ** 2))))
+    words.append("soft" if spec.softness > 0.2 else "hard")
+    words.append("sound" if spec.rattle else "quiet")
+    words.extend(rng.choice(FUNCTION_WORDS, size=rng.integers(0, 3)).tolist())
+    return tuple(words)
+
+
+def _nearest(objects, xy):
+    best, dist = None, 0.15
+    for o in objects:
+        d = float(np.linalg.norm(o.centroid[:2] - np.asarray(xy)))
+        if d < dist:
+            best, dist = o, d
+    return best
+
+
+def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) -> Acquired:
+    """Look at, grasp five times and shake one object; never raises for a failed sense."""
+    from evaluation.grasp_trials import GraspTrialsConfig, detect_in_world
+    from evaluation.multimodal import fit_arctan, synthesize_shake_sound
+    from grasping import plan_grasps
+    from perception.spin_images import DescriptorConfig, compute_spin_images
+
+    rng = np.random.default_rng(seed)
+    out = Acquired(spec.name, spec.category, words=teacher_words(spec, rng))
+    world.reset()
+    robot.arm.reset(robot.config.park_pose)
+    robot.hand.hold_open()
+    placed = world.add_object(spec, xy=cfg.object_xy, yaw=float(rng.uniform(0, 2 * math.pi)), seed=seed)
+    x, y = cfg.object_xy
+    default_pose = world.camera.T_world_camera.copy()
+    start = time.perf_counter()
+    descriptor = DescriptorConfig()
+    for k in range(cfg.n_views):
+        angle = math.pi + 2 * math.pi * k / cfg.n_views    # the first view from the robot's side
+        eye = (x + cfg.view_radius * math.cos(angle), y + cfg.view_radius * math.sin(angle), cfg.view_height)
+        try:
+            world.look_at(eye, (x, y, 0.04))
+            objects, _ = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
+            seen = _nearest(objects, cfg.object_xy)
+            if seen is None:
+                out.failures.append(f"view {k}: object not detected")
+                continue
+            out.spin_images.append(compute_spin_images(seen.candidate.cloud, descriptor).spin_images)
+        except GrasplingError as exc:
+            out.failures.append(f"view {k}: {type(exc).__name__}: {exc}")
+    world.set_camera_pose(default_pose)
+    out.timings["visual_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    try:
+        objects, plane = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
+        seen = _nearest(objects, cfg.object_xy)
+        if seen is None:
+            raise InvalidInput("object not detected from the default view")
+        robot.arm.move_to_joints(robot.arm.config.rest_pose, recorder.step)
+        plan = plan_grasps(seen.points, plane, arm_base=(0.0, 0.0, 0.0), config=GraspTrialsConfig().grasp)
+        grasp = plan.best
+        if grasp is None:
+            raise InvalidInput(f"no grasp planned: {plan.reason}")
+    except GrasplingError as exc:
+        out.failures.append(f"grasp planning: {type(exc).__name__}: {exc}")
+        return out
+    features = []
+    closing = None
+    try:
+        for g in range(cfg.n_grasps):
+            jitter = np.zeros(3) if g == 0 else np.r_[0.0, 0.0, rng.uniform(-1, 1) * cfg.grasp_jitter]
+            robot.move_to_pose(grasp.pre_grasp_position, grasp.pre_grasp_orientation)
+            robot.move_to_pose(np.asarray(grasp.position) + jitter, grasp.orientation, speed=0.3)
+            closing = robot.close_hand()
+            for f in closing.fingers:
+                for label, values in (("torque", f.proximal_torque), ("force", f.contact_force)):
+                    params = fit_arctan(f.times, values)
+                    features.append(params[:2])
+                    out.series.append((f"grasp {g} finger {f.finger} {label}", f.times, values, params))
+            if g < cfg.n_grasps - 1:
+                robot.open_hand()
+        out.haptic_features = np.array(features)
+    except GrasplingError as exc:
+        out.failures.append(f"grasping: {type(exc).__name__}: {exc}")
+        return out
+    out.timings["haptic_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    try:
+        if closing is None or not closing.holding:
+            raise InvalidInput("the hand does not hold the object: nothing to shake")
+        top = np.asarray(grasp.position) + np.r_[0.0, 0.0, cfg.lift_height]
+        robot.move_to_pose(top, grasp.orientation, speed=0.5)
+        recorder.start(placed.body_id)
+        for _ in range(cfg.shake_cycles):
+            for sign in (1.0, -1.0):
+                robot.move_to_pose(top + np.r_[0.0, 0.0, sign * cfg.shake_amplitude], grasp.orientation,
+                                   speed=1.0)
+        recorder.stop()
+        t = np.asarray(recorder.t)
+        velocity = np.asarray(recorder.v)
+        if t.size < 10:
+            raise InvalidInput("the shake recorded too few steps")
+        acceleration = np.gradient(velocity, t)
+        out.sound = synthesize_shake_sound(t, acceleration, spec.rattle, spec.softness,
+                                           sample_rate=SAMPLE_RATE, seed=seed)
+        robot.move_to_pose(np.asarray(grasp.position), grasp.orientation, speed=0.5)
+        robot.open_hand()
+    except GrasplingError as exc:
+        recorder.stop()
+        out.failures.append(f"shaking: {type(exc).__name__}: {exc}")
+    out.timings["audio_s"] = time.perf_counter() - start
+    return out
+
+
+def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
+    """Codebooks over all objects, then one histogram per object and sense."""
+    from evaluation.multimodal import histogram_codebook, mfcc_frames
+    from perception.dictionary import VisualWordDictionary
+
+    n = len(acquired)
+    out = {}
+    pool = [s for a in acquired for s in a.spin_images if len(s)]
+    visual = np.zeros((n, cfg.visual_words))
+    if pool:
+        stacked = np.vstack(pool)
+        n_words = min(cfg.visual_words, len(np.unique(stacked, axis=0)))
+        dictionary = VisualWordDictionary(n_words=n_words, seed=seed).fit(stacked)
+        for j, a in enumerate(acquired):
+            for s in a.spin_images:
+                if len(s):
+                    visual[j, :n_words] += dictionary.transform(s)
+    out["visual"] = visual
+    haptic = np.zeros((n, cfg.haptic_words))
+    feats = [a.haptic_features for a in acquired if a.haptic_features is not None]
+    if feats and sum(len(f) for f in feats) >= cfg.haptic_words:
+        book = histogram_codebook(np.vstack(feats), cfg.haptic_words, seed)
+        for j, a in enumerate(acquired):
+            if a.haptic_features is not None:
+                haptic[j] = book(a.haptic_features)
+    out["haptic"] = haptic
+    audio = np.zeros((n, cfg.audio_words))
+    frames = [mfcc_frames(a.sound, SAMPLE_RATE) if a.sound is not None else None for a in acquired]
+    present = [f for f in frames if f is not None]
+    if present and sum(len(f) for f in present) >= cfg.audio_words:
+        book = histogram_codebook(np.vstack(present), cfg.audio_words, seed)
+        for j, f in enumerate(frames):
+            if f is not None:
+                audio[j] = book(f)
+    out["audio"] = audio
+    lexicon = sorted({w for a in acquired for w in a.words})
+    words = np.zeros((n, len(lexicon)))
+    for j, a in enumerate(acquired):
+        for w in a.words:
+            words[j, lexicon.index(w)] += 1
+    out["words"] = words
+    out["lexicon"] = lexicon
+    return out
+
+
+def select_specs(library, objects: str):
+    """``objects`` is a count (spread over the categories) or comma-separated names."""
+    if objects.isdigit():
+        count = int(objects)
+        if count < 1:
+            raise InvalidInput("--objects must be at least 1")
+        by_category = {c: library.of_category(c) for c in library.categories}
+        chosen, i = [], 0
+        while len(chosen) < min(count, len(library)):
+            for c in library.categories:
+                if i < len(by_category[c]) and len(chosen) < count:
+                    chosen.append(by_category[c][i])
+            i += 1
+        return chosen
+    names = [n.strip() for n in objects.split(",") if n.strip()]
+    missing = [n for n in names if n not in library]
+    if missing:
+        raise InvalidInput(f"unknown object(s) {missing}; known: {[s.name for s in library]}")
+    return [library[n] for n in names]
+
+
+def run(args: argparse.Namespace) -> int:
+    from sim.objects import load_library
+    from sim.robot import RobotConfig, SimulatedRobot
+    from sim.world import TabletopWorld, WorldConfig
+
+    cfg = AcquireConfig.from_toml(args.config) if args.config else AcquireConfig()
+    if args.views is not None:
+        cfg = cfg.replace(n_views=args.views)
+    out = prepare_out(args.out)
+    specs = select_specs(load_library(args.library), args.objects)
+    acquired = []
+    wall = time.perf_counter()
+    with TabletopWorld(WorldConfig(seed=args.seed)) as world:
+        recorder = _Recorder(world)
+        robot = SimulatedRobot(recorder, config=RobotConfig(return_to_park=False))
+        try:
+            for i, spec in enumerate(specs):
+                try:
+                    a = acquire_object(world, recorder, robot, spec, cfg, args.seed * 1000 + i)
+                except GrasplingError as exc:   # e.g. the object does not settle on the table
+                    a = Acquired(spec.name, spec.category, failures=[f"setup: {type(exc).__name__}: {exc}"],
+                                 words=teacher_words(spec, np.random.default_rng(i)))
+                log.info("%s: %d views, %s haptic, %s sound, failures %s", spec.name, len(a.spin_images),
+                         "no" if a.haptic_features is None else len(a.haptic_features),
+                         "no" if a.sound is None else "yes", a.failures)
+                acquired.append(a)
+        finally:
+            robot.arm.close()
+    hist = quantise(acquired, cfg, args.seed)
+    categories = sorted({a.category for a in acquired})
+    labels = np.array([categories.index(a.category) for a in acquired])
+    np.savez_compressed(out / "histograms.npz", visual=hist["visual"], audio=hist["audio"],
+                        haptic=hist["haptic"], words=hist["words"], labels=labels,
+                        names=np.array([a.name for a in acquired]), lexicon=np.array(hist["lexicon"]),
+                        categories=np.array(categories))
+    figures = [_plot_tactile(out, acquired), _plot_spectrogram(out, acquired, specs)]
+    check = _categorise(hist, labels, len(categories), args.seed)
+    objects = [{"name": a.name, "category": a.category, "softness": s.softness, "rattle": s.rattle,
+                "views": len(a.spin_images), "haptic_series": len(a.series),
+                "haptic_ab_mean": None if a.haptic_features is None else a.haptic_features.mean(axis=0),
+                "sound_s": None if a.sound is None else len(a.sound) / SAMPLE_RATE,
+                "words": a.words, "failures": a.failures, "timings_s": a.timings}
+               for a, s in zip(acquired, specs)]
+    write_json(out / "objects.json", objects)
+    summary = {**run_record("acquire", cfg, seed=args.seed, library=args.library),
+               "n_objects": len(acquired), "categories": categories,
+               "acquired": {m: int((hist[m].sum(axis=1) > 0).sum()) for m in ("visual", "haptic", "audio", "words")},
+               "lexicon": hist["lexicon"], "mlda_check": check,
+               "figures": [f.name for f in figures if f is not None],
+               "wall_time_s": time.perf_counter() - wall}
+    write_json(out / "summary.json", summary)
+    print(f"acquired {len(acquired)} objects -> {out / 'histograms.npz'}; senses acquired: {summary['acquired']}")
+    if check:
+        print(f"batch MLDA categorisation accuracy on the acquired set: {check['accuracy']:.3f} "
+              f"(K = {len(categories)})")
+    return 0
+
+
+def _categorise(hist: dict, labels: np.ndarray, k: int, seed: int) -> dict | None:
+    from concepts import MLDA, categorization_accuracy
+
+    X = [hist[m] for m in ("visual", "audio", "haptic", "words")]
+    if k < 2 or not (sum(x.sum(axis=1) for x in X) > 0).all():
+        return None
+    model = MLDA(n_components=k, weights=(100, 100, 100, 20), n_iter=200, random_state=seed,
+                 modality_names=("visual", "audio", "haptic", "words")).fit(X)
+    perceptual = MLDA(n_components=k, weights=(100, 100, 100, 20), n_iter=200, random_state=seed)
+    has_perception = (sum(x.sum(axis=1) for x in X[:3]) > 0)
+    result = {"accuracy": categorization_accuracy(labels, model.labels_)}
+    if has_perception.all():
+        perceptual.fit([X[0], X[1], X[2], np.zeros_like(X[3])])
+        result["accuracy_without_words"] = categorization_accuracy(labels, perceptual.labels_)
+    return result
+
+
+def _plot_tactile(out, acquired):
+    from evaluation.multimodal import arctan_model
+
+    plt = pyplot()
+    picks = [a for a in acquired if a.series]
+    if not picks:
+        return None
+    soft = sorted(picks, key=lambda a: -a.haptic_features[:, 1].mean() if a.haptic_features is not None else 0)
+    chosen = [picks[0]] if len(picks) == 1 else [soft[0], soft[-1]]
+    fig, axes = plt.subplots(1, len(chosen), figsize=(5.5 * len(chosen), 4), squeeze=False)
+    for ax, a in zip(axes[0], chosen):
+        for label, t, v, p in a.series[:6]:
+            line, = ax.plot(t, v, lw=1, label=label.split(" ", 2)[2])
+            tt = np.linspace(t[0], t[-1], 300)
+            ax.plot(tt, arctan_model(tt, *p), "--", color=line.get_color(), lw=1)
+        ab = a.haptic_features.mean(axis=0)
+        ax.set_title(f"{a.name}: first grasp, series (solid) and Eq. 1 fits (dashed)\n"
+                     f"mean over its 5 grasps: a = {ab[0]:.2f}, b = {ab[1]:.1f}", fontsize=9)
+        ax.set_xlabel("time since closing began (s)")
+        ax.set_ylabel("torque (N m) / contact force (N)")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "tactile_fit.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _plot_spectrogram(out, acquired, specs):
+    plt = pyplot()
+    with_sound = [(a, s) for a, s in zip(acquired, specs) if a.sound is not None]
+    if not with_sound:
+        return None
+    rattling = [p for p in with_sound if p[1].rattle] or with_sound
+    quiet = [p for p in with_sound if not p[1].rattle]
+    chosen = [rattling[0]] + ([quiet[0]] if quiet else [])
+    fig, axes = plt.subplots(1, len(chosen), figsize=(5.5 * len(chosen) + 1, 4), squeeze=False,
+                             layout="constrained")
+    # one colour scale for both, so a quiet shake looks quiet
+    peak = max(float(np.max(np.abs(a.sound))) for a, _ in chosen) or 1.0
+    vmax = 20 * np.log10(peak ** 2 / SAMPLE_RATE * 512 + 1e-30)
+    for ax, (a, s) in zip(axes[0], chosen):
+        *_, image = ax.specgram(a.sound, NFFT=512, Fs=SAMPLE_RATE, noverlap=256, cmap="magma",
+                                vmin=vmax - 90, vmax=vmax)
+        ax.set_title(f"shake of {a.name} (contents: {s.rattle or 'none'})", fontsize=9)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("frequency (Hz)")
+    fig.colorbar(image, ax=axes[0].tolist(), label="power (dB)")
+    path = out / "shake_spectrogram.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "acquire", help="look at, grasp and shake objects in simulation: multimodal histograms",
+        description=__doc__.split("\n\n")[0])
+    parser.add_argument("--objects", default="10",
+                        help="number of objects (spread over the categories) or comma-separated names")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--library", default="builtin", help="object library (builtin, pybullet or a folder)")
+    parser.add_argument("--views", type=int, default=None, help="viewpoints per object")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--config", default=None, help="TOML file with AcquireConfig fields")
+    parser.set_defaults(handler=run)
