@@ -75,6 +75,33 @@ class ViewDataset:
             counts[r.category] = counts.get(r.category, 0) + 1
         return counts
 
+    def every_nth_view(self, per_instance: int) -> "ViewDataset":
+        """At most ``per_instance`` views of each object, evenly spaced in view order.
+
+        Washington-style captures turn the object on a turntable, so evenly spaced
+        views keep the spread of viewpoints while cutting the cost.
+
+        Examples
+        --------
+        >>> ds = ViewDataset(Path("."), "generic", tuple(
+        ...     ViewRecord(Path(f"{i}.pcd"), "mug", "mug_1", str(i)) for i in range(10)))
+        >>> [r.view for r in ds.every_nth_view(3).records]
+        ['0', '4', '9']
+        """
+        if per_instance < 1:
+            raise DatasetError(f"per_instance must be at least 1, got {per_instance}")
+        groups: dict[tuple[str, str], list[ViewRecord]] = {}
+        for record in self.records:
+            groups.setdefault((record.category, record.instance), []).append(record)
+        kept = []
+        for records in groups.values():
+            if len(records) <= per_instance:
+                kept.extend(records)
+            else:
+                index = np.unique(np.round(np.linspace(0, len(records) - 1, per_instance)))
+                kept.extend(records[int(i)] for i in index)
+        return ViewDataset(self.root, self.layout, tuple(kept))
+
     def read_view(self, record: ViewRecord):
         """The view's cloud as a :class:`perception.types.PointCloud`."""
         if record.kind == "depthcrop":

@@ -33,6 +33,8 @@ def register(subparsers) -> None:
     p.add_argument("--dictionary-pool", type=int, default=5000,
                    help="spin images k-means sees per fit (sampled from the training views)")
     p.add_argument("--dictionary-n-init", type=int, default=1, help="k-means restarts per fit")
+    p.add_argument("--views-per-instance", type=int, default=None,
+                   help="use at most this many evenly spaced views of each object (default all)")
     for name, values in TABLE1_GRID.items():
         kind = int if isinstance(values[0], int) else float
         p.add_argument(f"--{name.replace('_', '-')}s", dest=name, type=_values(kind),
@@ -49,6 +51,8 @@ def run(args) -> int:
     grid = {name: getattr(args, name) for name in TABLE1_GRID}
     out = prepare_out(args.out)
     dataset = load_dataset(args.dataset)
+    if args.views_per_instance:
+        dataset = dataset.every_nth_view(args.views_per_instance)
     cache = args.cache_dir or default_cache_dir()
     result = run_sweep(dataset, folds=args.folds, grid=grid, cache_dir=cache, jobs=args.jobs,
                        seed=args.seed, dictionary_pool=args.dictionary_pool,
@@ -57,6 +61,7 @@ def run(args) -> int:
                                   "dictionary_pool": args.dictionary_pool,
                                   "dictionary_n_init": args.dictionary_n_init,
                                   "dataset": str(dataset.root), "layout": dataset.layout,
+                                  "views_per_instance": args.views_per_instance,
                                   "cache_dir": str(cache), "learner": "nb",
                                   "scoring": "f1_macro", "cv": "GroupKFold by object instance"},
                         seed=args.seed)
