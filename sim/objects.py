@@ -62,8 +62,12 @@ class ObjectSpec:
     visual_mesh : Path
         Mesh drawn by the camera (OBJ, or STL; other formats are converted).
     collision_mesh : Path or None
-        OBJ whose ``o`` groups are convex pieces; ``None`` uses the visual mesh's
-        convex hull.
+        OBJ whose ``o`` groups are convex pieces; ``None`` derives the collision
+        shape from the visual mesh as ``collision`` says.
+    collision : {"hull", "vhacd"}
+        Without a ``collision_mesh``: the visual mesh's convex hull, or its
+        approximate convex decomposition by pybullet's V-HACD (computed once and
+        cached; use it for concave objects such as bowls and mugs).
     scale : float or (3,) tuple
         Scale from mesh units to metres; must be positive.
     mass : float
@@ -99,6 +103,7 @@ class ObjectSpec:
     rattle: str | None = None
     color: tuple[float, float, float, float] | None = None
     mesh_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    collision: str = "hull"
     instance: str = ""
     source: str = "folder"
     metadata: dict = field(default_factory=dict, compare=False)
@@ -122,6 +127,9 @@ class ObjectSpec:
                              ("restitution", self.restitution)):
             if not math.isfinite(value) or value < 0:
                 raise InvalidConfig(f"object {self.name!r}: {label} must be >= 0, got {value!r}")
+        if self.collision not in ("hull", "vhacd"):
+            raise InvalidConfig(f"object {self.name!r}: collision must be 'hull' or 'vhacd', "
+                                f"got {self.collision!r}")
         if not 0.0 <= self.softness <= 1.0:
             raise InvalidConfig(f"object {self.name!r}: softness must lie in [0, 1], got {self.softness!r}")
         if self.color is not None:
@@ -154,7 +162,7 @@ class ObjectSpec:
         """Hash of what makes this object look and behave as it does (for caches)."""
         h = hashlib.sha1()
         for part in (self.name, self.category, str(self.scale3), str(self.mass), str(self.friction),
-                     str(self.softness), str(self.color), str(self.mesh_rpy)):
+                     str(self.softness), str(self.color), str(self.mesh_rpy), self.collision):
             h.update(part.encode())
         for path in (self.visual_mesh, self.collision_mesh):
             if path is not None and path.exists():
@@ -169,7 +177,7 @@ class ObjectSpec:
                 "scale": list(self.scale3), "mass": self.mass, "friction": self.friction,
                 "softness": self.softness, "rattle": self.rattle,
                 "color": None if self.color is None else list(self.color),
-                "mesh_rpy": list(self.mesh_rpy)}
+                "mesh_rpy": list(self.mesh_rpy), "collision": self.collision}
 
 
 class ObjectLibrary(Sequence[ObjectSpec]):
@@ -280,8 +288,12 @@ def pybullet_library() -> ObjectLibrary:
 
 
 # -- source 3: a folder ------------------------------------------------------
-def folder_library(path: str | Path, scale: float = 1.0) -> ObjectLibrary:
+def folder_library(path: str | Path, scale: float = 1.0, collision_mode: str = "vhacd") -> ObjectLibrary:
     """Objects from a folder: OCRTOC layout (``categories.csv``) or ``category/instance/mesh``.
+
+    A mesh without a ``collision.obj`` beside it collides as its V-HACD convex
+    decomposition (``collision_mode="vhacd"``, computed once and cached) or as its
+    convex hull (``"hull"``, instant, but it fills concave objects in).
 
     Raises
     ------
@@ -293,7 +305,7 @@ def folder_library(path: str | Path, scale: float = 1.0) -> ObjectLibrary:
     if not root.is_dir():
         raise ObjectLoadError(f"object folder {root} does not exist")
     if (root / "categories.csv").exists():
-        return _ocrtoc_library(root, scale)
+        return _ocrtoc_library(root, scale, collision_mode)
     specs = []
     for category_dir in sorted(p for p in root.iterdir() if p.is_dir()):
         for instance_dir in sorted(p for p in category_dir.iterdir() if p.is_dir()):
@@ -305,7 +317,7 @@ def folder_library(path: str | Path, scale: float = 1.0) -> ObjectLibrary:
             collision = next((m for m in meshes if m.stem == "collision" and m.suffix == ".obj"), None)
             specs.append(ObjectSpec(name=instance_dir.name, category=category_dir.name,
                                     instance=instance_dir.name, visual_mesh=mesh, collision_mesh=collision,
-                                    scale=scale, source="folder"))
+                                    scale=scale, source="folder", collision=collision_mode))
     if not specs:
         raise ObjectLoadError(
             f"object folder {root} has no categories: expected a categories.csv (OCRTOC layout) "
@@ -313,7 +325,7 @@ def folder_library(path: str | Path, scale: float = 1.0) -> ObjectLibrary:
     return ObjectLibrary(specs, root.name)
 
 
-def _ocrtoc_library(root: Path, scale: float) -> ObjectLibrary:
+def _ocrtoc_library(root: Path, scale: float, collision_mode: str) -> ObjectLibrary:
     with open(root / "categories.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
     if not rows or "object" not in rows[0] or "category" not in rows[0]:
@@ -336,6 +348,7 @@ def _ocrtoc_library(root: Path, scale: float) -> ObjectLibrary:
         specs.append(ObjectSpec(name=name, category=category, instance=name, visual_mesh=visual,
                                 collision_mesh=collision if collision.exists() else None,
                                 scale=scale, mass=mass, friction=max(friction, 0.5), source="folder",
+                                collision=collision_mode,
                                 metadata={"coarse_category": row.get("coarse_category", category)}))
     return ObjectLibrary(specs, root.name)
 
@@ -416,6 +429,27 @@ def _as_obj(path: Path, name: str, cache_dir: Path | None) -> Path:
     return target
 
 
+def vhacd_pieces(mesh: Path, name: str, client: int, cache_dir: Path | None = None) -> Path:
+    """Convex decomposition of a mesh by pybullet's V-HACD, cached by file content."""
+    import pybullet as p
+
+    digest = hashlib.sha1(Path(mesh).read_bytes()).hexdigest()[:16]
+    target = Path(cache_dir or builtin_objects.default_cache_dir()) / "meshes" / "vhacd" / f"{digest}.obj"
+    if not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_suffix(".partial.obj")
+        log.info("object %r: convex decomposition of %s (once)", name, mesh)
+        try:
+            p.vhacd(str(mesh), str(partial), str(target.with_suffix(".log")), resolution=50000,
+                    maxNumVerticesPerCH=32, physicsClientId=client)
+        except p.error as exc:
+            raise ObjectLoadError(f"object {name!r}: V-HACD failed on {mesh}: {exc}") from exc
+        if not partial.exists() or partial.stat().st_size == 0:
+            raise ObjectLoadError(f"object {name!r}: V-HACD produced no pieces for {mesh}")
+        partial.replace(target)
+    return target
+
+
 def mesh_frame_offset(spec: ObjectSpec) -> list[float]:
     """Shift putting the object frame's origin at the bottom centre of the upright mesh.
 
@@ -450,6 +484,8 @@ def create_body(spec: ObjectSpec, client: int, position=(0.0, 0.0, 0.0),
     if collision is not None:
         read_mesh_vertices(collision, spec.name)
         collision = _as_obj(collision, spec.name, cache_dir)
+    elif spec.collision == "vhacd":
+        collision = vhacd_pieces(visual, spec.name, client, cache_dir)
     else:
         collision = visual
     frame = p.getQuaternionFromEuler(spec.mesh_rpy)

@@ -162,21 +162,25 @@ def test_ocrtoc_folder_loads_categories_and_meshes(world):
     world.reset()
 
 
-def test_plain_category_instance_layout(tmp_path, world):
-    can = builtin_shapes(["can"])[0]
-    write_obj(tmp_path / "can" / "can_a" / "mesh.obj", [can.visual])
+def test_plain_category_instance_layout(tmp_path, world, library):
+    bowl = builtin_shapes(["bowl"])[1]
+    write_obj(tmp_path / "bowl" / "bowl_a" / "mesh.obj", [bowl.visual])
     import open3d as o3d
 
     mesh = o3d.geometry.TriangleMesh.create_box(0.05, 0.04, 0.03)
     (tmp_path / "box" / "box_a").mkdir(parents=True)
     o3d.io.write_triangle_mesh(str(tmp_path / "box" / "box_a" / "mesh.ply"), mesh)
-    library = load_library(tmp_path)
-    assert library.categories == ["box", "can"]
+    library_here = load_library(tmp_path)
+    assert library_here.categories == ["bowl", "box"]
     world.reset()
-    placed = world.add_object(library["box_a"], xy=(0.45, 0.1))
+    placed = world.add_object(library_here["box_a"], xy=(0.45, 0.1))
     low, high = (np.asarray(v) for v in _aabb(world, placed.body_id))
     # pybullet's bounding box adds its collision margin (a few mm) on every side
     np.testing.assert_allclose(np.sort(high - low), [0.03, 0.04, 0.05], atol=0.006)
+    # A plain mesh without collision.obj collides as its V-HACD pieces: concave stays concave.
+    vessel = world.add_object(library_here["bowl_a"], xy=(0.45, -0.15))
+    probe = world.add_object(dataclasses.replace(library["ball_3"], name="probe"), xy=(0.45, -0.15))
+    assert probe.position[2] < 0.02 and vessel.position[2] < 0.003
     world.reset()
 
 
