@@ -1,0 +1,150 @@
+"""Grasp trials (Sect. 8.3): object choice, summaries, outputs, and one real trial."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from evaluation.grasp_trials import (OCRTOC_SELECTION, GraspTrialsConfig, TrialResult,
+                                     contact_sheet, run_object_trials, select_objects,
+                                     success_plot, summarise, write_csv)
+from graspling.errors import InvalidConfig, InvalidInput
+from tests.helpers import shared_path
+
+
+def make(object_, orientation, planner="heuristic", success=True, strategy="top",
+         failure=None, category="mug"):
+    return TrialResult(object=object_, category=category, orientation=orientation,
+                       yaw_deg=60.0 * orientation, planner=planner, success=success,
+                       stage="done" if success else "close", failure=failure, message="",
+                       chosen_strategy=strategy, strategy=strategy, width=0.07, candidates=3,
+                       points=500, planning_ms=0.8,
+                       image=np.full((30, 40, 3), 120, np.uint8))
+
+
+@pytest.fixture
+def results():
+    out = []
+    for k in range(6):
+        out.append(make("mug_1", k, success=k != 2, failure=None if k != 2 else "empty_hand"))
+        out.append(make("plate_1", k, success=False, strategy="vertical_side",
+                        failure="unreachable" if k < 4 else "slipped", category="plate"))
+        out.append(make("mug_1", k, planner="centroid_top", strategy="centroid_top",
+                        success=k % 2 == 0, failure=None if k % 2 == 0 else "slipped"))
+    return out
+
+
+def test_builtin_selection_is_round_robin_over_categories():
+    from sim.objects import builtin_library
+
+    library = builtin_library()
+    chosen = select_objects(library, 21)
+    assert len(chosen) == 21 and len({s.name for s in chosen}) == 21
+    categories = [s.category for s in chosen]
+    assert set(categories) == set(library.categories)
+    counts = {c: categories.count(c) for c in set(categories)}
+    assert max(counts.values()) - min(counts.values()) <= 1
+    assert [s.name for s in chosen[:2]] == [library.of_category(categories[0])[0].name,
+                                           library.of_category(categories[1])[0].name]
+    assert len(select_objects(library, 100)) == len(library)
+
+
+def test_ocrtoc_selection_names_21_real_objects():
+    from sim.objects import folder_library
+
+    root = shared_path("meshes", "ocrtoc")
+    library = folder_library(root)
+    chosen = select_objects(library, 21)
+    assert [s.name for s in chosen] == list(OCRTOC_SELECTION)
+    assert len(set(OCRTOC_SELECTION)) == 21
+
+
+def test_summary_counts_per_object_strategy_and_failure(results):
+    summary = summarise(results, "heuristic")
+    assert summary["trials"] == 12 and summary["successes"] == 5
+    assert summary["success_rate"] == pytest.approx(5 / 12)
+    assert summary["per_object"]["mug_1"] == {"trials": 6, "successes": 5,
+                                              "success_rate": pytest.approx(5 / 6)}
+    assert summary["per_strategy"]["vertical_side"]["successes"] == 0
+    assert summary["per_failure_reason"] == {"empty_hand": 1, "slipped": 2, "unreachable": 4}
+    assert summary["objects_grasped_at_least_once"] == 1
+    baseline = summarise(results, "centroid_top")
+    assert baseline["trials"] == 6 and baseline["successes"] == 3
+
+
+def test_csv_has_one_row_per_trial(results, tmp_path):
+    path = write_csv(tmp_path / "trials.csv", results)
+    rows = list(csv.DictReader(open(path)))
+    assert len(rows) == len(results)
+    assert rows[0]["object"] == "mug_1" and rows[0]["success"] == "True"
+    assert set(TrialResult.CSV_FIELDS) == set(rows[0])
+
+
+def test_contact_sheet_frames_successes_green_and_failures_red(results, tmp_path):
+    import cv2
+
+    path = contact_sheet(tmp_path / "sheet.png", results, "heuristic")
+    sheet = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
+    h, w = 30, 40
+    assert sheet.shape == (40 + 2 * (h + 4), 150 + 6 * (w + 4), 3)
+    ok = sheet[40 + 1, 150 + 1]            # mug_1, 0 deg: success
+    bad = sheet[40 + 1, 150 + 2 * (w + 4) + 1]   # mug_1, 120 deg: failure
+    assert ok[1] > 150 and ok[0] < 80
+    assert bad[0] > 180 and bad[1] < 80
+    with pytest.raises(InvalidInput):
+        contact_sheet(tmp_path / "none.png", results, "nobody")
+
+
+def test_success_plot_is_written(results, tmp_path):
+    path = success_plot(tmp_path / "rate.png",
+                        {"heuristic": summarise(results), "centroid_top": summarise(results, "centroid_top")})
+    assert path.stat().st_size > 5000
+
+
+def test_memory_record_goes_to_the_working_memory(results, tmp_path):
+    from memory import MemoryStore
+
+    with MemoryStore(tmp_path / "memory") as store:
+        for result in results[:3]:
+            store.working.record_grasp(result.memory_record())
+        stored = store.working.grasp_trials()
+    assert [r["success"] for r in stored] == [r.success for r in results[:3]]
+    assert stored[1]["failure"] == "unreachable" and stored[1]["object"] == "plate_1"
+
+
+@pytest.mark.parametrize("values", [{"orientations": 0}, {"lift_height": -1.0},
+                                    {"object_xy": (0.4,)}, {"jobs": 1.5},
+                                    {"grasp": {"palm_width": 0.3}}])
+def test_invalid_trial_config(values):
+    with pytest.raises(InvalidConfig):
+        GraspTrialsConfig.from_dict(values)
+
+
+def test_cli_registers_the_commands():
+    from evaluation.cli import build_parser
+
+    parser = build_parser()
+    args = parser.parse_args(["grasp-trials", "--objects", "builtin", "--orientations", "2",
+                              "--seed", "3", "--out", "x"])
+    assert args.orientations == 2 and args.seed == 3 and callable(args.handler)
+    assert callable(parser.parse_args(["serve-meal", "--out", "y"]).handler)
+
+
+@pytest.mark.slow
+def test_one_object_two_orientations_in_simulation():
+    from sim.objects import builtin_library
+
+    spec = builtin_library()["can_1"]
+    config = GraspTrialsConfig(orientations=2)
+    results = run_object_trials(spec, config, seed=0, planners=("heuristic", "centroid_top"))
+    assert [(r.orientation, r.planner) for r in results] == [
+        (0, "heuristic"), (0, "centroid_top"), (1, "heuristic"), (1, "centroid_top")]
+    heuristic = [r for r in results if r.planner == "heuristic"]
+    # a 6.6 cm can standing upright: a centred top grasp of its diameter, lifted and placed
+    assert all(r.chosen_strategy == "top" and r.strategy == "top" for r in heuristic)
+    assert all(abs(r.width - 0.066) < 0.01 for r in heuristic)
+    assert all(r.success for r in heuristic), [r.message for r in heuristic]
+    assert all(r.image is not None and r.image.shape == (150, 200, 3) for r in results)
+    assert all(r.planning_ms < 50 for r in heuristic)
