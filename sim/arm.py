@@ -44,6 +44,9 @@ log = logging.getLogger(__name__)
 #: Gripper frame pointing straight down, fingers closing along world y (x, y, z, w).
 TOP_DOWN = (0.0, 1.0, 0.0, 0.0)
 
+#: Seed banks of inverse kinematics, by (model, mounting, seed, size): built once.
+_SEED_BANKS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
 #: A step callback advances the world by one physics step.
 StepFn = Callable[[], None]
 #: A monitor is called after every step of a motion; a string return aborts the motion.
@@ -69,7 +72,10 @@ class ArmConfig(StageConfig):
     velocity_gain: float = 1.0
     ik_iterations: int = 200            # pybullet solver iterations per call
     ik_refinements: int = 12            # calls, each seeded by the previous answer
-    ik_restarts: int = 6                # extra seeds besides the rest pose and the current pose
+    ik_restarts: int = 6                # seeds from the seed bank besides the current and rest pose
+    ik_seed_bank: int = 10000           # random configurations whose poses pick the seeds
+    #: no link frame may end below the base's mounting plane (the table top) plus this
+    min_link_height: float = 0.02
     ik_position_tolerance: float = 1e-3     # m
     ik_orientation_tolerance: float = 1e-2  # rad
     settle_tolerance: float = 2e-3      # rad: a motion ends when every joint is this close
@@ -223,7 +229,11 @@ class JacoArm:
             jerk=tuple(self.config.jerk_limits))
         self.time_step = float(pb.getPhysicsEngineParameters(
             physicsClientId=self.client)["fixedTimeStep"])
-        self._rng = np.random.default_rng(self.config.seed)
+        # one seed bank per model, mounting and seed, shared by the arms of a process
+        self._bank_key = (str(self.urdf_path), tuple(map(float, base_position)),
+                          tuple(map(float, base_orientation)), int(self.config.seed),
+                          int(self.config.ik_seed_bank))
+        self._base_height = float(base_position[2])
         self._target = np.asarray(self.config.rest_pose, float)
         # pybullet's default joint damping would slow the fingers; arm joints keep none.
         for j in self.movable_joints:
@@ -336,13 +346,42 @@ class JacoArm:
                 break
         return best
 
+    def _clear_of_table(self, q: np.ndarray) -> bool:
+        """No link frame below the mounting plane: an elbow under the table is no answer."""
+        self.forward_kinematics(q)
+        kin = self._kin
+        floor = self._base_height + self.config.min_link_height
+        return all(pb.getLinkState(kin.body, link, physicsClientId=kin.client)[4][2] >= floor
+                   for link in self.arm_joints[1:])
+
+    def _bank_seeds(self, position: np.ndarray, orientation: np.ndarray, k: int) -> np.ndarray:
+        """The ``k`` configurations of the seed bank whose gripper poses lie nearest the
+        query (position error plus 5 cm per radian of rotation). The bank is drawn once,
+        from ``config.seed``, so IK answers do not depend on earlier calls; it lets a
+        local solver start near the sparse solutions of, e.g., low side grasps."""
+        if k <= 0:
+            return np.empty((0, 6))
+        if self._bank_key not in _SEED_BANKS:
+            rng = np.random.default_rng(self.config.seed)
+            low, high = np.maximum(self.lower, -math.pi), np.minimum(self.upper, 2 * math.pi)
+            joints = rng.uniform(low, high, size=(int(self.config.ik_seed_bank), 6))
+            poses = [self.forward_kinematics(q) for q in joints]
+            _SEED_BANKS[self._bank_key] = (joints, np.array([p for p, _ in poses]),
+                                           np.array([o for _, o in poses]))
+        joints, positions, quaternions = _SEED_BANKS[self._bank_key]
+        angle = 2.0 * np.arccos(np.clip(np.abs(quaternions @ orientation), 0.0, 1.0))
+        score = np.linalg.norm(positions - position, axis=1) + 0.05 * angle
+        return joints[np.argsort(score)[:k]]
+
     def inverse_kinematics(self, position, orientation, seed=None) -> np.ndarray:
         """Joint positions that put the gripper frame at the world pose.
 
-        Tries the rest pose, the given ``seed`` (default: the arm's current joints) and
-        a few seeded random restarts; each is refined by repeated calls of pybullet's
-        null-space IK and checked by forward kinematics. Among the solutions within
-        tolerance, the one closest to the seed is returned (the shortest motion).
+        Tries the given ``seed`` (default: the arm's current joints), the rest pose and
+        ``ik_restarts`` configurations of a seed bank whose poses lie near the query;
+        each is refined by repeated calls of pybullet's IK (null-space with the joint
+        limits and rest pose, then plain) and checked by forward kinematics, and must
+        keep every link above the table. Among the solutions within tolerance, the one
+        closest to the seed is returned (the shortest motion).
 
         Raises
         ------
@@ -352,17 +391,22 @@ class JacoArm:
         """
         position, orientation = _check_pose(position, orientation)
         start = self.joint_positions() if seed is None else np.asarray(seed, float)
-        seeds = [start, np.asarray(self.config.rest_pose, float)]
-        seeds += [self._rng.uniform(np.maximum(self.lower, -math.pi), np.minimum(self.upper, 2 * math.pi))
-                  for _ in range(int(self.config.ik_restarts))]
         found = []
         closest = (math.inf, math.inf)
-        for candidate_seed in seeds:
+
+        def seeds():
+            yield start
+            yield np.asarray(self.config.rest_pose, float)
+            if not found:      # the seed bank only when the nearby seeds fail
+                yield from self._bank_seeds(position, orientation, int(self.config.ik_restarts))
+
+        for candidate_seed in seeds():
             q, position_error, angle_error = self._solve_from(candidate_seed, position, orientation)
             if position_error < closest[0]:
                 closest = (position_error, angle_error)
             if (position_error <= self.config.ik_position_tolerance
-                    and angle_error <= self.config.ik_orientation_tolerance):
+                    and angle_error <= self.config.ik_orientation_tolerance
+                    and self._clear_of_table(q)):
                 found.append(self._wrap_near(q, start))
                 if len(found) >= 2:
                     break

@@ -77,6 +77,8 @@ class RobotConfig(StageConfig):
     return_to_park: bool = True
     #: a grasp starting further than this (rad, any joint) from the ready pose goes through it
     via_ready_threshold: float = 1.0
+    #: side grasps reach their pre-grasp from this far above it (m)
+    transit_clearance: float = 0.12
     arm: ArmConfig = field(default_factory=ArmConfig)
     hand: HandConfig = field(default_factory=HandConfig)
 
@@ -254,6 +256,8 @@ class SimulatedRobot:
             try:
                 seed = self.arm.inverse_kinematics(position, orientation, seed=seed)
             except IKFailure as exc:
+                if name.startswith("above_"):
+                    continue        # an optional waypoint: go without it
                 raise _Abort(GraspStage.PLANNING, FailureReason.UNREACHABLE, f"{name}: {exc}") from exc
             joints[name] = seed
         return joints
@@ -308,8 +312,16 @@ class SimulatedRobot:
                 raise _Abort(abort_stage, FailureReason.COLLISION_ON_APPROACH, record.aborted)
             return record
 
+        approach_dir = pre_position - grasp_position
+        side = np.linalg.norm(approach_dir) > 0 and approach_dir[2] < 0.7 * np.linalg.norm(approach_dir)
+        waypoints = []
+        if side:
+            # a side grasp's pre-grasp is beside the object: come down to it from above,
+            # or the joint-space transit could sweep the hand through the object
+            waypoints = [("above_pre_grasp", pre_position + [0.0, 0.0, height], pre_orientation)
+                         for height in (self.config.transit_clearance, self.config.transit_clearance / 2)]
         try:
-            plan = self._plan([
+            plan = self._plan(waypoints + [
                 ("pre_grasp", pre_position, pre_orientation),
                 ("grasp", grasp_position, orientation),
                 ("lift", grasp_position + up, orientation),
@@ -324,6 +336,9 @@ class SimulatedRobot:
                 # from far away (the park pose) go through the ready pose above the table:
                 # one joint-space motion from behind the base could sweep through objects
                 move("pre_grasp", ready, self.config.transit_speed,
+                     self._approach_monitor(None, None), GraspStage.PRE_GRASP)
+            if "above_pre_grasp" in plan:
+                move("pre_grasp", plan["above_pre_grasp"], self.config.transit_speed,
                      self._approach_monitor(None, None), GraspStage.PRE_GRASP)
             move("pre_grasp", plan["pre_grasp"], self.config.transit_speed,
                  self._approach_monitor(None, None), GraspStage.PRE_GRASP)
