@@ -17,6 +17,7 @@ from perception.boxes import table_aligned_box
 from perception.color import color_histogram
 from perception.clustering import ClusteringConfig, euclidean_clusters
 from perception.constraints import ConstraintConfig
+from perception.convex import ConvexSegmentationConfig, convex_segments, segment_convex
 from perception.describe import describe_object, spin_image_pool
 from perception.detection import DetectionConfig, detect_objects, scene_labels
 from perception.dictionary import VisualWordDictionary
@@ -32,12 +33,12 @@ from perception.tracking import ObjectTracker, TrackingConfig, TrackUpdate
 from perception.types import (ObjectCandidate, ObjectView, OrientedBox, Plane, PointCloud,
                               TablePlane, TableScene)
 
-__all__ = ["ClusteringConfig", "ConstraintConfig", "DescriptorConfig", "DetectionConfig",
+__all__ = ["ClusteringConfig", "ConstraintConfig", "ConvexSegmentationConfig", "DescriptorConfig", "DetectionConfig",
            "ObjectCandidate", "ObjectTracker", "ObjectView", "OrientedBox", "Plane", "PointCloud",
            "PreprocessConfig", "PrismConfig", "SpinImages", "SyntheticScene", "TableConfig",
            "TableFit", "TableHull", "TablePlane", "TableScene", "TrackUpdate", "TrackingConfig",
-           "VisualWordDictionary", "color_histogram", "compute_spin_images", "describe_object",
+           "VisualWordDictionary", "color_histogram", "compute_spin_images", "convex_segments", "describe_object",
            "detect_objects", "estimate_normals", "euclidean_clusters", "find_table",
-           "preprocess", "prism_mask", "read_cloud", "scene_labels", "spin_image_pool",
+           "preprocess", "prism_mask", "read_cloud", "scene_labels", "segment_convex", "spin_image_pool",
            "spin_images", "spin_images_reference", "table_aligned_box", "table_hull",
            "tabletop_scene", "voxel_grid", "voxel_keypoints", "write_cloud"]

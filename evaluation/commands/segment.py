@@ -32,6 +32,7 @@ def add_detection_options(parser: argparse.ArgumentParser) -> None:
 def detection_config_from_args(args: argparse.Namespace):
     import tomllib
 
+    from perception.convex import ConvexSegmentationConfig
     from perception.detection import DetectionConfig
 
     config = DetectionConfig()
@@ -47,6 +48,10 @@ def detection_config_from_args(args: argparse.Namespace):
         method = "convex"  # the command's default; a --config naming a method keeps it
     if method:
         config = config.replace(clustering=config.clustering.replace(method=method))
+    if config.clustering.method == "convex" and not isinstance(
+            config.convex, ConvexSegmentationConfig):
+        # the stage's own dataclass, so that the run record lists every parameter
+        config = config.replace(convex=ConvexSegmentationConfig.from_dict(config.convex or {}))
     return config
 
 

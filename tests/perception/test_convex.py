@@ -405,3 +405,21 @@ def test_the_two_sides_of_a_container_are_joined_by_their_rim():
     heights3 = np.r_[near_h, far_h + 0.05]
     centers3 = np.column_stack([uv, heights3])
     assert _container_pairs(seg, centers3, heights3, uv, CFG) == []
+
+
+# -- the over- and under-segmentation figures of eval-segmentation ------------------------
+def test_over_and_under_segmentation_counts():
+    from evaluation.segmentation_eval import scene_group, segmentation_errors
+
+    # objects 1 and 2 (ids into gt), detections 1..3 (ids into pred); 0 = background
+    gt = np.array([1] * 10 + [2] * 10 + [0] * 5)
+    split = np.array([1] * 5 + [2] * 5 + [3] * 10 + [0] * 5)     # object 1 split in two
+    assert segmentation_errors(gt, split, 2, 3) == (1, 0)
+    merged = np.array([1] * 20 + [0] * 5)                         # one detection, both objects
+    assert segmentation_errors(gt, merged, 2, 1) == (0, 1)
+    sliver = np.array([1] * 10 + [2] + [1] * 9 + [0] * 5)          # 10 % of object 2: a part
+    assert segmentation_errors(gt, sliver, 2, 2) == (1, 1)
+    assert segmentation_errors(gt, np.zeros(25, dtype=int), 2, 0) == (0, 0)
+    assert [scene_group(n) for n in ("learn0.pcd", "learn17.pcd", "learn32.pcd", "learn44.pcd",
+                                     "test50.pcd", "scene.pcd")] == [
+        "boxes", "stacked", "occluded", "cylindrical", "mixed", None]
