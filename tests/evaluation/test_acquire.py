@@ -1,0 +1,119 @@
+"""Senses for multimodal categorisation: Eq. 1 fits, codebooks, shake sound, MFCC, acquisition."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from evaluation.cli import main
+from evaluation.commands.acquire import select_specs, teacher_words
+from evaluation.multimodal import (arctan_model, fit_arctan, histogram_codebook, mfcc_frames,
+                                   synthesize_shake_sound)
+from graspling.errors import InvalidInput
+
+
+@pytest.mark.parametrize("a,b,c,d", [(0.3, 8.0, -1.2, 0.5), (2.0, 20.0, -0.6, 2.1), (0.05, 3.0, -1.0, 0.0)])
+def test_arctan_fit_recovers_eq_1_parameters(a, b, c, d):
+    t = np.linspace(0.0, 2.0, 240)
+    rng = np.random.default_rng(0)
+    p = arctan_model(t, a, b, c, d) + 0.002 * a * rng.standard_normal(t.size)
+    fit = fit_arctan(t, p)
+    np.testing.assert_allclose(fit, [a, b, c, d], rtol=0.08, atol=0.02)
+
+
+def test_arctan_fit_of_a_harder_squeeze_has_a_steeper_b():
+    t = np.linspace(0.0, 1.5, 300)
+    ramp = lambda slope: np.clip((t - 0.8) * slope, 0.0, 0.45)   # torque rising to the stop
+    soft, hard = fit_arctan(t, ramp(1.0)), fit_arctan(t, ramp(6.0))
+    assert hard[1] > 2 * soft[1]
+
+
+def test_arctan_fit_bad_input():
+    with pytest.raises(InvalidInput, match=">= 4 samples"):
+        fit_arctan([0, 1], [0, 1])
+    with pytest.raises(InvalidInput, match="NaN"):
+        fit_arctan([0, 1, 2, 3], [0, np.nan, 1, 1])
+
+
+def test_codebook_histograms_count_every_feature():
+    rng = np.random.default_rng(1)
+    features = np.vstack([rng.normal(0, 0.1, (40, 2)), rng.normal(5, 0.1, (40, 2))])
+    book = histogram_codebook(features, 2, seed=0)
+    h1, h2 = book(features[:40]), book(features[40:])
+    assert h1.sum() == 40 and h2.sum() == 40
+    assert sorted(h1.tolist()) == [0.0, 40.0] and np.argmax(h1) != np.argmax(h2)
+    with pytest.raises(InvalidInput, match="at least 15"):
+        histogram_codebook(features[:5], 15)
+
+
+def test_contents_rattle_and_empty_objects_do_not():
+    t = np.linspace(0.0, 3.0, 720)
+    acc = 4.0 * np.sin(2 * np.pi * 1.5 * t)
+    empty = synthesize_shake_sound(t, acc, None, 0.0, seed=0)
+    rice = synthesize_shake_sound(t, acc, "rice", 0.0, seed=0)
+    liquid = synthesize_shake_sound(t, acc, "liquid", 0.0, seed=0)
+    assert np.abs(rice).max() > 10 * np.abs(empty).max()
+    # rice rings high, liquid low: compare the spectral centroids
+    def centroid(y):
+        spectrum = np.abs(np.fft.rfft(y))
+        freqs = np.fft.rfftfreq(y.size, 1 / 16000)
+        return float((spectrum * freqs).sum() / spectrum.sum())
+    assert centroid(rice - empty) > 4 * centroid(liquid - empty)
+
+
+def test_mfcc_frames_drop_quiet_frames():
+    t = np.linspace(0.0, 3.0, 720)
+    acc = 4.0 * np.sin(2 * np.pi * 1.5 * t)
+    rice = synthesize_shake_sound(t, acc, "rice", 0.0, seed=0)
+    frames = mfcc_frames(rice)
+    all_frames = mfcc_frames(rice, energy_ratio=0.0)
+    assert frames.shape[1] == 13 and 0 < frames.shape[0] < all_frames.shape[0]
+    with pytest.raises(InvalidInput, match="512 samples"):
+        mfcc_frames(np.zeros(100))
+
+
+class _Spec:
+    def __init__(self, category, color, softness, rattle):
+        self.category, self.color, self.softness, self.rattle = category, color, softness, rattle
+
+
+def test_teacher_describes_name_colour_hardness_and_sound():
+    words = teacher_words(_Spec("ball", (0.85, 0.1, 0.1, 1.0), 0.7, None), np.random.default_rng(0))
+    assert words[:2] == ("ball", "ball") and {"red", "soft", "quiet"} <= set(words)
+    words = teacher_words(_Spec("can", None, 0.0, "beans"), np.random.default_rng(0))
+    assert {"hard", "sound"} <= set(words)
+
+
+def test_object_selection_spreads_over_categories(monkeypatch):
+    from sim.objects import builtin_library
+
+    library = builtin_library()
+    chosen = select_specs(library, "4")
+    assert len({s.category for s in chosen}) == 4
+    assert [s.name for s in select_specs(library, "mug_1,ball_1")] == ["mug_1", "ball_1"]
+    with pytest.raises(InvalidInput, match="unknown object"):
+        select_specs(library, "unicorn_1")
+
+
+@pytest.mark.slow
+def test_acquire_command_in_simulation(tmp_path):
+    config = tmp_path / "quick.toml"
+    config.write_text("n_views = 1\nn_grasps = 2\nshake_cycles = 2\nvisual_words = 10\n"
+                      "haptic_words = 4\naudio_words = 8\n")
+    out = tmp_path / "acq"
+    assert main(["acquire", "--objects", "bottle_1,ball_1", "--config", str(config), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_objects"] == 2
+    assert summary["acquired"] == {"visual": 2, "haptic": 2, "audio": 2, "words": 2}
+    data = np.load(out / "histograms.npz")
+    assert data["haptic"].shape == (2, 4) and data["haptic"].sum(axis=1).tolist() == [12.0, 12.0]
+    assert data["audio"].shape == (2, 8) and np.all(data["audio"].sum(axis=1) > 0)
+    objects = json.loads((out / "objects.json").read_text())
+    assert objects[0]["rattle"] == "liquid" and objects[0]["failures"] == []
+    # the soft ball (softness 0.7) squeezes more slowly than the hard bottle: a smaller slope b
+    assert objects[1]["softness"] > objects[0]["softness"]
+    assert objects[1]["haptic_ab_mean"][1] < objects[0]["haptic_ab_mean"][1]
+    for name in summary["figures"]:
+        assert (out / name).stat().st_size > 10_000
