@@ -144,3 +144,44 @@ def test_monitor_aborts_a_motion_and_the_arm_stops_there(scene):
     for _ in range(120):
         pb.stepSimulation(physicsClientId=client)
     assert np.max(np.abs(arm.joint_positions() - record.measured[-1])) < 0.01
+
+
+def _frame(approach, closing):
+    z, y = np.asarray(approach, float), np.asarray(closing, float)
+    return Rotation.from_matrix(np.column_stack([np.cross(y, z), y, z])).as_quat()
+
+
+def test_horizontal_grasp_from_the_front_is_found_and_deterministic(scene):
+    """A horizontal approach at 15 cm needs the seed bank (the rest pose is far);
+    two arms built alike give the same answer whatever they solved before."""
+    client, arm, _ = scene
+    pose = ([0.55, 0.10, 0.15], _frame((1, 0, 0), (0, 1, 0)))
+    q1 = arm.inverse_kinematics(*pose, seed=arm.config.rest_pose)
+    reached, _ = arm.forward_kinematics(q1)
+    assert np.linalg.norm(reached - pose[0]) < 1e-3
+    other = JacoArm(client)
+    try:
+        other.inverse_kinematics([0.4, -0.2, 0.1], TOP_DOWN)     # a different history
+        q2 = other.inverse_kinematics(*pose, seed=arm.config.rest_pose)
+    finally:
+        other.close()
+        pb.removeBody(other.body, physicsClientId=client)
+    np.testing.assert_allclose(q1, q2, atol=1e-9)
+
+
+def test_solutions_with_the_elbow_under_the_table_are_refused(scene):
+    """Close to the base a low horizontal approach is reachable only with the elbow
+    below the table top: IK must say it is out of reach."""
+    _, arm, _ = scene
+    with pytest.raises(IKFailure):
+        arm.inverse_kinematics([0.30, 0.0, 0.12], _frame((1, 0, 0), (0, 1, 0)))
+    relaxed = JacoArm(arm.client, config=ArmConfig(min_link_height=-1.0))
+    try:
+        q = relaxed.inverse_kinematics([0.30, 0.0, 0.12], _frame((1, 0, 0), (0, 1, 0)))
+        relaxed.forward_kinematics(q)
+        heights = [pb.getLinkState(relaxed._kin.body, j, physicsClientId=relaxed._kin.client)[4][2]
+                   for j in relaxed.arm_joints[1:]]
+        assert min(heights) < 0.02
+    finally:
+        relaxed.close()
+        pb.removeBody(relaxed.body, physicsClientId=arm.client)

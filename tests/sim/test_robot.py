@@ -192,3 +192,19 @@ def test_grasp_in_the_tabletop_world(tmp_path):
             assert frame.mask(robot.arm.body).mean() < 0.08
         finally:
             robot.arm.close()
+
+
+def test_horizontal_side_grasp_from_the_front_lifts_a_tall_box(robot, world):
+    from scipy.spatial.transform import Rotation
+
+    box = world.add_box((0.55, 0.10), [0.025, 0.025, 0.10], mass=0.3)
+    approach, closing = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    orientation = Rotation.from_matrix(np.column_stack([np.cross(closing, approach), closing,
+                                                        approach])).as_quat()
+    position = np.array([0.55, 0.10, 0.15])
+    grasp = Grasp(GraspStrategy.HORIZONTAL_SIDE, position, orientation, 0.05,
+                  position - 0.15 * approach, orientation)
+    result = robot.execute_grasp(grasp, place_position=position + [-0.10, 0.0, 0.0])
+    assert result.success, result.message
+    assert result.object_id == box and result.lift_height > 0.6 * 0.15
+    assert all(f.stopped_by == "torque" for f in result.closing.fingers)
