@@ -1,0 +1,16 @@
+"""The examples in the grasping docstrings run and give what they show."""
+
+from __future__ import annotations
+
+import doctest
+
+import pytest
+
+import grasping.planner
+import grasping.strategies
+
+
+@pytest.mark.parametrize("module", [grasping.planner, grasping.strategies])
+def test_docstring_examples(module):
+    failures, tried = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert tried > 0 and failures == 0
