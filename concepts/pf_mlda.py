@@ -123,9 +123,6 @@ class PFoMLDA(_MultimodalLDABase):
     _STATE_ARRAYS = ("particle_n_wk_", "particle_n_mk_", "alphas_", "forgetting_factors_",
                      "particle_weights_", "log_scores_", "n_features_", "observed_modalities_")
 
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        return {k: v for k, v in super().get_params(deep).items() if k != "alpha"}
-
     # -- parameters ----------------------------------------------------------
     def _check_params(self) -> None:
         if not isinstance(self.n_particles, (int, np.integer)) or self.n_particles < 1:
