@@ -44,7 +44,8 @@ from typing import Iterable
 import numpy as np
 
 from graspling.config import StageConfig, require_positive
-from graspling.errors import DatasetError, GrasplingError, InvalidConfig
+from graspling.errors import (DatasetError, GrasplingError, InvalidConfig, ObjectLoadError,
+                              ObjectNotSettled)
 from sim.builtin_objects import GENERATOR_VERSION, default_cache_dir
 from sim.camera import CameraConfig, NoiseConfig, look_at
 from sim.objects import ObjectLibrary, ObjectSpec, load_library
@@ -331,7 +332,14 @@ def _write_preview(path: Path, rgb: np.ndarray, truth: np.ndarray, crop_pixels: 
 
 def _render_task(spec: ObjectSpec, out: str, config: RenderConfig, seed: int) -> dict:
     logging.getLogger("perception").setLevel(logging.WARNING)
-    return render_object(spec, out, config, seed)
+    try:
+        return render_object(spec, out, config, seed)
+    except (ObjectLoadError, ObjectNotSettled) as exc:
+        # One bad mesh must not sink a whole library: the object is listed as failed
+        # (with the named error) and retried on the next run.
+        log.warning("render-dataset: skipping %s: %s", spec.name, exc)
+        return {"name": spec.name, "category": spec.category, "instance": instance_folder(spec),
+                "views": [], "failed": f"{type(exc).__name__}: {exc}"}
 
 
 def render_dataset(source: str | Path | ObjectLibrary = "builtin", out: str | Path = "out/dataset",
@@ -364,8 +372,12 @@ def render_dataset(source: str | Path | ObjectLibrary = "builtin", out: str | Pa
     ------
     DatasetError
         The library is empty or no view of any object could be cropped.
-    ObjectLoadError, ObjectNotSettled
-        An object cannot be loaded or placed (the message names it).
+
+    Notes
+    -----
+    Objects that cannot be loaded or placed (:class:`ObjectLoadError`,
+    :class:`ObjectNotSettled`) are skipped with a warning and listed, with the
+    error, under ``summary.failed_objects`` of the manifest.
     """
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
@@ -396,14 +408,17 @@ def render_dataset(source: str | Path | ObjectLibrary = "builtin", out: str | Pa
     entries = [results[spec.name] for spec in specs]
     views = [v for e in entries for v in e["views"]]
     written = [v for v in views if v.get("file")]
+    failed = {e["name"]: e["failed"] for e in entries if e.get("failed")}
     if not written:
-        raise DatasetError(f"no view of the {len(specs)} objects of {library.name!r} could be cropped")
+        detail = f"; failures: {failed}" if failed else ""
+        raise DatasetError(f"no view of the {len(specs)} objects of {library.name!r} could be cropped{detail}")
     ious = np.array([v["iou"] for v in written])
     summary = {"objects": len(entries), "categories": len(library.categories), "views": len(views),
                "written": len(written),
                "missed": sum(v.get("status") == "missed" for v in views),
                "no_table": sum(v.get("status") == "no_table" for v in views),
                "cached_objects": sum(bool(e.get("cached")) for e in entries),
+               "failed_objects": failed,
                "mean_iou": float(ious.mean()), "median_iou": float(np.median(ious))}
     manifest = _run_record(config.to_dict(), seed,
                           source=str(source) if not isinstance(source, ObjectLibrary) else library.name,

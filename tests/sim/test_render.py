@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import DatasetError, InvalidConfig
-from sim.objects import builtin_library
+from sim.objects import ObjectLibrary, ObjectSpec, builtin_library
 from sim.render import RenderConfig, render_dataset, viewpoints
 
 CATEGORIES = ["can", "mug"]
@@ -104,6 +104,17 @@ def test_parallel_run_gives_the_same_files(tmp_path, rendered, small_library):
     assert ours == sorted(p.relative_to(rendered) for p in rendered.rglob("*.pcd"))
     for rel in ours:
         assert (tmp_path / rel).read_bytes() == (rendered / rel).read_bytes()
+
+
+def test_an_object_that_fails_is_listed_and_the_rest_rendered(tmp_path, small_library):
+    broken = tmp_path / "broken.obj"
+    broken.write_text("not a mesh\n")
+    library = ObjectLibrary([small_library["can_1"], ObjectSpec("teapot", "pot", broken)], "mixed")
+    render_dataset(library, tmp_path / "out", views_per_object=1, seed=0, progress=False)
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert list(manifest["summary"]["failed_objects"]) == ["teapot"]
+    assert "ObjectLoadError" in manifest["summary"]["failed_objects"]["teapot"]
+    assert manifest["summary"]["written"] == 1
 
 
 def test_bad_render_requests_are_named(tmp_path):
