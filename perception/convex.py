@@ -139,6 +139,16 @@ class ConvexSegmentationConfig(StageConfig):
     container_gap, container_rim_band, container_rim_tolerance : float
         See ``container_merge``. A wider gap or tolerance joins more, including
         neighbouring objects of equal height.
+    occlusion_merge : bool
+        Join the pieces of an object that a nearer object cuts in two in the view
+        (a box behind a bottle): two segments whose tops and bottoms lie at the same
+        heights (to ``occlusion_height_tolerance``, m), not adjacent but within
+        ``occlusion_gap`` (m) of each other, and where every line of sight to the
+        straight gap between them is blocked by a third segment nearer the sensor.
+        Wider gaps or tolerances join more, including distinct objects of the same
+        height standing behind one occluder.
+    occlusion_gap, occlusion_height_tolerance : float
+        See ``occlusion_merge``.
     min_split_points : int
         Connected clusters of fewer points than this are returned unsplit (a few
         points have no reliable normals). Clusters that are a line or a flat sheet
@@ -176,6 +186,9 @@ class ConvexSegmentationConfig(StageConfig):
     container_gap: float = 0.045
     container_rim_band: float = 0.015
     container_rim_tolerance: float = 0.1
+    occlusion_merge: bool = True
+    occlusion_gap: float = 0.15
+    occlusion_height_tolerance: float = 0.015
     min_split_points: int = 50
     min_normal_coherence: float = 0.6
     viewpoint: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -189,7 +202,9 @@ class ConvexSegmentationConfig(StageConfig):
                          stack_face_tolerance=self.stack_face_tolerance,
                          container_gap=self.container_gap,
                          container_rim_band=self.container_rim_band,
-                         container_rim_tolerance=self.container_rim_tolerance)
+                         container_rim_tolerance=self.container_rim_tolerance,
+                         occlusion_gap=self.occlusion_gap,
+                         occlusion_height_tolerance=self.occlusion_height_tolerance)
         require_non_negative(owner, spatial_weight=self.spatial_weight,
                              normal_weight=self.normal_weight,
                              smoothness_threshold=self.smoothness_threshold,
@@ -612,6 +627,53 @@ def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.
     return pairs
 
 
+def _occlusion_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.ndarray,
+                     config: ConvexSegmentationConfig, samples: int = 9
+                     ) -> list[tuple[int, int]]:
+    """Pairs of segments that are the two visible pieces of one occluded object (see
+    ``ConvexSegmentationConfig.occlusion_merge``)."""
+    n_seg = int(seg_of_voxel.max()) + 1 if len(seg_of_voxel) else 0
+    if n_seg < 3:
+        return []
+    viewpoint = np.asarray(config.viewpoint, dtype=float)
+    rays = centers - viewpoint
+    depth = np.linalg.norm(rays, axis=1)
+    directions = rays / np.maximum(depth, 1e-12)[:, None]
+    sight = cKDTree(directions)
+    members = [np.flatnonzero(seg_of_voxel == s) for s in range(n_seg)]
+    tol = config.occlusion_height_tolerance
+    tops = [np.percentile(heights[m], 98) for m in members]
+    bottoms = [np.percentile(heights[m], 2) for m in members]
+    trees = [cKDTree(centers[m]) for m in members]
+    pairs = []
+    for a in range(n_seg):
+        for b in range(a + 1, n_seg):
+            if abs(tops[a] - tops[b]) > tol or abs(bottoms[a] - bottoms[b]) > tol:
+                continue
+            gap, nearest = trees[a].query(centers[members[b]],
+                                          distance_upper_bound=config.occlusion_gap)
+            if not np.isfinite(gap).any():
+                continue
+            k = int(np.argmin(gap))
+            if gap[k] <= 2.0 * config.connect_radius:
+                continue  # adjacent: kept apart by the convexity cuts, not by occlusion
+            pa, pb = centers[members[a][nearest[k]]], centers[members[b][k]]
+            t = np.linspace(0.0, 1.0, samples + 2)[1:-1, None]
+            gap_points = pa + t * (pb - pa)
+            gap_rays = gap_points - viewpoint
+            gap_depth = np.linalg.norm(gap_rays, axis=1)
+            hidden = 0
+            for q, (ray, d) in enumerate(zip(gap_rays, gap_depth)):
+                angle = 1.5 * max(config.voxel_size, config.connect_radius) / max(d, 1e-6)
+                seen = np.asarray(sight.query_ball_point(ray / d, angle), dtype=np.int64)
+                front = seen[(depth[seen] < d - 2.0 * config.connect_radius)
+                             & (seg_of_voxel[seen] != a) & (seg_of_voxel[seen] != b)]
+                hidden += bool(len(front))
+            if hidden == samples:
+                pairs.append((a, b))
+    return pairs
+
+
 def _degenerate(centers: np.ndarray, normals: np.ndarray, normal_ok: np.ndarray,
                 edges: np.ndarray, n_points: int, config: ConvexSegmentationConfig
                 ) -> str | None:
@@ -813,6 +875,14 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
             seg_of_voxel = joined[seg_of_voxel]
             log.debug("joined %d container side(s)", len(pairs))
     lap("containers")
+
+    if config.occlusion_merge and n_vox:
+        pairs = _occlusion_pairs(seg_of_voxel, centers, plane.distance(centers), config)
+        if pairs:
+            n_seg = int(seg_of_voxel.max()) + 1
+            seg_of_voxel = _components(n_seg, np.asarray(pairs, dtype=np.int64))[seg_of_voxel]
+            log.debug("joined %d piece(s) of occluded objects", len(pairs))
+    lap("occlusions")
 
     sizes = np.bincount(seg_of_voxel, counts)
     kept = np.flatnonzero(sizes >= config.min_segment_points)

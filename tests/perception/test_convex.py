@@ -423,3 +423,24 @@ def test_over_and_under_segmentation_counts():
     assert [scene_group(n) for n in ("learn0.pcd", "learn17.pcd", "learn32.pcd", "learn44.pcd",
                                      "test50.pcd", "scene.pcd")] == [
         "boxes", "stacked", "occluded", "cylindrical", "mixed", None]
+
+
+# -- an object cut in two by a nearer one ---------------------------------------------------
+OCCLUDER = (0.02, -0.06, 0.0, 0.05, -0.03, 0.25)  # a tall thin box in front
+
+
+def test_the_pieces_of_an_occluded_box_are_joined():
+    points, truth, plane = objects_above([(-0.12, 0.06, 0.0, 0.12, 0.14, 0.08), OCCLUDER])
+    apart = convex_segments(points, plane, ConvexSegmentationConfig(occlusion_merge=False))
+    assert len(np.unique(apart[truth == 2])) == 2  # the box behind is seen in two pieces
+    joined = convex_segments(points, plane)
+    assert len(np.unique(joined[joined >= 0])) == 2
+    assert best_iou(truth, joined).min() > 0.95
+
+
+def test_two_different_boxes_behind_one_occluder_stay_apart():
+    behind = [(-0.12, 0.06, 0.0, 0.02, 0.14, 0.08), (0.04, 0.06, 0.0, 0.14, 0.14, 0.12)]
+    points, truth, plane = objects_above(behind + [OCCLUDER])
+    labels = convex_segments(points, plane)
+    assert len(np.unique(labels[labels >= 0])) == 3
+    assert best_iou(truth, labels).min() > 0.8
