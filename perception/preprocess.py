@@ -32,9 +32,9 @@ class PreprocessConfig(StageConfig):
     ``min_range``/``max_range`` bound the distance from the sensor origin (metres;
     1.5 m is the pass-through limit of PCL's tabletop tutorials, beyond which a
     Kinect's depth is too coarse for objects and walls start competing with the
-    table); ``voxel_size`` is the edge of the downsampling grid (``0`` turns it
-    off; PCL's tabletop pipelines use 1 cm); ``max_points`` refuses clouds larger
-    than that.
+    table; the far end of the mOSD tables lies at 1.5-1.8 m and is cut by it);
+    ``voxel_size`` is the edge of the downsampling grid (``0`` turns it off; PCL's
+    tabletop pipelines use 1 cm); ``max_points`` refuses clouds larger than that.
     """
 
     min_range: float = 0.0

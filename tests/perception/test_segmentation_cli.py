@@ -128,3 +128,16 @@ def test_demo_writes_a_report(tmp_path, capsys):
     assert all(sum(v["histogram"]) > 0 for v in result["views"])
     assert (out / "segmentation.png").exists() and (out / "dictionary.npz").exists()
     assert "report:" in capsys.readouterr().out
+
+
+def test_segment_reads_a_toml_configuration(tmp_path, scene_file):
+    path, _ = scene_file
+    toml = tmp_path / "detect.toml"
+    toml.write_text("[detection.clustering]\nmethod = 'euclidean'\nmin_size = 100000\n"
+                    "max_size = 200000\n")
+    assert main(["segment", str(path), "--out", str(tmp_path / "o"), "--config", str(toml)]) == 0
+    result = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert result["config"]["clustering"]["min_size"] == 100000
+    assert result["n_candidates"] == 0  # no object is that large
+    toml.write_text("[detection.clustering]\nmin_sise = 3\n")
+    assert main(["segment", str(path), "--out", str(tmp_path / "o"), "--config", str(toml)]) == 2
