@@ -44,13 +44,20 @@ FIVE = (("mug_1", (0.35, -0.2)), ("bottle_1", (0.5, 0.0)), ("box_1", (0.6, 0.22)
         ("bowl_1", (0.35, 0.18)), ("can_2", (0.62, -0.2)))
 
 
-def median_time(fn, repeats: int) -> float:
+CPU: dict[str, float] = {}  # the same medians in process CPU time (steadier on a shared machine)
+
+
+def median_time(fn, repeats: int, label: str | None = None) -> float:
+    """Median wall time of ``fn``; with a ``label`` the median CPU time goes into ``CPU``."""
     fn()  # warm up
-    samples = []
+    samples, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         fn()
         samples.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    if label is not None:
+        CPU[label] = statistics.median(cpu)
     return statistics.median(samples)
 
 
@@ -79,18 +86,19 @@ def bench_frame(repeats: int) -> dict:
                                                         depth_trunc=10.0, project_valid_depth_only=False)
 
     figures = {
-        "render_s": median_time(lambda: camera.render(world.client), repeats),
-        "back_project_s": median_time(lambda: back_project(depth, K), repeats),
-        "open3d_back_project_s": median_time(open3d_back_project, repeats),
-        "noise_s": median_time(lambda: structured_light_noise(depth, K, camera.noise, rng), repeats),
-        "capture_clean_s": median_time(lambda: world.capture(noise=False), repeats),
-        "capture_noisy_s": median_time(lambda: world.capture(noise=True), repeats),
+        "render_s": median_time(lambda: camera.render(world.client), repeats, "render_s"),
+        "back_project_s": median_time(lambda: back_project(depth, K), repeats, "back_project_s"),
+        "open3d_back_project_s": median_time(open3d_back_project, repeats, "open3d_back_project_s"),
+        "noise_s": median_time(lambda: structured_light_noise(depth, K, camera.noise, rng), repeats, "noise_s"),
+        "capture_clean_s": median_time(lambda: world.capture(noise=False), repeats, "capture_clean_s"),
+        "capture_noisy_s": median_time(lambda: world.capture(noise=True), repeats, "capture_noisy_s"),
     }
     figures["back_project_speedup_vs_open3d"] = figures["open3d_back_project_s"] / figures["back_project_s"]
     figures["render_and_back_project_s"] = figures["capture_clean_s"]
     figures["frames_per_second_clean"] = 1.0 / figures["capture_clean_s"]
     figures["frames_per_second_noisy"] = 1.0 / figures["capture_noisy_s"]
     figures["size"] = [world.config.camera.width, world.config.camera.height]
+    figures["cpu"] = dict(CPU)
     world.close()
     return figures
 
@@ -102,13 +110,15 @@ def bench_views(objects: tuple[str, ...], views: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         render_object(library["can_3"], Path(tmp) / "warm", config.replace(views_per_object=1))
         for name in objects:
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             render_object(library[name], Path(tmp) / name, config)
-            seconds = time.perf_counter() - start
-            per_object[name] = {"seconds": seconds, "views_per_second": views / seconds}
-    rates = [v["views_per_second"] for v in per_object.values()]
+            seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
+            per_object[name] = {"seconds": seconds, "cpu_seconds": cpu, "views_per_second": views / seconds,
+                                "views_per_cpu_second": views / cpu}
     return {"views_per_object": views, "per_object": per_object,
-            "views_per_second_median": statistics.median(rates)}
+            "views_per_second_median": statistics.median(v["views_per_second"] for v in per_object.values()),
+            "views_per_cpu_second_median": statistics.median(v["views_per_cpu_second"]
+                                                             for v in per_object.values())}
 
 
 def bench_steps(setup: Callable[[TabletopWorld], None] | None = None, steps: int = 2400,
@@ -117,9 +127,10 @@ def bench_steps(setup: Callable[[TabletopWorld], None] | None = None, steps: int
     world = five_object_world()
     if setup is not None:
         setup(world)
-    seconds = median_time(lambda: world.step(steps), repeats)
+    seconds = median_time(lambda: world.step(steps), repeats, "steps")
     world.close()
     return {"bodies": 5, "steps": steps, "steps_per_second": steps / seconds,
+            "steps_per_cpu_second": steps / CPU["steps"],
             "real_time_factor": steps * world.config.time_step / seconds}
 
 
@@ -139,10 +150,12 @@ def main(argv: list[str] | None = None) -> int:
           f"x{frame['back_project_speedup_vs_open3d']:.2f}), noise {frame['noise_s'] * 1e3:.1f} ms")
     print(f"capture clean {frame['capture_clean_s'] * 1e3:.1f} ms ({frame['frames_per_second_clean']:.1f} fps), "
           f"noisy {frame['capture_noisy_s'] * 1e3:.1f} ms ({frame['frames_per_second_noisy']:.1f} fps)")
+    print("CPU time: " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in frame["cpu"].items()))
     print(f"dataset renderer: {views['views_per_second_median']:.2f} views/s per core "
+          f"({views['views_per_cpu_second_median']:.2f} per CPU second): "
           + ", ".join(f"{k} {v['views_per_second']:.2f}" for k, v in views["per_object"].items()))
     print(f"physics, five objects: {steps['steps_per_second']:.0f} steps/s "
-          f"({steps['real_time_factor']:.1f}x real time)")
+          f"({steps['real_time_factor']:.1f}x real time; {steps['steps_per_cpu_second']:.0f} per CPU second)")
     path = write_json(Path(args.out) / "sim.json",
                       {**run_record("bench-sim", {"repeats": args.repeats, "views": args.views}),
                        "frame": frame, "views": views, "steps": steps})
