@@ -35,7 +35,7 @@ import numpy as np
 import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
-from graspling.errors import IKFailure, InvalidConfig, InvalidInput, SimulationError
+from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
 from sim import jaco_model
 from sim.motion import JointTrajectory, MotionLimits, plan_joint_motion
 
@@ -119,6 +119,12 @@ class MotionRecord:
     steps: int
     final_error: float
     aborted: str | None = None
+    segments: tuple = ()
+
+    @property
+    def planned_duration(self) -> float:
+        """Seconds of the planned trajectory (all segments)."""
+        return float(sum(t.duration for t in self.segments)) if self.segments else self.trajectory.duration
 
     @property
     def duration(self) -> float:
@@ -426,12 +432,15 @@ class JacoArm:
         limits = self.limits if speed == 1.0 else self.limits.scaled(speed)
         return plan_joint_motion(self._target, q, limits)
 
-    def follow(self, trajectory: JointTrajectory, step: StepFn,
+    def follow(self, trajectory: "JointTrajectory | list[JointTrajectory]", step: StepFn,
                monitor: MonitorFn | None = None) -> MotionRecord:
-        """Track the trajectory by position control, one target per physics step, then
-        hold the end until every joint is within ``settle_tolerance`` (or
-        ``max_settle_steps`` pass). ``monitor`` may abort after any step."""
-        times, q_ref, qd_ref, _ = trajectory.sample(self.time_step)
+        """Track a trajectory (or consecutive segments of one path) by position control,
+        one target per physics step, then hold the end until every joint is within
+        ``settle_tolerance`` (or ``max_settle_steps`` pass). ``monitor`` may abort
+        after any step."""
+        segments = [trajectory] if isinstance(trajectory, JointTrajectory) else list(trajectory)
+        if not segments:
+            raise InvalidInput("JacoArm.follow needs at least one trajectory")
         commanded, measured, velocity = [], [], []
         aborted = None
         steps = 0
@@ -447,16 +456,21 @@ class JacoArm:
             velocity.append([s[1] for s in states])
             return monitor() if monitor is not None else None
 
-        for q, qd in zip(q_ref, qd_ref):
-            aborted = one(q, qd)
+        for segment in segments:
+            _, q_ref, qd_ref, _ = segment.sample(self.time_step)
+            for q, qd in zip(q_ref, qd_ref):
+                aborted = one(q, qd)
+                if aborted:
+                    break
             if aborted:
                 break
+        end = np.asarray(segments[-1].target)
         if aborted:
             # stop where the arm is: the new target is the measured position
             self._target = np.asarray(measured[-1])
             self._command(self._target, np.zeros(6))
         else:
-            self._target = np.asarray(trajectory.target)
+            self._target = end
             for _ in range(int(self.config.max_settle_steps)):
                 if np.max(np.abs(np.asarray(measured[-1]) - self._target)) <= self.config.settle_tolerance:
                     break
@@ -464,9 +478,79 @@ class JacoArm:
                 if aborted:
                     break
         measured_arr = np.asarray(measured)
-        final_error = float(np.max(np.abs(measured_arr[-1] - trajectory.target)))
-        return MotionRecord(trajectory, np.arange(1, steps + 1) * self.time_step, np.asarray(commanded),
-                            measured_arr, np.asarray(velocity), steps, final_error, aborted)
+        final_error = float(np.max(np.abs(measured_arr[-1] - end)))
+        return MotionRecord(segments[0], np.arange(1, steps + 1) * self.time_step, np.asarray(commanded),
+                            measured_arr, np.asarray(velocity), steps, final_error, aborted,
+                            tuple(segments))
+
+    def jacobian(self, joint_positions) -> np.ndarray:
+        """The gripper frame's ``(6, 6)`` geometric Jacobian (linear rows, then angular)."""
+        q = np.asarray(joint_positions, float)
+        kin = self._kin
+        self.forward_kinematics(q)
+        full = [0.0] * len(self.movable_joints)
+        for slot, value in zip(self._arm_slots, q):
+            full[slot] = float(value)
+        linear, angular = pb.calculateJacobian(kin.body, self.grasp_link, [0.0, 0.0, 0.0], full,
+                                               [0.0] * len(full), [0.0] * len(full),
+                                               physicsClientId=kin.client)
+        J = np.vstack([np.asarray(linear), np.asarray(angular)])
+        return J[:, self._arm_slots]
+
+    def plan_linear(self, position, orientation, speed: float, start=None,
+                    waypoint_spacing: float = 0.02) -> list[JointTrajectory]:
+        """A straight-line path of the gripper frame from joints ``start`` (default:
+        where the arm is commanded to be) to ``position`` (keeping ``orientation``),
+        at ``speed`` m/s: IK waypoints
+        every ``waypoint_spacing`` metres, joined by ruckig segments that pass each
+        waypoint with the joint velocity of the straight-line motion there (from the
+        Jacobian, scaled into the velocity limits) and stop at the end.
+
+        Raises
+        ------
+        IKFailure
+            A waypoint is out of reach.
+        MotionError
+            The path would need a jump between IK branches (no continuous straight line).
+        """
+        position, orientation = _check_pose(position, orientation)
+        if not speed > 0:
+            raise InvalidInput(f"plan_linear: speed must be positive, got {speed}")
+        q_start = self._target if start is None else np.asarray(start, float)
+        start, _ = self.forward_kinematics(q_start)
+        offset = position - start
+        length = float(np.linalg.norm(offset))
+        if length < 1e-6:
+            q = self.inverse_kinematics(position, orientation, seed=q_start)
+            return [plan_joint_motion(q_start, q, self.limits)]
+        direction = offset / length
+        n = max(1, int(math.ceil(length / waypoint_spacing)))
+        limits = np.asarray(self.limits.velocity)
+        joints, velocities = [], []
+        previous = q_start
+        for k in range(1, n + 1):
+            q = self.inverse_kinematics(start + offset * k / n, orientation, seed=previous)
+            if np.max(np.abs(q - previous)) > 0.6:
+                raise MotionError(f"no continuous straight line to {np.round(position, 4).tolist()}: "
+                                  f"the IK branch changes at waypoint {k} of {n}")
+            joints.append(q)
+            previous = q
+            if k < n:
+                twist = np.concatenate([direction * speed, np.zeros(3)])
+                qd = np.linalg.lstsq(self.jacobian(q), twist, rcond=1e-3)[0]
+                ratio = float(np.max(np.abs(qd) / (0.8 * limits)))
+                velocities.append(qd / ratio if ratio > 1 else qd)
+        velocities.append(np.zeros(6))
+        segments, q0, v0 = [], q_start, np.zeros(6)
+        for q, v in zip(joints, velocities):
+            segments.append(plan_joint_motion(q0, q, self.limits, start_velocity=v0, target_velocity=v))
+            q0, v0 = q, v
+        return segments
+
+    def move_linear(self, position, orientation, step: StepFn, speed: float = 0.05,
+                    monitor: MonitorFn | None = None) -> MotionRecord:
+        """Move the gripper frame along a straight line (see :meth:`plan_linear`)."""
+        return self.follow(self.plan_linear(position, orientation, speed), step, monitor)
 
     def move_to_joints(self, joint_positions, step: StepFn, speed: float = 1.0,
                        monitor: MonitorFn | None = None) -> MotionRecord:

@@ -113,8 +113,9 @@ def _vector(name: str, values, dofs: int | None) -> np.ndarray:
 
 
 def plan_joint_motion(start, target, limits: MotionLimits, start_velocity=None,
-                      start_acceleration=None) -> JointTrajectory:
-    """Plan the time-optimal synchronised trajectory from ``start`` to rest at ``target``.
+                      start_acceleration=None, target_velocity=None) -> JointTrajectory:
+    """Plan the time-optimal synchronised trajectory from ``start`` to ``target``
+    (at rest there unless ``target_velocity`` is given, for chaining segments).
 
     Parameters
     ----------
@@ -125,6 +126,9 @@ def plan_joint_motion(start, target, limits: MotionLimits, start_velocity=None,
     start_velocity, start_acceleration : array_like, optional
         The current joint velocity and acceleration (zero when omitted), so that a
         motion can start from a moving arm without a jump.
+    target_velocity : array_like, optional
+        The velocity to pass ``target`` with (zero when omitted); the acceleration
+        there is always zero, so consecutive segments join smoothly.
 
     Raises
     ------
@@ -144,12 +148,16 @@ def plan_joint_motion(start, target, limits: MotionLimits, start_velocity=None,
     inp.current_velocity = v0.tolist()
     inp.current_acceleration = a0.tolist()
     inp.target_position = q1.tolist()
-    inp.target_velocity = [0.0] * dofs
+    inp.target_velocity = ([0.0] * dofs if target_velocity is None
+                           else _vector("target_velocity", target_velocity, dofs).tolist())
     inp.target_acceleration = [0.0] * dofs
     inp.max_velocity = list(limits.velocity)
     inp.max_acceleration = list(limits.acceleration)
     inp.max_jerk = list(limits.jerk)
-    inp.synchronization = Synchronization.Time   # all joints start and arrive together
+    # Phase synchronisation: all joints start and arrive together along proportional
+    # profiles (a straight line in joint space); ruckig falls back to time
+    # synchronisation where the start or target state does not allow it.
+    inp.synchronization = Synchronization.Phase
     trajectory = Trajectory(dofs)
     result = Ruckig(dofs).calculate(inp, trajectory)
     if result not in (Result.Working, Result.Finished):

@@ -24,7 +24,7 @@ import numpy as np
 import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
-from graspling.errors import IKFailure, InvalidConfig, InvalidInput, SimulationError
+from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
 from sim import jaco_model
 from sim.arm import ArmConfig, JacoArm, MotionRecord
 from sim.hand import ClosingResult, HandConfig, JacoHand
@@ -59,9 +59,10 @@ class RobotConfig(StageConfig):
     """How carefully the robot moves in a grasp (speeds are fractions of the arm's limits)."""
 
     transit_speed: float = 1.0
-    approach_speed: float = 0.3
-    lift_speed: float = 0.5
     carry_speed: float = 0.7
+    #: straight-line speeds of the gripper (m/s): a slow approach, a gentle lift
+    approach_speed: float = 0.05
+    lift_speed: float = 0.08
     #: the target counts as pushed (a collision) when it moves this far during the approach
     push_tolerance: float = 0.02
     #: after the lift, the object must have risen by this fraction of the lift height
@@ -91,7 +92,7 @@ class RobotConfig(StageConfig):
                          release_settle_time=self.release_settle_time)
         if len(self.park_pose) != 6:
             raise InvalidConfig(f"RobotConfig.park_pose needs 6 joint positions, got {self.park_pose}")
-        for name in ("transit_speed", "approach_speed", "lift_speed", "carry_speed", "min_lift_fraction"):
+        for name in ("transit_speed", "carry_speed", "min_lift_fraction"):
             if getattr(self, name) > 1:
                 raise InvalidConfig(f"RobotConfig.{name} must be <= 1, got {getattr(self, name)}")
 
@@ -253,6 +254,8 @@ class SimulatedRobot:
         # the others by their predecessor, so the scenario stays in one IK branch
         joints, seed = {}, np.asarray(self.arm.config.rest_pose, float)
         for name, position, orientation in poses:
+            if name in joints:
+                continue            # an optional waypoint already found higher up
             try:
                 seed = self.arm.inverse_kinematics(position, orientation, seed=seed)
             except IKFailure as exc:
@@ -261,6 +264,20 @@ class SimulatedRobot:
                 raise _Abort(GraspStage.PLANNING, FailureReason.UNREACHABLE, f"{name}: {exc}") from exc
             joints[name] = seed
         return joints
+
+    def _paths(self, plan, grasp_position, place, up, orientation, lift_height) -> dict[str, list]:
+        """The straight-line parts of the scenario (approach, lift, put down, retreat),
+        each a chain of ruckig segments, planned before the arm moves."""
+        arm, cfg = self.arm, self.config
+        try:
+            approach = arm.plan_linear(grasp_position, orientation, cfg.approach_speed, start=plan["pre_grasp"])
+            lift = arm.plan_linear(grasp_position + up, orientation, cfg.lift_speed, start=approach[-1].target)
+            down = arm.plan_linear(place, orientation, cfg.lift_speed, start=plan["carry"])
+            retreat = arm.plan_linear(place + up * (cfg.retreat_height / lift_height), orientation,
+                                      cfg.lift_speed, start=down[-1].target)
+        except (IKFailure, MotionError) as exc:
+            raise _Abort(GraspStage.PLANNING, FailureReason.UNREACHABLE, f"straight line: {exc}") from exc
+        return {"approach": approach, "lift": lift, "place": down, "retreat": retreat}
 
     def execute_grasp(self, grasp, place_position=None, lift_height: float = 0.15,
                       object_id: int | None = None) -> ExecutionResult:
@@ -305,8 +322,11 @@ class SimulatedRobot:
         def timed(name: str, steps: int) -> None:
             timings[name] = timings.get(name, 0.0) + steps * dt
 
-        def move(name: str, q, speed: float, monitor=None, abort_stage=None) -> MotionRecord:
-            record = self.arm.move_to_joints(q, self._step, speed=speed, monitor=monitor)
+        def move(name: str, q, speed: float = 1.0, monitor=None, abort_stage=None) -> MotionRecord:
+            if isinstance(q, list):       # a straight-line path: ruckig segments
+                record = self.arm.follow(q, self._step, monitor=monitor)
+            else:
+                record = self.arm.move_to_joints(q, self._step, speed=speed, monitor=monitor)
             timed(name, record.steps)
             if record.aborted:
                 raise _Abort(abort_stage, FailureReason.COLLISION_ON_APPROACH, record.aborted)
@@ -329,6 +349,7 @@ class SimulatedRobot:
                 ("place", place, orientation),
                 ("retreat", place + up * (self.config.retreat_height / lift_height), orientation),
             ])
+            paths = self._paths(plan, grasp_position, place, up, orientation, lift_height)
             stage = GraspStage.PRE_GRASP
             timed("open", int(round(self.hand.open(self._step) / dt)))
             ready = np.asarray(self.arm.config.rest_pose, float)
@@ -343,8 +364,8 @@ class SimulatedRobot:
             move("pre_grasp", plan["pre_grasp"], self.config.transit_speed,
                  self._approach_monitor(None, None), GraspStage.PRE_GRASP)
             stage = GraspStage.APPROACH
-            move("approach", plan["grasp"], self.config.approach_speed,
-                 self._approach_monitor(target, start), GraspStage.APPROACH)
+            move("approach", paths["approach"], monitor=self._approach_monitor(target, start),
+                 abort_stage=GraspStage.APPROACH)
             short = float(np.linalg.norm(self.arm.grasp_pose()[0] - grasp_position))
             if short > self.config.blocked_tolerance:
                 raise _Abort(stage, FailureReason.COLLISION_ON_APPROACH,
@@ -362,7 +383,7 @@ class SimulatedRobot:
             offset = self._offset_in_hand(target)
             z_before = self._position(target)[2]
             stage = GraspStage.LIFT
-            move("lift", plan["lift"], self.config.lift_speed)
+            move("lift", paths["lift"])
             lifted = float(self._position(target)[2] - z_before)
             held, drift = self._in_hand(target, offset)
             if not held or lifted < self.config.min_lift_fraction * lift_height:
@@ -374,9 +395,9 @@ class SimulatedRobot:
             if not held:
                 raise _Abort(stage, FailureReason.SLIPPED, f"object drifted {drift:.3f} m in the hand")
             stage = GraspStage.RELEASE
-            move("place", plan["place"], self.config.lift_speed)
+            move("place", paths["place"])
             timed("release", int(round(self.hand.open(self._step) / dt)))
-            move("retreat", plan["retreat"], self.config.lift_speed)
+            move("retreat", paths["retreat"])
             settle = int(round(self.config.release_settle_time / dt))
             self.world.step(settle)
             timed("release", settle)

@@ -185,3 +185,25 @@ def test_solutions_with_the_elbow_under_the_table_are_refused(scene):
     finally:
         relaxed.close()
         pb.removeBody(relaxed.body, physicsClientId=arm.client)
+
+
+def test_straight_line_motion_stays_on_the_line_within_the_limits(scene):
+    client, arm, _ = scene
+    arm.reset()
+    step = step_function(client)
+    start = np.array([0.45, 0.10, 0.20])
+    end = np.array([0.45, 0.10, 0.05])
+    arm.move_to_pose(start, TOP_DOWN, step)
+    record = arm.move_linear(end, TOP_DOWN, step, speed=0.05)
+    assert len(record.segments) >= 7                       # one ruckig segment per 2 cm
+    # the planned duration is that of 15 cm at 5 cm/s (plus the ramps at the ends)
+    assert 2.8 <= record.planned_duration < 4.0
+    direction = (end - start) / np.linalg.norm(end - start)
+    lateral = []
+    for q in record.measured[::4]:
+        position, _ = arm.forward_kinematics(q)
+        offset = position - start
+        lateral.append(np.linalg.norm(offset - offset.dot(direction) * direction))
+    assert max(lateral) < 3e-3
+    assert np.linalg.norm(arm.grasp_pose()[0] - end) < 2e-3
+    assert np.max(np.abs(record.velocity) / np.array(arm.limits.velocity)) <= 1.01

@@ -108,7 +108,8 @@ def test_grasp_from_above_picks_carries_and_places_a_box(robot, world):
     assert pb.getNumConstraints(physicsClientId=world.client) == 0      # friction only
     for stage in ("pre_grasp", "approach", "close", "lift", "carry", "place", "release"):
         assert result.timings[stage] > 0
-    assert result.timings["approach"] > result.timings["pre_grasp"] * 0.5   # the approach is slow
+    # the 15 cm approach runs along a straight line at the slow approach speed
+    assert result.timings["approach"] >= 0.9 * 0.15 / robot.config.approach_speed
     assert all(f.stopped_by == "torque" for f in result.closing.fingers)
     assert result.to_dict()["failure"] is None
 
@@ -155,7 +156,9 @@ def test_bad_arguments_are_rejected(robot, world):
     with pytest.raises(InvalidInput, match="place_position"):
         robot.execute_grasp(top_grasp(0.45, 0.0, 0.05), place_position=[0.4, 0.1])
     with pytest.raises(InvalidConfig):
-        RobotConfig(approach_speed=2.0)
+        RobotConfig(carry_speed=2.0)
+    with pytest.raises(InvalidConfig):
+        RobotConfig(approach_speed=0.0)
 
 
 @pytest.mark.slow
