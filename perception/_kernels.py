@@ -120,10 +120,16 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
     """
     m = keypoints.shape[0]
     n = surface.shape[0]
-    # Only surface points with |x - p_x| < radius can be neighbours: visit them through
-    # the points sorted by x. The votes of one image are summed in that order.
+    # Only surface points with |x - p_x| < radius can be neighbours: copy the surface
+    # sorted by x (one contiguous array per coordinate) and visit, for each keypoint,
+    # the window of x within the radius. The votes are summed in that order.
     by_x = np.argsort(surface[:, 0])
-    xs = surface[by_x, 0]
+    sx = surface[by_x, 0].copy()
+    sy = surface[by_x, 1].copy()
+    sz = surface[by_x, 2].copy()
+    snx = surface_normals[by_x, 0].copy()
+    sny = surface_normals[by_x, 1].copy()
+    snz = surface_normals[by_x, 2].copy()
     rows = image_width + 1
     cols = 2 * image_width + 1
     out = np.zeros((m, rows * cols))
@@ -134,21 +140,19 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
     for k in range(m):
         px, py, pz = keypoints[k, 0], keypoints[k, 1], keypoints[k, 2]
         nx, ny, nz = keypoint_normals[k, 0], keypoint_normals[k, 1], keypoint_normals[k, 2]
-        image = np.zeros((rows, cols))
+        lo = np.searchsorted(sx, px - search_radius)
+        hi = np.searchsorted(sx, px + search_radius)
         neighbours = 0
-        lo = np.searchsorted(xs, px - search_radius)
-        hi = np.searchsorted(xs, px + search_radius)
-        for r_ in range(lo, hi):
-            i = by_x[r_]
-            dx = surface[i, 0] - px
-            dy = surface[i, 1] - py
-            dz = surface[i, 2] - pz
+        for i in range(lo, hi):
+            dx = sx[i] - px
+            dy = sy[i] - py
+            dz = sz[i] - pz
             d2 = dx * dx + dy * dy + dz * dz
             if d2 >= r2:
                 continue
             neighbours += 1
             if support_angle_cos > 0.0:
-                cos_n = nx * surface_normals[i, 0] + ny * surface_normals[i, 1] + nz * surface_normals[i, 2]
+                cos_n = nx * snx[i] + ny * sny[i] + nz * snz[i]
                 cos_n = max(-1.0, min(1.0, cos_n))
                 if abs(cos_n) < support_angle_cos:  # counter-directed normals are allowed
                     continue
@@ -163,7 +167,7 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
                 continue  # outside the cylinder
             beta_bin = math.floor(beta / bin_size) + image_width
             alpha_bin = math.floor(alpha / bin_size)
-            if alpha_bin == image_width:
+            if alpha_bin == image_width:  # on the outer border: into the last bin, as PCL
                 alpha_bin -= 1
                 alpha = bin_size * (alpha_bin + 1) - _DBL_EPS
             if beta_bin == 2 * image_width:
@@ -171,19 +175,18 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
                 beta = bin_size * (beta_bin - image_width + 1) - _DBL_EPS
             a = alpha / bin_size - alpha_bin
             b = beta / bin_size - beta_bin + image_width
-            ai = int(alpha_bin)
-            bi = int(beta_bin)
-            image[ai, bi] += (1 - a) * (1 - b)
-            image[ai + 1, bi] += a * (1 - b)
-            image[ai, bi + 1] += (1 - a) * b
-            image[ai + 1, bi + 1] += a * b
+            base = int(alpha_bin) * cols + int(beta_bin)
+            out[k, base] += (1 - a) * (1 - b)
+            out[k, base + cols] += a * (1 - b)
+            out[k, base + 1] += (1 - a) * b
+            out[k, base + cols + 1] += a * b
         counts[k] = neighbours
-        total = image.sum()
-        if neighbours > 1 and total > 0.0:
-            image /= total
-        for r in range(rows):
-            for c in range(cols):
-                out[k, r * cols + c] = image[r, c]
+        s = 0.0
+        for j in range(rows * cols):
+            s += out[k, j]
+        if neighbours > 1 and s > 0.0:
+            for j in range(rows * cols):
+                out[k, j] /= s
     return out, counts
 
 
