@@ -197,6 +197,7 @@ def test_grasp_in_the_tabletop_world(tmp_path):
             robot.arm.close()
 
 
+@pytest.mark.slow
 def test_horizontal_side_grasp_from_the_front_lifts_a_tall_box(robot, world):
     from scipy.spatial.transform import Rotation
 
