@@ -122,3 +122,24 @@ def test_descriptor_config_and_inputs_are_checked():
 def test_single_point_object_has_one_empty_spin_image():
     keypoints, images = compute_spin_images(np.array([[0.0, 0.0, 1.0]]))
     assert keypoints.shape == (1, 3) and np.all(images == 0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(0, 150), st.just(3)),
+              elements=st.one_of(st.floats(-0.1, 0.1), st.just(0.0), st.just(np.nan))),
+       st.booleans())
+def test_random_object_clouds_give_valid_descriptors_or_a_named_error(pts, flatten):
+    from graspling.errors import GrasplingError
+
+    if flatten and len(pts):
+        pts = pts.copy()
+        pts[:, 2] = 0.5  # coplanar; with the zeros above also duplicates and lines
+    try:
+        keypoints, images = compute_spin_images(pts)
+    except GrasplingError:
+        assert not np.isfinite(pts).all(axis=1).any()
+        return
+    assert images.shape == (len(keypoints), 45)
+    assert np.all(np.isfinite(images)) and np.all(images >= 0)
+    sums = images.sum(axis=1)
+    assert np.all((np.abs(sums - 1) < 1e-9) | (sums == 0))
