@@ -256,7 +256,7 @@ _PYBULLET_OBJECTS = [
     ("pb_bunny", "bunny", "bunny.obj", None, 0.09, (0, 0, 0), 0.10, (0.85, 0.80, 0.70, 1)),
     ("pb_lego", "lego", "lego/lego.obj", "lego/lego_vhacd.obj", 0.032, (0, 0, 0), 0.01, (0.85, 0.1, 0.1, 1)),
     ("pb_jenga", "jenga", "jenga/jenga.obj", None, 0.075, (0, 0, 0), 0.02, None),
-    ("pb_domino", "domino", "domino/domino.obj", None, 0.05, (math.pi / 2, 0, 0), 0.02, None),
+    ("pb_domino", "domino", "domino/domino.obj", None, 0.05, (0, 0, 0), 0.02, None),
     ("pb_soccerball", "ball", "soccerball.obj", None, 0.08, (0, 0, 0), 0.08, None),
     ("pb_torus", "torus", "torus/torus_textured.obj", None, 0.09, (math.pi / 2, 0, 0), 0.05, None),
     ("pb_tray", "tray", "tray/tray_textured4.obj", "tray/tray_textured4.obj", 0.25, (0, 0, 0), 0.3, None),

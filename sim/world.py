@@ -254,26 +254,40 @@ class TabletopWorld:
         return placed
 
     def _settle(self, body: int, name: str) -> int:
+        """Step until the body rests; returns the number of steps taken.
+
+        At rest means either its speeds stayed below the thresholds for
+        ``settle_hold_time``, or it moved less than 1 mm and 1 deg over the last
+        ``4 * settle_hold_time`` (meshes resting on a few contact points keep a
+        tiny jitter in velocity that never drops below a threshold for long).
+        """
         import pybullet as p
 
         cfg, c = self.config, self.client
         hold = max(1, int(round(cfg.settle_hold_time / cfg.time_step)))
+        window = 4 * hold
         limit = int(round(cfg.settle_timeout / cfg.time_step))
         calm = 0
+        anchor = p.getBasePositionAndOrientation(body, physicsClientId=c)
         for step in range(1, limit + 1):
             p.stepSimulation(physicsClientId=c)
             linear, angular = p.getBaseVelocity(body, physicsClientId=c)
             if np.linalg.norm(linear) < cfg.settle_linear_velocity and \
                     np.linalg.norm(angular) < cfg.settle_angular_velocity:
                 calm += 1
-                if calm >= hold and step > hold:
+                if calm >= hold:
                     break
             else:
                 calm = 0
-            if step % 60 == 0:
-                z = p.getBasePositionAndOrientation(body, physicsClientId=c)[0][2]
-                if z < -0.05:
+            if step % window == 0:
+                pose = p.getBasePositionAndOrientation(body, physicsClientId=c)
+                if pose[0][2] < -0.05:
                     raise ObjectNotSettled(f"object {name!r} fell off the table")
+                moved = np.linalg.norm(np.subtract(pose[0], anchor[0]))
+                turned = 2 * np.arccos(min(1.0, abs(float(np.dot(pose[1], anchor[1])))))
+                if moved < 1e-3 and turned < np.radians(1.0):
+                    break
+                anchor = pose
         else:
             linear, angular = p.getBaseVelocity(body, physicsClientId=c)
             raise ObjectNotSettled(
