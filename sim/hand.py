@@ -280,9 +280,10 @@ class JacoHand:
                 targetPositions=[float(min(cfg.distal_coupling * motor[i], cfg.distal_limit)) for i in live],
                 forces=[cfg.distal_torque] * len(live), positionGains=[0.3] * len(live),
                 physicsClientId=self.client)
-            # a stopped finger is held by its persistent motors (see _hold_finger)
-            tau_p = np.where(active, tau_p, self._held_torque())
             step()
+            # a stopped finger is held by its persistent motors (see _hold_finger):
+            # record the torque they apply now
+            tau_p = np.where(active, tau_p, self._held_torque())
             forces = self.finger_contacts()
             t = k * dt
             for name, value in zip(series, (t, motor.copy(), q[:3], q[3:], tau_p, tau_d, forces)):
