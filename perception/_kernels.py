@@ -5,6 +5,8 @@ Each kernel has a plain NumPy counterpart that the tests compare it to:
 - :func:`range_mask` / :func:`voxel_keys` / :func:`voxel_reduce` - the filters and
   the voxel grid of :mod:`perception.preprocess` (reference: the NumPy code paths
   in ``perception.preprocess._*_numpy``);
+- :func:`column_bounds` - per-column min and max (reference: ``min``/``max`` along
+  axis 0), for the boxes of :mod:`perception.boxes`;
 - :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
   (reference: :func:`perception.spin_images.spin_images_reference`);
 - :func:`nearest_words` - the nearest visual word of each spin image (reference:
@@ -46,14 +48,12 @@ def voxel_keys(points, voxel_size):
     n = points.shape[0]
     lo = np.empty(3, dtype=np.int64)
     hi = np.empty(3, dtype=np.int64)
-    cells = np.empty((n, 3), dtype=np.int64)
     for j in range(3):
         lo[j] = np.iinfo(np.int64).max
         hi[j] = np.iinfo(np.int64).min
     for i in range(n):
         for j in range(3):
             c = np.int64(math.floor(points[i, j] / voxel_size))
-            cells[i, j] = c
             if c < lo[j]:
                 lo[j] = c
             if c > hi[j]:
@@ -61,8 +61,30 @@ def voxel_keys(points, voxel_size):
     dims = hi - lo + 1
     keys = np.empty(n, dtype=np.int64)
     for i in range(n):
-        keys[i] = ((cells[i, 0] - lo[0]) * dims[1] + (cells[i, 1] - lo[1])) * dims[2] + (cells[i, 2] - lo[2])
+        cx = np.int64(math.floor(points[i, 0] / voxel_size)) - lo[0]
+        cy = np.int64(math.floor(points[i, 1] / voxel_size)) - lo[1]
+        cz = np.int64(math.floor(points[i, 2] / voxel_size)) - lo[2]
+        keys[i] = (cx * dims[1] + cy) * dims[2] + cz
     return keys, dims
+
+
+@njit(cache=True, nogil=True)
+def column_bounds(values):
+    """Per-column minimum and maximum of an ``(N, D)`` array (one pass)."""
+    n, d = values.shape
+    lo = np.empty(d)
+    hi = np.empty(d)
+    for j in range(d):
+        lo[j] = np.inf
+        hi[j] = -np.inf
+    for i in range(n):
+        for j in range(d):
+            v = values[i, j]
+            if v < lo[j]:
+                lo[j] = v
+            if v > hi[j]:
+                hi[j] = v
+    return lo, hi
 
 
 @njit(cache=True, nogil=True)

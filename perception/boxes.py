@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from perception import _kernels
 from perception.types import OrientedBox, TablePlane
 
 
@@ -14,22 +15,22 @@ def table_aligned_box(points: np.ndarray, plane: TablePlane) -> OrientedBox:
     """The box of ``points`` with z along ``plane.normal`` and x the main axis of their
     projection. The sign of x is fixed to have a non-negative component along the
     plane basis' first axis so that the same cloud always gives the same box."""
-    points = np.asarray(points, dtype=np.float64)
+    points = np.ascontiguousarray(points, dtype=np.float64)
     basis = plane.basis()
-    local = points @ basis
-    uv = local[:, :2] - local[:, :2].mean(axis=0)
-    if len(points) >= 2 and np.ptp(uv, axis=0).max() > 0:
-        _, vecs = np.linalg.eigh(uv.T @ uv)
-        main = vecs[:, -1]
-    else:
-        main = np.array([1.0, 0.0])
+    uv = points @ basis[:, :2]
+    main = np.array([1.0, 0.0])
+    if len(points) >= 2:
+        lo, hi = _kernels.column_bounds(uv)
+        if np.max(hi - lo) > 0:
+            centred = uv - uv.mean(axis=0)
+            _, vecs = np.linalg.eigh(centred.T @ centred)
+            main = vecs[:, -1]
     if main[0] < 0 or (main[0] == 0 and main[1] < 0):
         main = -main
     x_axis = basis[:, :2] @ main
     z_axis = plane.normal
     y_axis = np.cross(z_axis, x_axis)
     rotation = np.column_stack([x_axis, y_axis, z_axis])
-    coords = points @ rotation
-    low, high = coords.min(axis=0), coords.max(axis=0)
+    low, high = _kernels.column_bounds(np.ascontiguousarray(points @ rotation))
     center = rotation @ ((low + high) / 2)
     return OrientedBox(center, rotation, high - low)
