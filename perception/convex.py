@@ -11,6 +11,32 @@ components of what remains, merges small fragments back into their best
 neighbour, and finally splits stacked boxes where a table-parallel face separates
 them.
 
+Two joins go beyond LCCP, because a model-free view cuts some objects apart: the
+two sides of an open container (the inside of its far wall, the outside of its near
+wall) are joined when their top edges lie on one circle, and the two pieces of an
+object that a nearer one hides in the middle are joined when every line of sight to
+the gap between them is blocked. Degenerate clusters (a few points, a line, a flat
+sheet, incoherent normals) pass through unsplit.
+
+On the 45 labelled mOSD learn scenes (``graspling eval-segmentation
+../shared/data/scenes/mosd/learn --out DIR --method convex|euclidean``, objects as
+label decades, IoU >= 0.5, detection constraints applied), with the pipeline's
+defaults (1 cm voxels):
+
+===========  ==================  ==================
+group        euclidean P / R     convex P / R
+===========  ==================  ==================
+boxes        1.000 / 1.000       1.000 / 1.000
+stacked      0.818 / 0.450       1.000 / 1.000
+occluded     0.833 / 0.938       1.000 / 1.000
+cylindrical  0.775 / 0.816       0.973 / 0.947
+all          0.869 / 0.830       0.991 / 0.982
+===========  ==================  ==================
+
+Objects split over several segments: 8.9 % (euclidean) against 0.9 %; segments
+covering several objects: 9.3 % against 0 %. The two objects convex misses are
+rejected by ``C_edge`` (they touch the cropped table border), not mis-segmented.
+
 The entry point :func:`convex_segments` is what :func:`perception.detect_objects`
 calls when ``ClusteringConfig.method == "convex"``: it takes the cloud above the
 table and the table plane and returns one integer label per point (``-1`` for

@@ -134,20 +134,24 @@ def test_box_edge_is_convex_and_table_corner_is_concave():
 
 
 def test_shallow_concavity_below_the_threshold_is_kept():
-    tilt = np.radians(10.0)  # 10 degrees < 25 degrees: sensor noise on a flat face
-    n2 = [np.sin(tilt), 0, np.cos(tilt)]
-    assert not _one([-0.02, 0, 0], [0, 0, 1], [0.02, 0, 0.0035], [-x for x in n2[:1]] + n2[1:],
-                    ConvexSegmentationConfig(concavity_angle=5.0))
-    assert _one([-0.02, 0, 0], [0, 0, 1], [0.02, 0, 0.0035], [-n2[0], 0, n2[2]])
+    # a face tilted 10 degrees up towards its flat neighbour: a shallow concave join
+    tilt = np.radians(10.0)
+    tilted = [-np.sin(tilt), 0.0, np.cos(tilt)]
+    flat_patch, tilted_patch = [-0.02, 0, 0], [0.02, 0, 0.0035]
+    assert _one(flat_patch, [0, 0, 1], tilted_patch, tilted)           # 10 < 25 degrees
+    assert not _one(flat_patch, [0, 0, 1], tilted_patch, tilted,
+                    ConvexSegmentationConfig(concavity_angle=5.0))      # 10 > 5 degrees
 
 
 def test_sanity_criterion_cuts_a_join_along_the_crease_line():
     # Two faces of a 90 degree crease along y; the patches sit side by side *along*
     # the crease (connecting vector parallel to n1 x n2): singular, cut when checked.
+    # The centroids are offset a little across the crease, so the basic criterion
+    # alone calls the join convex; the sanity criterion sees the singular geometry.
     n1, n2 = [0, 0, 1], [1, 0, 0]
-    c1, c2 = [0, 0, 0], [0, 0.03, 0]
+    c1, c2 = [0, 0, 0], [0.002, 0.03, -0.002]
+    assert _one(c1, n1, c2, n2, ConvexSegmentationConfig(sanity_check=False))
     assert not _one(c1, n1, c2, n2)
-    assert _one(c1, n1, c2, n2, ConvexSegmentationConfig(sanity_check=False)) in (True, False)
     # the same faces meeting across the crease are a plain convex edge
     assert _one([0, 0, 0.02], n1, [0.02, 0, 0], n2)
 
