@@ -34,13 +34,14 @@ log = logging.getLogger(__name__)
 
 #: Where each category of the meal is served: in front of the user, on the arm's
 #: right (world frame, metres; the arm's base at the origin facing +x).
+#: Places at least 15 cm apart, so that a served object is not knocked by the next.
 DEFAULT_PLACES: tuple[tuple[str, float, float], ...] = (
-    ("plate", 0.45, -0.33),
-    ("bowl", 0.30, -0.33),
-    ("mug", 0.58, -0.28),
-    ("cup", 0.58, -0.28),
-    ("bottle", 0.35, -0.25),
-    ("can", 0.35, -0.25),
+    ("plate", 0.45, -0.37),
+    ("bowl", 0.45, -0.37),
+    ("mug", 0.62, -0.24),
+    ("cup", 0.30, -0.42),
+    ("bottle", 0.28, -0.26),
+    ("can", 0.28, -0.26),
 )
 
 
@@ -332,7 +333,9 @@ class MealScenario:
             px, py = self.config.place_of(entry["label"])
             # from the park pose to the ready pose above the table by a real motion
             self.robot.arm.move_to_joints(self.robot.arm.config.rest_pose, self.world.step)
-            for grasp in plan.grasps[:self.config.max_ranked_grasps]:
+            # a second attempt on the same object starts further down the ranking
+            first = min(attempts[key] - 1, len(plan.grasps) - 1)
+            for grasp in plan.grasps[first:first + self.config.max_ranked_grasps]:
                 # the object's centre, not the grasp point, goes to the category's place
                 offset = grasp.position[:2] - obj.centroid[:2]
                 place = np.array([px + offset[0], py + offset[1], grasp.position[2]])
