@@ -137,3 +137,18 @@ def test_cli_renders_and_reports(tmp_path, capsys):
     assert (tmp_path / "crop_iou.png").exists()
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["command"] == "render-dataset" and manifest["seed"] == 1
+
+
+@pytest.mark.slow
+def test_builtin_dataset_renders_once_into_its_cache(tmp_path):
+    from sim.render import builtin_dataset
+
+    root = builtin_dataset(cache_dir=tmp_path, views_per_object=1, jobs=1, progress=False)
+    manifest_path = root / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    assert root.parent == tmp_path / "datasets"
+    assert manifest["summary"]["objects"] == 30 and manifest["summary"]["categories"] == 10
+    assert manifest["summary"]["written"] >= 28
+    stamp = manifest_path.stat().st_mtime_ns
+    assert builtin_dataset(cache_dir=tmp_path, views_per_object=1, jobs=1, progress=False) == root
+    assert manifest_path.stat().st_mtime_ns == stamp
