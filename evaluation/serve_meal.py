@@ -362,7 +362,7 @@ class MealScenario:
         for obj in objects:
             truth = self._true_object(obj.centroid, laid)
             labels.append((obj.centroid, truth["category"] if truth else "?", (40, 160, 40)))
-        return _save(self.out / "served.png", annotate(frame, labels, "the table after serving"))
+        return _save(self.out / "served.png", annotate(frame, labels, "the table after serving (true categories)"))
 
 
 def run_serve_meal(library, store, config: ServeMealConfig | None = None, seed: int = 0,
