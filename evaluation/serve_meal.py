@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from graspling.config import StageConfig, require_positive
-from graspling.errors import GrasplingError, InvalidConfig
+from graspling.errors import InvalidConfig
 from grasping import GraspConfig, plan_grasps
 
 log = logging.getLogger(__name__)
