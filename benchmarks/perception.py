@@ -110,6 +110,13 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
     }
     whole = median_ms(lambda: [describe_object(o, dictionary, descriptor)
                                for o in detect_objects(cloud, config).objects], repeats)
+    # PCL's figure is for the points above the table after the 1 cm voxel grid: the
+    # same workload here is a 1 cm object surface (the default thins to 5 mm, 4x denser)
+    coarse = descriptor.replace(surface_voxel_size=0.01)
+    describe["describe_object, all objects, 1 cm surface (PCL's workload)"] = median_ms(
+        lambda: [describe_object(obj, dictionary, coarse) for obj in objects], repeats)
+    whole_coarse = median_ms(lambda: [describe_object(o, dictionary, coarse)
+                                      for o in detect_objects(cloud, config).objects], repeats)
 
     # baselines in the same process
     finite = pre.cloud
@@ -141,6 +148,7 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
         "keypoints": [len(k) for k in keys],
         "detection_ms": stages, "description_ms": describe, "baselines_ms": base,
         "whole_pipeline_ms": whole,
+        "whole_pipeline_1cm_surface_ms": whole_coarse,
     }
 
 
@@ -168,6 +176,8 @@ def main(argv=None) -> int:
         "pcl_milk_reference_ms": {**PCL_MILK_MS, "total": pcl_total},
         "milk_whole_pipeline_ms": milk["whole_pipeline_ms"],
         "milk_ratio_to_pcl_total": {k: v / pcl_total for k, v in milk["whole_pipeline_ms"].items()},
+        "milk_1cm_surface_ratio_to_pcl_total": {
+            k: v / pcl_total for k, v in milk["whole_pipeline_1cm_surface_ms"].items()},
         "scenes": results,
     }
     out = Path(args.out)
@@ -183,6 +193,9 @@ def main(argv=None) -> int:
         whole = r["whole_pipeline_ms"]
         print(f"  {whole['wall_ms']:8.2f}  {whole['cpu_ms']:8.2f} ms  WHOLE PIPELINE "
               f"(cloud -> histograms of all objects)")
+        coarse = r["whole_pipeline_1cm_surface_ms"]
+        print(f"  {coarse['wall_ms']:8.2f}  {coarse['cpu_ms']:8.2f} ms  whole pipeline, 1 cm "
+              f"object surface (PCL's workload)")
     ratio = report["milk_ratio_to_pcl_total"]
     print(f"\nmilk scene, whole pipeline: {milk['whole_pipeline_ms']['wall_ms']:.1f} ms wall "
           f"({100 * ratio['wall_ms']:.0f}% of PCL's {pcl_total:.0f} ms), "
