@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -102,8 +103,10 @@ def main(argv=None) -> int:
         if path.exists():
             pcl[name] = bench_cloud(read_cloud(path), args.repeats)
     summary = summarise(per_scene)
+    load = os.getloadavg()
     result = {"benchmark": "perception_convex", "python": platform.python_version(),
-              "machine": platform.machine(), "repeats": args.repeats,
+              "machine": platform.machine(), "cpus": os.cpu_count(),
+              "load_average_1_5_15min": load, "repeats": args.repeats,
               "mosd_learn": summary, "mosd_scenes": per_scene, "pcl_scenes": pcl}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -125,6 +128,8 @@ def main(argv=None) -> int:
     for name, row in pcl.items():
         print(f"  {name}: euclidean {row['euclidean']['total']:.1f} ms, convex "
               f"{row['convex']['total']:.1f} ms ({row['points_above']} points above the table)")
+    print(f"load average during the run (1/5/15 min): {load[0]:.1f} / {load[1]:.1f} / "
+          f"{load[2]:.1f} on {os.cpu_count()} cores")
     print(f"wrote {out / 'perception_convex.json'}")
     return 0
 

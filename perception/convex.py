@@ -365,23 +365,27 @@ def _patches(centers: np.ndarray, normals: np.ndarray, counts: np.ndarray,
     first = np.r_[True, cell_of_voxel[order][1:] != cell_of_voxel[order][:-1]]
     seeds = order[first]
     seed_pos, seed_nrm = centers[seeds].copy(), normals[seeds].copy()
+    n_seeds = len(seeds)
+    # Each voxel chooses among the seeds nearest to it at the start (SLIC's search
+    # window), so the tree is queried once; the seeds then move within it.
+    k = min(8, n_seeds)
+    _, near = cKDTree(seed_pos).query(centers, k=k)
+    near = near.reshape(n, k)
+    weights = counts.astype(float)
     assignment = cell_of_voxel
-    k = min(8, len(seeds))
     for _ in range(max(config.patch_iterations, 1)):
-        dist, near = cKDTree(seed_pos).query(centers, k=k)
-        dist, near = dist.reshape(n, k), near.reshape(n, k)
+        dist_sq = np.sum((centers[:, None, :] - seed_pos[near]) ** 2, axis=2)
         cos = np.einsum("nj,nkj->nk", normals, seed_nrm[near])
-        cost = (config.spatial_weight * (dist / seed_size) ** 2
+        cost = (config.spatial_weight * dist_sq / seed_size ** 2
                 + config.normal_weight * (1.0 - cos) ** 2)
         assignment = near[np.arange(n), np.argmin(cost, axis=1)]
-        used, assignment = np.unique(assignment, return_inverse=True)
-        assignment = assignment.ravel()
-        weights = counts.astype(float)
-        seed_pos = _group_means(assignment, len(used), centers, weights)
-        summed = _group_means(assignment, len(used), normals, weights)
+        members = np.bincount(assignment, minlength=n_seeds) > 0
+        moved = _group_means(assignment, n_seeds, centers, weights)
+        summed = _group_means(assignment, n_seeds, normals, weights)
         length = np.linalg.norm(summed, axis=1)
-        seed_nrm = np.where(length[:, None] > 1e-9, summed / np.maximum(length, 1e-9)[:, None], 0.0)
-        k = min(8, len(used))
+        seed_pos[members] = moved[members]
+        update = members & (length > 1e-9)
+        seed_nrm[update] = summed[update] / length[update, None]
     # Keep only joins inside a patch and split patches into their connected parts.
     inside = voxel_edges[assignment[voxel_edges[:, 0]] == assignment[voxel_edges[:, 1]]]
     return _components(n, inside)
@@ -756,8 +760,10 @@ def _segment_graph(segment: np.ndarray, patch_edges: np.ndarray, joins: np.ndarr
     between = sa != sb
     if not between.any():
         return np.empty((0, 2), dtype=np.int64), np.empty(0)
-    pair = np.sort(np.column_stack([sa[between], sb[between]]), axis=1)
-    edges, inverse = np.unique(pair, axis=0, return_inverse=True)
+    n = int(segment.max()) + 1
+    low, high = np.minimum(sa[between], sb[between]), np.maximum(sa[between], sb[between])
+    keys, inverse = np.unique(low * n + high, return_inverse=True)
+    edges = np.column_stack([keys // n, keys % n])
     return edges, np.bincount(inverse.ravel(), joins[between])
 
 
@@ -826,8 +832,9 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     a, b = patch_of_voxel[voxel_edges[:, 0]], patch_of_voxel[voxel_edges[:, 1]]
     cross = a != b
     if cross.any():
-        pair = np.sort(np.column_stack([a[cross], b[cross]]), axis=1)
-        patch_edges, joins = np.unique(pair, axis=0, return_counts=True)
+        low, high = np.minimum(a[cross], b[cross]), np.maximum(a[cross], b[cross])
+        keys, joins = np.unique(low * n_patch + high, return_counts=True)
+        patch_edges = np.column_stack([keys // n_patch, keys % n_patch])
     else:
         patch_edges, joins = np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=np.int64)
     i, j = patch_edges[:, 0], patch_edges[:, 1]
