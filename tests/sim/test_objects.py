@@ -14,7 +14,7 @@ from sim import builtin_objects
 from sim.builtin_objects import builtin_shapes, hull, revolve, write_obj
 from sim.objects import (ObjectSpec, builtin_library, folder_library, load_library,
                          pybullet_library)
-from sim.world import TabletopWorld, WorldConfig
+from sim.world import TabletopWorld
 from tests.helpers import shared_path
 
 REQUIRED = {"mug", "cup", "bowl", "plate", "bottle", "can", "box", "ball", "book", "marker"}
