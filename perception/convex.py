@@ -44,17 +44,11 @@ points dropped as noise).
 
 Examples
 --------
->>> import numpy as np
->>> from perception.convex import ConvexSegmentationConfig, convex_segments
->>> from perception.types import TablePlane
->>> rng = np.random.default_rng(0)
->>> # two 6 cm cubes side by side (touching), seen from a sensor at the origin
->>> cubes = [rng.uniform([x, -0.03, 0.0], [x + 0.06, 0.03, 0.06], (4000, 3))
-...          for x in (-0.06, 0.0)]
->>> labels = convex_segments(np.vstack(cubes) + [0, 0, -0.8],
-...                          TablePlane([0, 0, 1], 0.8), ConvexSegmentationConfig())
->>> labels.shape
-(8000,)
+>>> from perception import ClusteringConfig, DetectionConfig, detect_objects, tabletop_scene
+>>> scene = tabletop_scene(seed=1, n_objects=2, image_size=(160, 120))
+>>> config = DetectionConfig(clustering=ClusteringConfig(method="convex"))
+>>> len(detect_objects(scene.cloud, config, up=scene.up).objects)
+2
 """
 
 from __future__ import annotations
@@ -302,8 +296,9 @@ def _voxelize(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, 
 
 def _voxel_normals(centers: np.ndarray, config: ConvexSegmentationConfig
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Normals of the voxel centroids turned towards the sensor, and a validity mask
-    (a normal needs at least three neighbours spanning a plane)."""
+    """Normals of the voxel centroids (Open3D, PCA over a hybrid radius / k-NN
+    neighbourhood) turned towards the sensor, and a mask of the usable ones (finite,
+    non-zero). Normals of patches are re-fitted later; these only seed and orient."""
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centers))
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
         radius=config.normal_radius, max_nn=config.normal_max_nn))
