@@ -412,9 +412,11 @@ class SimulatedRobot:
             if stage not in (GraspStage.PLANNING, GraspStage.PRE_GRASP):
                 # back off: open the hand and withdraw along the approach
                 timed("recover", int(round(self.hand.open(self._step) / dt)))
+                back = approach_dir / np.linalg.norm(approach_dir) if np.linalg.norm(approach_dir) > 0 \
+                    else np.array([0.0, 0.0, 1.0])
+                position, quaternion = self.arm.grasp_pose()
                 try:
-                    q = self.arm.inverse_kinematics(self.arm.grasp_pose()[0] + np.array([0, 0, 0.08]),
-                                                    self.arm.grasp_pose()[1])
+                    q = self.arm.inverse_kinematics(position + 0.08 * back, quaternion)
                     timed("recover", self.arm.move_to_joints(q, self._step, speed=0.5).steps)
                 except IKFailure:
                     log.info("could not withdraw after the failure")
