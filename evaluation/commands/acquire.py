@@ -210,6 +210,8 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
         out.haptic_features = np.array(features)
     except GrasplingError as exc:
         out.failures.append(f"grasping: {type(exc).__name__}: {exc}")
+        if features:  # the grasps done before the failure still count
+            out.haptic_features = np.array(features)
         return out
     out.timings["haptic_s"] = time.perf_counter() - start
 
@@ -342,7 +344,7 @@ def run(args: argparse.Namespace) -> int:
                         haptic=hist["haptic"], words=hist["words"], labels=labels,
                         names=np.array([a.name for a in acquired]), lexicon=np.array(hist["lexicon"]),
                         categories=np.array(categories))
-    figures = [_plot_tactile(out, acquired), _plot_spectrogram(out, acquired, specs)]
+    figures = [_plot_tactile(out, acquired, specs), _plot_spectrogram(out, acquired, specs)]
     check = _categorise(hist, labels, len(categories), args.seed)
     objects = [{"name": a.name, "category": a.category, "softness": s.softness, "rattle": s.rattle,
                 "views": len(a.spin_images), "haptic_series": len(a.series),
@@ -382,15 +384,18 @@ def _categorise(hist: dict, labels: np.ndarray, k: int, seed: int) -> dict | Non
     return result
 
 
-def _plot_tactile(out, acquired):
+def _plot_tactile(out, acquired, specs):
+    """Series and fits of the softest object and of a typical hard one (median b)."""
     from evaluation.multimodal import arctan_model
 
     plt = pyplot()
-    picks = [a for a in acquired if a.series]
+    picks = [(a, s) for a, s in zip(acquired, specs) if a.series and a.haptic_features is not None]
     if not picks:
         return None
-    soft = sorted(picks, key=lambda a: -a.haptic_features[:, 1].mean() if a.haptic_features is not None else 0)
-    chosen = [picks[0]] if len(picks) == 1 else [soft[0], soft[-1]]
+    softest = max(picks, key=lambda p: p[1].softness)
+    hard = sorted([p for p in picks if p[1].softness == 0.0 and p is not softest],
+                  key=lambda p: float(np.median(p[0].haptic_features[:, 1])))
+    chosen = [softest[0]] + ([hard[len(hard) // 2][0]] if hard else [])
     fig, axes = plt.subplots(1, len(chosen), figsize=(5.5 * len(chosen), 4), squeeze=False)
     for ax, a in zip(axes[0], chosen):
         for label, t, v, p in a.series[:6]:
