@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pybullet as pb
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput
@@ -207,3 +209,18 @@ def test_straight_line_motion_stays_on_the_line_within_the_limits(scene):
     assert max(lateral) < 3e-3
     assert np.linalg.norm(arm.grasp_pose()[0] - end) < 2e-3
     assert np.max(np.abs(record.velocity) / np.array(arm.limits.velocity)) <= 1.01
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(-0.5, 0.5, allow_nan=False), min_size=6, max_size=6))
+def test_ik_recovers_every_pose_the_arm_can_take(scene, offsets):
+    """FK of a configuration near the ready pose, then IK from the rest pose: the
+    gripper pose is reached again (maybe by other joints) to within tolerance."""
+    _, arm, _ = scene
+    q = np.clip(np.asarray(arm.config.rest_pose) + offsets, arm.lower, arm.upper)
+    position, orientation = arm.forward_kinematics(q)
+    assume(position[2] > 0.05)
+    solution = arm.inverse_kinematics(position, orientation, seed=arm.config.rest_pose)
+    reached, quaternion = arm.forward_kinematics(solution)
+    assert np.linalg.norm(reached - position) < arm.config.ik_position_tolerance
+    assert 2 * math.acos(min(1.0, abs(float(np.dot(quaternion, orientation))))) < arm.config.ik_orientation_tolerance

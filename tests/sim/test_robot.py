@@ -212,3 +212,17 @@ def test_horizontal_side_grasp_from_the_front_lifts_a_tall_box(robot, world):
     assert result.success, result.message
     assert result.object_id == box and result.lift_height > 0.6 * 0.15
     assert all(f.stopped_by == "torque" for f in result.closing.fingers)
+
+
+def test_an_arm_from_another_client_is_refused(world):
+    from graspling.errors import SimulationError
+    from sim.arm import JacoArm
+
+    other = pb.connect(pb.DIRECT)
+    arm = JacoArm(other)
+    try:
+        with pytest.raises(SimulationError, match="another pybullet client"):
+            SimulatedRobot(world, arm)
+    finally:
+        arm.close()
+        pb.disconnect(other)
