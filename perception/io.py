@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graspling.errors import CloudFormatError
+from graspling.errors import CloudError, CloudFormatError
 from perception.types import PointCloud
 
 log = logging.getLogger(__name__)
@@ -87,10 +87,16 @@ def read_cloud(path: str | Path) -> PointCloud:
     if suffix not in SUPPORTED_SUFFIXES:
         raise CloudFormatError(f"{path}: unsupported cloud format {suffix!r}; "
                                f"use one of {SUPPORTED_SUFFIXES}")
-    expected = _expected_points(path)
-    tcloud = o3d.t.io.read_point_cloud(str(path), remove_nan_points=False,
-                                       remove_infinite_points=False)
-    attrs = dict(tcloud.point.items())
+    try:
+        expected = _expected_points(path)
+        # Open3D reports a bad file as a warning on stdout and an empty cloud; keep it
+        # quiet and say what went wrong ourselves
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            tcloud = o3d.t.io.read_point_cloud(str(path), remove_nan_points=False,
+                                               remove_infinite_points=False)
+        attrs = dict(tcloud.point.items())  # a garbled header gives undecodable names
+    except (RuntimeError, UnicodeDecodeError, ValueError) as exc:
+        raise CloudFormatError(f"{path}: cannot parse the file: {exc}") from exc
     if "positions" not in attrs:
         if expected == 0:
             return PointCloud(np.zeros((0, 3)))
@@ -109,11 +115,17 @@ def read_cloud(path: str | Path) -> PointCloud:
     grid_shape = None
     if suffix == ".pcd":
         header = _pcd_header(path)
-        width, height = int(header["WIDTH"]), int(header["HEIGHT"])
+        try:
+            width, height = int(header["WIDTH"]), int(header["HEIGHT"])
+        except ValueError as exc:
+            raise CloudFormatError(f"{path}: bad WIDTH/HEIGHT in the PCD header") from exc
         if height > 1 and width * height == len(points):
             grid_shape = (height, width)
     log.debug("read %s: %d points, organised=%s", path, len(points), grid_shape)
-    return PointCloud(points, colors, normals, labels, grid_shape=grid_shape)
+    try:
+        return PointCloud(points, colors, normals, labels, grid_shape=grid_shape)
+    except CloudError as exc:  # fields of inconsistent lengths
+        raise CloudFormatError(f"{path}: {exc}") from exc
 
 
 def write_cloud(path: str | Path, cloud: PointCloud | np.ndarray) -> Path:

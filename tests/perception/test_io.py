@@ -86,3 +86,28 @@ def test_mosd_scene_reads_organised_with_labels():
     invalid = ~np.isfinite(cloud.points).all(axis=1)
     # label 0 is exactly the invalid (NaN) returns, as the mOSD README says
     assert np.array_equal(invalid, cloud.labels == 0) or invalid.sum() <= (cloud.labels == 0).sum()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from([".pcd", ".ply"]), st.integers(0, 10**6), st.integers(0, 2),
+       st.binary(min_size=1, max_size=40))
+def test_damaged_files_read_or_raise_a_format_error(tmp_path_factory, suffix, where, how, noise):
+    folder = tmp_path_factory.mktemp("fuzz")
+    good = write_cloud(folder / f"good{suffix}",
+                       PointCloud(np.random.default_rng(0).random((40, 3)),
+                                  np.random.default_rng(1).random((40, 3))))
+    data = bytearray(good.read_bytes())
+    pos = where % len(data)
+    if how == 0:
+        data[pos:pos + len(noise)] = noise            # overwrite
+    elif how == 1:
+        data = data[:pos]                              # truncate
+    else:
+        data = data[:pos] + noise + data[pos:]         # insert
+    bad = folder / f"bad{suffix}"
+    bad.write_bytes(bytes(data))
+    try:
+        cloud = read_cloud(bad)
+    except CloudFormatError:
+        return
+    assert cloud.points.ndim == 2 and cloud.points.shape[1] == 3
