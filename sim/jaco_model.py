@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
 import tempfile
 from dataclasses import dataclass
@@ -275,7 +276,7 @@ def jaco_urdf_path(cache_dir: str | Path | None = None,
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"jaco_j2n6s300_{digest}.urdf"
     if not path.exists():
-        tmp = path.with_suffix(f".{np.random.default_rng().integers(1 << 30)}.tmp")
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text)
         tmp.replace(path)   # atomic: parallel workers never read a half-written file
     return path
