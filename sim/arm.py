@@ -379,7 +379,7 @@ class JacoArm:
         score = np.linalg.norm(positions - position, axis=1) + 0.05 * angle
         return joints[np.argsort(score)[:k]]
 
-    def inverse_kinematics(self, position, orientation, seed=None) -> np.ndarray:
+    def inverse_kinematics(self, position, orientation, seed=None, search: bool = True) -> np.ndarray:
         """Joint positions that put the gripper frame at the world pose.
 
         Tries the given ``seed`` (default: the arm's current joints), the rest pose and
@@ -387,7 +387,8 @@ class JacoArm:
         each is refined by repeated calls of pybullet's IK (null-space with the joint
         limits and rest pose, then plain) and checked by forward kinematics, and must
         keep every link above the table. Among the solutions within tolerance, the one
-        closest to the seed is returned (the shortest motion).
+        closest to the seed is returned (the shortest motion). With ``search=False``
+        only the seed is refined (for waypoints close to a known solution).
 
         Raises
         ------
@@ -402,6 +403,8 @@ class JacoArm:
 
         def seeds():
             yield start
+            if not search:
+                return
             yield np.asarray(self.config.rest_pose, float)
             if not found:      # the seed bank only when the nearby seeds fail
                 yield from self._bank_seeds(position, orientation, int(self.config.ik_restarts))
@@ -479,6 +482,8 @@ class JacoArm:
                     break
         measured_arr = np.asarray(measured)
         final_error = float(np.max(np.abs(measured_arr[-1] - end)))
+        log.debug("motion: %d segment(s), %d steps, final joint error %.4f rad%s", len(segments),
+                  steps, final_error, f", aborted: {aborted}" if aborted else "")
         return MotionRecord(segments[0], np.arange(1, steps + 1) * self.time_step, np.asarray(commanded),
                             measured_arr, np.asarray(velocity), steps, final_error, aborted,
                             tuple(segments))
@@ -529,7 +534,11 @@ class JacoArm:
         joints, velocities = [], []
         previous = q_start
         for k in range(1, n + 1):
-            q = self.inverse_kinematics(start + offset * k / n, orientation, seed=previous)
+            waypoint = start + offset * k / n
+            try:
+                q = self.inverse_kinematics(waypoint, orientation, seed=previous, search=False)
+            except IKFailure:
+                q = self.inverse_kinematics(waypoint, orientation, seed=previous)
             if np.max(np.abs(q - previous)) > 0.6:
                 raise MotionError(f"no continuous straight line to {np.round(position, 4).tolist()}: "
                                   f"the IK branch changes at waypoint {k} of {n}")
