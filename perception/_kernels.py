@@ -212,9 +212,11 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
     return out, counts
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def nearest_words(features, words):
-    """Index of the nearest word (squared Euclidean distance, first on ties)."""
+    """Index of the nearest word (squared Euclidean distance, first on ties). fastmath
+    lets the inner sum vectorise; it may reorder the additions, which can only matter
+    for two words at the same distance to within rounding."""
     m, d = features.shape
     k = words.shape[0]
     out = np.empty(m, dtype=np.int64)
