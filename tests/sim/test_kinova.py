@@ -84,3 +84,25 @@ def test_jaco_arm_drives_kinovas_own_model(kinova_urdf, client):
         assert record.aborted is None
     finally:
         arm.close()
+
+
+def test_the_hand_closes_on_a_box_with_kinovas_fingers(kinova_urdf, client):
+    from sim.hand import JacoHand
+
+    pb.setGravity(0, 0, -9.81, physicsClientId=client)
+    pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client),
+                       physicsClientId=client)
+    box = pb.createMultiBody(0.2, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.03, 0.03, 0.05],
+                                                          physicsClientId=client),
+                             -1, [0.45, 0.0, 0.05], physicsClientId=client)
+    arm = JacoArm(client, urdf_path=kinova_urdf)
+    try:
+        arm.reset(arm.inverse_kinematics([0.45, 0.0, 0.06], TOP_DOWN))
+        step = step_function(client)
+        for _ in range(60):
+            step()
+        result = JacoHand(arm).close(step)
+        assert [f.stopped_by for f in result.fingers] == ["torque"] * 3
+        assert box in JacoHand(arm).contact_bodies()
+    finally:
+        arm.close()
