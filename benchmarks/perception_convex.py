@@ -6,7 +6,10 @@ the object candidates, with ``method="convex"`` against the Euclidean clustering
 the same chain in the same process (the baseline), the pipeline's own stage split
 (preprocess, table, prism, clustering, constraints), and inside the convex stage the
 split of :func:`perception.convex.segment_convex` (voxels, normals, adjacency,
-patches, convexity, segments, stacks, labels) on the same points above the table.
+patches, convexity, segments, stacks, containers, occlusions, labels) on the same
+points above the table. The machine is shared: the load average is recorded, and
+beside the wall-clock times the process CPU time of each call (what the call costs
+on a free core; Open3D's threads add theirs to it).
 
     .venv/bin/python benchmarks/perception_convex.py --out out/bench
 """
@@ -19,6 +22,7 @@ import os
 import platform
 import statistics
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -52,10 +56,12 @@ def bench_cloud(cloud, repeats: int) -> dict:
         runs = []
         for _ in range(repeats):
             timings: dict[str, float] = {}
+            cpu = time.process_time()
             detect_objects(cloud, config, timings=timings)
+            timings["cpu"] = time.process_time() - cpu
             runs.append(timings)
         out[method] = {stage: 1000.0 * statistics.median(r[stage] for r in runs)
-                       for stage in CHAIN_STAGES}
+                       for stage in CHAIN_STAGES + ("cpu",)}
     above, plane = points_above(cloud, DetectionConfig())
     steps = [segment_convex(above, plane).timings for _ in range(repeats)]
     out["convex_steps"] = {k: 1000.0 * statistics.median(s[k] for s in steps) for k in steps[0]}
@@ -72,7 +78,7 @@ def summarise(per_scene: dict) -> dict:
         summary[method] = {stage: {"median": float(np.median(column(method, stage))),
                                    "p90": float(np.percentile(column(method, stage), 90)),
                                    "max": float(np.max(column(method, stage)))}
-                           for stage in CHAIN_STAGES}
+                           for stage in CHAIN_STAGES + ("cpu",)}
     steps = list(next(iter(per_scene.values()))["convex_steps"])
     summary["convex_steps_median"] = {k: float(np.median([r["convex_steps"][k]
                                                           for r in per_scene.values()]))
@@ -118,7 +124,8 @@ def main(argv=None) -> int:
         row = summary[method]
         stages = ", ".join(f"{s} {row[s]['median']:.1f}" for s in CHAIN_STAGES[:-1])
         print(f"  {method:9s} total {row['total']['median']:.1f} / {row['total']['p90']:.1f} / "
-              f"{row['total']['max']:.1f}   ({stages})")
+              f"{row['total']['max']:.1f}   ({stages}); CPU time {row['cpu']['median']:.1f} / "
+              f"{row['cpu']['p90']:.1f} / {row['cpu']['max']:.1f}")
     print(f"  convex / euclidean total: {summary['convex_over_euclidean_total']:.2f}x")
     steps = summary["convex_steps_median"]
     print("  inside the convex stage (median ms): "
