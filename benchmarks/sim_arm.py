@@ -33,7 +33,7 @@ import pybullet as pb
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from evaluation.reporting import run_record, write_json  # noqa: E402
+from evaluation.reporting import pyplot, run_record, write_json  # noqa: E402
 from grasping.types import Grasp, GraspStrategy  # noqa: E402
 from sim.arm import TOP_DOWN, ArmConfig, JacoArm  # noqa: E402
 from sim.motion import plan_joint_motion  # noqa: E402
@@ -143,6 +143,24 @@ def main(argv: list[str] | None = None) -> int:
                                 "real_time_factor": simulated / result.wall_time,
                                 "timings": result.timings}
     world.close()
+    out = Path(args.out)
+    if result.closing is not None:
+        # the hand's haptic record of this grasp: torque and contact force per finger
+        plt = pyplot()
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+        for finger in result.closing.fingers:
+            axes[0].plot(finger.times, finger.proximal_torque, label=f"finger {finger.finger} ({finger.stopped_by})")
+            axes[1].plot(finger.times, finger.contact_force, label=f"finger {finger.finger}")
+        axes[0].axhline(robot.hand.config.torque_threshold, color="k", lw=0.8, ls="--", label="stop threshold")
+        axes[0].set(xlabel="time since the close began (s)", ylabel="proximal joint torque (N m)")
+        axes[1].set(xlabel="time since the close began (s)", ylabel="contact normal force (N)")
+        for ax in axes:
+            ax.legend(fontsize=8)
+        fig.suptitle(f"closing on {OBJECTS[0][0]}")
+        fig.tight_layout()
+        out.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out / "sim_arm_closing.png", dpi=90)
+        plt.close(fig)
 
     base = results["objects_only"]["steps_per_cpu_second"]
     print(f"{'scene':<24}{'steps/s':>10}{'steps/cpu-s':>13}{'x real time':>13}{'vs no arm':>11}")
@@ -157,7 +175,6 @@ def main(argv: list[str] | None = None) -> int:
     g = results["execute_grasp"]
     print(f"execute_grasp: success={g['success']} {g['simulated_seconds']:.1f} s simulated in "
           f"{g['wall_seconds']:.2f} s ({g['real_time_factor']:.1f}x real time)")
-    out = Path(args.out)
     write_json(out / "sim_arm.json", {
         **run_record("benchmarks/sim_arm.py", {"arm": ArmConfig().to_dict(),
                                                "objects": [n for n, _ in OBJECTS]},
