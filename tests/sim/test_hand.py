@@ -157,3 +157,25 @@ def test_bad_hand_config_is_rejected():
         HandConfig(closing_velocity=0.0)
     with pytest.raises(InvalidConfig):
         HandConfig(distal_coupling=-1)
+
+
+def test_the_fingers_meet_the_object_around_the_grasp_frame():
+    """The model's grasp_frame is where the hand holds things: the pads' contacts on
+    a box centred at it straddle its origin (the convention of grasping.types.Grasp)."""
+    client, arm, hand, box, step = _scene(half_extents=[0.03, 0.03, 0.05])
+    try:
+        hand.close(step)
+        origin, quaternion = arm.grasp_pose()
+        R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+        touching = pb.getContactPoints(bodyA=arm.body, bodyB=box, physicsClientId=client)
+        contacts = np.array([R.T @ (np.array(c[5]) - origin) for c in touching])
+        pads = np.array([R.T @ (np.array(c[5]) - origin) for c in touching
+                         if c[3] in arm.finger_tip_joints])
+        assert len(contacts) >= 3 and len(pads) >= 2
+        # closing along y: contacts on both sides of the frame, about the box's half width away
+        assert contacts[:, 1].min() < -0.02 and contacts[:, 1].max() > 0.02
+        # the distal pads press at the grasp depth (within 2.5 cm along the approach)
+        assert np.all(np.abs(pads[:, 2]) < 0.025), pads
+    finally:
+        arm.close()
+        pb.disconnect(client)

@@ -106,3 +106,10 @@ def test_the_hand_closes_on_a_box_with_kinovas_fingers(kinova_urdf, client):
         assert box in JacoHand(arm).contact_bodies()
     finally:
         arm.close()
+
+
+def test_a_folder_without_the_description_is_a_named_error(tmp_path):
+    from graspling.errors import ObjectLoadError
+
+    with pytest.raises(ObjectLoadError, match="j2n6s300"):
+        jaco_model.kinova_urdf_from_xacro(tmp_path)
