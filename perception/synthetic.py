@@ -11,6 +11,7 @@ one seed.
 from __future__ import annotations
 
 import dataclasses
+from typing import Sequence
 
 import numpy as np
 
@@ -87,7 +88,8 @@ def _place_objects(rng: np.random.Generator, n_objects: int) -> list[SceneObject
 
 def tabletop_scene(seed: int = 0, n_objects: int = 3, image_size: tuple[int, int] = (320, 240),
                    noise: float = 0.001, camera_height: float = 0.7,
-                   camera_distance: float = 0.85) -> SyntheticScene:
+                   camera_distance: float = 0.85,
+                   objects: Sequence[SceneObject] | None = None) -> SyntheticScene:
     """Render a table with ``n_objects`` boxes/cylinders into an organised cloud.
 
     Parameters
@@ -103,6 +105,9 @@ def tabletop_scene(seed: int = 0, n_objects: int = 3, image_size: tuple[int, int
         of the depth as a structured-light sensor's does.
     camera_height, camera_distance : float
         Camera above the table top and behind the table centre (m).
+    objects : sequence of SceneObject, optional
+        Render these objects instead of drawing ``n_objects`` new ones (say, those
+        of an earlier scene, one of them moved: a second frame of the same table).
 
     Examples
     --------
@@ -118,7 +123,8 @@ def tabletop_scene(seed: int = 0, n_objects: int = 3, image_size: tuple[int, int
     if width < 4 or height < 4:
         raise InvalidInput(f"image_size too small: {image_size}")
     rng = np.random.default_rng(seed)
-    objects = _place_objects(rng, n_objects)
+    placed = _place_objects(rng, n_objects) if objects is None else list(objects)
+    objects = tuple(placed)
 
     scene = o3d.t.geometry.RaycastingScene()
     tx, ty, tz = TABLE_SIZE
@@ -166,4 +172,11 @@ def tabletop_scene(seed: int = 0, n_objects: int = 3, image_size: tuple[int, int
     colors[valid] = np.clip(col_arr[geom[valid]] * shade, 0, 1)
     up = pose[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     cloud = PointCloud(points, colors, labels=labels, grid_shape=(height, width))
-    return SyntheticScene(cloud, up, pose, tuple(objects))
+    return SyntheticScene(cloud, up, pose, objects)
+
+
+def moved(obj: SceneObject, shift=(0.0, 0.0), turn: float = 0.0) -> SceneObject:
+    """The same object shifted on the table (m, world x/y) and turned about the
+    vertical (radians)."""
+    center = obj.center + np.array([shift[0], shift[1], 0.0])
+    return dataclasses.replace(obj, center=center, yaw=obj.yaw + float(turn))

@@ -1,5 +1,6 @@
 """``graspling demo --out DIR``: the perception pipeline end to end on a synthetic
-tabletop scene: segment it, describe every object as a bag of visual words."""
+tabletop scene: segment it, describe every object as a bag of visual words, and
+track the objects into a second frame where one of them was pushed."""
 
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ def run(args: argparse.Namespace) -> int:
     from perception.dictionary import VisualWordDictionary
     from perception.io import write_cloud
     from perception.spin_images import DescriptorConfig
-    from perception.synthetic import tabletop_scene
+    from perception.synthetic import moved, tabletop_scene
+    from perception.tracking import ObjectTracker
 
     out = prepare_out(args.out)
     synthetic = tabletop_scene(seed=args.seed, n_objects=args.objects,
@@ -39,6 +41,20 @@ def run(args: argparse.Namespace) -> int:
         dictionary.save(out / "dictionary.npz")
         views = [describe_object(obj, dictionary, descriptor) for obj in scene.objects]
     timings["describe"] = time.perf_counter() - start
+    # a second frame of the same table with one object pushed and turned: the tracker
+    # keeps every id, and only the moved object gives a new key view (C_track)
+    tracker = ObjectTracker()
+    first = tracker.update(scene.objects)
+    first_updates = tracker.last_updates
+    tracking = [{"frame": 0, "objects": [_track_row(c, u) for c, u in zip(first, first_updates)]}]
+    if synthetic.objects:
+        pushed = list(synthetic.objects)
+        pushed[0] = moved(pushed[0], shift=(0.04, 0.02), turn=0.5)
+        second_frame = tabletop_scene(seed=args.seed + 1, image_size=(args.width, args.height),
+                                      objects=pushed)
+        second = tracker.update(detect_objects(second_frame.cloud, config, up=second_frame.up).objects)
+        tracking.append({"frame": 1, "moved_object_label": pushed[0].label,
+                         "objects": [_track_row(c, u) for c, u in zip(second, tracker.last_updates)]})
     score = evaluate_scene(cloud.labels, scene, len(cloud))
     files = write_object_clouds(scene, out)
     png = plot_segmentation(cloud, scene, out / "segmentation.png",
@@ -53,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
                         "image_size": [args.width, args.height]},
               **scene_summary(scene, timings),
               "segmentation_score": score,
+              "tracking": tracking,
               "views": [{"id": v.candidate.cluster_id, "keypoints": len(v.keypoints),
                          "histogram": v.histogram.tolist(),
                          "color_histogram": v.color_histogram.tolist()
@@ -65,8 +82,18 @@ def run(args: argparse.Namespace) -> int:
     for view in views:
         print(f"  object {view.candidate.cluster_id}: {len(view.keypoints)} spin images -> "
               f"{int(np.count_nonzero(view.histogram))} distinct visual words")
+    if len(tracking) > 1:
+        keys = [row["track_id"] for row in tracking[1]["objects"] if row["key_view"]]
+        print(f"second frame, one object pushed: tracks {[r['track_id'] for r in tracking[1]['objects']]}, "
+              f"new key view for track(s) {keys}")
     print(f"report: {out / 'result.json'} (picture: {png})")
     return 0
+
+
+def _track_row(candidate, update) -> dict:
+    return {"track_id": update.track_id, "key_view": update.is_key_view, "new": update.is_new,
+            "moved_m": round(update.moved, 4), "turned_deg": round(update.turned_deg, 2),
+            "centroid": candidate.centroid.tolist(), "points": len(candidate.cloud)}
 
 
 def register(subparsers) -> None:

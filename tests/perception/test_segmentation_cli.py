@@ -127,6 +127,9 @@ def test_demo_writes_a_report(tmp_path, capsys):
     assert len(result["views"]) == 3
     assert all(sum(v["histogram"]) > 0 for v in result["views"])
     assert (out / "segmentation.png").exists() and (out / "dictionary.npz").exists()
+    second = result["tracking"][1]["objects"]
+    assert sorted(r["track_id"] for r in second) == [0, 1, 2]
+    assert sum(r["key_view"] for r in second) == 1
     assert "report:" in capsys.readouterr().out
 
 

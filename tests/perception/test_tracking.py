@@ -69,3 +69,23 @@ def test_bad_input_and_config():
         ObjectTracker().update_centroids([[0, 0, 0]], [X, X])
     with pytest.raises(InvalidInput):
         ObjectTracker().update_centroids([[np.nan, 0, 0]], [X])
+
+
+def test_pushing_one_object_gives_one_new_key_view_and_keeps_every_id():
+    from perception.synthetic import moved
+
+    first = tabletop_scene(seed=8, n_objects=3, image_size=(240, 180))
+    pushed = list(first.objects)
+    pushed[2] = moved(pushed[2], shift=(0.03, -0.02), turn=0.4)
+    second = tabletop_scene(seed=9, image_size=(240, 180), objects=pushed)
+    tracker = ObjectTracker()
+    ids = {}
+    for frame in (first, second):
+        scene = detect_objects(frame.cloud, up=frame.up)
+        tracked = tracker.update(scene.objects)
+        for cand, update in zip(tracked, tracker.last_updates):
+            label = np.bincount(frame.cloud.labels[cand.cloud.indices]).argmax()
+            ids.setdefault(label, set()).add(update.track_id)
+            if frame is second:
+                assert update.is_key_view == (label == pushed[2].label)
+    assert all(len(v) == 1 for v in ids.values()) and len(ids) == 3
