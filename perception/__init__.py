@@ -27,7 +27,7 @@ from perception.prism import PrismConfig, TableHull, prism_mask, table_hull
 from perception.spin_images import (DescriptorConfig, SpinImages, compute_spin_images,
                                     estimate_normals, spin_images, spin_images_reference,
                                     voxel_keypoints)
-from perception.synthetic import SyntheticScene, tabletop_scene
+from perception.synthetic import SceneObject, SyntheticScene, moved, tabletop_scene
 from perception.table import TableConfig, TableFit, find_table
 from perception.tracking import ObjectTracker, TrackingConfig, TrackUpdate
 from perception.types import (ObjectCandidate, ObjectView, OrientedBox, Plane, PointCloud,
@@ -35,10 +35,10 @@ from perception.types import (ObjectCandidate, ObjectView, OrientedBox, Plane, P
 
 __all__ = ["ClusteringConfig", "ConstraintConfig", "ConvexSegmentationConfig", "DescriptorConfig", "DetectionConfig",
            "ObjectCandidate", "ObjectTracker", "ObjectView", "OrientedBox", "Plane", "PointCloud",
-           "PreprocessConfig", "PrismConfig", "SpinImages", "SyntheticScene", "TableConfig",
+           "PreprocessConfig", "PrismConfig", "SceneObject", "SpinImages", "SyntheticScene", "TableConfig",
            "TableFit", "TableHull", "TablePlane", "TableScene", "TrackUpdate", "TrackingConfig",
            "VisualWordDictionary", "color_histogram", "compute_spin_images", "convex_segments", "describe_object",
            "detect_objects", "estimate_normals", "euclidean_clusters", "find_table",
-           "preprocess", "prism_mask", "read_cloud", "scene_labels", "segment_convex", "spin_image_pool",
+           "moved", "preprocess", "prism_mask", "read_cloud", "scene_labels", "segment_convex", "spin_image_pool",
            "spin_images", "spin_images_reference", "table_aligned_box", "table_hull",
            "tabletop_scene", "voxel_grid", "voxel_keypoints", "write_cloud"]
