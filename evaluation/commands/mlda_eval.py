@@ -117,7 +117,10 @@ def run(args: argparse.Namespace) -> int:
                  "lexicon_size": len(data.lexicon)},
         "note": ("Synthetic objects (evaluation.multimodal), not the paper's 50 real objects: the "
                  "trends compare, the numbers do not. The paper averages 100 trials; "
-                 f"this run averages {cfg.trials}."),
+                 f"this run averages {cfg.trials}. VB batch sees the raw concatenated counts, where an "
+                 "object's few words are a tiny share of its perceptual counts, so words barely move it; "
+                 f"the Gibbs learners give each modality a fixed token weight {list(cfg.weights)}. "
+                 "PFoMLDA scores the taught words before learning each object (see concepts.pf_mlda)."),
         "accuracy_vs_words": acc_summary,
         "forgetting": {"checkpoints": checkpoints,
                        "mean_accuracy": {k: v.tolist() for k, v in curves.items()},
