@@ -33,12 +33,13 @@ from perception.tracking import ObjectTracker, TrackingConfig, TrackUpdate
 from perception.types import (ObjectCandidate, ObjectView, OrientedBox, Plane, PointCloud,
                               TablePlane, TableScene)
 
-__all__ = ["ClusteringConfig", "ConstraintConfig", "ConvexSegmentationConfig", "DescriptorConfig", "DetectionConfig",
-           "ObjectCandidate", "ObjectTracker", "ObjectView", "OrientedBox", "Plane", "PointCloud",
-           "PreprocessConfig", "PrismConfig", "SceneObject", "SpinImages", "SyntheticScene", "TableConfig",
-           "TableFit", "TableHull", "TablePlane", "TableScene", "TrackUpdate", "TrackingConfig",
-           "VisualWordDictionary", "color_histogram", "compute_spin_images", "convex_segments", "describe_object",
-           "detect_objects", "estimate_normals", "euclidean_clusters", "find_table",
-           "moved", "preprocess", "prism_mask", "read_cloud", "scene_labels", "segment_convex", "spin_image_pool",
+__all__ = ["ClusteringConfig", "ConstraintConfig", "ConvexSegmentationConfig", "DescriptorConfig",
+           "DetectionConfig", "ObjectCandidate", "ObjectTracker", "ObjectView", "OrientedBox",
+           "Plane", "PointCloud", "PreprocessConfig", "PrismConfig", "SceneObject", "SpinImages",
+           "SyntheticScene", "TableConfig", "TableFit", "TableHull", "TablePlane", "TableScene",
+           "TrackUpdate", "TrackingConfig", "VisualWordDictionary", "color_histogram",
+           "compute_spin_images", "convex_segments", "describe_object", "detect_objects",
+           "estimate_normals", "euclidean_clusters", "find_table", "moved", "preprocess",
+           "prism_mask", "read_cloud", "scene_labels", "segment_convex", "spin_image_pool",
            "spin_images", "spin_images_reference", "table_aligned_box", "table_hull",
            "tabletop_scene", "voxel_grid", "voxel_keypoints", "write_cloud"]
