@@ -5,8 +5,10 @@ points of the robot's own body (``C_robot`` of Eqs. 1-2).
 The voxel grid here keeps, next to the centroid of every voxel, the voxel of every
 input point, so that a segmentation made on the downsampled cloud can be carried
 back to the full-resolution points (and to the image of an organised cloud).
-Open3D's ``voxel_down_sample_and_trace`` gives the same trace but is about four
-times slower on a Kinect frame than the sort below (see benchmarks/perception.py).
+Open3D's ``voxel_down_sample_and_trace`` gives the same trace but takes two to
+three times as long on a Kinect frame as the sort-based grid below, which costs
+about what Open3D's ``voxel_down_sample`` without a trace does
+(benchmarks/perception.py).
 """
 
 from __future__ import annotations
