@@ -10,6 +10,25 @@ paper: go to the pre-grasp pose behind the grasp along the approach, approach
 the grasp point slowly, close the hand, lift, carry to the place pose and
 release. Every motion is a ruckig trajectory; the object is held by friction
 only.
+
+Examples
+--------
+>>> import numpy as np
+>>> from grasping.types import Grasp, GraspStrategy
+>>> from sim.arm import TOP_DOWN
+>>> from sim.objects import builtin_library
+>>> from sim.world import TabletopWorld
+>>> world = TabletopWorld()
+>>> can = world.add_object(builtin_library()["can_1"], xy=(0.45, 0.0))
+>>> robot = SimulatedRobot(world)
+>>> frame = robot.reset()                      # parked out of view; frame.rgb is the table
+>>> top = can.position + [0.0, 0.0, 0.10]      # 2.6 cm below the top of the 12.6 cm can
+>>> grasp = Grasp(GraspStrategy.TOP, top, np.array(TOP_DOWN), 0.066, top + [0, 0, 0.15],
+...               np.array(TOP_DOWN))
+>>> result = robot.execute_grasp(grasp, place_position=top + [0.0, -0.2, 0.0])
+>>> result.success, result.stage.value
+(True, 'done')
+>>> robot.arm.close(); world.close()
 """
 
 from __future__ import annotations
