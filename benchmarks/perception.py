@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 from perception import (DescriptorConfig, DetectionConfig, VisualWordDictionary,  # noqa: E402
                         describe_object, detect_objects, read_cloud, spin_image_pool)
 from perception.clustering import _components_dbscan, _components_kdtree, filter_by_size  # noqa: E402
-from perception.preprocess import preprocess  # noqa: E402
+from perception.preprocess import preprocess, voxel_grid  # noqa: E402
 from perception.prism import prism_mask, table_hull  # noqa: E402
 from perception.spin_images import (estimate_normals, object_surface, spin_images,  # noqa: E402
                                     spin_images_reference, voxel_keypoints)
@@ -122,6 +122,8 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
     finite = pre.cloud
     legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(finite.points))
     base = {
+        "voxel grid with trace, this package (same filtered cloud)": median_ms(
+            lambda: voxel_grid(finite, 0.01), repeats),
         "Open3D voxel_down_sample (no trace)": median_ms(lambda: legacy.voxel_down_sample(0.01), repeats),
         "Open3D voxel_down_sample_and_trace": median_ms(
             lambda: legacy.voxel_down_sample_and_trace(0.01, legacy.get_min_bound(),

@@ -5,9 +5,9 @@ points of the robot's own body (``C_robot`` of Eqs. 1-2).
 The voxel grid here keeps, next to the centroid of every voxel, the voxel of every
 input point, so that a segmentation made on the downsampled cloud can be carried
 back to the full-resolution points (and to the image of an organised cloud).
-Open3D's ``voxel_down_sample_and_trace`` gives the same trace but takes two to
-three times as long on a Kinect frame as the sort-based grid below, which costs
-about what Open3D's ``voxel_down_sample`` without a trace does
+Open3D's ``voxel_down_sample_and_trace`` gives the same trace but takes about
+twice as long on a Kinect frame as the sort-based grid below; Open3D's
+``voxel_down_sample`` is about twice as fast as ours but keeps no trace
 (benchmarks/perception.py).
 """
 
