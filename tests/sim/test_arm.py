@@ -104,8 +104,9 @@ def test_arm_reaches_20_table_poses_within_5_mm_and_the_velocity_limits(scene):
     errors, peak_ratio, durations = [], 0.0, []
     for position, quaternion in _table_poses(20, seed=2):
         record = arm.move_to_pose(position, quaternion, step)
-        reached, _ = arm.grasp_pose()
+        reached, orientation = arm.grasp_pose()
         errors.append(float(np.linalg.norm(reached - position)))
+        assert 2 * math.acos(min(1.0, abs(float(np.dot(orientation, quaternion))))) < 0.02
         # executed (measured) joint velocities, every 240 Hz step
         peak_ratio = max(peak_ratio, float(np.max(np.abs(record.velocity) / limits)))
         durations.append(record.trajectory.duration)
