@@ -30,7 +30,10 @@ class ClusteringConfig(StageConfig):
 
     ``method`` is ``"euclidean"`` (this module) or ``"convex"`` (the LCCP
     segmentation of :mod:`perception.convex`). ``tolerance`` (m) and the size range
-    (in points of the downsampled cloud) are PCL's tabletop values.
+    (in points of the downsampled cloud) are PCL's tabletop values. ``backend``
+    ``"kdtree"`` holds every pair of points closer than ``tolerance`` in memory,
+    which is small on a 1 cm grid (about a dozen per point) but not on a dense
+    cloud; without downsampling use ``"dbscan"``.
     """
 
     method: str = "euclidean"
