@@ -26,8 +26,10 @@ A Kinect measures disparity ``delta = f_x b / z`` against a projected pattern
 Gaussian disparity noise (so depth noise grows as ``z^2 sigma_d / (f_x b)``, the
 range-squared law of Khoshelham and Elberink 2012), quantises the disparity, and
 drops returns at grazing angles (the pattern is not seen on surfaces nearly
-parallel to the ray) and next to depth discontinuities (the pattern is broken on
-edges), plus everything out of the sensor's range. ``NoiseConfig(enabled=False)``
+parallel to the ray), next to depth discontinuities (the pattern is broken on
+edges), and in the projector's shadow (surfaces the camera sees but the projector,
+``b`` to the camera's right, cannot light: a band on the left of every nearer
+object, as in Kinect images), plus everything out of the sensor's range. ``NoiseConfig(enabled=False)``
 turns all of it off except the range limits.
 """
 
@@ -107,6 +109,7 @@ class NoiseConfig(StageConfig):
     grazing_end_deg: float = 85.0     # ... and are all gone beyond this one
     edge_jump: float = 0.02           # depth step (m, per metre of range) that marks an edge
     edge_dropout: float = 0.5         # probability of losing a pixel on an edge
+    projector_shadow: bool = True     # no return where the projector's light is occluded
     color_sigma: float = 2.0          # colour noise, in 8-bit levels
 
     def validate(self) -> None:
@@ -294,7 +297,8 @@ def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: No
        rises linearly from 0 at ``grazing_start_deg`` to 1 at ``grazing_end_deg``.
     2. Missing returns on depth discontinuities: a pixel whose 4-neighbour depth
        differs by more than ``edge_jump * z`` is dropped with ``edge_dropout``.
-    3. Disparity ``f b / z`` plus Gaussian noise, quantised to
+    3. Projector shadow (:func:`projector_shadow`).
+    4. Disparity ``f b / z`` plus Gaussian noise, quantised to
        ``disparity_step_px``, converted back to depth.
     """
     depth = np.array(depth, dtype=np.float64)
@@ -320,6 +324,8 @@ def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: No
     edge = valid & (jump > config.edge_jump * np.where(valid, depth, 1.0))
     drop |= edge & (rng.random((h, w)) < config.edge_dropout)
 
+    if config.projector_shadow:
+        drop |= projector_shadow(depth, intrinsics[0, 0] * config.baseline)
     fb = intrinsics[0, 0] * config.baseline
     with np.errstate(invalid="ignore", divide="ignore"):
         disparity = fb / depth
@@ -329,6 +335,27 @@ def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: No
         noisy = fb / disparity
     noisy[~valid | drop | ~(disparity > 0)] = np.nan
     return noisy
+
+
+def projector_shadow(depth: np.ndarray, fb: float, tolerance_px: float = 0.25) -> np.ndarray:
+    """Pixels the camera sees but the pattern projector cannot light.
+
+    The projector sits ``b`` to the camera's right (+x), so a point seen at column
+    ``u`` with depth ``z`` is lit along the projector column ``u_p = u - f b / z``.
+    On one image row, a nearer surface to the right of a pixel that reaches a
+    projector column at or left of the pixel's own blocks its light: the pixel is
+    shadowed when ``u_p`` exceeds the smallest ``u_p`` found to its right.
+    ``fb`` is ``f_x * b`` in pixel-metres.
+    """
+    depth = np.asarray(depth, dtype=np.float64)
+    h, w = depth.shape
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u_p = np.arange(w, dtype=np.float64)[None, :] - fb / depth
+    u_p = np.where(np.isfinite(u_p), u_p, np.inf)  # holes block nothing
+    right_min = np.minimum.accumulate(u_p[:, ::-1], axis=1)[:, ::-1]
+    blocking = np.full((h, w), np.inf)
+    blocking[:, :-1] = right_min[:, 1:]
+    return np.isfinite(depth) & (u_p > blocking + tolerance_px)
 
 
 class Camera:

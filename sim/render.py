@@ -54,7 +54,7 @@ from sim.world import TabletopWorld, WorldConfig
 log = logging.getLogger(__name__)
 
 #: Bump when the rendering of a view changes, so that caches are not reused.
-RENDERER_VERSION = 1
+RENDERER_VERSION = 2
 
 
 def _detection_default():

@@ -213,3 +213,21 @@ def test_noise_off_leaves_depth_exact_and_is_seeded():
     a = structured_light_noise(depth, K, NoiseConfig(), np.random.default_rng(7))
     b = structured_light_noise(depth, K, NoiseConfig(), np.random.default_rng(7))
     np.testing.assert_array_equal(a, b)
+
+
+def test_projector_shadow_falls_left_of_a_nearer_object():
+    from sim.camera import projector_shadow
+
+    depth = _plane(1.0)
+    depth[40:80, 80:120] = 0.9                      # a box 10 cm nearer than the wall behind it
+    fb = K[0, 0] * NoiseConfig().baseline
+    shadow = projector_shadow(depth, fb)
+    width = fb / 0.9 - fb / 1.0                    # disparity step: about 5 px
+    rows = shadow[40:80]
+    assert not shadow[:40].any() and not shadow[80:].any()
+    assert not rows[:, 80:].any()                   # the box and what is right of it are lit
+    band = np.flatnonzero(rows[0])
+    assert band.max() == 79 and width - 1.5 <= len(band) <= width + 0.5   # less the 0.25 px tolerance
+    # with the model on, the band is lost in the noisy depth as well
+    noisy = structured_light_noise(depth, K, NoiseConfig(edge_dropout=0.0), np.random.default_rng(0))
+    assert np.isnan(noisy[40:80, 76:79]).all()
