@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_positive
-from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
+from graspling.errors import InvalidConfig, InvalidInput
 from perception import _kernels
 from perception.preprocess import voxel_grid, voxel_groups
 from perception.types import PointCloud
