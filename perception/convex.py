@@ -37,6 +37,12 @@ Objects split over several segments: 8.9 % (euclidean) against 0.9 %; segments
 covering several objects: 9.3 % against 0 %. The two objects convex misses are
 rejected by ``C_edge`` (they touch the cropped table border), not mis-segmented.
 
+Time (``benchmarks/perception_convex.py``): the stage costs about 13 ms of CPU per
+mOSD scene on top of the Euclidean chain (whole chain, cloud in memory to
+candidates: 48 ms CPU median, 65 ms at most, against 35 ms with Euclidean
+clustering); of the stage, the patches take about half, Open3D's normals a third,
+the adjacency, convexity, merges and stacking split the rest.
+
 The entry point :func:`convex_segments` is what :func:`perception.detect_objects`
 calls when ``ClusteringConfig.method == "convex"``: it takes the cloud above the
 table and the table plane and returns one integer label per point (``-1`` for

@@ -267,6 +267,15 @@ def test_single_box_stays_one_segment_and_labels_are_deterministic():
     assert np.array_equal(first, convex_segments(points.copy(), plane))
 
 
+@settings(max_examples=5, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1))
+def test_labels_do_not_depend_on_the_order_of_the_points(seed):
+    points, _, plane = objects_above(TOUCHING)
+    base = convex_segments(points, plane)
+    order = np.random.default_rng(seed).permutation(len(points))
+    assert np.array_equal(convex_segments(points[order], plane), base[order])
+
+
 def test_the_detection_chain_uses_the_convex_method_on_request():
     from perception.clustering import ClusteringConfig
     from perception.detection import DetectionConfig, detect_objects
