@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 from perception import (DescriptorConfig, DetectionConfig, VisualWordDictionary,  # noqa: E402
                         describe_object, detect_objects, read_cloud, spin_image_pool)
+from perception.convex import convex_segments  # noqa: E402
 from perception.clustering import _components_dbscan, _components_kdtree, filter_by_size  # noqa: E402
 from perception.preprocess import preprocess, voxel_grid  # noqa: E402
 from perception.prism import prism_mask, table_hull  # noqa: E402
@@ -69,6 +70,7 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
     above_pts = down.points[above]
     scene = detect_objects(cloud, config)
     objects = scene.objects
+    convex_config = config.replace(clustering=config.clustering.replace(method="convex"))
 
     stages = {
         "preprocess (NaN, range, 1 cm voxel grid with trace)":
@@ -83,6 +85,12 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
             median_ms(lambda: filter_by_size(_components_kdtree(above_pts, 0.02), 100, 25000), repeats),
         "detect_objects (all of the above + candidates, boxes, constraints)":
             median_ms(lambda: detect_objects(cloud, config), repeats),
+        # -- the local-convexity segmentation (perception.convex, the commands' default);
+        # benchmarks/perception_convex.py times it in detail on the mOSD scenes
+        "convex segments (perception.convex, instead of the clusters)":
+            median_ms(lambda: convex_segments(down.select(above), fit.plane), repeats),
+        "detect_objects with method='convex'":
+            median_ms(lambda: detect_objects(cloud, convex_config), repeats),
     }
 
     def describe_all():
