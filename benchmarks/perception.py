@@ -28,8 +28,8 @@ sys.path.insert(0, str(ROOT))
 
 from perception import (DescriptorConfig, DetectionConfig, VisualWordDictionary,  # noqa: E402
                         describe_object, detect_objects, read_cloud, spin_image_pool)
-from perception.convex import convex_segments  # noqa: E402
 from perception.clustering import _components_dbscan, _components_kdtree, filter_by_size  # noqa: E402
+from perception.convex import convex_segments  # noqa: E402
 from perception.preprocess import preprocess, voxel_grid  # noqa: E402
 from perception.prism import prism_mask, table_hull  # noqa: E402
 from perception.spin_images import (estimate_normals, object_surface, spin_images,  # noqa: E402
