@@ -134,6 +134,14 @@ def bench_steps(setup: Callable[[TabletopWorld], None] | None = None, steps: int
             "real_time_factor": steps * world.config.time_step / seconds}
 
 
+# -- the arm (sim.arm; the full arm benchmark is benchmarks/sim_arm.py) ---------
+def bench_steps_with_arm(steps: int = 2400, repeats: int = 3) -> dict:
+    """Steps per second of the five-object world with the JACO-style arm holding its pose."""
+    from sim.arm import JacoArm
+
+    return bench_steps(setup=lambda world: JacoArm(world.client), steps=steps, repeats=repeats)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/bench")
@@ -145,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     frame = bench_frame(args.repeats)
     views = bench_views(("mug_1", "bowl_2", "marker_2"), args.views)
     steps = bench_steps()
+    steps_arm = bench_steps_with_arm()
     print(f"640x480 frame: render {frame['render_s'] * 1e3:.1f} ms, back-project "
           f"{frame['back_project_s'] * 1e3:.1f} ms (Open3D {frame['open3d_back_project_s'] * 1e3:.1f} ms, "
           f"x{frame['back_project_speedup_vs_open3d']:.2f}), noise {frame['noise_s'] * 1e3:.1f} ms")
@@ -156,9 +165,11 @@ def main(argv: list[str] | None = None) -> int:
           + ", ".join(f"{k} {v['views_per_second']:.2f}" for k, v in views["per_object"].items()))
     print(f"physics, five objects: {steps['steps_per_second']:.0f} steps/s "
           f"({steps['real_time_factor']:.1f}x real time; {steps['steps_per_cpu_second']:.0f} per CPU second)")
+    print(f"physics, five objects and the arm: {steps_arm['steps_per_second']:.0f} steps/s "
+          f"({steps_arm['real_time_factor']:.1f}x real time; {steps_arm['steps_per_cpu_second']:.0f} per CPU second)")
     path = write_json(Path(args.out) / "sim.json",
                       {**run_record("bench-sim", {"repeats": args.repeats, "views": args.views}),
-                       "frame": frame, "views": views, "steps": steps})
+                       "frame": frame, "views": views, "steps": steps, "steps_with_arm": steps_arm})
     print(f"wrote {path}")
     return 0
 
