@@ -1,21 +1,24 @@
 """The JACO-style 3-finger underactuated hand: constant-velocity closing with a
 per-finger torque stop, and the torque/time series of every finger.
 
-The haptic behaviour follows the multimodal categorisation paper (Sect. 3.1):
-"the fingers are controlled to close at a constant velocity and stop when the
-torque reaches a predefined threshold value". Each finger's motor angle
-``theta_m`` advances at ``closing_velocity``; the motor drives the proximal joint
-through a stiff transmission spring and the distal joint through a weaker one
-(the underactuation: once the proximal phalanx is blocked, the distal one keeps
-curling around the object), so the joint torque
+The haptic behaviour is that of the multimodal categorisation paper (Sect. 3.1,
+haptic information): the fingers close at a constant velocity, and each stops
+once its torque reaches a preset threshold. Each finger's motor angle
+``theta_m`` advances at ``closing_velocity`` and drives the proximal joint
+through a transmission spring, so that the proximal joint torque
 
     tau_proximal = k_p (theta_m - theta_p) - d_p * dtheta_p
 
-rises with the squeeze and its slope reflects how hard the object is. A finger
-stops when ``tau_proximal`` passes ``torque_threshold`` (or its joint limit or the
-timeout is reached) and then holds the object with that torque. Objects are held
-by friction between the pads and the object only; no constraint ever ties an
-object to the hand.
+stays near zero while the finger swings freely and rises with the squeeze once
+it touches something, the more slowly the softer the object (the cue the paper's
+arctan fit of Eq. 1 describes). The distal joint follows ``distal_coupling *
+theta_m`` through a linkage that yields at ``distal_torque`` (the underactuation:
+a blocked distal phalanx stops, the proximal one keeps closing, and vice versa).
+A finger stops when ``tau_proximal`` stays above ``torque_threshold`` for
+``contact_grace`` seconds, or at its joint limit, or at the timeout; then it
+holds the object (see :meth:`JacoHand._hold_finger`). Objects are held by
+friction between the pads and the object only; no constraint ever ties an object
+to the hand.
 """
 
 from __future__ import annotations
