@@ -108,7 +108,13 @@ class RobotConfig(StageConfig):
                          carry_speed=self.carry_speed, push_tolerance=self.push_tolerance,
                          min_lift_fraction=self.min_lift_fraction, hold_tolerance=self.hold_tolerance,
                          retreat_height=self.retreat_height, blocked_tolerance=self.blocked_tolerance,
-                         release_settle_time=self.release_settle_time)
+                         release_settle_time=self.release_settle_time,
+                         via_ready_threshold=self.via_ready_threshold,
+                         transit_clearance=self.transit_clearance)
+        if self.approach_speed > 0.3 or self.lift_speed > 0.3:
+            raise InvalidConfig("RobotConfig: approach_speed and lift_speed are gripper speeds in m/s; "
+                                f"above 0.3 m/s is no careful approach (got {self.approach_speed}, "
+                                f"{self.lift_speed})")
         if len(self.park_pose) != 6:
             raise InvalidConfig(f"RobotConfig.park_pose needs 6 joint positions, got {self.park_pose}")
         for name in ("transit_speed", "carry_speed", "min_lift_fraction"):
