@@ -197,6 +197,45 @@ def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: 
                                seed=seed, sizes=sizes)
 
 
+def load_object_set(path) -> MultimodalObjectSet:
+    """Read the ``histograms.npz`` written by ``graspling acquire`` as an object set.
+
+    Raises
+    ------
+    InvalidInput
+        The file is missing or lacks one of the four histograms, labels or names.
+    """
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InvalidInput(f"cannot read the object set {path}: {exc}") from exc
+    needed = ("visual", "audio", "haptic", "words", "labels", "lexicon", "categories")
+    missing = [k for k in needed if k not in data.files]
+    if missing:
+        raise InvalidInput(f"{path} lacks {missing} (expected the output of graspling acquire)")
+    hist = {m: np.asarray(data[m], dtype=np.float64) for m in MODALITIES}
+    lexicon = tuple(str(w) for w in data["lexicon"])
+    descriptions = tuple(tuple(w for i, w in enumerate(lexicon) for _ in range(int(row[i])))
+                         for row in hist["words"])
+    return MultimodalObjectSet(histograms=hist, labels=np.asarray(data["labels"], dtype=np.int64),
+                               category_names=tuple(str(c) for c in data["categories"]),
+                               lexicon=lexicon, descriptions=descriptions, seed=-1,
+                               sizes={m: int(h.shape[1]) for m, h in hist.items()})
+
+
+def fit_config_to(cfg: "MLDAEvalConfig", data: MultimodalObjectSet) -> "MLDAEvalConfig":
+    """The experiment settings adapted to an object set of another size (K, word counts)."""
+    n = data.n_objects
+    counts = tuple(sorted({min(w, n) for w in cfg.word_counts}))
+    snapshots = tuple(sorted({min(s, n) for s in cfg.mds_snapshots}))
+    return cfg.replace(n_objects=n, n_categories=data.n_categories, word_counts=counts,
+                       mds_snapshots=snapshots, forgetting_words=min(cfg.forgetting_words, n),
+                       mds_words=min(cfg.mds_words, n))
+
+
 # ---------------------------------------------------------------------------
 # The experiments of Sect. 5.3-5.5 of the online MLDA paper on this object set
 # ---------------------------------------------------------------------------
@@ -334,8 +373,9 @@ def word_recall_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, trial_seed
         top = [[data.lexicon[i] for i in np.flatnonzero(recall_words(p[j], 0.5)[0])]
                for j in range(test.size)]
         out[name]["words_at_A_0.5"] = dict(zip([data.category_names[c] for c in data.labels[test]], top))
+    function_words = [data.lexicon.index(w) for w in FUNCTION_WORDS if w in data.lexicon]
     out["function_word_share"] = {
-        name: float(p[:, [data.lexicon.index(w) for w in FUNCTION_WORDS]].sum(axis=1).mean())
+        name: float(p[:, function_words].sum(axis=1).mean()) if function_words else 0.0
         for name, p in (("plain", plain), ("tfidf", tfidf))}
     return out
 

@@ -1,7 +1,8 @@
 """``graspling mlda-eval --out DIR``: the multimodal categorisation experiments.
 
 Sect. 5.3-5.5 of the online MLDA paper on the synthetic multimodal object set
-(:mod:`evaluation.multimodal`; 50 objects, 11 categories):
+(:mod:`evaluation.multimodal`; 50 objects, 11 categories), or on objects acquired
+in simulation by ``graspling acquire`` (``--data DIR/histograms.npz``):
 
 * accuracy against the number of objects given words (5, 20, 35, all) for VB
   batch (scikit-learn's LatentDirichletAllocation on the concatenated
@@ -13,8 +14,8 @@ Sect. 5.3-5.5 of the online MLDA paper on the synthetic multimodal object set
 * the MDS map of theta over the course of online learning (Fig. 13).
 
 Writes ``summary.json`` (run record, per-trial and mean results, the paper's
-figures beside ours) and one PNG per experiment. The data are synthetic: the
-numbers are to be read for their trends, not compared digit for digit.
+figures beside ours) and one PNG per experiment. The data are not the paper's:
+the numbers are to be read for their trends, not compared digit for digit.
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ import time
 import numpy as np
 from joblib import Parallel, delayed
 
-from evaluation.multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, forgetting_trial,
-                                   make_multimodal_objects, mds_snapshots, word_recall_trial)
+from evaluation.multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
+                                   forgetting_trial, load_object_set, make_multimodal_objects,
+                                   mds_snapshots, word_recall_trial)
 from evaluation.reporting import prepare_out, pyplot, run_record, write_json
 
 log = logging.getLogger(__name__)
@@ -69,7 +71,13 @@ def run(args: argparse.Namespace) -> int:
                          threshold_step=0.05)
     cfg = MLDAEvalConfig.from_toml(args.config) if args.config else MLDAEvalConfig()
     cfg = cfg.replace(**overrides) if overrides else cfg
-    data = make_multimodal_objects(cfg.n_objects, seed=args.seed)
+    if args.data:
+        data = load_object_set(args.data)
+        cfg = fit_config_to(cfg, data)
+        source = f"objects acquired in simulation ({args.data})"
+    else:
+        data = make_multimodal_objects(cfg.n_objects, seed=args.seed)
+        source = "synthetic set"
     seeds = [args.seed * 1000 + t for t in range(cfg.trials)]
     timings = {}
     parallel = Parallel(n_jobs=args.jobs)
@@ -98,10 +106,10 @@ def run(args: argparse.Namespace) -> int:
                    for kind in ("plain", "tfidf")}
 
     files = [
-        _plot_accuracy(out, cfg, acc_summary),
+        _plot_accuracy(out, cfg, acc_summary, source),
         _plot_matrices(out, cfg, data, words[0]),
         _plot_forgetting(out, checkpoints, curves, cfg),
-        _plot_recall(out, grid, recall_mean),
+        _plot_recall(out, grid, recall_mean, data.n_categories),
         _plot_mds(out, data, mds),
     ]
 
@@ -112,10 +120,11 @@ def run(args: argparse.Namespace) -> int:
 
     summary = {
         **run_record("mlda-eval", cfg, seed=args.seed, trials=cfg.trials, timings_s=timings),
-        "data": {"synthetic": True, "n_objects": data.n_objects, "n_categories": data.n_categories,
+        "data": {"synthetic": not args.data, "source": source, "n_objects": data.n_objects,
+                 "n_categories": data.n_categories,
                  "category_names": data.category_names, "sizes": data.sizes,
                  "lexicon_size": len(data.lexicon)},
-        "note": ("Synthetic objects (evaluation.multimodal), not the paper's 50 real objects: the "
+        "note": (f"Data: {source}, not the paper's 50 real objects: the "
                  "trends compare, the numbers do not. The paper averages 100 trials; "
                  f"this run averages {cfg.trials}. VB batch sees the raw concatenated counts, where an "
                  "object's few words are a tiny share of its perceptual counts, so words barely move it; "
@@ -151,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 # -- figures -----------------------------------------------------------------------
-def _plot_accuracy(out, cfg, acc_summary):
+def _plot_accuracy(out, cfg, acc_summary, source):
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     xs = list(cfg.word_counts)
@@ -169,7 +178,7 @@ def _plot_accuracy(out, cfg, acc_summary):
     ax.set_xlabel("objects given words")
     ax.set_ylabel("categorisation accuracy (Eq. 16)")
     ax.set_ylim(0, 1.05)
-    ax.set_title(f"Accuracy vs words given (synthetic set, {cfg.trials} trials)")
+    ax.set_title(f"Accuracy vs words given ({source}, {cfg.trials} trials)", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -246,7 +255,7 @@ def _plot_forgetting(out, checkpoints, curves, cfg):
     return path
 
 
-def _plot_recall(out, grid, recall_mean):
+def _plot_recall(out, grid, recall_mean, n_test):
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for kind, ls in (("plain", "-"), ("tfidf", "--")):
@@ -262,7 +271,7 @@ def _plot_recall(out, grid, recall_mean):
     ax2.plot(grid, recall_mean["plain"]["n_estimated"], color="tab:green", lw=1, label="words estimated (plain)")
     ax2.plot(grid, recall_mean["tfidf"]["n_estimated"], color="tab:green", lw=1, ls="--",
              label="words estimated (TF-IDF)")
-    ax2.set_ylabel("number of estimated words (11 test objects)")
+    ax2.set_ylabel(f"number of estimated words ({n_test} test objects, one per category)")
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=7, loc="center right")
@@ -308,4 +317,6 @@ def register(subparsers) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="parallel trials (joblib)")
     parser.add_argument("--config", default=None, help="TOML file with MLDAEvalConfig fields")
     parser.add_argument("--quick", action="store_true", help="one small trial (for smoke tests)")
+    parser.add_argument("--data", default=None,
+                        help="histograms.npz written by graspling acquire (default: the synthetic set)")
     parser.set_defaults(handler=run)

@@ -96,3 +96,25 @@ def test_mlda_eval_rejects_a_bad_config(tmp_path, capsys):
     config.write_text("n_objects = 5\n")
     assert main(["mlda-eval", "--out", str(tmp_path / "o"), "--config", str(config)]) == 2
     assert "InvalidConfig" in capsys.readouterr().err
+
+
+def test_acquired_histograms_load_as_an_object_set(tmp_path):
+    from evaluation.multimodal import fit_config_to, load_object_set
+
+    rng = np.random.default_rng(0)
+    path = tmp_path / "histograms.npz"
+    np.savez(path, visual=rng.integers(0, 5, (6, 8)), audio=rng.integers(0, 5, (6, 4)),
+             haptic=rng.integers(0, 5, (6, 3)), words=np.array([[2, 0, 1]] * 3 + [[0, 1, 1]] * 3),
+             labels=np.repeat([0, 1], 3), names=np.array([f"o{i}" for i in range(6)]),
+             lexicon=np.array(["mug", "can", "hard"]), categories=np.array(["mug", "can"]))
+    data = load_object_set(path)
+    assert data.n_objects == 6 and data.n_categories == 2
+    assert data.descriptions[0] == ("mug", "mug", "hard")
+    assert data.sizes == {"visual": 8, "audio": 4, "haptic": 3, "words": 3}
+    cfg = fit_config_to(MLDAEvalConfig(), data)
+    assert cfg.n_categories == 2 and cfg.word_counts == (5, 6) and cfg.mds_snapshots == (1, 6)
+    np.savez(tmp_path / "bad.npz", visual=np.zeros((2, 2)))
+    with pytest.raises(InvalidInput, match="lacks"):
+        load_object_set(tmp_path / "bad.npz")
+    with pytest.raises(InvalidInput, match="cannot read"):
+        load_object_set(tmp_path / "absent.npz")
