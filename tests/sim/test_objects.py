@@ -213,3 +213,28 @@ def test_softness_sets_contact_stiffness():
     assert builtin_library()["can_1"].contact_parameters() is None
     with pytest.raises(InvalidConfig, match="softness"):
         dataclasses.replace(ball, softness=2.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(-10, 10, allow_nan=False)] * 3), min_size=4, max_size=40),
+       st.booleans())
+def test_obj_vertices_read_back_as_written(tmp_path_factory, vertices, with_colour):
+    from sim.objects import read_mesh_vertices
+
+    path = tmp_path_factory.mktemp("obj") / "m.obj"
+    extra = " 0.5 0.5 0.5" if with_colour else ""  # vertex colours some exporters append
+    path.write_text("# mesh\nmtllib m.mtl\n" + "".join(f"v {x!r} {y!r}  {z!r}{extra}\nvn 0 0 1\n"
+                                                         for x, y, z in vertices) + "f 1 2 3\n")
+    np.testing.assert_array_equal(read_mesh_vertices(path, "m"), np.asarray(vertices))
+
+
+def test_unreadable_obj_vertices_are_named(tmp_path):
+    from sim.objects import read_mesh_vertices
+
+    path = tmp_path / "bad.obj"
+    path.write_text("v 0 0 zero\n" * 4)
+    with pytest.raises(ObjectLoadError, match="'bad'"):
+        read_mesh_vertices(path, "bad")
+    path.write_text("v 0 0 0\n")
+    with pytest.raises(ObjectLoadError, match="no usable vertices"):
+        read_mesh_vertices(path, "bad")
