@@ -126,6 +126,7 @@ def infer_theta(word, mod, doc_ptr, z, u, n_wk_fixed, n_mk_fixed, alpha, pi, w_p
     local_mk = np.zeros((n_mod, n_topics))
     local_dk = np.zeros(n_topics)
     cum = np.empty(n_topics)
+    inv = np.empty((n_mod, n_topics))   # 1 / (N-bar_mk + N_mk + W_m pi_m), as in gibbs_sweeps
     alpha_sum = 0.0
     for k in range(n_topics):
         alpha_sum += alpha[k]
@@ -141,6 +142,9 @@ def infer_theta(word, mod, doc_ptr, z, u, n_wk_fixed, n_mk_fixed, alpha, pi, w_p
             local_mk[mod[t], z[t]] += 1.0
             local_dk[z[t]] += 1.0
         n_tok = stop - start
+        for m in range(n_mod):
+            for k in range(n_topics):
+                inv[m, k] = 1.0 / (n_mk_fixed[m, k] + local_mk[m, k] + w_pi[m])
         for s in range(n_sweeps):
             for t in range(start, stop):
                 w = word[t]
@@ -149,12 +153,12 @@ def infer_theta(word, mod, doc_ptr, z, u, n_wk_fixed, n_mk_fixed, alpha, pi, w_p
                 local_dk[k_old] -= 1.0
                 local_wk[w, k_old] -= 1.0
                 local_mk[m, k_old] -= 1.0
+                inv[m, k_old] = 1.0 / (n_mk_fixed[m, k_old] + local_mk[m, k_old] + w_pi[m])
                 total = 0.0
                 p_m = pi[m]
-                wp_m = w_pi[m]
                 for k in range(n_topics):
                     total += (local_dk[k] + alpha[k]) * (n_wk_fixed[w, k] + local_wk[w, k] + p_m) \
-                        / (n_mk_fixed[m, k] + local_mk[m, k] + wp_m)
+                        * inv[m, k]
                     cum[k] = total
                 threshold = u[s, t] * total
                 k_new = n_topics - 1
@@ -166,6 +170,7 @@ def infer_theta(word, mod, doc_ptr, z, u, n_wk_fixed, n_mk_fixed, alpha, pi, w_p
                 local_dk[k_new] += 1.0
                 local_wk[w, k_new] += 1.0
                 local_mk[m, k_new] += 1.0
+                inv[m, k_new] = 1.0 / (n_mk_fixed[m, k_new] + local_mk[m, k_new] + w_pi[m])
             if s >= n_burn_in:
                 for k in range(n_topics):
                     theta_out[j, k] += (local_dk[k] + alpha[k]) / (n_tok + alpha_sum)
@@ -205,18 +210,24 @@ def infer_theta_reference(word, mod, doc_ptr, z, u, n_wk_fixed, n_mk_fixed, alph
             local_mk[key] = local_mk.get(key, 0.0) + 1.0
             local_dk[int(z[t])] += 1.0
         n_tok = stop - start
+
+        def inverse(m: int, k: int) -> float:
+            return 1.0 / (float(n_mk_fixed[m, k]) + local_mk.get((m, k), 0.0) + float(w_pi[m]))
+
+        inv = {(m, k): inverse(m, k) for m in range(n_mk_fixed.shape[0]) for k in range(n_topics)}
         for s in range(n_sweeps):
             for t in range(start, stop):
                 w, m, k_old = int(word[t]), int(mod[t]), int(z[t])
                 local_dk[k_old] -= 1.0
                 local_wk[(w, k_old)] -= 1.0
                 local_mk[(m, k_old)] -= 1.0
+                inv[(m, k_old)] = inverse(m, k_old)
                 cum = []
                 total = 0.0
                 for k in range(n_topics):
                     total += (local_dk[k] + float(alpha[k])) \
                         * (float(n_wk_fixed[w, k]) + local_wk.get((w, k), 0.0) + float(pi[m])) \
-                        / (float(n_mk_fixed[m, k]) + local_mk.get((m, k), 0.0) + float(w_pi[m]))
+                        * inv[(m, k)]
                     cum.append(total)
                 threshold = float(u[s, t]) * total
                 k_new = n_topics - 1
@@ -228,6 +239,7 @@ def infer_theta_reference(word, mod, doc_ptr, z, u, n_wk_fixed, n_mk_fixed, alph
                 local_dk[k_new] += 1.0
                 local_wk[(w, k_new)] = local_wk.get((w, k_new), 0.0) + 1.0
                 local_mk[(m, k_new)] = local_mk.get((m, k_new), 0.0) + 1.0
+                inv[(m, k_new)] = inverse(m, k_new)
             if s >= n_burn_in:
                 for k in range(n_topics):
                     acc[k] += (local_dk[k] + float(alpha[k])) / (n_tok + alpha_sum)
