@@ -9,7 +9,7 @@ those words from the perceptual modalities alone, P(w^w | w^v, w^a, w^h)
 before); then
 
 * the counts of the best-predicting model are copied over the worst ones, as
-  the initial values of the next step ("the model parameters with high
+  their initial values for this object ("the model parameters with high
   accuracy in word prediction are selected and are used to replace the models
   with low accuracy"), and
 * the particles' (alpha, lambda) are resampled in proportion to the weights
@@ -186,7 +186,7 @@ class PFoMLDA(_MultimodalLDABase):
         self.n_selections_ = 0
 
     def partial_fit(self, X: Any, y: Any = None):
-        """Learn each object of ``X`` in turn with every particle, then select (Algorithm 1)."""
+        """For each object of ``X`` in turn: select on its words (if any), then learn it (Algorithm 1)."""
         self._check_params()
         arrays, names = self._check_X(X, training=True)
         if not hasattr(self, "particle_n_wk_"):
