@@ -77,6 +77,11 @@ def _prepare(points, table_plane, arm_base, config):
     return config, frame, local, None
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross is general (broadcasting, axis handling) and ten times slower for two 3-vectors
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _world_grasp(strategy: GraspStrategy, frame: ObjectFrame, local_position: np.ndarray,
                  approach_local, closing_local, width: float, score: float,
                  config: GraspConfig) -> Grasp:
@@ -84,7 +89,10 @@ def _world_grasp(strategy: GraspStrategy, frame: ObjectFrame, local_position: np
     position = frame.T_world_object[:3, :3] @ local_position + frame.origin
     approach = rotation @ np.asarray(approach_local, dtype=np.float64)
     closing = rotation @ np.asarray(closing_local, dtype=np.float64)
-    gripper = np.column_stack([np.cross(closing, approach), closing, approach])
+    gripper = np.empty((3, 3))
+    gripper[:, 0] = _cross(closing, approach)
+    gripper[:, 1] = closing
+    gripper[:, 2] = approach
     quaternion = quaternion_from_matrix(gripper)
     return Grasp(strategy=strategy, position=position, orientation=quaternion,
                  width=float(width),

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grasping._kernels import slice_bounds
 from grasping.config import GraspConfig
 from grasping.types import GraspStrategy
 
@@ -110,17 +111,7 @@ def slice_statistics(local: np.ndarray, axis: int, length: float, n: int
     Returns ``counts (n,)``, ``mins (n, 3)``, ``maxs (n, 3)``.
     """
     index = slice_index(local[:, axis], length, n)
-    counts = np.bincount(index, minlength=n)
-    order = np.argsort(index, kind="stable")
-    ordered = local[order]
-    filled = np.flatnonzero(counts)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])[filled]
-    mins = np.full((n, 3), np.nan)
-    maxs = np.full((n, 3), np.nan)
-    if len(filled):
-        mins[filled] = np.minimum.reduceat(ordered, starts, axis=0)
-        maxs[filled] = np.maximum.reduceat(ordered, starts, axis=0)
-    return counts, mins, maxs
+    return slice_bounds(np.ascontiguousarray(local, dtype=np.float64), index, n)
 
 
 def slice_statistics_reference(local: np.ndarray, axis: int, length: float, n: int
