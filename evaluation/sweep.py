@@ -245,8 +245,8 @@ def plot_sweep(result: SweepResult, path, title: str = "") -> None:
         ax.set_xlabel(labels.get(name, name))
         ax.set_ylim(0, 1)
         ax.grid(axis="y", alpha=0.3)
-        for xi, m in zip(x, means):
-            ax.text(xi, m + 0.02, f"{m:.2f}", ha="center", fontsize=7)
+        for xi, m, r in zip(x, means, rows):  # above the error bar, not on it
+            ax.text(xi, m + r["std_f1"] + 0.02, f"{m:.2f}", ha="center", fontsize=7)
     axes[0][0].set_ylabel(f"average F1 ({result.folds}-fold, grouped by instance)")
     fig.suptitle(f"Table 1: offline evaluation {title}".strip(), fontsize=10)
     fig.tight_layout()

@@ -185,3 +185,23 @@ def test_spin_image_cache_computes_only_new_views(tmp_path, monkeypatch):
         if record.view != "1_9":
             np.testing.assert_array_equal(images, old[record.path])
     assert len(second) == len(first) + 2
+
+
+@pytest.mark.slow
+def test_teach_command_on_a_cloud_folder_computes_caches_and_teaches(tmp_path):
+    import json
+
+    from evaluation.cli import main
+
+    root = write_washington(tmp_path / "rgbd", categories=("ball", "box", "can"), views=3)
+    args = ["teach", "--dataset", str(root), "--dictionary-size", "8", "--runs", "2",
+            "--seed", "1", "--cache-dir", str(tmp_path / "cache")]
+    assert main(args + ["--out", str(tmp_path / "a")]) == 0
+    assert main(args + ["--out", str(tmp_path / "b"), "--learner", "knn"]) == 0
+    a = json.loads((tmp_path / "a" / "summary.json").read_text())
+    b = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert a["n_views"] == 18 and a["n_words"] == 8 and a["n_categories"] == 3
+    assert a["layout"] == "washington" and a["representation"]["dictionary_size"] == 8
+    assert all(run["TLC"] >= 2 for run in a["runs"] + b["runs"])
+    # one feature file for the configuration, shared by both runs
+    assert len(list((tmp_path / "cache").glob("features-*.npz"))) == 1
