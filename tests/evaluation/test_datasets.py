@@ -201,7 +201,8 @@ def test_teach_command_on_a_cloud_folder_computes_caches_and_teaches(tmp_path):
     a = json.loads((tmp_path / "a" / "summary.json").read_text())
     b = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert a["n_views"] == 18 and a["n_words"] == 8 and a["n_categories"] == 3
-    assert a["layout"] == "washington" and a["representation"]["dictionary_size"] == 8
+    assert a["config"]["layout"] == "washington"
+    assert a["config"]["representation"]["dictionary_size"] == 8
     assert all(run["TLC"] >= 2 for run in a["runs"] + b["runs"])
     # one feature file for the configuration, shared by both runs
     assert len(list((tmp_path / "cache").glob("features-*.npz"))) == 1
