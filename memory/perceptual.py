@@ -27,7 +27,7 @@ from graspling import __version__
 from graspling.errors import (CorruptRecord, InvalidInput, MemoryStoreError, MissingRecord,
                               SchemaMismatch, UnknownCategory)
 from memory import keys as K
-from memory.records import decode, encode, key_text
+from memory.records import check_storable, decode, encode, key_text
 from memory.store import STORE_FORMAT, Reader, Transaction
 
 EXPORT_FORMAT = "graspling-perceptual-memory"
@@ -106,21 +106,32 @@ def _check_finite(what: str, value: object) -> None:
 
 
 def _check_histogram(histogram: object) -> np.ndarray:
-    if isinstance(histogram, (str, bytes)) or histogram is None:
-        raise InvalidInput(f"histogram must be a 1-D array of counts, got "
-                           f"{type(histogram).__name__}")
-    try:
-        h = np.asarray(histogram)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInput(f"histogram cannot be read as an array: {exc}") from exc
-    if h.dtype.kind not in "biuf":
+    if type(histogram) is np.ndarray:
+        h = histogram
+    else:
+        if isinstance(histogram, (str, bytes)) or histogram is None:
+            raise InvalidInput(f"histogram must be a 1-D array of counts, got "
+                               f"{type(histogram).__name__}")
+        try:
+            h = np.asarray(histogram)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput(f"histogram cannot be read as an array: {exc}") from exc
+    kind = h.dtype.kind
+    if kind not in "biuf":
         raise InvalidInput(f"histogram must be numeric, got dtype {h.dtype}")
     if h.ndim != 1 or h.size == 0:
         raise InvalidInput(f"histogram must be a non-empty 1-D array, got shape {h.shape}")
-    if h.dtype.kind == "f" and not np.isfinite(h).all():
-        raise InvalidInput("histogram contains NaN or infinite values; counts must be finite")
-    if (h < 0).any():
+    if kind == "b":
+        return h
+    # Two reductions instead of two elementwise passes: the minimum is NaN when any
+    # entry is NaN (and fails ``>= 0``), the maximum is inf when any entry is +inf.
+    lo = h.min()
+    if not lo >= 0:
+        if kind == "f" and not np.isfinite(h).all():
+            raise InvalidInput("histogram contains NaN or infinite values; counts must be finite")
         raise InvalidInput("histogram has negative entries; counts must be >= 0")
+    if kind == "f" and h.max() == math.inf:
+        raise InvalidInput("histogram contains NaN or infinite values; counts must be finite")
     return h
 
 
@@ -384,6 +395,8 @@ class PerceptualMemory(PerceptualReads):
         # its arrays in place (``word_counts += h``).
         update = {k: v.copy() if type(v) is np.ndarray else copy.deepcopy(v) for k, v in
                   _check_mapping("model_update", model_update, finite=True).items()}
+        for name, value in update.items():  # the category record is encoded at commit
+            check_storable(f"model_update[{name!r}]", value)
         if track_id is not None:
             track_id = K.check_uint("track_id", track_id)
         if not isinstance(correction, (bool, np.bool_)):
@@ -394,7 +407,7 @@ class PerceptualMemory(PerceptualReads):
                                    "metadata": meta, "track_id": track_id,
                                    "correction": bool(correction), "time_ns": time.time_ns()})
         with self._store._write(sync) as txn:
-            if txn.get(view_key) is not None:
+            if txn.exists(view_key):
                 raise InvalidInput(f"view {view_id!r} of category {category!r} is already "
                                    "stored; a view is taught once")
             cat_key = K.category_key(cat)

@@ -33,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import struct
+import threading
 import zlib
 from collections.abc import Mapping
 from typing import Any
@@ -80,12 +81,15 @@ def _pack_array(array: np.ndarray) -> msgpack.ExtType:
             _DIM.pack(n) for n in array.shape)
         if len(_HEADS) < 4096:  # the shapes a robot stores repeat; bound it all the same
             _HEADS[spec] = head
-    # tobytes is C order for any layout. tuple.__new__ skips ExtType's own argument
-    # checks (a third of the cost of a small array); code and data are valid here.
-    return tuple.__new__(msgpack.ExtType, (_ARRAY_EXT, head + array.tobytes()))
+    # A C-contiguous array is joined to its header straight from its own buffer (one
+    # copy, not tobytes' extra one); any other layout goes through tobytes (C order).
+    data = array.data if array.flags.c_contiguous else array.tobytes()
+    # tuple.__new__ skips ExtType's own argument checks (a third of the cost of a
+    # small array); code and data are valid here.
+    return tuple.__new__(msgpack.ExtType, (_ARRAY_EXT, head + data))
 
 
-_SPECS: dict[bytes, tuple[np.dtype, tuple[int, ...], int]] = {}  # ext header -> parsed
+_SPECS: dict[bytes, tuple[np.dtype, tuple[int, ...] | None, int, int]] = {}  # header -> parsed
 
 
 def _unpack_array(data: bytes) -> np.ndarray:
@@ -94,20 +98,24 @@ def _unpack_array(data: bytes) -> np.ndarray:
     head = data[:head_len]
     spec = _SPECS.get(head)
     if spec is None:
+        if len(head) != head_len:
+            raise ValueError("array header is truncated")
         dtype = np.dtype(head[1:1 + n].decode("ascii"))
         ndim = head[1 + n]
         shape = tuple(_DIM.unpack_from(head, 2 + n + 8 * i)[0] for i in range(ndim))
-        if len(head) != head_len:
-            raise ValueError("array header is truncated")
-        spec = (dtype, shape, math.prod(shape))
+        count = math.prod(shape)
+        # reshape is skipped for 1-D arrays (None), the common histogram case
+        spec = (dtype, None if ndim == 1 else shape, count, count * dtype.itemsize)
         if len(_SPECS) < 4096:
             _SPECS[head] = spec
-    dtype, shape, count = spec
-    if len(data) - head_len != count * dtype.itemsize:
+    dtype, shape, count, nbytes = spec
+    if len(data) - head_len != nbytes:
         raise ValueError(f"array data has {len(data) - head_len} bytes, expected "
-                         f"{count * dtype.itemsize} for {dtype} {shape}")
-    # frombuffer is read-only over msgpack's bytes; a copy gives the caller a normal array.
-    return np.frombuffer(data, dtype=dtype, count=count, offset=head_len).reshape(shape).copy()
+                         f"{nbytes} for {dtype} {shape or (count,)}")
+    # frombuffer is read-only over msgpack's bytes; the one copy gives the caller a
+    # normal, writeable array that owns its memory.
+    out = np.frombuffer(data, dtype=dtype, count=count, offset=head_len).copy()
+    return out if shape is None else out.reshape(shape)
 
 
 def _default(value: Any) -> Any:
@@ -126,6 +134,32 @@ def _default(value: Any) -> Any:
     raise InvalidInput(f"cannot store a value of type {type(value).__name__} in a record "
                        "(real numbers, strings, bytes, lists, mappings and numpy arrays "
                        "only; complex numbers as arrays)")
+
+
+def check_storable(what: str, value: Any) -> None:
+    """Raise :class:`InvalidInput` now if ``value`` could not be stored in a record.
+
+    For callers that encode later (``Transaction.put_record``). Arrays and plain
+    scalars are checked by type, anything else by encoding it.
+    """
+    kind = type(value)
+    if kind is np.ndarray:
+        if value.dtype.kind in _ALLOWED_KINDS and value.dtype.fields is None and \
+                value.ndim <= 32:
+            return
+    elif kind is float or kind is str or kind is bool or kind is bytes or value is None:
+        return
+    elif kind is int and -2 ** 63 <= value < 2 ** 64:
+        return
+    packer = _packer()
+    try:
+        packer.pack(value)
+    except InvalidInput as exc:
+        packer.reset()
+        raise InvalidInput(f"{what}: {exc}") from exc
+    except (TypeError, ValueError, OverflowError) as exc:
+        packer.reset()
+        raise InvalidInput(f"{what} cannot be encoded: {exc}") from exc
 
 
 def _ext_hook(code: int, data: bytes) -> Any:
@@ -158,17 +192,43 @@ def encode(kind: str, payload: Mapping[str, Any], schema: int | None = None) -> 
     if not isinstance(payload, Mapping):
         raise InvalidInput(f"a {kind} record must be a mapping, got {type(payload).__name__}")
     for name in payload:
-        if not isinstance(name, str):
+        if type(name) is not str and not isinstance(name, str):
             raise InvalidInput(f"{kind} record field names must be strings, got {name!r}")
+    packer = _packer()
     try:
-        body = msgpack.packb([kind, RECORD_SCHEMAS[kind] if schema is None else schema,
-                              payload], default=_default, use_bin_type=True,
-                             strict_types=False)
+        body = _envelope(kind, schema) + packer.pack(payload)
     except InvalidInput:
+        packer.reset()
         raise
     except (TypeError, ValueError, OverflowError) as exc:
+        packer.reset()  # a failed pack can leave part of the value in the buffer
         raise InvalidInput(f"cannot encode the {kind} record: {exc}") from exc
     return _HEADER.pack(MAGIC, CODEC_VERSION, zlib.crc32(body)) + body
+
+
+_ENVELOPES: dict[tuple[str, int | None], bytes] = {}
+_LOCAL = threading.local()
+
+
+def _envelope(kind: str, schema: int | None) -> bytes:
+    """The packed start of the body: array header, kind and schema (the same bytes as
+    packing the whole ``[kind, schema, payload]`` list; cached per kind and schema)."""
+    head = _ENVELOPES.get((kind, schema))
+    if head is None:
+        version = RECORD_SCHEMAS[kind] if schema is None else schema
+        head = b"\x93" + msgpack.packb(kind, use_bin_type=True) + msgpack.packb(version)
+        if len(_ENVELOPES) < 256:
+            _ENVELOPES[(kind, schema)] = head
+    return head
+
+
+def _packer() -> msgpack.Packer:
+    """This thread's reused packer (a Packer keeps a buffer and is not thread-safe)."""
+    try:
+        return _LOCAL.packer
+    except AttributeError:
+        _LOCAL.packer = msgpack.Packer(default=_default, use_bin_type=True, autoreset=True)
+        return _LOCAL.packer
 
 
 def decode(raw: bytes, key: bytes, expect: str | None = None) -> tuple[str, int, dict[str, Any]]:
@@ -189,33 +249,32 @@ def decode(raw: bytes, key: bytes, expect: str | None = None) -> tuple[str, int,
         The value is truncated or garbled (bad magic, checksum or msgpack), holds
         another kind than expected, or was written by a newer or unknown schema.
     """
-    where = key_text(key)
     if len(raw) < _HEADER.size:
-        raise CorruptRecord(f"record {where} is truncated ({len(raw)} bytes)")
+        raise CorruptRecord(f"record {key_text(key)} is truncated ({len(raw)} bytes)")
     magic, version, crc = _HEADER.unpack_from(raw)
     if magic != MAGIC:
-        raise CorruptRecord(f"record {where} is not a Graspling record (bad magic {magic!r})")
+        raise CorruptRecord(f"record {key_text(key)} is not a Graspling record (bad magic {magic!r})")
     if version != CODEC_VERSION:
-        raise CorruptRecord(f"record {where} uses codec version {version}; this Graspling "
+        raise CorruptRecord(f"record {key_text(key)} uses codec version {version}; this Graspling "
                             f"reads version {CODEC_VERSION} (written by a newer release?)")
     body = memoryview(raw)[_HEADER.size:]
     if zlib.crc32(body) != crc:
-        raise CorruptRecord(f"record {where} is garbled or truncated (checksum mismatch)")
+        raise CorruptRecord(f"record {key_text(key)} is garbled or truncated (checksum mismatch)")
     try:
         kind, schema, payload = msgpack.unpackb(body, ext_hook=_ext_hook, raw=False,
                                                 use_list=True, strict_map_key=True)
     except Exception as exc:  # msgpack raises many types for bad input; all mean corrupt
-        raise CorruptRecord(f"record {where} cannot be decoded: {exc}") from exc
+        raise CorruptRecord(f"record {key_text(key)} cannot be decoded: {exc}") from exc
     if not isinstance(kind, str) or not isinstance(schema, int) or not isinstance(payload, dict):
-        raise CorruptRecord(f"record {where} has a malformed envelope")
+        raise CorruptRecord(f"record {key_text(key)} has a malformed envelope")
     known = RECORD_SCHEMAS.get(kind)
     if known is None:
-        raise CorruptRecord(f"record {where} is of unknown kind {kind!r}")
+        raise CorruptRecord(f"record {key_text(key)} is of unknown kind {kind!r}")
     if schema > known or schema < 1:
-        raise CorruptRecord(f"record {where} ({kind}) has schema {schema}; this Graspling "
+        raise CorruptRecord(f"record {key_text(key)} ({kind}) has schema {schema}; this Graspling "
                             f"reads {kind} schema up to {known}")
     if expect is not None and kind != expect:
-        raise CorruptRecord(f"record {where} holds a {kind} record where a {expect} was expected")
+        raise CorruptRecord(f"record {key_text(key)} holds a {kind} record where a {expect} was expected")
     return kind, schema, payload
 
 

@@ -39,14 +39,30 @@ STORE_FORMAT = 1
 FORMAT_KEY = b"meta/format"
 
 
+_ABSENT = object()
+
+
+class _Pending:
+    """Value of a transaction operation: a record put by ``put_record``, not yet encoded."""
+
+    __slots__ = ("kind",)
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+
 def _plyvel_call(fn, *args, **kwargs):
     """Call into plyvel, turning its errors into Graspling ones."""
     try:
         return fn(*args, **kwargs)
-    except RuntimeError as exc:  # plyvel: "Database is closed" / "snapshot is closed"
-        raise StoreClosed(f"the memory store is closed ({exc})") from exc
-    except plyvel.Error as exc:
-        raise MemoryStoreError(f"LevelDB failed: {exc}") from exc
+    except (RuntimeError, plyvel.Error) as exc:
+        raise _store_error(exc) from exc
+
+
+def _store_error(exc: Exception) -> MemoryStoreError:
+    if isinstance(exc, RuntimeError):  # plyvel: "Database is closed" / "snapshot is closed"
+        return StoreClosed(f"the memory store is closed ({exc})")
+    return MemoryStoreError(f"LevelDB failed: {exc}")
 
 
 class _Guard:
@@ -57,19 +73,22 @@ class _Guard:
     """
 
     def __init__(self, path: Path) -> None:
-        self._cond = threading.Condition(threading.Lock())
+        # Enter/exit take the plain lock (a C-level ``with``); only ``shut`` waits on
+        # the condition built over it.
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
         self._active = 0
         self._path = path
         self.closed = False
 
     def __enter__(self) -> None:
-        with self._cond:
+        with self._lock:
             if self.closed:
                 raise StoreClosed(f"the memory store {self._path} is closed")
             self._active += 1
 
     def __exit__(self, *exc_info: object) -> None:
-        with self._cond:
+        with self._lock:
             self._active -= 1
             if self._active == 0 and self.closed:
                 self._cond.notify_all()
@@ -92,6 +111,11 @@ class Transaction:
     committed ones (counters, category records) kept by the store: only the
     process holding the LevelDB lock writes, and all its writes pass through a
     transaction, so the cache cannot go stale. Keys written as bytes drop out of it.
+
+    A record put with ``put_record`` is encoded when it is first needed as bytes
+    (at commit, or by ``get``): a ``bulk`` block that rewrites the counters and a
+    category record on every teach encodes each of them once. Callers check that a
+    payload can be encoded before they put it (``records.check_storable``).
     """
 
     def __init__(self, db: plyvel.DB, sync: bool, cache: dict[bytes, dict]) -> None:
@@ -102,9 +126,22 @@ class Transaction:
         self._decoded: dict[bytes, dict] = {}     # pending records by key, as written
 
     def get(self, key: bytes) -> bytes | None:
-        if key in self.ops:
-            return self.ops[key]
-        return _plyvel_call(self._db.get, key)
+        value = self.ops.get(key, _ABSENT)
+        if value is not _ABSENT:
+            if type(value) is _Pending:
+                value = self.ops[key] = encode(value.kind, self._decoded[key])
+            return value
+        try:  # _plyvel_call inlined: this runs on every teach
+            return self._db.get(key)
+        except (RuntimeError, plyvel.Error) as exc:
+            raise _store_error(exc) from exc
+
+    def exists(self, key: bytes) -> bool:
+        """Whether ``key`` holds a value as this transaction sees it."""
+        value = self.ops.get(key, _ABSENT)
+        if value is not _ABSENT:
+            return value is not None
+        return self.get(key) is not None
 
     def put(self, key: bytes, value: bytes) -> None:
         self.ops[key] = value
@@ -129,7 +166,8 @@ class Transaction:
         return payload
 
     def put_record(self, key: bytes, kind: str, payload: dict) -> None:
-        self.ops[key] = encode(kind, payload)
+        """Put a record (encoded lazily; ``payload`` must not be changed afterwards)."""
+        self.ops[key] = _Pending(kind)
         self._decoded[key] = payload
 
     def keys(self, prefix: bytes) -> list[bytes]:
@@ -145,18 +183,31 @@ class Transaction:
         return sorted(stored)
 
     def commit(self) -> None:
-        if not self.ops:
+        ops = self.ops
+        if not ops:
             return
-        batch = self._db.write_batch(sync=self.sync)
-        for key, value in self.ops.items():
-            if value is None:
-                batch.delete(key)
-            else:
-                batch.put(key, value)
+        for key, value in ops.items():  # encode pending records (nothing written yet)
+            if type(value) is _Pending:
+                ops[key] = encode(value.kind, self._decoded[key])
         try:
-            _plyvel_call(batch.write)
-        except BaseException:
+            if len(ops) == 1:  # one operation is atomic by itself; a batch costs more
+                (key, value), = ops.items()
+                if value is None:
+                    self._db.delete(key, sync=self.sync)
+                else:
+                    self._db.put(key, value, sync=self.sync)
+            else:
+                batch = self._db.write_batch(sync=self.sync)
+                for key, value in ops.items():
+                    if value is None:
+                        batch.delete(key)
+                    else:
+                        batch.put(key, value)
+                batch.write()
+        except BaseException as exc:
             self._cache.clear()
+            if isinstance(exc, (RuntimeError, plyvel.Error)):
+                raise _store_error(exc) from exc
             raise
         for key in self.ops:
             if key in self._decoded:
@@ -168,34 +219,40 @@ class Transaction:
 class Reader:
     """Reads from the live database or from one snapshot of it."""
 
+    __slots__ = ("_store", "_source", "_guard")
+
     def __init__(self, store: MemoryStore, source: Any) -> None:
         self._store = store
         self._source = source
+        self._guard = store._guard
 
     def get(self, key: bytes) -> bytes | None:
-        with self._store._guard:
-            return _plyvel_call(self._source.get, key)
+        with self._guard:
+            try:  # _plyvel_call inlined: point reads are the hot path
+                return self._source.get(key)
+            except (RuntimeError, plyvel.Error) as exc:
+                raise _store_error(exc) from exc
 
     def scan(self, prefix: bytes, start: bytes | None = None,
              stop: bytes | None = None) -> list[tuple[bytes, bytes]]:
         """Every (key, value) under ``prefix`` (optionally within [start, stop)), in order."""
         kwargs: dict[str, Any] = {"prefix": prefix} if start is None and stop is None else {
             "start": start or prefix, "stop": stop or _prefix_end(prefix)}
-        with self._store._guard:
+        with self._guard:
             return _plyvel_call(lambda: list(self._source.iterator(**kwargs)))
 
     def keys(self, prefix: bytes) -> list[bytes]:
-        with self._store._guard:
+        with self._guard:
             return _plyvel_call(lambda: list(self._source.iterator(prefix=prefix,
                                                                    include_value=False)))
 
     def last_key(self, prefix: bytes) -> bytes | None:
-        with self._store._guard:
+        with self._guard:
             return _plyvel_call(lambda: next(self._source.iterator(
                 prefix=prefix, reverse=True, include_value=False), None))
 
     def count(self, prefix: bytes) -> int:
-        with self._store._guard:
+        with self._guard:
             return _plyvel_call(lambda: sum(1 for _ in self._source.iterator(
                 prefix=prefix, include_value=False)))
 
@@ -310,6 +367,7 @@ class MemoryStore:
         self._local = threading.local()
         self._trace: list[list[tuple[bytes, bytes | None]]] | None = None
         self._db = self._open(create, lock_timeout, cache_mb)
+        self._live = Reader(self, self._db)
         try:
             self._check_format()
         except BaseException:
@@ -403,7 +461,7 @@ class MemoryStore:
             yield
 
     def _reader(self) -> Reader:
-        return Reader(self, self._db)
+        return self._live  # stateless over the live database, so one serves every thread
 
     @contextlib.contextmanager
     def _snapshot(self) -> Iterator[Reader]:
