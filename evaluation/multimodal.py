@@ -29,6 +29,7 @@ from concepts.pf_mlda import PFoMLDA
 from concepts.word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
+from perception.haptic import arctan_model, fit_arctan  # noqa: F401  (re-exported)
 
 MODALITIES = ("visual", "audio", "haptic", "words")
 
@@ -405,58 +406,6 @@ def mds_snapshots(data: MultimodalObjectSet, cfg: MLDAEvalConfig, seed: int) -> 
 # ---------------------------------------------------------------------------
 # Senses acquired in simulation: haptic (Eq. 1 fit), auditory (MFCC), codebooks
 # ---------------------------------------------------------------------------
-def arctan_model(t, a, b, c, d):
-    """p(t) = a atan(b (t + c)) + d (Eq. 1 of the online MLDA paper)."""
-    return a * np.arctan(b * (t + c)) + d
-
-
-def fit_arctan(times, values) -> np.ndarray:
-    """Fit Eq. 1 to one sensor's time series; returns (a, b, c, d).
-
-    Starting values from the series itself: a from half its rise over pi/2, c
-    from the time it crosses half its range (the contact), b from the slope
-    there; bounds keep a and b non-negative (a pressure that rises) and c within
-    the recorded time, so the fit cannot wander to a flat line far away.
-
-    Raises
-    ------
-    InvalidInput
-        Fewer than 4 samples, mismatched lengths or non-finite values.
-
-    Examples
-    --------
-    >>> t = np.linspace(0, 2, 200)
-    >>> a, b, c, d = fit_arctan(t, 0.3 * np.arctan(8 * (t - 1.2)) + 0.5)
-    >>> round(float(a), 2), round(float(b), 1), round(float(c), 2)
-    (0.3, 8.0, -1.2)
-    """
-    from scipy.optimize import curve_fit
-
-    t = np.asarray(times, dtype=np.float64)
-    p = np.asarray(values, dtype=np.float64)
-    if t.ndim != 1 or t.shape != p.shape or t.size < 4:
-        raise InvalidInput(f"fit_arctan needs two equal 1-D series of >= 4 samples, got {t.shape}, {p.shape}")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
-        raise InvalidInput("fit_arctan: the series contain NaN or infinite values")
-    span = float(t[-1] - t[0]) or 1.0
-    lo, hi = float(p.min()), float(p.max())
-    rise = max(hi - lo, 1e-9)
-    half = np.flatnonzero(p >= lo + 0.5 * rise)
-    t_half = float(t[half[0]]) if half.size else float(t[t.size // 2])
-    slope = float(np.max(np.abs(np.gradient(p, t)))) if np.ptp(t) > 0 else 1.0
-    a0 = rise / np.pi
-    b0 = max(slope / max(a0, 1e-9), 1.0 / span)
-    p0 = [a0, b0, -t_half, lo + 0.5 * rise]
-    bounds = ([0.0, 1e-3 / span, -float(t[-1]) - span, lo - rise],
-              [10.0 * rise + 1e-6, 1e4 / span, -float(t[0]) + span, hi + rise])
-    p0 = np.clip(p0, np.array(bounds[0]) + 1e-12, np.array(bounds[1]) - 1e-12)
-    try:
-        params, _ = curve_fit(arctan_model, t, p, p0=p0, bounds=bounds, maxfev=5000)
-    except (RuntimeError, ValueError):
-        params = p0  # no convergence: keep the data-driven start (still a fair summary)
-    return np.asarray(params, dtype=np.float64)
-
-
 def histogram_codebook(features: np.ndarray, n_words: int, seed: int = 0):
     """k-means codebook of feature vectors (scikit-learn), standardised per dimension.
 

@@ -34,7 +34,10 @@ from scipy.spatial import ConvexHull
 log = logging.getLogger(__name__)
 
 #: Bump when a generator changes, so stale cached meshes are not reused.
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
+
+#: Wall thickness (m) of the closed containers that hold rattling contents.
+HOLLOW_WALL = 0.005
 
 
 @dataclass(frozen=True)
@@ -309,6 +312,41 @@ def _marker(p):
     return visual, [hull(visual.vertices)]
 
 
+def _slab(lo, hi) -> Mesh:
+    return hull(np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]))
+
+
+def hollow_pieces(category: str, p: dict, visual: Mesh, wall: float = HOLLOW_WALL) -> list[Mesh]:
+    """Collision pieces of a closed container with a cavity, for loose contents that rattle.
+
+    A bottle is hollow up to its shoulder (the shoulder and neck stay one solid
+    hull above the cavity), a can between its lids, a box inside its six walls.
+    The outside matches the solid hull's, so grasping is unchanged.
+    """
+    if category == "box":
+        sx, sy, sz = p["x"] / 2, p["y"] / 2, p["z"]
+        w = wall
+        return [_slab((-sx, -sy, 0.0), (sx, sy, w)), _slab((-sx, -sy, sz - w), (sx, sy, sz)),
+                _slab((-sx, -sy, w), (-sx + w, sy, sz - w)), _slab((sx - w, -sy, w), (sx, sy, sz - w)),
+                _slab((-sx + w, -sy, w), (sx - w, -sy + w, sz - w)),
+                _slab((-sx + w, sy - w, w), (sx - w, sy, sz - w))]
+    r = p["r"]
+    top = 0.65 * p["h"] if category == "bottle" else p["h"] - wall
+    pieces = [disk(r, 0.0, wall)] + wall_pieces([(r, wall), (r, top)], [(r - wall, wall), (r - wall, top)],
+                                                 bands=1)
+    if category == "bottle":
+        angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+        upper = visual.vertices[visual.vertices[:, 2] >= top - 1e-9]
+        pieces.append(hull(np.vstack([upper, _ring(r, top - wall, angles)])))
+    else:
+        pieces.append(disk(r, top, p["h"]))
+    return pieces
+
+
+#: Categories whose instances with contents get a cavity (see :func:`hollow_pieces`).
+HOLLOW_CATEGORIES = ("bottle", "can", "box")
+
+
 _BUILDERS = {"cup": _cup, "mug": _mug, "bowl": _bowl, "plate": _plate, "bottle": _bottle,
              "can": _can, "ball": _ball, "box": _box, "book": _box, "marker": _marker}
 
@@ -359,6 +397,8 @@ def builtin_shapes(categories: list[str] | None = None) -> list[BuiltinShape]:
         if categories is not None and category not in categories:
             continue
         visual, pieces = _BUILDERS[category](params)
+        if extras.get("rattle") and category in HOLLOW_CATEGORIES:
+            pieces = hollow_pieces(category, params, visual)
         shapes.append(BuiltinShape(category=category, instance=f"{category}_{counts[category]}",
                                    visual=visual, collision=tuple(pieces), mass=mass,
                                    color=tuple(float(c) for c in color),

@@ -7,22 +7,30 @@ Sect. 3 of the online MLDA paper, on the simulated arm:
   images, quantised by a k-means visual-word dictionary fitted on all views
   (the project's shape words; DSIFT would need texture the renderer lacks);
 * haptic: the hand closes on the object five times at constant velocity until
-  the torque stop (``sim.hand``); every finger gives two series, its proximal
-  joint torque and its pad's normal contact force; each series is fitted by
-  Eq. 1 (SciPy curve fitting), (a, b) is its feature, and a 15-word k-means
-  codebook turns an object's 30 features into a histogram. Softness comes from
-  the object's contact stiffness and damping in pybullet;
-* auditory: the arm lifts the object and shakes it up and down (ruckig
-  motions); the object's motion is recorded at every physics step and the
-  sound synthesised from it (:func:`evaluation.multimodal.synthesize_shake_sound`:
-  the contents are modelled, not simulated as bodies); quiet frames are
-  dropped, 13 MFCCs per frame (librosa), a 50-word codebook;
+  the torque stop (``sim.hand``) and holds it for ``hold_time``; the tactile
+  array (:mod:`sim.tactile`: 3 x 2 taxels on each of the six phalanx pads, 36
+  in all) records every taxel's normal load at every physics step; each
+  touched taxel's series is fitted by Eq. 1 (:func:`perception.haptic.taxel_features`,
+  SciPy curve fitting), (a, b) is its feature, an untouched taxel's is (0, 0),
+  and a 15-word k-means codebook turns an object's 5 x 36 features into a
+  histogram. Softness comes from the object's contact stiffness and damping
+  in pybullet;
+* auditory: a container with contents gets loose beads in its cavity
+  (:func:`sim.shake.add_contents`); the arm lifts the object and tilts it back
+  and forth about the wrist (ruckig trajectories, :func:`sim.shake.shake`);
+  the contact impulses between beads, container and fingers are recorded at
+  every physics step and the sound synthesised from them as modal impacts of
+  the container's and the beads' materials plus motor noise
+  (:func:`sim.shake.synthesize_sound`); quiet frames are dropped, 13 MFCCs per
+  frame (librosa), a 50-word codebook;
 * words: the simulated teacher names the category, the colour, hard or soft,
   makes a sound or not.
 
 Writes ``histograms.npz`` (the four histograms of every object, labels,
-names), ``objects.json`` and ``summary.json``, a plot of tactile series with
-their fits and a spectrogram of a shake, and categorises the acquired set with
+names), ``objects.json`` and ``summary.json``, every object's raw signals in
+``raw/<name>.npz`` (taxel loads of every grasp, the impulses and the sound of
+the shake), a plot of tactile series with their fits and a spectrogram of a
+shake, and categorises the acquired set with
 batch MLDA as a check. A modality the robot failed to acquire for an object
 (no grasp found, object dropped) is left empty: MLDA treats it as unobserved.
 """
@@ -60,8 +68,9 @@ class AcquireConfig(StageConfig):
     view_height: float = 0.55        # m above the table
     n_grasps: int = 5                # Sect. 3.1: five grasps
     grasp_jitter: float = 0.01       # m, the grasp point moves a little between grasps
-    shake_cycles: int = 4
-    shake_amplitude: float = 0.05    # m up and down
+    hold_time: float = 0.5           # s the taxels keep recording after the fingers stop
+    shake_cycles: int = 3
+    shake_amplitude: float = 0.5     # rad the wrist tilts either way
     lift_height: float = 0.12
     visual_words: int = 50
     haptic_words: int = 15           # Sect. 3.2.3
@@ -84,9 +93,12 @@ class Acquired:
     name: str
     category: str
     spin_images: list = field(default_factory=list)        # one (n, D) array per view
-    haptic_features: np.ndarray | None = None              # (n_series, 2): (a, b) of Eq. 1
-    series: list = field(default_factory=list)             # (label, times, values, params)
+    haptic_features: np.ndarray | None = None              # (n_taxels x grasps, 2): (a, b) of Eq. 1
+    series: list = field(default_factory=list)             # (label, times, values, params), touched taxels
+    tactile: list = field(default_factory=list)            # one sim.tactile.TactileSeries per grasp
     sound: np.ndarray | None = None
+    impacts: object = None                                 # sim.shake.Impacts of the shake
+    n_beads: int = 0
     words: tuple = ()
     failures: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
@@ -102,6 +114,7 @@ class _Recorder:
         self.t: list[float] = []
         self.v: list[float] = []
         self._time = 0.0
+        self.probes: list = []          # called after every step (tactile array, impact recorder)
 
     def start(self, body: int) -> None:
         self.body, self.t, self.v, self._time = body, [], [], 0.0
@@ -119,6 +132,8 @@ class _Recorder:
                 v = pb.getBaseVelocity(self.body, physicsClientId=self.client)[0]
                 self.t.append(self._time)
                 self.v.append(v[2])
+            for probe in self.probes:
+                probe()
 
     def capture(self, *args, **kwargs):
         return self.world.capture(*args, **kwargs)
@@ -147,10 +162,7 @@ def _nearest(objects, xy):
 
 def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) -> Acquired:
     """Look at, grasp five times and shake one object; never raises for a failed sense."""
-    from evaluation.grasp_trials import GraspTrialsConfig, detect_in_world
-    from evaluation.multimodal import fit_arctan, synthesize_shake_sound
-    from grasping import plan_grasps
-    from perception.spin_images import DescriptorConfig, compute_spin_images
+    from sim import shake as shaking
 
     rng = np.random.default_rng(seed)
     out = Acquired(spec.name, spec.category, words=teacher_words(spec, rng))
@@ -158,6 +170,30 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
     robot.arm.reset(robot.config.park_pose)
     robot.hand.hold_open()
     placed = world.add_object(spec, xy=cfg.object_xy, yaw=float(rng.uniform(0, 2 * math.pi)), seed=seed)
+    beads: list[int] = []
+    if spec.rattle:
+        try:
+            beads = shaking.add_contents(world.client, placed.body_id, spec, seed=seed)
+            world.step(int(0.3 / world.config.time_step))      # let them settle on the floor
+        except GrasplingError as exc:
+            out.failures.append(f"contents: {type(exc).__name__}: {exc}")
+    out.n_beads = len(beads)
+    try:
+        _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out, seed)
+    finally:
+        recorder.probes = []
+        shaking.remove_contents(world.client, beads)
+    return out
+
+
+def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquired, seed: int) -> None:
+    from evaluation.grasp_trials import GraspTrialsConfig, detect_in_world
+    from grasping import plan_grasps
+    from perception.haptic import taxel_features
+    from perception.spin_images import DescriptorConfig, compute_spin_images
+    from sim import shake as shaking
+    from sim.tactile import TactileArray, TactileConfig
+
     x, y = cfg.object_xy
     default_pose = world.camera.T_world_camera.copy()
     start = time.perf_counter()
@@ -191,7 +227,9 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
             raise InvalidInput(f"no grasp planned: {plan.reason}")
     except GrasplingError as exc:
         out.failures.append(f"grasp planning: {type(exc).__name__}: {exc}")
-        return out
+        return
+    tactile_cfg = TactileConfig(hold_time=cfg.hold_time)
+    tactile = TactileArray(robot.arm, tactile_cfg)
     features = []
     closing = None
     try:
@@ -199,48 +237,56 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
             jitter = np.zeros(3) if g == 0 else np.r_[0.0, 0.0, rng.uniform(-1, 1) * cfg.grasp_jitter]
             robot.move_to_pose(grasp.pre_grasp_position, grasp.pre_grasp_orientation)
             robot.move_to_pose(np.asarray(grasp.position) + jitter, grasp.orientation, speed=0.3)
-            closing = robot.close_hand()
-            for f in closing.fingers:
-                for label, values in (("torque", f.proximal_torque), ("force", f.contact_force)):
-                    params = fit_arctan(f.times, values)
-                    features.append(params[:2])
-                    out.series.append((f"grasp {g} finger {f.finger} {label}", f.times, values, params))
+            recorder.probes = [tactile.sample]
+            tactile.start()
+            try:
+                closing = robot.close_hand()
+                recorder.step(int(round(cfg.hold_time / world.config.time_step)))    # the hold
+            finally:
+                recorder.probes = []
+                series = tactile.stop()
+            out.tactile.append(series)
+            feats, params, taxels = taxel_features(series.times, series.forces, tactile_cfg.touch_threshold)
+            features.append(feats)
+            names = series.layout.names
+            for i, p in zip(taxels, params):
+                if np.all(np.isfinite(p)):
+                    out.series.append((f"grasp {g} {names[i]}", series.times, series.forces[:, i], p))
             if g < cfg.n_grasps - 1:
                 robot.open_hand()
-        out.haptic_features = np.array(features)
+        out.haptic_features = np.vstack(features)
     except GrasplingError as exc:
         out.failures.append(f"grasping: {type(exc).__name__}: {exc}")
         if features:  # the grasps done before the failure still count
-            out.haptic_features = np.array(features)
-        return out
+            out.haptic_features = np.vstack(features)
+        return
     out.timings["haptic_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
+    impacts = shaking.ImpactRecorder(world.client, placed.body_id, beads, robot.arm)
     try:
         if closing is None or not closing.holding:
             raise InvalidInput("the hand does not hold the object: nothing to shake")
         top = np.asarray(grasp.position) + np.r_[0.0, 0.0, cfg.lift_height]
         robot.move_to_pose(top, grasp.orientation, speed=0.5)
-        recorder.start(placed.body_id)
-        for _ in range(cfg.shake_cycles):
-            for sign in (1.0, -1.0):
-                robot.move_to_pose(top + np.r_[0.0, 0.0, sign * cfg.shake_amplitude], grasp.orientation,
-                                   speed=1.0)
-        recorder.stop()
-        t = np.asarray(recorder.t)
-        velocity = np.asarray(recorder.v)
-        if t.size < 10:
-            raise InvalidInput("the shake recorded too few steps")
-        acceleration = np.gradient(velocity, t)
-        out.sound = synthesize_shake_sound(t, acceleration, spec.rattle, spec.softness,
-                                           sample_rate=SAMPLE_RATE, seed=seed)
+        recorder.probes = [impacts.sample]
+        impacts.start()
+        try:
+            shaking.shake(robot.arm, recorder.step, cycles=cfg.shake_cycles, amplitude=cfg.shake_amplitude)
+        finally:
+            recorder.probes = []
+            record = impacts.stop()
+        contents = shaking.CONTENTS.get(spec.rattle) if beads else None
+        out.impacts = record
+        out.sound = shaking.synthesize_sound(
+            record, shaking.container_material(spec),
+            None if contents is None else shaking.MATERIALS[contents.material],
+            sample_rate=SAMPLE_RATE, seed=seed)
         robot.move_to_pose(np.asarray(grasp.position), grasp.orientation, speed=0.5)
         robot.open_hand()
     except GrasplingError as exc:
-        recorder.stop()
         out.failures.append(f"shaking: {type(exc).__name__}: {exc}")
     out.timings["audio_s"] = time.perf_counter() - start
-    return out
 
 
 def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
@@ -346,9 +392,13 @@ def run(args: argparse.Namespace) -> int:
                         categories=np.array(categories))
     figures = [_plot_tactile(out, acquired, specs), _plot_spectrogram(out, acquired, specs)]
     check = _categorise(hist, labels, len(categories), args.seed)
+    _write_raw(out / "raw", acquired)
     objects = [{"name": a.name, "category": a.category, "softness": s.softness, "rattle": s.rattle,
-                "views": len(a.spin_images), "haptic_series": len(a.series),
-                "haptic_ab_mean": None if a.haptic_features is None else a.haptic_features.mean(axis=0),
+                "views": len(a.spin_images), "grasps": len(a.tactile),
+                "taxels_touched": len(a.series), "haptic_ab_mean": _touched_ab(a),
+                "beads": a.n_beads,
+                "impact_energy": None if a.impacts is None else a.impacts.energy(),
+                "impacts": None if a.impacts is None else int(a.impacts.impulses.size),
                 "sound_s": None if a.sound is None else len(a.sound) / SAMPLE_RATE,
                 "words": a.words, "failures": a.failures, "timings_s": a.timings}
                for a, s in zip(acquired, specs)]
@@ -365,6 +415,34 @@ def run(args: argparse.Namespace) -> int:
         print(f"batch MLDA categorisation accuracy on the acquired set: {check['accuracy']:.3f} "
               f"(K = {len(categories)})")
     return 0
+
+
+def _touched_ab(a: Acquired):
+    """Mean (a, b) of Eq. 1 over the taxels the object touched (untouched ones are (0, 0))."""
+    if a.haptic_features is None:
+        return None
+    touched = a.haptic_features[a.haptic_features[:, 0] > 0]
+    return touched.mean(axis=0) if len(touched) else None
+
+
+def _write_raw(folder, acquired) -> None:
+    """Every object's raw signals: taxel loads per grasp, the shake's impulses and sound."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for a in acquired:
+        arrays = {}
+        for g, series in enumerate(a.tactile):
+            arrays[f"grasp{g}_times"] = series.times
+            arrays[f"grasp{g}_taxel_loads"] = series.forces
+        if a.tactile:
+            arrays["taxel_names"] = np.array(a.tactile[0].layout.names)
+        if a.impacts is not None:
+            arrays.update(impact_times=a.impacts.times, impact_impulses=a.impacts.impulses,
+                          impact_kinds=a.impacts.kinds, motor_speed=a.impacts.motor_speed)
+        if a.sound is not None:
+            arrays["sound"] = a.sound
+            arrays["sample_rate"] = np.array(SAMPLE_RATE)
+        if arrays:
+            np.savez_compressed(folder / f"{a.name}.npz", **arrays)
 
 
 def _categorise(hist: dict, labels: np.ndarray, k: int, seed: int) -> dict | None:
@@ -386,7 +464,7 @@ def _categorise(hist: dict, labels: np.ndarray, k: int, seed: int) -> dict | Non
 
 def _plot_tactile(out, acquired, specs):
     """Series and fits of the softest object and of a typical hard one (median b)."""
-    from evaluation.multimodal import arctan_model
+    from perception.haptic import arctan_model
 
     plt = pyplot()
     picks = [(a, s) for a, s in zip(acquired, specs) if a.series and a.haptic_features is not None]
@@ -398,15 +476,18 @@ def _plot_tactile(out, acquired, specs):
     chosen = [softest[0]] + ([hard[len(hard) // 2][0]] if hard else [])
     fig, axes = plt.subplots(1, len(chosen), figsize=(5.5 * len(chosen), 4), squeeze=False)
     for ax, a in zip(axes[0], chosen):
-        for label, t, v, p in a.series[:6]:
+        first = [item for item in a.series if item[0].startswith("grasp 0 ")]
+        for label, t, v, p in sorted(first, key=lambda item: -float(np.max(item[2])))[:6]:
             line, = ax.plot(t, v, lw=1, label=label.split(" ", 2)[2])
             tt = np.linspace(t[0], t[-1], 300)
             ax.plot(tt, arctan_model(tt, *p), "--", color=line.get_color(), lw=1)
-        ab = a.haptic_features.mean(axis=0)
-        ax.set_title(f"{a.name}: first grasp, series (solid) and Eq. 1 fits (dashed)\n"
-                     f"mean over its 5 grasps: a = {ab[0]:.2f}, b = {ab[1]:.1f}", fontsize=9)
+        ab = _touched_ab(a)
+        ax.set_title(f"{a.name} (softness {dict((x.name, x.softness) for x in specs)[a.name]}): "
+                     f"first grasp, the 6 most loaded taxels (solid), Eq. 1 fits (dashed)\n"
+                     f"mean over touched taxels of its {len(a.tactile)} grasps: a = {ab[0]:.2f}, "
+                     f"b = {ab[1]:.1f} 1/s", fontsize=8)
         ax.set_xlabel("time since closing began (s)")
-        ax.set_ylabel("torque (N m) / contact force (N)")
+        ax.set_ylabel("taxel normal load (N)")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -432,7 +513,9 @@ def _plot_spectrogram(out, acquired, specs):
     for ax, (a, s) in zip(axes[0], chosen):
         *_, image = ax.specgram(a.sound, NFFT=512, Fs=SAMPLE_RATE, noverlap=256, cmap="magma",
                                 vmin=vmax - 90, vmax=vmax)
-        ax.set_title(f"shake of {a.name} (contents: {s.rattle or 'none'})", fontsize=9)
+        energy = 0.0 if a.impacts is None else a.impacts.energy()
+        ax.set_title(f"shake of {a.name} (contents: {s.rattle or 'none'}, {a.n_beads} beads; "
+                     f"impact energy {energy:.2e} N$^2$s$^2$)", fontsize=8)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("frequency (Hz)")
     fig.colorbar(image, ax=axes[0].tolist(), label="power (dB)")

@@ -1,0 +1,374 @@
+"""Shaking an object: loose contents that rattle, their contact impulses, and the sound.
+
+Sect. 3 of the online MLDA paper records the sound of the object shaken in
+the hand. Here the sound comes from the physics:
+
+1. a container with contents (``ObjectSpec.rattle``) has a cavity (the
+   built-in bottles, cans and boxes with contents collide as walls, see
+   :func:`sim.builtin_objects.hollow_pieces`), and :func:`add_contents` drops
+   small loose spheres into it (count, radius, mass, restitution and friction
+   from :data:`CONTENTS`);
+2. :func:`shake` tilts the held object back and forth about the wrist along
+   ruckig trajectories (jerk-limited, within the arm's joint velocity limits),
+   so the beads roll and slide from wall to wall;
+3. :class:`ImpactRecorder` reads, at every physics step, the normal forces of
+   the contacts between every bead and the container, between beads, and
+   between the container and the fingers; a contact's impulse is the rise of
+   its normal force times the step (a bead resting on the floor stops
+   exciting anything; a bead hitting a wall gives one short impulse); a
+   finger counts only when it touches the container anew (the steady grip's
+   force ripple is the solver's, not a knock);
+4. :func:`synthesize_sound` places every impulse on a 16 kHz time line and
+   lets it ring the modes of the container's material and of the bead's
+   (damped sinusoids, :data:`MATERIALS`), plus the arm's motor noise, which
+   grows with its joint speeds.
+
+An object with nothing inside makes only motor noise and the small knocks of
+the fingers; the MFCC path (:func:`evaluation.multimodal.mfcc_frames`) drops
+frames below the energy threshold as the paper does.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pybullet as pb
+
+from graspling.errors import InvalidInput, SimulationError
+
+log = logging.getLogger(__name__)
+
+SAMPLE_RATE = 16000
+
+
+@dataclass(frozen=True)
+class Material:
+    """Modal response of a material: mode frequencies (Hz), their relative gains, decay time (s)."""
+
+    frequencies: tuple[float, ...]
+    gains: tuple[float, ...]
+    decay: float
+
+
+#: Containers' and contents' materials. Thin metal rings long and high, cardboard
+#: thuds short and low, water sloshes low; small hard grains click high and short.
+MATERIALS: dict[str, Material] = {
+    "metal": Material((1850.0, 4100.0, 6900.0), (1.0, 0.7, 0.4), 0.050),
+    "plastic": Material((900.0, 2300.0, 4200.0), (1.0, 0.6, 0.3), 0.012),
+    "glass": Material((2600.0, 5400.0, 8800.0), (1.0, 0.6, 0.4), 0.080),
+    "ceramic": Material((1400.0, 3300.0, 6100.0), (1.0, 0.6, 0.3), 0.030),
+    "cardboard": Material((350.0, 900.0, 1900.0), (1.0, 0.5, 0.2), 0.006),
+    "rubber": Material((200.0, 520.0), (1.0, 0.3), 0.004),
+    "grain": Material((4500.0, 7200.0), (1.0, 0.6), 0.003),
+    "seed": Material((2200.0, 3500.0), (1.0, 0.5), 0.006),
+    "acrylic": Material((3800.0, 6000.0), (1.0, 0.5), 0.008),
+    "tablet": Material((3200.0, 5600.0), (1.0, 0.5), 0.005),
+    "water": Material((150.0, 380.0, 600.0), (1.0, 0.5, 0.3), 0.040),
+}
+
+#: What a category's container is made of (``spec.metadata["material"]`` overrides).
+CONTAINER_MATERIAL = {"can": "metal", "bottle": "plastic", "box": "cardboard", "book": "cardboard",
+                      "mug": "ceramic", "bowl": "ceramic", "plate": "ceramic", "cup": "plastic",
+                      "ball": "rubber", "marker": "plastic"}
+
+
+@dataclass(frozen=True)
+class Contents:
+    """Loose bodies inside a container: how many, their size, mass and surface."""
+
+    count: int
+    radius: float          # m
+    mass: float            # kg each
+    restitution: float
+    friction: float
+    material: str
+
+
+#: The rattles of :class:`sim.objects.ObjectSpec`. Liquid is approximated by a
+#: few heavy, dead (no bounce, no friction) spheres: it moves and thuds, low.
+CONTENTS: dict[str, Contents] = {
+    "rice": Contents(30, 0.003, 0.0004, 0.3, 0.4, "grain"),
+    "beans": Contents(16, 0.004, 0.0015, 0.4, 0.5, "seed"),
+    "beads": Contents(20, 0.0035, 0.001, 0.6, 0.3, "acrylic"),
+    "pills": Contents(20, 0.003, 0.0005, 0.5, 0.3, "tablet"),
+    "liquid": Contents(24, 0.004, 0.002, 0.0, 0.0, "water"),
+}
+
+
+def container_material(spec) -> Material:
+    name = spec.metadata.get("material") if spec.metadata else None
+    name = name or CONTAINER_MATERIAL.get(spec.category, "plastic")
+    return MATERIALS[name]
+
+
+def cavity(spec) -> tuple[np.ndarray, np.ndarray]:
+    """The box inside a hollow container (object frame, metres): ``(low, high)`` corners.
+
+    Raises
+    ------
+    InvalidInput
+        The object has no cavity (not a built-in bottle, can or box with contents).
+    """
+    from sim.builtin_objects import HOLLOW_CATEGORIES, HOLLOW_WALL
+
+    params = (spec.metadata or {}).get("parameters")
+    if spec.source != "builtin" or spec.category not in HOLLOW_CATEGORIES or not params or not spec.rattle:
+        raise InvalidInput(f"object {spec.name!r} has no cavity for contents (only built-in bottles, "
+                           f"cans and boxes with a rattle have one)")
+    w = HOLLOW_WALL
+    if spec.category == "box":
+        half = np.array([params["x"] / 2 - w, params["y"] / 2 - w])
+        return np.r_[-half, w], np.r_[half, params["z"] - w]
+    # a cylinder's cavity is a 12-gon (the wall pieces' chords): the inscribed square
+    r = (params["r"] - w) * math.cos(math.pi / 12) / math.sqrt(2.0)
+    top = 0.65 * params["h"] if spec.category == "bottle" else params["h"] - w
+    return np.array([-r, -r, w]), np.array([r, r, top])
+
+
+def add_contents(client: int, body: int, spec, seed: int = 0) -> list[int]:
+    """Put the spec's contents into the placed container ``body``; returns the beads' body ids.
+
+    The beads are laid on a grid inside the cavity, from the floor up, each a
+    little jittered (from ``seed``); as many as fit up to ``Contents.count``.
+    """
+    contents = CONTENTS.get(spec.rattle)
+    if contents is None:
+        raise InvalidInput(f"object {spec.name!r}: unknown contents {spec.rattle!r}; known: {sorted(CONTENTS)}")
+    low, high = cavity(spec)
+    r = contents.radius
+    pitch = 2.3 * r
+    axes = [np.arange(lo + 1.2 * r, hi - 1.2 * r + 1e-9, pitch) for lo, hi in zip(low, high)]
+    if any(a.size == 0 for a in axes):
+        raise InvalidInput(f"object {spec.name!r}: beads of radius {r} m do not fit its cavity")
+    grid = np.array([(x, y, z) for z in axes[2] for x in axes[0] for y in axes[1]])[: contents.count]
+    rng = np.random.default_rng(seed)
+    grid = grid + rng.uniform(-0.1, 0.1, grid.shape) * r
+    position, quaternion = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+    R = np.asarray(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+    shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, physicsClientId=client)
+    beads = []
+    for local in grid:
+        world = np.asarray(position) + R @ local
+        bead = pb.createMultiBody(contents.mass, shape, -1, world.tolist(), physicsClientId=client)
+        pb.changeDynamics(bead, -1, restitution=contents.restitution, lateralFriction=contents.friction,
+                          rollingFriction=1e-5, spinningFriction=1e-5, ccdSweptSphereRadius=0.8 * r,
+                          physicsClientId=client)
+        beads.append(bead)
+    # restitution is the product of both surfaces' in Bullet: the container's must be set too
+    if contents.restitution > 0:
+        pb.changeDynamics(body, -1, restitution=max(spec.restitution, 0.5), physicsClientId=client)
+    log.debug("%s: %d beads of %s inside", spec.name, len(beads), spec.rattle)
+    return beads
+
+
+def remove_contents(client: int, beads) -> None:
+    for bead in beads:
+        pb.removeBody(int(bead), physicsClientId=client)
+
+
+@dataclass
+class Impacts:
+    """Contact impulses of a shake: per event its time (s), impulse (N s) and kind.
+
+    ``kind`` is 0 bead-container, 1 bead-bead, 2 container-finger. ``motor_speed``
+    is the sum of the arm's absolute joint speeds (rad/s) at every step.
+    """
+
+    times: np.ndarray
+    impulses: np.ndarray
+    kinds: np.ndarray
+    step_times: np.ndarray
+    motor_speed: np.ndarray
+    time_step: float
+
+    KINDS = ("bead-container", "bead-bead", "container-finger")
+
+    def energy(self, kind: int | None = None) -> float:
+        """Sum of squared impulses (N^2 s^2), of one kind or all."""
+        sel = self.impulses if kind is None else self.impulses[self.kinds == kind]
+        return float(np.sum(sel ** 2))
+
+    @property
+    def duration(self) -> float:
+        return float(self.step_times[-1]) if self.step_times.size else 0.0
+
+
+class ImpactRecorder:
+    """Reads the contact impulses of a held container and its beads at every step.
+
+    Parameters
+    ----------
+    client : pybullet client
+    container : body id of the shaken object
+    beads : body ids of its contents (may be empty)
+    arm : the JacoArm holding it (its body is the hand; its joint speeds make motor
+        noise), or ``None`` for a container moved by other means (no fingers, no motors)
+    """
+
+    def __init__(self, client: int, container: int, beads, arm=None) -> None:
+        self.client = client
+        self.container = int(container)
+        self.beads = [int(b) for b in beads]
+        self._bead_set = set(self.beads)
+        self.arm = arm
+        self.hand = None if arm is None else arm.body
+        self.time_step = (arm.time_step if arm is not None else
+                          float(pb.getPhysicsEngineParameters(physicsClientId=client)["fixedTimeStep"]))
+        self._last: dict[tuple[int, int], float] = {}
+        self._events: list[tuple[float, float, int]] = []
+        self._steps: list[float] = []
+        self._speed: list[float] = []
+        self._t = 0.0
+        self.recording = False
+
+    def start(self) -> None:
+        self._last, self._events, self._steps, self._speed, self._t = {}, [], [], [], 0.0
+        self.recording = True
+
+    def _forces(self) -> dict[tuple[int, int], tuple[float, int]]:
+        forces: dict[tuple[int, int], tuple[float, int]] = {}
+        for bead in self.beads:
+            for c in pb.getContactPoints(bodyA=bead, physicsClientId=self.client):
+                other = c[2]
+                if other == self.container:
+                    kind = 0
+                elif other in self._bead_set:
+                    if other < bead:      # each bead pair once
+                        continue
+                    kind = 1
+                else:
+                    continue
+                key = (bead, other)
+                forces[key] = (forces.get(key, (0.0, kind))[0] + c[9], kind)
+        contacts = () if self.hand is None else pb.getContactPoints(
+            bodyA=self.container, bodyB=self.hand, physicsClientId=self.client)
+        for c in contacts:
+            key = (self.container, 1_000_000 + c[4])    # one pair per finger link
+            forces[key] = (forces.get(key, (0.0, 2))[0] + c[9], 2)
+        return forces
+
+    def sample(self) -> None:
+        """Record the impulses of the step just taken (call after every physics step)."""
+        if not self.recording:
+            return
+        dt = self.time_step
+        self._t += dt
+        forces = self._forces()
+        for key, (force, kind) in forces.items():
+            before = self._last.get(key, 0.0)
+            if kind == 2 and before > 0.0:
+                # a finger that keeps squeezing is no knock: the step-to-step ripple
+                # of a held grip is the solver's, not a sound; only a new touch counts
+                continue
+            rise = force - before
+            if rise > 0.0:
+                self._events.append((self._t, rise * dt, kind))
+        self._last = {k: v[0] for k, v in forces.items()}
+        self._steps.append(self._t)
+        self._speed.append(0.0 if self.arm is None else float(np.abs(self.arm.joint_velocities()).sum()))
+
+    def wrap(self, step: Callable[[], None]) -> Callable[[], None]:
+        def stepped() -> None:
+            step()
+            self.sample()
+        return stepped
+
+    def stop(self) -> Impacts:
+        self.recording = False
+        if not self._steps:
+            raise SimulationError("the impact recorder saw no step (was the world stepped?)")
+        ev = np.asarray(self._events, dtype=np.float64).reshape(-1, 3)
+        return Impacts(ev[:, 0], ev[:, 1], ev[:, 2].astype(np.int64), np.asarray(self._steps),
+                       np.asarray(self._speed), self.time_step)
+
+
+def shake(arm, step: Callable[[], None], cycles: int = 3, amplitude: float = 0.5, joint: int = 4,
+          acceleration: float = 8.0, jerk: float = 80.0) -> None:
+    """Tilt the wrist ``joint`` by +-``amplitude`` rad ``cycles`` times, then back.
+
+    Each swing is one ruckig trajectory within the arm's joint velocity limits
+    (Kinova's); a shake accelerates harder than a transit motion, so the
+    acceleration and jerk bounds are raised to ``acceleration`` (rad/s^2) and
+    ``jerk`` (rad/s^3).
+    """
+    from sim.motion import MotionLimits, plan_joint_motion
+
+    if cycles < 1 or not amplitude > 0:
+        raise InvalidInput(f"shake: cycles must be >= 1 and amplitude > 0, got {cycles}, {amplitude}")
+    limits = MotionLimits(arm.limits.velocity, tuple(max(a, acceleration) for a in arm.limits.acceleration),
+                          tuple(max(j, jerk) for j in arm.limits.jerk))
+    centre = arm.target
+    lower, upper = arm.lower[joint], arm.upper[joint]
+    for sign in [s for _ in range(cycles) for s in (1.0, -1.0)] + [0.0]:
+        q = centre.copy()
+        q[joint] = float(np.clip(centre[joint] + sign * amplitude, lower, upper))
+        arm.follow(plan_joint_motion(arm.target, q, limits), step)
+
+
+def _modal_response(material: Material, rng: np.random.Generator, sample_rate: int,
+                    detune: float = 0.03) -> np.ndarray:
+    """Impulse response of a material: sum of damped sinusoids (its modes)."""
+    n = int(6 * material.decay * sample_rate) + 1
+    t = np.arange(n) / sample_rate
+    h = np.zeros(n)
+    for f, g in zip(material.frequencies, material.gains):
+        f = f * (1.0 + detune * rng.standard_normal())
+        if f >= sample_rate / 2:
+            continue
+        # higher modes decay faster (as in struck plates): tau ~ decay * f0 / f
+        tau = material.decay * material.frequencies[0] / f
+        h += g * np.exp(-t / tau) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    return h
+
+
+def synthesize_sound(impacts: Impacts, container: Material, contents: Material | None,
+                     sample_rate: int = SAMPLE_RATE, seed: int = 0, impact_gain: float = 300.0,
+                     motor_noise: float = 0.004) -> np.ndarray:
+    """The shake's sound: every impulse rings the modes, plus motor noise.
+
+    A bead hitting the container rings both the container's and the bead's
+    modes; two beads ring the bead's; a finger knocking the container rings
+    the container's. Each impulse lands at a random instant within its physics
+    step (so the 240 Hz step rate does not show as a tone). ``impact_gain``
+    converts N s into signal amplitude; motor noise is broadband, low-passed,
+    at ``motor_noise`` x the arm's summed joint speed (rad/s).
+
+    Returns a float32 signal in [-1, 1] at ``sample_rate``.
+    """
+    from scipy.signal import fftconvolve, lfilter
+
+    rng = np.random.default_rng(seed)
+    n = max(int(math.ceil(impacts.duration * sample_rate)) + 1, 512)
+    excite_container = np.zeros(n)
+    excite_contents = np.zeros(n)
+    if impacts.times.size:
+        instants = impacts.times - impacts.time_step * rng.uniform(0.0, 1.0, impacts.times.size)
+        index = np.clip((instants * sample_rate).astype(int), 0, n - 1)
+        for kind, container_share, contents_share in ((0, 1.0, 0.5), (1, 0.0, 1.0), (2, 0.3, 0.0)):
+            sel = impacts.kinds == kind
+            np.add.at(excite_container, index[sel], container_share * impacts.impulses[sel])
+            np.add.at(excite_contents, index[sel], contents_share * impacts.impulses[sel])
+    sound = fftconvolve(excite_container, _modal_response(container, rng, sample_rate))[:n]
+    if contents is not None and excite_contents.any():
+        sound += fftconvolve(excite_contents, _modal_response(contents, rng, sample_rate))[:n]
+    sound *= impact_gain
+    speed = np.interp(np.arange(n) / sample_rate, impacts.step_times, impacts.motor_speed) \
+        if impacts.step_times.size > 1 else np.zeros(n)
+    noise = lfilter([0.3], [1.0, -0.7], rng.standard_normal(n))     # a motor's low-heavy hiss
+    sound += motor_noise * speed * noise
+    return np.tanh(sound).astype(np.float32)    # the microphone saturates softly
+
+
+@dataclass
+class ShakeRecord:
+    """What a shake gave: the impulses, the sound, and how many beads rattled."""
+
+    impacts: Impacts
+    sound: np.ndarray
+    n_beads: int
+    sample_rate: int = SAMPLE_RATE
+    extras: dict = field(default_factory=dict)
