@@ -22,9 +22,12 @@ import numpy as np
 from scipy.spatial.distance import cdist
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from concepts._validation import UNKNOWN, check_fitted, check_histograms, check_labels
+from concepts._validation import (UNKNOWN, HistogramError, check_fitted, check_histograms,
+                                  check_labels)
 from concepts.naive_bayes import merge_classes
-from graspling.errors import InvalidConfig
+from graspling.errors import InvalidConfig, InvalidInput
+
+_STATE_VERSION = 1
 
 __all__ = ["InstanceBasedLearner", "DISTANCES", "histogram_distances"]
 
@@ -219,3 +222,51 @@ class InstanceBasedLearner(ClassifierMixin, BaseEstimator):
     def kneighbors(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Distances and indices (into ``views_``) of the ``n_neighbors`` nearest views."""
         return self._neighbours(X)
+
+    # -- persistence (the stored views are the model) -------------------------
+    def get_state(self) -> dict:
+        """Parameters, categories and every stored view, as a flat mapping of arrays."""
+        check_fitted(self)
+        kind = "str" if self.classes_.dtype.kind == "U" else "int"
+        return {"learner": type(self).__name__, "state_version": _STATE_VERSION,
+                "params": {k: v for k, v in self.get_params().items()},
+                "class_kind": kind,
+                "classes": [str(c) for c in self.classes_] if kind == "str"
+                else self.classes_.astype(np.int64),
+                "views": self.views_.copy(), "view_classes": self.view_classes_.astype(np.int64)}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "InstanceBasedLearner":
+        """Inverse of :meth:`get_state`."""
+        try:
+            if state["learner"] != cls.__name__ or int(state["state_version"]) != _STATE_VERSION:
+                raise InvalidInput(f"state of {state['learner']!r} cannot be loaded into "
+                                   f"{cls.__name__} v{_STATE_VERSION}")
+            model = cls(**dict(state["params"]))
+            views = np.asarray(state["views"], dtype=np.float64)
+            view_classes = np.asarray(state["view_classes"], dtype=np.intp)
+            classes = (np.asarray(list(state["classes"]), dtype=str) if state["class_kind"] == "str"
+                       else np.asarray(state["classes"], dtype=np.int64))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InvalidInput(f"not an {cls.__name__} state: {exc!r}") from exc
+        if views.ndim != 2 or view_classes.shape != (len(views),) or (
+                len(view_classes) and (view_classes.min() < 0 or view_classes.max() >= len(classes))):
+            raise HistogramError(f"inconsistent state: views {views.shape}, view classes "
+                                 f"{view_classes.shape}, {len(classes)} classes")
+        model.classes_ = classes
+        model.n_features_in_ = views.shape[1]
+        model.n_views_seen_ = len(views)
+        model._buffer = views.copy()
+        model._labels_buffer = view_classes.copy()
+        model.views_ = model._buffer[:len(views)]
+        model.view_classes_ = model._labels_buffer[:len(views)]
+        return model
+
+    def save(self, memory, name: str = "instance_based") -> None:
+        """Store the learner in a :class:`memory.PerceptualMemory` (one synced batch)."""
+        memory.save_model(name, self.get_state(), schema=_STATE_VERSION)
+
+    @classmethod
+    def load(cls, memory, name: str = "instance_based") -> "InstanceBasedLearner":
+        """The learner saved under ``name`` in a :class:`memory.PerceptualMemory`."""
+        return cls.from_state(memory.load_model(name, schema=_STATE_VERSION))

@@ -127,3 +127,20 @@ def test_check_labels_accepts_or_names_the_problem(labels):
         return
     assert len(out) == len(labels) and out.dtype.kind in "Ui"
     assert "Unknown" not in out.tolist()
+
+
+def test_save_and_load_through_the_perceptual_memory(tmp_path):
+    from memory import MemoryStore
+
+    X, y = prototype_views(seed=8)
+    knn = InstanceBasedLearner(n_neighbors=3, distance="kl").fit(X[:90], y[:90])
+    with MemoryStore(tmp_path / "store") as store:
+        knn.save(store.perceptual)
+    with MemoryStore(tmp_path / "store") as store:
+        restored = InstanceBasedLearner.load(store.perceptual)
+    assert restored.get_params() == knn.get_params()
+    np.testing.assert_array_equal(restored.predict(X[90:]), knn.predict(X[90:]))
+    np.testing.assert_array_equal(restored.predict_proba(X[90:]), knn.predict_proba(X[90:]))
+    restored.partial_fit(X[90:95], y[90:95])  # keeps learning after a restart
+    knn.partial_fit(X[90:95], y[90:95])
+    np.testing.assert_array_equal(restored.predict(X[95:]), knn.predict(X[95:]))
