@@ -1,6 +1,16 @@
-"""``graspling demo --out DIR``: the perception pipeline end to end on a synthetic
-tabletop scene: segment it, describe every object as a bag of visual words, and
-track the objects into a second frame where one of them was pushed."""
+"""``graspling demo --out DIR``: Graspling's main job on its built-in data.
+
+Two parts, each in its own sub-folder of ``DIR``:
+
+1. ``perception/``: the perception pipeline end to end on a synthetic tabletop
+   scene: segment it, describe every object as a bag of visual words, and track the
+   objects into a second frame where one of them was pushed.
+2. ``teach/``: the simulated-teacher evaluation (Sect. 8.2 of the Naive Bayes paper)
+   with incremental Naive Bayes on the built-in view dataset, which the simulator
+   renders once into its cache (a few minutes on 2 cores; later demos reuse it).
+
+``DIR/report.json`` says where each part's results are.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +24,7 @@ from evaluation.segmentation_eval import (evaluate_scene, plot_segmentation, sce
                                           write_object_clouds)
 
 
-def run(args: argparse.Namespace) -> int:
+def run_perception(args: argparse.Namespace, out) -> int:
     from perception.describe import describe_object, spin_image_pool
     from perception.detection import DetectionConfig, detect_objects
     from perception.dictionary import VisualWordDictionary
@@ -23,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from perception.synthetic import moved, tabletop_scene
     from perception.tracking import ObjectTracker
 
-    out = prepare_out(args.out)
+    out = prepare_out(out)
     synthetic = tabletop_scene(seed=args.seed, n_objects=args.objects,
                                image_size=(args.width, args.height))
     cloud = synthetic.cloud
@@ -86,7 +96,38 @@ def run(args: argparse.Namespace) -> int:
         keys = [row["track_id"] for row in tracking[1]["objects"] if row["key_view"]]
         print(f"second frame, one object pushed: tracks {[r['track_id'] for r in tracking[1]['objects']]}, "
               f"new key view for track(s) {keys}")
-    print(f"report: {out / 'result.json'} (picture: {png})")
+    print(f"perception report: {out / 'result.json'} (picture: {png})")
+    return 0
+
+
+def run_teacher(args: argparse.Namespace, out) -> dict:
+    """The simulated teacher on the built-in rendered set, through ``graspling teach``."""
+    from evaluation.commands import teach
+
+    parser = argparse.ArgumentParser()
+    teach.register(parser.add_subparsers())
+    teach_args = parser.parse_args(["teach", "--dataset", "builtin", "--learner", "nb",
+                                    "--runs", str(args.runs), "--seed", str(args.seed),
+                                    "--jobs", str(args.jobs), "--out", str(out)])
+    teach_args.handler(teach_args)
+    return {"summary": str(out / "summary.json"), "table": str(out / "table.csv"),
+            "plots": sorted(str(p) for p in out.glob("*.png"))}
+
+
+def run(args: argparse.Namespace) -> int:
+    out = prepare_out(args.out)
+    print("== 1/2 perception: segment a synthetic tabletop scene and describe its objects")
+    run_perception(args, out / "perception")
+    report = {**run_record("demo", {"runs": args.runs, "jobs": args.jobs,
+                                    "skip_teach": args.skip_teach}, seed=args.seed),
+              "perception": str(out / "perception" / "result.json")}
+    if not args.skip_teach:
+        print("== 2/2 open-ended learning: the simulated teacher on the built-in view dataset")
+        report["teach"] = run_teacher(args, out / "teach")
+    write_json(out / "report.json", report)
+    print(f"report: {out / 'report.json'}")
+    if "teach" in report:
+        print(f"  teacher summary: {report['teach']['summary']}")
     return 0
 
 
@@ -98,14 +139,21 @@ def _track_row(candidate, update) -> dict:
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "demo", help="run the perception pipeline on a synthetic tabletop scene",
-        description="Render a synthetic tabletop scene, segment it, build a visual-word "
-                    "dictionary from its objects and describe each of them; writes "
-                    "result.json, segmentation.png, the scene and object clouds to --out.")
+        "demo", help="the main job on built-in data: perception walk-through, then the "
+                     "simulated teacher",
+        description="Part 1: render a synthetic tabletop scene, segment it, build a "
+                    "visual-word dictionary from its objects and describe each of them "
+                    "(--out/perception). Part 2: run the simulated teacher with incremental "
+                    "Naive Bayes on the built-in rendered view dataset (--out/teach; the "
+                    "dataset is rendered once and cached). --out/report.json lists the results.")
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--objects", type=int, default=4, help="objects on the table (0-8)")
     parser.add_argument("--words", type=int, default=90, help="dictionary size N (paper: 90)")
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--runs", type=int, default=10, help="teacher experiments (default 10)")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel teacher runs / renders")
+    parser.add_argument("--skip-teach", action="store_true",
+                        help="only the perception part (no rendering, no teacher)")
     parser.set_defaults(handler=run)

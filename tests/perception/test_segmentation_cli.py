@@ -121,7 +121,11 @@ def test_eval_segmentation_on_real_mosd_box_scenes(tmp_path):
 
 def test_demo_writes_a_report(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--width", "240", "--height", "180", "--objects", "3"]) == 0
+    assert main(["demo", "--out", str(out), "--width", "240", "--height", "180", "--objects", "3",
+                 "--skip-teach"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert "teach" not in report and report["config"]["skip_teach"] is True
+    out = out / "perception"
     result = json.loads((out / "result.json").read_text())
     assert result["segmentation_score"]["gt_found"] == 3
     assert len(result["views"]) == 3
