@@ -27,11 +27,13 @@ import os
 import shutil
 import sqlite3
 import statistics
+import struct
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import msgpack
 import numpy as np
 import plyvel
 
@@ -84,7 +86,89 @@ class Timing:
         return Timing(time.perf_counter() - self.wall, time.process_time() - self.cpu)
 
 
-# -- the three systems ---------------------------------------------------------
+# -- the systems -----------------------------------------------------------------
+# "plyvel+msgpack" is the same logical work written by hand on plain plyvel and
+# msgpack, the way one would without the memory package: numpy arrays as a msgpack
+# extension (dtype, shape, raw bytes; frombuffer + copy on reading), the uniqueness
+# read of the view key, the category record's read-modify-write (kept in a dict, as
+# our store caches it), the counters, one write batch per teach. It has none of our
+# guarantees: no validation of the inputs, no CRC-32 or schema envelope, no write
+# lock or closed-store guard, no CorruptRecord on bad data.
+def _np_default(value):
+    if isinstance(value, np.ndarray):
+        dtype = value.dtype.str.encode()
+        head = bytes((len(dtype),)) + dtype + bytes((value.ndim,)) + struct.pack(
+            f"<{value.ndim}Q", *value.shape)
+        return msgpack.ExtType(1, head + value.tobytes())
+    raise TypeError(f"cannot pack {type(value).__name__}")
+
+
+def _np_ext_hook(code, data):
+    n = data[0]
+    ndim = data[1 + n]
+    shape = struct.unpack_from(f"<{ndim}Q", data, 2 + n)
+    dtype = np.dtype(data[1:1 + n].decode())
+    return np.frombuffer(data, dtype=dtype, offset=2 + n + 8 * ndim).reshape(shape).copy()
+
+
+def hand_packb(value) -> bytes:
+    return msgpack.packb(value, default=_np_default, use_bin_type=True)
+
+
+def hand_unpackb(raw: bytes):
+    return msgpack.unpackb(raw, ext_hook=_np_ext_hook, raw=False)
+
+
+def hand_write(path: Path, kind: str, records: list, batched: bool, sync: bool) -> Timing:
+    db = plyvel.DB(str(path), create_if_missing=True)
+    try:
+        cats: dict[bytes, dict] = {}
+        counters = {"views": 0, "categories": 0, "teaches": 0, "corrections": 0}
+        outer = db.write_batch(sync=sync) if batched else None
+
+        def teach(r):
+            cat, vid = r["category"].encode(), r["view_id"].encode()
+            vkey = K.view_key(cat, vid)
+            if db.get(vkey) is not None:
+                raise ValueError("view taught twice")
+            view = hand_packb({"category": r["category"], "view_id": r["view_id"],
+                               "histogram": r["histogram"], "metadata": r["metadata"],
+                               "track_id": r["track_id"], "correction": False,
+                               "time_ns": time.time_ns()})
+            old = cats.get(cat)
+            record = {"name": r["category"], "n_views": 1, "model": dict(r["model_update"])} \
+                if old is None else {**old, "n_views": old["n_views"] + 1,
+                                     "model": {**old["model"], **r["model_update"]}}
+            cats[cat] = record
+            counters["views"] += 1
+            counters["teaches"] += 1
+            counters["categories"] += old is None
+            wb = outer if batched else db.write_batch(sync=sync)
+            wb.put(vkey, view)
+            wb.put(K.track_key(r["track_id"], cat, vid), b"")
+            wb.put(K.category_key(cat), hand_packb(record))
+            wb.put(K.COUNTERS, hand_packb(counters))
+            if not batched:
+                wb.write()
+
+        def put(r):
+            raw = hand_packb({**r[1], "track_id": r[0]})
+            if batched:
+                outer.put(K.object_key(r[0]), raw)
+            else:
+                db.put(K.object_key(r[0]), raw, sync=sync)
+
+        one = teach if kind == "view" else put
+        clock = Timing.start()
+        for r in records:
+            one(r)
+        if batched:
+            outer.write()
+        return clock.stop()
+    finally:
+        db.close()
+
+
 def ours_write(path: Path, kind: str, records: list, batched: bool, sync: bool) -> Timing:
     with MemoryStore(path) as store:
         pm, wm = store.perceptual, store.working
@@ -180,6 +264,9 @@ def read_benchmarks(root: Path, views: list[dict], objects: list, repeats: int) 
     ours_write(store_path, "object", objects, batched=True, sync=False)
     plyvel_write(raw_path, batches, sync=False)
     sqlite_write(sql_path, batches, sync=False)
+    hand_path = root / "r_hand"
+    hand_write(hand_path, "view", views, batched=True, sync=False)
+    hand_write(hand_path, "object", objects, batched=True, sync=False)
     rng = np.random.default_rng(5)
     view_order = rng.permutation(len(views))
     obj_order = rng.permutation(len(objects))
@@ -191,6 +278,7 @@ def read_benchmarks(root: Path, views: list[dict], objects: list, repeats: int) 
     with MemoryStore(store_path) as store:
         pm, wm = store.perceptual, store.working
         db = plyvel.DB(str(raw_path))
+        hdb = plyvel.DB(str(hand_path))
         con = sqlite_open(sql_path, sync=False)
         q_get = "SELECT value FROM kv WHERE key = ?"
         q_scan = "SELECT key, value FROM kv WHERE key >= ? AND key < ?"
@@ -203,36 +291,48 @@ def read_benchmarks(root: Path, views: list[dict], objects: list, repeats: int) 
                          lambda: [pm.view(views[i]["category"], views[i]["view_id"])
                                   for i in view_order],
                          lambda: [db.get(k) for k in vkeys],
+                         lambda: [hand_unpackb(hdb.get(k)) for k in vkeys],
                          lambda: [con.execute(q_get, (k,)).fetchone() for k in vkeys]),
             "views of a category (scan)": (len(views),
                                            lambda: [pm.views(c) for c in cats],
                                            lambda: [list(db.iterator(prefix=K.view_prefix(
                                                c.encode()))) for c in cats],
+                                           lambda: [[hand_unpackb(v) for _, v in hdb.iterator(
+                                               prefix=K.view_prefix(c.encode()))]
+                                               for c in cats],
                                            lambda: [sql_scan(K.view_prefix(c.encode()))
                                                     for c in cats]),
             "object get (2,000 points)": (len(okeys),
                                           lambda: [wm.get_object(objects[i][0])
                                                    for i in obj_order],
                                           lambda: [db.get(k) for k in okeys],
+                                          lambda: [hand_unpackb(hdb.get(k)) for k in okeys],
                                           lambda: [con.execute(q_get, (k,)).fetchone()
                                                    for k in okeys]),
             "all objects (scan)": (len(objects), wm.objects,
                                    lambda: list(db.iterator(prefix=K.OBJECT)),
+                                   lambda: {int(k[len(K.OBJECT):], 16): hand_unpackb(v)
+                                            for k, v in hdb.iterator(prefix=K.OBJECT)},
                                    lambda: sql_scan(K.OBJECT)),
         }
         # The systems must have read the same data, or the timing compares nothing.
         assert len(pm.views()) == len(views) and len(wm.objects()) == len(objects)
         assert db.get(vkeys[0]) == store._reader().get(vkeys[0])
         assert con.execute(q_get, (vkeys[0],)).fetchone()[0] == db.get(vkeys[0])
-        for name, (n, ours, raw, sql) in cases.items():
-            times = {"graspling": [], "plyvel": [], "sqlite3": []}
+        hand_view = hand_unpackb(hdb.get(vkeys[0]))
+        assert np.array_equal(hand_view["histogram"], pm.view(
+            views[view_order[0]]["category"], views[view_order[0]]["view_id"]).histogram)
+        for name, (n, ours, raw, hand, sql) in cases.items():
+            times = {"graspling": [], "plyvel": [], "plyvel+msgpack": [], "sqlite3": []}
             for _ in range(repeats):
-                for label, fn in (("graspling", ours), ("plyvel", raw), ("sqlite3", sql)):
+                for label, fn in (("graspling", ours), ("plyvel", raw), ("plyvel+msgpack", hand),
+                                  ("sqlite3", sql)):
                     clock = Timing.start()
                     fn()
                     times[label].append(clock.stop())
             results[name] = _summary(n, times)
         db.close()
+        hdb.close()
         con.close()
     return results
 
@@ -248,9 +348,23 @@ def _summary(n: int, times: dict[str, list[Timing]]) -> dict:
             "ops_per_s": {k: n / t for k, t in med.items()},
             "median_wall_s": med,
             "median_cpu_s": cpu,
+            # against prepared bytes: the storage floor (no encoding at all)
             "overhead_vs_plyvel": med["graspling"] / med["plyvel"],
             "cpu_overhead_vs_plyvel": cpu["graspling"] / max(cpu["plyvel"], 1e-9),
+            # against the same logical work by hand (encoding, read-modify-write)
+            "overhead_vs_plyvel_msgpack": med["graspling"] / med["plyvel+msgpack"],
+            "cpu_overhead_vs_plyvel_msgpack": cpu["graspling"] / max(cpu["plyvel+msgpack"],
+                                                                     1e-9),
             "speed_vs_sqlite3": med["sqlite3"] / med["graspling"]}
+
+
+def _print(name: str, r: dict) -> None:
+    ops = r["ops_per_s"]
+    print(f"{name:50s} ours {ops['graspling']:8.0f}/s | bytes only {ops['plyvel']:8.0f}/s "
+          f"x{r['overhead_vs_plyvel']:5.2f} (cpu x{r['cpu_overhead_vs_plyvel']:5.2f}) | "
+          f"plyvel+msgpack {ops['plyvel+msgpack']:8.0f}/s x{r['overhead_vs_plyvel_msgpack']:5.2f} "
+          f"(cpu x{r['cpu_overhead_vs_plyvel_msgpack']:5.2f}) | sqlite3 {ops['sqlite3']:8.0f}/s",
+          flush=True)
 
 
 def write_benchmarks(root: Path, views: list[dict], objects: list, repeats: int,
@@ -264,10 +378,12 @@ def write_benchmarks(root: Path, views: list[dict], objects: list, repeats: int,
                     f"{'one batch for all' if batched else 'one batch each'}, "
                     f"{'sync' if sync else 'no sync'}")
             batches = capture_ops(root / f"cap_{kind}_{batched}_{sync}", kind, recs, batched)
-            times = {"graspling": [], "plyvel": [], "sqlite3": []}
+            times = {"graspling": [], "plyvel": [], "plyvel+msgpack": [], "sqlite3": []}
             for rep in range(repeats):
                 for label, fn in (("graspling", lambda p: ours_write(p, kind, recs, batched, sync)),
                                   ("plyvel", lambda p: plyvel_write(p, batches, sync)),
+                                  ("plyvel+msgpack",
+                                   lambda p: hand_write(p, kind, recs, batched, sync)),
                                   ("sqlite3", lambda p: sqlite_write(p, batches, sync))):
                     path = root / f"w_{label}_{kind}_{batched}_{sync}_{rep}"
                     times[label].append(fn(path))
@@ -276,11 +392,7 @@ def write_benchmarks(root: Path, views: list[dict], objects: list, repeats: int,
                 "kind": kind, "batched": batched, "sync": sync,
                 "bytes_per_record": sum(len(k) + len(v or b"") for ops in batches
                                         for k, v in ops) / len(recs)}
-            print(f"{name:58s} {results[name]['ops_per_s']['graspling']:9.0f}/s  "
-                  f"plyvel {results[name]['ops_per_s']['plyvel']:9.0f}/s  "
-                  f"sqlite3 {results[name]['ops_per_s']['sqlite3']:9.0f}/s  "
-                  f"overhead x{results[name]['overhead_vs_plyvel']:.2f} "
-                  f"(cpu x{results[name]['cpu_overhead_vs_plyvel']:.2f})", flush=True)
+            _print(name, results[name])
     return results
 
 
@@ -331,10 +443,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         shutil.rmtree(root, ignore_errors=True)
     for name, r in reads.items():
-        print(f"{name:58s} {r['ops_per_s']['graspling']:9.0f}/s  "
-              f"plyvel {r['ops_per_s']['plyvel']:9.0f}/s  "
-              f"sqlite3 {r['ops_per_s']['sqlite3']:9.0f}/s  "
-              f"overhead x{r['overhead_vs_plyvel']:.2f} (cpu x{r['cpu_overhead_vs_plyvel']:.2f})")
+        _print(name, r)
     results = {f"write: {k}": v for k, v in writes.items()} | {
         f"read: {k}": v for k, v in reads.items()}
     write_json(out / "memory.json", {**run_record("benchmarks/memory.py", vars(args),

@@ -155,10 +155,19 @@ class PerceptualReads:
     @staticmethod
     def _view(key: bytes, raw: bytes) -> View:
         p = decode(raw, key, expect="view")[2]
-        return View(category=_field(p, "category", key), view_id=_field(p, "view_id", key),
-                    histogram=_field(p, "histogram", key), metadata=_field(p, "metadata", key),
-                    track_id=p.get("track_id"), correction=bool(p.get("correction", False)),
-                    time_ns=int(p.get("time_ns", 0)))
+        try:
+            fields = {"category": p["category"], "view_id": p["view_id"],
+                      "histogram": p["histogram"], "metadata": p["metadata"],
+                      "track_id": p.get("track_id"),
+                      "correction": bool(p.get("correction", False)),
+                      "time_ns": int(p.get("time_ns", 0))}
+        except KeyError as exc:
+            raise CorruptRecord(f"record {key_text(key)} lacks the field {exc.args[0]!r}") from None
+        # Filling the instance dict skips the frozen dataclass's per-field
+        # object.__setattr__ (views are read by the thousand); View has no __post_init__.
+        view = object.__new__(View)
+        view.__dict__.update(fields)
+        return view
 
     def views(self, category: str | None = None) -> list[View]:
         """The stored key views, of one category or of all, in key order.

@@ -92,7 +92,10 @@ def _pack_array(array: np.ndarray) -> msgpack.ExtType:
 _SPECS: dict[bytes, tuple[np.dtype, tuple[int, ...] | None, int, int]] = {}  # header -> parsed
 
 
-def _unpack_array(data: bytes) -> np.ndarray:
+def _ext_hook(code: int, data: bytes) -> Any:
+    """msgpack's hook for extension types: the only one is a numpy array."""
+    if code != _ARRAY_EXT:
+        raise ValueError(f"unknown msgpack extension type {code}")
     n = data[0]
     head_len = 2 + n + 8 * data[1 + n]
     head = data[:head_len]
@@ -114,8 +117,8 @@ def _unpack_array(data: bytes) -> np.ndarray:
                          f"{nbytes} for {dtype} {shape or (count,)}")
     # frombuffer is read-only over msgpack's bytes; the one copy gives the caller a
     # normal, writeable array that owns its memory.
-    out = np.frombuffer(data, dtype=dtype, count=count, offset=head_len).copy()
-    return out if shape is None else out.reshape(shape)
+    out = np.frombuffer(data, dtype=dtype, count=count, offset=head_len)
+    return out.copy() if shape is None else out.reshape(shape).copy()
 
 
 def _default(value: Any) -> Any:
@@ -160,12 +163,6 @@ def check_storable(what: str, value: Any) -> None:
     except (TypeError, ValueError, OverflowError) as exc:
         packer.reset()
         raise InvalidInput(f"{what} cannot be encoded: {exc}") from exc
-
-
-def _ext_hook(code: int, data: bytes) -> Any:
-    if code != _ARRAY_EXT:
-        raise ValueError(f"unknown msgpack extension type {code}")
-    return _unpack_array(data)
 
 
 def encode(kind: str, payload: Mapping[str, Any], schema: int | None = None) -> bytes:
