@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 
 import numpy as np
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# Tests never lean on what earlier runs left in the user's cache (rendered sets, meshes,
+# features): each test process gets an empty one, as a fresh machine would.
+if "GRASPLING_CACHE" not in os.environ:
+    os.environ["GRASPLING_CACHE"] = tempfile.mkdtemp(prefix="graspling-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["GRASPLING_CACHE"], True)
 
 from tests.helpers import SHARED_DATA  # noqa: E402
 
