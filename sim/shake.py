@@ -15,9 +15,10 @@ the hand. Here the sound comes from the physics:
    the contacts between every bead and the container, between beads, and
    between the container and the fingers; a contact's impulse is the rise of
    its normal force times the step (a bead resting on the floor stops
-   exciting anything; a bead hitting a wall gives one short impulse); a
-   finger counts only when it touches the container anew (the steady grip's
-   force ripple is the solver's, not a knock);
+   exciting anything; a bead hitting a wall gives one short impulse); the
+   fingers count as one grip (their summed normal force), so that contact
+   points moving from link to link do not count as knocks, and low-passed
+   (:data:`GRIP_TAU`) so that the solver's step-to-step chatter does not either;
 4. :func:`synthesize_sound` places every impulse on a 16 kHz time line and
    lets it ring the modes of the container's material and of the bead's
    (damped sinusoids, :data:`MATERIALS`), plus the arm's motor noise, which
@@ -43,6 +44,7 @@ from graspling.errors import InvalidInput, SimulationError
 log = logging.getLogger(__name__)
 
 SAMPLE_RATE = 16000
+GRIP_TAU = 0.02      # s, low-pass of the grip force before its rises count as impulses
 
 
 @dataclass(frozen=True)
@@ -226,7 +228,9 @@ class ImpactRecorder:
         self.recording = False
 
     def start(self) -> None:
-        self._last, self._events, self._steps, self._speed, self._t = {}, [], [], [], 0.0
+        """Begin recording; the contacts as they are now are the baseline, not impacts."""
+        self._events, self._steps, self._speed, self._t = [], [], [], 0.0
+        self._last = {k: v[0] for k, v in self._forces().items()}
         self.recording = True
 
     def _forces(self) -> dict[tuple[int, int], tuple[float, int]]:
@@ -247,7 +251,9 @@ class ImpactRecorder:
         contacts = () if self.hand is None else pb.getContactPoints(
             bodyA=self.container, bodyB=self.hand, physicsClientId=self.client)
         for c in contacts:
-            key = (self.container, 1_000_000 + c[4])    # one pair per finger link
+            # the grip as a whole: contact points hopping between finger links keep
+            # the total, so only a real change of the squeeze counts
+            key = (self.container, self.hand)
             forces[key] = (forces.get(key, (0.0, 2))[0] + c[9], 2)
         return forces
 
@@ -258,13 +264,16 @@ class ImpactRecorder:
         dt = self.time_step
         self._t += dt
         forces = self._forces()
+        # The grip's force chatters from step to step (the solver sharing the
+        # squeeze between contact points); a real squeeze change or knock lasts
+        # longer than a few ms, so the grip is low-passed (tau = GRIP_TAU) first.
+        grip_key = (self.container, self.hand)
+        if grip_key in forces or grip_key in self._last:
+            raw = forces.get(grip_key, (0.0, 2))[0]
+            alpha = dt / (GRIP_TAU + dt)
+            forces[grip_key] = (self._last.get(grip_key, raw) + alpha * (raw - self._last.get(grip_key, raw)), 2)
         for key, (force, kind) in forces.items():
-            before = self._last.get(key, 0.0)
-            if kind == 2 and before > 0.0:
-                # a finger that keeps squeezing is no knock: the step-to-step ripple
-                # of a held grip is the solver's, not a sound; only a new touch counts
-                continue
-            rise = force - before
+            rise = force - self._last.get(key, 0.0)
             if rise > 0.0:
                 self._events.append((self._t, rise * dt, kind))
         self._last = {k: v[0] for k, v in forces.items()}
@@ -326,13 +335,13 @@ def _modal_response(material: Material, rng: np.random.Generator, sample_rate: i
 
 
 def synthesize_sound(impacts: Impacts, container: Material, contents: Material | None,
-                     sample_rate: int = SAMPLE_RATE, seed: int = 0, impact_gain: float = 300.0,
-                     motor_noise: float = 0.004) -> np.ndarray:
+                     sample_rate: int = SAMPLE_RATE, seed: int = 0, impact_gain: float = 2000.0,
+                     motor_noise: float = 0.004, grip_share: float = 0.02) -> np.ndarray:
     """The shake's sound: every impulse rings the modes, plus motor noise.
 
     A bead hitting the container rings both the container's and the bead's
     modes; two beads ring the bead's; a finger knocking the container rings
-    the container's. Each impulse lands at a random instant within its physics
+    the container's (``grip_share`` of its impulse). Each impulse lands at a random instant within its physics
     step (so the 240 Hz step rate does not show as a tone). ``impact_gain``
     converts N s into signal amplitude; motor noise is broadband, low-passed,
     at ``motor_noise`` x the arm's summed joint speed (rad/s).
@@ -348,7 +357,9 @@ def synthesize_sound(impacts: Impacts, container: Material, contents: Material |
     if impacts.times.size:
         instants = impacts.times - impacts.time_step * rng.uniform(0.0, 1.0, impacts.times.size)
         index = np.clip((instants * sample_rate).astype(int), 0, n - 1)
-        for kind, container_share, contents_share in ((0, 1.0, 0.5), (1, 0.0, 1.0), (2, 0.3, 0.0)):
+        # the grip's force changes are mostly slow squeezes, not knocks: a small
+        # share of them rings the container
+        for kind, container_share, contents_share in ((0, 1.0, 0.5), (1, 0.0, 1.0), (2, grip_share, 0.0)):
             sel = impacts.kinds == kind
             np.add.at(excite_container, index[sel], container_share * impacts.impulses[sel])
             np.add.at(excite_contents, index[sel], contents_share * impacts.impulses[sel])

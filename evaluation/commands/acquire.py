@@ -398,6 +398,8 @@ def run(args: argparse.Namespace) -> int:
                 "taxels_touched": len(a.series), "haptic_ab_mean": _touched_ab(a),
                 "beads": a.n_beads,
                 "impact_energy": None if a.impacts is None else a.impacts.energy(),
+                "contents_impact_energy": None if a.impacts is None else a.impacts.energy(0) + a.impacts.energy(1),
+                "sound_rms": None if a.sound is None else float(np.sqrt(np.mean(np.square(a.sound, dtype=np.float64)))),
                 "impacts": None if a.impacts is None else int(a.impacts.impulses.size),
                 "sound_s": None if a.sound is None else len(a.sound) / SAMPLE_RATE,
                 "words": a.words, "failures": a.failures, "timings_s": a.timings}
@@ -513,9 +515,10 @@ def _plot_spectrogram(out, acquired, specs):
     for ax, (a, s) in zip(axes[0], chosen):
         *_, image = ax.specgram(a.sound, NFFT=512, Fs=SAMPLE_RATE, noverlap=256, cmap="magma",
                                 vmin=vmax - 90, vmax=vmax)
-        energy = 0.0 if a.impacts is None else a.impacts.energy()
-        ax.set_title(f"shake of {a.name} (contents: {s.rattle or 'none'}, {a.n_beads} beads; "
-                     f"impact energy {energy:.2e} N$^2$s$^2$)", fontsize=8)
+        energy = 0.0 if a.impacts is None else a.impacts.energy(0) + a.impacts.energy(1)
+        rms = float(np.sqrt(np.mean(np.square(a.sound, dtype=np.float64))))
+        ax.set_title(f"shake of {a.name} (contents: {s.rattle or 'none'}, {a.n_beads} beads)\n"
+                     f"bead impact energy {energy:.1e} N$^2$s$^2$, sound rms {rms:.3f}", fontsize=8)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("frequency (Hz)")
     fig.colorbar(image, ax=axes[0].tolist(), label="power (dB)")

@@ -108,12 +108,19 @@ def test_acquire_command_in_simulation(tmp_path):
     assert summary["n_objects"] == 2
     assert summary["acquired"] == {"visual": 2, "haptic": 2, "audio": 2, "words": 2}
     data = np.load(out / "histograms.npz")
-    assert data["haptic"].shape == (2, 4) and data["haptic"].sum(axis=1).tolist() == [12.0, 12.0]
+    # one (a, b) feature per taxel (36 on the hand) and grasp
+    assert data["haptic"].shape == (2, 4) and data["haptic"].sum(axis=1).tolist() == [72.0, 72.0]
     assert data["audio"].shape == (2, 8) and np.all(data["audio"].sum(axis=1) > 0)
     objects = json.loads((out / "objects.json").read_text())
     assert objects[0]["rattle"] == "liquid" and objects[0]["failures"] == []
-    # the soft ball (softness 0.7) squeezes more slowly than the hard bottle: a smaller slope b
-    assert objects[1]["softness"] > objects[0]["softness"]
-    assert objects[1]["haptic_ab_mean"][1] < objects[0]["haptic_ab_mean"][1]
+    assert objects[0]["beads"] > 0 and objects[1]["beads"] == 0
+    assert objects[0]["taxels_touched"] > 0 and objects[1]["taxels_touched"] > 0
+    # the bottle's beads knock on its walls; the empty ball makes only the grip's
+    # squeeze changes and motor noise
+    assert objects[0]["contents_impact_energy"] > 0 and objects[1]["contents_impact_energy"] == 0
+    assert objects[0]["sound_rms"] > 5 * objects[1]["sound_rms"]
+    raw = np.load(out / "raw" / "bottle_1.npz")
+    assert raw["grasp0_taxel_loads"].shape[1] == 36 and raw["sound"].size > 16000
+    assert (raw["impact_kinds"] == 0).sum() > 50
     for name in summary["figures"]:
         assert (out / name).stat().st_size > 10_000
