@@ -1,4 +1,4 @@
-"""Speed of the memory store: our API vs plain plyvel puts of the same bytes vs sqlite3.
+"""Speed of the memory store: our API vs plain plyvel (bytes only, and by hand) vs sqlite3.
 
 Records are the realistic ones: a taught key view (a 90-bin histogram plus metadata:
 instance, 4x4 pose, keypoint count, category model update with 90 word counts;
@@ -6,16 +6,36 @@ instance, 4x4 pose, keypoint count, category model update with 90 word counts;
 category record and the counters) and a Working Memory object with a 2,000-point
 cloud (``WorkingMemory.put_object``).
 
-For every write mode (one batch per record or one batch for all; synced or not)
-the same key/value operations our store wrote are replayed (captured once, not
-timed) with plain ``plyvel`` and with the standard library's ``sqlite3``
-(``kv(key BLOB PRIMARY KEY, value BLOB) WITHOUT ROWID``, WAL journal,
-``synchronous=FULL`` when synced, ``OFF`` when not; one transaction per record or
-one for all). Our time includes validation, encoding (msgpack + CRC-32), the
-read-modify-write of counters and locking; the baselines write prepared bytes.
-Reads: a point lookup (ours decodes the record) and a prefix scan (views of one
-category; all objects). Figures are the median of ``--repeats`` runs, each on a
-fresh store. Output: ``memory.json`` and ``memory.png`` in ``--out``.
+What each system does, per record:
+
+* ``graspling``: the public API with all its guarantees: validation at the edge
+  (names, finite non-negative histogram, finite model update, storable values),
+  the uniqueness read of the view key, the category and counters read-modify-write
+  (through the store's write-through cache), msgpack encoding with the schema
+  envelope and a CRC-32, the process-wide write lock and closed-store guard, one
+  LevelDB write batch (synced when asked). Reads decode and check every record
+  (CRC-32, schema, kind) into ``View`` objects / dicts with writeable arrays.
+* ``plyvel`` ("bytes only"): the same key/value operations our store wrote,
+  captured once (not timed) and replayed as prepared bytes: the storage floor,
+  with no encoding or decoding at all; reads return the raw bytes.
+* ``plyvel+msgpack`` ("by hand"): the same logical work written directly on plyvel
+  and msgpack, without our guarantees (see ``hand_write``): arrays as a msgpack
+  extension of dtype, shape and raw bytes; the uniqueness read; the category record
+  and counters kept in a dict and re-encoded on every teach; one write batch per
+  teach (or one for all). Reads unpack with ``frombuffer`` + copy into dicts.
+* ``sqlite3``: the captured operations on ``kv(key BLOB PRIMARY KEY, value BLOB)
+  WITHOUT ROWID``, WAL journal, ``synchronous=FULL`` when synced and ``OFF`` when
+  not, one transaction per record or one for all.
+
+Write modes: one batch per record or one batch for all; synced or not. Reads: a
+point lookup and a prefix scan (views of one category; all objects). Every figure
+is the median of ``--repeats`` runs (each write run on a fresh store), timed both
+as wall clock (``perf_counter``) and CPU (``process_time``, which counts every
+thread of the process, LevelDB's compaction thread included, but not time waiting
+for the disk or for other processes). On a busy machine the CPU ratios are the
+fairer comparison of work done; synced writes are bound by ``fsync`` and only
+their wall time says how long a caller waits. The load average at start and end
+is recorded. Output: ``memory.json`` and ``memory.png`` in ``--out``.
 
 Usage: ``.venv/bin/python benchmarks/memory.py --out out/bench``
 """
@@ -399,23 +419,30 @@ def write_benchmarks(root: Path, views: list[dict], objects: list, repeats: int,
 def plot(results: dict, path: Path) -> None:
     plt = pyplot()
     names = list(results)
-    fig, ax = plt.subplots(figsize=(11, 0.45 * len(names) + 1.5))
+    fig, ax = plt.subplots(figsize=(12, 0.6 * len(names) + 1.5))
     y = np.arange(len(names))
-    colors = {"graspling": "#1f77b4", "plyvel": "#7f7f7f", "sqlite3": "#ff7f0e"}
-    for j, system in enumerate(colors):
+    systems = {"graspling": ("#1f77b4", "graspling"),
+               "plyvel": ("#7f7f7f", "plyvel, bytes only (same bytes, no encoding)"),
+               "plyvel+msgpack": ("#2ca02c", "plyvel+msgpack by hand (same logical work)"),
+               "sqlite3": ("#ff7f0e", "sqlite3 (same bytes)")}
+    h = 0.2
+    for j, (system, (color, label)) in enumerate(systems.items()):
         vals = [results[n]["ops_per_s"][system] for n in names]
-        ax.barh(y + (j - 1) * 0.27, vals, height=0.27, color=colors[system],
-                label=system if system != "plyvel" else "plain plyvel (same bytes)")
+        ax.barh(y + (j - 1.5) * h, vals, height=h, color=color, label=label)
     for i, n in enumerate(names):
-        ax.text(results[n]["ops_per_s"]["graspling"] * 1.1, i - 0.27,
-                f"x{results[n]['overhead_vs_plyvel']:.2f} of plyvel", va="center", fontsize=7)
+        r = results[n]
+        ax.text(r["ops_per_s"]["graspling"] * 1.1, i - 1.5 * h,
+                f"cpu x{r['cpu_overhead_vs_plyvel']:.2f} of bytes only, "
+                f"x{r['cpu_overhead_vs_plyvel_msgpack']:.2f} of by hand", va="center",
+                fontsize=7)
     ax.set_xscale("log")
     ax.set_yticks(y)
     ax.set_yticklabels(names, fontsize=8)
     ax.invert_yaxis()
-    ax.set_xlabel("records per second (log scale; higher is better)")
-    ax.set_title("Graspling memory store vs plain plyvel and sqlite3 (median of repeats)")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.set_xlabel("records per second, wall clock (log scale; higher is better)")
+    ax.set_title("Graspling memory store vs plain plyvel and sqlite3 (median of repeats; "
+                 "labels: CPU-time ratios)")
+    ax.legend(loc="lower right", fontsize=7)
     ax.grid(axis="x", which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -433,6 +460,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="out/bench")
     args = parser.parse_args(argv)
     out = prepare_out(args.out)
+    load_start = os.getloadavg()
     views = make_views(args.views, args.seed)
     objects = make_objects(args.objects, args.seed + 1)
     root = Path(tempfile.mkdtemp(prefix="graspling_bench_memory_"))
@@ -450,6 +478,7 @@ def main(argv: list[str] | None = None) -> int:
                                                   seed=args.seed),
                                      "seconds": time.perf_counter() - t0,
                                      "load_average_1_5_15": os.getloadavg(),
+                                     "load_average_at_start": load_start,
                                      "cpus": os.cpu_count(), "results": results})
     plot(results, out / "memory.png")
     print(f"wrote {out / 'memory.json'} and {out / 'memory.png'} "

@@ -30,8 +30,29 @@ OBJECT = b"wm/obj/"
 GRASP = b"wm/grasp/"
 
 
+_NAMES: dict[str, bytes] = {}  # names that passed the check -> their key component
+
+
 def name_bytes(what: str, name: object) -> bytes:
-    """Validate a category / model / view name and return its key component."""
+    """Validate a category / model / view name and return its key component.
+
+    Names that passed are remembered (category names repeat on every teach and
+    read; the table is bounded, and view ids, unique by design, are not kept),
+    keyed by the exact ``str`` type so a subclass is checked afresh.
+    """
+    if type(name) is str:
+        raw = _NAMES.get(name)
+        if raw is not None:
+            return raw
+    raw = _check_name(what, name)
+    if type(name) is str and what != "view_id":
+        if len(_NAMES) >= 4096:
+            _NAMES.clear()
+        _NAMES[name] = raw
+    return raw
+
+
+def _check_name(what: str, name: object) -> bytes:
     if not isinstance(name, str):
         raise InvalidInput(f"{what} must be a str, got {type(name).__name__} {name!r}")
     raw = name.encode("utf-8")

@@ -73,7 +73,7 @@ def _check_mapping(what: str, value: object, *, finite: bool) -> dict[str, Any]:
     if type(value) is not dict and dataclasses.is_dataclass(value) and \
             not isinstance(value, type):
         value = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
-    if not isinstance(value, Mapping):
+    if type(value) is not dict and not isinstance(value, Mapping):
         raise InvalidInput(f"{what} must be a mapping, got {type(value).__name__}")
     out = dict(value)
     for name, item in out.items():

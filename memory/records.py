@@ -64,11 +64,14 @@ RECORD_SCHEMAS: dict[str, int] = {
 _ALLOWED_KINDS = frozenset("biufcUS")  # bool, ints, floats, complex, fixed strings
 
 
-_HEADS: dict[tuple[str, tuple[int, ...]], bytes] = {}  # (dtype, shape) -> ext header
+_HEADS: dict[tuple[np.dtype, tuple[int, ...]], bytes] = {}  # (dtype, shape) -> ext header
+_VIEW_BYTES = 4096  # from this size on, join the array's own buffer rather than tobytes
 
 
 def _pack_array(array: np.ndarray) -> msgpack.ExtType:
-    spec = (array.dtype.str, array.shape)
+    # Keyed by the dtype object (hashing it is cheaper than building dtype.str); two
+    # storable dtypes are equal exactly when their .str is, byte order included.
+    spec = (array.dtype, array.shape)
     head = _HEADS.get(spec)
     if head is None:
         if array.dtype.kind not in _ALLOWED_KINDS or array.dtype.fields is not None:
@@ -81,9 +84,11 @@ def _pack_array(array: np.ndarray) -> msgpack.ExtType:
             _DIM.pack(n) for n in array.shape)
         if len(_HEADS) < 4096:  # the shapes a robot stores repeat; bound it all the same
             _HEADS[spec] = head
-    # A C-contiguous array is joined to its header straight from its own buffer (one
-    # copy, not tobytes' extra one); any other layout goes through tobytes (C order).
-    data = array.data if array.flags.c_contiguous else array.tobytes()
+    # A large C-contiguous array (a cloud) is joined to its header straight from its
+    # own buffer: one copy, not tobytes' extra one. Small ones and other layouts go
+    # through tobytes (C order for any layout), cheaper than making a memoryview.
+    data = array.data if array.nbytes >= _VIEW_BYTES and array.flags.c_contiguous \
+        else array.tobytes()
     # tuple.__new__ skips ExtType's own argument checks (a third of the cost of a
     # small array); code and data are valid here.
     return tuple.__new__(msgpack.ExtType, (_ARRAY_EXT, head + data))
@@ -186,7 +191,7 @@ def encode(kind: str, payload: Mapping[str, Any], schema: int | None = None) -> 
     InvalidInput
         A field name is not a string, or a value cannot be stored.
     """
-    if not isinstance(payload, Mapping):
+    if type(payload) is not dict and not isinstance(payload, Mapping):
         raise InvalidInput(f"a {kind} record must be a mapping, got {type(payload).__name__}")
     for name in payload:
         if type(name) is not str and not isinstance(name, str):

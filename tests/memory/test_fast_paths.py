@@ -64,6 +64,23 @@ def test_any_layout_packs_like_its_c_order_copy_and_reads_back_exactly(a):
         assert back.flags.writeable and back.flags.c_contiguous and back.flags.owndata
 
 
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(dtypes, st.integers(1, 90), st.integers(1, 90), st.integers(0, 2 ** 32 - 1))
+def test_large_arrays_around_the_buffer_join_threshold_round_trip(dtype, rows, cols, seed):
+    # 4096 bytes and more are joined from the array's own buffer: cover both sides
+    raw_bytes = np.random.default_rng(seed).integers(0, 256, rows * cols * np.dtype(
+        dtype).itemsize, dtype=np.uint8).tobytes()
+    a = np.frombuffer(raw_bytes, dtype=dtype).reshape(rows, cols)
+    if a.dtype.kind == "U":  # only valid code points are storable text
+        a = np.char.mod("%d", np.arange(rows * cols).reshape(rows, cols) % 997).astype(dtype)
+    for view in layouts(a):
+        raw = encode("object", {"a": view})
+        assert raw == reference_encode("object", {"a": view.copy(order="C")})
+        back = decode(raw, KEY)[2]["a"]
+        assert back.dtype == view.dtype and back.shape == view.shape
+        assert back.tobytes() == view.tobytes()
+
+
 def test_decoded_arrays_do_not_share_memory_with_each_other_or_the_record():
     raw = encode("object", {"a": np.arange(5.0), "b": np.arange(5.0)})
     p = decode(raw, KEY)[2]
