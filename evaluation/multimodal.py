@@ -442,7 +442,11 @@ CONTENTS_SOUND = {
 
 def synthesize_shake_sound(times, accelerations, rattle: str | None, softness: float,
                            sample_rate: int = 16000, seed: int = 0) -> np.ndarray:
-    """Sound of a shake from the object's recorded motion.
+    """Sound of a shake from the object's recorded motion (a model without bodies).
+
+    ``graspling acquire`` simulates the contents instead (:mod:`sim.shake`:
+    beads in the container's cavity, their contact impulses, modal impacts);
+    this function stays for data without a simulation.
 
     The contents are not simulated as bodies: each time the held object's
     acceleration along the shake changes sign with a strong jerk, the contents

@@ -78,7 +78,9 @@ class ObjectSpec:
         0 rigid .. 1 very soft; sets the contact stiffness and damping.
     rattle : str or None
         What is inside and rattles when shaken (``"rice"``, ``"liquid"``), for the
-        sound sense; ``None`` for nothing.
+        sound sense; ``None`` for nothing. Built-in bottles, cans and boxes with
+        contents collide as walls around a cavity, which :func:`sim.shake.add_contents`
+        fills with loose beads.
     color : (4,) tuple or None
         RGBA in [0, 1]; ``None`` keeps the mesh's own material and texture.
     mesh_rpy : (3,) tuple

@@ -102,6 +102,12 @@ CONTENTS: dict[str, Contents] = {
 
 
 def container_material(spec) -> Material:
+    """The material a container's modes come from: its metadata's, else its category's.
+
+    >>> from sim.objects import builtin_library
+    >>> container_material(builtin_library()["can_2"]).frequencies[0]
+    1850.0
+    """
     name = spec.metadata.get("material") if spec.metadata else None
     name = name or CONTAINER_MATERIAL.get(spec.category, "plastic")
     return MATERIALS[name]
@@ -114,6 +120,13 @@ def cavity(spec) -> tuple[np.ndarray, np.ndarray]:
     ------
     InvalidInput
         The object has no cavity (not a built-in bottle, can or box with contents).
+
+    Examples
+    --------
+    >>> from sim.objects import builtin_library
+    >>> low, high = cavity(builtin_library()["box_1"])     # 9 x 6 x 5 cm, 5 mm walls
+    >>> np.round(high - low, 3).tolist()
+    [0.08, 0.05, 0.04]
     """
     from sim.builtin_objects import HOLLOW_CATEGORIES, HOLLOW_WALL
 

@@ -109,9 +109,12 @@ def bilinear_weights(x: np.ndarray, z: np.ndarray, length: float, width: float,
 
     Examples
     --------
+    A point at the middle of a 5 x 2 cm pad with 3 x 2 taxels lies on the middle
+    row, halfway across: taxels 2 and 3 get half each.
+
     >>> idx, w = bilinear_weights(np.array([0.025]), np.array([0.0]), 0.05, 0.02, 3, 2)
-    >>> sorted(zip(idx[0].tolist(), w[0].round(2).tolist()))[-2:]
-    [(2, 0.5), (3, 0.5)]
+    >>> {int(i): float(v) for i, v in zip(idx[0], w[0]) if v > 0}
+    {2: 0.5, 3: 0.5}
     """
     fx = np.clip(np.asarray(x, float) / (length / nx) - 0.5, 0.0, nx - 1)
     fz = np.clip((np.asarray(z, float) + width / 2) / (width / nz) - 0.5, 0.0, nz - 1)

@@ -141,3 +141,15 @@ def test_unknown_contents_are_rejected(library):
     spec = replace(library["can_2"], rattle="marbles")
     with pytest.raises(InvalidInput, match="unknown contents"):
         add_contents(0, 0, spec)
+
+
+def test_hollow_containers_keep_their_outside():
+    from sim.builtin_objects import builtin_shapes, hull
+
+    for shape in builtin_shapes(["bottle", "can", "box"]):
+        vertices = np.vstack([p.vertices for p in shape.collision])
+        if shape.rattle:
+            assert len(shape.collision) > 1           # walls around a cavity
+        solid = hull(shape.visual.vertices).vertices
+        np.testing.assert_allclose(vertices.min(axis=0), solid.min(axis=0), atol=1e-3)
+        np.testing.assert_allclose(vertices.max(axis=0), solid.max(axis=0), atol=1e-3)

@@ -1,0 +1,17 @@
+"""The docstring examples of the tactile, haptic and shake modules run as tests."""
+
+from __future__ import annotations
+
+import doctest
+
+import pytest
+
+import perception.haptic
+import sim.shake
+import sim.tactile
+
+
+@pytest.mark.parametrize("module", [sim.tactile, perception.haptic, sim.shake])
+def test_docstring_examples(module):
+    failures, tried = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert tried > 0 and failures == 0
