@@ -66,6 +66,8 @@ def test_containers_have_several_convex_pieces_and_solids_one():
     for shape in builtin_shapes():
         if shape.category in ("mug", "cup", "bowl", "plate"):
             assert len(shape.collision) > 12
+        elif shape.rattle is not None and shape.category in ("bottle", "can", "box"):
+            assert len(shape.collision) >= 6      # walls around the cavity for the contents
         else:
             assert len(shape.collision) == 1
 
