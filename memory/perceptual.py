@@ -77,10 +77,15 @@ def _check_mapping(what: str, value: object, *, finite: bool) -> dict[str, Any]:
         raise InvalidInput(f"{what} must be a mapping, got {type(value).__name__}")
     out = dict(value)
     for name, item in out.items():
-        if not isinstance(name, str):
+        if type(name) is not str and not isinstance(name, str):
             raise InvalidInput(f"{what} keys must be strings, got {name!r}")
         if finite:
-            _check_finite(f"{what}[{name!r}]", item)
+            if type(item) is np.ndarray:  # the common case, without building a message
+                if item.dtype.kind in "fc" and not np.isfinite(item).all():
+                    raise InvalidInput(f"{what}[{name!r}] contains NaN or infinite values; "
+                                       "counts must be finite")
+            elif not (type(item) is int or type(item) is str or item is None):
+                _check_finite(f"{what}[{name!r}]", item)
     return out
 
 
@@ -400,12 +405,15 @@ class PerceptualMemory(PerceptualReads):
         vid = K.name_bytes("view_id", view_id)
         h = _check_histogram(histogram)
         meta = _check_mapping("metadata", metadata, finite=False)
-        # Own copies: the category record is cached, and a caller may later change
-        # its arrays in place (``word_counts += h``).
-        update = {k: v.copy() if type(v) is np.ndarray else copy.deepcopy(v) for k, v in
-                  _check_mapping("model_update", model_update, finite=True).items()}
-        for name, value in update.items():  # the category record is encoded at commit
-            check_storable(f"model_update[{name!r}]", value)
+        update = _check_mapping("model_update", model_update, finite=True)
+        for name, value in update.items():
+            # Own copies: the category record is cached, and a caller may later change
+            # its arrays in place (``word_counts += h``). It is encoded at commit, so
+            # what cannot be stored is refused here.
+            if type(value) is not np.ndarray or value.dtype.kind not in "biuf" or \
+                    value.ndim > 32:  # numeric arrays are storable; the rest is checked
+                check_storable(f"model_update[{name!r}]", value)
+            update[name] = value.copy() if type(value) is np.ndarray else copy.deepcopy(value)
         if track_id is not None:
             track_id = K.check_uint("track_id", track_id)
         if not isinstance(correction, (bool, np.bool_)):

@@ -209,11 +209,13 @@ class Transaction:
             if isinstance(exc, (RuntimeError, plyvel.Error)):
                 raise _store_error(exc) from exc
             raise
-        for key in self.ops:
-            if key in self._decoded:
-                self._cache[key] = self._decoded[key]
+        cache, decoded = self._cache, self._decoded
+        for key in ops:
+            record = decoded.get(key)
+            if record is not None:
+                cache[key] = record
             else:
-                self._cache.pop(key, None)
+                cache.pop(key, None)
 
 
 class Reader:

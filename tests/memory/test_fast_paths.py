@@ -256,3 +256,32 @@ def test_views_read_back_are_frozen_dataclasses_like_constructed_ones(tmp_path):
         v.category = "cup"
     assert dataclasses.replace(v, view_id="v2").view_id == "v2"
     assert dataclasses.asdict(v)["metadata"] == {"a": 1}
+
+
+class _Name(str):
+    pass
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.text(max_size=210))
+def test_remembered_names_take_the_same_decisions_as_the_check(name):
+    raw = name.encode("utf-8")
+    valid = bool(raw) and b"\x00" not in raw and len(raw) <= K.MAX_NAME_BYTES
+    for _ in range(2):  # the second call may come from the table
+        for what in ("category", "view_id", "model name"):
+            if valid:
+                assert K.name_bytes(what, name) == raw
+                assert K.name_bytes(what, _Name(name)) == raw
+            else:
+                with pytest.raises(InvalidInput, match=what):
+                    K.name_bytes(what, name)
+
+
+def test_the_name_table_is_bounded_and_keeps_no_view_ids():
+    for i in range(5000):
+        K.name_bytes("category", f"category number {i}")
+        K.name_bytes("view_id", f"view number {i}")
+    assert 0 < len(K._NAMES) <= 4096
+    assert not any(n.startswith("view number") for n in K._NAMES)
+    with pytest.raises(InvalidInput, match="must be a str"):
+        K.name_bytes("category", b"mug")
