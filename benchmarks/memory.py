@@ -442,7 +442,7 @@ def plot(results: dict, path: Path) -> None:
     ax.set_xlabel("records per second, wall clock (log scale; higher is better)")
     ax.set_title("Graspling memory store vs plain plyvel and sqlite3 (median of repeats; "
                  "labels: CPU-time ratios)")
-    ax.legend(loc="lower right", fontsize=7)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8)
     ax.grid(axis="x", which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
