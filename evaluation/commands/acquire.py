@@ -191,7 +191,6 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
     from grasping import plan_grasps
     from perception.haptic import taxel_features
     from perception.spin_images import DescriptorConfig, compute_spin_images
-    from sim import shake as shaking
     from sim.tactile import TactileArray, TactileConfig
 
     x, y = cfg.object_xy
@@ -231,9 +230,11 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
     tactile_cfg = TactileConfig(hold_time=cfg.hold_time)
     tactile = TactileArray(robot.arm, tactile_cfg)
     features = []
-    closing = None
+    haptic_s = 0.0
     try:
         for g in range(cfg.n_grasps):
+            # the first grasp is the planned one and then lifts and shakes the object
+            # (before the later grasps may have nudged it); the others move a little
             jitter = np.zeros(3) if g == 0 else np.r_[0.0, 0.0, rng.uniform(-1, 1) * cfg.grasp_jitter]
             robot.move_to_pose(grasp.pre_grasp_position, grasp.pre_grasp_orientation)
             robot.move_to_pose(np.asarray(grasp.position) + jitter, grasp.orientation, speed=0.3)
@@ -252,23 +253,34 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
             for i, p in zip(taxels, params):
                 if np.all(np.isfinite(p)):
                     out.series.append((f"grasp {g} {names[i]}", series.times, series.forces[:, i], p))
-            if g < cfg.n_grasps - 1:
-                robot.open_hand()
+            if g == 0:
+                haptic_s += time.perf_counter() - start
+                shake_start = time.perf_counter()
+                _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out, seed)
+                out.timings["audio_s"] = time.perf_counter() - shake_start
+                start = time.perf_counter()
+            robot.open_hand()
         out.haptic_features = np.vstack(features)
     except GrasplingError as exc:
         out.failures.append(f"grasping: {type(exc).__name__}: {exc}")
         if features:  # the grasps done before the failure still count
             out.haptic_features = np.vstack(features)
-        return
-    out.timings["haptic_s"] = time.perf_counter() - start
+    out.timings["haptic_s"] = haptic_s + time.perf_counter() - start
 
-    start = time.perf_counter()
+
+def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out: Acquired, seed: int) -> None:
+    """Lift the held object, shake it while recording the impulses, synthesise the sound, put it back."""
+    from sim import shake as shaking
+
     impacts = shaking.ImpactRecorder(world.client, placed.body_id, beads, robot.arm)
     try:
-        if closing is None or not closing.holding:
+        if not closing.holding:
             raise InvalidInput("the hand does not hold the object: nothing to shake")
         top = np.asarray(grasp.position) + np.r_[0.0, 0.0, cfg.lift_height]
+        z0 = float(world.object_pose(placed)[2, 3])
         robot.move_to_pose(top, grasp.orientation, speed=0.5)
+        if world.object_pose(placed)[2, 3] - z0 < 0.5 * cfg.lift_height:
+            raise InvalidInput("the object slipped out of the hand while lifting: nothing to shake")
         recorder.probes = [impacts.sample]
         impacts.start()
         try:
@@ -282,11 +294,9 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
             record, shaking.container_material(spec),
             None if contents is None else shaking.MATERIALS[contents.material],
             sample_rate=SAMPLE_RATE, seed=seed)
-        robot.move_to_pose(np.asarray(grasp.position), grasp.orientation, speed=0.5)
-        robot.open_hand()
+        robot.move_to_pose(np.asarray(grasp.position) + np.r_[0.0, 0.0, 0.005], grasp.orientation, speed=0.5)
     except GrasplingError as exc:
         out.failures.append(f"shaking: {type(exc).__name__}: {exc}")
-    out.timings["audio_s"] = time.perf_counter() - start
 
 
 def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
