@@ -88,6 +88,7 @@ class Contents:
     restitution: float
     friction: float
     material: str
+    coupling: float = 1.0  # share of an impulse that rings the container (a liquid's is spread out)
 
 
 #: The rattles of :class:`sim.objects.ObjectSpec`. Liquid is approximated by a
@@ -97,7 +98,7 @@ CONTENTS: dict[str, Contents] = {
     "beans": Contents(16, 0.004, 0.0015, 0.4, 0.5, "seed"),
     "beads": Contents(20, 0.0035, 0.001, 0.6, 0.3, "acrylic"),
     "pills": Contents(20, 0.003, 0.0005, 0.5, 0.3, "tablet"),
-    "liquid": Contents(24, 0.004, 0.002, 0.0, 0.0, "water"),
+    "liquid": Contents(24, 0.004, 0.002, 0.0, 0.0, "water", coupling=0.1),
 }
 
 
@@ -349,12 +350,14 @@ def _modal_response(material: Material, rng: np.random.Generator, sample_rate: i
 
 def synthesize_sound(impacts: Impacts, container: Material, contents: Material | None,
                      sample_rate: int = SAMPLE_RATE, seed: int = 0, impact_gain: float = 2000.0,
-                     motor_noise: float = 0.004, grip_share: float = 0.02) -> np.ndarray:
+                     motor_noise: float = 0.004, grip_share: float = 0.02,
+                     coupling: float = 1.0) -> np.ndarray:
     """The shake's sound: every impulse rings the modes, plus motor noise.
 
     A bead hitting the container rings both the container's and the bead's
     modes; two beads ring the bead's; a finger knocking the container rings
-    the container's (``grip_share`` of its impulse). Each impulse lands at a random instant within its physics
+    the container's (``grip_share`` of its impulse); ``coupling`` scales what
+    the contents pass on (a liquid's blow is spread over time and rings little). Each impulse lands at a random instant within its physics
     step (so the 240 Hz step rate does not show as a tone). ``impact_gain``
     converts N s into signal amplitude; motor noise is broadband, low-passed,
     at ``motor_noise`` x the arm's summed joint speed (rad/s).
@@ -372,7 +375,8 @@ def synthesize_sound(impacts: Impacts, container: Material, contents: Material |
         index = np.clip((instants * sample_rate).astype(int), 0, n - 1)
         # the grip's force changes are mostly slow squeezes, not knocks: a small
         # share of them rings the container
-        for kind, container_share, contents_share in ((0, 1.0, 0.5), (1, 0.0, 1.0), (2, grip_share, 0.0)):
+        for kind, container_share, contents_share in ((0, coupling, 0.5 * coupling), (1, 0.0, coupling),
+                                                      (2, grip_share, 0.0)):
             sel = impacts.kinds == kind
             np.add.at(excite_container, index[sel], container_share * impacts.impulses[sel])
             np.add.at(excite_contents, index[sel], contents_share * impacts.impulses[sel])

@@ -293,7 +293,7 @@ def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out
         out.sound = shaking.synthesize_sound(
             record, shaking.container_material(spec),
             None if contents is None else shaking.MATERIALS[contents.material],
-            sample_rate=SAMPLE_RATE, seed=seed)
+            sample_rate=SAMPLE_RATE, seed=seed, coupling=1.0 if contents is None else contents.coupling)
         robot.move_to_pose(np.asarray(grasp.position) + np.r_[0.0, 0.0, 0.005], grasp.orientation, speed=0.5)
     except GrasplingError as exc:
         out.failures.append(f"shaking: {type(exc).__name__}: {exc}")
