@@ -16,8 +16,9 @@ Sect. 3 of the online MLDA paper, on the simulated arm:
   histogram. Softness comes from the object's contact stiffness and damping
   in pybullet;
 * auditory: a container with contents gets loose beads in its cavity
-  (:func:`sim.shake.add_contents`); the arm lifts the object and tilts it back
-  and forth about the wrist (ruckig trajectories, :func:`sim.shake.shake`);
+  (:func:`sim.shake.add_contents`); after the first grasp the arm lifts the
+  object and tilts it back and forth about the wrist (ruckig trajectories,
+  :func:`sim.shake.shake`), then puts it back for the other grasps;
   the contact impulses between beads, container and fingers are recorded at
   every physics step and the sound synthesised from them as modal impacts of
   the container's and the beads' materials plus motor noise
