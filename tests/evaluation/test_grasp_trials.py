@@ -147,4 +147,4 @@ def test_one_object_two_orientations_in_simulation():
     assert all(abs(r.width - 0.066) < 0.01 for r in heuristic)
     assert all(r.success for r in heuristic), [r.message for r in heuristic]
     assert all(r.image is not None and r.image.shape == (150, 200, 3) for r in results)
-    assert all(r.planning_ms < 50 for r in heuristic)
+    # planning speed is measured in benchmarks/grasping.py, not asserted here
