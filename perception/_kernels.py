@@ -4,7 +4,8 @@ Each kernel has a plain NumPy counterpart that the tests compare it to:
 
 - :func:`range_mask` / :func:`voxel_keys` / :func:`voxel_reduce` - the filters and
   the voxel grid of :mod:`perception.preprocess` (reference: the NumPy code paths
-  in ``perception.preprocess._*_numpy``);
+  in ``perception.preprocess._*_numpy``), and :func:`voxel_counting`, the same grid
+  by a counting sort (reference: :func:`voxel_reduce` after a stable argsort);
 - :func:`column_bounds` - per-column min and max (reference: ``min``/``max`` along
   axis 0), for the boxes of :mod:`perception.boxes`;
 - :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
@@ -123,6 +124,55 @@ def voxel_reduce(points, colors, keys, order):
             if has_colors:
                 mean_color[vox, j] *= inv
     return starts[:n_vox + 1].copy(), voxel_of, centroid, mean_color
+
+
+@njit(cache=True, nogil=True)
+def voxel_counting(points, colors, keys, n_bins):
+    """:func:`voxel_reduce` of ``argsort(keys, kind="stable")`` without the sort: a
+    counting sort over the ``n_bins`` linear keys (the caller checks that this table
+    is small). Returns the same ``(order, starts, voxel_of, centroid, mean_color)``;
+    every voxel's points are summed in increasing index order, as there, so the
+    centroids are equal to the last bit."""
+    n = points.shape[0]
+    start_of = np.zeros(n_bins, dtype=np.int32)
+    for i in range(n):
+        start_of[keys[i]] += 1
+    vid = np.empty(n_bins, dtype=np.int32)
+    starts = np.empty(n + 1, dtype=np.int64)
+    v = 0
+    pos = 0
+    for b in range(n_bins):
+        c = start_of[b]
+        if c > 0:
+            starts[v] = pos
+            vid[b] = v
+            start_of[b] = pos
+            pos += c
+            v += 1
+    n_vox = v
+    starts[n_vox] = n
+    has_colors = colors.shape[0] == n
+    order = np.empty(n, dtype=np.int64)
+    voxel_of = np.empty(n, dtype=np.int64)
+    centroid = np.zeros((n_vox, 3))
+    mean_color = np.zeros((n_vox if has_colors else 0, 3))
+    for i in range(n):
+        b = keys[i]
+        order[start_of[b]] = i
+        start_of[b] += 1
+        vox = vid[b]
+        voxel_of[i] = vox
+        for j in range(3):
+            centroid[vox, j] += points[i, j]
+            if has_colors:
+                mean_color[vox, j] += colors[i, j]
+    for vox in range(n_vox):
+        inv = 1.0 / (starts[vox + 1] - starts[vox])
+        for j in range(3):
+            centroid[vox, j] *= inv
+            if has_colors:
+                mean_color[vox, j] *= inv
+    return order, starts[:n_vox + 1].copy(), voxel_of, centroid, mean_color
 
 
 @njit(cache=True, nogil=True)

@@ -26,6 +26,12 @@ from perception.types import OrientedBox, PointCloud
 
 log = logging.getLogger(__name__)
 
+# The counting sort of the voxel grid allocates a table of one int32 per grid cell
+# of the cloud's bounding box: it is used while that table has at most this many
+# cells per point (plus a floor for small clouds), the argsort otherwise.
+_COUNTING_BINS_PER_POINT = 8
+_COUNTING_MIN_BINS = 1 << 16
+
 
 @dataclasses.dataclass(frozen=True)
 class PreprocessConfig(StageConfig):
@@ -113,6 +119,23 @@ def _voxelize(points: np.ndarray, colors: np.ndarray | None, voxel_size: float):
     if float(np.prod(dims.astype(np.float64))) >= 2.0 ** 62:  # the linear keys overflowed
         raise CloudError(f"cloud extent {np.ptp(points, axis=0)} m is too large for a "
                          f"{voxel_size} m voxel grid")
+    col = np.zeros((0, 3)) if colors is None else np.ascontiguousarray(colors, dtype=np.float64)
+    n_bins = int(np.prod(dims))
+    if n_bins <= _COUNTING_BINS_PER_POINT * n + _COUNTING_MIN_BINS and n < 2 ** 31:
+        # a dense enough grid: a counting sort (one pass, no comparison sort) gives the
+        # same order as the stable argsort below, and the same voxels
+        order, starts, voxel_of, centroid, mean_color = _kernels.voxel_counting(
+            points, col, keys, n_bins)
+    else:
+        order = np.argsort(keys, kind="stable")
+        starts, voxel_of, centroid, mean_color = _kernels.voxel_reduce(points, col, keys, order)
+    return order, starts, voxel_of, centroid, (None if colors is None else mean_color)
+
+
+def _voxelize_sorted(points: np.ndarray, colors: np.ndarray | None, voxel_size: float):
+    """:func:`_voxelize` by the stable argsort always (reference for the counting sort)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    keys, _ = _kernels.voxel_keys(points, float(voxel_size))
     order = np.argsort(keys, kind="stable")
     col = np.zeros((0, 3)) if colors is None else np.ascontiguousarray(colors, dtype=np.float64)
     starts, voxel_of, centroid, mean_color = _kernels.voxel_reduce(points, col, keys, order)

@@ -6,8 +6,8 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import CloudError, CloudTooLarge, InvalidConfig
-from perception.preprocess import (PreprocessConfig, _voxelize_numpy, preprocess, voxel_grid,
-                                   voxel_groups)
+from perception.preprocess import (PreprocessConfig, _voxelize, _voxelize_numpy,
+                                   _voxelize_sorted, preprocess, voxel_grid, voxel_groups)
 from perception.types import OrientedBox, PointCloud
 
 
@@ -42,6 +42,35 @@ def test_voxel_kernel_matches_numpy_reference(pts, size):
     # every voxel's run in `order` holds exactly its points
     for v in range(len(starts) - 1):
         assert set(voxel_of[order[starts[v]:starts[v + 1]]].tolist()) == {v}
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 400), st.just(3)),
+              elements=st.floats(-1, 1)),
+       st.sampled_from([0.002, 0.01, 0.05, 0.3]), st.booleans())
+def test_counting_sort_voxel_grid_equals_the_sorted_one(pts, size, with_colors):
+    # the counting sort must give the argsort path's order, runs, trace and means,
+    # bit for bit (0.002 m on a 2 m cube exceeds the bin budget: the argsort path)
+    colors = np.abs(np.sin(pts * 7.0)) if with_colors else None
+    fast = _voxelize(pts, colors, size)
+    slow = _voxelize_sorted(pts, colors, size)
+    for a, b in zip(fast[:4], slow[:4]):
+        np.testing.assert_array_equal(a, b)
+    if with_colors:
+        np.testing.assert_array_equal(fast[4], slow[4])
+    else:
+        assert fast[4] is None and slow[4] is None
+
+
+def test_counting_sort_on_a_dense_kinect_like_grid():
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(0, 0.5, (20000, 3))
+    pts[::7] = pts[::7].round(2)  # points exactly on voxel borders
+    colors = rng.uniform(0, 1, (20000, 3))
+    fast = _voxelize(pts, colors, 0.01)
+    slow = _voxelize_sorted(pts, colors, 0.01)
+    for a, b in zip(fast, slow):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_robot_boxes_and_mask_remove_points():
