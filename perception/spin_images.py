@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -195,6 +198,44 @@ def spin_images_reference(keypoints, keypoint_normals, surface, surface_normals,
     return out
 
 
+# The spin-image kernel releases the GIL and every keypoint's image depends on that
+# keypoint alone, so large keypoint sets are cut into one block per core and the
+# blocks run on a small thread pool: the same images, bit for bit, in less wall time.
+# Plain threads rather than numba's parallel loops: those busy-wait for their team
+# and slow to a crawl when other processes hold the cores.
+_MIN_KEYPOINTS_PER_BLOCK = 96
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1),
+                                       thread_name_prefix="spin-images")
+        return _POOL
+
+
+def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, image_width,
+                       support_length, support_angle_cos, blocks: int | None = None):
+    """:func:`perception._kernels.spin_images` over ``blocks`` slices of the keypoints
+    in parallel (default: one per core, each of at least ``_MIN_KEYPOINTS_PER_BLOCK``
+    keypoints), concatenated in order. Inputs are contiguous float64 arrays."""
+    m = len(keypoints)
+    if blocks is None:
+        blocks = min(os.cpu_count() or 1, m // _MIN_KEYPOINTS_PER_BLOCK)
+    args = (int(image_width), float(support_length), float(support_angle_cos))
+    if blocks <= 1:
+        return _kernels.spin_images(keypoints, keypoint_normals, surface, surface_normals, *args)
+    cuts = np.linspace(0, m, blocks + 1).astype(np.int64)
+    jobs = [_pool().submit(_kernels.spin_images, keypoints[a:b], keypoint_normals[a:b],
+                           surface, surface_normals, *args)
+            for a, b in zip(cuts[:-1], cuts[1:])]
+    parts = [job.result() for job in jobs]
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
 def spin_images(keypoints, keypoint_normals, surface, surface_normals,
                 image_width: int = 4, support_length: float = 0.05,
                 support_angle_cos: float = 0.0) -> np.ndarray:
@@ -202,9 +243,8 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals,
     :func:`spin_images_reference` for the definition). Returns ``(M, (IW+1)(2IW+1))``."""
     keypoints, keypoint_normals, surface, surface_normals = _check_spin_inputs(
         keypoints, keypoint_normals, surface, surface_normals)
-    images, _ = _kernels.spin_images(keypoints, keypoint_normals, surface, surface_normals,
-                                     int(image_width), float(support_length),
-                                     float(support_angle_cos))
+    images, _ = _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals,
+                                   image_width, support_length, support_angle_cos)
     return images
 
 
@@ -254,7 +294,7 @@ def compute_spin_images(cloud: PointCloud | np.ndarray,
     surface.require_points("object cloud")
     normals = estimate_normals(surface.points, config)
     key_idx = voxel_keypoints(surface.points, config.voxel_size)
-    images, _ = _kernels.spin_images(surface.points[key_idx], normals[key_idx], surface.points,
-                                     normals, config.image_width, config.support_length,
-                                     config.support_angle_cos)
+    images, _ = _spin_image_blocks(surface.points[key_idx], normals[key_idx], surface.points,
+                                   normals, config.image_width, config.support_length,
+                                   config.support_angle_cos)
     return SpinImages(surface.points[key_idx], images)

@@ -8,8 +8,10 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
-from perception.spin_images import (DescriptorConfig, compute_spin_images, estimate_normals,
-                                    spin_images, spin_images_reference, voxel_keypoints)
+from perception import _kernels
+from perception.spin_images import (DescriptorConfig, _spin_image_blocks, compute_spin_images,
+                                    estimate_normals, spin_images, spin_images_reference,
+                                    voxel_keypoints)
 
 IW, SL = 4, 0.05
 BIN = SL / IW / math.sqrt(2)
@@ -143,3 +145,17 @@ def test_random_object_clouds_give_valid_descriptors_or_a_named_error(pts, flatt
     assert np.all(np.isfinite(images)) and np.all(images >= 0)
     sums = images.sum(axis=1)
     assert np.all((np.abs(sums - 1) < 1e-9) | (sums == 0))
+
+
+@pytest.mark.parametrize("blocks", [2, 3, 7])
+def test_spin_images_in_parallel_blocks_equal_one_kernel_call(rng, blocks):
+    # the keypoints cut into blocks run on threads: each image must be the one a
+    # single call computes, bit for bit, in the keypoints' order
+    surface = np.c_[rng.uniform(-0.04, 0.04, (900, 2)), rng.uniform(0.98, 1.0, 900)]
+    normals = estimate_normals(surface)
+    keys = voxel_keypoints(surface, 0.01)
+    args = (surface[keys], normals[keys], surface, normals, 4, 0.05, 0.3)
+    whole, whole_counts = _kernels.spin_images(*args)
+    split, split_counts = _spin_image_blocks(*args, blocks=blocks)
+    np.testing.assert_array_equal(split, whole)
+    np.testing.assert_array_equal(split_counts, whole_counts)
