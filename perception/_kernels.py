@@ -134,19 +134,20 @@ def voxel_counting(points, colors, keys, n_bins):
     every voxel's points are summed in increasing index order, as there, so the
     centroids are equal to the last bit."""
     n = points.shape[0]
-    start_of = np.zeros(n_bins, dtype=np.int32)
+    # per bin: [0] its count, then its next free slot in ``order``; [1] its voxel.
+    # Side by side, the two a point needs share a cache line.
+    table = np.zeros((n_bins, 2), dtype=np.int32)
     for i in range(n):
-        start_of[keys[i]] += 1
-    vid = np.empty(n_bins, dtype=np.int32)
+        table[keys[i], 0] += 1
     starts = np.empty(n + 1, dtype=np.int64)
     v = 0
     pos = 0
     for b in range(n_bins):
-        c = start_of[b]
+        c = table[b, 0]
         if c > 0:
             starts[v] = pos
-            vid[b] = v
-            start_of[b] = pos
+            table[b, 0] = pos
+            table[b, 1] = v
             pos += c
             v += 1
     n_vox = v
@@ -158,9 +159,9 @@ def voxel_counting(points, colors, keys, n_bins):
     mean_color = np.zeros((n_vox if has_colors else 0, 3))
     for i in range(n):
         b = keys[i]
-        order[start_of[b]] = i
-        start_of[b] += 1
-        vox = vid[b]
+        order[table[b, 0]] = i
+        table[b, 0] += 1
+        vox = table[b, 1]
         voxel_of[i] = vox
         for j in range(3):
             centroid[vox, j] += points[i, j]
