@@ -83,6 +83,9 @@ class GraspTrialsConfig(StageConfig):
     #: when the best grasp is out of the arm's reach (the arm has not moved yet),
     #: the next grasps of the plan's ranking are tried, up to this many in all
     max_ranked_grasps: int = 3
+    #: a grasp out of reach is tried again with the hand rolled half a turn about its
+    #: approach (:meth:`grasping.Grasp.turned`: same grasp point, same closing line)
+    turned_hand: bool = True
     thumbnail_size: tuple[int, int] = (200, 150)
     jobs: int = 1
     grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
@@ -103,6 +106,8 @@ class GraspTrialsConfig(StageConfig):
                 raise InvalidConfig(f"{owner}.{name} needs two finite numbers, got {value!r}")
         if min(self.thumbnail_size) < 16:
             raise InvalidConfig(f"{owner}.thumbnail_size is too small: {self.thumbnail_size}")
+        if not isinstance(self.turned_hand, bool):
+            raise InvalidConfig(f"{owner}.turned_hand must be true or false")
         if not isinstance(self.grasp, GraspConfig):
             raise InvalidConfig(f"{owner}.grasp must be a GraspConfig")
 
@@ -326,13 +331,16 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
 
     start = np.asarray(world.object_pose(placed)[:3, 3])
     target = np.asarray(config.place_xy, dtype=np.float64)
-    for rank, grasp in enumerate(plan.grasps[:config.max_ranked_grasps]):
+    attempts = [(rank, hand) for rank, ranked in enumerate(plan.grasps[:config.max_ranked_grasps])
+                for hand in ((ranked, ranked.turned()) if config.turned_hand else (ranked,))]
+    for rank, grasp in attempts:
         # the object's centre, not the grasp point, goes to the place: the hand puts
         # the grasp point down at the place plus the grasp's offset from the centre
         place = np.append(target + (grasp.position[:2] - start[:2]), grasp.position[2])
         outcome = robot.execute_grasp(grasp, place_position=place, lift_height=config.lift_height,
                                       object_id=placed.body_id)
-        # out of reach before the arm moved: the world is unchanged, try the next grasp
+        # out of reach before the arm moved: the world is unchanged, try the same grasp
+        # with the hand rolled half a turn, then the next grasp of the ranking
         if not (outcome.failure is FailureReason.UNREACHABLE
                 and outcome.stage is GraspStage.PLANNING):
             break

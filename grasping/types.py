@@ -72,6 +72,33 @@ class Grasp:
         y = np.asarray(self.closing, float)
         return np.column_stack([np.cross(y, z), y, z])
 
+    def turned(self) -> "Grasp":
+        """The same grasp with the hand rolled half a turn about its approach.
+
+        The fingers close along the same line from the other side (the closing
+        direction is reversed, the gripper's x and y axes flip), so the object is
+        held at the same point with the same width; the JACO's single finger and its
+        pair of fingers swap sides. The arm may reach one roll where the other is out
+        of its joint limits, notably the tilted vertical side grasp near the base.
+
+        >>> g = Grasp(GraspStrategy.TOP, np.zeros(3), np.array([0.0, 1.0, 0.0, 0.0]), 0.05,
+        ...           np.array([0.0, 0.0, 0.1]), np.array([0.0, 1.0, 0.0, 0.0]))
+        >>> t = g.turned()
+        >>> np.allclose(t.closing, [0, -1, 0]), np.allclose(t.orientation, [1, 0, 0, 0])
+        (True, True)
+        """
+        def roll(q) -> np.ndarray:
+            # q * (0, 0, 1, 0): a half turn about the gripper's own z axis (the approach)
+            x, y, z, w = (float(v) for v in q)
+            return np.array([y, -x, w, -z])
+
+        return Grasp(strategy=self.strategy, position=np.array(self.position, float),
+                     orientation=roll(self.orientation), width=self.width,
+                     pre_grasp_position=np.array(self.pre_grasp_position, float),
+                     pre_grasp_orientation=roll(self.pre_grasp_orientation), score=self.score,
+                     object_frame=self.object_frame, approach=np.array(self.approach, float),
+                     closing=-np.asarray(self.closing, float))
+
     def to_dict(self) -> dict:
         return {"strategy": self.strategy.value, "position": np.asarray(self.position).tolist(),
                 "orientation_xyzw": np.asarray(self.orientation).tolist(), "width": float(self.width),

@@ -308,3 +308,21 @@ def test_jaco_preset_keeps_paper_values_and_adds_hand_settings():
     assert GraspConfig.for_jaco(palm_width=0.04).palm_width == 0.04
     with pytest.raises(InvalidConfig):
         GraspConfig(vertical_side_tilt_deg=95.0)
+
+
+# -- the hand rolled half a turn ------------------------------------------------
+@pytest.mark.parametrize("tilt", [0.0, 70.0])
+def test_turned_grasp_holds_the_same_point_along_the_same_line(tilt):
+    points = plate_surface(radius=0.10, height=0.02, xy=(0.45, 0.05))
+    plan = plan_grasps(points, TABLE, config=GraspConfig.for_jaco(vertical_side_tilt_deg=tilt))
+    grasp = require_grasp(plan)
+    turned = grasp.turned()
+    assert turned.strategy is grasp.strategy and turned.width == grasp.width
+    np.testing.assert_allclose(turned.position, grasp.position)
+    np.testing.assert_allclose(turned.pre_grasp_position, grasp.pre_grasp_position)
+    np.testing.assert_allclose(turned.approach, grasp.approach)
+    np.testing.assert_allclose(turned.closing, -grasp.closing)
+    # the quaternion is the gripper frame (x, y = closing, z = approach) of the turned grasp
+    for q in (turned.orientation, turned.pre_grasp_orientation):
+        np.testing.assert_allclose(matrix_from_quaternion(q), turned.rotation_matrix(), atol=1e-9)
+    np.testing.assert_allclose(np.abs(turned.turned().orientation @ grasp.orientation), 1.0, atol=1e-12)
