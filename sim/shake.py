@@ -310,7 +310,7 @@ class ImpactRecorder:
 
 
 def shake(arm, step: Callable[[], None], cycles: int = 3, amplitude: float = 0.5, joint: int = 4,
-          acceleration: float = 8.0, jerk: float = 80.0) -> None:
+          acceleration: float = 4.0, jerk: float = 40.0) -> None:
     """Tilt the wrist ``joint`` by +-``amplitude`` rad ``cycles`` times, then back.
 
     Each swing is one ruckig trajectory within the arm's joint velocity limits

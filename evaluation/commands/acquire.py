@@ -261,12 +261,38 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
                 out.timings["audio_s"] = time.perf_counter() - shake_start
                 start = time.perf_counter()
             robot.open_hand()
+            where = world.object_pose(placed)[:3, 3]
+            if g == 0 and (where[2] < -0.02 or np.linalg.norm(where[:2] - np.asarray(cfg.object_xy)) > 0.15):
+                out.failures.append(f"grasping: the object fell off the table during the shake; "
+                                    f"{g + 1} grasp(s) recorded")
+                break
+            if g == 0 and cfg.n_grasps > 1:
+                # the object was set down again, maybe not where it was: look and plan anew
+                robot.move_to_pose(grasp.pre_grasp_position, grasp.pre_grasp_orientation)
+                robot.arm.move_to_joints(robot.arm.config.rest_pose, recorder.step)
+                grasp = _replan(world, robot, cfg, grasp)
         out.haptic_features = np.vstack(features)
     except GrasplingError as exc:
         out.failures.append(f"grasping: {type(exc).__name__}: {exc}")
         if features:  # the grasps done before the failure still count
             out.haptic_features = np.vstack(features)
     out.timings["haptic_s"] = haptic_s + time.perf_counter() - start
+
+
+def _replan(world, robot, cfg, previous):
+    """A new grasp of the object from the default view, or the previous one if none is found."""
+    from evaluation.grasp_trials import GraspTrialsConfig, detect_in_world
+    from grasping import plan_grasps
+
+    try:
+        objects, plane = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
+        seen = _nearest(objects, cfg.object_xy)
+        if seen is None:
+            return previous
+        plan = plan_grasps(seen.points, plane, arm_base=(0.0, 0.0, 0.0), config=GraspTrialsConfig().grasp)
+    except GrasplingError:
+        return previous
+    return plan.best if plan.best is not None else previous
 
 
 def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out: Acquired, seed: int) -> None:
@@ -280,8 +306,10 @@ def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out
         top = np.asarray(grasp.position) + np.r_[0.0, 0.0, cfg.lift_height]
         z0 = float(world.object_pose(placed)[2, 3])
         robot.move_to_pose(top, grasp.orientation, speed=0.5)
-        if world.object_pose(placed)[2, 3] - z0 < 0.5 * cfg.lift_height:
-            raise InvalidInput("the object slipped out of the hand while lifting: nothing to shake")
+        rise = float(world.object_pose(placed)[2, 3]) - z0
+        if rise < 0.3 * cfg.lift_height:
+            raise InvalidInput(f"the object slipped out of the hand while lifting (it rose {rise:.3f} m "
+                               f"of {cfg.lift_height:.3f} m): nothing to shake")
         recorder.probes = [impacts.sample]
         impacts.start()
         try:
