@@ -168,6 +168,17 @@ def voxel_grid(cloud: PointCloud, voxel_size: float) -> VoxelGrid:
     return VoxelGrid(down, voxel_of, order, starts)
 
 
+def _select_kept(cloud: PointCloud, kept: np.ndarray) -> PointCloud:
+    """``cloud.select(kept)`` for a fresh index array ``kept``: when the cloud carries
+    no image indices its points' indices are ``kept`` itself, which saves gathering
+    them from an ``arange`` of the whole input."""
+    if cloud.indices is not None:
+        return cloud.select(kept)
+    take = (lambda a: None if a is None else np.take(a, kept, axis=0))
+    return PointCloud(take(cloud.points), take(cloud.colors), take(cloud.normals),
+                      take(cloud.labels), indices=kept, source_shape=cloud.source_shape)
+
+
 def robot_mask(points: np.ndarray, boxes: Sequence[OrientedBox]) -> np.ndarray:
     """True for points inside any of the robot's body boxes (``C_robot``)."""
     inside = np.zeros(len(points), dtype=bool)
@@ -224,7 +235,7 @@ def preprocess(cloud: PointCloud | np.ndarray, config: PreprocessConfig | None =
         else:
             finite_pts = np.where(keep[:, None], cloud.points, 0.0)
             keep &= ~robot_mask(finite_pts, list(robot))
-    filtered = cloud.select(np.flatnonzero(keep))
+    filtered = _select_kept(cloud, np.flatnonzero(keep))
     grid = voxel_grid(filtered, config.voxel_size)
     log.debug("preprocess: %d -> %d finite in range -> %d voxels", n, len(filtered), len(grid.cloud))
     return Preprocessed(filtered, grid, n)

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import CloudError, CloudTooLarge, InvalidConfig
-from perception.preprocess import (PreprocessConfig, _voxelize, _voxelize_numpy,
+from perception.preprocess import (PreprocessConfig, _select_kept, _voxelize, _voxelize_numpy,
                                    _voxelize_sorted, preprocess, voxel_grid, voxel_groups)
 from perception.types import OrientedBox, PointCloud
 
@@ -100,3 +100,16 @@ def test_bad_input_and_config_raise_named_errors():
 def test_all_nan_cloud_preprocesses_to_empty():
     out = preprocess(np.full((50, 3), np.nan))
     assert len(out.cloud) == 0 and len(out.downsampled) == 0
+
+
+@pytest.mark.parametrize("with_indices", [False, True])
+def test_selecting_the_kept_points_equals_cloud_select(rng, with_indices):
+    n = 60
+    cloud = PointCloud(rng.normal(size=(n, 3)), rng.uniform(0, 1, (n, 3)), rng.normal(size=(n, 3)),
+                       rng.integers(0, 5, n), grid_shape=None if with_indices else (6, 10),
+                       indices=rng.permutation(200)[:n] if with_indices else None)
+    kept = np.flatnonzero(rng.uniform(size=n) < 0.5)
+    fast, slow = _select_kept(cloud, kept), cloud.select(kept)
+    for name in ("points", "colors", "normals", "labels", "indices"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
+    assert fast.source_shape == slow.source_shape and fast.grid_shape is None
