@@ -237,6 +237,13 @@ class SimulatedRobot:
                 best, best_distance = body, distance
         return best
 
+    def _fingers_on(self, body: int) -> int:
+        """How many fingers press on ``body`` now (not on the table or other bodies)."""
+        others = [pb.getBodyUniqueId(i, physicsClientId=self.client)
+                  for i in range(pb.getNumBodies(physicsClientId=self.client))]
+        forces = self.hand.finger_contacts(exclude_bodies=[b for b in others if b != body])
+        return int(np.count_nonzero(forces > 0.0))
+
     def _position(self, body: int) -> np.ndarray:
         return np.array(pb.getBasePositionAndOrientation(body, physicsClientId=self.client)[0])
 
@@ -405,6 +412,7 @@ class SimulatedRobot:
                 raise _Abort(stage, FailureReason.EMPTY_HAND,
                              "the fingers closed without holding the object "
                              f"({[f.stopped_by for f in closing.fingers]})")
+            on_target = self._fingers_on(target)
             offset = self._offset_in_hand(target)
             z_before = self._position(target)[2]
             stage = GraspStage.LIFT
@@ -412,8 +420,13 @@ class SimulatedRobot:
             lifted = float(self._position(target)[2] - z_before)
             held, drift = self._in_hand(target, offset)
             if not held or lifted < self.config.min_lift_fraction * lift_height:
-                raise _Abort(stage, FailureReason.SLIPPED,
-                             f"object rose {lifted:.3f} m of {lift_height:.3f} m, drifted {drift:.3f} m")
+                message = f"object rose {lifted:.3f} m of {lift_height:.3f} m, drifted {drift:.3f} m"
+                if on_target < 2:
+                    # fewer than two fingers ever pressed on the object (the others
+                    # stopped on the table): it was never held, so nothing slipped
+                    raise _Abort(stage, FailureReason.EMPTY_HAND,
+                                 f"{message}; only {on_target} finger(s) closed on the object")
+                raise _Abort(stage, FailureReason.SLIPPED, message)
             stage = GraspStage.CARRY
             move("carry", plan["carry"], self.config.carry_speed)
             held, drift = self._in_hand(target, offset)

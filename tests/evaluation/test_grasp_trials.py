@@ -148,3 +148,41 @@ def test_one_object_two_orientations_in_simulation():
     assert all(r.success for r in heuristic), [r.message for r in heuristic]
     assert all(r.image is not None and r.image.shape == (150, 200, 3) for r in results)
     # planning speed is measured in benchmarks/grasping.py, not asserted here
+
+
+def test_turned_hand_must_be_a_bool():
+    with pytest.raises(InvalidConfig, match="turned_hand"):
+        GraspTrialsConfig(turned_hand=1)
+
+
+@pytest.mark.slow
+def test_flat_book_vertical_side_grasp_is_an_empty_hand_not_a_slip():
+    # a book lying flat has no rim: one finger closes on its top, the other stops on
+    # the table; the lift leaves it behind, which is an empty hand (never held)
+    from sim.objects import builtin_library
+
+    spec = builtin_library()["book_1"]
+    [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1), 0, ["heuristic"])
+    assert result.strategy == "vertical_side"
+    assert not result.success
+    assert result.failure == "empty_hand"
+    assert "only 1 finger(s) closed on the object" in result.message
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("turned, failure", [(False, "unreachable"), (True, "collision_on_approach")])
+def test_plate_grasp_out_of_reach_is_reached_with_the_hand_turned(turned, failure):
+    # the tilted vertical side grasp at the plate's near rim is beyond the joint
+    # limits with one roll of the hand and within them with the other; the trial
+    # then gets to the approach, where the open fingertips meet the table
+    from sim.objects import builtin_library
+
+    spec = builtin_library()["plate_1"]
+    config = GraspTrialsConfig(orientations=1, turned_hand=turned, max_ranked_grasps=1)
+    [result] = run_object_trials(spec, config, 0, ["heuristic"])
+    assert result.strategy == "vertical_side"
+    assert result.failure == failure
+    if turned:
+        assert result.stage == "approach" and "touched body" in result.message
+    else:
+        assert result.stage == "planning"
