@@ -4,8 +4,9 @@ For each scene: the median (over ``--repeats`` runs) of every stage, from the ra
 cloud to the visual-word histograms of all objects, next to PCL 1.13's figures on
 the milk scene, and in-process baselines: Open3D's own voxel downsampling (with and
 without the point trace), Open3D DBSCAN against the KD-tree graph for the clusters,
-Open3D's default RANSAC probability against PCL's 0.99, and the plain NumPy spin
-images against the numba kernel.
+Open3D's default RANSAC probability against PCL's 0.99, the counting-sort voxel
+grouping against the argsort one, the spin images on thread blocks against one
+kernel call per object, and the plain NumPy spin images against the numba kernel.
 
     .venv/bin/python benchmarks/perception.py --out out/bench
 """
@@ -30,7 +31,8 @@ from perception import (DescriptorConfig, DetectionConfig, VisualWordDictionary,
                         describe_object, detect_objects, read_cloud, spin_image_pool)
 from perception.clustering import _components_dbscan, _components_kdtree, filter_by_size  # noqa: E402
 from perception.convex import convex_segments  # noqa: E402
-from perception.preprocess import preprocess, voxel_grid  # noqa: E402
+from perception import _kernels  # noqa: E402
+from perception.preprocess import _voxelize, _voxelize_sorted, preprocess, voxel_grid  # noqa: E402
 from perception.prism import prism_mask, table_hull  # noqa: E402
 from perception.spin_images import (estimate_normals, object_surface, spin_images,  # noqa: E402
                                     spin_images_reference, voxel_keypoints)
@@ -132,6 +134,10 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
     base = {
         "voxel grid with trace, this package (same filtered cloud)": median_ms(
             lambda: voxel_grid(finite, 0.01), repeats),
+        "voxel grouping, counting sort (this package's path on a dense grid)": median_ms(
+            lambda: _voxelize(finite.points, finite.colors, 0.01), repeats),
+        "voxel grouping, stable argsort + run reduction (the sort-based path)": median_ms(
+            lambda: _voxelize_sorted(finite.points, finite.colors, 0.01), repeats),
         "Open3D voxel_down_sample (no trace)": median_ms(lambda: legacy.voxel_down_sample(0.01), repeats),
         "Open3D voxel_down_sample_and_trace": median_ms(
             lambda: legacy.voxel_down_sample_and_trace(0.01, legacy.get_min_bound(),
@@ -141,6 +147,11 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
         "RANSAC with Open3D's default probability 0.99999999": median_ms(
             lambda: find_table(down, TableConfig(probability=0.99999999)), repeats),
     }
+    spin_args = [(np.ascontiguousarray(s.points[k]), np.ascontiguousarray(n[k]), s.points, n,
+                  descriptor.image_width, descriptor.support_length, descriptor.support_angle_cos)
+                 for s, n, k in zip(surfaces, normals, keys)]
+    base["spin images of all objects, one kernel call each (no thread blocks)"] = median_ms(
+        lambda: [_kernels.spin_images(*a) for a in spin_args], repeats)
     if objects:
         s, n, k = surfaces[0], normals[0], keys[0]
         sub = k[:60]
