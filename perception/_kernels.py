@@ -47,18 +47,15 @@ def voxel_keys(points, voxel_size):
     """Linear index of each point's voxel on the grid of edge ``voxel_size`` anchored
     at the cloud's minimum corner, and the grid's dimensions."""
     n = points.shape[0]
+    # floor(x / voxel_size) never decreases with x (a correctly rounded division and
+    # floor are both monotonic), so the extreme cells are those of the extreme
+    # coordinates: one pass of plain min/max, a single division per point below
+    low, high = column_bounds(points)
     lo = np.empty(3, dtype=np.int64)
     hi = np.empty(3, dtype=np.int64)
     for j in range(3):
-        lo[j] = np.iinfo(np.int64).max
-        hi[j] = np.iinfo(np.int64).min
-    for i in range(n):
-        for j in range(3):
-            c = np.int64(math.floor(points[i, j] / voxel_size))
-            if c < lo[j]:
-                lo[j] = c
-            if c > hi[j]:
-                hi[j] = c
+        lo[j] = np.int64(math.floor(low[j] / voxel_size))
+        hi[j] = np.int64(math.floor(high[j] / voxel_size))
     dims = hi - lo + 1
     keys = np.empty(n, dtype=np.int64)
     for i in range(n):

@@ -6,6 +6,7 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import CloudError, CloudTooLarge, InvalidConfig
+from perception import _kernels
 from perception.preprocess import (PreprocessConfig, _select_kept, _voxelize, _voxelize_numpy,
                                    _voxelize_sorted, preprocess, voxel_grid, voxel_groups)
 from perception.types import OrientedBox, PointCloud
@@ -113,3 +114,18 @@ def test_selecting_the_kept_points_equals_cloud_select(rng, with_indices):
     for name in ("points", "colors", "normals", "labels", "indices"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
     assert fast.source_shape == slow.source_shape and fast.grid_shape is None
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 300), st.just(3)),
+              elements=st.floats(-3, 3)),
+       st.sampled_from([0.001, 0.005, 0.01, 0.07, 0.3]))
+def test_voxel_keys_equal_the_floor_of_every_point(pts, size):
+    # the grid is anchored at the minimum cell of the points, found from the extreme
+    # coordinates: it must be the minimum over the points' own cells
+    cells = np.floor(pts / size).astype(np.int64)
+    lo, dims = cells.min(axis=0), cells.max(axis=0) - cells.min(axis=0) + 1
+    rel = cells - lo
+    keys, got_dims = _kernels.voxel_keys(np.ascontiguousarray(pts), size)
+    np.testing.assert_array_equal(got_dims, dims)
+    np.testing.assert_array_equal(keys, (rel[:, 0] * dims[1] + rel[:, 1]) * dims[2] + rel[:, 2])
