@@ -112,6 +112,19 @@ def accuracy_by_categories(result: "ExperimentResult") -> tuple[np.ndarray, np.n
     return n_known[ends], cumulative[ends]
 
 
+def _finish_runs_plot(plt, fig, ax, title: str, n_runs: int, legend_loc: str, path: Path) -> Path:
+    """Grid, title and (for at most ten runs) the legend of a one-curve-per-run plot; saved to
+    ``path`` and closed."""
+    ax.grid(alpha=0.3)
+    ax.set_title(title.strip())
+    if n_runs <= 10:
+        ax.legend(fontsize=7, ncol=2, loc=legend_loc)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def plot_protocol_figures(results: Sequence["ExperimentResult"], out: str | Path,
                           threshold: float = 0.67, title: str = "") -> list[Path]:
     """The plots of Fig. 4 (and the protocol success), one PNG each, in ``out``.
@@ -134,14 +147,8 @@ def plot_protocol_figures(results: Sequence["ExperimentResult"], out: str | Path
     ax.set_xlabel("number of learned categories")
     ax.set_ylabel("global classification accuracy (%)")
     ax.set_ylim(0, 102)
-    ax.grid(alpha=0.3)
-    ax.set_title(f"Global accuracy vs learned categories {title}".strip())
-    if len(results) <= 10:
-        ax.legend(fontsize=7, ncol=2, loc="lower left")
-    fig.tight_layout()
-    paths.append(out / "global_accuracy.png")
-    fig.savefig(paths[-1])
-    plt.close(fig)
+    paths.append(_finish_runs_plot(plt, fig, ax, f"Global accuracy vs learned categories {title}",
+                                   len(results), "lower left", out / "global_accuracy.png"))
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     for i, r in enumerate(results):
@@ -151,14 +158,8 @@ def plot_protocol_figures(results: Sequence["ExperimentResult"], out: str | Path
                 label=f"EXP {i + 1}")
     ax.set_xlabel("protocol iterations (asks)")
     ax.set_ylabel("learned categories")
-    ax.grid(alpha=0.3)
-    ax.set_title(f"Learned categories vs iterations {title}".strip())
-    if len(results) <= 10:
-        ax.legend(fontsize=7, ncol=2, loc="lower right")
-    fig.tight_layout()
-    paths.append(out / "learned_categories.png")
-    fig.savefig(paths[-1])
-    plt.close(fig)
+    paths.append(_finish_runs_plot(plt, fig, ax, f"Learned categories vs iterations {title}",
+                                   len(results), "lower right", out / "learned_categories.png"))
 
     fig, ax = plt.subplots(figsize=(8, 3.6), dpi=120)
     first = results[0]
