@@ -874,11 +874,13 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     seg_of_voxel = segment[patch_of_voxel]
     lap("segments")
 
+    # the voxels in the table's frame: heights above it and (u, v) along it, shared by
+    # the stack split and the container and occlusion merges
+    heights = plane.distance(centers)
+    uv = centers @ plane.basis()[:, :2]
     stack_splits = 0
     if config.stack_split:
         up = (normals @ plane.normal) * normal_ok
-        heights = plane.distance(centers)
-        uv = centers @ plane.basis()[:, :2]
         next_label = int(seg_of_voxel.max()) + 1
         queue = list(range(next_label))
         depth = dict.fromkeys(queue, 0)
@@ -900,8 +902,6 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     lap("stacks")
 
     if config.container_merge and n_vox:
-        heights = plane.distance(centers)
-        uv = centers @ plane.basis()[:, :2]
         pairs = _container_pairs(seg_of_voxel, centers, heights, uv, config)
         if pairs:
             n_seg = int(seg_of_voxel.max()) + 1
@@ -911,7 +911,7 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     lap("containers")
 
     if config.occlusion_merge and n_vox:
-        pairs = _occlusion_pairs(seg_of_voxel, centers, plane.distance(centers), config)
+        pairs = _occlusion_pairs(seg_of_voxel, centers, heights, config)
         if pairs:
             n_seg = int(seg_of_voxel.max()) + 1
             seg_of_voxel = _components(n_seg, np.asarray(pairs, dtype=np.int64))[seg_of_voxel]
