@@ -85,7 +85,7 @@ def test_mosd_scene_reads_organised_with_labels():
     assert 0 in labels and {1, 20, 30} <= labels
     invalid = ~np.isfinite(cloud.points).all(axis=1)
     # label 0 is exactly the invalid (NaN) returns, as the mOSD README says
-    assert np.array_equal(invalid, cloud.labels == 0) or invalid.sum() <= (cloud.labels == 0).sum()
+    assert invalid.any() and np.array_equal(invalid, cloud.labels == 0)
 
 
 @settings(max_examples=60, deadline=None)
