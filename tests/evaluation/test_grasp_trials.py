@@ -97,10 +97,17 @@ def test_contact_sheet_frames_successes_green_and_failures_red(results, tmp_path
         contact_sheet(tmp_path / "none.png", results, "nobody")
 
 
-def test_success_plot_is_written(results, tmp_path):
+def test_success_plot_bars_are_the_per_object_rates(results, tmp_path):
+    import matplotlib.image
+
     path = success_plot(tmp_path / "rate.png",
                         {"heuristic": summarise(results), "centroid_top": summarise(results, "centroid_top")})
-    assert path.stat().st_size > 5000
+    image = np.round(matplotlib.image.imread(path)[..., :3] * 255).astype(int)
+    assert image.shape == (495, 880, 3)  # 8 x 4.5 in at 110 dpi
+    blue = np.all(np.abs(image - [31, 119, 180]) < 8, axis=-1).sum()    # heuristic bars
+    orange = np.all(np.abs(image - [255, 127, 14]) < 8, axis=-1).sum()  # baseline bars
+    # equal-width bars: the painted areas go as the rates, mug_1 5/6 (plate_1 0) against 1/2
+    assert orange > 1000 and blue / orange == pytest.approx((5 / 6) / (1 / 2), rel=0.03)
 
 
 def test_memory_record_goes_to_the_working_memory(results, tmp_path):
