@@ -403,6 +403,18 @@ def mds_snapshots(data: MultimodalObjectSet, cfg: MLDAEvalConfig, seed: int) -> 
     return {"frames": frames}
 
 
+def save_figure(fig, path, *, dpi: int = 120):
+    """Write ``fig`` to ``path`` as a PNG and close it (the figures of ``mlda-eval`` and ``acquire``).
+
+    Returns ``path``, so a plotting function can end with ``return save_figure(fig, path)``.
+    """
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 # ---------------------------------------------------------------------------
 # Senses acquired in simulation: haptic (Eq. 1 fit), auditory (MFCC), codebooks
 # ---------------------------------------------------------------------------

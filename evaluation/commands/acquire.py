@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from evaluation.multimodal import save_figure
 from evaluation.reporting import prepare_out, pyplot, run_record, write_json
 from graspling.config import StageConfig, require_positive
 from graspling.errors import GrasplingError, InvalidInput
@@ -532,10 +533,7 @@ def _plot_tactile(out, acquired, specs):
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = out / "tactile_fit.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "tactile_fit.png")
 
 
 def _plot_spectrogram(out, acquired, specs):
@@ -561,10 +559,7 @@ def _plot_spectrogram(out, acquired, specs):
         ax.set_xlabel("time (s)")
         ax.set_ylabel("frequency (Hz)")
     fig.colorbar(image, ax=axes[0].tolist(), label="power (dB)")
-    path = out / "shake_spectrogram.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "shake_spectrogram.png")
 
 
 def register(subparsers) -> None:

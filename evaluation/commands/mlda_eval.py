@@ -29,7 +29,7 @@ from joblib import Parallel, delayed
 
 from evaluation.multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
                                    forgetting_trial, load_object_set, make_multimodal_objects,
-                                   mds_snapshots, word_recall_trial)
+                                   mds_snapshots, save_figure, word_recall_trial)
 from evaluation.reporting import prepare_out, pyplot, run_record, write_json
 
 log = logging.getLogger(__name__)
@@ -182,10 +182,7 @@ def _plot_accuracy(out, cfg, acc_summary, source):
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = out / "accuracy_vs_words.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "accuracy_vs_words.png")
 
 
 def _plot_matrices(out, cfg, data, trial):
@@ -215,10 +212,7 @@ def _plot_matrices(out, cfg, data, trial):
     fig.suptitle("Categorisation of each object, first trial (cf. Fig. 12; ground truth is block diagonal)",
                  fontsize=9)
     fig.tight_layout()
-    path = out / "categorisation_matrices.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "categorisation_matrices.png", dpi=110)
 
 
 def _plot_forgetting(out, checkpoints, curves, cfg):
@@ -249,10 +243,7 @@ def _plot_forgetting(out, checkpoints, curves, cfg):
     ax2.legend(fontsize=7)
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    path = out / "accuracy_vs_forgetting.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "accuracy_vs_forgetting.png")
 
 
 def _plot_recall(out, grid, recall_mean, n_test):
@@ -278,10 +269,7 @@ def _plot_recall(out, grid, recall_mean, n_test):
     ax.set_title("Words recalled for unseen objects from perception (cf. Fig. 15)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = out / "word_recall.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "word_recall.png")
 
 
 def _plot_mds(out, data, mds):
@@ -301,10 +289,7 @@ def _plot_mds(out, data, mds):
     axes[0][-1].legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.suptitle("MDS of theta over online learning (cf. Fig. 13)", fontsize=10)
     fig.tight_layout()
-    path = out / "mds_theta.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "mds_theta.png")
 
 
 def register(subparsers) -> None:
