@@ -30,7 +30,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import CameraError, InvalidConfig, ObjectNotSettled, SimulationError
-from sim.camera import Camera, CameraConfig, NoiseConfig, RGBDFrame, look_at
+from sim.camera import Camera, CameraConfig, NoiseConfig, RGBDFrame, check_pose, look_at
 from sim.objects import ObjectSpec, create_body
 
 log = logging.getLogger(__name__)
@@ -329,8 +329,9 @@ class TabletopWorld:
 
     # -- sensing --------------------------------------------------------------
     def check_camera_pose(self, T_world_camera: np.ndarray) -> None:
-        """:class:`CameraError` unless the optical axis meets the table top in range."""
-        T = np.asarray(T_world_camera, dtype=np.float64)
+        """:class:`CameraError` unless ``T_world_camera`` is a rigid transform whose
+        optical axis meets the table top in range."""
+        T = check_pose(T_world_camera)
         origin, axis = T[:3, 3], T[:3, 2]
         if origin[2] <= 0:
             raise CameraError(f"camera at height {origin[2]:.3f} m is not above the table top")

@@ -145,8 +145,10 @@ def test_camera_looking_away_from_the_table_is_refused(clean_world):
         clean_world.look_at([0.45, 0.0, 1.0], [0.45, 0.0, 2.0], up=(1, 0, 0))
     with pytest.raises(CameraError, match="off the table"):
         clean_world.look_at([0.0, 0.0, 1.0], [3.0, 0.0, 0.0])
-    with pytest.raises(CameraError):
+    with pytest.raises(CameraError, match="proper rotation"):
         clean_world.set_camera_pose(np.ones((4, 4)))
+    with pytest.raises(CameraError, match="4 x 4"):
+        clean_world.set_camera_pose(np.eye(3))
     with pytest.raises(CameraError):
         TabletopWorld(WorldConfig(camera_eye=(-0.3, 0.0, 0.8), camera_target=(-0.3, 3.0, 0.8)))
 
