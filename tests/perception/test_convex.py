@@ -257,7 +257,10 @@ def test_stack_split_leaves_the_bottom_of_a_bowl_alone():
     uv = np.vstack([uv_wall, uv_bottom])
     assert _stack_split(heights, up, uv, CFG) is None
     # the same face beside the wall instead of inside it is a stacking face
-    assert _stack_split(heights, up, np.vstack([uv_wall, uv_bottom + [0.2, 0.0]]), CFG) is not None
+    upper = _stack_split(heights, up, np.vstack([uv_wall, uv_bottom + [0.2, 0.0]]), CFG)
+    # what rises above the face (at 0.03 m) goes up; the face stays with what is below
+    assert upper is not None
+    assert np.array_equal(upper, heights > 0.03 + 0.5 * CFG.stack_min_height)
 
 
 def test_single_box_stays_one_segment_and_labels_are_deterministic():
