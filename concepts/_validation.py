@@ -18,7 +18,7 @@ import numpy as np
 
 from sklearn.exceptions import NotFittedError
 
-from graspling.errors import InvalidInput, NotFitted
+from graspling.errors import InvalidConfig, InvalidInput, NotFitted
 
 #: The answer of a learner that recognises none of its categories (Sect. 6.2).
 UNKNOWN = "Unknown"
@@ -99,6 +99,20 @@ def check_histograms(X, *, n_features: int | None = None, owner: str = "learner"
                              f"{n_features} features as input (histogram length must equal the "
                              "dictionary size)")
     return array
+
+
+def check_count(name: str, value) -> None:
+    """Raise :class:`~graspling.errors.InvalidConfig` unless ``value`` is an integer >= 1.
+
+    Booleans are refused although Python counts them as integers (``True`` is
+    not a number of neighbours, sweeps or particles).
+
+    Examples
+    --------
+    >>> check_count("n_iter", 50)
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InvalidConfig(f"{name} must be an integer >= 1, got {value!r}")
 
 
 def _is_label(value) -> bool:

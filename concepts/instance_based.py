@@ -22,8 +22,8 @@ import numpy as np
 from scipy.spatial.distance import cdist
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from concepts._validation import (UNKNOWN, HistogramError, check_fitted, check_histograms,
-                                  check_labels)
+from concepts._validation import (UNKNOWN, HistogramError, check_count, check_fitted,
+                                  check_histograms, check_labels)
 from concepts.naive_bayes import merge_classes
 from graspling.errors import InvalidConfig, InvalidInput
 
@@ -122,9 +122,7 @@ class InstanceBasedLearner(ClassifierMixin, BaseEstimator):
         return tags
 
     def _check_params(self) -> None:
-        if isinstance(self.n_neighbors, bool) or not isinstance(self.n_neighbors, (int, np.integer)) \
-                or self.n_neighbors < 1:
-            raise InvalidConfig(f"n_neighbors must be a positive integer, got {self.n_neighbors!r}")
+        check_count("n_neighbors", self.n_neighbors)
         if self.distance not in DISTANCES:
             raise InvalidConfig(f"distance must be one of {DISTANCES}, got {self.distance!r}")
         if self.unknown_distance is not None and not (

@@ -30,6 +30,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from concepts import _kernels
+from concepts._validation import check_count
 from graspling.errors import InvalidConfig, InvalidInput, NotFitted
 
 log = logging.getLogger(__name__)
@@ -271,16 +272,12 @@ class _MultimodalLDABase(BaseEstimator):
 
     # -- parameters --------------------------------------------------------
     def _check_params(self) -> None:
-        if not isinstance(self.n_components, (int, np.integer)) or isinstance(self.n_components, bool) \
-                or self.n_components < 1:
-            raise InvalidConfig(f"n_components (K) must be an integer >= 1, got {self.n_components!r}")
+        check_count("n_components (K)", self.n_components)
         alpha = np.atleast_1d(np.asarray(self.alpha, dtype=np.float64))
         if alpha.size not in (1, self.n_components) or not np.all(np.isfinite(alpha)) or np.any(alpha <= 0):
             raise InvalidConfig(f"alpha must be a positive number (or K of them), got {self.alpha!r}")
-        for name in ("n_iter", "transform_iter"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 1:
-                raise InvalidConfig(f"{name} must be an integer >= 1, got {value!r}")
+        check_count("n_iter", self.n_iter)
+        check_count("transform_iter", self.transform_iter)
 
     def _alpha_vector(self, alpha: Any = None) -> np.ndarray:
         a = np.atleast_1d(np.asarray(self.alpha if alpha is None else alpha, dtype=np.float64))

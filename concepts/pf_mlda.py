@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from concepts._validation import check_count
 from concepts.mlda import MissingModality, Tokens, _MultimodalLDABase, infer_theta, tokenize
 from concepts.online_mlda import online_update
 from graspling.errors import InvalidConfig
@@ -125,8 +126,7 @@ class PFoMLDA(_MultimodalLDABase):
 
     # -- parameters ----------------------------------------------------------
     def _check_params(self) -> None:
-        if not isinstance(self.n_particles, (int, np.integer)) or self.n_particles < 1:
-            raise InvalidConfig(f"n_particles must be an integer >= 1, got {self.n_particles!r}")
+        check_count("n_particles", self.n_particles)
         lo, hi = self.alpha_range
         if not (0 < lo <= hi and math.isfinite(hi)):
             raise InvalidConfig(f"alpha_range must be 0 < low <= high, got {self.alpha_range!r}")

@@ -85,6 +85,8 @@ def test_bad_pf_parameters():
     X, _ = two_category_data()
     with pytest.raises(InvalidConfig, match="n_particles"):
         PFoMLDA(n_components=2, n_particles=0).fit(X)
+    with pytest.raises(InvalidConfig, match="n_particles"):
+        PFoMLDA(n_components=2, n_particles=True).fit(X)
     with pytest.raises(InvalidConfig, match="forgetting_range"):
         PFoMLDA(n_components=2, forgetting_range=(0.2, 1.5)).fit(X)
     with pytest.raises(InvalidConfig, match="alpha_range"):
