@@ -293,6 +293,32 @@ def _plan(planner: str, points, plane, config: GraspTrialsConfig) -> tuple[Grasp
     return plan, (time.perf_counter() - start) * 1e3
 
 
+def execute_first_reachable(robot, grasps: Sequence, target_xy, centre, lift_height: float,
+                            object_id: int | None = None):
+    """Execute ``grasps`` in turn until one gets past motion planning.
+
+    A grasp found out of reach before the arm moved leaves the world unchanged, so
+    the next one is tried; any other outcome (success or failure) ends the search.
+    The object's centre, not the grasp point, goes to ``target_xy``: the hand puts
+    the grasp point down at the target plus the grasp's offset from ``centre``.
+    Returns ``(index, grasp, place, outcome)`` of the last grasp executed.
+    """
+    from sim.robot import FailureReason, GraspStage
+
+    if not grasps:
+        raise InvalidInput("no grasp to execute")
+    target_xy = np.asarray(target_xy, dtype=np.float64)
+    centre = np.asarray(centre, dtype=np.float64)
+    for index, grasp in enumerate(grasps):
+        place = np.append(target_xy + (grasp.position[:2] - centre[:2]), grasp.position[2])
+        outcome = robot.execute_grasp(grasp, place_position=place, lift_height=lift_height,
+                                      object_id=object_id)
+        if not (outcome.failure is FailureReason.UNREACHABLE
+                and outcome.stage is GraspStage.PLANNING):
+            break
+    return index, grasp, place, outcome
+
+
 def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, planner: str,
               config: GraspTrialsConfig, seed: int) -> TrialResult:
     """Place ``spec`` in its ``orientation``, look, plan with ``planner``, execute.
@@ -327,23 +353,15 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
         return TrialResult(**common, success=False, stage="planning", failure=NO_GRASP,
                            message=plan.reason or "", image=watcher.render(),
                            wall_s=time.perf_counter() - wall)
-    from sim.robot import FailureReason, GraspStage
-
     start = np.asarray(world.object_pose(placed)[:3, 3])
     target = np.asarray(config.place_xy, dtype=np.float64)
+    # out of reach: the same grasp with the hand rolled half a turn, then the next one
     attempts = [(rank, hand) for rank, ranked in enumerate(plan.grasps[:config.max_ranked_grasps])
                 for hand in ((ranked, ranked.turned()) if config.turned_hand else (ranked,))]
-    for rank, grasp in attempts:
-        # the object's centre, not the grasp point, goes to the place: the hand puts
-        # the grasp point down at the place plus the grasp's offset from the centre
-        place = np.append(target + (grasp.position[:2] - start[:2]), grasp.position[2])
-        outcome = robot.execute_grasp(grasp, place_position=place, lift_height=config.lift_height,
-                                      object_id=placed.body_id)
-        # out of reach before the arm moved: the world is unchanged, try the same grasp
-        # with the hand rolled half a turn, then the next grasp of the ranking
-        if not (outcome.failure is FailureReason.UNREACHABLE
-                and outcome.stage is GraspStage.PLANNING):
-            break
+    tried, grasp, _, outcome = execute_first_reachable(
+        robot, [hand for _, hand in attempts], target, start, config.lift_height,
+        object_id=placed.body_id)
+    rank = attempts[tried][0]
     success, failure, stage, message = (outcome.success, outcome.failure and outcome.failure.value,
                                         outcome.stage.value, outcome.message)
     if success:

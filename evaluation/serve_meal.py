@@ -277,6 +277,7 @@ class MealScenario:
         return best
 
     def serve(self, laid: list[dict[str, Any]]) -> list[MealStep]:
+        from evaluation.grasp_trials import execute_first_reachable
         from perception.describe import describe_object
 
         steps: list[MealStep] = []
@@ -328,22 +329,13 @@ class MealScenario:
                 wm.record_grasp({"track_id": entry["track_id"], "label": entry["label"],
                                  "success": False, "failure": "no_grasp_planned"})
                 continue
-            from sim.robot import FailureReason, GraspStage
-
-            px, py = self.config.place_of(entry["label"])
             # from the park pose to the ready pose above the table by a real motion
             self.robot.arm.move_to_joints(self.robot.arm.config.rest_pose, self.world.step)
             # a second attempt on the same object starts further down the ranking
             first = min(attempts[key] - 1, len(plan.grasps) - 1)
-            for grasp in plan.grasps[first:first + self.config.max_ranked_grasps]:
-                # the object's centre, not the grasp point, goes to the category's place
-                offset = grasp.position[:2] - obj.centroid[:2]
-                place = np.array([px + offset[0], py + offset[1], grasp.position[2]])
-                result = self.robot.execute_grasp(grasp, place_position=place,
-                                                  lift_height=self.config.lift_height)
-                if not (result.failure is FailureReason.UNREACHABLE
-                        and result.stage is GraspStage.PLANNING):
-                    break
+            _, grasp, place, result = execute_first_reachable(
+                self.robot, plan.grasps[first:first + self.config.max_ranked_grasps],
+                self.config.place_of(entry["label"]), obj.centroid, self.config.lift_height)
             outcome = result.to_dict()
             outcome.pop("fingers", None)
             wm.record_grasp({"track_id": entry["track_id"], "label": entry["label"],
