@@ -75,7 +75,10 @@ def test_small_meal_is_taught_recognised_and_served(tmp_path):
     nearest = min(first["seen"], key=lambda e: e["distance_to_base"])
     assert first["picked"]["track_id"] == nearest["track_id"]
     assert report["picks"] >= 2 and len(grasps) == report["picks"]
-    assert 0.0 <= report["recognition_accuracy"] <= 1.0
+    seen = [e for s in report["steps"] for e in s["seen"]]
+    assert all(e["correct"] == (e["true_category"] == e["label"]) for e in seen)
+    assert report["recognition_accuracy"] == pytest.approx(
+        sum(e["correct"] for e in seen) / len(seen))
     assert all((tmp_path / s["image"]).exists() for s in report["steps"])
     assert (tmp_path / report["served_picture"]).exists()
     assert report["served"] == sum(v["served"] for v in report["final"].values())
