@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from evaluation.multimodal import save_figure
+from evaluation.multimodal import histogram_codebook, mfcc_frames, save_figure
 from evaluation.reporting import prepare_out, pyplot, run_record, write_json
 from graspling.config import StageConfig, require_positive
 from graspling.errors import GrasplingError, InvalidInput
@@ -331,7 +331,6 @@ def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out
 
 def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
     """Codebooks over all objects, then one histogram per object and sense."""
-    from evaluation.multimodal import histogram_codebook, mfcc_frames
     from perception.dictionary import VisualWordDictionary
 
     n = len(acquired)
