@@ -302,7 +302,11 @@ class _MultimodalLDABase(BaseEstimator):
             raise NotFitted(f"{type(self).__name__} has not been fitted yet: call fit or partial_fit first")
 
     def _setup_layout(self, arrays: list[np.ndarray], names: list[str]) -> None:
-        self.n_features_ = np.array([a.shape[1] for a in arrays], dtype=np.int64)
+        self._set_layout([a.shape[1] for a in arrays], names)
+
+    def _set_layout(self, n_features: Any, names: Sequence[str]) -> None:
+        """Codebook sizes, modality names, and what follows from them (offsets, priors)."""
+        self.n_features_ = np.asarray(n_features).astype(np.int64)
         self.modality_names_ = list(names)
         self._offsets = np.concatenate([[0], np.cumsum(self.n_features_)]).astype(np.int64)
         self._pi, self._w_pi = self._prior_vectors(self.n_features_)
@@ -340,12 +344,12 @@ class _MultimodalLDABase(BaseEstimator):
     def beta_(self) -> list[np.ndarray]:
         """beta^m of every modality, each (K, W_m): P(feature | category) (Eq. 5 / Eq. 10)."""
         self._check_fitted()
+        return [self._beta(m) for m in range(len(self.n_features_))]
+
+    def _beta(self, m: int) -> np.ndarray:
         n_wk, n_mk, _ = self._model_counts()
-        out = []
-        for m in range(len(self.n_features_)):
-            block = n_wk[self._offsets[m]:self._offsets[m + 1]]
-            out.append(((block + self._pi[m]) / (n_mk[m] + self._w_pi[m])).T.copy())
-        return out
+        block = n_wk[self._offsets[m]:self._offsets[m + 1]]
+        return ((block + self._pi[m]) / (n_mk[m] + self._w_pi[m])).T.copy()
 
     # -- inference -----------------------------------------------------------
     def transform(self, X: Any, *, ignore: Sequence[int | str] = ()) -> np.ndarray:
@@ -404,7 +408,7 @@ class _MultimodalLDABase(BaseEstimator):
             raise MissingModality(f"modality {self.modality_names_[m]!r} was never observed "
                                   "during training; it cannot be recalled")
         theta = self.transform(X, ignore=[m])
-        return theta @ self.beta_[m]
+        return theta @ self._beta(m)
 
     # -- persistence ---------------------------------------------------------
     _REQUIRED_STATE: tuple[str, ...] = ("n_wk_", "n_mk_", "n_features_", "observed_modalities_")
@@ -450,11 +454,8 @@ class _MultimodalLDABase(BaseEstimator):
         missing = [n for n in self._REQUIRED_STATE if not hasattr(self, n)]
         if missing:
             raise InvalidInput(f"model state lacks {missing}")
-        self.n_features_ = self.n_features_.astype(np.int64)
         self.observed_modalities_ = self.observed_modalities_.astype(bool)
-        self.modality_names_ = list(meta["modality_names"])
-        self._offsets = np.concatenate([[0], np.cumsum(self.n_features_)]).astype(np.int64)
-        self._pi, self._w_pi = self._prior_vectors(self.n_features_)
+        self._set_layout(self.n_features_, meta["modality_names"])
         self._restore_meta(meta)
         return self
 
