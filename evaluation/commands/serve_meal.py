@@ -50,7 +50,9 @@ def run(args) -> int:
                         objects_source=str(args.objects))
     record.update(report)
     write_json(out / "report.json", record)
+    accuracy = report["recognition_accuracy"]
+    accuracy_text = "n/a (no object was seen)" if accuracy is None else f"{accuracy:.0%}"
     print(f"served {report['served']}/{report['objects']} objects in {report['picks']} picks "
           f"({report['successful_picks']} successful); recognition accuracy "
-          f"{report['recognition_accuracy']:.0%}; {report['wall_time_s']:.0f} s; wrote {out}")
+          f"{accuracy_text}; {report['wall_time_s']:.0f} s; wrote {out}")
     return 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -82,3 +83,18 @@ def test_small_meal_is_taught_recognised_and_served(tmp_path):
     assert all((tmp_path / s["image"]).exists() for s in report["steps"])
     assert (tmp_path / report["served_picture"]).exists()
     assert report["served"] == sum(v["served"] for v in report["final"].values())
+
+
+def test_command_reports_a_run_where_nothing_was_seen(tmp_path, monkeypatch, capsys):
+    import evaluation.serve_meal as scenario
+    from evaluation.cli import main
+
+    def nothing_seen(library, store, config, seed=0, out=None):
+        return {"served": 0, "objects": 4, "picks": 0, "successful_picks": 0,
+                "recognition_accuracy": None, "wall_time_s": 1.0}
+
+    monkeypatch.setattr(scenario, "run_serve_meal", nothing_seen)
+    assert main(["serve-meal", "--out", str(tmp_path / "meal")]) == 0
+    assert "recognition accuracy n/a (no object was seen)" in capsys.readouterr().out
+    report = json.loads((tmp_path / "meal" / "report.json").read_text())
+    assert report["recognition_accuracy"] is None and report["served"] == 0
