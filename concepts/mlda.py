@@ -67,6 +67,13 @@ class Tokens:
     def n_docs(self) -> int:
         return int(self.doc_ptr.shape[0] - 1)
 
+    def document(self, j: int) -> "Tokens":
+        """The tokens of object ``j`` alone, as a one-object batch (for the online updates)."""
+        sl = slice(int(self.doc_ptr[j]), int(self.doc_ptr[j + 1]))
+        n = sl.stop - sl.start
+        return Tokens(self.word[sl], self.mod[sl], np.zeros(n, dtype=np.int64),
+                      np.array([0, n], dtype=np.int64))
+
 
 def _as_modality_list(X: Any, names: Sequence[str] | None) -> tuple[list[Any], list[str] | None]:
     if isinstance(X, Mapping):

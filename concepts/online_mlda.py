@@ -136,10 +136,7 @@ class OnlineMLDA(_MultimodalLDABase):
         alpha = self._alpha_vector()
         thetas = []
         for j in range(tokens.n_docs):
-            sl = slice(tokens.doc_ptr[j], tokens.doc_ptr[j + 1])
-            single = Tokens(tokens.word[sl], tokens.mod[sl], tokens.doc[sl] * 0,
-                            np.array([0, sl.stop - sl.start], dtype=np.int64))
-            thetas.append(online_update(single, self.n_wk_, self.n_mk_, alpha, self._pi, self._w_pi,
+            thetas.append(online_update(tokens.document(j), self.n_wk_, self.n_mk_, alpha, self._pi, self._w_pi,
                                         float(self.forgetting_factor), self.n_iter, self._rng))
         self.theta_ = np.vstack([self.theta_, np.array(thetas)])
         self.n_objects_seen_ += tokens.n_docs

@@ -198,7 +198,7 @@ class PFoMLDA(_MultimodalLDABase):
         perceptual = tokenize(arrays, self._offsets, weights, skip=[self._word_m])
         words = arrays[self._word_m]
         for j in range(tokens.n_docs):
-            self._step(_single(tokens, j), _single(perceptual, j), words[j])
+            self._step(tokens.document(j), perceptual.document(j), words[j])
         self.observed_modalities_ = self.observed_modalities_ | np.array([a.sum() > 0 for a in arrays])
         return self
 
@@ -274,13 +274,6 @@ class PFoMLDA(_MultimodalLDABase):
         self.n_objects_seen_ = int(meta.get("n_objects_seen", 0))
         self.n_selections_ = int(meta.get("n_selections", 0))
         self._word_m = self._modality_index(self.word_modality)
-
-
-def _single(tokens: Tokens, j: int) -> Tokens:
-    sl = slice(int(tokens.doc_ptr[j]), int(tokens.doc_ptr[j + 1]))
-    n = sl.stop - sl.start
-    return Tokens(tokens.word[sl], tokens.mod[sl], np.zeros(n, dtype=np.int64),
-                  np.array([0, n], dtype=np.int64))
 
 
 __all__ = ["PFoMLDA", "systematic_resample", "MissingModality"]
