@@ -75,15 +75,20 @@ class StageConfig:
 
 
 # -- small validators shared by the stage configs ----------------------------
+def _is_number(value: Any) -> bool:
+    # bool is an int subclass, but ``True`` is never meant as a length or a factor
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def require_positive(owner: str, **values: float) -> None:
     for name, value in values.items():
-        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        if not _is_number(value) or not math.isfinite(value) or value <= 0:
             raise InvalidConfig(f"{owner}.{name} must be a positive finite number, got {value!r}")
 
 
 def require_non_negative(owner: str, **values: float) -> None:
     for name, value in values.items():
-        if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        if not _is_number(value) or not math.isfinite(value) or value < 0:
             raise InvalidConfig(f"{owner}.{name} must be a non-negative finite number, got {value!r}")
 
 
@@ -94,5 +99,5 @@ def require_range(owner: str, name: str, low: float, high: float) -> None:
 
 def require_probability(owner: str, **values: float) -> None:
     for name, value in values.items():
-        if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+        if not _is_number(value) or not 0.0 <= value <= 1.0:
             raise InvalidConfig(f"{owner}.{name} must lie in [0, 1], got {value!r}")

@@ -67,7 +67,8 @@ def test_from_toml_reads_a_section(tmp_path):
 @pytest.mark.parametrize("check, value", [
     (require_positive, -1.0), (require_positive, float("nan")), (require_positive, "1"),
     (require_non_negative, -0.1), (require_non_negative, float("inf")),
-    (require_probability, 1.5), (require_probability, -0.01)])
+    (require_probability, 1.5), (require_probability, -0.01),
+    (require_probability, True), (require_positive, True)])
 def test_validators_refuse_bad_values(check, value):
     with pytest.raises(InvalidConfig, match="S.v"):
         check("S", v=value)
