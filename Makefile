@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test test-fast bench sysdeps clean
+.PHONY: demo test test-fast bench sysdeps clean FORCE
 
 # Open3D's wheel links against libusb-1.0; install it when missing and we are root.
 sysdeps:
@@ -18,24 +18,38 @@ sysdeps:
 	  fi; \
 	fi
 
-$(STAMP): pyproject.toml
+# The editable install is a tree of links under build/ with the installed layout
+# (graspling -> core/, graspling/perception -> perception/, ...), so `graspling` is a regular package
+# on sys.path, as after a plain install. A new or removed module needs the tree
+# rebuilt: MODULES is rewritten only when the list of package files changes.
+PACKAGES := core perception grasping concepts memory sim evaluation
+MODULES := $(VENV)/.modules
+
+$(MODULES): FORCE
+	@mkdir -p $(VENV)
+	@find $(PACKAGES) -name '*.py' -not -path '*/__pycache__/*' | LC_ALL=C sort > $@.new
+	@cmp -s $@.new $@ && rm -f $@.new || mv $@.new $@
+
+$(STAMP): pyproject.toml $(MODULES)
 	@$(MAKE) --no-print-directory sysdeps
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -e '.[test]' --config-settings editable_mode=strict
 	@touch $(STAMP)
+
+FORCE:
 
 demo: $(STAMP)
 	$(VENV)/bin/graspling demo --out $(OUT)/demo
 
 test: $(STAMP)
-	$(PY) -m pytest -n 2 --dist loadfile -q
+	$(VENV)/bin/pytest -n 2 --dist loadfile -q
 
 test-fast: $(STAMP)
-	$(PY) -m pytest -n 2 --dist loadfile -q -m "not slow"
+	$(VENV)/bin/pytest -n 2 --dist loadfile -q -m "not slow"
 
 bench: $(STAMP)
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b --out $(OUT)/bench || exit 1; done
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(OUT) .pytest_cache build

@@ -20,16 +20,12 @@ import time
 from pathlib import Path
 from unittest import mock
 
+import graspling.grasping.strategies as strategies
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import grasping.strategies as strategies  # noqa: E402
-from evaluation.reporting import run_record, write_json  # noqa: E402
-from grasping import GraspConfig, centroid_top_grasp, plan_grasps  # noqa: E402
-from perception.types import TablePlane  # noqa: E402
-from tests.grasping.shapes import box_surface, cylinder_surface, plate_surface  # noqa: E402
+from graspling.evaluation.reporting import run_record, write_json
+from graspling.grasping import GraspConfig, centroid_top_grasp, plan_grasps
+from graspling.perception.synthetic import box_surface, cylinder_surface, plate_surface
+from graspling.perception.types import TablePlane
 
 logger = logging.getLogger("benchmarks.grasping")
 

@@ -56,12 +56,9 @@ from pathlib import Path
 import msgpack
 import numpy as np
 import plyvel
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from evaluation.reporting import prepare_out, pyplot, run_record, write_json  # noqa: E402
-from memory import MemoryStore  # noqa: E402
-from memory import keys as K  # noqa: E402
+from graspling.evaluation.reporting import prepare_out, pyplot, run_record, write_json
+from graspling.memory import MemoryStore
+from graspling.memory import keys as K
 
 N_CATEGORIES = 10
 

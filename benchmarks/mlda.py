@@ -20,16 +20,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from concepts import _kernels  # noqa: E402
-from concepts.mlda import MLDA, check_multimodal, tokenize  # noqa: E402
-from concepts.online_mlda import OnlineMLDA  # noqa: E402
-from concepts.pf_mlda import PFoMLDA  # noqa: E402
-from evaluation.multimodal import make_multimodal_objects  # noqa: E402
+from graspling.concepts import _kernels
+from graspling.concepts.mlda import MLDA, check_multimodal, tokenize
+from graspling.concepts.online_mlda import OnlineMLDA
+from graspling.concepts.pf_mlda import PFoMLDA
+from graspling.evaluation.multimodal import make_multimodal_objects
 
 #: tokens per object and modality: 50 objects x 750 = 37,500 tokens
 WEIGHTS = (300, 200, 150, 100)

@@ -23,21 +23,38 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from perception import (DescriptorConfig, DetectionConfig, VisualWordDictionary,  # noqa: E402
-                        describe_object, detect_objects, read_cloud, spin_image_pool)
-from perception.clustering import _components_dbscan, _components_kdtree, filter_by_size  # noqa: E402
-from perception.convex import convex_segments  # noqa: E402
-from perception import _kernels  # noqa: E402
-from perception.preprocess import _voxelize, _voxelize_sorted, preprocess, voxel_grid  # noqa: E402
-from perception.prism import prism_mask, table_hull  # noqa: E402
-from perception.spin_images import (estimate_normals, object_surface, spin_images,  # noqa: E402
-                                    spin_images_reference, voxel_keypoints)
-from perception.table import TableConfig, find_table  # noqa: E402
-from tests.helpers import SHARED_DATA  # noqa: E402
+from _common import SHARED_DATA
+from graspling.perception import (
+    DescriptorConfig,
+    DetectionConfig,
+    VisualWordDictionary,
+    _kernels,
+    describe_object,
+    detect_objects,
+    read_cloud,
+    spin_image_pool,
+)
+from graspling.perception.clustering import (
+    _components_dbscan,
+    _components_kdtree,
+    filter_by_size,
+)
+from graspling.perception.convex import convex_segments
+from graspling.perception.preprocess import (
+    _voxelize,
+    _voxelize_sorted,
+    preprocess,
+    voxel_grid,
+)
+from graspling.perception.prism import prism_mask, table_hull
+from graspling.perception.spin_images import (
+    estimate_normals,
+    object_surface,
+    spin_images,
+    spin_images_reference,
+    voxel_keypoints,
+)
+from graspling.perception.table import TableConfig, find_table
 
 SCENES = ("table_scene_mug_stereo_textured.pcd", "milk_cartoon_all_small_clorox.pcd")
 # PCL 1.13 on the milk scene (ms), as quoted in the issue

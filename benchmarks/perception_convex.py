@@ -1,11 +1,11 @@
 """Speed of the convex segmentation stage, and of the whole detection chain with it.
 
 On the labelled mOSD learn scenes (and PCL's two tabletop scenes): the median over
-``--repeats`` runs of :func:`perception.detect_objects` from the cloud in memory to
+``--repeats`` runs of :func:`graspling.perception.detect_objects` from the cloud in memory to
 the object candidates, with ``method="convex"`` against the Euclidean clustering of
 the same chain in the same process (the baseline), the pipeline's own stage split
 (preprocess, table, prism, clustering, constraints), and inside the convex stage the
-split of :func:`perception.convex.segment_convex` (voxels, normals, adjacency,
+split of :func:`graspling.perception.convex.segment_convex` (voxels, normals, adjacency,
 patches, convexity, segments, stacks, containers, occlusions, labels) on the same
 points above the table. The machine is shared: the load average is recorded, and
 beside the wall-clock times the process CPU time of each call (what the call costs
@@ -21,19 +21,22 @@ import json
 import os
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from perception import (ClusteringConfig, DetectionConfig, detect_objects,  # noqa: E402
-                        find_table, preprocess, prism_mask, read_cloud, table_hull)
-from perception.convex import segment_convex  # noqa: E402
-from tests.helpers import SHARED_DATA  # noqa: E402
+from _common import SHARED_DATA
+from graspling.perception import (
+    ClusteringConfig,
+    DetectionConfig,
+    detect_objects,
+    find_table,
+    preprocess,
+    prism_mask,
+    read_cloud,
+    table_hull,
+)
+from graspling.perception.convex import segment_convex
 
 PCL_SCENES = ("table_scene_mug_stereo_textured.pcd", "milk_cartoon_all_small_clorox.pcd")
 CHAIN_STAGES = ("preprocess", "table", "prism", "clustering", "constraints", "total")

@@ -28,15 +28,11 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from evaluation.reporting import run_record, write_json  # noqa: E402
-from sim.camera import back_project, structured_light_noise  # noqa: E402
-from sim.objects import builtin_library  # noqa: E402
-from sim.render import RenderConfig, render_object  # noqa: E402
-from sim.world import TabletopWorld, WorldConfig  # noqa: E402
+from graspling.evaluation.reporting import run_record, write_json
+from graspling.sim.camera import back_project, structured_light_noise
+from graspling.sim.objects import builtin_library
+from graspling.sim.render import RenderConfig, render_object
+from graspling.sim.world import TabletopWorld, WorldConfig
 
 logger = logging.getLogger("benchmarks.sim")
 
@@ -137,7 +133,7 @@ def bench_steps(setup: Callable[[TabletopWorld], None] | None = None, steps: int
 # -- the arm (sim.arm; the full arm benchmark is benchmarks/sim_arm.py) ---------
 def bench_steps_with_arm(steps: int = 2400, repeats: int = 3) -> dict:
     """Steps per second of the five-object world with the JACO-style arm holding its pose."""
-    from sim.arm import JacoArm
+    from graspling.sim.arm import JacoArm
 
     return bench_steps(setup=lambda world: JacoArm(world.client), steps=steps, repeats=repeats)
 

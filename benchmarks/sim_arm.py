@@ -29,17 +29,13 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as pb
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from evaluation.reporting import pyplot, run_record, write_json  # noqa: E402
-from grasping.types import Grasp, GraspStrategy  # noqa: E402
-from sim.arm import TOP_DOWN, ArmConfig, JacoArm  # noqa: E402
-from sim.motion import plan_joint_motion  # noqa: E402
-from sim.objects import builtin_library  # noqa: E402
-from sim.robot import SimulatedRobot  # noqa: E402
-from sim.world import TabletopWorld, WorldConfig  # noqa: E402
+from graspling.evaluation.reporting import pyplot, run_record, write_json
+from graspling.grasping.types import Grasp, GraspStrategy
+from graspling.sim.arm import TOP_DOWN, ArmConfig, JacoArm
+from graspling.sim.motion import plan_joint_motion
+from graspling.sim.objects import builtin_library
+from graspling.sim.robot import SimulatedRobot
+from graspling.sim.world import TabletopWorld, WorldConfig
 
 logger = logging.getLogger("benchmarks.sim_arm")
 

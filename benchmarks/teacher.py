@@ -26,14 +26,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from concepts import IncrementalNaiveBayes, InstanceBasedLearner  # noqa: E402
-from evaluation.datasets import synthetic_views  # noqa: E402
-from evaluation.features import ViewFeatures  # noqa: E402
-from evaluation.reporting import run_record, write_json  # noqa: E402
-from evaluation.teacher import SimulatedTeacher  # noqa: E402
+from graspling.concepts import IncrementalNaiveBayes, InstanceBasedLearner
+from graspling.evaluation.datasets import synthetic_views
+from graspling.evaluation.features import ViewFeatures
+from graspling.evaluation.reporting import run_record, write_json
+from graspling.evaluation.teacher import SimulatedTeacher
 
 
 def median_time(fn, repeats: int) -> tuple[float, object]:

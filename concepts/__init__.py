@@ -5,14 +5,14 @@ estimator conventions (``fit``, ``partial_fit`` accepting new categories,
 ``predict``, ``predict_proba``, learned state ending in ``_``).
 """
 
-from concepts._validation import UNKNOWN, HistogramError, LabelError, check_histograms, check_labels
-from concepts.instance_based import DISTANCES, InstanceBasedLearner, histogram_distances
-from concepts.naive_bayes import IncrementalNaiveBayes
-from concepts.mlda import MLDA, MissingModality, ModalityError
-from concepts.online_mlda import OnlineMLDA
-from concepts.pf_mlda import PFoMLDA
-from concepts.clustering_metrics import categorization_accuracy, concordance, match_categories
-from concepts.word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
+from ._validation import UNKNOWN, HistogramError, LabelError, check_histograms, check_labels
+from .instance_based import DISTANCES, InstanceBasedLearner, histogram_distances
+from .naive_bayes import IncrementalNaiveBayes
+from .mlda import MLDA, MissingModality, ModalityError
+from .online_mlda import OnlineMLDA
+from .pf_mlda import PFoMLDA
+from .clustering_metrics import categorization_accuracy, concordance, match_categories
+from .word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
 
 __all__ = [
     "UNKNOWN",

@@ -22,9 +22,9 @@ import numpy as np
 from scipy.spatial.distance import cdist
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from concepts._validation import (UNKNOWN, HistogramError, check_count, check_fitted,
+from ._validation import (UNKNOWN, HistogramError, check_count, check_fitted,
                                   check_histograms, check_labels)
-from concepts.naive_bayes import merge_classes
+from .naive_bayes import merge_classes
 from graspling.errors import InvalidConfig, InvalidInput
 
 _STATE_VERSION = 1
@@ -261,10 +261,10 @@ class InstanceBasedLearner(ClassifierMixin, BaseEstimator):
         return model
 
     def save(self, memory, name: str = "instance_based") -> None:
-        """Store the learner in a :class:`memory.PerceptualMemory` (one synced batch)."""
+        """Store the learner in a :class:`graspling.memory.PerceptualMemory` (one synced batch)."""
         memory.save_model(name, self.get_state(), schema=_STATE_VERSION)
 
     @classmethod
     def load(cls, memory, name: str = "instance_based") -> "InstanceBasedLearner":
-        """The learner saved under ``name`` in a :class:`memory.PerceptualMemory`."""
+        """The learner saved under ``name`` in a :class:`graspling.memory.PerceptualMemory`."""
         return cls.from_state(memory.load_model(name, schema=_STATE_VERSION))

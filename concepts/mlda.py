@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from concepts import _kernels
-from concepts._validation import check_count
+from . import _kernels
+from ._validation import check_count
 from graspling.errors import InvalidConfig, InvalidInput, NotFitted
 
 log = logging.getLogger(__name__)
@@ -52,7 +52,7 @@ class MissingModality(ModalityError):
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Tokens:
-    """Flat token list of a batch of objects (see :mod:`concepts._kernels`)."""
+    """Flat token list of a batch of objects (see :mod:`graspling.concepts._kernels`)."""
 
     word: np.ndarray      # (T,) int64 index into the concatenated codebooks
     mod: np.ndarray       # (T,) int64 modality of each token
@@ -576,7 +576,7 @@ class MLDA(_MultimodalLDABase):
 
         This is the batch learner's way of taking new data (Sect. 4.2: every
         object is sampled again each time), kept for comparison with
-        :class:`~concepts.online_mlda.OnlineMLDA`, which does not keep the data.
+        :class:`~graspling.concepts.online_mlda.OnlineMLDA`, which does not keep the data.
         """
         if not hasattr(self, "n_wk_"):
             return self.fit(X)

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from concepts._validation import (UNKNOWN, HistogramError, LabelError, check_fitted,
+from ._validation import (UNKNOWN, HistogramError, LabelError, check_fitted,
                                   check_histograms, check_labels)
 from graspling.errors import InvalidConfig, InvalidInput
 
@@ -275,12 +275,12 @@ class IncrementalNaiveBayes(ClassifierMixin, BaseEstimator):
         }
 
     def save(self, memory, name: str = "naive_bayes") -> None:
-        """Store the model in a :class:`memory.PerceptualMemory` (one synced batch)."""
+        """Store the model in a :class:`graspling.memory.PerceptualMemory` (one synced batch)."""
         memory.save_model(name, self.get_state(), schema=_STATE_VERSION)
 
     @classmethod
     def load(cls, memory, name: str = "naive_bayes") -> "IncrementalNaiveBayes":
-        """The learner saved under ``name`` in a :class:`memory.PerceptualMemory`.
+        """The learner saved under ``name`` in a :class:`graspling.memory.PerceptualMemory`.
 
         Raises ``MissingRecord`` when nothing was saved under ``name`` and
         ``SchemaMismatch`` when a newer Graspling saved it.

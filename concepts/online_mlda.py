@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from concepts import _kernels
-from concepts.mlda import Tokens, _MultimodalLDABase, tokenize
+from . import _kernels
+from .mlda import Tokens, _MultimodalLDABase, tokenize
 from graspling.config import require_probability
 from graspling.errors import InvalidConfig
 
@@ -57,7 +57,7 @@ class OnlineMLDA(_MultimodalLDABase):
     Parameters
     ----------
     n_components, alpha, pi, weights, transform_iter, modality_names, random_state
-        As in :class:`~concepts.mlda.MLDA`.
+        As in :class:`~graspling.concepts.mlda.MLDA`.
     forgetting_factor : float in [0, 1]
         lambda of Eq. 12 (the paper's best fixed value is 0.1).
     n_iter : int

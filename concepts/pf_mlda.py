@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from concepts._validation import check_count
-from concepts.mlda import MissingModality, Tokens, _MultimodalLDABase, infer_theta, tokenize
-from concepts.online_mlda import online_update
+from ._validation import check_count
+from .mlda import MissingModality, Tokens, _MultimodalLDABase, infer_theta, tokenize
+from .online_mlda import online_update
 from graspling.errors import InvalidConfig
 
 log = logging.getLogger(__name__)
@@ -52,7 +52,7 @@ class PFoMLDA(_MultimodalLDABase):
     Parameters
     ----------
     n_components, pi, weights, transform_iter, modality_names, random_state
-        As in :class:`~concepts.mlda.MLDA`.
+        As in :class:`~graspling.concepts.mlda.MLDA`.
     n_particles : int
         Number of models ("from ten to hundreds").
     alpha_range : (float, float)

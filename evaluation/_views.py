@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-from evaluation.features import RepresentationConfig, ViewFeatures, compute_features
+from graspling.paths import cache_dir
+
+from .features import RepresentationConfig, ViewFeatures, compute_features
 
 SYNTHETIC = "synthetic"
 
@@ -13,8 +14,7 @@ SYNTHETIC = "synthetic"
 def default_cache_dir() -> Path:
     """Feature cache: ``features/`` under ``$GRASPLING_CACHE`` or ``~/.cache/graspling``
     (the root the simulator caches its rendered sets in)."""
-    root = os.environ.get("GRASPLING_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "graspling") / "features"
+    return cache_dir("features")
 
 
 def add_dataset_arguments(parser, representation: bool = True) -> None:
@@ -42,7 +42,7 @@ def representation_from_args(args) -> RepresentationConfig:
 
 def resolve_views(args, jobs: int = 1, progress: bool = True) -> tuple[ViewFeatures, dict]:
     """The histograms named by ``args.dataset`` and a description for the run record."""
-    from evaluation.datasets import load_dataset, synthetic_views
+    from .datasets import load_dataset, synthetic_views
 
     dataset = str(args.dataset)
     if dataset == SYNTHETIC:

@@ -1,6 +1,6 @@
 """The ``graspling`` command line.
 
-Each sub-command lives in a module of :mod:`evaluation.commands` that defines
+Each sub-command lives in a module of :mod:`graspling.evaluation.commands` that defines
 ``register(subparsers)``; the parser picks every such module up, so adding a
 command is adding a file. A command's handler takes the parsed arguments and
 returns an exit code. Errors of the :class:`~graspling.errors.GrasplingError`
@@ -15,7 +15,7 @@ import logging
 import pkgutil
 import sys
 
-import evaluation.commands
+from . import commands
 from graspling import GrasplingError, __version__
 
 
@@ -27,10 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0,
                         help="more logging (-v info, -vv debug)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for info in sorted(pkgutil.iter_modules(evaluation.commands.__path__), key=lambda m: m.name):
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         if info.name.startswith("_"):
             continue
-        module = importlib.import_module(f"evaluation.commands.{info.name}")
+        module = importlib.import_module(f"{commands.__name__}.{info.name}")
         module.register(subparsers)
     return parser
 

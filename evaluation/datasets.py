@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.features import ViewFeatures
+from .features import ViewFeatures
 from graspling.errors import CloudFormatError, DatasetError
 
 log = logging.getLogger(__name__)
@@ -103,10 +103,10 @@ class ViewDataset:
         return ViewDataset(self.root, self.layout, tuple(kept))
 
     def read_view(self, record: ViewRecord):
-        """The view's cloud as a :class:`perception.types.PointCloud`."""
+        """The view's cloud as a :class:`graspling.perception.types.PointCloud`."""
         if record.kind == "depthcrop":
             return read_depth_crop(record.path)
-        from evaluation.features import _perception_api
+        from .features import _perception_api
 
         return _perception_api("read_cloud")(record.path)
 
@@ -184,7 +184,7 @@ def _check_counts(dataset: ViewDataset, min_views: int) -> None:
 def builtin_dataset(min_views: int = 4, cache_dir: str | Path | None = None) -> ViewDataset:
     """The simulator's built-in rendered view set (rendered once, then cached by ``sim``)."""
     try:
-        import sim
+        import graspling.sim as sim
     except ImportError as exc:  # pragma: no cover - sim ships with Graspling
         raise DatasetError(f"the built-in dataset needs the sim package: {exc}") from exc
     render = None
@@ -209,7 +209,7 @@ def read_depth_crop(depth_path: str | Path, intrinsics=WASHINGTON_INTRINSICS):
     """
     import cv2
 
-    from perception.types import PointCloud
+    from graspling.perception.types import PointCloud
 
     depth_path = Path(depth_path)
     stem = depth_path.name[:-len(DEPTH_CROP)]

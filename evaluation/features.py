@@ -3,7 +3,7 @@
 :class:`ViewFeatures` is what the simulated teacher and the sweeps consume: one
 bag-of-words histogram per object view with its category, object instance and a
 stable key (the view's file). :func:`compute_features` turns a
-:class:`~evaluation.datasets.ViewDataset` of cloud files into it through
+:class:`~graspling.evaluation.datasets.ViewDataset` of cloud files into it through
 perception's public API (keypoints, spin images, the visual-word dictionary) and
 keeps a cache file keyed by a hash of the representation's configuration and the
 files' identities (path, size, modification time), so that repeated runs over the
@@ -27,12 +27,12 @@ from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 import numpy as np
 
-from concepts._validation import check_histograms, check_labels
+from graspling.concepts._validation import check_histograms, check_labels
 from graspling.config import StageConfig, require_positive
 from graspling.errors import DatasetError, EmptyCloud, InvalidConfig
 
 if TYPE_CHECKING:  # pragma: no cover
-    from evaluation.datasets import ViewDataset
+    from .datasets import ViewDataset
 
 log = logging.getLogger(__name__)
 
@@ -230,7 +230,7 @@ def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
     """Spin images of every view of ``dataset`` for (VS, IW, SL), cached per setting.
 
     One ``(n_keypoints, (IW+1)(2IW+1))`` array per view, computed by
-    :func:`perception.compute_spin_images` (keypoints by voxel grid, spin images on
+    :func:`graspling.perception.compute_spin_images` (keypoints by voxel grid, spin images on
     the whole object cloud). The cache file of a setting maps each view's identity
     (path, size, modification time) to its spin images, so later calls compute only
     views that are new or changed.

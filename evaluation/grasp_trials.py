@@ -30,7 +30,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
-from grasping import GraspConfig, GraspPlan, centroid_top_grasp, plan_grasps
+from graspling.grasping import GraspConfig, GraspPlan, centroid_top_grasp, plan_grasps
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +67,7 @@ class GraspTrialsConfig(StageConfig):
     released it the object may come to rest (a set-down without slipping).
     ``min_cluster_points`` lowers perception's minimum cluster size (in 1 cm voxels)
     so that thin objects such as markers are detected. ``grasp`` is the planner's
-    configuration, :meth:`grasping.GraspConfig.for_jaco` by default.
+    configuration, :meth:`graspling.grasping.GraspConfig.for_jaco` by default.
     """
 
     n_objects: int = 21
@@ -84,7 +84,7 @@ class GraspTrialsConfig(StageConfig):
     #: the next grasps of the plan's ranking are tried, up to this many in all
     max_ranked_grasps: int = 3
     #: a grasp out of reach is tried again with the hand rolled half a turn about its
-    #: approach (:meth:`grasping.Grasp.turned`: same grasp point, same closing line)
+    #: approach (:meth:`graspling.grasping.Grasp.turned`: same grasp point, same closing line)
     turned_hand: bool = True
     thumbnail_size: tuple[int, int] = (200, 150)
     jobs: int = 1
@@ -200,7 +200,7 @@ def detect_in_world(frame, robot_body: int, min_cluster_points: int = 20):
     removed (``C_robot``). Returns ``(objects, plane)``; raises the perception
     errors (``NoTableFound``, ``EmptyCloud``) when there is no table to be seen.
     """
-    from perception import ClusteringConfig, DetectionConfig, TablePlane, detect_objects
+    from graspling.perception import ClusteringConfig, DetectionConfig, TablePlane, detect_objects
 
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
     R, t = T[:3, :3], T[:3, 3]
@@ -303,7 +303,7 @@ def execute_first_reachable(robot, grasps: Sequence, target_xy, centre, lift_hei
     the grasp point down at the target plus the grasp's offset from ``centre``.
     Returns ``(index, grasp, place, outcome)`` of the last grasp executed.
     """
-    from sim.robot import FailureReason, GraspStage
+    from graspling.sim.robot import FailureReason, GraspStage
 
     if not grasps:
         raise InvalidInput("no grasp to execute")
@@ -323,7 +323,7 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
               config: GraspTrialsConfig, seed: int) -> TrialResult:
     """Place ``spec`` in its ``orientation``, look, plan with ``planner``, execute.
 
-    ``robot`` is a :class:`sim.robot.SimulatedRobot` driving ``watcher`` (the world
+    ``robot`` is a :class:`graspling.sim.robot.SimulatedRobot` driving ``watcher`` (the world
     seen through :class:`_LiftWatcher`)."""
     wall = time.perf_counter()
     yaw_deg = orientation * config.yaw_step_deg
@@ -382,8 +382,8 @@ def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, plann
 def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
                       planners: Sequence[str]) -> list[TrialResult]:
     """All orientations of one object with every planner, in a world of its own."""
-    from sim.robot import RobotConfig, SimulatedRobot
-    from sim.world import TabletopWorld, WorldConfig
+    from graspling.sim.robot import RobotConfig, SimulatedRobot
+    from graspling.sim.world import TabletopWorld, WorldConfig
 
     results = []
     with TabletopWorld(WorldConfig(seed=seed)) as world:
@@ -418,7 +418,7 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
                      memory=None, progress: bool = False) -> list[TrialResult]:
     """Run the protocol on the objects of ``library`` (see :func:`select_objects`).
 
-    ``memory`` is a :class:`memory.WorkingMemory` (or None): every trial outcome is
+    ``memory`` is a :class:`graspling.memory.WorkingMemory` (or None): every trial outcome is
     recorded there. Objects run in parallel with joblib (``config.jobs``), each in
     its own world, so the result does not depend on the number of jobs.
     """
@@ -531,7 +531,7 @@ def contact_sheet(path: str | Path, results: Sequence[TrialResult], planner: str
 
 def success_plot(path: str | Path, summaries: dict[str, dict]) -> Path:
     """Bar chart of the success rate per object, one bar per planner."""
-    from evaluation.reporting import pyplot
+    from .reporting import pyplot
 
     plt = pyplot()
     names = list(next(iter(summaries.values()))["per_object"])

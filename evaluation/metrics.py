@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from evaluation.teacher import ExperimentResult
+    from .teacher import ExperimentResult
 
 __all__ = ["METRICS", "protocol_metrics", "summarise", "write_table", "write_trace",
            "plot_protocol_figures", "accuracy_by_categories"]
@@ -133,7 +133,7 @@ def plot_protocol_figures(results: Sequence["ExperimentResult"], out: str | Path
     ``learned_categories.png``: categories learned against protocol iterations;
     ``protocol_success.png``: the success of every iteration with the threshold.
     """
-    from evaluation.reporting import pyplot
+    from .reporting import pyplot
 
     plt = pyplot()
     out = Path(out)

@@ -22,14 +22,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from concepts.clustering_metrics import categorization_accuracy
-from concepts.mlda import MLDA
-from concepts.online_mlda import OnlineMLDA
-from concepts.pf_mlda import PFoMLDA
-from concepts.word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
+from graspling.concepts.clustering_metrics import categorization_accuracy
+from graspling.concepts.mlda import MLDA
+from graspling.concepts.online_mlda import OnlineMLDA
+from graspling.concepts.pf_mlda import PFoMLDA
+from graspling.concepts.word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
-from perception.haptic import arctan_model, fit_arctan  # noqa: F401  (re-exported)
+from graspling.perception.haptic import arctan_model, fit_arctan  # noqa: F401  (re-exported)
 
 MODALITIES = ("visual", "audio", "haptic", "words")
 
@@ -456,7 +456,7 @@ def synthesize_shake_sound(times, accelerations, rattle: str | None, softness: f
                            sample_rate: int = 16000, seed: int = 0) -> np.ndarray:
     """Sound of a shake from the object's recorded motion (a model without bodies).
 
-    ``graspling acquire`` simulates the contents instead (:mod:`sim.shake`:
+    ``graspling acquire`` simulates the contents instead (:mod:`graspling.sim.shake`:
     beads in the container's cavity, their contact impulses, modal impacts);
     this function stays for data without a simulation.
 

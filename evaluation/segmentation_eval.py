@@ -25,9 +25,9 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from graspling.errors import DatasetError, GrasplingError
-from perception.detection import DetectionConfig, detect_objects, scene_labels
-from perception.io import read_cloud, write_cloud
-from perception.types import PointCloud, TableScene
+from graspling.perception.detection import DetectionConfig, detect_objects, scene_labels
+from graspling.perception.io import read_cloud, write_cloud
+from graspling.perception.types import PointCloud, TableScene
 
 log = logging.getLogger(__name__)
 
@@ -112,7 +112,7 @@ def plot_segmentation(cloud: PointCloud, scene: TableScene, path: str | Path,
     """Draw the segmentation: for an organised cloud the image-plane label map next to
     the colour image (rejected objects hatched in dark red and named), otherwise a
     top view onto the table plane. Kept objects are numbered with their cluster id."""
-    from evaluation.reporting import pyplot
+    from .reporting import pyplot
 
     plt = pyplot()
     labels = scene_labels(scene, len(cloud))
@@ -373,7 +373,7 @@ def write_rows_csv(rows: Iterable[dict], path: Path) -> Path:
 
 def plot_evaluation(rows: Sequence[dict], summary: dict, path: Path) -> Path:
     """Per-scene bars: table IoU and the share of objects found, with the totals."""
-    from evaluation.reporting import pyplot
+    from .reporting import pyplot
 
     plt = pyplot()
     names = [r["scene"].rsplit(".", 1)[0] for r in rows]

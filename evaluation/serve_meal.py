@@ -28,7 +28,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig
-from grasping import GraspConfig, plan_grasps
+from graspling.grasping import GraspConfig, plan_grasps
 
 log = logging.getLogger(__name__)
 
@@ -158,8 +158,8 @@ class MealScenario:
     """The world, the robot, the memory and the learner of one demonstration."""
 
     def __init__(self, library, store, config: ServeMealConfig, seed: int, out: Path) -> None:
-        from sim.robot import RobotConfig, SimulatedRobot
-        from sim.world import TabletopWorld, WorldConfig
+        from graspling.sim.robot import RobotConfig, SimulatedRobot
+        from graspling.sim.world import TabletopWorld, WorldConfig
 
         self.library = library
         self.store = store
@@ -178,7 +178,7 @@ class MealScenario:
 
     # -- seeing --------------------------------------------------------------------------
     def _look(self):
-        from evaluation.grasp_trials import detect_in_world
+        from .grasp_trials import detect_in_world
 
         self.robot.arm.reset(self.robot.config.park_pose)
         self.robot.hand.hold_open()
@@ -209,8 +209,8 @@ class MealScenario:
     # -- phase 0: the dictionary ------------------------------------------------------------
     def explore(self) -> dict[str, Any]:
         """Visual words from views of objects outside the meal (Sect. 4)."""
-        from perception.describe import spin_image_pool
-        from perception.dictionary import VisualWordDictionary
+        from graspling.perception.describe import spin_image_pool
+        from graspling.perception.dictionary import VisualWordDictionary
 
         views = []
         for category in self.config.exploration:
@@ -227,8 +227,8 @@ class MealScenario:
 
     # -- phase 1: the user teaches ------------------------------------------------------------
     def teach(self) -> list[dict[str, Any]]:
-        from concepts import IncrementalNaiveBayes
-        from perception.describe import describe_object
+        from graspling.concepts import IncrementalNaiveBayes
+        from graspling.perception.describe import describe_object
 
         self.learner = IncrementalNaiveBayes(unknown_threshold=self.config.unknown_threshold)
         taught = []
@@ -277,8 +277,8 @@ class MealScenario:
         return best
 
     def serve(self, laid: list[dict[str, Any]]) -> list[MealStep]:
-        from evaluation.grasp_trials import execute_first_reachable
-        from perception.describe import describe_object
+        from .grasp_trials import execute_first_reachable
+        from graspling.perception.describe import describe_object
 
         steps: list[MealStep] = []
         attempts: dict[str, int] = {}

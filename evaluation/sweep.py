@@ -27,8 +27,8 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.model_selection import GridSearchCV, GroupKFold
 from sklearn.pipeline import Pipeline
 
-from concepts import IncrementalNaiveBayes
-from evaluation.features import (RepresentationConfig, compute_spin_images, fit_dictionary,
+from graspling.concepts import IncrementalNaiveBayes
+from .features import (RepresentationConfig, compute_spin_images, fit_dictionary,
                                  histograms_of)
 from graspling.errors import DatasetError, InvalidConfig
 
@@ -225,7 +225,7 @@ def run_sweep(dataset, folds: int = 10, grid: dict[str, Sequence] | None = None,
 
 def plot_sweep(result: SweepResult, path, title: str = "") -> None:
     """Average F1 per setting, one panel per parameter as in Table 1."""
-    from evaluation.reporting import pyplot
+    from .reporting import pyplot
 
     plt = pyplot()
     names = list(dict.fromkeys(r["parameter"] for r in result.rows))

@@ -17,7 +17,7 @@ the reference implementation, so that the figures compare):
 4. A run also stops when the category to ask has no unseen view left (*lack of
    data*) or when the last category crossed the threshold (*all learned*).
 
-Metrics (:func:`evaluation.metrics.protocol_metrics`): QCI, TLC, AIC, GCA, ACA and
+Metrics (:func:`graspling.evaluation.metrics.protocol_metrics`): QCI, TLC, AIC, GCA, ACA and
 the stop reason; the trace keeps every ask.
 
 Where Graspling pins down what the protocol leaves open
@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import clone
 
-from evaluation.features import ViewFeatures, validate_for_protocol
+from .features import ViewFeatures, validate_for_protocol
 from graspling.config import StageConfig, require_probability
 from graspling.errors import InvalidConfig
 
@@ -121,14 +121,14 @@ class SimulatedTeacher:
     Parameters
     ----------
     views : ViewFeatures
-        Checked once here (:func:`~evaluation.features.validate_for_protocol`), so
+        Checked once here (:func:`~graspling.evaluation.features.validate_for_protocol`), so
         that a bad dataset fails before the run starts.
     config : TeacherConfig, optional
 
     Examples
     --------
-    >>> from concepts import IncrementalNaiveBayes
-    >>> from evaluation.datasets import synthetic_views
+    >>> from graspling.concepts import IncrementalNaiveBayes
+    >>> from graspling.evaluation.datasets import synthetic_views
     >>> views = synthetic_views(n_categories=4, views_per_instance=10, seed=0)
     >>> result = SimulatedTeacher(views).run(IncrementalNaiveBayes(), seed=1)
     >>> result.stop_reason, result.metrics["TLC"]
@@ -223,7 +223,7 @@ class SimulatedTeacher:
             if not crossed:
                 break
 
-        from evaluation.metrics import protocol_metrics
+        from .metrics import protocol_metrics
 
         metrics = protocol_metrics(n_asks=len(trace), n_correct=correct_total,
                                    n_taught=len(introductions), stored_views=stored,

@@ -1,6 +1,6 @@
 """Compiled hot loop of the planner: per-slice point counts and bounds in one pass.
 
-The plain NumPy reference is :func:`grasping.strategies.slice_statistics_reference`;
+The plain NumPy reference is :func:`graspling.grasping.strategies.slice_statistics_reference`;
 the tests compare the two on random clouds.
 """
 

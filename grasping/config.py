@@ -66,7 +66,7 @@ class GraspConfig(StageConfig):
         object's rim instead of through the table.
     fallback
         Try the next strategy when the one chosen by Algorithm 1 has no valid
-        candidate (the order is given in :data:`grasping.planner.FALLBACK_ORDER`).
+        candidate (the order is given in :data:`graspling.grasping.planner.FALLBACK_ORDER`).
     """
 
     gripper_max_width: float = 0.12

@@ -12,13 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 from graspling.errors import CloudError
-from grasping.types import ObjectFrame
+from .types import ObjectFrame
 
 
 def as_table_normal(table_plane) -> tuple[np.ndarray, float | None]:
     """The unit table normal and, when known, the plane offset (``n . p + d = 0``).
 
-    Accepts a :class:`perception.TablePlane` (anything with ``normal`` and
+    Accepts a :class:`graspling.perception.TablePlane` (anything with ``normal`` and
     ``offset``) or a plain 3-vector normal (offset unknown).
     """
     if hasattr(table_plane, "normal"):

@@ -1,7 +1,7 @@
 """The grasp planner: object cloud in, ranked world-frame grasps out (Sect. 7).
 
 >>> import numpy as np
->>> from grasping import plan_grasps
+>>> from graspling.grasping import plan_grasps
 >>> rng = np.random.default_rng(0)
 >>> can = np.column_stack([0.5 + 0.033 * np.cos(t := rng.uniform(0, 2 * np.pi, 2000)),
 ...                        0.033 * np.sin(t), rng.uniform(0.0, 0.12, 2000)])
@@ -17,11 +17,11 @@ import logging
 import numpy as np
 
 from graspling.errors import CloudError, GraspPlanningError, InvalidInput
-from grasping.config import GraspConfig
-from grasping.frame import as_table_normal, object_frame, quaternion_from_matrix
-from grasping.strategies import (FALLBACK_ORDER, GEOMETRY, palm_fit, select_strategy,
+from .config import GraspConfig
+from .frame import as_table_normal, object_frame, quaternion_from_matrix
+from .strategies import (FALLBACK_ORDER, GEOMETRY, palm_fit, select_strategy,
                                  strategy_axes, strategy_candidates)
-from grasping.types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
+from .types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
 
 logger = logging.getLogger(__name__)
 
@@ -109,10 +109,10 @@ def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
     ----------
     points
         The object's points, ``(N, 3)`` in the world frame (or a
-        :class:`perception.PointCloud` / :class:`perception.ObjectCandidate`).
+        :class:`graspling.perception.PointCloud` / :class:`graspling.perception.ObjectCandidate`).
         Non-finite rows are dropped.
     table_plane
-        A :class:`perception.TablePlane` (its offset lets the box reach down to the
+        A :class:`graspling.perception.TablePlane` (its offset lets the box reach down to the
         table) or the table's normal as a 3-vector.
     arm_base
         World position of the arm's base: the object's x axis points away from it.

@@ -1,7 +1,7 @@
 """The three heuristic grasp strategies and Algorithm 1 (Sect. 7 of the Naive Bayes paper).
 
 Everything here works in object coordinates (the box centred on the origin, axes
-of :func:`grasping.frame.object_frame`):
+of :func:`graspling.grasping.frame.object_frame`):
 
 ============================  ==========  =========  ===============  ============
 strategy                      approach    closing    slices along     width from
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasping._kernels import slice_bounds
-from grasping.config import GraspConfig
-from grasping.types import GraspStrategy
+from ._kernels import slice_bounds
+from .config import GraspConfig
+from .types import GraspStrategy
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ visual-word dictionary, the key views of objects as histograms, and the category
 models). Here both live in **one LevelDB database**, under the prefixes ``wm/``
 and ``pm/``::
 
-    from memory import MemoryStore
+    from . import MemoryStore
     with MemoryStore("robot_memory") as store:
         store.perceptual.teach_view("mug", histogram, "mug_1_1", {"pose": T})
         store.working.put_object(3, {"label": "mug", "cloud": points})
@@ -24,7 +24,7 @@ Key schema
 Names (categories, view ids, learner names, state fields) are UTF-8 without NUL
 and end with a NUL (shown ``\0``) where more follows, so ``mug`` never matches the
 prefix of ``mug2``; integers are 16-digit lower-case hex, so byte order is numeric
-order. Every value is a record (:mod:`memory.records`) except where noted.
+order. Every value is a record (:mod:`graspling.memory.records`) except where noted.
 
 =================================================  ===========  ==================================
 key                                                record       read by
@@ -107,11 +107,11 @@ Examples
 (['bowl_1'], 1)
 """
 
-from memory.perceptual import (Category, Dictionary, PerceptualMemory, PerceptualSnapshot,
+from .perceptual import (Category, Dictionary, PerceptualMemory, PerceptualSnapshot,
                                View)
-from memory.records import RECORD_SCHEMAS, decode, encode
-from memory.store import STORE_FORMAT, MemoryStore
-from memory.working import WorkingMemory, WorkingSnapshot
+from .records import RECORD_SCHEMAS, decode, encode
+from .store import STORE_FORMAT, MemoryStore
+from .working import WorkingMemory, WorkingSnapshot
 
 __all__ = [
     "MemoryStore", "PerceptualMemory", "PerceptualSnapshot", "WorkingMemory",

@@ -49,7 +49,7 @@ def event_category(i: int) -> str:
 
 
 def child(path: str) -> None:
-    from memory import MemoryStore
+    from . import MemoryStore
 
     store = MemoryStore(path, lock_timeout=10.0)
     pm = store.perceptual
@@ -103,7 +103,7 @@ def verify(path: str | Path, acked_max: int, checked_upto: int) -> tuple[int, li
 
 
 def _verify(path, acked_max: int, checked_upto: int, problems: list[str]) -> int:
-    from memory import MemoryStore
+    from . import MemoryStore
 
     with MemoryStore(path, lock_timeout=10.0) as store, store.perceptual.snapshot() as pm:
         counters = pm.counters()
@@ -152,15 +152,13 @@ def run(path: str | Path, kills: int, seed: int = 0, max_delay: float = 0.12,
     rng = np.random.default_rng(seed)
     report = CrashReport()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    root = Path(__file__).resolve().parents[1]
-    env["PYTHONPATH"] = os.pathsep.join([str(root), env.get("PYTHONPATH", "")])
     t0 = time.perf_counter()
     checked_upto = 0
     acked_max = -1
     for _ in range(kills):
         # Unbuffered pipes: readline must not read ahead into a buffer that
         # communicate() (which reads the file descriptors directly) would never see.
-        proc = subprocess.Popen([sys.executable, "-m", "memory._crashcheck", "child", str(path)],
+        proc = subprocess.Popen([sys.executable, "-m", "graspling.memory._crashcheck", "child", str(path)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                                 bufsize=0)
         try:

@@ -1,4 +1,4 @@
-"""Key schema of the memory store (written down in full in :mod:`memory`).
+"""Key schema of the memory store (written down in full in :mod:`graspling.memory`).
 
 Keys are bytes: ASCII prefixes, names in UTF-8 ended by a NUL byte where more
 follows (so ``mug`` never matches the prefix of ``mug2``), and integers as

@@ -3,7 +3,7 @@
 Sect. 3 of the Naive Bayes paper: "A visual words dictionary, object
 representation data and object category knowledge are stored into the
 Perceptual Memory." Every write here is one LevelDB write batch; the key layout
-is documented in :mod:`memory`.
+is documented in :mod:`graspling.memory`.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ import numpy as np
 from graspling import __version__
 from graspling.errors import (CorruptRecord, InvalidInput, MemoryStoreError, MissingRecord,
                               SchemaMismatch, UnknownCategory)
-from memory import keys as K
-from memory.records import check_storable, decode, encode, key_text
-from memory.store import STORE_FORMAT, Reader, Transaction
+from . import keys as K
+from .records import check_storable, decode, encode, key_text
+from .store import STORE_FORMAT, Reader, Transaction
 
 EXPORT_FORMAT = "graspling-perceptual-memory"
 EXPORT_VERSION = 1
@@ -330,7 +330,7 @@ class PerceptualSnapshot(PerceptualReads):
 
 
 class PerceptualMemory(PerceptualReads):
-    """The Perceptual Memory of one :class:`~memory.store.MemoryStore`.
+    """The Perceptual Memory of one :class:`~graspling.memory.store.MemoryStore`.
 
     Obtain it as ``store.perceptual``. Reads go to the live database; use
     :meth:`snapshot` when several reads must see one version. Every write method
@@ -391,7 +391,7 @@ class PerceptualMemory(PerceptualReads):
         Examples
         --------
         >>> import tempfile, numpy as np
-        >>> from memory import MemoryStore
+        >>> from graspling.memory import MemoryStore
         >>> with MemoryStore(tempfile.mkdtemp()) as store:
         ...     pm = store.perceptual
         ...     pm.teach_view("mug", np.eye(4)[0], "v1", model_update={"counts": np.eye(4)[0]})
@@ -546,7 +546,7 @@ class PerceptualMemory(PerceptualReads):
         Examples
         --------
         >>> import tempfile, numpy as np
-        >>> from memory import MemoryStore
+        >>> from graspling.memory import MemoryStore
         >>> with MemoryStore(tempfile.mkdtemp()) as store:
         ...     store.perceptual.save_model("nb", {"counts": np.ones((2, 3)), "classes": ["a", "b"]})
         ...     store.perceptual.load_model("nb")["classes"]
@@ -592,7 +592,7 @@ class PerceptualMemory(PerceptualReads):
         Examples
         --------
         >>> import tempfile, numpy as np
-        >>> from memory import MemoryStore
+        >>> from graspling.memory import MemoryStore
         >>> with MemoryStore(tempfile.mkdtemp()) as store:
         ...     with store.perceptual.snapshot() as snap:
         ...         store.perceptual.teach_view("cup", np.ones(3), "v1")
@@ -613,7 +613,7 @@ class PerceptualMemory(PerceptualReads):
 
         The file is a msgpack stream: a header map (``format``, ``version``,
         ``records``, ...), then one ``[key, value]`` pair per record (values in the
-        record format of :mod:`memory.records`), then a trailer map with the record
+        record format of :mod:`graspling.memory.records`), then a trailer map with the record
         count and a CRC-32 of every key and value. It is written to a temporary
         file and renamed, so a crash never leaves half a file.
         """

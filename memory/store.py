@@ -27,7 +27,7 @@ from typing import Any
 import plyvel
 
 from graspling import __version__
-from memory.records import decode, encode
+from .records import decode, encode
 from graspling.errors import (InvalidInput, MemoryStoreError, SchemaMismatch, StoreClosed,
                               StoreLocked)
 
@@ -312,7 +312,7 @@ class MemoryStore:
     """One LevelDB database holding the Working Memory and the Perceptual Memory.
 
     Both memories share one database, under the key prefixes ``wm/`` and ``pm/``
-    (see :mod:`memory` for the whole key schema), so one lock file says who owns
+    (see :mod:`graspling.memory` for the whole key schema), so one lock file says who owns
     the robot's memory and one format record guards it.
 
     Parameters
@@ -375,8 +375,8 @@ class MemoryStore:
         except BaseException:
             self._db.close()
             raise
-        from memory.perceptual import PerceptualMemory
-        from memory.working import WorkingMemory
+        from .perceptual import PerceptualMemory
+        from .working import WorkingMemory
 
         self.perceptual = PerceptualMemory(self)
         self.working = WorkingMemory(self)

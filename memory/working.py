@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from graspling.errors import InvalidInput, MissingRecord
-from memory import keys as K
-from memory.records import decode, encode
-from memory.store import Reader
+from . import keys as K
+from .records import decode, encode
+from .store import Reader
 
 
 def _as_record(what: str, record: object) -> dict[str, Any]:
@@ -80,7 +80,7 @@ class WorkingSnapshot(WorkingReads):
 
 
 class WorkingMemory(WorkingReads):
-    """The Working Memory of one :class:`~memory.store.MemoryStore` (``store.working``).
+    """The Working Memory of one :class:`~graspling.memory.store.MemoryStore` (``store.working``).
 
     Object records are mappings (or dataclasses, stored field by field) of numbers,
     strings and arrays: e.g. ``label``, ``cloud`` (N x 3), ``center``, ``main_axis``,
@@ -90,7 +90,7 @@ class WorkingMemory(WorkingReads):
     Examples
     --------
     >>> import tempfile, numpy as np
-    >>> from memory import MemoryStore
+    >>> from graspling.memory import MemoryStore
     >>> with MemoryStore(tempfile.mkdtemp()) as store:
     ...     wm = store.working
     ...     wm.put_object(7, {"label": "mug", "center": np.zeros(3)})

@@ -3,13 +3,13 @@
 Each kernel has a plain NumPy counterpart that the tests compare it to:
 
 - :func:`range_mask` / :func:`voxel_keys` / :func:`voxel_reduce` - the filters and
-  the voxel grid of :mod:`perception.preprocess` (reference: the NumPy code paths
+  the voxel grid of :mod:`graspling.perception.preprocess` (reference: the NumPy code paths
   in ``perception.preprocess._*_numpy``), and :func:`voxel_counting`, the same grid
   by a counting sort (reference: :func:`voxel_reduce` after a stable argsort);
 - :func:`column_bounds` - per-column min and max (reference: ``min``/``max`` along
-  axis 0), for the boxes of :mod:`perception.boxes`;
+  axis 0), for the boxes of :mod:`graspling.perception.boxes`;
 - :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
-  (reference: :func:`perception.spin_images.spin_images_reference`);
+  (reference: :func:`graspling.perception.spin_images.spin_images_reference`);
 - :func:`nearest_words` - the nearest visual word of each spin image (reference:
   ``perception.dictionary._nearest_words_numpy``).
 

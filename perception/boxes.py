@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from perception import _kernels
-from perception.types import OrientedBox, TablePlane
+from . import _kernels
+from .types import OrientedBox, TablePlane
 
 
 def table_aligned_box(points: np.ndarray, plane: TablePlane) -> OrientedBox:

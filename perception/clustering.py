@@ -29,7 +29,7 @@ class ClusteringConfig(StageConfig):
     """Segmentation of the points above the table.
 
     ``method`` is ``"euclidean"`` (this module) or ``"convex"`` (the LCCP
-    segmentation of :mod:`perception.convex`). ``tolerance`` (m) and the size range
+    segmentation of :mod:`graspling.perception.convex`). ``tolerance`` (m) and the size range
     (in points of the downsampled cloud) are PCL's tabletop values. ``backend``
     ``"kdtree"`` holds every pair of points closer than ``tolerance`` in memory,
     which is small on a 1 cm grid (about a dozen per point) but not on a dense

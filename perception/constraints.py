@@ -4,7 +4,7 @@
 
 ``C_table`` is the prism (points above the table), ``C_robot`` the robot-body
 filter of preprocessing, ``C_track`` the tracker's key-view rule
-(:mod:`perception.tracking`). This module holds the two geometric ones a cluster
+(:mod:`graspling.perception.tracking`). This module holds the two geometric ones a cluster
 can fail on its own: ``C_size`` (the object is of a size the arm can handle) and
 ``C_edge`` (the object is too close to the table's border, so probably cut off or
 hanging over it). Every rejected cluster records which constraint failed and by how
@@ -18,8 +18,8 @@ import dataclasses
 import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_range
-from perception.prism import TableHull
-from perception.types import OrientedBox
+from .prism import TableHull
+from .types import OrientedBox
 
 
 @dataclasses.dataclass(frozen=True)

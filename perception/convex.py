@@ -43,14 +43,14 @@ candidates: 48 ms CPU median, 65 ms at most, against 35 ms with Euclidean
 clustering); of the stage, the patches take about half, Open3D's normals a third,
 the adjacency, convexity, merges and stacking split the rest.
 
-The entry point :func:`convex_segments` is what :func:`perception.detect_objects`
+The entry point :func:`convex_segments` is what :func:`graspling.perception.detect_objects`
 calls when ``ClusteringConfig.method == "convex"``: it takes the cloud above the
 table and the table plane and returns one integer label per point (``-1`` for
 points dropped as noise).
 
 Examples
 --------
->>> from perception import ClusteringConfig, DetectionConfig, detect_objects, tabletop_scene
+>>> from graspling.perception import ClusteringConfig, DetectionConfig, detect_objects, tabletop_scene
 >>> scene = tabletop_scene(seed=1, n_objects=2, image_size=(160, 120))
 >>> config = DetectionConfig(clustering=ClusteringConfig(method="convex"))
 >>> len(detect_objects(scene.cloud, config, up=scene.up).objects)
@@ -74,7 +74,7 @@ from scipy.spatial import cKDTree
 from graspling.config import (StageConfig, require_non_negative, require_positive,
                               require_probability)
 from graspling.errors import CloudError, InvalidConfig
-from perception.types import PointCloud, TablePlane
+from .types import PointCloud, TablePlane
 
 log = logging.getLogger(__name__)
 
@@ -92,7 +92,7 @@ class ConvexSegmentationConfig(StageConfig):
         Edge (m) of the voxel grid the points are pooled into before anything else
         (LCCP's voxel resolution, 0.0075 m in the paper). It bounds the work on a
         full-resolution cloud; on the pipeline's cloud, already downsampled to
-        :class:`~perception.preprocess.PreprocessConfig`'s 0.01 m grid, it changes
+        :class:`~graspling.perception.preprocess.PreprocessConfig`'s 0.01 m grid, it changes
         next to nothing. Smaller keeps thin parts and sharp creases but costs time
         roughly with the voxel count. The sizes below count points of the cloud
         given, as ``ClusteringConfig.min_size`` does (points of the downsampled
@@ -942,7 +942,7 @@ def convex_segments(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
                     config=None) -> np.ndarray:
     """Labels of the local-convexity segmentation, one per point of ``cloud_above``.
 
-    The hook of :func:`perception.detect_objects` for ``ClusteringConfig.method ==
+    The hook of :func:`graspling.perception.detect_objects` for ``ClusteringConfig.method ==
     "convex"``. ``config`` is a :class:`ConvexSegmentationConfig`, a mapping of its
     fields, an object carrying one as ``.convex`` (``DetectionConfig``; None there
     means the defaults), or None for the defaults. Labels are ``0..K-1`` (largest

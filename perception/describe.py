@@ -8,10 +8,10 @@ from typing import Iterable
 import numpy as np
 
 from graspling.errors import InvalidInput
-from perception.color import color_histogram
-from perception.dictionary import VisualWordDictionary
-from perception.spin_images import DescriptorConfig, compute_spin_images
-from perception.types import ObjectCandidate, ObjectView, PointCloud
+from .color import color_histogram
+from .dictionary import VisualWordDictionary
+from .spin_images import DescriptorConfig, compute_spin_images
+from .types import ObjectCandidate, ObjectView, PointCloud
 
 
 def describe_object(obj: ObjectCandidate | PointCloud | np.ndarray,

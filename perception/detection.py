@@ -19,13 +19,13 @@ import numpy as np
 
 from graspling.config import StageConfig
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
-from perception.boxes import table_aligned_box
-from perception.clustering import ClusteringConfig, euclidean_clusters
-from perception.constraints import ConstraintConfig, check_edge, check_size
-from perception.preprocess import PreprocessConfig, preprocess
-from perception.prism import PrismConfig, prism_mask, table_hull
-from perception.table import TableConfig, find_table
-from perception.types import ObjectCandidate, OrientedBox, PointCloud, TableScene
+from .boxes import table_aligned_box
+from .clustering import ClusteringConfig, euclidean_clusters
+from .constraints import ConstraintConfig, check_edge, check_size
+from .preprocess import PreprocessConfig, preprocess
+from .prism import PrismConfig, prism_mask, table_hull
+from .table import TableConfig, find_table
+from .types import ObjectCandidate, OrientedBox, PointCloud, TableScene
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +36,7 @@ OBJECT_RESOLUTIONS = ("full", "voxel")
 class DetectionConfig(StageConfig):
     """The configuration of the whole detection chain, one nested config per stage.
 
-    ``convex`` is the configuration object of :mod:`perception.convex`, used when
+    ``convex`` is the configuration object of :mod:`graspling.perception.convex`, used when
     ``clustering.method == "convex"``. ``object_resolution`` says whether a
     candidate's cloud holds every input point of its voxels (``"full"``) or the
     downsampled points (``"voxel"``).
@@ -76,7 +76,7 @@ def segment_above(cloud_above: PointCloud, plane, config: DetectionConfig) -> np
     if len(cloud_above) == 0:
         return np.zeros(0, dtype=np.int64)
     if clustering.method == "convex":
-        convex = importlib.import_module("perception.convex")
+        convex = importlib.import_module(".convex", __package__)
         labels = np.asarray(convex.convex_segments(cloud_above, plane, config), dtype=np.int64)
         if labels.shape != (len(cloud_above),):
             raise InvalidConfig(f"convex_segments returned {labels.shape} labels for "
@@ -125,7 +125,7 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
 
     Examples
     --------
-    >>> from perception.synthetic import tabletop_scene
+    >>> from graspling.perception.synthetic import tabletop_scene
     >>> scene = tabletop_scene(seed=1, n_objects=2, image_size=(160, 120))
     >>> found = detect_objects(scene.cloud, up=scene.up)
     >>> len(found.objects)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from graspling.errors import DictionaryError, InvalidInput, NotFitted
-from perception import _kernels
+from . import _kernels
 
 log = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from graspling.errors import CloudError, CloudFormatError
-from perception.types import PointCloud
+from .types import PointCloud
 
 log = logging.getLogger(__name__)
 

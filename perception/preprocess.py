@@ -21,8 +21,8 @@ import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_positive, require_range
 from graspling.errors import CloudError, CloudTooLarge, InvalidConfig
-from perception import _kernels
-from perception.types import OrientedBox, PointCloud
+from . import _kernels
+from .types import OrientedBox, PointCloud
 
 log = logging.getLogger(__name__)
 

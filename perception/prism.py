@@ -10,7 +10,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_range
 from graspling.errors import NoTableFound
-from perception.types import TablePlane
+from .types import TablePlane
 
 
 @dataclasses.dataclass(frozen=True)

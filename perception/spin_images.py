@@ -25,9 +25,9 @@ import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
-from perception import _kernels
-from perception.preprocess import voxel_grid, voxel_groups
-from perception.types import PointCloud
+from . import _kernels
+from .preprocess import voxel_grid, voxel_groups
+from .types import PointCloud
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,7 +151,7 @@ def spin_images_reference(keypoints, keypoint_normals, surface, surface_normals,
                           image_width: int = 4, support_length: float = 0.05,
                           support_angle_cos: float = 0.0) -> np.ndarray:
     """Plain NumPy spin images, line by line PCL's ``computeSiForPoint`` (the
-    reference the numba kernel :func:`perception._kernels.spin_images` is tested
+    reference the numba kernel :func:`graspling.perception._kernels.spin_images` is tested
     against)."""
     keypoints, keypoint_normals, surface, surface_normals = _check_spin_inputs(
         keypoints, keypoint_normals, surface, surface_normals)
@@ -219,7 +219,7 @@ def _pool() -> ThreadPoolExecutor:
 
 def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, image_width,
                        support_length, support_angle_cos, blocks: int | None = None):
-    """:func:`perception._kernels.spin_images` over ``blocks`` slices of the keypoints
+    """:func:`graspling.perception._kernels.spin_images` over ``blocks`` slices of the keypoints
     in parallel (default: one per core, each of at least ``_MIN_KEYPOINTS_PER_BLOCK``
     keypoints), concatenated in order. Inputs are contiguous float64 arrays."""
     m = len(keypoints)

@@ -16,7 +16,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_positive, require_probability
 from graspling.errors import InvalidConfig, InvalidInput, NoTableFound
-from perception.types import PointCloud, TablePlane
+from .types import PointCloud, TablePlane
 
 log = logging.getLogger(__name__)
 

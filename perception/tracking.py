@@ -20,7 +20,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
-from perception.types import ObjectCandidate
+from .types import ObjectCandidate
 
 log = logging.getLogger(__name__)
 

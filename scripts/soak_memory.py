@@ -16,10 +16,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from evaluation.reporting import prepare_out, run_record, write_json  # noqa: E402
-from memory import _crashcheck  # noqa: E402
+from graspling.evaluation.reporting import prepare_out, run_record, write_json
+from graspling.memory import _crashcheck
 
 
 def main(argv: list[str] | None = None) -> int:

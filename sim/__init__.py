@@ -2,20 +2,20 @@
 
 Frames: world z up, the table top is the plane z = 0, the arm's base at the origin
 facing +x, objects in front of it; camera poses are ``T_world_camera`` of the
-optical frame (x right, y down, z forward). See :mod:`sim.world` and :mod:`sim.camera`.
+optical frame (x right, y down, z forward). See :mod:`graspling.sim.world` and :mod:`graspling.sim.camera`.
 """
 
-from sim.camera import (Camera, CameraConfig, NoiseConfig, RGBDFrame, back_project,
+from .camera import (Camera, CameraConfig, NoiseConfig, RGBDFrame, back_project,
                         depth_buffer_to_metres, look_at, structured_light_noise, transform_cloud)
-from sim.objects import (ObjectLibrary, ObjectSpec, builtin_library, folder_library, load_library,
+from .objects import (ObjectLibrary, ObjectSpec, builtin_library, folder_library, load_library,
                          pybullet_library)
-from sim.render import RenderConfig, builtin_dataset, render_dataset, viewpoints
-from sim.world import PlacedObject, TabletopWorld, WorldConfig
+from .render import RenderConfig, builtin_dataset, render_dataset, viewpoints
+from .world import PlacedObject, TabletopWorld, WorldConfig
 # the arm, its hand and the robot interface
-from sim.arm import TOP_DOWN, ArmConfig, JacoArm, MotionRecord
-from sim.hand import ClosingResult, FingerResult, HandConfig, JacoHand
-from sim.motion import JointTrajectory, MotionLimits, plan_joint_motion
-from sim.robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
+from .arm import TOP_DOWN, ArmConfig, JacoArm, MotionRecord
+from .hand import ClosingResult, FingerResult, HandConfig, JacoHand
+from .motion import JointTrajectory, MotionLimits, plan_joint_motion
+from .robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
 
 __all__ = ["Camera", "CameraConfig", "NoiseConfig", "ObjectLibrary", "ObjectSpec", "PlacedObject",
            "RGBDFrame", "RenderConfig", "TabletopWorld", "WorldConfig", "back_project",

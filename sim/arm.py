@@ -36,8 +36,8 @@ import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
-from sim import jaco_model
-from sim.motion import JointTrajectory, MotionLimits, plan_joint_motion
+from . import jaco_model
+from .motion import JointTrajectory, MotionLimits, plan_joint_motion
 
 log = logging.getLogger(__name__)
 

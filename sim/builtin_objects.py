@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from graspling.paths import cache_dir
+
 log = logging.getLogger(__name__)
 
 #: Bump when a generator changes, so stale cached meshes are not reused.
@@ -431,9 +433,8 @@ def write_obj(path: Path, meshes: list[Mesh] | tuple[Mesh, ...], normals: bool =
 
 
 def default_cache_dir() -> Path:
-    """``$GRASPLING_CACHE`` or ``~/.cache/graspling``."""
-    root = os.environ.get("GRASPLING_CACHE")
-    return Path(root) if root else Path.home() / ".cache" / "graspling"
+    """``$GRASPLING_CACHE`` or ``~/.cache/graspling`` (:func:`graspling.paths.cache_dir`)."""
+    return cache_dir()
 
 
 def write_shape(shape: BuiltinShape, cache_dir: Path | None = None) -> tuple[Path, Path]:

@@ -43,7 +43,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_positive, require_probability, require_range
 from graspling.errors import CameraError, InvalidConfig
-from perception.types import PointCloud
+from graspling.perception.types import PointCloud
 
 #: OpenGL camera axes (x right, y up, z backward) expressed in the optical frame.
 _OPTICAL_FROM_GL = np.diag([1.0, -1.0, -1.0])

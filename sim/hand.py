@@ -139,7 +139,7 @@ class ClosingResult:
 
 
 class JacoHand:
-    """The three fingers of a :class:`sim.arm.JacoArm`.
+    """The three fingers of a :class:`graspling.sim.arm.JacoArm`.
 
     Parameters
     ----------

@@ -9,7 +9,7 @@ each link is a cylinder from its joint to the next one, sized from the bounds of
 Kinova's meshes, and each finger phalanx is a box, so the model needs no mesh
 files. The hand carries one extra fixed frame, ``grasp_frame``: the point held
 between the fingertips, with z along the approach (palm towards object) and y
-along the closing direction, the convention of :class:`grasping.types.Grasp`.
+along the closing direction, the convention of :class:`graspling.grasping.types.Grasp`.
 
 Kinova's own model can be converted from its xacro with
 :func:`kinova_urdf_from_xacro` for users who have the description.
@@ -37,6 +37,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from graspling.errors import ObjectLoadError
+from graspling.paths import cache_dir as user_cache_dir
 
 PI = math.pi
 
@@ -267,18 +268,20 @@ def jaco_urdf(name: str = "graspling_jaco", finger_friction: float = FINGER_FRIC
 
 def jaco_urdf_path(cache_dir: str | Path | None = None,
                    finger_friction: float = FINGER_FRICTION) -> Path:
-    """Write the URDF once into a cache folder (default: the system temp dir) and
-    return its path; the file name carries a hash of the content, so a changed
-    model never reuses a stale file."""
+    """Write the URDF once into a cache folder and return its path.
+
+    The default folder is ``robots/`` under the user cache directory
+    (:func:`graspling.paths.cache_dir`). The file name carries a hash of the
+    content, so a changed model never reuses a stale file."""
     text = jaco_urdf(finger_friction=finger_friction)
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir()) / "graspling"
+    folder = Path(cache_dir) if cache_dir is not None else user_cache_dir("robots")
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"jaco_j2n6s300_{digest}.urdf"
     if not path.exists():
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)   # atomic: parallel workers never read a half-written file
+        with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".tmp", delete=False) as tmp:
+            tmp.write(text)
+        os.replace(tmp.name, path)   # atomic: parallel workers never read a half-written file
     return path
 
 

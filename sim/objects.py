@@ -5,7 +5,7 @@ looks like (visual mesh, colour), how it collides (collision mesh of convex
 pieces), how large it is (scale), and its physical properties (mass, friction,
 softness, the contents that rattle when it is shaken). Three sources give specs:
 
-1. :func:`builtin_library` - the parametric set of :mod:`sim.builtin_objects`,
+1. :func:`builtin_library` - the parametric set of :mod:`graspling.sim.builtin_objects`,
    generated in code (no files needed);
 2. :func:`pybullet_library` - the real objects shipped in ``pybullet_data``;
 3. :func:`folder_library` - a folder of meshes, either laid out like OCRTOC
@@ -42,7 +42,7 @@ from typing import Iterable, Iterator, Sequence
 import numpy as np
 
 from graspling.errors import InvalidConfig, ObjectLoadError
-from sim import builtin_objects
+from . import builtin_objects
 
 log = logging.getLogger(__name__)
 
@@ -79,7 +79,7 @@ class ObjectSpec:
     rattle : str or None
         What is inside and rattles when shaken (``"rice"``, ``"liquid"``), for the
         sound sense; ``None`` for nothing. Built-in bottles, cans and boxes with
-        contents collide as walls around a cavity, which :func:`sim.shake.add_contents`
+        contents collide as walls around a cavity, which :func:`graspling.sim.shake.add_contents`
         fills with loose beads.
     color : (4,) tuple or None
         RGBA in [0, 1]; ``None`` keeps the mesh's own material and texture.

@@ -5,9 +5,9 @@ Capture follows the Washington dataset's: the object stands on a turntable (here
 settled on a large table at the origin) and the camera looks at it from several
 elevations (30, 45 and 60 deg above the table by default) at evenly spaced
 azimuths. Each view is rendered with the structured-light noise model, the object
-is cut out by :func:`perception.detect_objects` (RANSAC table, prism, Euclidean
+is cut out by :func:`graspling.perception.detect_objects` (RANSAC table, prism, Euclidean
 clusters, as on the robot), and the candidate overlapping the ground-truth mask
-most is written with :func:`perception.write_cloud`. Views therefore carry the
+most is written with :func:`graspling.perception.write_cloud`. Views therefore carry the
 pipeline's real segmentation errors; the ground-truth mask is stored next to each
 view (``*_mask.png``) with the crop's IoU, precision and recall in the manifest.
 
@@ -46,10 +46,10 @@ import numpy as np
 from graspling.config import StageConfig, require_positive
 from graspling.errors import (DatasetError, GrasplingError, InvalidConfig, ObjectLoadError,
                               ObjectNotSettled)
-from sim.builtin_objects import GENERATOR_VERSION, default_cache_dir
-from sim.camera import CameraConfig, NoiseConfig, look_at
-from sim.objects import ObjectLibrary, ObjectSpec, load_library
-from sim.world import TabletopWorld, WorldConfig
+from .builtin_objects import GENERATOR_VERSION, default_cache_dir
+from .camera import CameraConfig, NoiseConfig, look_at
+from .objects import ObjectLibrary, ObjectSpec, load_library
+from .world import TabletopWorld, WorldConfig
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +58,7 @@ RENDERER_VERSION = 2
 
 
 def _detection_default():
-    from perception import ClusteringConfig, DetectionConfig
+    from graspling.perception import ClusteringConfig, DetectionConfig
 
     # Objects seen from 0.8 m cover as few as ~30 voxels of 1 cm (a marker from
     # above), below the default 100 of a full Kinect scene.
@@ -182,7 +182,7 @@ def render_object(spec: ObjectSpec, out: str | Path, config: RenderConfig | None
     with ``status`` ``"no_table"`` / ``"missed"`` and no cloud.
     """
     import cv2
-    from perception import detect_objects, write_cloud
+    from graspling.perception import detect_objects, write_cloud
 
     config = config or RenderConfig()
     out = Path(out)

@@ -14,10 +14,10 @@ only.
 Examples
 --------
 >>> import numpy as np
->>> from grasping.types import Grasp, GraspStrategy
->>> from sim.arm import TOP_DOWN
->>> from sim.objects import builtin_library
->>> from sim.world import TabletopWorld
+>>> from graspling.grasping.types import Grasp, GraspStrategy
+>>> from graspling.sim.arm import TOP_DOWN
+>>> from graspling.sim.objects import builtin_library
+>>> from graspling.sim.world import TabletopWorld
 >>> world = TabletopWorld()
 >>> can = world.add_object(builtin_library()["can_1"], xy=(0.45, 0.0))
 >>> robot = SimulatedRobot(world)
@@ -44,9 +44,9 @@ import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
-from sim import jaco_model
-from sim.arm import ArmConfig, JacoArm, MotionRecord
-from sim.hand import ClosingResult, HandConfig, JacoHand
+from . import jaco_model
+from .arm import ArmConfig, JacoArm, MotionRecord
+from .hand import ClosingResult, HandConfig, JacoHand
 
 log = logging.getLogger(__name__)
 
@@ -170,7 +170,7 @@ class SimulatedRobot:
     ----------
     world
         Anything with ``client`` (a pybullet client id), ``step(n)`` and
-        ``capture()``: a :class:`sim.world.TabletopWorld`.
+        ``capture()``: a :class:`graspling.sim.world.TabletopWorld`.
     arm : JacoArm, optional
         An arm already loaded into ``world.client`` (default: a new one at the origin).
     config : RobotConfig, optional

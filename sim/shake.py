@@ -5,7 +5,7 @@ the hand. Here the sound comes from the physics:
 
 1. a container with contents (``ObjectSpec.rattle``) has a cavity (the
    built-in bottles, cans and boxes with contents collide as walls, see
-   :func:`sim.builtin_objects.hollow_pieces`), and :func:`add_contents` drops
+   :func:`graspling.sim.builtin_objects.hollow_pieces`), and :func:`add_contents` drops
    small loose spheres into it (count, radius, mass, restitution and friction
    from :data:`CONTENTS`);
 2. :func:`shake` tilts the held object back and forth about the wrist along
@@ -25,7 +25,7 @@ the hand. Here the sound comes from the physics:
    grows with its joint speeds.
 
 An object with nothing inside makes only motor noise and the small knocks of
-the fingers; the MFCC path (:func:`evaluation.multimodal.mfcc_frames`) drops
+the fingers; the MFCC path (:func:`graspling.evaluation.multimodal.mfcc_frames`) drops
 frames below the energy threshold as the paper does.
 """
 
@@ -91,7 +91,7 @@ class Contents:
     coupling: float = 1.0  # share of an impulse that rings the container (a liquid's is spread out)
 
 
-#: The rattles of :class:`sim.objects.ObjectSpec`. Liquid is approximated by a
+#: The rattles of :class:`graspling.sim.objects.ObjectSpec`. Liquid is approximated by a
 #: few heavy, dead (no bounce, no friction) spheres: it moves and thuds, low.
 CONTENTS: dict[str, Contents] = {
     "rice": Contents(30, 0.003, 0.0004, 0.3, 0.4, "grain"),
@@ -105,7 +105,7 @@ CONTENTS: dict[str, Contents] = {
 def container_material(spec) -> Material:
     """The material a container's modes come from: its metadata's, else its category's.
 
-    >>> from sim.objects import builtin_library
+    >>> from graspling.sim.objects import builtin_library
     >>> container_material(builtin_library()["can_2"]).frequencies[0]
     1850.0
     """
@@ -124,12 +124,12 @@ def cavity(spec) -> tuple[np.ndarray, np.ndarray]:
 
     Examples
     --------
-    >>> from sim.objects import builtin_library
+    >>> from graspling.sim.objects import builtin_library
     >>> low, high = cavity(builtin_library()["box_1"])     # 9 x 6 x 5 cm, 5 mm walls
     >>> np.round(high - low, 3).tolist()
     [0.08, 0.05, 0.04]
     """
-    from sim.builtin_objects import HOLLOW_CATEGORIES, HOLLOW_WALL
+    from .builtin_objects import HOLLOW_CATEGORIES, HOLLOW_WALL
 
     params = (spec.metadata or {}).get("parameters")
     if spec.source != "builtin" or spec.category not in HOLLOW_CATEGORIES or not params or not spec.rattle:
@@ -318,7 +318,7 @@ def shake(arm, step: Callable[[], None], cycles: int = 3, amplitude: float = 0.5
     acceleration and jerk bounds are raised to ``acceleration`` (rad/s^2) and
     ``jerk`` (rad/s^3).
     """
-    from sim.motion import MotionLimits, plan_joint_motion
+    from .motion import MotionLimits, plan_joint_motion
 
     if cycles < 1 or not amplitude > 0:
         raise InvalidInput(f"shake: cycles must be >= 1 and amplitude > 0, got {cycles}, {amplitude}")

@@ -3,7 +3,7 @@
 The online MLDA paper's hand carries a tactile array of 162 elements and fits
 every element's series by Eq. 1 (Sect. 3.2.3). Here each phalanx of the three
 fingers (proximal and distal) carries a grid of taxels on its inner pad, the
-``+y`` face of the phalanx box in its link frame (:mod:`sim.jaco_model`:
+``+y`` face of the phalanx box in its link frame (:mod:`graspling.sim.jaco_model`:
 length along x from the joint, width along z). At every physics step the
 array reads pybullet's contact points on those links (``getContactPoints``:
 ``normalForce``, ``positionOnA``), maps each point into the link frame and
@@ -34,7 +34,7 @@ import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, SimulationError
-from sim import jaco_model
+from . import jaco_model
 
 
 @dataclass(frozen=True)
@@ -145,7 +145,7 @@ class TactileSeries:
 
 
 class TactileArray:
-    """The taxels of a :class:`sim.arm.JacoArm`'s hand, read from pybullet contacts.
+    """The taxels of a :class:`graspling.sim.arm.JacoArm`'s hand, read from pybullet contacts.
 
     Parameters
     ----------

@@ -12,7 +12,7 @@ The world knows nothing of teachers or trials: they drive it through
 
 Examples
 --------
->>> from sim.objects import builtin_library
+>>> from graspling.sim.objects import builtin_library
 >>> with TabletopWorld() as world:
 ...     mug = world.add_object(builtin_library()["mug_1"], xy=(0.45, 0.0), yaw=0.3)
 ...     frame = world.capture()
@@ -30,8 +30,8 @@ import numpy as np
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import CameraError, InvalidConfig, ObjectNotSettled, SimulationError
-from sim.camera import Camera, CameraConfig, NoiseConfig, RGBDFrame, check_pose, look_at
-from sim.objects import ObjectSpec, create_body
+from .camera import Camera, CameraConfig, NoiseConfig, RGBDFrame, check_pose, look_at
+from .objects import ObjectSpec, create_body
 
 log = logging.getLogger(__name__)
 

@@ -1,5 +1,5 @@
 """Sub-commands of ``graspling``: one module each, exposing ``register(subparsers)``.
 
 A module registers its parser with ``subparsers.add_parser(...)`` and sets
-``handler=`` through ``set_defaults``; see :mod:`evaluation.cli`.
+``handler=`` through ``set_defaults``; see :mod:`graspling.evaluation.cli`.
 """

@@ -8,21 +8,21 @@ Sect. 3 of the online MLDA paper, on the simulated arm:
   (the project's shape words; DSIFT would need texture the renderer lacks);
 * haptic: the hand closes on the object five times at constant velocity until
   the torque stop (``sim.hand``) and holds it for ``hold_time``; the tactile
-  array (:mod:`sim.tactile`: 3 x 2 taxels on each of the six phalanx pads, 36
+  array (:mod:`graspling.sim.tactile`: 3 x 2 taxels on each of the six phalanx pads, 36
   in all) records every taxel's normal load at every physics step; each
-  touched taxel's series is fitted by Eq. 1 (:func:`perception.haptic.taxel_features`,
+  touched taxel's series is fitted by Eq. 1 (:func:`graspling.perception.haptic.taxel_features`,
   SciPy curve fitting), (a, b) is its feature, an untouched taxel's is (0, 0),
   and a 15-word k-means codebook turns an object's 5 x 36 features into a
   histogram. Softness comes from the object's contact stiffness and damping
   in pybullet;
 * auditory: a container with contents gets loose beads in its cavity
-  (:func:`sim.shake.add_contents`); after the first grasp the arm lifts the
+  (:func:`graspling.sim.shake.add_contents`); after the first grasp the arm lifts the
   object and tilts it back and forth about the wrist (ruckig trajectories,
-  :func:`sim.shake.shake`), then puts it back for the other grasps;
+  :func:`graspling.sim.shake.shake`), then puts it back for the other grasps;
   the contact impulses between beads, container and fingers are recorded at
   every physics step and the sound synthesised from them as modal impacts of
   the container's and the beads' materials plus motor noise
-  (:func:`sim.shake.synthesize_sound`); quiet frames are dropped, 13 MFCCs per
+  (:func:`graspling.sim.shake.synthesize_sound`); quiet frames are dropped, 13 MFCCs per
   frame (librosa), a 50-word codebook;
 * words: the simulated teacher names the category, the colour, hard or soft,
   makes a sound or not.
@@ -46,8 +46,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from evaluation.multimodal import histogram_codebook, mfcc_frames, save_figure
-from evaluation.reporting import prepare_out, pyplot, run_record, write_json
+from ..multimodal import histogram_codebook, mfcc_frames, save_figure
+from ..reporting import prepare_out, pyplot, run_record, write_json
 from graspling.config import StageConfig, require_positive
 from graspling.errors import GrasplingError, InvalidInput
 
@@ -164,7 +164,7 @@ def _nearest(objects, xy):
 
 def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) -> Acquired:
     """Look at, grasp five times and shake one object; never raises for a failed sense."""
-    from sim import shake as shaking
+    from graspling.sim import shake as shaking
 
     rng = np.random.default_rng(seed)
     out = Acquired(spec.name, spec.category, words=teacher_words(spec, rng))
@@ -189,11 +189,11 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
 
 
 def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquired, seed: int) -> None:
-    from evaluation.grasp_trials import GraspTrialsConfig, detect_in_world
-    from grasping import plan_grasps
-    from perception.haptic import taxel_features
-    from perception.spin_images import DescriptorConfig, compute_spin_images
-    from sim.tactile import TactileArray, TactileConfig
+    from ..grasp_trials import GraspTrialsConfig, detect_in_world
+    from graspling.grasping import plan_grasps
+    from graspling.perception.haptic import taxel_features
+    from graspling.perception.spin_images import DescriptorConfig, compute_spin_images
+    from graspling.sim.tactile import TactileArray, TactileConfig
 
     x, y = cfg.object_xy
     default_pose = world.camera.T_world_camera.copy()
@@ -282,8 +282,8 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
 
 def _replan(world, robot, cfg, previous):
     """A new grasp of the object from the default view, or the previous one if none is found."""
-    from evaluation.grasp_trials import GraspTrialsConfig, detect_in_world
-    from grasping import plan_grasps
+    from ..grasp_trials import GraspTrialsConfig, detect_in_world
+    from graspling.grasping import plan_grasps
 
     try:
         objects, plane = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
@@ -298,7 +298,7 @@ def _replan(world, robot, cfg, previous):
 
 def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out: Acquired, seed: int) -> None:
     """Lift the held object, shake it while recording the impulses, synthesise the sound, put it back."""
-    from sim import shake as shaking
+    from graspling.sim import shake as shaking
 
     impacts = shaking.ImpactRecorder(world.client, placed.body_id, beads, robot.arm)
     try:
@@ -331,7 +331,7 @@ def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out
 
 def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
     """Codebooks over all objects, then one histogram per object and sense."""
-    from perception.dictionary import VisualWordDictionary
+    from graspling.perception.dictionary import VisualWordDictionary
 
     n = len(acquired)
     out = {}
@@ -395,9 +395,9 @@ def select_specs(library, objects: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    from sim.objects import load_library
-    from sim.robot import RobotConfig, SimulatedRobot
-    from sim.world import TabletopWorld, WorldConfig
+    from graspling.sim.objects import load_library
+    from graspling.sim.robot import RobotConfig, SimulatedRobot
+    from graspling.sim.world import TabletopWorld, WorldConfig
 
     cfg = AcquireConfig.from_toml(args.config) if args.config else AcquireConfig()
     if args.views is not None:
@@ -487,7 +487,7 @@ def _write_raw(folder, acquired) -> None:
 
 
 def _categorise(hist: dict, labels: np.ndarray, k: int, seed: int) -> dict | None:
-    from concepts import MLDA, categorization_accuracy
+    from graspling.concepts import MLDA, categorization_accuracy
 
     X = [hist[m] for m in ("visual", "audio", "haptic", "words")]
     if k < 2 or not (sum(x.sum(axis=1) for x in X) > 0).all():
@@ -505,7 +505,7 @@ def _categorise(hist: dict, labels: np.ndarray, k: int, seed: int) -> dict | Non
 
 def _plot_tactile(out, acquired, specs):
     """Series and fits of the softest object and of a typical hard one (median b)."""
-    from perception.haptic import arctan_model
+    from graspling.perception.haptic import arctan_model
 
     plt = pyplot()
     picks = [(a, s) for a, s in zip(acquired, specs) if a.series and a.haptic_features is not None]

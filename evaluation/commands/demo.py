@@ -19,19 +19,19 @@ import time
 
 import numpy as np
 
-from evaluation.reporting import prepare_out, run_record, write_json
-from evaluation.segmentation_eval import (evaluate_scene, plot_segmentation, scene_summary,
+from ..reporting import prepare_out, run_record, write_json
+from ..segmentation_eval import (evaluate_scene, plot_segmentation, scene_summary,
                                           write_object_clouds)
 
 
 def run_perception(args: argparse.Namespace, out) -> int:
-    from perception.describe import describe_object, spin_image_pool
-    from perception.detection import DetectionConfig, detect_objects
-    from perception.dictionary import VisualWordDictionary
-    from perception.io import write_cloud
-    from perception.spin_images import DescriptorConfig
-    from perception.synthetic import moved, tabletop_scene
-    from perception.tracking import ObjectTracker
+    from graspling.perception.describe import describe_object, spin_image_pool
+    from graspling.perception.detection import DetectionConfig, detect_objects
+    from graspling.perception.dictionary import VisualWordDictionary
+    from graspling.perception.io import write_cloud
+    from graspling.perception.spin_images import DescriptorConfig
+    from graspling.perception.synthetic import moved, tabletop_scene
+    from graspling.perception.tracking import ObjectTracker
 
     out = prepare_out(out)
     synthetic = tabletop_scene(seed=args.seed, n_objects=args.objects,
@@ -102,7 +102,7 @@ def run_perception(args: argparse.Namespace, out) -> int:
 
 def run_teacher(args: argparse.Namespace, out) -> dict:
     """The simulated teacher on the built-in rendered set, through ``graspling teach``."""
-    from evaluation.commands import teach
+    from . import teach
 
     parser = argparse.ArgumentParser()
     teach.register(parser.add_subparsers())

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import argparse
 
-from evaluation.commands.segment import add_detection_options, detection_config_from_args
-from evaluation.reporting import prepare_out, run_record, write_json
-from evaluation.segmentation_eval import (IOU_THRESHOLD, evaluate_directory, plot_evaluation,
+from .segment import add_detection_options, detection_config_from_args
+from ..reporting import prepare_out, run_record, write_json
+from ..segmentation_eval import (IOU_THRESHOLD, evaluate_directory, plot_evaluation,
                                           write_rows_csv)
 
 

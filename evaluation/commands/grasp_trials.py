@@ -33,12 +33,12 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from evaluation.grasp_trials import (GraspTrialsConfig, contact_sheet, run_grasp_trials,
+    from ..grasp_trials import (GraspTrialsConfig, contact_sheet, run_grasp_trials,
                                          select_objects, success_plot, summarise,
                                          to_jsonable_results, write_csv)
-    from evaluation.reporting import prepare_out, run_record, write_json
-    from memory import MemoryStore
-    from sim.objects import load_library
+    from ..reporting import prepare_out, run_record, write_json
+    from graspling.memory import MemoryStore
+    from graspling.sim.objects import load_library
 
     base = (GraspTrialsConfig.from_toml(args.config, "grasp_trials") if args.config
             else GraspTrialsConfig())

@@ -1,7 +1,7 @@
 """``graspling mlda-eval --out DIR``: the multimodal categorisation experiments.
 
 Sect. 5.3-5.5 of the online MLDA paper on the synthetic multimodal object set
-(:mod:`evaluation.multimodal`; 50 objects, 11 categories), or on objects acquired
+(:mod:`graspling.evaluation.multimodal`; 50 objects, 11 categories), or on objects acquired
 in simulation by ``graspling acquire`` (``--data DIR/histograms.npz``):
 
 * accuracy against the number of objects given words (5, 20, 35, all) for VB
@@ -27,10 +27,10 @@ import time
 import numpy as np
 from joblib import Parallel, delayed
 
-from evaluation.multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
+from ..multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
                                    forgetting_trial, load_object_set, make_multimodal_objects,
                                    mds_snapshots, save_figure, word_recall_trial)
-from evaluation.reporting import prepare_out, pyplot, run_record, write_json
+from ..reporting import prepare_out, pyplot, run_record, write_json
 
 log = logging.getLogger(__name__)
 
@@ -186,7 +186,7 @@ def _plot_accuracy(out, cfg, acc_summary, source):
 
 
 def _plot_matrices(out, cfg, data, trial):
-    from concepts.clustering_metrics import match_categories
+    from graspling.concepts.clustering_metrics import match_categories
 
     plt = pyplot()
     cols = list(cfg.word_counts)

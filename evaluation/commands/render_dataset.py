@@ -1,5 +1,5 @@
 """``graspling render-dataset``: render an object library from many viewpoints into a
-Washington-layout view dataset (see :mod:`sim.render`)."""
+Washington-layout view dataset (see :mod:`graspling.sim.render`)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 
 
 def run(args: argparse.Namespace) -> int:
-    from evaluation.reporting import pyplot, write_json
-    from sim.render import RenderConfig, render_dataset
+    from ..reporting import pyplot, write_json
+    from graspling.sim.render import RenderConfig, render_dataset
 
     config = RenderConfig(views_per_object=args.views_per_object, distance=args.distance)
     if args.no_noise:

@@ -8,8 +8,8 @@ import logging
 import numpy as np
 from pathlib import Path
 
-from evaluation.reporting import prepare_out, run_record, write_json
-from evaluation.segmentation_eval import plot_segmentation, scene_summary, write_object_clouds
+from ..reporting import prepare_out, run_record, write_json
+from ..segmentation_eval import plot_segmentation, scene_summary, write_object_clouds
 from graspling.errors import InvalidInput
 
 log = logging.getLogger(__name__)
@@ -32,8 +32,8 @@ def add_detection_options(parser: argparse.ArgumentParser) -> None:
 def detection_config_from_args(args: argparse.Namespace):
     import tomllib
 
-    from perception.convex import ConvexSegmentationConfig
-    from perception.detection import DetectionConfig
+    from graspling.perception.convex import ConvexSegmentationConfig
+    from graspling.perception.detection import DetectionConfig
 
     config = DetectionConfig()
     if getattr(args, "config", None):
@@ -61,8 +61,8 @@ def _sets_method(data: dict) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    from perception.detection import detect_objects
-    from perception.io import read_cloud
+    from graspling.perception.detection import detect_objects
+    from graspling.perception.io import read_cloud
 
     config = detection_config_from_args(args)
     out = prepare_out(args.out)

@@ -27,11 +27,11 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from evaluation.reporting import prepare_out, run_record, write_json
-    from evaluation.serve_meal import ServeMealConfig, run_serve_meal
+    from ..reporting import prepare_out, run_record, write_json
+    from ..serve_meal import ServeMealConfig, run_serve_meal
     from graspling.errors import InvalidInput
-    from memory import MemoryStore
-    from sim.objects import load_library
+    from graspling.memory import MemoryStore
+    from graspling.sim.objects import load_library
 
     config = (ServeMealConfig.from_toml(args.config, "serve_meal") if args.config
               else ServeMealConfig())

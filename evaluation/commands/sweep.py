@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 
-from evaluation._views import add_dataset_arguments, default_cache_dir
+from .._views import add_dataset_arguments, default_cache_dir
 from graspling.errors import InvalidConfig
 
 
@@ -18,7 +18,7 @@ def _values(kind):
 
 
 def register(subparsers) -> None:
-    from evaluation.sweep import TABLE1_GRID
+    from ..sweep import TABLE1_GRID
 
     p = subparsers.add_parser(
         "sweep", help="Table 1: grouped k-fold F1 over voxel size, dictionary size, "
@@ -44,9 +44,9 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from evaluation.datasets import load_dataset
-    from evaluation.reporting import prepare_out, run_record, to_jsonable, write_json
-    from evaluation.sweep import TABLE1_GRID, plot_sweep, run_sweep
+    from ..datasets import load_dataset
+    from ..reporting import prepare_out, run_record, to_jsonable, write_json
+    from ..sweep import TABLE1_GRID, plot_sweep, run_sweep
 
     grid = {name: getattr(args, name) for name in TABLE1_GRID}
     out = prepare_out(args.out)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import logging
 
-from evaluation._views import add_dataset_arguments, resolve_views
+from .._views import add_dataset_arguments, resolve_views
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +36,7 @@ def register(subparsers) -> None:
 
 
 def make_learner(args):
-    from concepts import IncrementalNaiveBayes, InstanceBasedLearner
+    from graspling.concepts import IncrementalNaiveBayes, InstanceBasedLearner
 
     if args.learner == "nb":
         return IncrementalNaiveBayes(unknown_threshold=args.unknown_threshold)
@@ -44,9 +44,9 @@ def make_learner(args):
 
 
 def run(args) -> int:
-    from evaluation.metrics import plot_protocol_figures, summarise, write_table, write_trace
-    from evaluation.reporting import prepare_out, run_record, write_json
-    from evaluation.teacher import TeacherConfig, run_experiments
+    from ..metrics import plot_protocol_figures, summarise, write_table, write_trace
+    from ..reporting import prepare_out, run_record, write_json
+    from ..teacher import TeacherConfig, run_experiments
 
     config = TeacherConfig(threshold=args.threshold, breakpoint=args.breakpoint)
     learner = make_learner(args)

@@ -7,7 +7,7 @@ import pytest
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.utils.estimator_checks import check_estimator
 
-from concepts import DISTANCES, HistogramError, InstanceBasedLearner, LabelError, histogram_distances
+from graspling.concepts import DISTANCES, HistogramError, InstanceBasedLearner, LabelError, histogram_distances
 from graspling.errors import InvalidConfig, NotFitted
 from tests.concepts.test_naive_bayes import prototype_views
 
@@ -102,7 +102,7 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.extra import numpy as hnp  # noqa: E402
 
-from concepts import check_histograms, check_labels  # noqa: E402
+from graspling.concepts import check_histograms, check_labels  # noqa: E402
 
 
 @settings(max_examples=60, deadline=None)
@@ -130,7 +130,7 @@ def test_check_labels_accepts_or_names_the_problem(labels):
 
 
 def test_save_and_load_through_the_perceptual_memory(tmp_path):
-    from memory import MemoryStore
+    from graspling.memory import MemoryStore
 
     X, y = prototype_views(seed=8)
     knn = InstanceBasedLearner(n_neighbors=3, distance="kl").fit(X[:90], y[:90])

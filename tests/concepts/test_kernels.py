@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from concepts import _kernels
+from graspling.concepts import _kernels
 
 
 def _problem(seed: int, n_tokens: int = 150, n_docs: int = 4, n_words: int = 11, k: int = 3):

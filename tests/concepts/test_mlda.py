@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
-from concepts.clustering_metrics import categorization_accuracy
-from concepts.mlda import MLDA, MissingModality, ModalityError, check_multimodal, tokenize
+from graspling.concepts.clustering_metrics import categorization_accuracy
+from graspling.concepts.mlda import MLDA, MissingModality, ModalityError, check_multimodal, tokenize
 from graspling.errors import InvalidConfig, InvalidInput, NotFitted
 
 
@@ -127,7 +127,7 @@ def test_get_state_set_state_round_trip():
 
 
 def test_state_of_another_class_is_refused():
-    from concepts.online_mlda import OnlineMLDA
+    from graspling.concepts.online_mlda import OnlineMLDA
 
     X, _ = two_category_data()
     state = MLDA(n_components=2, n_iter=5, random_state=0).fit(X).get_state()

@@ -7,8 +7,9 @@ import importlib
 
 import pytest
 
-MODULES = ["concepts.mlda", "concepts.online_mlda", "concepts.pf_mlda", "concepts.word_recall",
-           "concepts.clustering_metrics", "evaluation.multimodal"]
+MODULES = ["graspling.concepts.mlda", "graspling.concepts.online_mlda", "graspling.concepts.pf_mlda",
+           "graspling.concepts.word_recall",
+           "graspling.concepts.clustering_metrics", "graspling.evaluation.multimodal"]
 
 
 @pytest.mark.parametrize("name", MODULES)

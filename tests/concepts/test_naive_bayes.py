@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from sklearn.naive_bayes import MultinomialNB
 from sklearn.utils.estimator_checks import check_estimator
 
-from concepts import HistogramError, IncrementalNaiveBayes, LabelError
+from graspling.concepts import HistogramError, IncrementalNaiveBayes, LabelError
 from graspling.errors import InvalidConfig, NotFitted
 
 
@@ -180,7 +180,7 @@ def test_any_chunking_of_partial_fit_equals_one_fit(chunks, seed):
 
 
 def test_save_and_load_through_the_perceptual_memory_predicts_identically(tmp_path):
-    from memory import MemoryStore
+    from graspling.memory import MemoryStore
 
     X, y = prototype_views(seed=7)
     nb = IncrementalNaiveBayes(unknown_threshold=0.8).fit(X[:90], y[:90])
@@ -197,7 +197,7 @@ def test_save_and_load_through_the_perceptual_memory_predicts_identically(tmp_pa
 
 
 def test_loading_a_learner_never_saved_is_a_named_error(tmp_path):
-    from memory import MemoryStore
+    from graspling.memory import MemoryStore
     from graspling.errors import MissingRecord
 
     with MemoryStore(tmp_path / "store") as store, pytest.raises(MissingRecord):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from concepts.clustering_metrics import categorization_accuracy
-from concepts.online_mlda import OnlineMLDA
+from graspling.concepts.clustering_metrics import categorization_accuracy
+from graspling.concepts.online_mlda import OnlineMLDA
 from graspling.errors import InvalidConfig
 from tests.concepts.test_mlda import two_category_data
 

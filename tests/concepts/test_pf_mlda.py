@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from concepts.clustering_metrics import categorization_accuracy
-from concepts.mlda import tokenize
-from concepts.pf_mlda import PFoMLDA, systematic_resample
+from graspling.concepts.clustering_metrics import categorization_accuracy
+from graspling.concepts.mlda import tokenize
+from graspling.concepts.pf_mlda import PFoMLDA, systematic_resample
 from graspling.errors import InvalidConfig, NotFitted
 from tests.concepts.test_mlda import two_category_data
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from concepts.clustering_metrics import categorization_accuracy, concordance, match_categories
-from concepts.word_recall import (recall_words, tfidf_weights, tfidf_word_probabilities,
+from graspling.concepts.clustering_metrics import categorization_accuracy, concordance, match_categories
+from graspling.concepts.word_recall import (recall_words, tfidf_weights, tfidf_word_probabilities,
                                   word_precision_recall)
 from graspling.errors import InvalidInput
 

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from evaluation.cli import main
-from evaluation.commands.acquire import select_specs, teacher_words
-from evaluation.multimodal import (arctan_model, fit_arctan, histogram_codebook, mfcc_frames,
+from graspling.evaluation.cli import main
+from graspling.evaluation.commands.acquire import select_specs, teacher_words
+from graspling.evaluation.multimodal import (arctan_model, fit_arctan, histogram_codebook, mfcc_frames,
                                    synthesize_shake_sound)
 from graspling.errors import InvalidInput
 
@@ -87,7 +87,7 @@ def test_teacher_describes_name_colour_hardness_and_sound():
 
 
 def test_object_selection_spreads_over_categories(monkeypatch):
-    from sim.objects import builtin_library
+    from graspling.sim.objects import builtin_library
 
     library = builtin_library()
     chosen = select_specs(library, "4")

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from concepts import IncrementalNaiveBayes
-from evaluation.datasets import synthetic_views
-from evaluation.teacher import run_experiments
+from graspling.concepts import IncrementalNaiveBayes
+from graspling.evaluation.datasets import synthetic_views
+from graspling.evaluation.teacher import run_experiments
 
 distributed = pytest.importorskip("distributed", reason="dask[distributed] is an optional extra")
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evaluation.datasets import (WASHINGTON_INTRINSICS, load_dataset, read_depth_crop,
+from graspling.evaluation.datasets import (WASHINGTON_INTRINSICS, load_dataset, read_depth_crop,
                                  synthetic_views)
-from evaluation.features import RepresentationConfig, ViewFeatures, compute_features
+from graspling.evaluation.features import RepresentationConfig, ViewFeatures, compute_features
 from graspling.errors import DatasetError
 
 
@@ -31,7 +31,7 @@ def shape_view(kind: str, size: float, seed: int, n: int = 400) -> np.ndarray:
 
 
 def write_washington(root, categories=("box", "can"), instances=2, views=4, suffix=".pcd"):
-    from perception import write_cloud
+    from graspling.perception import write_cloud
 
     for ci, c in enumerate(categories):
         for i in range(1, instances + 1):
@@ -55,7 +55,7 @@ def test_washington_layout_is_read_as_it_is(tmp_path):
 
 
 def test_generic_layout_with_ply(tmp_path):
-    from perception import write_cloud
+    from graspling.perception import write_cloud
 
     for c in ("bowl", "cup"):
         for inst in ("small", "large"):
@@ -107,7 +107,7 @@ def test_bad_dataset_folders_are_named_errors(tmp_path):
 
 
 def test_builtin_dataset_comes_from_the_simulator(tmp_path, monkeypatch):
-    import sim
+    import graspling.sim as sim
 
     root = write_washington(tmp_path / "rendered")
     monkeypatch.setattr(sim, "builtin_dataset", lambda **kw: root)
@@ -116,7 +116,7 @@ def test_builtin_dataset_comes_from_the_simulator(tmp_path, monkeypatch):
 
 
 def test_builtin_without_a_renderer_is_a_clear_error(monkeypatch):
-    import sim
+    import graspling.sim as sim
 
     monkeypatch.delattr(sim, "builtin_dataset", raising=False)
     with pytest.raises(DatasetError, match="render-dataset"):
@@ -125,7 +125,7 @@ def test_builtin_without_a_renderer_is_a_clear_error(monkeypatch):
 
 @pytest.mark.slow
 def test_features_are_computed_through_perception_and_cached(tmp_path, monkeypatch):
-    import evaluation.features as features
+    import graspling.evaluation.features as features
 
     ds = load_dataset(write_washington(tmp_path / "rgbd"))
     config = RepresentationConfig(voxel_size=0.02, dictionary_size=8, dictionary_pool=2000)
@@ -161,15 +161,15 @@ def test_features_file_round_trip(tmp_path):
 
 @pytest.mark.slow
 def test_spin_image_cache_computes_only_new_views(tmp_path, monkeypatch):
-    import evaluation.features as features
-    from evaluation.features import compute_spin_images
+    import graspling.evaluation.features as features
+    from graspling.evaluation.features import compute_spin_images
 
     root = write_washington(tmp_path / "rgbd")
     config = RepresentationConfig(voxel_size=0.02)
     before = load_dataset(root)
     first = compute_spin_images(before, config, tmp_path / "cache")
     # one more view of each category: only those two are computed
-    from perception import write_cloud
+    from graspling.perception import write_cloud
 
     write_cloud(root / "box" / "box_1" / "box_1_1_9.pcd", shape_view("box", 0.08, 99))
     write_cloud(root / "can" / "can_1" / "can_1_1_9.pcd", shape_view("cylinder", 0.08, 98))
@@ -191,7 +191,7 @@ def test_spin_image_cache_computes_only_new_views(tmp_path, monkeypatch):
 def test_teach_command_on_a_cloud_folder_computes_caches_and_teaches(tmp_path):
     import json
 
-    from evaluation.cli import main
+    from graspling.evaluation.cli import main
 
     root = write_washington(tmp_path / "rgbd", categories=("ball", "box", "can"), views=3)
     args = ["teach", "--dataset", str(root), "--dictionary-size", "8", "--runs", "2",

@@ -7,7 +7,7 @@ import csv
 import numpy as np
 import pytest
 
-from evaluation.grasp_trials import (OCRTOC_SELECTION, GraspTrialsConfig, TrialResult,
+from graspling.evaluation.grasp_trials import (OCRTOC_SELECTION, GraspTrialsConfig, TrialResult,
                                      contact_sheet, run_object_trials, select_objects,
                                      success_plot, summarise, write_csv)
 from graspling.errors import InvalidConfig, InvalidInput
@@ -37,7 +37,7 @@ def results():
 
 
 def test_builtin_selection_is_round_robin_over_categories():
-    from sim.objects import builtin_library
+    from graspling.sim.objects import builtin_library
 
     library = builtin_library()
     chosen = select_objects(library, 21)
@@ -52,7 +52,7 @@ def test_builtin_selection_is_round_robin_over_categories():
 
 
 def test_ocrtoc_selection_names_21_real_objects():
-    from sim.objects import folder_library
+    from graspling.sim.objects import folder_library
 
     root = shared_path("meshes", "ocrtoc")
     library = folder_library(root)
@@ -111,7 +111,7 @@ def test_success_plot_bars_are_the_per_object_rates(results, tmp_path):
 
 
 def test_memory_record_goes_to_the_working_memory(results, tmp_path):
-    from memory import MemoryStore
+    from graspling.memory import MemoryStore
 
     with MemoryStore(tmp_path / "memory") as store:
         for result in results[:3]:
@@ -130,7 +130,7 @@ def test_invalid_trial_config(values):
 
 
 def test_cli_registers_the_commands():
-    from evaluation.cli import build_parser
+    from graspling.evaluation.cli import build_parser
 
     parser = build_parser()
     args = parser.parse_args(["grasp-trials", "--objects", "builtin", "--orientations", "2",
@@ -141,7 +141,7 @@ def test_cli_registers_the_commands():
 
 @pytest.mark.slow
 def test_one_object_two_orientations_in_simulation():
-    from sim.objects import builtin_library
+    from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["can_1"]
     config = GraspTrialsConfig(orientations=2)
@@ -166,7 +166,7 @@ def test_turned_hand_must_be_a_bool():
 def test_flat_book_vertical_side_grasp_is_an_empty_hand_not_a_slip():
     # a book lying flat has no rim: one finger closes on its top, the other stops on
     # the table; the lift leaves it behind, which is an empty hand (never held)
-    from sim.objects import builtin_library
+    from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["book_1"]
     [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1), 0, ["heuristic"])
@@ -182,7 +182,7 @@ def test_plate_grasp_out_of_reach_is_reached_with_the_hand_turned(turned, failur
     # the tilted vertical side grasp at the plate's near rim is beyond the joint
     # limits with one roll of the hand and within them with the other; the trial
     # then gets to the approach, where the open fingertips meet the table
-    from sim.objects import builtin_library
+    from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["plate_1"]
     config = GraspTrialsConfig(orientations=1, turned_hand=turned, max_ranked_grasps=1)

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from evaluation.cli import main
-from evaluation.multimodal import CATEGORIES, MLDAEvalConfig, make_multimodal_objects
+from graspling.evaluation.cli import main
+from graspling.evaluation.multimodal import CATEGORIES, MLDAEvalConfig, make_multimodal_objects
 from graspling.errors import InvalidConfig, InvalidInput
 
 
@@ -99,7 +99,7 @@ def test_mlda_eval_rejects_a_bad_config(tmp_path, capsys):
 
 
 def test_acquired_histograms_load_as_an_object_set(tmp_path):
-    from evaluation.multimodal import fit_config_to, load_object_set
+    from graspling.evaluation.multimodal import fit_config_to, load_object_set
 
     rng = np.random.default_rng(0)
     path = tmp_path / "histograms.npz"

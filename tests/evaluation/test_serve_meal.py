@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from evaluation.serve_meal import ServeMealConfig, _project, annotate, run_serve_meal
+from graspling.evaluation.serve_meal import ServeMealConfig, _project, annotate, run_serve_meal
 from graspling.errors import InvalidConfig
 
 
@@ -31,7 +31,7 @@ def test_invalid_meal_config(values):
 
 
 def _frame(rgb=None):
-    from sim.camera import look_at
+    from graspling.sim.camera import look_at
 
     T = look_at((-0.35, 0.0, 0.8), (0.45, 0.0, 0.0))
     K = np.array([[500.0, 0, 320.0], [0, 500.0, 240.0], [0, 0, 1]])
@@ -59,8 +59,8 @@ def test_annotate_draws_labels_without_touching_the_input():
 
 @pytest.mark.slow
 def test_small_meal_is_taught_recognised_and_served(tmp_path):
-    from memory import MemoryStore
-    from sim.objects import builtin_library
+    from graspling.memory import MemoryStore
+    from graspling.sim.objects import builtin_library
 
     config = ServeMealConfig(meal=("bottle", "bowl"), teach_instances=(1,), teach_views=2,
                              exploration=("box", "ball"), exploration_views=1, n_words=20)
@@ -86,8 +86,8 @@ def test_small_meal_is_taught_recognised_and_served(tmp_path):
 
 
 def test_command_reports_a_run_where_nothing_was_seen(tmp_path, monkeypatch, capsys):
-    import evaluation.serve_meal as scenario
-    from evaluation.cli import main
+    import graspling.evaluation.serve_meal as scenario
+    from graspling.evaluation.cli import main
 
     def nothing_seen(library, store, config, seed=0, out=None):
         return {"served": 0, "objects": 4, "picks": 0, "successful_picks": 0,

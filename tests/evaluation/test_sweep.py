@@ -9,9 +9,9 @@ import pytest
 from sklearn.metrics import f1_score
 from sklearn.model_selection import GroupKFold
 
-from concepts import IncrementalNaiveBayes
-from evaluation.datasets import load_dataset
-from evaluation.sweep import (BagOfWordsRepresentation, SpinImageBank, run_sweep,
+from graspling.concepts import IncrementalNaiveBayes
+from graspling.evaluation.datasets import load_dataset
+from graspling.evaluation.sweep import (BagOfWordsRepresentation, SpinImageBank, run_sweep,
                               table1_param_grid)
 from graspling.errors import DatasetError, InvalidConfig
 from tests.evaluation.test_datasets import write_washington
@@ -72,7 +72,7 @@ def test_too_few_instances_for_the_folds_and_unknown_parameters(shapes):
 
 
 def test_sweep_command_writes_table_json_and_plot(shapes, cache, tmp_path):
-    from evaluation.cli import main
+    from graspling.evaluation.cli import main
 
     out = tmp_path / "out"
     code = main(["sweep", "--dataset", str(shapes.root), "--folds", "3", "--voxel-sizes", "0.02",

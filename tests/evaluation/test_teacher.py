@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from concepts import HistogramError, IncrementalNaiveBayes, InstanceBasedLearner, LabelError
-from evaluation.datasets import synthetic_views
-from evaluation.features import ViewFeatures
-from evaluation.metrics import accuracy_by_categories, summarise
-from evaluation.teacher import SimulatedTeacher, TeacherConfig, run_experiments, run_teacher
+from graspling.concepts import HistogramError, IncrementalNaiveBayes, InstanceBasedLearner, LabelError
+from graspling.evaluation.datasets import synthetic_views
+from graspling.evaluation.features import ViewFeatures
+from graspling.evaluation.metrics import accuracy_by_categories, summarise
+from graspling.evaluation.teacher import SimulatedTeacher, TeacherConfig, run_experiments, run_teacher
 from graspling.errors import DatasetError, InvalidConfig
 
 
@@ -196,7 +196,7 @@ def test_bad_protocol_parameters():
 
 # -- the command ---------------------------------------------------------------------
 def test_teach_command_writes_summary_table_traces_and_plots(tmp_path):
-    from evaluation.cli import main
+    from graspling.evaluation.cli import main
 
     data = views(n_categories=5)
     path = data.save(tmp_path / "views.npz")
@@ -225,7 +225,7 @@ def test_teach_command_writes_summary_table_traces_and_plots(tmp_path):
 
 
 def test_teach_command_bad_dataset_is_one_line_error(tmp_path, capsys):
-    from evaluation.cli import main
+    from graspling.evaluation.cli import main
 
     (tmp_path / "empty").mkdir()
     code = main(["teach", "--dataset", str(tmp_path / "empty"), "--runs", "1",

@@ -6,11 +6,10 @@ import doctest
 
 import pytest
 
-import grasping.planner
-import grasping.strategies
+from graspling.grasping import planner, strategies
 
 
-@pytest.mark.parametrize("module", [grasping.planner, grasping.strategies])
+@pytest.mark.parametrize("module", [planner, strategies])
 def test_docstring_examples(module):
     failures, tried = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert tried > 0 and failures == 0

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from graspling.errors import CloudError, GraspPlanningError, InvalidConfig, InvalidInput
-from grasping import (GraspConfig, GraspStrategy, centroid_top_grasp, matrix_from_quaternion,
+from graspling.grasping import (GraspConfig, GraspStrategy, centroid_top_grasp, matrix_from_quaternion,
                       plan_grasps, require_grasp, select_strategy)
-from grasping.strategies import slice_count
-from perception.types import TablePlane
-from tests.grasping.shapes import box_surface, cylinder_surface, plate_surface
+from graspling.grasping.strategies import slice_count
+from graspling.perception.types import TablePlane
+from graspling.perception.synthetic import box_surface, cylinder_surface, plate_surface
 
 TABLE = TablePlane(normal=[0.0, 0.0, 1.0], offset=0.0)
 

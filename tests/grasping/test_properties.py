@@ -8,10 +8,10 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
-from grasping import GraspConfig, centroid_top_grasp, plan_grasps, quaternion_from_matrix
-from grasping.strategies import slice_statistics, slice_statistics_reference
-from perception.types import TablePlane
-from tests.grasping.shapes import box_surface, cylinder_surface
+from graspling.grasping import GraspConfig, centroid_top_grasp, plan_grasps, quaternion_from_matrix
+from graspling.grasping.strategies import slice_statistics, slice_statistics_reference
+from graspling.perception.types import TablePlane
+from graspling.perception.synthetic import box_surface, cylinder_surface
 
 CONFIG = GraspConfig()
 JACO = GraspConfig.for_jaco()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from memory import _crashcheck
+from graspling.memory import _crashcheck
 
 
 @pytest.mark.slow
@@ -23,8 +23,8 @@ def test_verify_detects_a_lost_or_partial_event(tmp_path):
     # The checker itself must fail on a damaged store, or the kill test proves nothing.
     import numpy as np
 
-    from memory import MemoryStore
-    from memory import keys as K
+    from graspling.memory import MemoryStore
+    from graspling.memory import keys as K
 
     path = tmp_path / "store"
     with MemoryStore(path) as store:

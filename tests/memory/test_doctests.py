@@ -6,15 +6,11 @@ import doctest
 
 import pytest
 
-import memory
-import memory.perceptual
-import memory.records
-import memory.store
-import memory.working
+import graspling.memory as memory
+from graspling.memory import perceptual, records, store, working
 
 
-@pytest.mark.parametrize("module", [memory, memory.records, memory.store, memory.perceptual,
-                                    memory.working], ids=lambda m: m.__name__)
+@pytest.mark.parametrize("module", [memory, records, store, perceptual, working], ids=lambda m: m.__name__)
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0

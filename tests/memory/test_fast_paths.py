@@ -22,10 +22,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from graspling.errors import InvalidInput
-from memory import MemoryStore, View
-from memory import keys as K
-from memory.perceptual import _check_histogram
-from memory.records import (_HEADER, CODEC_VERSION, MAGIC, RECORD_SCHEMAS, _default,
+from graspling.memory import MemoryStore, View
+from graspling.memory import keys as K
+from graspling.memory.perceptual import _check_histogram
+from graspling.memory.records import (_HEADER, CODEC_VERSION, MAGIC, RECORD_SCHEMAS, _default,
                             check_storable, decode, encode)
 
 KEY = b"pm/view/mug\x00v1"

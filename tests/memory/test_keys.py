@@ -7,7 +7,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import InvalidInput
-from memory import keys as K
+from graspling.memory import keys as K
 
 names = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)),
                 min_size=1, max_size=20)

@@ -9,7 +9,6 @@ import textwrap
 import numpy as np
 import pytest
 
-from tests.helpers import ROOT
 
 
 def _views(rng, n_cats=6, n_per=12, n_words=90):
@@ -23,7 +22,7 @@ def _views(rng, n_cats=6, n_per=12, n_words=90):
 @pytest.mark.slow
 def test_naive_bayes_answers_identically_after_a_restart(tmp_path, rng):
     concepts = pytest.importorskip("concepts")
-    from memory import MemoryStore
+    from graspling.memory import MemoryStore
 
     X, y = _views(rng)
     X_test, _ = _views(np.random.default_rng(99))
@@ -37,15 +36,15 @@ def test_naive_bayes_answers_identically_after_a_restart(tmp_path, rng):
     np.save(tmp_path / "X_test.npy", X_test)
     code = textwrap.dedent(f"""
         import numpy as np
-        from concepts import IncrementalNaiveBayes
-        from memory import MemoryStore
+        from graspling.concepts import IncrementalNaiveBayes
+        from graspling.memory import MemoryStore
         with MemoryStore({str(tmp_path / "m")!r}) as store:
             nb = IncrementalNaiveBayes.load(store.perceptual)
         X = np.load({str(tmp_path / "X_test.npy")!r})
         np.save({str(tmp_path / "proba.npy")!r}, nb.predict_proba(X))
         np.save({str(tmp_path / "labels.npy")!r}, nb.predict(X).astype(str))
     """)
-    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=120)
+    subprocess.run([sys.executable, "-c", code], cwd=tmp_path, check=True, timeout=120)
     proba = np.load(tmp_path / "proba.npy")
     labels = np.load(tmp_path / "labels.npy")
     assert proba.tobytes() == nb.predict_proba(X_test).tobytes()  # bit for bit

@@ -7,8 +7,8 @@ import pytest
 
 from graspling.errors import (CorruptRecord, InvalidInput, MemoryStoreError, MissingRecord,
                               SchemaMismatch, UnknownCategory)
-from memory import MemoryStore
-from memory import keys as K
+from graspling.memory import MemoryStore
+from graspling.memory import keys as K
 
 
 @pytest.fixture

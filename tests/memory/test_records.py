@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from graspling.errors import CorruptRecord, InvalidInput
-from memory.records import MAGIC, RECORD_SCHEMAS, decode, encode
+from graspling.memory.records import MAGIC, RECORD_SCHEMAS, decode, encode
 
 KEY = b"pm/view/mug\x00v1"
 

@@ -15,9 +15,8 @@ import pytest
 
 from graspling.errors import (InvalidInput, MemoryStoreError, SchemaMismatch, StoreClosed,
                               StoreLocked)
-from memory import STORE_FORMAT, MemoryStore
-from memory.store import FORMAT_KEY
-from tests.helpers import ROOT
+from graspling.memory import STORE_FORMAT, MemoryStore
+from graspling.memory.store import FORMAT_KEY
 
 
 def test_a_second_handle_in_this_process_is_locked_out(tmp_path):
@@ -32,7 +31,7 @@ def test_another_process_holding_the_store_gives_store_locked(tmp_path):
     path = tmp_path / "m"
     code = textwrap.dedent(f"""
         import sys, time
-        from memory import MemoryStore
+        from graspling.memory import MemoryStore
         s = MemoryStore({str(path)!r})
         print("held", flush=True)
         sys.stdin.readline()
@@ -40,7 +39,7 @@ def test_another_process_holding_the_store_gives_store_locked(tmp_path):
         print("released", flush=True)
     """)
     proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, cwd=ROOT, text=True)
+                            stdout=subprocess.PIPE, cwd=tmp_path, text=True)
     try:
         assert proc.stdout.readline().strip() == "held"
         t0 = time.monotonic()

@@ -6,7 +6,7 @@ import threading
 
 import numpy as np
 
-from memory import MemoryStore
+from graspling.memory import MemoryStore
 
 N_WRITERS, N_VIEWS, N_CATS = 4, 60, 3
 

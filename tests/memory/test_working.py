@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from graspling.errors import InvalidInput, MissingRecord
-from memory import MemoryStore
-from perception.types import OrientedBox
+from graspling.memory import MemoryStore
+from graspling.perception.types import OrientedBox
 
 
 @pytest.fixture

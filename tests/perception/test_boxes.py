@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from perception._kernels import column_bounds
-from perception.boxes import table_aligned_box
-from perception.types import TablePlane
+from graspling.perception._kernels import column_bounds
+from graspling.perception.boxes import table_aligned_box
+from graspling.perception.types import TablePlane
 
 PLANE = TablePlane([0.0, -0.8, -0.6], 0.9)
 

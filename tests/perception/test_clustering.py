@@ -6,7 +6,7 @@ from hypothesis import assume, given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import InvalidConfig, InvalidInput
-from perception.clustering import ClusteringConfig, euclidean_clusters
+from graspling.perception.clustering import ClusteringConfig, euclidean_clusters
 
 
 def _same_partition(a, b):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from graspling.errors import EmptyCloud, InvalidInput
-from perception.color import color_histogram
+from graspling.perception.color import color_histogram
 
 
 def test_pure_colours_fall_in_their_hue_bins():

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from graspling.errors import InvalidConfig
-from perception.constraints import ConstraintConfig, check_edge, check_size
-from perception.prism import table_hull
-from perception.types import OrientedBox, TablePlane
+from graspling.perception.constraints import ConstraintConfig, check_edge, check_size
+from graspling.perception.prism import table_hull
+from graspling.perception.types import OrientedBox, TablePlane
 
 PLANE = TablePlane([0, 0, 1.0], 0.0)
 HULL = table_hull(PLANE, np.array([[x, y, 0.0] for x in (-0.5, 0.5) for y in (-0.5, 0.5)]))

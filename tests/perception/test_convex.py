@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import CloudError, InvalidConfig
-from perception.convex import (ConvexSegmentationConfig, _merge_fragments, _stack_split,
+from graspling.perception.convex import (ConvexSegmentationConfig, _merge_fragments, _stack_split,
                                convex_segments, join_is_convex, segment_convex)
-from perception.types import PointCloud, TablePlane
+from graspling.perception.types import PointCloud, TablePlane
 from tests.helpers import shared_path
 
 # -- a small ray-cast scene of boxes on a table, seen by a Kinect-like camera --------
@@ -103,7 +103,7 @@ def test_config_rejects_bad_values(change):
 
 
 def test_config_is_found_on_a_detection_config():
-    from perception.detection import DetectionConfig
+    from graspling.perception.detection import DetectionConfig
 
     points, _, plane = objects_above([(-0.06, -0.03, 0, 0.0, 0.03, 0.06)])
     custom = ConvexSegmentationConfig(min_segment_points=10 ** 6)  # drops everything
@@ -214,7 +214,7 @@ TOUCHING = [(-0.10, -0.04, 0.0, 0.0, 0.04, 0.12),    # a tall box
 
 
 def test_touching_boxes_are_split_where_euclidean_clustering_merges_them():
-    from perception.clustering import euclidean_clusters
+    from graspling.perception.clustering import euclidean_clusters
 
     points, truth, plane = objects_above(TOUCHING)
     euclid = euclidean_clusters(points, tolerance=0.01, min_size=50)
@@ -280,8 +280,8 @@ def test_labels_do_not_depend_on_the_order_of_the_points(seed):
 
 
 def test_the_detection_chain_uses_the_convex_method_on_request():
-    from perception.clustering import ClusteringConfig
-    from perception.detection import DetectionConfig, detect_objects
+    from graspling.perception.clustering import ClusteringConfig
+    from graspling.perception.detection import DetectionConfig, detect_objects
 
     points, labels, plane = render_boxes(TOUCHING, size=(320, 240))
     cloud = PointCloud(points, grid_shape=(240, 320))
@@ -362,7 +362,7 @@ def _mosd_scene(index: int):
 
 
 def _recall_precision(scene, truth_labels):
-    from perception.detection import scene_labels
+    from graspling.perception.detection import scene_labels
 
     found = scene_labels(scene, len(truth_labels)) - 2  # -2 nothing, -1 table
     truth = np.where(truth_labels >= 20, truth_labels // 10, 0)
@@ -378,8 +378,8 @@ def _recall_precision(scene, truth_labels):
 @pytest.mark.slow
 @pytest.mark.parametrize("index", [17, 19, 20, 25])
 def test_real_stacked_and_touching_scenes_are_better_than_euclidean(index):
-    from perception.clustering import ClusteringConfig
-    from perception.detection import DetectionConfig, detect_objects
+    from graspling.perception.clustering import ClusteringConfig
+    from graspling.perception.detection import DetectionConfig, detect_objects
 
     cloud, truth = _mosd_scene(index)
     scores = {}
@@ -400,7 +400,7 @@ def _wall(angles, radius, heights, centre=(0.0, 0.0)):
 
 
 def test_the_two_sides_of_a_container_are_joined_by_their_rim():
-    from perception.convex import _container_pairs
+    from graspling.perception.convex import _container_pairs
 
     near_uv, near_h = _wall(np.linspace(-2.9, -0.25, 40), 0.08, np.linspace(0.02, 0.10, 9))
     far_uv, far_h = _wall(np.linspace(0.25, 2.9, 40), 0.075, np.linspace(0.05, 0.10, 6))
@@ -425,7 +425,7 @@ def test_the_two_sides_of_a_container_are_joined_by_their_rim():
 
 # -- the over- and under-segmentation figures of eval-segmentation ------------------------
 def test_over_and_under_segmentation_counts():
-    from evaluation.segmentation_eval import scene_group, segmentation_errors
+    from graspling.evaluation.segmentation_eval import scene_group, segmentation_errors
 
     # objects 1 and 2 (ids into gt), detections 1..3 (ids into pred); 0 = background
     gt = np.array([1] * 10 + [2] * 10 + [0] * 5)

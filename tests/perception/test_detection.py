@@ -6,9 +6,9 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import CloudError, CloudTooLarge, EmptyCloud, GrasplingError, NoTableFound
-from perception import (ClusteringConfig, DetectionConfig, PreprocessConfig, detect_objects,
+from graspling.perception import (ClusteringConfig, DetectionConfig, PreprocessConfig, detect_objects,
                         read_cloud, scene_labels, tabletop_scene)
-from perception.prism import table_hull
+from graspling.perception.prism import table_hull
 from tests.helpers import shared_path
 
 
@@ -84,7 +84,7 @@ def test_timings_are_reported_per_stage(synthetic):
 
 
 def test_convex_method_calls_the_convex_hook(monkeypatch, synthetic):
-    import perception.convex as convex
+    import graspling.perception.convex as convex
 
     seen = {}
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from graspling.errors import DictionaryError, InvalidInput, NotFitted
-from perception import describe_object, spin_image_pool, tabletop_scene, detect_objects
-from perception.dictionary import VisualWordDictionary
+from graspling.perception import describe_object, spin_image_pool, tabletop_scene, detect_objects
+from graspling.perception.dictionary import VisualWordDictionary
 
 
 @pytest.fixture(scope="module")
@@ -75,8 +75,8 @@ def test_object_views_from_a_scene_have_word_and_colour_histograms():
 
 
 def test_nearest_word_kernel_matches_numpy(pool):
-    from perception._kernels import nearest_words
-    from perception.dictionary import _nearest_words_numpy
+    from graspling.perception._kernels import nearest_words
+    from graspling.perception.dictionary import _nearest_words_numpy
 
     rng = np.random.default_rng(9)
     words = rng.random((17, 45))

@@ -6,8 +6,8 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import CloudFormatError
-from perception.io import read_cloud, write_cloud
-from perception.types import PointCloud
+from graspling.perception.io import read_cloud, write_cloud
+from graspling.perception.types import PointCloud
 from tests.helpers import shared_path
 
 

@@ -6,10 +6,10 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import CloudError, CloudTooLarge, InvalidConfig
-from perception import _kernels
-from perception.preprocess import (PreprocessConfig, _select_kept, _voxelize, _voxelize_numpy,
+from graspling.perception import _kernels
+from graspling.perception.preprocess import (PreprocessConfig, _select_kept, _voxelize, _voxelize_numpy,
                                    _voxelize_sorted, preprocess, voxel_grid, voxel_groups)
-from perception.types import OrientedBox, PointCloud
+from graspling.perception.types import OrientedBox, PointCloud
 
 
 def test_nan_inf_and_out_of_range_points_are_dropped():

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from graspling.errors import InvalidConfig, NoTableFound
-from perception.prism import PrismConfig, prism_mask, table_hull
-from perception.types import TablePlane
+from graspling.perception.prism import PrismConfig, prism_mask, table_hull
+from graspling.perception.types import TablePlane
 
 PLANE = TablePlane([0, 0, 1.0], 0.0)
 SQUARE = np.array([[x, y, 0.0] for x in (-0.5, 0.5) for y in (-0.5, 0.5)] + [[0.1, 0.1, 0]])

@@ -6,10 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from evaluation.cli import main
-from evaluation.segmentation_eval import aggregate, evaluate_scene
-from perception import detect_objects, tabletop_scene, write_cloud
-from perception.types import PointCloud
+from graspling.evaluation.cli import main
+from graspling.evaluation.segmentation_eval import aggregate, evaluate_scene
+from graspling.perception import detect_objects, tabletop_scene, write_cloud
+from graspling.perception.types import PointCloud
 from tests.helpers import shared_path
 
 
@@ -72,7 +72,7 @@ def test_scores_of_a_hand_made_segmentation():
 
 def test_iou_counts_object_parts_of_one_decade_together():
     labels = np.array([0, 1, 1, 21, 22, 22, 30, 30])
-    from perception.types import TableScene, TablePlane, ObjectCandidate, OrientedBox
+    from graspling.perception.types import TableScene, TablePlane, ObjectCandidate, OrientedBox
 
     def cand(idx, k):
         c = PointCloud(np.zeros((len(idx), 3)), indices=np.array(idx))

@@ -8,8 +8,8 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
-from perception import _kernels
-from perception.spin_images import (DescriptorConfig, _spin_image_blocks, compute_spin_images,
+from graspling.perception import _kernels
+from graspling.perception.spin_images import (DescriptorConfig, _spin_image_blocks, compute_spin_images,
                                     estimate_normals, spin_images, spin_images_reference,
                                     voxel_keypoints)
 

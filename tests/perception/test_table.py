@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from graspling.errors import InvalidConfig, InvalidInput, NoTableFound
-from perception.io import read_cloud
-from perception.table import TableConfig, find_table, fit_plane_least_squares
+from graspling.perception.io import read_cloud
+from graspling.perception.table import TableConfig, find_table, fit_plane_least_squares
 from tests.helpers import shared_path
 
 
@@ -94,7 +94,7 @@ def test_bad_arguments_are_named_errors():
 
 
 def test_milk_scene_table_is_the_floor_seen_from_above():
-    from perception.preprocess import preprocess
+    from graspling.perception.preprocess import preprocess
 
     cloud = read_cloud(shared_path("scenes", "pcl", "milk_cartoon_all_small_clorox.pcd"))
     fit = find_table(preprocess(cloud).downsampled)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from graspling.errors import InvalidConfig, InvalidInput
-from perception.tracking import ObjectTracker, TrackingConfig
-from perception import detect_objects, tabletop_scene
+from graspling.perception.tracking import ObjectTracker, TrackingConfig
+from graspling.perception import detect_objects, tabletop_scene
 
 X = np.array([1.0, 0, 0])
 Y = np.array([0, 1.0, 0])
@@ -72,7 +72,7 @@ def test_bad_input_and_config():
 
 
 def test_pushing_one_object_gives_one_new_key_view_and_keeps_every_id():
-    from perception.synthetic import moved
+    from graspling.perception.synthetic import moved
 
     first = tabletop_scene(seed=8, n_objects=3, image_size=(240, 180))
     pushed = list(first.objects)

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput
-from sim.arm import TOP_DOWN, ArmConfig, JacoArm, step_function
+from graspling.sim.arm import TOP_DOWN, ArmConfig, JacoArm, step_function
 
 
 @pytest.fixture(scope="module")

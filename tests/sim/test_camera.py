@@ -9,10 +9,10 @@ from hypothesis import strategies as st
 from scipy.ndimage import binary_erosion
 
 from graspling.errors import CameraError, InvalidConfig
-from sim.camera import (CameraConfig, NoiseConfig, back_project, depth_buffer_to_metres, look_at,
+from graspling.sim.camera import (CameraConfig, NoiseConfig, back_project, depth_buffer_to_metres, look_at,
                         project, structured_light_noise)
-from sim.objects import builtin_library
-from sim.world import TabletopWorld, WorldConfig
+from graspling.sim.objects import builtin_library
+from graspling.sim.world import TabletopWorld, WorldConfig
 
 CLEAN = WorldConfig(noise=NoiseConfig(enabled=False))
 
@@ -218,7 +218,7 @@ def test_noise_off_leaves_depth_exact_and_is_seeded():
 
 
 def test_projector_shadow_falls_left_of_a_nearer_object():
-    from sim.camera import projector_shadow
+    from graspling.sim.camera import projector_shadow
 
     depth = _plane(1.0)
     depth[40:80, 80:120] = 0.9                      # a box 10 cm nearer than the wall behind it

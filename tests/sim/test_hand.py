@@ -8,8 +8,8 @@ import pybullet as pb
 import pytest
 
 from graspling.errors import InvalidConfig
-from sim.arm import TOP_DOWN, JacoArm, step_function
-from sim.hand import HandConfig, JacoHand
+from graspling.sim.arm import TOP_DOWN, JacoArm, step_function
+from graspling.sim.hand import HandConfig, JacoHand
 
 BOX_CENTRE = np.array([0.45, 0.0])
 

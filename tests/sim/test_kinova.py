@@ -8,8 +8,8 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from sim import jaco_model
-from sim.arm import TOP_DOWN, JacoArm, step_function
+from graspling.sim import jaco_model
+from graspling.sim.arm import TOP_DOWN, JacoArm, step_function
 from tests.helpers import shared_path
 
 pytest.importorskip("xacro", reason="converting Kinova's description needs the xacro package")
@@ -87,7 +87,7 @@ def test_jaco_arm_drives_kinovas_own_model(kinova_urdf, client):
 
 
 def test_the_hand_closes_on_a_box_with_kinovas_fingers(kinova_urdf, client):
-    from sim.hand import JacoHand
+    from graspling.sim.hand import JacoHand
 
     pb.setGravity(0, 0, -9.81, physicsClientId=client)
     pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client),

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import InvalidInput
-from sim.motion import MotionLimits, plan_joint_motion
+from graspling.sim.motion import MotionLimits, plan_joint_motion
 
 LIMITS = MotionLimits(velocity=(0.63, 0.63, 0.63, 0.84, 0.84, 0.84),
                       acceleration=(1.0, 1.0, 1.0, 1.3, 1.3, 1.3),

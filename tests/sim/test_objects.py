@@ -10,11 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import InvalidConfig, ObjectLoadError
-from sim import builtin_objects
-from sim.builtin_objects import builtin_shapes, hull, revolve, write_obj
-from sim.objects import (ObjectSpec, builtin_library, folder_library, load_library,
+from graspling.sim import builtin_objects
+from graspling.sim.builtin_objects import builtin_shapes, hull, revolve, write_obj
+from graspling.sim.objects import (ObjectSpec, builtin_library, folder_library, load_library,
                          pybullet_library)
-from sim.world import TabletopWorld
+from graspling.sim.world import TabletopWorld
 from tests.helpers import shared_path
 
 REQUIRED = {"mug", "cup", "bowl", "plate", "bottle", "can", "box", "ball", "book", "marker"}
@@ -221,7 +221,7 @@ def test_softness_sets_contact_stiffness():
 @given(st.lists(st.tuples(*[st.floats(-10, 10, allow_nan=False)] * 3), min_size=4, max_size=40),
        st.booleans())
 def test_obj_vertices_read_back_as_written(tmp_path_factory, vertices, with_colour):
-    from sim.objects import read_mesh_vertices
+    from graspling.sim.objects import read_mesh_vertices
 
     path = tmp_path_factory.mktemp("obj") / "m.obj"
     extra = " 0.5 0.5 0.5" if with_colour else ""  # vertex colours some exporters append
@@ -231,7 +231,7 @@ def test_obj_vertices_read_back_as_written(tmp_path_factory, vertices, with_colo
 
 
 def test_unreadable_obj_vertices_are_named(tmp_path):
-    from sim.objects import read_mesh_vertices
+    from graspling.sim.objects import read_mesh_vertices
 
     path = tmp_path / "bad.obj"
     path.write_text("v 0 0 zero\n" * 4)

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import DatasetError, InvalidConfig
-from sim.objects import ObjectLibrary, ObjectSpec, builtin_library
-from sim.render import RenderConfig, render_dataset, viewpoints
+from graspling.sim.objects import ObjectLibrary, ObjectSpec, builtin_library
+from graspling.sim.render import RenderConfig, render_dataset, viewpoints
 
 CATEGORIES = ["can", "mug"]
 
@@ -58,7 +58,7 @@ def test_dataset_is_written_in_the_washington_layout(rendered):
 
 
 def test_crops_come_from_detection_and_match_the_truth(rendered):
-    from perception import read_cloud
+    from graspling.perception import read_cloud
 
     manifest = json.loads((rendered / "manifest.json").read_text())
     for obj in manifest["objects"]:
@@ -128,7 +128,7 @@ def test_bad_render_requests_are_named(tmp_path):
 
 @pytest.mark.slow
 def test_cli_renders_and_reports(tmp_path, capsys):
-    from evaluation.cli import main
+    from graspling.evaluation.cli import main
 
     code = main(["render-dataset", "--objects", "builtin", "--categories", "ball",
                  "--views-per-object", "2", "--seed", "1", "--quiet", "--out", str(tmp_path)])
@@ -141,7 +141,7 @@ def test_cli_renders_and_reports(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_builtin_dataset_renders_once_into_its_cache(tmp_path):
-    from sim.render import builtin_dataset
+    from graspling.sim.render import builtin_dataset
 
     root = builtin_dataset(cache_dir=tmp_path, views_per_object=1, jobs=1, progress=False)
     manifest_path = root / "manifest.json"

@@ -7,10 +7,10 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from grasping.types import Grasp, GraspStrategy
+from graspling.grasping.types import Grasp, GraspStrategy
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput
-from sim.arm import TOP_DOWN
-from sim.robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
+from graspling.sim.arm import TOP_DOWN
+from graspling.sim.robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
 
 
 class PlaneWorld:
@@ -164,8 +164,8 @@ def test_bad_arguments_are_rejected(robot, world):
 @pytest.mark.slow
 def test_grasp_in_the_tabletop_world(tmp_path):
     """The arm in the real world of sim.world: pick a built-in box from above."""
-    from sim.objects import builtin_library
-    from sim.world import TabletopWorld
+    from graspling.sim.objects import builtin_library
+    from graspling.sim.world import TabletopWorld
 
     with TabletopWorld() as world:
         library = builtin_library(cache_dir=tmp_path)
@@ -216,7 +216,7 @@ def test_horizontal_side_grasp_from_the_front_lifts_a_tall_box(robot, world):
 
 def test_an_arm_from_another_client_is_refused(world):
     from graspling.errors import SimulationError
-    from sim.arm import JacoArm
+    from graspling.sim.arm import JacoArm
 
     other = pb.connect(pb.DIRECT)
     arm = JacoArm(other)

@@ -6,12 +6,11 @@ import doctest
 
 import pytest
 
-import perception.haptic
-import sim.shake
-import sim.tactile
+from graspling.perception import haptic
+from graspling.sim import shake, tactile
 
 
-@pytest.mark.parametrize("module", [sim.tactile, perception.haptic, sim.shake])
+@pytest.mark.parametrize("module", [tactile, haptic, shake])
 def test_docstring_examples(module):
     failures, tried = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert tried > 0 and failures == 0

@@ -9,10 +9,10 @@ import pybullet as pb
 import pytest
 
 from graspling.errors import InvalidInput
-from sim.builtin_objects import HOLLOW_WALL
-from sim.motion import MotionLimits, plan_joint_motion
-from sim.objects import builtin_library, create_body
-from sim.shake import (CONTENTS, MATERIALS, ImpactRecorder, Impacts, add_contents, cavity,
+from graspling.sim.builtin_objects import HOLLOW_WALL
+from graspling.sim.motion import MotionLimits, plan_joint_motion
+from graspling.sim.objects import builtin_library, create_body
+from graspling.sim.shake import (CONTENTS, MATERIALS, ImpactRecorder, Impacts, add_contents, cavity,
                        container_material, synthesize_sound)
 
 DT = 1.0 / 240.0
@@ -144,7 +144,7 @@ def test_unknown_contents_are_rejected(library):
 
 
 def test_hollow_containers_keep_their_outside():
-    from sim.builtin_objects import builtin_shapes, hull
+    from graspling.sim.builtin_objects import builtin_shapes, hull
 
     for shape in builtin_shapes(["bottle", "can", "box"]):
         vertices = np.vstack([p.vertices for p in shape.collision])

@@ -9,11 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from graspling.errors import InvalidConfig, InvalidInput
-from perception.haptic import arctan_model, taxel_features
-from sim.arm import TOP_DOWN, JacoArm, step_function
-from sim.hand import JacoHand
-from sim.objects import ObjectSpec
-from sim.tactile import TactileArray, TactileConfig, TaxelLayout, bilinear_weights
+from graspling.perception.haptic import arctan_model, taxel_features
+from graspling.sim.arm import TOP_DOWN, JacoArm, step_function
+from graspling.sim.hand import JacoHand
+from graspling.sim.objects import ObjectSpec
+from graspling.sim.tactile import TactileArray, TactileConfig, TaxelLayout, bilinear_weights
 
 CENTRE = np.array([0.45, 0.0])
 

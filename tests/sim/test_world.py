@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from graspling.errors import InvalidConfig, ObjectNotSettled, SimulationError
-from sim.objects import builtin_library
-from sim.world import TabletopWorld, WorldConfig
+from graspling.sim.objects import builtin_library
+from graspling.sim.world import TabletopWorld, WorldConfig
 
 
 @pytest.fixture(scope="module")

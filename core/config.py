@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
 
-from graspling.errors import InvalidConfig
+from .errors import InvalidConfig
 
 C = TypeVar("C", bound="StageConfig")
 
