@@ -3,8 +3,13 @@
 Each sub-command lives in a module of :mod:`graspling.evaluation.commands` that defines
 ``register(subparsers)``; the parser picks every such module up, so adding a
 command is adding a file. A command's handler takes the parsed arguments and
-returns an exit code. Errors of the :class:`~graspling.errors.GrasplingError`
-hierarchy are reported as one line and exit code 2, not as a traceback.
+returns an exit code.
+
+Exit status: 0 success; 2 a usage error (an unknown option, a missing argument,
+no command: argparse's convention); 3 the command refused its input or failed
+in a way Graspling names (a :class:`~graspling.errors.GrasplingError`: an empty
+cloud, no table, a corrupt record, an unreachable scheduler...), reported as one
+line on stderr instead of a traceback. Any other status is a bug.
 """
 
 from __future__ import annotations
@@ -17,6 +22,11 @@ import sys
 
 from . import commands
 from graspling import GrasplingError, __version__
+
+
+#: argparse's status for a usage error, and the status of a named (GrasplingError) failure.
+EXIT_USAGE = 2
+EXIT_ERROR = 3
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,13 +51,15 @@ def main(argv: list[str] | None = None) -> int:
     level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if not getattr(args, "handler", None):
-        parser.print_help()
-        return 1
+        parser.print_usage(sys.stderr)
+        print("graspling: error: a command is needed (graspling --help lists them)",
+              file=sys.stderr)
+        return EXIT_USAGE
     try:
         return int(args.handler(args) or 0)
     except GrasplingError as exc:
         print(f"graspling {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":

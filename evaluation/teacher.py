@@ -45,11 +45,12 @@ from collections import deque
 from typing import Any
 
 import numpy as np
+from graspling.config import StageConfig, require_probability
+from graspling.errors import InvalidConfig
 from sklearn.base import clone
 
 from .features import ViewFeatures, validate_for_protocol
-from graspling.config import StageConfig, require_probability
-from graspling.errors import InvalidConfig
+from .parallel import child_seeds, run_jobs
 
 log = logging.getLogger(__name__)
 
@@ -244,8 +245,7 @@ def run_teacher(views: ViewFeatures, learner, seed: int,
 # -- many runs, in parallel -------------------------------------------------
 def run_seeds(seed: int, runs: int) -> list[int]:
     """Independent per-run seeds derived from one seed (``SeedSequence.spawn``)."""
-    children = np.random.SeedSequence(int(seed)).spawn(int(runs))
-    return [int(child.generate_state(1)[0]) for child in children]
+    return child_seeds(seed, runs)
 
 
 def _one_run(views: ViewFeatures, learner, seed: int, config: TeacherConfig) -> ExperimentResult:
@@ -269,42 +269,10 @@ def run_experiments(views: ViewFeatures, learner, runs: int = 10, seed: int = 0,
     DatasetError
         Before any run, when the views cannot serve the protocol.
     """
-    from joblib import Parallel, delayed, parallel_config
-    from tqdm.auto import tqdm
-
     config = config or TeacherConfig()
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise InvalidConfig(f"runs must be a positive integer, got {runs!r}")
     validate_for_protocol(views, config.teach_views)  # fail before the first run starts
-    seeds = run_seeds(seed, runs)
-    tasks = (delayed(_one_run)(views, learner, s, config) for s in seeds)
-    bar = tqdm(total=runs, desc="teacher runs", unit="run", disable=not progress)
-    client = None
-    try:
-        if scheduler:
-            client = _dask_client(scheduler, scheduler_timeout)
-            backend = parallel_config(backend="dask")
-        else:
-            backend = parallel_config(n_jobs=jobs)
-        with backend:
-            results = []
-            for result in Parallel(return_as="generator")(tasks):
-                results.append(result)
-                bar.update(1)
-    finally:
-        bar.close()
-        if client is not None:
-            client.close()
-    return results
-
-
-def _dask_client(address: str, timeout: float):
-    try:
-        from distributed import Client
-    except ImportError as exc:
-        raise InvalidConfig("--scheduler needs Dask's distributed scheduler: "
-                            "pip install 'graspling[dask]'") from exc
-    try:
-        return Client(address, timeout=timeout, set_as_default=True)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise InvalidConfig(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
+    return run_jobs(_one_run, [(views, learner, s, config) for s in run_seeds(seed, runs)],
+                    jobs=jobs, scheduler=scheduler, progress=progress, desc="teacher runs",
+                    unit="run", scheduler_timeout=scheduler_timeout)

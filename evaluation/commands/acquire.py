@@ -45,11 +45,12 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from graspling.config import StageConfig, require_positive
+from graspling.errors import GrasplingError, InvalidInput
 
 from ..multimodal import histogram_codebook, mfcc_frames, save_figure
 from ..reporting import prepare_out, pyplot, run_record, write_json
-from graspling.config import StageConfig, require_positive
-from graspling.errors import GrasplingError, InvalidInput
+from ._options import add_config_argument, add_library_argument, load_config
 
 log = logging.getLogger(__name__)
 
@@ -189,11 +190,12 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
 
 
 def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquired, seed: int) -> None:
-    from ..grasp_trials import GraspTrialsConfig, detect_in_world
     from graspling.grasping import plan_grasps
     from graspling.perception.haptic import taxel_features
     from graspling.perception.spin_images import DescriptorConfig, compute_spin_images
     from graspling.sim.tactile import TactileArray, TactileConfig
+
+    from ..grasp_trials import GraspTrialsConfig, detect_in_world
 
     x, y = cfg.object_xy
     default_pose = world.camera.T_world_camera.copy()
@@ -282,8 +284,9 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
 
 def _replan(world, robot, cfg, previous):
     """A new grasp of the object from the default view, or the previous one if none is found."""
-    from ..grasp_trials import GraspTrialsConfig, detect_in_world
     from graspling.grasping import plan_grasps
+
+    from ..grasp_trials import GraspTrialsConfig, detect_in_world
 
     try:
         objects, plane = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
@@ -399,7 +402,7 @@ def run(args: argparse.Namespace) -> int:
     from graspling.sim.robot import RobotConfig, SimulatedRobot
     from graspling.sim.world import TabletopWorld, WorldConfig
 
-    cfg = AcquireConfig.from_toml(args.config) if args.config else AcquireConfig()
+    cfg = load_config(args, AcquireConfig)
     if args.views is not None:
         cfg = cfg.replace(n_views=args.views)
     out = prepare_out(args.out)
@@ -568,8 +571,8 @@ def register(subparsers) -> None:
     parser.add_argument("--objects", default="10",
                         help="number of objects (spread over the categories) or comma-separated names")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--library", default="builtin", help="object library (builtin, pybullet or a folder)")
+    add_library_argument(parser)
     parser.add_argument("--views", type=int, default=None, help="viewpoints per object")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--config", default=None, help="TOML file with AcquireConfig fields")
+    add_config_argument(parser, "acquire")
     parser.set_defaults(handler=run)

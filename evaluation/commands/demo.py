@@ -20,8 +20,12 @@ import time
 import numpy as np
 
 from ..reporting import prepare_out, run_record, write_json
-from ..segmentation_eval import (evaluate_scene, plot_segmentation, scene_summary,
-                                          write_object_clouds)
+from ..segmentation_eval import (
+    evaluate_scene,
+    plot_segmentation,
+    scene_summary,
+    write_object_clouds,
+)
 
 
 def run_perception(args: argparse.Namespace, out) -> int:

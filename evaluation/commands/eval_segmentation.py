@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import argparse
 
-from .segment import add_detection_options, detection_config_from_args
 from ..reporting import prepare_out, run_record, write_json
-from ..segmentation_eval import (IOU_THRESHOLD, evaluate_directory, plot_evaluation,
-                                          write_rows_csv)
+from ..segmentation_eval import (
+    IOU_THRESHOLD,
+    evaluate_directory,
+    plot_evaluation,
+    write_rows_csv,
+)
+from .segment import add_detection_options, detection_config_from_args
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 import time
 
+from ._options import add_config_argument, add_library_argument, load_config
+
 log = logging.getLogger(__name__)
 
 
@@ -17,36 +19,40 @@ def register(subparsers) -> None:
                     "DIR/contact_sheet.png (one image per trial at the moment of lifting), "
                     "DIR/contact_sheet_baseline.png and DIR/success_per_object.png. Outcomes "
                     "are also recorded in the Working Memory under DIR/memory.")
-    p.add_argument("--objects", default="builtin",
-                   help="builtin, pybullet or a folder of meshes (OCRTOC layout or "
-                        "category/instance/mesh)")
+    add_library_argument(p, legacy_objects=True)
     p.add_argument("--orientations", type=int, default=6, help="orientations per object")
     p.add_argument("--yaw-step", type=float, default=60.0, help="degrees between orientations")
     p.add_argument("--n-objects", type=int, default=21, help="objects taken from the library")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--jobs", type=int, default=1, help="objects run in parallel (joblib)")
     p.add_argument("--no-baseline", action="store_true", help="skip the centroid-top baseline")
-    p.add_argument("--config", default=None,
-                   help="TOML file with a [grasp_trials] section (and [grasp_trials.grasp])")
+    add_config_argument(p, "grasp_trials")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    from ..grasp_trials import (GraspTrialsConfig, contact_sheet, run_grasp_trials,
-                                         select_objects, success_plot, summarise,
-                                         to_jsonable_results, write_csv)
-    from ..reporting import prepare_out, run_record, write_json
     from graspling.memory import MemoryStore
     from graspling.sim.objects import load_library
 
-    base = (GraspTrialsConfig.from_toml(args.config, "grasp_trials") if args.config
-            else GraspTrialsConfig())
+    from ..grasp_trials import (
+        GraspTrialsConfig,
+        contact_sheet,
+        run_grasp_trials,
+        select_objects,
+        success_plot,
+        summarise,
+        to_jsonable_results,
+        write_csv,
+    )
+    from ..reporting import prepare_out, run_record, write_json
+
+    base = load_config(args, GraspTrialsConfig)
     config = base.replace(orientations=args.orientations, yaw_step_deg=args.yaw_step,
                           n_objects=args.n_objects, jobs=args.jobs,
                           baseline=base.baseline and not args.no_baseline)
     out = prepare_out(args.out)
-    library = load_library(args.objects)
+    library = load_library(args.library)
     objects = select_objects(library, config.n_objects)
     start = time.perf_counter()
     with MemoryStore(out / "memory") as store:
@@ -58,7 +64,7 @@ def run(args) -> int:
     if config.baseline:
         summaries["centroid_top"] = summarise(results, "centroid_top")
     record = run_record("grasp-trials", config.to_dict(), seed=args.seed,
-                        objects_source=str(args.objects),
+                        objects_source=str(args.library),
                         objects=[{"name": s.name, "category": s.category} for s in objects])
     heuristic = summaries["heuristic"]
     record.update({"trials": heuristic["trials"], "successes": heuristic["successes"],

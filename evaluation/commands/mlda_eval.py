@@ -27,10 +27,19 @@ import time
 import numpy as np
 from joblib import Parallel, delayed
 
-from ..multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
-                                   forgetting_trial, load_object_set, make_multimodal_objects,
-                                   mds_snapshots, save_figure, word_recall_trial)
+from ..multimodal import (
+    MLDAEvalConfig,
+    accuracy_vs_words_trial,
+    fit_config_to,
+    forgetting_trial,
+    load_object_set,
+    make_multimodal_objects,
+    mds_snapshots,
+    save_figure,
+    word_recall_trial,
+)
 from ..reporting import prepare_out, pyplot, run_record, write_json
+from ._options import add_config_argument, load_config
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         overrides.update(trials=1, batch_iter=100, online_iter=30, transform_iter=20, n_particles=10,
                          forgetting_factors=(0.0, 0.1, 0.5, 1.0), forgetting_every=10,
                          threshold_step=0.05)
-    cfg = MLDAEvalConfig.from_toml(args.config) if args.config else MLDAEvalConfig()
+    cfg = load_config(args, MLDAEvalConfig)
     cfg = cfg.replace(**overrides) if overrides else cfg
     if args.data:
         data = load_object_set(args.data)
@@ -300,7 +309,7 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the object set and the trials")
     parser.add_argument("--trials", type=int, default=None, help="trials per setting (default 5)")
     parser.add_argument("--jobs", type=int, default=1, help="parallel trials (joblib)")
-    parser.add_argument("--config", default=None, help="TOML file with MLDAEvalConfig fields")
+    add_config_argument(parser, "mlda_eval")
     parser.add_argument("--quick", action="store_true", help="one small trial (for smoke tests)")
     parser.add_argument("--data", default=None,
                         help="histograms.npz written by graspling acquire (default: the synthetic set)")

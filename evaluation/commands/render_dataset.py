@@ -8,17 +8,20 @@ import json
 import time
 from pathlib import Path
 
+from ._options import add_library_argument
+
 
 def run(args: argparse.Namespace) -> int:
-    from ..reporting import pyplot, write_json
     from graspling.sim.render import RenderConfig, render_dataset
+
+    from ..reporting import pyplot, write_json
 
     config = RenderConfig(views_per_object=args.views_per_object, distance=args.distance)
     if args.no_noise:
         config = config.replace(noise=config.noise.replace(enabled=False))
     categories = args.categories.split(",") if args.categories else None
     start = time.perf_counter()
-    out = render_dataset(args.objects, args.out, seed=args.seed, jobs=args.jobs, config=config,
+    out = render_dataset(args.library, args.out, seed=args.seed, jobs=args.jobs, config=config,
                          categories=categories, progress=not args.quiet)
     seconds = time.perf_counter() - start
     manifest = json.loads((Path(out) / "manifest.json").read_text())
@@ -57,8 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "elevations, evenly spaced azimuths), crop each view with the detection "
                     "chain and write category/category_instance/category_instance_E_A.pcd "
                     "plus manifest.json. Re-running with the same settings skips finished objects.")
-    parser.add_argument("--objects", default="builtin",
-                        help="builtin, pybullet, or a folder of meshes (default: builtin)")
+    add_library_argument(parser, legacy_objects=True)
     parser.add_argument("--views-per-object", type=int, default=18)
     parser.add_argument("--distance", type=float, default=0.8, help="camera distance in metres")
     parser.add_argument("--categories", default=None, help="comma-separated categories to render")

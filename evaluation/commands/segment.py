@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+from pathlib import Path
 
 import numpy as np
-from pathlib import Path
+from graspling.errors import InvalidInput
 
 from ..reporting import prepare_out, run_record, write_json
 from ..segmentation_eval import plot_segmentation, scene_summary, write_object_clouds
-from graspling.errors import InvalidInput
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +31,6 @@ def add_detection_options(parser: argparse.ArgumentParser) -> None:
 
 def detection_config_from_args(args: argparse.Namespace):
     import tomllib
-
     from graspling.perception.convex import ConvexSegmentationConfig
     from graspling.perception.detection import DetectionConfig
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 
+from ._options import add_config_argument, add_library_argument, load_config
+
 log = logging.getLogger(__name__)
 
 
@@ -16,38 +18,37 @@ def register(subparsers) -> None:
                     "base at its category's place, and repeats. Writes DIR/report.json, "
                     "DIR/step_NN.png (what the robot saw and chose at each step) and "
                     "DIR/served.png.")
-    p.add_argument("--objects", default="builtin",
-                   help="object library: builtin, pybullet or a folder (needs the meal's categories)")
+    add_library_argument(p, legacy_objects=True)
     p.add_argument("--meal", default=None,
                    help="comma-separated categories to serve (default: mug,bowl,cup,bottle)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--config", default=None, help="TOML file with a [serve_meal] section")
+    add_config_argument(p, "serve_meal")
     p.add_argument("--out", required=True, help="output folder (must not hold a memory yet)")
     p.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    from ..reporting import prepare_out, run_record, write_json
-    from ..serve_meal import ServeMealConfig, run_serve_meal
     from graspling.errors import InvalidInput
     from graspling.memory import MemoryStore
     from graspling.sim.objects import load_library
 
-    config = (ServeMealConfig.from_toml(args.config, "serve_meal") if args.config
-              else ServeMealConfig())
+    from ..reporting import prepare_out, run_record, write_json
+    from ..serve_meal import ServeMealConfig, run_serve_meal
+
+    config = load_config(args, ServeMealConfig)
     if args.meal:
         config = config.replace(meal=tuple(c.strip() for c in args.meal.split(",") if c.strip()))
     out = prepare_out(args.out)
     if (out / "memory").exists():
         raise InvalidInput(f"{out / 'memory'} already exists: the demonstration starts with an "
                            f"empty memory, choose a new --out")
-    library = load_library(args.objects)
+    library = load_library(args.library)
     with MemoryStore(out / "memory") as store:
         report = run_serve_meal(library, store, config, seed=args.seed, out=out)
         report["memory"] = {"views": store.perceptual.counters().get("views"),
                             "grasp_records": len(store.working.grasp_trials())}
     record = run_record("serve-meal", config.to_dict(), seed=args.seed,
-                        objects_source=str(args.objects))
+                        objects_source=str(args.library))
     record.update(report)
     write_json(out / "report.json", record)
     accuracy = report["recognition_accuracy"]

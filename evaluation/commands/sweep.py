@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import csv
 
-from .._views import add_dataset_arguments, default_cache_dir
 from graspling.errors import InvalidConfig
+
+from .._views import add_dataset_arguments, default_cache_dir
 
 
 def _values(kind):

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from graspling.evaluation.cli import main
+from graspling.evaluation.cli import EXIT_ERROR, main
 from graspling.evaluation.multimodal import CATEGORIES, MLDAEvalConfig, make_multimodal_objects
 from graspling.errors import InvalidConfig, InvalidInput
 
@@ -94,7 +94,7 @@ def test_mlda_eval_command_writes_summary_and_figures(tmp_path):
 def test_mlda_eval_rejects_a_bad_config(tmp_path, capsys):
     config = tmp_path / "bad.toml"
     config.write_text("n_objects = 5\n")
-    assert main(["mlda-eval", "--out", str(tmp_path / "o"), "--config", str(config)]) == 2
+    assert main(["mlda-eval", "--out", str(tmp_path / "o"), "--config", str(config)]) == EXIT_ERROR
     assert "InvalidConfig" in capsys.readouterr().err
 
 

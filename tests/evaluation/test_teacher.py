@@ -225,10 +225,10 @@ def test_teach_command_writes_summary_table_traces_and_plots(tmp_path):
 
 
 def test_teach_command_bad_dataset_is_one_line_error(tmp_path, capsys):
-    from graspling.evaluation.cli import main
+    from graspling.evaluation.cli import EXIT_ERROR, main
 
     (tmp_path / "empty").mkdir()
     code = main(["teach", "--dataset", str(tmp_path / "empty"), "--runs", "1",
                  "--out", str(tmp_path / "out")])
-    assert code == 2
+    assert code == EXIT_ERROR
     assert "DatasetError" in capsys.readouterr().err

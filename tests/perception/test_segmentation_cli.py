@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from graspling.evaluation.cli import main
+from graspling.evaluation.cli import EXIT_ERROR, main
 from graspling.evaluation.segmentation_eval import aggregate, evaluate_scene
 from graspling.perception import detect_objects, tabletop_scene, write_cloud
 from graspling.perception.types import PointCloud
@@ -50,10 +50,10 @@ def test_segment_of_an_unorganised_cloud_draws_a_top_view(tmp_path, scene_file):
 
 
 def test_segment_errors_are_one_line_exit_2(tmp_path, capsys):
-    assert main(["segment", str(tmp_path / "absent.pcd"), "--out", str(tmp_path)]) == 2
+    assert main(["segment", str(tmp_path / "absent.pcd"), "--out", str(tmp_path)]) == EXIT_ERROR
     assert "CloudFormatError" in capsys.readouterr().err
     write_cloud(tmp_path / "wall.pcd", np.c_[np.full(2000, 1.0), np.random.default_rng(0).random((2000, 2))])
-    assert main(["segment", str(tmp_path / "wall.pcd"), "--out", str(tmp_path), "--up", "0", "0", "1"]) == 2
+    assert main(["segment", str(tmp_path / "wall.pcd"), "--out", str(tmp_path), "--up", "0", "0", "1"]) == EXIT_ERROR
     assert "NoTableFound" in capsys.readouterr().err
 
 
@@ -102,8 +102,8 @@ def test_eval_segmentation_writes_json_csv_and_plot(tmp_path, scene_file):
 
 def test_eval_segmentation_needs_labels(tmp_path):
     write_cloud(tmp_path / "plain.pcd", np.random.default_rng(1).random((100, 3)))
-    assert main(["eval-segmentation", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
-    assert main(["eval-segmentation", str(tmp_path / "none"), "--out", str(tmp_path / "o")]) == 2
+    assert main(["eval-segmentation", str(tmp_path), "--out", str(tmp_path / "o")]) == EXIT_ERROR
+    assert main(["eval-segmentation", str(tmp_path / "none"), "--out", str(tmp_path / "o")]) == EXIT_ERROR
 
 
 @pytest.mark.slow
@@ -147,4 +147,4 @@ def test_segment_reads_a_toml_configuration(tmp_path, scene_file):
     assert result["config"]["clustering"]["min_size"] == 100000
     assert result["n_candidates"] == 0  # no object is that large
     toml.write_text("[detection.clustering]\nmin_sise = 3\n")
-    assert main(["segment", str(path), "--out", str(tmp_path / "o"), "--config", str(toml)]) == 2
+    assert main(["segment", str(path), "--out", str(tmp_path / "o"), "--config", str(toml)]) == EXIT_ERROR
