@@ -27,13 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from .features import ViewFeatures
 from graspling.errors import CloudFormatError, DatasetError
+
+from .view_features import ViewFeatures
 
 log = logging.getLogger(__name__)
 
 __all__ = ["ViewRecord", "ViewDataset", "load_dataset", "builtin_dataset", "synthetic_views",
-           "read_depth_crop", "WASHINGTON_INTRINSICS"]
+           "read_depth_crop", "read_view_file", "WASHINGTON_INTRINSICS"]
 
 CLOUD_SUFFIXES = (".pcd", ".ply")
 DEPTH_CROP = "_depthcrop.png"
@@ -104,11 +105,23 @@ class ViewDataset:
 
     def read_view(self, record: ViewRecord):
         """The view's cloud as a :class:`graspling.perception.types.PointCloud`."""
-        if record.kind == "depthcrop":
-            return read_depth_crop(record.path)
-        from .features import _perception_api
+        return read_view_file(record.path, record.kind)
 
-        return _perception_api("read_cloud")(record.path)
+
+def read_view_file(path: str | Path, kind: str = "cloud"):
+    """One view file as a :class:`~graspling.perception.types.PointCloud`: a PCD/PLY cloud
+    (``kind="cloud"``) or a Washington depth crop (``kind="depthcrop"``).
+
+    Raises
+    ------
+    CloudFormatError
+        The file is missing or cannot be parsed.
+    """
+    if kind == "depthcrop":
+        return read_depth_crop(path)
+    from graspling.perception import read_cloud
+
+    return read_cloud(path)
 
 
 def _natural_key(text: str) -> list[Any]:

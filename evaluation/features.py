@@ -1,153 +1,74 @@
-"""Labelled view histograms, and computing them once per view and configuration.
+"""View histograms from cloud files, in time linear in the number of views.
 
-:class:`ViewFeatures` is what the simulated teacher and the sweeps consume: one
-bag-of-words histogram per object view with its category, object instance and a
-stable key (the view's file). :func:`compute_features` turns a
-:class:`~graspling.evaluation.datasets.ViewDataset` of cloud files into it through
-perception's public API (keypoints, spin images, the visual-word dictionary) and
-keeps a cache file keyed by a hash of the representation's configuration and the
-files' identities (path, size, modification time), so that repeated runs over the
-same data cost only learning.
+:func:`compute_features` turns a :class:`~graspling.evaluation.datasets.ViewDataset`
+of cloud files into :class:`~graspling.evaluation.view_features.ViewFeatures`
+(one bag-of-words histogram per view) through perception's public API
+(:func:`~graspling.perception.compute_spin_images`,
+:class:`~graspling.perception.VisualWordDictionary`), in three phases:
 
-Cache layout (``cache_dir``): ``spin-<hash>.npz`` holds the spin images of every
-view ever seen for one (VS, IW, SL) setting, by view identity (so a new view costs
-only itself); ``features-<hash>.npz`` the histograms of one dataset for one full
-(VS, DS, IW, SL, dictionary) setting.
+1. **Spin images** of every view, in batches of view files on ``jobs`` workers (or a
+   Dask cluster, through :func:`graspling.evaluation.parallel.run_jobs`). A task
+   carries only its batch of paths; each finished batch is written to the cache as
+   one chunk as it arrives, so a killed extraction keeps what it finished and a
+   later call computes only the views that are new or changed. A view file that
+   vanished or is damaged between listing and reading is skipped and named in the
+   :class:`ExtractionReport`; the run goes on.
+2. **The dictionary**, fitted by k-means on a pool of spin images of a separate
+   *exploration split* (``exploration_fraction`` of each object's views, drawn with
+   ``dictionary_seed``). The paper builds its dictionary from an exploration of
+   scenes (Sect. 4); here those views are set aside and never asked later: the
+   returned features hold only the other views.
+3. **Histograms**, chunk by chunk on the workers (each task reads one chunk and
+   gets the small fitted dictionary).
+
+The main process never holds more than the histograms, the dictionary pool and one
+chunk of spin images, whatever the number of views.
+
+Cache layout (``cache_dir``): ``spin-<hash>/`` holds the spin images of every view
+ever seen for one (VS, IW, SL) setting and one version of the descriptor code, as
+chunks ``<id>.images.npy`` (all spin images of the batch, memory-mappable) and
+``<id>.index.npz`` (the views' identities, path + size + modification time, and
+their row offsets; written last, so a chunk without it is incomplete and ignored).
+``features-<hash>.npz`` holds the histograms of one dataset for one full setting
+(with ``features-<hash>.json`` beside it: the exploration split and skipped views).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
 import os
+import time
+import uuid
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from graspling.concepts._validation import check_histograms, check_labels
 from graspling.config import StageConfig, require_positive
-from graspling.errors import DatasetError, EmptyCloud, InvalidConfig
+from graspling.errors import DatasetError, EmptyCloud, GrasplingError, InvalidConfig
+from graspling.perception import DescriptorConfig, VisualWordDictionary
+from graspling.perception import compute_spin_images as _perception_spin_images
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .datasets import ViewDataset
+from .datasets import ViewDataset, ViewRecord, read_view_file
+from .parallel import run_jobs
+from .view_features import ViewFeatures, validate_for_protocol
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ViewFeatures", "RepresentationConfig", "compute_features", "compute_spin_images",
-           "validate_for_protocol", "config_hash"]
+__all__ = ["ViewFeatures", "RepresentationConfig", "ExtractionReport", "SpinImageCache",
+           "compute_features", "compute_spin_images", "extract_spin_images",
+           "exploration_split", "fit_dictionary", "histograms_of", "validate_for_protocol",
+           "config_hash", "descriptor_version"]
 
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class ViewFeatures:
-    """Histograms of labelled object views.
-
-    Attributes
-    ----------
-    histograms : ndarray (n_views, n_words), float64, finite, non-negative
-    categories : ndarray (n_views,), category label of each view
-    instances : ndarray (n_views,) of str, object instance of each view (CV groups)
-    keys : ndarray (n_views,) of str, a stable name of each view (its file)
-    """
-
-    histograms: np.ndarray
-    categories: np.ndarray
-    instances: np.ndarray
-    keys: np.ndarray
-
-    def __post_init__(self) -> None:
-        if isinstance(self.histograms, (list, tuple)) and self.histograms:
-            lengths = {np.asarray(h).shape for h in self.histograms}
-            if len(lengths) > 1:
-                first = np.asarray(self.histograms[0]).shape
-                bad = next(i for i, h in enumerate(self.histograms) if np.asarray(h).shape != first)
-                raise DatasetError(f"histogram of the wrong length: view {bad} has shape "
-                                   f"{np.asarray(self.histograms[bad]).shape}, the first has {first}")
-        if len(self.histograms) == 0:
-            raise DatasetError("empty dataset: no views")
-        histograms = check_histograms(self.histograms, owner="dataset")
-        n = histograms.shape[0]
-        categories = check_labels(self.categories, n, owner="dataset")
-        instances = np.asarray(self.instances).astype(str)
-        keys = np.asarray(self.keys).astype(str)
-        if instances.shape != (n,) or keys.shape != (n,):
-            raise DatasetError(f"dataset: {n} histograms but {instances.shape} instances and "
-                               f"{keys.shape} keys")
-        object.__setattr__(self, "histograms", histograms)
-        object.__setattr__(self, "categories", categories)
-        object.__setattr__(self, "instances", instances)
-        object.__setattr__(self, "keys", keys)
-
-    def __len__(self) -> int:
-        return self.histograms.shape[0]
-
-    @property
-    def n_words(self) -> int:
-        return self.histograms.shape[1]
-
-    def category_counts(self) -> dict[Any, int]:
-        names, counts = np.unique(self.categories, return_counts=True)
-        return {name.item() if hasattr(name, "item") else name: int(c)
-                for name, c in zip(names, counts)}
-
-    def select(self, index) -> "ViewFeatures":
-        return ViewFeatures(self.histograms[index], self.categories[index],
-                            self.instances[index], self.keys[index])
-
-    # -- files ---------------------------------------------------------------
-    def save(self, path: str | Path) -> Path:
-        """Write an ``.npz`` that :meth:`load` (and ``graspling teach --dataset``) reads."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, histograms=self.histograms, categories=self.categories,
-                            instances=self.instances, keys=self.keys)
-        os.replace(tmp, path)
-        return path
-
-    @classmethod
-    def load(cls, path: str | Path) -> "ViewFeatures":
-        path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                return cls(data["histograms"], data["categories"], data["instances"], data["keys"])
-        except (OSError, KeyError, ValueError) as exc:
-            if isinstance(exc, DatasetError):
-                raise
-            raise DatasetError(f"cannot read view features {path}: {exc}") from exc
-
-
-def validate_for_protocol(views: ViewFeatures, teach_views: int = 3,
-                          n_words: int | None = None) -> None:
-    """Check, before any run starts, that ``views`` can serve the teaching protocol.
-
-    The protocol teaches each category with ``teach_views`` unseen views and then
-    asks at least one more, so every category needs ``teach_views + 1`` views, and
-    it needs two categories to ask anything at all.
-
-    Raises
-    ------
-    DatasetError
-        Empty dataset, a single category, a category with too few views, or
-        histograms whose length is not ``n_words`` (the dictionary size).
-    """
-    if len(views) == 0:
-        raise DatasetError("empty dataset: no views")
-    if n_words is not None and views.n_words != n_words:
-        raise DatasetError(f"histogram of the wrong length: {views.n_words} bins, the dictionary "
-                           f"has {n_words} words")
-    counts = views.category_counts()
-    if len(counts) < 2:
-        raise DatasetError(f"the protocol needs at least 2 categories, the dataset has "
-                           f"{len(counts)} ({sorted(map(str, counts))})")
-    need = teach_views + 1
-    few = {c: n for c, n in counts.items() if n < need}
-    if few:
-        listing = ", ".join(f"{c!s} ({n})" for c, n in sorted(few.items(), key=lambda kv: str(kv[0])))
-        raise DatasetError(f"categor{'y' if len(few) == 1 else 'ies'} with fewer than {need} "
-                           f"views ({teach_views} to teach, 1 to ask): {listing}")
+#: Bumped when the cache layout or the meaning of a cached value changes.
+SPIN_CACHE_VERSION = "spin-images-v3"
+FEATURES_CACHE_VERSION = "features-v2"
+#: Views per extraction task (and per cache chunk).
+DEFAULT_BATCH = 64
 
 
 # -- the representation -----------------------------------------------------
@@ -157,9 +78,11 @@ class RepresentationConfig(StageConfig):
 
     ``voxel_size`` (VS, m) picks keypoints; ``image_width`` (IW) and
     ``support_length`` (SL, m) shape the spin images; ``dictionary_size`` (DS) is
-    the number of visual words; ``dictionary_seed`` seeds k-means;
-    ``dictionary_pool`` caps the spin images k-means sees; ``dictionary_n_init`` is
-    its number of restarts.
+    the number of visual words; ``dictionary_seed`` seeds k-means and the
+    exploration split; ``dictionary_pool`` caps the spin images k-means sees;
+    ``dictionary_n_init`` is its number of restarts; ``exploration_fraction`` is the
+    share of each object's views set aside to fit the dictionary (at least one view
+    of every object with two or more), never asked by the teacher.
     """
 
     voxel_size: float = 0.01
@@ -169,6 +92,7 @@ class RepresentationConfig(StageConfig):
     dictionary_seed: int = 0
     dictionary_pool: int = 20000
     dictionary_n_init: int = 3
+    exploration_fraction: float = 0.1
 
     def validate(self) -> None:
         require_positive("RepresentationConfig", voxel_size=self.voxel_size,
@@ -178,10 +102,20 @@ class RepresentationConfig(StageConfig):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise InvalidConfig(f"RepresentationConfig.{name} must be a positive integer, "
                                     f"got {value!r}")
+        f = self.exploration_fraction
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 < f < 1.0:
+            raise InvalidConfig(f"RepresentationConfig.exploration_fraction must be in (0, 1), "
+                                f"got {f!r}")
 
     def spin_key(self) -> dict[str, Any]:
         return {"voxel_size": float(self.voxel_size), "image_width": int(self.image_width),
                 "support_length": float(self.support_length)}
+
+    def descriptor(self) -> DescriptorConfig:
+        """perception's spin-image configuration for (VS, IW, SL), other fields at defaults."""
+        return DescriptorConfig(voxel_size=float(self.voxel_size),
+                                image_width=int(self.image_width),
+                                support_length=float(self.support_length))
 
 
 def config_hash(*parts: Any) -> str:
@@ -190,138 +124,363 @@ def config_hash(*parts: Any) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
-def _file_identity(paths: Iterable[Path]) -> list[tuple[str, int, int]]:
-    out = []
-    for p in paths:
-        st = Path(p).stat()
-        out.append((str(Path(p).resolve()), st.st_size, st.st_mtime_ns))
+def _source_digest(*modules: str) -> str:
+    import importlib
+
+    digest = hashlib.sha1()
+    for name in modules:
+        module = importlib.import_module(name)
+        digest.update(name.encode())
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=None)
+def descriptor_version() -> str:
+    """The code version of the spin-image descriptor: a hash of the source of the
+    perception modules that compute it (cloud thinning, normals, keypoints, the
+    kernel) and of the cloud reader. Part of every cache key, so changed descriptor
+    code never serves stale spin images."""
+    return _source_digest("graspling.perception.spin_images", "graspling.perception._kernels",
+                          "graspling.perception.preprocess", "graspling.perception.io")
+
+
+@functools.lru_cache(maxsize=None)
+def dictionary_version() -> str:
+    """The code version of the visual-word dictionary (k-means and nearest word)."""
+    return _source_digest("graspling.perception.dictionary", "graspling.perception._kernels")
+
+
+def _identity(path: Path) -> str:
+    """A view's identity in the cache: resolved path, size and modification time."""
+    st = path.stat()
+    return json.dumps([str(path.resolve()), st.st_size, st.st_mtime_ns])
+
+
+# -- the extraction report --------------------------------------------------
+@dataclasses.dataclass
+class ExtractionReport:
+    """What an extraction did: views listed, computed now, found in the cache, skipped
+    (file and reason), wall and CPU seconds of the spin-image phase (CPU of this
+    process only: the workers' time is not in it), and the files of the exploration
+    split the dictionary was fitted on."""
+
+    views: int = 0
+    computed: int = 0
+    cached: int = 0
+    skipped: list[dict[str, str]] = dataclasses.field(default_factory=list)
+    seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    exploration: list[str] = dataclasses.field(default_factory=list)
+
+    def skip(self, path, reason: str) -> None:
+        self.skipped.append({"view": str(path), "reason": reason})
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (the exploration split as a count)."""
+        out = dataclasses.asdict(self)
+        out["exploration"] = len(self.exploration)
+        return out
+
+
+# -- the chunked spin-image cache -------------------------------------------
+class SpinImageCache:
+    """Spin images of many views in chunk files under one folder (one setting).
+
+    ``directory=None`` keeps the chunks in memory (no files).
+    """
+
+    def __init__(self, directory: str | Path | None):
+        self.directory = Path(directory) if directory is not None else None
+        self._index: dict[str, tuple[str, int, int]] = {}
+        self._memory: dict[str, np.ndarray] = {}
+        if self.directory is not None and self.directory.is_dir():
+            for index_file in sorted(self.directory.glob("*.index.npz")):
+                self._read_index(index_file)
+
+    def _read_index(self, index_file: Path) -> None:
+        chunk = index_file.name[:-len(".index.npz")]
+        try:
+            with np.load(index_file, allow_pickle=False) as data:
+                views, offsets = data["views"], data["offsets"]
+            if not (self.directory / f"{chunk}.images.npy").exists():
+                raise ValueError("images file missing")
+        except (OSError, KeyError, ValueError) as exc:  # a damaged chunk is recomputed
+            log.warning("ignoring unreadable spin-image chunk %s: %s", index_file, exc)
+            return
+        for i, view in enumerate(views):
+            self._index[str(view)] = (chunk, int(offsets[i]), int(offsets[i + 1]))
+
+    def __contains__(self, identity: str) -> bool:
+        return identity in self._index
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def add(self, identities: Sequence[str], images: Sequence[np.ndarray]) -> None:
+        """Store one batch as a chunk (images first, the index last: atomic per chunk)."""
+        if not identities:
+            return
+        width = next((im.shape[1] for im in images if im.ndim == 2), 0)
+        flat = (np.concatenate([im.reshape(-1, width) for im in images], axis=0) if width
+                else np.zeros((0, 0)))
+        offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
+        chunk = f"{uuid.uuid4().hex[:16]}"
+        if self.directory is None:
+            self._memory[chunk] = flat
+        else:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            tmp = self.directory / f".{chunk}.{os.getpid()}.tmp"
+            np.save(f"{tmp}.npy", flat)
+            os.replace(f"{tmp}.npy", self.directory / f"{chunk}.images.npy")
+            np.savez(f"{tmp}.npz", views=np.asarray(list(identities), dtype=str), offsets=offsets)
+            os.replace(f"{tmp}.npz", self.directory / f"{chunk}.index.npz")
+        for i, identity in enumerate(identities):
+            self._index[identity] = (chunk, int(offsets[i]), int(offsets[i + 1]))
+
+    def location(self, identity: str) -> tuple[str, int, int]:
+        return self._index[identity]
+
+    def chunk_images(self, chunk: str, mmap: bool = True) -> np.ndarray:
+        if self.directory is None:
+            return self._memory[chunk]
+        return np.load(self.directory / f"{chunk}.images.npy", mmap_mode="r" if mmap else None)
+
+    def chunk_path(self, chunk: str) -> Path | None:
+        return None if self.directory is None else self.directory / f"{chunk}.images.npy"
+
+    def counts(self, identities: Sequence[str]) -> np.ndarray:
+        """Number of spin images of each view."""
+        return np.asarray([self._index[i][2] - self._index[i][1] for i in identities],
+                          dtype=np.int64)
+
+    def by_chunk(self, identities: Sequence[str]) -> dict[str, list[tuple[int, int, int]]]:
+        """``chunk -> [(position in identities, start, stop), ...]``."""
+        groups: dict[str, list[tuple[int, int, int]]] = {}
+        for position, identity in enumerate(identities):
+            chunk, start, stop = self._index[identity]
+            groups.setdefault(chunk, []).append((position, start, stop))
+        return groups
+
+    def get(self, identities: Sequence[str]) -> list[np.ndarray]:
+        """The spin images of each view (each chunk read once)."""
+        out: list[np.ndarray | None] = [None] * len(identities)
+        for chunk, items in self.by_chunk(identities).items():
+            images = self.chunk_images(chunk)
+            for position, start, stop in items:
+                out[position] = np.array(images[start:stop], dtype=np.float64)
+        return out  # type: ignore[return-value]
+
+
+# -- phase 1: spin images ----------------------------------------------------
+def _spin_images_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorConfig
+                       ) -> list[tuple[str, Any]]:
+    """Spin images of a batch of view files (runs on a worker).
+
+    Returns one ``("ok", images)`` or ``("skipped", reason)`` per ``(path, kind)``.
+    A view file that vanished or cannot be parsed is skipped with the reason; an empty
+    crop gives no spin image (an empty histogram later).
+    """
+    logging.getLogger("graspling.perception").setLevel(logging.WARNING)
+    width = descriptor.n_bins
+    out: list[tuple[str, Any]] = []
+    for path, kind in items:
+        try:
+            cloud = read_view_file(path, kind)
+            result = _perception_spin_images(cloud, descriptor)
+            images = np.asarray(result.spin_images, dtype=np.float64).reshape(-1, width)
+        except EmptyCloud:
+            images = np.zeros((0, width))
+        except (GrasplingError, OSError, ValueError) as exc:
+            out.append(("skipped", f"{type(exc).__name__}: {exc}"))
+            continue
+        out.append(("ok", images))
     return out
 
 
-_PERCEPTION_MODULES = ("perception", "perception.spin_images", "perception.dictionary",
-                       "perception.bag_of_words", "perception.words", "perception.representation")
+def _batches(items: list, size: int) -> list[list]:
+    return [items[i:i + size] for i in range(0, len(items), size)]
 
 
-def _perception_api(name: str):
-    """A public name of perception's representation API (the package first, then its modules)."""
-    import importlib
-
-    for module_name in _PERCEPTION_MODULES:
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError:
-            continue
-        if hasattr(module, name):
-            return getattr(module, name)
-    raise DatasetError(f"perception has no {name!r} in this build: cannot compute view "
-                       "histograms from clouds; pass precomputed features (.npz) instead")
+def spin_cache_dir(cache_dir: str | Path, config: RepresentationConfig) -> Path:
+    """The chunk folder of one (VS, IW, SL) setting and descriptor code version."""
+    key = config_hash(SPIN_CACHE_VERSION, config.spin_key(), config.descriptor().to_dict(),
+                      descriptor_version())
+    return Path(cache_dir) / f"spin-{key}"
 
 
-def _descriptor_config(config: RepresentationConfig):
-    """perception's spin-image configuration (``DescriptorConfig``) for (VS, IW, SL)."""
-    cls = _perception_api("DescriptorConfig")
-    return cls(voxel_size=float(config.voxel_size), image_width=int(config.image_width),
-               support_length=float(config.support_length))
-
-
-def compute_spin_images(dataset: "ViewDataset", config: RepresentationConfig,
+def extract_spin_images(records: Sequence[ViewRecord], config: RepresentationConfig,
                         cache_dir: str | Path | None = None, jobs: int = 1,
-                        progress: bool = False) -> list[np.ndarray]:
-    """Spin images of every view of ``dataset`` for (VS, IW, SL), cached per setting.
+                        scheduler: str | None = None, progress: bool = False,
+                        batch_size: int = DEFAULT_BATCH, report: ExtractionReport | None = None
+                        ) -> tuple[SpinImageCache, list[str | None]]:
+    """Spin images of every view, streamed into the cache as batches finish.
 
-    One ``(n_keypoints, (IW+1)(2IW+1))`` array per view, computed by
-    :func:`graspling.perception.compute_spin_images` (keypoints by voxel grid, spin images on
-    the whole object cloud). The cache file of a setting maps each view's identity
-    (path, size, modification time) to its spin images, so later calls compute only
-    views that are new or changed.
+    Returns the cache and each record's identity (``None`` for a skipped view, named
+    in ``report.skipped``).
     """
-    identities = [json.dumps(i) for i in _file_identity(r.path for r in dataset.records)]
-    key = config_hash("spin-images-v2", config.spin_key())
-    cache = Path(cache_dir) / f"spin-{key}.npz" if cache_dir is not None else None
-    known: dict[str, np.ndarray] = {}
-    if cache is not None and cache.exists():
+    report = report if report is not None else ExtractionReport()
+    start, cpu0 = time.perf_counter(), time.process_time()
+    cache = SpinImageCache(spin_cache_dir(cache_dir, config) if cache_dir is not None else None)
+    identities: list[str | None] = []
+    for record in records:
         try:
-            with np.load(cache, allow_pickle=False) as data:
-                flat, offsets, names = data["images"], data["offsets"], data["views"]
-            known = {str(n): flat[offsets[i]:offsets[i + 1]] for i, n in enumerate(names)}
-        except (OSError, KeyError, ValueError) as exc:  # a damaged cache is recomputed
-            log.warning("ignoring unreadable spin-image cache %s: %s", cache, exc)
-    missing = [i for i, ident in enumerate(identities) if ident not in known]
+            identities.append(_identity(Path(record.path)))
+        except OSError as exc:
+            identities.append(None)
+            report.skip(record.path, f"{type(exc).__name__}: {exc}")
+    missing = [i for i, ident in enumerate(identities) if ident is not None and ident not in cache]
+    report.views += len(records)
+    report.cached += sum(ident is not None for ident in identities) - len(missing)
     if missing:
         log.info("spin images: %d of %d views to compute (VS=%s IW=%s SL=%s)", len(missing),
-                 len(identities), config.voxel_size, config.image_width, config.support_length)
-        computed = _spin_images_of(dataset, [dataset.records[i] for i in missing], config,
-                                   jobs, progress)
-        known.update({identities[i]: im for i, im in zip(missing, computed)})
-        if cache is not None:
-            names = list(known)
-            images = [known[n] for n in names]
-            cache.parent.mkdir(parents=True, exist_ok=True)
-            offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
-            tmp = cache.with_name(cache.name + f".{os.getpid()}.tmp.npz")
-            np.savez(tmp, images=np.concatenate(images, axis=0), offsets=offsets,
-                     views=np.asarray(names, dtype=str))
-            os.replace(tmp, cache)
-    return [known[ident] for ident in identities]
+                 len(records), config.voxel_size, config.image_width, config.support_length)
+        descriptor = config.descriptor()
+        batches = _batches(missing, max(1, int(batch_size)))
+        arguments = [([(str(records[i].path), records[i].kind) for i in batch], descriptor)
+                     for batch in batches]
+
+        def store(index: int, results: list[tuple[str, Any]]) -> None:
+            kept_ids, kept_images = [], []
+            for i, (status, value) in zip(batches[index], results):
+                if status == "ok":
+                    kept_ids.append(identities[i])
+                    kept_images.append(value)
+                else:
+                    report.skip(records[i].path, value)
+                    identities[i] = None
+            cache.add(kept_ids, kept_images)
+            report.computed += len(kept_ids)
+            # run_jobs also keeps each result; emptying it here keeps the main process at
+            # one batch of spin images, whatever the number of views
+            results.clear()
+
+        run_jobs(_spin_images_batch, arguments, jobs=jobs, scheduler=scheduler,
+                 progress=progress, desc=f"spin images ({batch_size} views/batch)",
+                 unit="batch", on_result=store)
+    for item in report.skipped:
+        log.warning("skipped view %s: %s", item["view"], item["reason"])
+    report.seconds += time.perf_counter() - start
+    report.cpu_seconds += time.process_time() - cpu0
+    return cache, identities
 
 
-def _spin_images_of(dataset: "ViewDataset", records, config: RepresentationConfig, jobs: int,
-                    progress: bool) -> list[np.ndarray]:
-    compute = _perception_api("compute_spin_images")
-    descriptor = _descriptor_config(config)
-    width = descriptor.n_bins
+def compute_spin_images(dataset: ViewDataset, config: RepresentationConfig,
+                        cache_dir: str | Path | None = None, jobs: int = 1,
+                        progress: bool = False, scheduler: str | None = None,
+                        report: ExtractionReport | None = None) -> list[np.ndarray]:
+    """Spin images of every view of ``dataset`` for (VS, IW, SL), cached per setting.
 
-    def one(record) -> np.ndarray:
-        try:
-            result = compute(dataset.read_view(record), descriptor)
-        except EmptyCloud:
-            return np.zeros((0, width))  # an empty crop: an empty histogram, logged later
-        images = np.asarray(getattr(result, "spin_images", result), dtype=np.float64)
-        return images.reshape(len(images), width)
-
-    from joblib import Parallel, delayed
-    from tqdm.auto import tqdm
-
-    results = Parallel(n_jobs=jobs, return_as="generator")(delayed(one)(r) for r in records)
-    return list(tqdm(results, total=len(records), desc="spin images", disable=not progress))
+    One ``(n_keypoints, (IW+1)(2IW+1))`` array per view, in record order, held in
+    memory: for small sets and the sweeps. A skipped view (vanished or damaged file,
+    named in ``report``) gets an empty array.
+    """
+    cache, identities = extract_spin_images(dataset.records, config, cache_dir, jobs=jobs,
+                                            scheduler=scheduler, progress=progress,
+                                            report=report)
+    width = config.descriptor().n_bins
+    present = [ident for ident in identities if ident is not None]
+    loaded = iter(cache.get(present))
+    return [next(loaded) if ident is not None else np.zeros((0, width)) for ident in identities]
 
 
-def fit_dictionary(spin_images: Sequence[np.ndarray], config: RepresentationConfig):
-    """perception's :class:`VisualWordDictionary` fitted by k-means on a pool of spin images."""
-    pool = np.concatenate([im for im in spin_images if len(im)], axis=0)
-    if len(pool) > config.dictionary_pool:
-        rng = np.random.default_rng(config.dictionary_seed)
-        pool = pool[rng.choice(len(pool), config.dictionary_pool, replace=False)]
-    dictionary = _make_dictionary(config)
+# -- phase 2: the exploration split and the dictionary ------------------------
+def exploration_split(dataset_instances: Sequence[str], fraction: float, seed: int
+                      ) -> np.ndarray:
+    """A boolean mask of the views set aside for the dictionary: ``round(fraction * n)``
+    of each object's ``n`` views (at least one when ``n >= 2``, none of an object seen
+    once), drawn with ``seed``.
+
+    Examples
+    --------
+    >>> exploration_split(["a"] * 10 + ["b"] * 3 + ["c"], 0.1, seed=0).reshape(-1).sum()
+    2
+    """
+    instances = np.asarray(dataset_instances).astype(str)
+    mask = np.zeros(len(instances), dtype=bool)
+    rng = np.random.default_rng(seed)
+    names, inverse = np.unique(instances, return_inverse=True)
+    for k in range(len(names)):
+        members = np.flatnonzero(inverse == k)
+        n = len(members)
+        take = 0 if n < 2 else max(1, int(round(fraction * n)))
+        if take:
+            mask[rng.choice(members, take, replace=False)] = True
+    return mask
+
+
+def _make_dictionary(config: RepresentationConfig) -> VisualWordDictionary:
+    import inspect
+
+    params = inspect.signature(VisualWordDictionary).parameters
+    seed_name = "random_state" if "random_state" in params else "seed"
+    return VisualWordDictionary(n_words=int(config.dictionary_size),
+                                n_init=int(config.dictionary_n_init),
+                                **{seed_name: int(config.dictionary_seed)})
+
+
+def _fit_pool(pool: np.ndarray, config: RepresentationConfig) -> VisualWordDictionary:
     from threadpoolctl import threadpool_limits
 
     # One BLAS/OpenMP thread: on a shared two-core machine k-means' OpenMP threads
     # spin against each other (measured 20x slower on a 1500-image pool); parallel
     # work goes through joblib over views, folds and runs instead.
     with threadpool_limits(limits=1):
-        return dictionary.fit(pool)
+        return _make_dictionary(config).fit(pool)
 
 
-def _make_dictionary(config: RepresentationConfig):
-    import inspect
-
-    cls = _perception_api("VisualWordDictionary")
-
-    params = inspect.signature(cls).parameters
-    kwargs = {}
-    for name in ("n_words", "size", "dictionary_size", "n_clusters"):
-        if name in params:
-            kwargs[name] = config.dictionary_size
-            break
-    for name in ("seed", "random_state"):
-        if name in params:
-            kwargs[name] = config.dictionary_seed
-            break
-    if "n_init" in params:
-        kwargs["n_init"] = config.dictionary_n_init
-    return cls(**kwargs)
+def fit_dictionary(spin_images: Sequence[np.ndarray], config: RepresentationConfig
+                   ) -> VisualWordDictionary:
+    """perception's :class:`VisualWordDictionary` fitted by k-means on a pool of spin images
+    (at most ``config.dictionary_pool`` of them, drawn with ``dictionary_seed``)."""
+    counts = np.asarray([len(im) for im in spin_images], dtype=np.int64)
+    rows = _pool_rows(counts, config)
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    views = np.searchsorted(offsets, rows, side="right") - 1
+    pool = np.stack([spin_images[v][r - offsets[v]] for v, r in zip(views, rows)]) if len(rows) \
+        else np.zeros((0, 0))
+    if len(pool) == 0:
+        raise DatasetError("no spin image to fit the dictionary on: the clouds are empty or "
+                           "too sparse")
+    return _fit_pool(pool, config)
 
 
+def _pool_rows(counts: np.ndarray, config: RepresentationConfig) -> np.ndarray:
+    """Global row numbers (over the concatenated spin images) of the dictionary pool."""
+    total = int(counts.sum())
+    if total <= config.dictionary_pool:
+        return np.arange(total)
+    rng = np.random.default_rng(config.dictionary_seed)
+    return np.sort(rng.choice(total, config.dictionary_pool, replace=False))
+
+
+def _fit_from_cache(cache: SpinImageCache, identities: Sequence[str],
+                    config: RepresentationConfig) -> VisualWordDictionary:
+    """The dictionary from a pool of the given views' spin images, reading only the
+    chunks that hold pool rows and keeping only those rows."""
+    counts = cache.counts(identities)
+    rows = _pool_rows(counts, config)
+    if len(rows) == 0:
+        raise DatasetError("no view of the exploration split gave any spin image: the clouds "
+                           "are empty or too sparse")
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    views = np.searchsorted(offsets, rows, side="right") - 1
+    wanted: dict[int, list[int]] = {}
+    for v, r in zip(views, rows):
+        wanted.setdefault(int(v), []).append(int(r - offsets[v]))
+    pieces: dict[int, np.ndarray] = {}
+    groups = cache.by_chunk([identities[v] for v in wanted])
+    view_list = list(wanted)
+    for chunk, items in groups.items():
+        images = cache.chunk_images(chunk)
+        for position, start, _stop in items:
+            v = view_list[position]
+            pieces[v] = np.array(images[start + np.asarray(wanted[v])], dtype=np.float64)
+    pool = np.concatenate([pieces[v] for v in sorted(pieces)], axis=0)
+    return _fit_pool(pool, config)
+
+
+# -- phase 3: histograms -------------------------------------------------------
 def histograms_of(dictionary, spin_images: Sequence[np.ndarray], n_words: int) -> np.ndarray:
     """Bag-of-words histogram of every view (nearest visual word of each spin image)."""
     out = np.zeros((len(spin_images), n_words))
@@ -331,34 +490,126 @@ def histograms_of(dictionary, spin_images: Sequence[np.ndarray], n_words: int) -
     return out
 
 
-def compute_features(dataset: "ViewDataset", config: RepresentationConfig | None = None,
-                     cache_dir: str | Path | None = None, jobs: int = 1,
-                     progress: bool = False) -> ViewFeatures:
-    """Histograms of every view of ``dataset``, computed once per configuration and cached.
+def _chunk_histograms(source, spans: Sequence[tuple[int, int]], dictionary) -> np.ndarray:
+    """Histograms of the views ``spans`` (row ranges) of one chunk (runs on a worker).
 
-    The dictionary is fitted (k-means, ``dictionary_seed``) on a pool of spin images
-    of the dataset's own views: the paper builds it from a separate exploration of
-    scenes (Sect. 4); with one labelled set at hand the pool comes from that set,
-    labels unused.
+    ``source`` is the chunk's ``.images.npy`` path, or the array itself."""
+    images = np.load(source, mmap_mode="r") if isinstance(source, (str, Path)) else source
+    n_words = dictionary.words_.shape[0]
+    out = np.zeros((len(spans), n_words))
+    lengths = np.asarray([b - a for a, b in spans])
+    if lengths.sum() == 0:
+        return out
+    rows = np.concatenate([np.arange(a, b) for a, b in spans])
+    words = dictionary.predict(np.asarray(images[rows], dtype=np.float64))
+    owner = np.repeat(np.arange(len(spans)), lengths)
+    np.add.at(out, (owner, words), 1.0)
+    return out
+
+
+def _histograms_from_cache(cache: SpinImageCache, identities: Sequence[str], dictionary,
+                           jobs: int, scheduler: str | None, progress: bool) -> np.ndarray:
+    n_words = dictionary.words_.shape[0]
+    out = np.zeros((len(identities), n_words))
+    groups = list(cache.by_chunk(identities).items())
+    arguments = []
+    for chunk, items in groups:
+        path = cache.chunk_path(chunk)
+        source = str(path) if path is not None else cache.chunk_images(chunk)
+        arguments.append((source, [(start, stop) for _, start, stop in items], dictionary))
+
+    def place(index: int, histograms: np.ndarray) -> None:
+        positions = [position for position, _, _ in groups[index][1]]
+        out[positions] = histograms
+
+    run_jobs(_chunk_histograms, arguments, jobs=jobs if cache.directory is not None else 1,
+             scheduler=scheduler if cache.directory is not None else None, progress=progress,
+             desc="histograms", unit="chunk", on_result=place)
+    return out
+
+
+# -- the whole chain ------------------------------------------------------------
+def _features_cache_path(cache_dir: Path, config: RepresentationConfig,
+                         identities: Sequence[str | None]) -> Path:
+    key = config_hash(FEATURES_CACHE_VERSION, config.to_dict(), config.descriptor().to_dict(),
+                      descriptor_version(), dictionary_version(),
+                      hashlib.sha1("\n".join(i or "-" for i in identities).encode()).hexdigest())
+    return cache_dir / f"features-{key}.npz"
+
+
+def compute_features(dataset: ViewDataset, config: RepresentationConfig | None = None,
+                     cache_dir: str | Path | None = None, jobs: int = 1,
+                     progress: bool = False, scheduler: str | None = None,
+                     report: ExtractionReport | None = None,
+                     batch_size: int = DEFAULT_BATCH) -> ViewFeatures:
+    """Histograms of the views of ``dataset`` outside the exploration split, cached.
+
+    The dictionary is fitted on the exploration split (see the module docstring), so
+    the returned features never contain a view the dictionary saw. ``report`` (an
+    :class:`ExtractionReport`) receives the extraction's figures, the skipped views
+    and, under ``exploration``, the exploration split's view names.
+
+    Raises
+    ------
+    DatasetError
+        Every view skipped, or no exploration view gave a spin image.
     """
     config = config or RepresentationConfig()
-    paths = [record.path for record in dataset.records]
-    key = config_hash("features-v1", config.to_dict(), _file_identity(paths))
-    cache = Path(cache_dir) / f"features-{key}.npz" if cache_dir is not None else None
-    if cache is not None and cache.exists():
-        log.info("view features from cache %s", cache)
-        return ViewFeatures.load(cache)
-    spin = compute_spin_images(dataset, config, cache_dir, jobs=jobs, progress=progress)
-    empty = [dataset.records[i].path for i, im in enumerate(spin) if len(im) == 0]
-    if len(empty) == len(spin):
+    report = report if report is not None else ExtractionReport()
+    records = dataset.records
+    cache_root = Path(cache_dir) if cache_dir is not None else None
+    identities: list[str | None] = []
+    for record in records:
+        try:
+            identities.append(_identity(Path(record.path)))
+        except OSError:
+            identities.append(None)
+    if cache_root is not None and all(identities):
+        cached = _features_cache_path(cache_root, config, identities)
+        if cached.exists():
+            try:
+                features = ViewFeatures.load(cached)
+                meta = json.loads(cached.with_suffix(".json").read_text())
+            except (DatasetError, OSError, ValueError) as exc:
+                log.warning("recomputing unreadable feature cache %s: %s", cached, exc)
+            else:
+                log.info("view features from cache %s", cached)
+                report.views, report.cached = len(records), len(records)
+                report.exploration = list(meta.get("exploration", []))
+                return features
+    cache, identities = extract_spin_images(records, config, cache_root, jobs=jobs,
+                                            scheduler=scheduler, progress=progress,
+                                            batch_size=batch_size, report=report)
+    present = np.asarray([ident is not None for ident in identities])
+    if not present.any():
+        raise DatasetError(f"every one of the {len(records)} view files was skipped; first: "
+                           f"{report.skipped[0] if report.skipped else '?'}")
+    instances = dataset.instances()
+    explore = exploration_split(instances[present], config.exploration_fraction,
+                                config.dictionary_seed)
+    kept_index = np.flatnonzero(present)
+    explore_index, teach_index = kept_index[explore], kept_index[~explore]
+    if len(teach_index) == 0:
+        raise DatasetError("no view left to teach after the exploration split")
+    exploration_ids = [identities[i] for i in explore_index]
+    if len(exploration_ids) == 0:
+        raise DatasetError("the exploration split is empty: every object has a single view")
+    dictionary = _fit_from_cache(cache, exploration_ids, config)
+    teach_ids = [identities[i] for i in teach_index]
+    histograms = _histograms_from_cache(cache, teach_ids, dictionary, jobs, scheduler, progress)
+    empty = int((histograms.sum(axis=1) == 0).sum())
+    if empty == len(histograms):
         raise DatasetError("no view gave any spin image: the clouds are empty or too sparse")
     if empty:
-        log.warning("%d view(s) gave no spin image and get an empty histogram, e.g. %s",
-                    len(empty), empty[0])
-    dictionary = fit_dictionary(spin, config)
-    features = ViewFeatures(histograms_of(dictionary, spin, config.dictionary_size),
-                            dataset.categories(), dataset.instances(),
-                            np.asarray([str(p) for p in paths]))
-    if cache is not None:
-        features.save(cache)
+        log.warning("%d view(s) gave no spin image and get an empty histogram", empty)
+    categories, keys = dataset.categories(), np.asarray([str(r.path) for r in records])
+    features = ViewFeatures(histograms, categories[teach_index], instances[teach_index],
+                            keys[teach_index])
+    exploration = [str(records[i].path) for i in explore_index]
+    report.exploration = exploration
+    if cache_root is not None and all(identities):
+        cached = _features_cache_path(cache_root, config, identities)
+        features.save(cached)
+        cached.with_suffix(".json").write_text(json.dumps({"exploration": exploration}))
     return features
+

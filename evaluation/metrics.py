@@ -5,6 +5,7 @@
 - AIC: views stored per category, ``(3 per teach + 1 per correction) / TLC``.
 - GCA: correct answers / all asks, over the whole run.
 - ACA: mean protocol success at the threshold crossings (and at a breakpoint).
+- Unknown rate: asks answered ``Unknown`` / all asks (0 for a closed-set learner).
 """
 
 from __future__ import annotations
@@ -12,12 +13,11 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .teacher import ExperimentResult
+from .results import ExperimentResult
 
 __all__ = ["METRICS", "protocol_metrics", "summarise", "write_table", "write_trace",
            "plot_protocol_figures", "accuracy_by_categories"]
@@ -26,8 +26,10 @@ METRICS = ("QCI", "TLC", "AIC", "GCA", "ACA")
 
 
 def protocol_metrics(*, n_asks: int, n_correct: int, n_taught: int, stored_views: int,
-                     aca_values: Sequence[float], n_learned: int) -> dict[str, float]:
-    """QCI, TLC, AIC, GCA, ACA of one run (plus ``learned``: categories past the threshold).
+                     aca_values: Sequence[float], n_learned: int,
+                     n_unknown: int = 0) -> dict[str, float]:
+    """QCI, TLC, AIC, GCA, ACA of one run (plus ``learned``: categories past the threshold,
+    and ``unknown_rate``: the share of asks answered Unknown).
 
     Examples
     --------
@@ -43,14 +45,15 @@ def protocol_metrics(*, n_asks: int, n_correct: int, n_taught: int, stored_views
         "GCA": n_correct / n_asks if n_asks else math.nan,
         "ACA": float(np.mean(aca_values)) if len(aca_values) else math.nan,
         "learned": int(n_learned),
+        "unknown_rate": n_unknown / n_asks if n_asks else math.nan,
     }
 
 
-def summarise(results: Sequence["ExperimentResult"]) -> dict[str, Any]:
+def summarise(results: Sequence[ExperimentResult]) -> dict[str, Any]:
     """``runs`` (one object per run) and the ``mean`` and ``std`` of every metric."""
     runs = [r.summary() for r in results]
     mean, std = {}, {}
-    for name in (*METRICS, "learned"):
+    for name in (*METRICS, "learned", "unknown_rate"):
         values = np.array([run[name] for run in runs], dtype=float)
         finite = values[np.isfinite(values)]
         mean[name] = float(finite.mean()) if len(finite) else math.nan
@@ -67,40 +70,46 @@ def _fmt(value: float, digits: int) -> str:
 
 def write_table(path: str | Path, summary: dict[str, Any]) -> Path:
     """A CSV in the layout of Table 2 (EXP#, #QCI, #TLC, #AIC, GCA (%), ACA (%)), plus the
-    stop reason and seed of each run, then mean and std rows."""
+    stop reason, seed and Unknown rate of each run, then mean and std rows."""
     path = Path(path)
-    header = ["EXP#", "#QCI", "#TLC", "#AIC", "GCA (%)", "ACA (%)", "stop_reason", "seed"]
+    header = ["EXP#", "#QCI", "#TLC", "#AIC", "GCA (%)", "ACA (%)", "stop_reason", "seed",
+              "Unknown (%)"]
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
         for i, run in enumerate(summary["runs"], start=1):
             writer.writerow([i, run["QCI"], run["TLC"], _fmt(run["AIC"], 2),
                              _fmt(100 * run["GCA"], 0), _fmt(100 * run["ACA"], 0),
-                             run["stop_reason"], run["seed"]])
+                             run["stop_reason"], run["seed"],
+                             _fmt(100 * run.get("unknown_rate", math.nan), 1)])
         for name in ("mean", "std"):
             row = summary[name]
             writer.writerow([name, _fmt(row["QCI"], 1), _fmt(row["TLC"], 1), _fmt(row["AIC"], 2),
-                             _fmt(100 * row["GCA"], 1), _fmt(100 * row["ACA"], 1), "", ""])
+                             _fmt(100 * row["GCA"], 1), _fmt(100 * row["ACA"], 1), "", "",
+                             _fmt(100 * row["unknown_rate"], 1)])
     return path
 
 
-def write_trace(path: str | Path, result: "ExperimentResult") -> Path:
-    """Every ask of a run: iteration, k, true, predicted, correct, n_known, success, view."""
+def write_trace(path: str | Path, result: ExperimentResult) -> Path:
+    """Every ask of a run: iteration, k, true, predicted, correct, unknown, n_known, success,
+    view."""
     path = Path(path)
     rows = result.trace.rows()
     with path.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=["iteration", "k", "true", "predicted",
-                                                    "correct", "n_known", "success", "view"])
+                                                    "correct", "unknown", "n_known", "success",
+                                                    "view"])
         writer.writeheader()
         for row in rows:
             row = dict(row)
             row["correct"] = int(row["correct"])
+            row["unknown"] = int(row["unknown"])
             row["success"] = f"{row['success']:.4f}"
             writer.writerow(row)
     return path
 
 
-def accuracy_by_categories(result: "ExperimentResult") -> tuple[np.ndarray, np.ndarray]:
+def accuracy_by_categories(result: ExperimentResult) -> tuple[np.ndarray, np.ndarray]:
     """Global accuracy so far at the end of each category's phase, against the categories
     known then (the curve of Fig. 4, left)."""
     correct = np.asarray(result.trace.correct, dtype=float)
@@ -125,7 +134,7 @@ def _finish_runs_plot(plt, fig, ax, title: str, n_runs: int, legend_loc: str, pa
     return path
 
 
-def plot_protocol_figures(results: Sequence["ExperimentResult"], out: str | Path,
+def plot_protocol_figures(results: Sequence[ExperimentResult], out: str | Path,
                           threshold: float = 0.67, title: str = "") -> list[Path]:
     """The plots of Fig. 4 (and the protocol success), one PNG each, in ``out``.
 

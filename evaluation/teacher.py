@@ -17,8 +17,10 @@ the reference implementation, so that the figures compare):
 4. A run also stops when the category to ask has no unseen view left (*lack of
    data*) or when the last category crossed the threshold (*all learned*).
 
-Metrics (:func:`graspling.evaluation.metrics.protocol_metrics`): QCI, TLC, AIC, GCA, ACA and
-the stop reason; the trace keeps every ask.
+Metrics (:func:`graspling.evaluation.metrics.protocol_metrics`): QCI, TLC, AIC, GCA, ACA,
+the stop reason and the Unknown rate (the share of asks the learner answered
+``Unknown``: Naive Bayes below its ``unknown_threshold``); the trace keeps every ask
+with an ``unknown`` column.
 
 Where Graspling pins down what the protocol leaves open
 --------------------------------------------------------
@@ -49,8 +51,10 @@ from graspling.config import StageConfig, require_probability
 from graspling.errors import InvalidConfig
 from sklearn.base import clone
 
-from .features import ViewFeatures, validate_for_protocol
+from .metrics import protocol_metrics
 from .parallel import child_seeds, run_jobs
+from .results import AskTrace, ExperimentResult
+from .view_features import ViewFeatures, validate_for_protocol
 
 log = logging.getLogger(__name__)
 
@@ -76,44 +80,6 @@ class TeacherConfig(StageConfig):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise InvalidConfig(f"TeacherConfig.{name} must be a positive integer, got {value!r}")
-
-
-@dataclasses.dataclass
-class AskTrace:
-    """Every ask of a run, column by column (``iteration`` counts from 1)."""
-
-    iteration: list[int] = dataclasses.field(default_factory=list)
-    k: list[int] = dataclasses.field(default_factory=list)
-    true: list[Any] = dataclasses.field(default_factory=list)
-    predicted: list[Any] = dataclasses.field(default_factory=list)
-    correct: list[bool] = dataclasses.field(default_factory=list)
-    n_known: list[int] = dataclasses.field(default_factory=list)
-    success: list[float] = dataclasses.field(default_factory=list)
-    view: list[str] = dataclasses.field(default_factory=list)
-
-    def rows(self) -> list[dict[str, Any]]:
-        names = [f.name for f in dataclasses.fields(self)]
-        return [dict(zip(names, values)) for values in zip(*(getattr(self, n) for n in names))]
-
-    def __len__(self) -> int:
-        return len(self.iteration)
-
-
-@dataclasses.dataclass
-class ExperimentResult:
-    """One run of the protocol: metrics, stop reason, introductions and the trace."""
-
-    seed: int
-    stop_reason: str
-    metrics: dict[str, float]
-    category_order: list[Any]
-    introductions: list[dict[str, Any]]   # iteration (asks so far), category, n_known,
-                                          # views stored so far, the taught views' keys
-    crossings: list[dict[str, Any]]       # iteration, n_known, success
-    trace: AskTrace
-
-    def summary(self) -> dict[str, Any]:
-        return {"seed": int(self.seed), **self.metrics, "stop_reason": self.stop_reason}
 
 
 class SimulatedTeacher:
@@ -166,6 +132,8 @@ class SimulatedTeacher:
         crossings: list[dict[str, Any]] = []
         stored = 0
         correct_total = 0
+        unknown_total = 0
+        unknown_label = getattr(learner, "unknown_label", None)  # None: a closed-set learner
 
         def introduce(category) -> None:
             nonlocal stored
@@ -196,6 +164,8 @@ class SimulatedTeacher:
                 row = X[index]
                 predicted = learner.predict(row)[0]
                 correct = bool(predicted == category)  # "Unknown" is never a category
+                unknown = bool(unknown_label is not None and predicted == unknown_label)
+                unknown_total += unknown
                 if not correct:  # correction: the view is taught to its true category
                     learner.partial_fit(row, labels[index])
                     stored += 1
@@ -212,6 +182,7 @@ class SimulatedTeacher:
                 trace.n_known.append(n)
                 trace.success.append(success)
                 trace.view.append(keys[index[0]])
+                trace.unknown.append(unknown)
                 if success > cfg.threshold and k >= n:
                     crossings.append({"iteration": len(trace), "n_known": n, "success": success})
                     aca_values.append(success)
@@ -224,11 +195,10 @@ class SimulatedTeacher:
             if not crossed:
                 break
 
-        from .metrics import protocol_metrics
-
         metrics = protocol_metrics(n_asks=len(trace), n_correct=correct_total,
                                    n_taught=len(introductions), stored_views=stored,
-                                   aca_values=aca_values, n_learned=len(crossings) + 1)
+                                   aca_values=aca_values, n_learned=len(crossings) + 1,
+                                   n_unknown=unknown_total)
         log.info("run seed=%s: %s after %d asks, %d categories", seed, stop_reason,
                  len(trace), len(introductions))
         return ExperimentResult(seed=int(seed), stop_reason=stop_reason, metrics=metrics,

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 
 from .._views import add_dataset_arguments, resolve_views
+from ._options import add_parallel_arguments
 
 log = logging.getLogger(__name__)
 
@@ -21,9 +23,7 @@ def register(subparsers) -> None:
                    help="nb: incremental Naive Bayes; knn: instance-based (stored views)")
     p.add_argument("--runs", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--jobs", type=int, default=1, help="parallel runs (joblib; -1: all cores)")
-    p.add_argument("--scheduler", default=None,
-                   help="address of a Dask distributed scheduler to run on (needs dask[distributed])")
+    add_parallel_arguments(p, what="feature extraction and runs")
     p.add_argument("--threshold", type=float, default=0.67, help="protocol threshold (CT)")
     p.add_argument("--breakpoint", type=int, default=100)
     p.add_argument("--unknown-threshold", type=float, default=0.75,
@@ -51,9 +51,19 @@ def run(args) -> int:
     config = TeacherConfig(threshold=args.threshold, breakpoint=args.breakpoint)
     learner = make_learner(args)
     out = prepare_out(args.out)
-    views, dataset_info = resolve_views(args, jobs=args.jobs)
+    start, cpu0 = time.perf_counter(), time.process_time()
+    views, dataset_info = resolve_views(args, jobs=args.jobs, scheduler=args.scheduler)
+    features_s, features_cpu = time.perf_counter() - start, time.process_time() - cpu0
+    exploration = dataset_info.pop("exploration_views", None)
+    if exploration:
+        (out / "exploration_views.txt").write_text("\n".join(exploration) + "\n")
+    skipped = dataset_info.get("extraction", {}).get("skipped", [])
+    for item in skipped:
+        print(f"skipped view {item['view']}: {item['reason']}")
+    start, cpu0 = time.perf_counter(), time.process_time()
     results = run_experiments(views, learner, runs=args.runs, seed=args.seed, jobs=args.jobs,
                               config=config, scheduler=args.scheduler, progress=True)
+    runs_s, runs_cpu = time.perf_counter() - start, time.process_time() - cpu0
     summary = summarise(results)
     traces = out / "traces"
     traces.mkdir(exist_ok=True)
@@ -68,7 +78,10 @@ def run(args) -> int:
                                   "jobs": args.jobs, "scheduler": args.scheduler, **dataset_info},
                         seed=args.seed)
     record.update({"n_views": len(views), "n_categories": len(views.category_counts()),
-                   "n_words": views.n_words, **summary})
+                   "n_words": views.n_words, "skipped_views": skipped,
+                   "exploration_views": len(exploration or []),
+                   "seconds": {"features": features_s, "features_cpu_main": features_cpu,
+                               "runs": runs_s, "runs_cpu_main": runs_cpu}, **summary})
     write_json(out / "summary.json", record)
     write_table(out / "table.csv", summary)
     plots = plot_protocol_figures(results, out, threshold=config.threshold,
@@ -76,7 +89,9 @@ def run(args) -> int:
     m, s = summary["mean"], summary["std"]
     print(f"{len(results)} runs, {args.learner}: QCI {m['QCI']:.1f}±{s['QCI']:.1f}  "
           f"TLC {m['TLC']:.1f}±{s['TLC']:.1f}  AIC {m['AIC']:.2f}±{s['AIC']:.2f}  "
-          f"GCA {100 * m['GCA']:.1f}%  ACA {100 * m['ACA']:.1f}%  stops "
-          f"{json.dumps(summary['stop_reasons'])}")
+          f"GCA {100 * m['GCA']:.1f}%  ACA {100 * m['ACA']:.1f}%  Unknown "
+          f"{100 * m['unknown_rate']:.1f}%  stops {json.dumps(summary['stop_reasons'])}")
+    print(f"{len(views)} views taught/asked, {len(exploration or [])} set aside for the "
+          f"dictionary, {len(skipped)} skipped; features {features_s:.1f} s, runs {runs_s:.1f} s")
     print(f"wrote {out / 'summary.json'}, {out / 'table.csv'}, {len(plots)} plots, {traces}/")
     return 0

@@ -7,7 +7,8 @@ import pytest
 
 from graspling.evaluation.datasets import (WASHINGTON_INTRINSICS, load_dataset, read_depth_crop,
                                  synthetic_views)
-from graspling.evaluation.features import RepresentationConfig, ViewFeatures, compute_features
+from graspling.evaluation.features import (ExtractionReport, RepresentationConfig, ViewFeatures,
+                                           compute_features)
 from graspling.errors import DatasetError
 
 
@@ -129,24 +130,75 @@ def test_features_are_computed_through_perception_and_cached(tmp_path, monkeypat
 
     ds = load_dataset(write_washington(tmp_path / "rgbd"))
     config = RepresentationConfig(voxel_size=0.02, dictionary_size=8, dictionary_pool=2000)
-    first = compute_features(ds, config, cache_dir=tmp_path / "cache")
-    assert first.histograms.shape == (16, 8)
+    report = ExtractionReport()
+    first = compute_features(ds, config, cache_dir=tmp_path / "cache", report=report)
+    # one view of each of the 4 objects is set aside for the dictionary, never asked
+    assert first.histograms.shape == (12, 8) and len(report.exploration) == 4
+    assert not set(report.exploration) & set(first.keys.tolist())
+    assert sorted({str(p) for p in ds.instances()}) == sorted(set(first.instances.tolist()))
     assert (first.histograms.sum(axis=1) > 0).all()  # every view has keypoints
-    assert first.categories.tolist() == ds.categories().tolist()
+    by_key = {str(r.path): r.category for r in ds.records}
+    assert first.categories.tolist() == [by_key[k] for k in first.keys]
+    assert report.computed == 16 and report.cached == 0 and report.skipped == []
     assert sorted(p.name.split("-")[0] for p in (tmp_path / "cache").iterdir()) == [
-        "features", "spin"]
+        "features", "features", "spin"]
 
     def forbidden(*args, **kwargs):
         raise AssertionError("the cache should have answered")
 
-    monkeypatch.setattr(features, "_perception_api", forbidden)
-    again = compute_features(ds, config, cache_dir=tmp_path / "cache")
+    monkeypatch.setattr(features, "_perception_spin_images", forbidden)
+    monkeypatch.setattr(features, "_fit_pool", forbidden)
+    again_report = ExtractionReport()
+    again = compute_features(ds, config, cache_dir=tmp_path / "cache", report=again_report)
     np.testing.assert_array_equal(again.histograms, first.histograms)
+    assert again_report.exploration == report.exploration
     # another dictionary size reuses the cached spin images (only k-means runs again)
     monkeypatch.undo()
+    monkeypatch.setattr(features, "_perception_spin_images", forbidden)
     other = compute_features(ds, config.replace(dictionary_size=5), cache_dir=tmp_path / "cache")
-    assert other.histograms.shape == (16, 5)
+    assert other.histograms.shape == (12, 5)
     np.testing.assert_array_equal(other.histograms.sum(axis=1), first.histograms.sum(axis=1))
+
+
+@pytest.mark.slow
+def test_dictionary_sees_only_the_exploration_split_and_histograms_match_transform(tmp_path,
+                                                                                 monkeypatch):
+    import graspling.evaluation.features as features
+    from graspling.evaluation.features import compute_spin_images, histograms_of
+
+    ds = load_dataset(write_washington(tmp_path / "rgbd"))
+    config = RepresentationConfig(voxel_size=0.02, dictionary_size=8, dictionary_pool=10**6)
+    seen = {}
+    original = features._fit_pool
+
+    def spy(pool, cfg):
+        seen["pool"] = pool
+        seen["dictionary"] = original(pool, cfg)
+        return seen["dictionary"]
+
+    monkeypatch.setattr(features, "_fit_pool", spy)
+    report = ExtractionReport()
+    views = compute_features(ds, config, cache_dir=tmp_path / "cache", report=report)
+    images = dict(zip((str(r.path) for r in ds.records),
+                      compute_spin_images(ds, config, tmp_path / "cache")))
+    # the pool is exactly the exploration views' spin images (the cap is not reached)
+    explored = [str(r.path) for r in ds.records if str(r.path) in set(report.exploration)]
+    np.testing.assert_array_equal(seen["pool"], np.concatenate([images[k] for k in explored]))
+    # chunk-wise histograms on the workers equal the dictionary's own transform per view
+    expected = histograms_of(seen["dictionary"], [images[k] for k in views.keys], 8)
+    np.testing.assert_array_equal(views.histograms, expected)
+
+
+def test_exploration_split_takes_a_share_of_every_object():
+    from graspling.evaluation.features import exploration_split
+
+    instances = ["a"] * 20 + ["b"] * 5 + ["c"]
+    mask = exploration_split(instances, 0.1, seed=3)
+    assert mask[:20].sum() == 2 and mask[20:25].sum() == 1 and not mask[25]
+    np.testing.assert_array_equal(mask, exploration_split(instances, 0.1, seed=3))
+    assert not np.array_equal(mask, exploration_split(instances, 0.1, seed=4))
+    with pytest.raises(Exception, match="exploration_fraction"):
+        RepresentationConfig(exploration_fraction=0.0)
 
 
 def test_features_file_round_trip(tmp_path):
@@ -174,17 +226,87 @@ def test_spin_image_cache_computes_only_new_views(tmp_path, monkeypatch):
     write_cloud(root / "box" / "box_1" / "box_1_1_9.pcd", shape_view("box", 0.08, 99))
     write_cloud(root / "can" / "can_1" / "can_1_1_9.pcd", shape_view("cylinder", 0.08, 98))
     computed = []
-    original = features._spin_images_of
-    monkeypatch.setattr(features, "_spin_images_of",
-                        lambda ds, records, *a: computed.extend(records) or original(ds, records, *a))
+    original = features._spin_images_batch
+    monkeypatch.setattr(features, "_spin_images_batch",
+                        lambda items, d: computed.extend(items) or original(items, d))
     grown = load_dataset(root)
     second = compute_spin_images(grown, config, tmp_path / "cache")
-    assert sorted(r.view for r in computed) == ["1_9", "1_9"]
+    assert sorted(path.rsplit("_", 1)[1] for path, _ in computed) == ["9.pcd", "9.pcd"]
     old = {r.path: im for r, im in zip(before.records, first)}
     for record, images in zip(grown.records, second):
         if record.view != "1_9":
             np.testing.assert_array_equal(images, old[record.path])
     assert len(second) == len(first) + 2
+
+
+@pytest.mark.slow
+def test_a_killed_extraction_keeps_the_batches_it_finished(tmp_path, monkeypatch):
+    import graspling.evaluation.features as features
+    from graspling.evaluation.features import extract_spin_images
+
+    ds = load_dataset(write_washington(tmp_path / "rgbd"))
+    config = RepresentationConfig(voxel_size=0.02)
+    original = features._spin_images_batch
+    calls = []
+
+    def dies_on_the_third(items, descriptor):
+        calls.append(len(items))
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # the user's Ctrl-C, or a kill, mid-extraction
+        return original(items, descriptor)
+
+    monkeypatch.setattr(features, "_spin_images_batch", dies_on_the_third)
+    with pytest.raises(KeyboardInterrupt):
+        extract_spin_images(ds.records, config, tmp_path / "cache", batch_size=4)
+    calls.clear()
+    monkeypatch.setattr(features, "_spin_images_batch",
+                        lambda items, d: calls.append(len(items)) or original(items, d))
+    report = ExtractionReport()
+    cache, identities = extract_spin_images(ds.records, config, tmp_path / "cache",
+                                            batch_size=4, report=report)
+    assert report.cached == 8 and report.computed == 8 and calls == [4, 4]
+    assert len(cache) == 16 and None not in identities
+
+
+@pytest.mark.slow
+def test_vanished_or_damaged_view_files_are_skipped_and_named(tmp_path):
+    root = write_washington(tmp_path / "rgbd", views=5)
+    ds = load_dataset(root)
+    gone, damaged = ds.records[0].path, ds.records[7].path
+    gone.unlink()  # between listing and reading
+    damaged.write_bytes(b"# .PCD v0.7\nFIELDS x y z\nPOINTS 12\nDATA ascii\n1 2\n")
+    report = ExtractionReport()
+    views = compute_features(ds, RepresentationConfig(voxel_size=0.02, dictionary_size=8),
+                             cache_dir=tmp_path / "cache", report=report)
+    assert sorted(item["view"] for item in report.skipped) == sorted([str(gone), str(damaged)])
+    assert all(item["reason"] for item in report.skipped)
+    assert len(views) + len(report.exploration) == 18
+    assert str(gone) not in views.keys and str(damaged) not in views.keys
+
+
+@pytest.mark.slow
+def test_descriptor_code_version_is_part_of_the_cache_key(tmp_path, monkeypatch):
+    import graspling.evaluation.features as features
+    from graspling.evaluation.features import compute_spin_images
+
+    ds = load_dataset(write_washington(tmp_path / "rgbd", views=2))
+    config = RepresentationConfig(voxel_size=0.02)
+    compute_spin_images(ds, config, tmp_path / "cache")
+    monkeypatch.setattr(features, "descriptor_version", lambda: "changed-code")
+    report = ExtractionReport()
+    compute_spin_images(ds, config, tmp_path / "cache", report=report)
+    assert report.computed == len(ds) and report.cached == 0
+    assert len(list((tmp_path / "cache").glob("spin-*"))) == 2
+
+
+@pytest.mark.slow
+def test_extraction_on_two_workers_equals_the_serial_one(tmp_path):
+    ds = load_dataset(write_washington(tmp_path / "rgbd"))
+    config = RepresentationConfig(voxel_size=0.02, dictionary_size=8)
+    serial = compute_features(ds, config, cache_dir=tmp_path / "a")
+    parallel = compute_features(ds, config, cache_dir=tmp_path / "b", jobs=2, batch_size=3)
+    np.testing.assert_array_equal(serial.histograms, parallel.histograms)
+    assert serial.keys.tolist() == parallel.keys.tolist()
 
 
 @pytest.mark.slow
@@ -200,7 +322,10 @@ def test_teach_command_on_a_cloud_folder_computes_caches_and_teaches(tmp_path):
     assert main(args + ["--out", str(tmp_path / "b"), "--learner", "knn"]) == 0
     a = json.loads((tmp_path / "a" / "summary.json").read_text())
     b = json.loads((tmp_path / "b" / "summary.json").read_text())
-    assert a["n_views"] == 18 and a["n_words"] == 8 and a["n_categories"] == 3
+    # one view of each of the 6 objects fits the dictionary; the other 12 are taught/asked
+    assert a["n_views"] == 12 and a["exploration_views"] == 6 and a["skipped_views"] == []
+    assert a["n_words"] == 8 and a["n_categories"] == 3
+    assert (tmp_path / "a" / "exploration_views.txt").read_text().count(".pcd") == 6
     assert a["config"]["layout"] == "washington"
     assert a["config"]["representation"]["dictionary_size"] == 8
     assert all(run["TLC"] >= 2 for run in a["runs"] + b["runs"])
