@@ -14,14 +14,31 @@ Features: ``--features FILE.npz`` (written by ``graspling teach`` users with
 ``ViewFeatures.save``, e.g. rendered real meshes); otherwise seeded synthetic
 histograms with 37 categories, 3 instances each, 30 views per instance, 90 words.
 
+Feature extraction (``--extraction-views 1000,10000,20000``): spin images of a
+synthetic set of cloud files of that size (seeded boxes, cylinders and spheres in
+20 categories x 5 instances, the visible half of each seen from a random viewpoint
+0.8 m away, ~2,400 points per view with 1 mm noise, like a rendered crop), three
+ways in the same run: the plain single-process loop a user would write
+(``read_cloud`` + ``perception.compute_spin_images`` per file, results dropped),
+Graspling's extraction into a fresh chunked cache in this process (``jobs=1``) and
+on two workers (``jobs=2``). Views per second, CPU seconds (this process and its
+workers), the main process's peak resident memory, and the ratios to the plain
+loop: a super-linear cost would show as a ratio falling with the size.
+``--extraction-serial 1000,20000`` picks the sizes that also run ``jobs=1``.
+
     .venv/bin/python benchmarks/teacher.py --out out/bench
+    .venv/bin/python benchmarks/teacher.py --extraction-views 1000,10000,20000 --out out/bench
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import statistics
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -57,12 +74,218 @@ def per_view_loop(learner_factory, X, y, classes=None) -> float:
     return (time.perf_counter() - start) / len(y)
 
 
+# -- feature extraction -------------------------------------------------------
+SHAPES = ("box", "cylinder", "sphere")
+
+
+def _surface(kind: str, dims: np.ndarray, n: int, rng) -> np.ndarray:
+    """``n`` points on a closed shape centred at the origin."""
+    if kind == "box":
+        p = rng.uniform(-1, 1, (n, 3))
+        axis = rng.integers(0, 3, n)
+        p[np.arange(n), axis] = np.where(rng.random(n) < 0.5, -1.0, 1.0)
+        return p * dims / 2
+    if kind == "cylinder":
+        r, h = dims[0] / 2, dims[2]
+        t = rng.uniform(0, 2 * np.pi, n)
+        on_cap = rng.random(n) < (r / (r + h))
+        radial = np.where(on_cap, r * np.sqrt(rng.random(n)), r)
+        z = np.where(on_cap, np.where(rng.random(n) < 0.5, -h / 2, h / 2), rng.uniform(-h / 2, h / 2, n))
+        return np.column_stack([radial * np.cos(t), radial * np.sin(t), z])
+    p = rng.normal(size=(n, 3))
+    return p / np.linalg.norm(p, axis=1, keepdims=True) * dims / 2
+
+
+def synthetic_view(kind: str, dims: np.ndarray, rng, points: int = 2400) -> np.ndarray:
+    """The visible half of a shape seen from a random viewpoint 0.8 m away, in the camera
+    frame (z forward), with 1 mm noise."""
+    surface = _surface(kind, dims, 2 * points, rng)
+    elevation, azimuth = np.radians(rng.uniform(30, 60)), rng.uniform(0, 2 * np.pi)
+    towards = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                        np.sin(elevation)])  # from the object to the camera
+    visible = surface[surface @ towards > 0]
+    forward = -towards
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    camera = visible @ np.column_stack([right, down, forward]) + [0.0, 0.0, 0.8]
+    return camera + rng.normal(0, 0.001, camera.shape)
+
+
+def write_synthetic_cloud_set(root: Path, n_views: int, categories: int = 20, instances: int = 5,
+                              seed: int = 0) -> Path:
+    """A Washington-layout folder of ``n_views`` synthetic view clouds (made once)."""
+    from graspling.perception import write_cloud
+
+    per_instance = max(1, n_views // (categories * instances))
+    done = root / ".complete"
+    if done.exists():
+        return root
+    rng = np.random.default_rng(seed)
+    for c in range(categories):
+        kind = SHAPES[c % len(SHAPES)]
+        base = rng.uniform(0.05, 0.16, 3)
+        for i in range(1, instances + 1):
+            dims = base * rng.uniform(0.85, 1.15)
+            folder = root / f"shape{c:02d}" / f"shape{c:02d}_{i}"
+            folder.mkdir(parents=True, exist_ok=True)
+            for v in range(per_instance):
+                write_cloud(folder / f"shape{c:02d}_{i}_1_{v + 1}.pcd", synthetic_view(kind, dims, rng))
+    done.write_text(str(n_views))
+    return root
+
+
+class Meter:
+    """Wall and CPU seconds (this process and its child processes) and this process's
+    peak resident memory over a block."""
+
+    def __enter__(self):
+        import psutil
+
+        self._me = psutil.Process()
+        self._children0 = self._child_times()
+        self._cpu0 = time.process_time()
+        self._start = time.perf_counter()
+        self.peak_rss = self._me.memory_info().rss
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+        self._thread.start()
+        return self
+
+    def _child_times(self) -> dict[int, float]:
+        out = {}
+        for child in self._me.children(recursive=True):
+            try:
+                t = child.cpu_times()
+                out[child.pid] = t.user + t.system
+            except Exception:  # a child that just ended
+                continue
+        return out
+
+    def _sample(self) -> None:
+        while not self._stop.wait(0.2):
+            self.peak_rss = max(self.peak_rss, self._me.memory_info().rss)
+
+    def __exit__(self, *exc):
+        self.seconds = time.perf_counter() - self._start
+        own = time.process_time() - self._cpu0
+        after = self._child_times()
+        children = sum(t - self._children0.get(pid, 0.0) for pid, t in after.items())
+        self._stop.set()
+        self._thread.join()
+        self.cpu_seconds = own + children
+        return False
+
+
+def plain_loop(paths, descriptor) -> None:
+    from graspling.perception import compute_spin_images, read_cloud
+
+    for path in paths:
+        compute_spin_images(read_cloud(path), descriptor)
+
+
+def extraction_benchmark(sizes, serial_sizes, data_dir: Path) -> dict:
+    from graspling.evaluation.datasets import load_dataset
+    from graspling.evaluation.features import (ExtractionReport, RepresentationConfig,
+                                               extract_spin_images)
+
+    config = RepresentationConfig()
+    descriptor = config.descriptor()
+    rows = []
+    for n in sizes:
+        root = write_synthetic_cloud_set(data_dir / f"synthetic-{n}", n)
+        dataset = load_dataset(root)
+        paths = [r.path for r in dataset.records]
+        row = {"views": len(paths), "load_average_start": os.getloadavg()[0]}
+        with Meter() as m:
+            plain_loop(paths, descriptor)
+        row["plain_loop"] = {"seconds": m.seconds, "cpu_seconds": m.cpu_seconds,
+                             "views_per_s": len(paths) / m.seconds}
+        for jobs in ((1, 2) if n in serial_sizes else (2,)):
+            cache = Path(tempfile.mkdtemp(prefix="graspling-bench-cache-", dir=data_dir))
+            try:
+                report = ExtractionReport()
+                with Meter() as m:
+                    extract_spin_images(dataset.records, config, cache, jobs=jobs, report=report)
+            finally:
+                shutil.rmtree(cache, ignore_errors=True)
+            row[f"jobs_{jobs}"] = {"seconds": m.seconds, "cpu_seconds": m.cpu_seconds,
+                                   "views_per_s": len(paths) / m.seconds,
+                                   "main_peak_rss_mb": m.peak_rss / 2**20,
+                                   "ratio_to_plain_loop": row["plain_loop"]["seconds"] / m.seconds,
+                                   "skipped": len(report.skipped)}
+        if "jobs_1" in row:
+            row["jobs_2_over_jobs_1"] = row["jobs_1"]["seconds"] / row["jobs_2"]["seconds"]
+        row["load_average_end"] = os.getloadavg()[0]
+        rows.append(row)
+        parts = [f"{n} views: plain loop {row['plain_loop']['views_per_s']:.1f} views/s "
+                 f"({row['plain_loop']['cpu_seconds']:.0f} CPU s)"]
+        for jobs in (1, 2):
+            if f"jobs_{jobs}" in row:
+                r = row[f"jobs_{jobs}"]
+                parts.append(f"jobs={jobs} {r['views_per_s']:.1f} views/s ({r['cpu_seconds']:.0f} "
+                             f"CPU s, x{r['ratio_to_plain_loop']:.2f} the loop, main "
+                             f"{r['main_peak_rss_mb']:.0f} MB)")
+        print("; ".join(parts) + f"  [load {row['load_average_start']:.1f}-{row['load_average_end']:.1f}]")
+    return {"sets": "synthetic clouds (benchmarks/teacher.py write_synthetic_cloud_set)",
+            "rows": rows}
+
+
+def plot_extraction(result: dict, path: Path) -> None:
+    from graspling.evaluation.reporting import pyplot
+
+    plt = pyplot()
+    rows = result["rows"]
+    n = [r["views"] for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
+    axes[0].plot(n, [r["plain_loop"]["views_per_s"] for r in rows], "o-", label="plain loop")
+    for jobs in (1, 2):
+        pts = [(r["views"], r[f"jobs_{jobs}"]["views_per_s"]) for r in rows if f"jobs_{jobs}" in r]
+        if pts:
+            axes[0].plot(*zip(*pts), "s-", label=f"graspling jobs={jobs}")
+            axes[1].plot(*zip(*[(r["views"], r[f"jobs_{jobs}"]["ratio_to_plain_loop"]) for r in rows
+                                if f"jobs_{jobs}" in r]), "s-", label=f"jobs={jobs}")
+    axes[0].set_ylabel("views per second")
+    axes[1].set_ylabel("speed / plain single-process loop")
+    axes[1].axhline(1.0, color="0.6", lw=0.8)
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("views in the set")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_ylim(bottom=0)
+    fig.suptitle("Spin-image extraction (synthetic cloud sets, same run)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--features", type=Path, default=None)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--extraction-views", default="",
+                        help="comma-separated sizes of synthetic cloud sets to time extraction on")
+    parser.add_argument("--extraction-serial", default="1000,20000",
+                        help="sizes that also time the in-process jobs=1 extraction")
+    parser.add_argument("--data-dir", type=Path, default=None,
+                        help="where the synthetic cloud sets are written (default OUT/extraction-sets)")
     parser.add_argument("--out", type=Path, default=Path("out/bench"))
     args = parser.parse_args(argv)
+
+    if args.extraction_views:
+        sizes = [int(v) for v in args.extraction_views.split(",") if v]
+        serial = {int(v) for v in args.extraction_serial.split(",") if v}
+        data_dir = args.data_dir or args.out / "extraction-sets"
+        data_dir.mkdir(parents=True, exist_ok=True)
+        result = extraction_benchmark(sizes, serial, data_dir)
+        record = run_record("benchmarks/teacher.py extraction", {"sizes": sizes,
+                                                                  "serial_sizes": sorted(serial)})
+        record.update(result)
+        path = write_json(args.out / "teacher_extraction.json", record)
+        plot_extraction(result, args.out / "teacher_extraction.png")
+        print(f"wrote {path} and {args.out / 'teacher_extraction.png'}")
+        return 0
 
     from sklearn.naive_bayes import MultinomialNB
 

@@ -594,7 +594,12 @@ def compute_features(dataset: ViewDataset, config: RepresentationConfig | None =
     exploration_ids = [identities[i] for i in explore_index]
     if len(exploration_ids) == 0:
         raise DatasetError("the exploration split is empty: every object has a single view")
-    dictionary = _fit_from_cache(cache, exploration_ids, config)
+    from tqdm.auto import tqdm
+
+    with tqdm(total=1, desc=f"dictionary (k-means, {len(exploration_ids)} exploration views)",
+              unit="fit", disable=not progress) as bar:
+        dictionary = _fit_from_cache(cache, exploration_ids, config)
+        bar.update(1)
     teach_ids = [identities[i] for i in teach_index]
     histograms = _histograms_from_cache(cache, teach_ids, dictionary, jobs, scheduler, progress)
     empty = int((histograms.sum(axis=1) == 0).sum())

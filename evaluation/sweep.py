@@ -56,11 +56,13 @@ class SpinImageBank:
     :meth:`prepare`).
     """
 
-    def __init__(self, dataset, cache_dir=None, jobs: int = 1, progress: bool = False):
+    def __init__(self, dataset, cache_dir=None, jobs: int = 1, progress: bool = False,
+                 scheduler: str | None = None):
         self.dataset = dataset
         self.cache_dir = cache_dir
         self.jobs = jobs
         self.progress = progress
+        self.scheduler = scheduler
         self._images: dict[tuple, list[np.ndarray]] = {}
         self._lock = threading.Lock()
 
@@ -79,7 +81,8 @@ class SpinImageBank:
                 config = RepresentationConfig(voxel_size=vs, image_width=iw, support_length=sl)
                 log.info("spin images for VS=%s IW=%s SL=%s", vs, iw, sl)
                 self._images[key] = compute_spin_images(self.dataset, config, self.cache_dir,
-                                                        jobs=self.jobs, progress=self.progress)
+                                                        jobs=self.jobs, progress=self.progress,
+                                                        scheduler=self.scheduler)
 
     def get(self, voxel_size: float, image_width: int, support_length: float) -> list[np.ndarray]:
         key = self.key(voxel_size, image_width, support_length)
@@ -156,8 +159,13 @@ class SweepResult:
 def run_sweep(dataset, folds: int = 10, grid: dict[str, Sequence] | None = None,
               learner=None, cache_dir=None, jobs: int = 1, seed: int = 0,
               dictionary_pool: int = 5000, dictionary_n_init: int = 1,
-              progress: bool = False) -> SweepResult:
+              progress: bool = False, scheduler: str | None = None) -> SweepResult:
     """Grouped ``folds``-fold cross-validation of every Table 1 setting.
+
+    The spin images are extracted like the teacher's (batches of view files on
+    ``jobs`` workers, or on the Dask cluster at ``scheduler``, streamed into the
+    chunked cache); the folds and settings then run on ``jobs`` local threads that
+    share the in-memory spin images of the (sub-sampled) views.
 
     Raises
     ------
@@ -176,7 +184,7 @@ def run_sweep(dataset, folds: int = 10, grid: dict[str, Sequence] | None = None,
                            f"least {folds} instances; the dataset has {n_instances}")
     y = dataset.categories()
     X = np.arange(len(y)).reshape(-1, 1)
-    bank = SpinImageBank(dataset, cache_dir, jobs=jobs, progress=progress)
+    bank = SpinImageBank(dataset, cache_dir, jobs=jobs, progress=progress, scheduler=scheduler)
     spin_settings = set()
     for name, values in grid.items():
         for value in values:

@@ -7,6 +7,7 @@ import csv
 from graspling.errors import InvalidConfig
 
 from .._views import add_dataset_arguments, default_cache_dir
+from ._options import add_parallel_arguments
 
 
 def _values(kind):
@@ -30,7 +31,7 @@ def register(subparsers) -> None:
     add_dataset_arguments(p, representation=False)
     p.add_argument("--folds", type=int, default=10)
     p.add_argument("--seed", type=int, default=0, help="seeds the dictionaries' k-means")
-    p.add_argument("--jobs", type=int, default=1)
+    add_parallel_arguments(p, what="spin-image extraction (and local threads for the folds)")
     p.add_argument("--dictionary-pool", type=int, default=5000,
                    help="spin images k-means sees per fit (sampled from the training views)")
     p.add_argument("--dictionary-n-init", type=int, default=1, help="k-means restarts per fit")
@@ -57,8 +58,10 @@ def run(args) -> int:
     cache = args.cache_dir or default_cache_dir()
     result = run_sweep(dataset, folds=args.folds, grid=grid, cache_dir=cache, jobs=args.jobs,
                        seed=args.seed, dictionary_pool=args.dictionary_pool,
-                       dictionary_n_init=args.dictionary_n_init, progress=True)
+                       dictionary_n_init=args.dictionary_n_init, progress=True,
+                       scheduler=args.scheduler)
     record = run_record("sweep", {"folds": args.folds, "grid": grid, "jobs": args.jobs,
+                                  "scheduler": args.scheduler,
                                   "dictionary_pool": args.dictionary_pool,
                                   "dictionary_n_init": args.dictionary_n_init,
                                   "dataset": str(dataset.root), "layout": dataset.layout,

@@ -34,3 +34,25 @@ def test_unreachable_scheduler_is_a_named_error():
     with pytest.raises(InvalidConfig, match="Dask scheduler"):
         run_experiments(views, IncrementalNaiveBayes(), runs=1,
                         scheduler="tcp://127.0.0.1:9", scheduler_timeout=2)
+
+
+@pytest.mark.slow
+def test_feature_extraction_on_a_local_dask_cluster_equals_the_local_one(tmp_path):
+    import numpy as np
+
+    from graspling.evaluation.datasets import load_dataset
+    from graspling.evaluation.features import RepresentationConfig, compute_features
+
+    from .test_datasets import write_washington
+
+    ds = load_dataset(write_washington(tmp_path / "rgbd"))
+    config = RepresentationConfig(voxel_size=0.02, dictionary_size=8)
+    local = compute_features(ds, config, cache_dir=tmp_path / "a")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster.scheduler_address) as observer, \
+                distributed.get_task_stream(client=observer) as stream:
+            on_dask = compute_features(ds, config, cache_dir=tmp_path / "b", batch_size=4,
+                                       scheduler=cluster.scheduler_address)
+        assert len(stream.data) >= 1
+    np.testing.assert_array_equal(on_dask.histograms, local.histograms)

@@ -232,3 +232,21 @@ def test_teach_command_bad_dataset_is_one_line_error(tmp_path, capsys):
                  "--out", str(tmp_path / "out")])
     assert code == EXIT_ERROR
     assert "DatasetError" in capsys.readouterr().err
+
+
+def test_unknown_rate_of_naive_bayes_is_in_the_metrics_and_the_trace(tmp_path):
+    from graspling.concepts import IncrementalNaiveBayes
+    from graspling.evaluation.metrics import write_trace
+
+    data = synthetic_views(n_categories=6, views_per_instance=20, seed=2)
+    strict = run_teacher(data, IncrementalNaiveBayes(unknown_threshold=0.999), seed=1)
+    said_unknown = np.asarray(strict.trace.predicted) == "Unknown"
+    assert said_unknown.any()
+    assert strict.trace.unknown == said_unknown.tolist()
+    assert strict.metrics["unknown_rate"] == pytest.approx(said_unknown.mean())
+    assert not np.asarray(strict.trace.correct)[said_unknown].any()  # Unknown is always wrong
+    closed = run_teacher(data, IncrementalNaiveBayes(unknown_threshold=0.0), seed=1)
+    assert closed.metrics["unknown_rate"] == 0.0
+    rows = write_trace(tmp_path / "t.csv", strict).read_text().splitlines()
+    assert rows[0].split(",")[5] == "unknown"
+    assert sum(int(r.split(",")[5]) for r in rows[1:]) == said_unknown.sum()
