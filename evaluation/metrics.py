@@ -20,7 +20,7 @@ import numpy as np
 from .results import ExperimentResult
 
 __all__ = ["METRICS", "protocol_metrics", "summarise", "write_table", "write_trace",
-           "plot_protocol_figures", "accuracy_by_categories"]
+           "plot_protocol_figures", "accuracy_by_categories", "confusions", "write_confusions"]
 
 METRICS = ("QCI", "TLC", "AIC", "GCA", "ACA")
 
@@ -106,6 +106,43 @@ def write_trace(path: str | Path, result: ExperimentResult) -> Path:
             row["unknown"] = int(row["unknown"])
             row["success"] = f"{row['success']:.4f}"
             writer.writerow(row)
+    return path
+
+
+def confusions(results: Sequence[ExperimentResult], last_phase_only: bool = False
+               ) -> list[dict[str, Any]]:
+    """Wrong answers counted by (true category, answer), most frequent first.
+
+    ``last_phase_only`` keeps the asks after the last introduction of each run: where
+    a run that stopped at a breakpoint failed.
+    """
+    counts: dict[tuple[str, str], int] = {}
+    asked: dict[str, int] = {}
+    for result in results:
+        trace = result.trace
+        start = 0
+        if last_phase_only and result.introductions:
+            start = result.introductions[-1]["iteration"]
+        for true, predicted, correct in zip(trace.true[start:], trace.predicted[start:],
+                                            trace.correct[start:]):
+            asked[str(true)] = asked.get(str(true), 0) + 1
+            if not correct:
+                key = (str(true), str(predicted))
+                counts[key] = counts.get(key, 0) + 1
+    rows = [{"true": t, "answer": p, "count": c, "share_of_asks": c / asked[t]}
+            for (t, p), c in counts.items()]
+    return sorted(rows, key=lambda r: (-r["count"], r["true"], r["answer"]))
+
+
+def write_confusions(path: str | Path, results: Sequence[ExperimentResult]) -> Path:
+    """``confusions.csv``: every (true, answer) pair of the wrong answers over all runs,
+    with its count and its share of the asks of that true category."""
+    path = Path(path)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=["true", "answer", "count", "share_of_asks"])
+        writer.writeheader()
+        for row in confusions(results):
+            writer.writerow({**row, "share_of_asks": f"{row['share_of_asks']:.4f}"})
     return path
 
 

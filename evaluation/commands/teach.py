@@ -44,7 +44,8 @@ def make_learner(args):
 
 
 def run(args) -> int:
-    from ..metrics import plot_protocol_figures, summarise, write_table, write_trace
+    from ..metrics import (confusions, plot_protocol_figures, summarise, write_confusions,
+                           write_table, write_trace)
     from ..reporting import prepare_out, run_record, write_json
     from ..teacher import TeacherConfig, run_experiments
 
@@ -72,7 +73,8 @@ def run(args) -> int:
         write_json(traces / f"run_{i:02d}.json", {
             "seed": result.seed, "stop_reason": result.stop_reason, "metrics": result.metrics,
             "category_order": result.category_order, "introductions": result.introductions,
-            "crossings": result.crossings})
+            "crossings": result.crossings,
+            "last_phase_confusions": confusions([result], last_phase_only=True)[:10]})
     record = run_record("teach", {"teacher": config.to_dict(), "learner": args.learner,
                                   "learner_params": learner.get_params(), "runs": args.runs,
                                   "jobs": args.jobs, "scheduler": args.scheduler, **dataset_info},
@@ -84,6 +86,7 @@ def run(args) -> int:
                                "runs": runs_s, "runs_cpu_main": runs_cpu}, **summary})
     write_json(out / "summary.json", record)
     write_table(out / "table.csv", summary)
+    write_confusions(out / "confusions.csv", results)
     plots = plot_protocol_figures(results, out, threshold=config.threshold,
                                   title=f"({args.learner})")
     m, s = summary["mean"], summary["std"]

@@ -219,6 +219,10 @@ def test_teach_command_writes_summary_table_traces_and_plots(tmp_path):
     assert table[1].split(",")[1] == str(expected[0].metrics["QCI"])
     trace = (out / "traces" / "run_01.csv").read_text().splitlines()
     assert len(trace) == 1 + expected[0].metrics["QCI"]
+    # every wrong answer of every run is counted once in confusions.csv
+    rows = (out / "confusions.csv").read_text().splitlines()[1:]
+    wrong = sum(r.metrics["QCI"] - round(r.metrics["GCA"] * r.metrics["QCI"]) for r in expected)
+    assert sum(int(row.split(",")[2]) for row in rows) == wrong
     for name in ("global_accuracy.png", "learned_categories.png", "protocol_success.png"):
         image = __import__("matplotlib.image", fromlist=["imread"]).imread(out / name)
         assert image.shape[0] > 200 and image[..., :3].std() > 0.05  # a drawn, non-blank plot
@@ -250,3 +254,16 @@ def test_unknown_rate_of_naive_bayes_is_in_the_metrics_and_the_trace(tmp_path):
     rows = write_trace(tmp_path / "t.csv", strict).read_text().splitlines()
     assert rows[0].split(",")[5] == "unknown"
     assert sum(int(r.split(",")[5]) for r in rows[1:]) == said_unknown.sum()
+
+
+def test_confusions_count_the_wrong_answers_by_pair():
+    from graspling.evaluation.metrics import confusions
+
+    result = run_teacher(views(n_categories=4, views_per_instance=40), ConstantAnswer("Unknown"),
+                         seed=0)
+    rows = confusions([result])
+    assert sum(r["count"] for r in rows) == result.metrics["QCI"]  # every ask was wrong
+    assert {r["answer"] for r in rows} == {"Unknown"}
+    assert all(r["share_of_asks"] == 1.0 for r in rows)
+    last = confusions([result], last_phase_only=True)
+    assert sum(r["count"] for r in last) == result.metrics["QCI"]  # one phase only
