@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from graspling.concepts._validation import check_histograms, check_labels
 from graspling.errors import DatasetError
 
 __all__ = ["ViewFeatures", "validate_for_protocol"]
@@ -50,6 +49,9 @@ class ViewFeatures:
                                    f"{np.asarray(self.histograms[bad]).shape}, the first has {first}")
         if len(self.histograms) == 0:
             raise DatasetError("empty dataset: no views")
+        # imported here: the extraction workers import this module and need no scikit-learn
+        from graspling.concepts._validation import check_histograms, check_labels
+
         histograms = check_histograms(self.histograms, owner="dataset")
         n = histograms.shape[0]
         categories = check_labels(self.categories, n, owner="dataset")
