@@ -231,6 +231,39 @@ def extraction_benchmark(sizes, serial_sizes, data_dir: Path) -> dict:
             "rows": rows}
 
 
+def bookkeeping_memory(n_views: int, n_words: int = 90) -> dict:
+    """Resident memory of what the main process keeps per view during ``teach``, built for
+    ``n_views`` views without files: the dataset's records, the views' cache identities,
+    the chunked cache's index and the histograms (float64). The spin images themselves
+    stay in the chunk files; one batch at a time passes through the main process."""
+    import json
+
+    import psutil
+    from graspling.evaluation.datasets import ViewDataset, ViewRecord
+    from graspling.evaluation.features import SpinImageCache
+
+    me = psutil.Process()
+    before = me.memory_info().rss
+    root = Path("/data/washington")
+    records = tuple(ViewRecord(root / f"cat{i % 51:02d}" / f"cat{i % 51:02d}_{i % 300}" /
+                               f"cat{i % 51:02d}_{i % 300}_1_{i}_crop.pcd", f"cat{i % 51:02d}",
+                               f"cat{i % 51:02d}_{i % 300}", f"1_{i}") for i in range(n_views))
+    dataset = ViewDataset(root, "washington", records)
+    identities = [json.dumps([str(r.path), 123456, 1700000000000000000 + i])
+                  for i, r in enumerate(dataset.records)]
+    cache = SpinImageCache(None)
+    for start in range(0, n_views, 64):  # the index of one chunk per 64 views (no images)
+        chunk = f"{start:016x}"
+        for j, identity in enumerate(identities[start:start + 64]):
+            cache._index[identity] = (chunk, 150 * j, 150 * (j + 1))
+    histograms = np.zeros((n_views, n_words))
+    histograms += 1.0  # touch the pages
+    after = me.memory_info().rss
+    del dataset, identities, cache, histograms
+    return {"views": n_views, "bookkeeping_mb": (after - before) / 2**20,
+            "process_rss_before_mb": before / 2**20, "process_rss_mb": after / 2**20}
+
+
 def plot_extraction(result: dict, path: Path) -> None:
     from graspling.evaluation.reporting import pyplot
 
@@ -270,8 +303,21 @@ def main(argv=None) -> int:
                         help="sizes that also time the in-process jobs=1 extraction")
     parser.add_argument("--data-dir", type=Path, default=None,
                         help="where the synthetic cloud sets are written (default OUT/extraction-sets)")
+    parser.add_argument("--memory-views", type=int, default=0,
+                        help="report the main process's per-view bookkeeping for this many views")
     parser.add_argument("--out", type=Path, default=Path("out/bench"))
     args = parser.parse_args(argv)
+
+    if args.memory_views:
+        import graspling.evaluation.features  # noqa: F401 - the imports a teach run holds
+
+        result = bookkeeping_memory(args.memory_views)
+        print(f"{result['views']} views: bookkeeping {result['bookkeeping_mb']:.0f} MB; main "
+              f"process {result['process_rss_before_mb']:.0f} -> {result['process_rss_mb']:.0f} MB")
+        record = run_record("benchmarks/teacher.py memory", {"views": args.memory_views})
+        record.update(result)
+        write_json(args.out / "teacher_memory.json", record)
+        return 0
 
     if args.extraction_views:
         sizes = [int(v) for v in args.extraction_views.split(",") if v]

@@ -42,9 +42,11 @@ DEPTH_CROP = "_depthcrop.png"
 WASHINGTON_INTRINSICS = (570.3, 320.0, 240.0)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, slots=True)
 class ViewRecord:
-    """One object view on disk: its file, category, object instance and view name."""
+    """One object view on disk: its file, category, object instance and view name.
+
+    Slotted: a Washington-sized dataset lists a quarter of a million of them."""
 
     path: Path
     category: str
