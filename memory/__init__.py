@@ -107,8 +107,7 @@ Examples
 (['bowl_1'], 1)
 """
 
-from .perceptual import (Category, Dictionary, PerceptualMemory, PerceptualSnapshot,
-                               View)
+from .perceptual import Category, Dictionary, PerceptualMemory, PerceptualSnapshot, View
 from .records import RECORD_SCHEMAS, decode, encode
 from .store import STORE_FORMAT, MemoryStore
 from .working import WorkingMemory, WorkingSnapshot

@@ -11,7 +11,6 @@ import math
 import numbers
 
 import numpy as np
-
 from graspling.errors import InvalidInput
 
 SEP = b"\x00"

@@ -22,13 +22,19 @@ from typing import Any
 
 import msgpack
 import numpy as np
-
 from graspling import __version__
-from graspling.errors import (CorruptRecord, InvalidInput, MemoryStoreError, MissingRecord,
-                              SchemaMismatch, UnknownCategory)
+from graspling.errors import (
+    CorruptRecord,
+    InvalidInput,
+    MemoryStoreError,
+    MissingRecord,
+    SchemaMismatch,
+    UnknownCategory,
+)
+
 from . import keys as K
+from .db import STORE_FORMAT, Reader, Transaction
 from .records import check_storable, decode, encode, key_text
-from .store import STORE_FORMAT, Reader, Transaction
 
 EXPORT_FORMAT = "graspling-perceptual-memory"
 EXPORT_VERSION = 1

@@ -40,7 +40,6 @@ from typing import Any
 
 import msgpack
 import numpy as np
-
 from graspling.errors import CorruptRecord, InvalidInput
 
 MAGIC = b"GL"

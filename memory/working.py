@@ -16,11 +16,11 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
-
 from graspling.errors import InvalidInput, MissingRecord
+
 from . import keys as K
+from .db import Reader
 from .records import decode, encode
-from .store import Reader
 
 
 def _as_record(what: str, record: object) -> dict[str, Any]:
