@@ -1,4 +1,4 @@
-"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA).
+"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA, LM-LDA).
 
 They see histograms of visual words, never clouds, and follow scikit-learn's
 estimator conventions (``fit``, ``partial_fit`` accepting new categories,
@@ -13,6 +13,7 @@ from .online_mlda import OnlineMLDA
 from .pf_mlda import PFoMLDA
 from .clustering_metrics import categorization_accuracy, concordance, match_categories
 from .word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
+from .lmlda import LMLDA
 
 __all__ = [
     "UNKNOWN",
@@ -27,6 +28,7 @@ __all__ = [
     "MLDA",
     "OnlineMLDA",
     "PFoMLDA",
+    "LMLDA",
     "ModalityError",
     "MissingModality",
     "categorization_accuracy",
