@@ -118,3 +118,12 @@ def test_bad_input_is_named():
         model.predict(None)
     with pytest.raises(InvalidInput, match="not an LMLDA"):
         LMLDA.from_state({"meta": np.frombuffer(b"{}", dtype=np.uint8)})
+
+
+def test_docstring_example():
+    import doctest
+
+    from graspling.concepts import lmlda
+
+    result = doctest.testmod(lmlda)
+    assert result.attempted > 0 and result.failed == 0
