@@ -42,8 +42,9 @@ Where Graspling pins down what the protocol leaves open
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
-from collections import deque
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -107,10 +108,17 @@ class SimulatedTeacher:
         validate_for_protocol(views, self.config.teach_views)
         self.views = views
 
-    def run(self, learner, seed: int) -> ExperimentResult:
-        """One experiment with a fresh clone of ``learner`` and the category order of ``seed``."""
+    def run(self, learner, seed: int, memory=None, name: str | None = None) -> ExperimentResult:
+        """One experiment with a fresh clone of ``learner`` and the category order of ``seed``.
+
+        ``memory`` (a :class:`graspling.memory.PerceptualMemory`) makes the run
+        resumable: after every teach and every ask, the learner's state and the
+        protocol's (views used, the trace, counters) go into the memory in one synced
+        batch under ``name`` (default ``teacher-run-<seed>``). A run started again
+        with the same memory, views and seed continues where the last one stopped
+        (nothing is learned twice) and ends with the result of an uninterrupted run.
+        """
         cfg = self.config
-        learner = clone(learner)
         X, labels, keys = self.views.histograms, self.views.categories, self.views.keys
         rng = np.random.default_rng(seed)
         categories = np.unique(labels)
@@ -118,92 +126,137 @@ class SimulatedTeacher:
         # step 1: each category's views in a seeded order; a pointer walks each list once
         pools = {c: np.flatnonzero(labels == c)[rng.permutation(int((labels == c).sum()))]
                  for c in categories}
-        used = {c: 0 for c in categories}
-
-        def unseen(category, count):
-            start = used[category]
-            if start + count > len(pools[category]):
-                return None
-            used[category] = start + count
-            return pools[category][start:start + count]
-
-        trace = AskTrace()
-        introductions: list[dict[str, Any]] = []
-        crossings: list[dict[str, Any]] = []
-        stored = 0
-        correct_total = 0
-        unknown_total = 0
+        name = name or f"teacher-run-{int(seed)}"
+        learner = clone(learner)
+        st = _RunState(used=[0] * len(categories))
+        if memory is not None and name in memory.list_models():
+            saved = memory.load_model(name)
+            st = _RunState.from_json(str(saved["protocol"]))
+            if saved.get("learner") is not None:
+                learner = type(learner).from_state(saved["learner"])
+            log.info("resuming run seed=%s after %d asks", seed, len(st.trace))
+        slot = {c: i for i, c in enumerate(categories)}
+        trace = st.trace
         unknown_label = getattr(learner, "unknown_label", None)  # None: a closed-set learner
 
+        def checkpoint() -> None:
+            if memory is not None:
+                fitted = len(st.introductions) > 0
+                memory.save_model(name, {"protocol": st.to_json(),
+                                         "learner": learner.get_state() if fitted else None})
+
+        def unseen(category, count):
+            start = st.used[slot[category]]
+            if start + count > len(pools[category]):
+                return None
+            st.used[slot[category]] = start + count
+            return pools[category][start:start + count]
+
         def introduce(category) -> None:
-            nonlocal stored
             index = unseen(category, cfg.teach_views)  # never None: validate_for_protocol
             learner.partial_fit(X[index], np.repeat(labels[index[:1]], len(index)))
-            stored += len(index)
-            introductions.append({"iteration": len(trace), "category": category,
-                                  "n_known": len(introductions) + 1, "stored": stored,
-                                  "views": [str(keys[i]) for i in index]})
+            st.stored += len(index)
+            st.introductions.append({"iteration": len(trace), "category": _plain(category),
+                                     "n_known": len(st.introductions) + 1, "stored": st.stored,
+                                     "views": [str(keys[i]) for i in index]})
 
-        introduce(order[0])
-        stop_reason = "all_learned"
-        aca_values: list[float] = []
-        for position in range(1, len(order)):
-            introduce(order[position])
-            known = order[:position + 1]
+        while st.stop_reason is None:
+            if not st.in_phase:
+                if st.position >= len(order):
+                    st.stop_reason = "all_learned"
+                    break
+                introduce(order[st.position])
+                if st.position == 0:  # the first category is only taught
+                    st.position = 1
+                else:
+                    st.in_phase, st.k, st.recent = True, 0, []
+                checkpoint()
+                continue
+            known = order[:st.position + 1]
             n = len(known)
             window = cfg.window_factor * n
-            recent: deque[bool] = deque(maxlen=window)
-            k = 0
-            crossed = False
-            while True:
-                category = known[k % n]
-                index = unseen(category, 1)
-                if index is None:
-                    stop_reason = "lack_of_data"
-                    break
-                row = X[index]
-                predicted = learner.predict(row)[0]
-                correct = bool(predicted == category)  # "Unknown" is never a category
-                unknown = bool(unknown_label is not None and predicted == unknown_label)
-                unknown_total += unknown
-                if not correct:  # correction: the view is taught to its true category
-                    learner.partial_fit(row, labels[index])
-                    stored += 1
-                k += 1
-                recent.append(correct)
-                correct_total += correct
-                # success over the last 3n asks (all since the introduction while k < 3n)
-                success = sum(recent) / len(recent)
-                trace.iteration.append(len(trace) + 1)
-                trace.k.append(k)
-                trace.true.append(category)
-                trace.predicted.append(predicted)
-                trace.correct.append(correct)
-                trace.n_known.append(n)
-                trace.success.append(success)
-                trace.view.append(keys[index[0]])
-                trace.unknown.append(unknown)
-                if success > cfg.threshold and k >= n:
-                    crossings.append({"iteration": len(trace), "n_known": n, "success": success})
-                    aca_values.append(success)
-                    crossed = True
-                    break
-                if k >= window + cfg.breakpoint:
-                    stop_reason = "breakpoint"
-                    aca_values.append(success)
-                    break
-            if not crossed:
+            category = known[st.k % n]
+            index = unseen(category, 1)
+            if index is None:
+                st.stop_reason = "lack_of_data"
                 break
+            row = X[index]
+            predicted = learner.predict(row)[0]
+            correct = bool(predicted == category)  # "Unknown" is never a category
+            unknown = bool(unknown_label is not None and predicted == unknown_label)
+            st.unknown_total += unknown
+            if not correct:  # correction: the view is taught to its true category
+                learner.partial_fit(row, labels[index])
+                st.stored += 1
+            st.k += 1
+            st.recent = (st.recent + [correct])[-window:]
+            st.correct_total += correct
+            # success over the last 3n asks (all since the introduction while k < 3n)
+            success = sum(st.recent) / len(st.recent)
+            trace.iteration.append(len(trace) + 1)
+            trace.k.append(st.k)
+            trace.true.append(_plain(category))
+            trace.predicted.append(_plain(predicted))
+            trace.correct.append(correct)
+            trace.n_known.append(n)
+            trace.success.append(success)
+            trace.view.append(str(keys[index[0]]))
+            trace.unknown.append(unknown)
+            if success > cfg.threshold and st.k >= n:
+                st.crossings.append({"iteration": len(trace), "n_known": n, "success": success})
+                st.aca_values.append(success)
+                st.in_phase = False
+                st.position += 1
+            elif st.k >= window + cfg.breakpoint:
+                st.stop_reason = "breakpoint"
+                st.aca_values.append(success)
+            checkpoint()
+        checkpoint()
 
-        metrics = protocol_metrics(n_asks=len(trace), n_correct=correct_total,
-                                   n_taught=len(introductions), stored_views=stored,
-                                   aca_values=aca_values, n_learned=len(crossings) + 1,
-                                   n_unknown=unknown_total)
-        log.info("run seed=%s: %s after %d asks, %d categories", seed, stop_reason,
-                 len(trace), len(introductions))
-        return ExperimentResult(seed=int(seed), stop_reason=stop_reason, metrics=metrics,
-                                category_order=order, introductions=introductions,
-                                crossings=crossings, trace=trace)
+        metrics = protocol_metrics(n_asks=len(trace), n_correct=st.correct_total,
+                                   n_taught=len(st.introductions), stored_views=st.stored,
+                                   aca_values=st.aca_values, n_learned=len(st.crossings) + 1,
+                                   n_unknown=st.unknown_total)
+        log.info("run seed=%s: %s after %d asks, %d categories", seed, st.stop_reason,
+                 len(trace), len(st.introductions))
+        return ExperimentResult(seed=int(seed), stop_reason=st.stop_reason, metrics=metrics,
+                                category_order=[_plain(c) for c in order],
+                                introductions=st.introductions, crossings=st.crossings,
+                                trace=trace)
+
+
+def _plain(value):
+    """A label as a plain Python str or int (JSON-able, equal to the numpy one)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+@dataclasses.dataclass
+class _RunState:
+    """Where a run of the protocol is: what a resumed run needs besides the learner."""
+
+    used: list[int]
+    trace: AskTrace = dataclasses.field(default_factory=AskTrace)
+    introductions: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    crossings: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    aca_values: list[float] = dataclasses.field(default_factory=list)
+    stored: int = 0
+    correct_total: int = 0
+    unknown_total: int = 0
+    position: int = 0          # index in the category order of the next/current category
+    in_phase: bool = False     # asking (True) or about to introduce order[position]
+    k: int = 0
+    recent: list[bool] = dataclasses.field(default_factory=list)
+    stop_reason: str | None = None
+
+    def to_json(self) -> str:
+        data = dataclasses.asdict(self)
+        return json.dumps(data)
+
+    @classmethod
+    def from_json(cls, text: str) -> "_RunState":
+        data = json.loads(text)
+        data["trace"] = AskTrace(**data["trace"])
+        return cls(**data)
 
 
 def run_teacher(views: ViewFeatures, learner, seed: int,
@@ -218,14 +271,22 @@ def run_seeds(seed: int, runs: int) -> list[int]:
     return child_seeds(seed, runs)
 
 
-def _one_run(views: ViewFeatures, learner, seed: int, config: TeacherConfig) -> ExperimentResult:
-    return SimulatedTeacher(views, config).run(learner, seed)
+def _one_run(views: ViewFeatures, learner, seed: int, config: TeacherConfig,
+             memory_dir: str | None = None) -> ExperimentResult:
+    if memory_dir is None:
+        return SimulatedTeacher(views, config).run(learner, seed)
+    from graspling.memory import MemoryStore
+
+    # one store per run: parallel runs never contend for one database's lock
+    Path(memory_dir).parent.mkdir(parents=True, exist_ok=True)
+    with MemoryStore(memory_dir) as store:
+        return SimulatedTeacher(views, config).run(learner, seed, memory=store.perceptual)
 
 
 def run_experiments(views: ViewFeatures, learner, runs: int = 10, seed: int = 0, jobs: int = 1,
                     config: TeacherConfig | None = None, scheduler: str | None = None,
-                    progress: bool = False, scheduler_timeout: float = 30.0
-                    ) -> list[ExperimentResult]:
+                    progress: bool = False, scheduler_timeout: float = 30.0,
+                    memory: str | None = None) -> list[ExperimentResult]:
     """``runs`` independent experiments (different category orders) through joblib.
 
     ``scheduler`` is the address of a Dask distributed scheduler: the same joblib
@@ -233,6 +294,10 @@ def run_experiments(views: ViewFeatures, learner, runs: int = 10, seed: int = 0,
     optional ``dask[distributed]``; install ``graspling[dask]``). Results come back
     in run order whatever finishes first. joblib sizes its batches by the cluster's
     worker threads; a cluster of one thread makes it run the batch in the caller.
+
+    ``memory`` is a folder: run ``i`` learns through the Perceptual Memory in
+    ``memory/run-<i>`` (LevelDB) and, started again after a kill, resumes where it
+    stopped (see :meth:`SimulatedTeacher.run`).
 
     Raises
     ------
@@ -243,6 +308,9 @@ def run_experiments(views: ViewFeatures, learner, runs: int = 10, seed: int = 0,
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise InvalidConfig(f"runs must be a positive integer, got {runs!r}")
     validate_for_protocol(views, config.teach_views)  # fail before the first run starts
-    return run_jobs(_one_run, [(views, learner, s, config) for s in run_seeds(seed, runs)],
+    seeds = run_seeds(seed, runs)
+    stores = ([str(Path(memory) / f"run-{i:02d}") for i in range(1, runs + 1)] if memory
+              else [None] * runs)
+    return run_jobs(_one_run, [(views, learner, s, config, m) for s, m in zip(seeds, stores)],
                     jobs=jobs, scheduler=scheduler, progress=progress, desc="teacher runs",
                     unit="run", scheduler_timeout=scheduler_timeout)

@@ -31,6 +31,10 @@ def register(subparsers) -> None:
     p.add_argument("--distance", choices=("euclidean", "manhattan", "chi2", "kl"), default="chi2",
                    help="knn: histogram distance")
     p.add_argument("--neighbors", type=int, default=1, help="knn: voting neighbours")
+    p.add_argument("--memory", default=None, metavar="DIR",
+                   help="learn through the Perceptual Memory (LevelDB, one store per run under "
+                        "DIR); a killed teach started again with the same DIR resumes where it "
+                        "stopped")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(handler=run)
 
@@ -63,7 +67,8 @@ def run(args) -> int:
         print(f"skipped view {item['view']}: {item['reason']}")
     start, cpu0 = time.perf_counter(), time.process_time()
     results = run_experiments(views, learner, runs=args.runs, seed=args.seed, jobs=args.jobs,
-                              config=config, scheduler=args.scheduler, progress=True)
+                              config=config, scheduler=args.scheduler, progress=True,
+                              memory=args.memory)
     runs_s, runs_cpu = time.perf_counter() - start, time.process_time() - cpu0
     summary = summarise(results)
     traces = out / "traces"
@@ -77,7 +82,8 @@ def run(args) -> int:
             "last_phase_confusions": confusions([result], last_phase_only=True)[:10]})
     record = run_record("teach", {"teacher": config.to_dict(), "learner": args.learner,
                                   "learner_params": learner.get_params(), "runs": args.runs,
-                                  "jobs": args.jobs, "scheduler": args.scheduler, **dataset_info},
+                                  "jobs": args.jobs, "scheduler": args.scheduler,
+                                  "memory": args.memory, **dataset_info},
                         seed=args.seed)
     record.update({"n_views": len(views), "n_categories": len(views.category_counts()),
                    "n_words": views.n_words, "skipped_views": skipped,

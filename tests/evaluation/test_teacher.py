@@ -267,3 +267,75 @@ def test_confusions_count_the_wrong_answers_by_pair():
     assert all(r["share_of_asks"] == 1.0 for r in rows)
     last = confusions([result], last_phase_only=True)
     assert sum(r["count"] for r in last) == result.metrics["QCI"]  # one phase only
+
+
+KILLED_TEACH = """
+import os, signal, sys
+from graspling.concepts import IncrementalNaiveBayes
+from graspling.evaluation.cli import main
+
+calls = 0
+original = IncrementalNaiveBayes.partial_fit
+
+
+def dies_mid_run(self, X, y, **kwargs):  # the process is killed at its N-th lesson
+    global calls
+    calls += 1
+    if calls == int(os.environ["KILL_AT"]):
+        os.kill(os.getpid(), signal.SIGKILL)
+    return original(self, X, y, **kwargs)
+
+
+IncrementalNaiveBayes.partial_fit = dies_mid_run
+code = main(sys.argv[1:])
+print(f"lessons={calls}", file=sys.stderr)
+sys.exit(code)
+"""
+
+
+@pytest.mark.slow
+def test_teach_with_memory_resumes_after_a_kill_and_equals_an_uninterrupted_run(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from graspling.evaluation.cli import main
+
+    data = views(n_categories=12, views_per_instance=20, concentration=4.0)
+    path = data.save(tmp_path / "views.npz")
+    args = ["teach", "--dataset", str(path), "--learner", "nb", "--runs", "2", "--seed", "5",
+            "--memory", str(tmp_path / "memory")]
+    assert main(["teach", "--dataset", str(path), "--learner", "nb", "--runs", "2",
+                 "--seed", "5", "--out", str(tmp_path / "plain")]) == 0
+    plain = json.loads((tmp_path / "plain" / "summary.json").read_text())
+
+    def lessons_of(run):  # partial_fit calls: one per taught category, one per correction
+        return run["TLC"] + round(run["AIC"] * run["TLC"]) - 3 * run["TLC"]
+
+    lessons = lessons_of(plain["runs"][0])
+    assert lessons >= 9
+    # killed a third into the first run, and again a third later (resumed, then killed)
+    for kill_at in (lessons // 3, lessons // 3):
+        child = subprocess.run([sys.executable, "-c", KILLED_TEACH, *args,
+                                "--out", str(tmp_path / "killed")],
+                               env={**os.environ, "KILL_AT": str(kill_at)}, capture_output=True)
+        assert child.returncode == -signal.SIGKILL, child.stderr.decode()[-2000:]
+    child = subprocess.run([sys.executable, "-c", KILLED_TEACH, *args,
+                            "--out", str(tmp_path / "resumed")],
+                           env={**os.environ, "KILL_AT": "1000000"}, capture_output=True)
+    assert child.returncode == 0, child.stderr.decode()[-2000:]
+    # each killed process finished (and stored) the lessons before the one it died in;
+    # the resumed one does only the rest
+    done_before = 2 * (lessons // 3 - 1)
+    total = lessons_of(plain["runs"][0]) + lessons_of(plain["runs"][1])
+    assert f"lessons={total - done_before}" in child.stderr.decode()
+    resumed = json.loads((tmp_path / "resumed" / "summary.json").read_text())
+    assert resumed["runs"] == plain["runs"]
+    for name in ("run_01.csv", "run_02.csv"):
+        assert ((tmp_path / "resumed" / "traces" / name).read_text()
+                == (tmp_path / "plain" / "traces" / name).read_text())
+    # started once more, the finished runs learn nothing new and report the same
+    assert main(args + ["--out", str(tmp_path / "again")]) == 0
+    again = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert again["runs"] == plain["runs"]
