@@ -269,25 +269,32 @@ def plot_extraction(result: dict, path: Path) -> None:
 
     plt = pyplot()
     rows = result["rows"]
-    n = [r["views"] for r in rows]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
-    axes[0].plot(n, [r["plain_loop"]["views_per_s"] for r in rows], "o-", label="plain loop")
-    for jobs in (1, 2):
-        pts = [(r["views"], r[f"jobs_{jobs}"]["views_per_s"]) for r in rows if f"jobs_{jobs}" in r]
-        if pts:
-            axes[0].plot(*zip(*pts), "s-", label=f"graspling jobs={jobs}")
-            axes[1].plot(*zip(*[(r["views"], r[f"jobs_{jobs}"]["ratio_to_plain_loop"]) for r in rows
-                                if f"jobs_{jobs}" in r]), "s-", label=f"jobs={jobs}")
-    axes[0].set_ylabel("views per second")
-    axes[1].set_ylabel("speed / plain single-process loop")
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8), dpi=110)
+    series = [("plain_loop", "plain loop", "tab:blue"), ("jobs_1", "graspling jobs=1", "tab:orange"),
+              ("jobs_2", "graspling jobs=2", "tab:green")]
+    for key, label, colour in series:
+        pts = [(r["views"], r[key]) for r in rows if key in r]
+        n = [p[0] for p in pts]
+        axes[0].plot(n, [p[1]["views_per_s"] for p in pts], "o-", color=colour, label=label)
+        axes[2].plot(n, [1e3 * p[1]["cpu_seconds"] / p[0] for p in pts], "o-", color=colour,
+                     label=label)
+        if key != "plain_loop":
+            axes[1].plot(n, [p[1]["ratio_to_plain_loop"] for p in pts], "s-", color=colour,
+                         label=label)
+    axes[0].set_ylabel("views per second (wall)")
+    axes[1].set_ylabel("wall speed / plain single-process loop")
     axes[1].axhline(1.0, color="0.6", lw=0.8)
+    axes[2].set_ylabel("CPU ms per view (process + workers)")
     for ax in axes:
         ax.set_xscale("log")
         ax.set_xlabel("views in the set")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         ax.set_ylim(bottom=0)
-    fig.suptitle("Spin-image extraction (synthetic cloud sets, same run)", fontsize=10)
+    loads = ", ".join(f"{r['views']}: {r['load_average_start']:.0f}-{r['load_average_end']:.0f}"
+                      for r in rows)
+    fig.suptitle(f"Spin-image extraction, synthetic cloud sets, one run (load average {loads} "
+                 "on 2 cores)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
