@@ -3,9 +3,12 @@
 The labelled scenes follow the mOSD layout: per point a label, 0 invalid, 1-9 the
 supporting table, and one decade per object (20-29 the first, 30-39 the second...;
 the parts of one object share its decade). For each scene the table's IoU with the
-table labels is measured, and per ground-truth object the IoU of the best-matching
-detected object; an object counts as found at IoU >= 0.5 (recall), a detection as
-correct when it matches some object at IoU >= 0.5 (precision). Beside them, the
+table labels is measured, and detections are matched to ground-truth objects one to
+one: the Hungarian assignment (:func:`scipy.optimize.linear_sum_assignment`) on the
+IoU matrix, maximising the summed IoU. An object counts as found when its matched
+detection reaches IoU >= 0.5 (recall), a detection as correct when it is matched to
+an object at IoU >= 0.5 (precision), so two halves of one object cannot both count
+(at IoU exactly 0.5 each, only one is matched). Beside them, the
 segmentation errors: an object is over-segmented when two or more detections each
 hold at least ``PART_SHARE`` of its points, a detection under-segmented when it
 holds at least ``PART_SHARE`` of the points of each of two or more objects. Scenes
@@ -251,20 +254,38 @@ def evaluate_scene(labels: np.ndarray, scene: TableScene | None, n_points: int,
     union = np.count_nonzero((pred_table | gt_table) & valid)
     table_iou = inter / union if union else 0.0
     iou = _iou_matrix(gt, pred, len(gt_ids), n_pred)
-    best_gt = iou.max(axis=1) if n_pred else np.zeros(len(gt_ids))
-    best_pred = iou.max(axis=0) if len(gt_ids) else np.zeros(n_pred)
+    matched = match_one_to_one(iou)
     over, under = segmentation_errors(gt, pred, len(gt_ids), n_pred)
+    found = int(np.count_nonzero(matched >= IOU_THRESHOLD))
     return {
         "table_iou": float(table_iou),
         "n_gt_objects": int(len(gt_ids)),
         "n_detected": int(n_pred),
-        "gt_found": int(np.count_nonzero(best_gt >= IOU_THRESHOLD)),
-        "detections_correct": int(np.count_nonzero(best_pred >= IOU_THRESHOLD)),
+        "gt_found": found,
+        "detections_correct": found,  # one to one: a found object is one correct detection
         "over_segmented": over,
         "under_segmented": under,
-        "best_iou_per_object": [round(float(v), 4) for v in best_gt],
-        "mean_best_iou": float(best_gt.mean()) if len(best_gt) else 0.0,
+        "best_iou_per_object": [round(float(v), 4) for v in matched],
+        "mean_best_iou": float(matched.mean()) if len(matched) else 0.0,
     }
+
+
+def match_one_to_one(iou: np.ndarray) -> np.ndarray:
+    """Per ground-truth object (row) the IoU of the detection (column) it is assigned
+    by the Hungarian method on ``iou`` (maximum summed IoU, each detection used at most
+    once); 0 for an object left without a detection.
+
+    >>> match_one_to_one(np.array([[0.5, 0.5], [0.0, 0.0]])).tolist()
+    [0.5, 0.0]
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    iou = np.asarray(iou, dtype=np.float64)
+    matched = np.zeros(iou.shape[0])
+    if iou.size:
+        rows, cols = linear_sum_assignment(iou, maximize=True)
+        matched[rows] = iou[rows, cols]
+    return matched
 
 
 def natural_key(path: Path) -> list:
@@ -282,12 +303,46 @@ def scene_files(scenes_dir: str | Path) -> list[Path]:
     return files
 
 
+def check_labels(labels: np.ndarray | None, path: Path | str) -> np.ndarray:
+    """The scene's label field as integers, or :class:`DatasetError` naming the problem
+    (no label field, non-integer or negative values)."""
+    if labels is None:
+        raise DatasetError(f"{path}: no label field; eval-segmentation needs labelled scenes "
+                           "(mOSD layout: 0 invalid, 1-9 table, one decade per object)")
+    labels = np.asarray(labels)
+    if labels.dtype.kind not in "iu":
+        if labels.dtype.kind != "f" or not np.all(np.isfinite(labels)) or \
+                np.any(labels != np.round(labels)):
+            raise DatasetError(f"{path}: the label field must hold whole numbers, got "
+                               f"{labels.dtype} values such as {labels.ravel()[:3].tolist()}")
+    labels = labels.astype(np.int64)
+    if labels.size and labels.min() < 0:
+        raise DatasetError(f"{path}: negative labels ({int(labels.min())}); mOSD labels are >= 0")
+    return labels
+
+
+def scene_groups(scenes_dir: str | Path) -> dict[str, str]:
+    """Scene file name -> group, from the folder's ``manifest.json`` when it has one
+    (as ``graspling render-scenes`` writes: ``{"scenes": [{"file", "group"}, ...]}``)."""
+    import json
+
+    path = Path(scenes_dir) / "manifest.json"
+    if not path.is_file():
+        return {}
+    try:
+        manifest = json.loads(path.read_text())
+        return {Path(s["file"]).name: str(s["group"]) for s in manifest.get("scenes", [])
+                if s.get("file") and s.get("group")}
+    except (json.JSONDecodeError, AttributeError, TypeError, KeyError) as exc:
+        raise DatasetError(f"{path}: not a scene manifest ({exc})") from exc
+
+
 def evaluate_file(path: Path, config: DetectionConfig, include_rejected: bool = False,
-                  image_dir: Path | None = None) -> dict:
+                  image_dir: Path | None = None, group: str | None = None) -> dict:
     """Read, segment and score one labelled scene (one row of the evaluation)."""
+    path = Path(path)
     cloud = read_cloud(path)
-    if cloud.labels is None:
-        raise DatasetError(f"{path}: no label field; eval-segmentation needs labelled scenes")
+    labels = check_labels(cloud.labels, path)
     start = time.perf_counter()
     error = None
     try:
@@ -295,7 +350,8 @@ def evaluate_file(path: Path, config: DetectionConfig, include_rejected: bool = 
     except GrasplingError as exc:  # a scene with no table still counts, as a miss
         scene, error = None, f"{type(exc).__name__}: {exc}"
     elapsed = time.perf_counter() - start
-    row = {"scene": path.name, "group": scene_group(path.name), **evaluate_scene(cloud.labels, scene, len(cloud), include_rejected),
+    row = {"scene": path.name, "group": group or scene_group(path.name),
+           **evaluate_scene(labels, scene, len(cloud), include_rejected),
            "n_rejected": 0 if scene is None else len(scene.rejected),
            "seconds": elapsed, "error": error}
     if image_dir is not None and scene is not None:
@@ -323,6 +379,7 @@ def aggregate(rows: Sequence[dict], by_group: bool = True) -> dict:
         "mean_best_iou": float(np.mean([v for r in rows for v in r["best_iou_per_object"]]))
         if n_gt else 0.0,
         "scenes_without_table": sum(1 for r in rows if r["error"]),
+        "failed_scenes": [{"scene": r.get("scene"), "reason": r["error"]} for r in rows if r["error"]],
         "over_segmentation_rate": (sum(r.get("over_segmented", 0) for r in rows) / n_gt
                                    if n_gt else 0.0),
         "under_segmentation_rate": (sum(r.get("under_segmented", 0) for r in rows) / n_det
@@ -341,19 +398,22 @@ def _group_summaries(rows: Sequence[dict]) -> dict:
 
 def evaluate_directory(scenes_dir: str | Path, config: DetectionConfig | None = None,
                        include_rejected: bool = False, jobs: int = 1,
-                       image_dir: Path | None = None) -> tuple[list[dict], dict]:
-    """Evaluate every labelled scene of a folder; returns ``(rows, summary)``."""
-    from joblib import Parallel, delayed
-    from tqdm import tqdm
+                       image_dir: Path | None = None, scheduler: str | None = None,
+                       progress: bool = True) -> tuple[list[dict], dict]:
+    """Evaluate every labelled scene of a folder; returns ``(rows, summary)``.
+
+    Scenes run as independent jobs through :func:`graspling.evaluation.parallel.run_jobs`
+    (``jobs`` local processes or a Dask ``scheduler``); each job gets the file's path.
+    Groups come from the folder's ``manifest.json`` (rendered scenes) or mOSD names.
+    """
+    from .parallel import run_jobs
 
     config = config or DetectionConfig()
     files = scene_files(scenes_dir)
-    if jobs == 1:
-        rows = [evaluate_file(p, config, include_rejected, image_dir)
-                for p in tqdm(files, desc="scenes", unit="scene", leave=False)]
-    else:
-        rows = Parallel(n_jobs=jobs)(delayed(evaluate_file)(p, config, include_rejected, image_dir)
-                                     for p in files)
+    groups = scene_groups(scenes_dir)
+    rows = run_jobs(evaluate_file, [(p, config, include_rejected, image_dir, groups.get(p.name))
+                                    for p in files],
+                    jobs=jobs, scheduler=scheduler, progress=progress, desc="scenes", unit="scene")
     return rows, aggregate(rows)
 
 

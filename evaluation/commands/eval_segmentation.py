@@ -12,6 +12,7 @@ from ..segmentation_eval import (
     plot_evaluation,
     write_rows_csv,
 )
+from ._options import add_parallel_arguments
 from .segment import add_detection_options, detection_config_from_args
 
 
@@ -20,9 +21,10 @@ def run(args: argparse.Namespace) -> int:
     out = prepare_out(args.out)
     image_dir = out / "scenes" if args.images else None
     rows, summary = evaluate_directory(args.scenes_dir, config, args.include_rejected,
-                                       args.jobs, image_dir)
+                                       args.jobs, image_dir, scheduler=args.scheduler)
     record = run_record("eval-segmentation", config, scenes_dir=str(args.scenes_dir),
-                        include_rejected=args.include_rejected, iou_threshold=IOU_THRESHOLD)
+                        include_rejected=args.include_rejected, iou_threshold=IOU_THRESHOLD,
+                        matching="one to one (Hungarian on the IoU matrix)")
     write_json(out / "result.json", {**record, **summary, "rows": rows})
     write_rows_csv(rows, out / "scenes.csv")
     plot_evaluation(rows, summary, out / "evaluation.png")
@@ -36,6 +38,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {name:12s} {group['scenes']:3d} scenes: precision {group['object_precision']:.3f}, "
               f"recall {group['object_recall']:.3f}, over {group['over_segmentation_rate']:.3f}, "
               f"under {group['under_segmentation_rate']:.3f}")
+    for failed in summary["failed_scenes"]:
+        print(f"  no segmentation of {failed['scene']} (counted as a miss): {failed['reason']}")
     print(f"wrote {out / 'result.json'}, {out / 'scenes.csv'}, {out / 'evaluation.png'}")
     return 0
 
@@ -44,14 +48,15 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "eval-segmentation", help="score table and object segmentation on labelled scenes",
         description="For every labelled scene (mOSD layout: label 0 invalid, 1-9 table, one "
-                    "decade per object) measure the table IoU and, per object, the IoU of "
-                    "the best-matching detection; precision and recall at IoU >= 0.5, over- and "
-                    "under-segmentation rates; per scene group for mOSD file names.")
+                    "decade per object) measure the table IoU, match detections to objects one "
+                    "to one (Hungarian on the IoU matrix) and count precision and recall at "
+                    "IoU >= 0.5, over- and under-segmentation rates; per scene group for mOSD "
+                    "file names or a render-scenes manifest.json.")
     parser.add_argument("scenes_dir", help="folder of labelled .pcd scenes")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--include-rejected", action="store_true",
                         help="count clusters rejected by C_size/C_edge as detections too")
-    parser.add_argument("--jobs", type=int, default=1, help="parallel scenes (joblib)")
+    add_parallel_arguments(parser, "scenes")
     parser.add_argument("--images", action="store_true",
                         help="also write each scene's segmentation.png into DIR/scenes/")
     add_detection_options(parser)

@@ -148,3 +148,70 @@ def test_segment_reads_a_toml_configuration(tmp_path, scene_file):
     assert result["n_candidates"] == 0  # no object is that large
     toml.write_text("[detection.clustering]\nmin_sise = 3\n")
     assert main(["segment", str(path), "--out", str(tmp_path / "o"), "--config", str(toml)]) == EXIT_ERROR
+
+
+def _candidates_scene(labels_len, parts):
+    from graspling.perception.types import ObjectCandidate, OrientedBox, TablePlane, TableScene
+
+    def cand(idx, k):
+        c = PointCloud(np.zeros((len(idx), 3)), indices=np.array(idx))
+        return ObjectCandidate(c, np.zeros(3), OrientedBox(np.zeros(3), np.eye(3), np.ones(3)), k)
+
+    return TableScene(TablePlane([0, 0, 1.0], 0), PointCloud(np.zeros((1, 3)), indices=np.array([0])),
+                      np.zeros((3, 3)), tuple(cand(p, k) for k, p in enumerate(parts)))
+
+
+def test_two_halves_of_one_object_count_once():
+    # object 2 (labels 20) has 4 points; two detections each hold 2 of them (IoU 0.5 each)
+    labels = np.array([1, 20, 20, 20, 20])
+    row = evaluate_scene(labels, _candidates_scene(len(labels), [[1, 2], [3, 4]]), len(labels))
+    assert row["n_detected"] == 2 and row["gt_found"] == 1 and row["detections_correct"] == 1
+    assert aggregate([dict(row, error=None)])["object_precision"] == 0.5
+
+
+def test_hungarian_prefers_the_assignment_of_larger_total_iou():
+    from graspling.evaluation.segmentation_eval import match_one_to_one
+
+    # greedy on row 0 would take column 0 (0.6) and leave row 1 with 0.1
+    iou = np.array([[0.6, 0.55], [0.58, 0.1]])
+    np.testing.assert_allclose(match_one_to_one(iou), [0.55, 0.58])
+    assert match_one_to_one(np.zeros((2, 0))).tolist() == [0.0, 0.0]
+
+
+def test_label_fields_of_the_wrong_kind_are_named(tmp_path):
+    from graspling.errors import DatasetError
+    from graspling.evaluation.segmentation_eval import check_labels
+
+    with pytest.raises(DatasetError, match="no label field"):
+        check_labels(None, "a.pcd")
+    with pytest.raises(DatasetError, match="whole numbers"):
+        check_labels(np.array([0.0, 1.5, 20.0]), "a.pcd")
+    with pytest.raises(DatasetError, match="negative"):
+        check_labels(np.array([0, -3, 20]), "a.pcd")
+    assert check_labels(np.array([0.0, 1.0, 20.0]), "a.pcd").dtype == np.int64
+
+
+def test_a_scene_without_table_is_listed_with_its_reason(tmp_path, capsys):
+    # 30 points: too few for any table
+    rng = np.random.default_rng(3)
+    wall = PointCloud(np.c_[np.full(30, 1.0), rng.random((30, 2))], labels=np.full(30, 20))
+    write_cloud(tmp_path / "wall.pcd", wall)
+    out = tmp_path / "o"
+    assert main(["eval-segmentation", str(tmp_path), "--out", str(out)]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["scenes_without_table"] == 1
+    assert result["failed_scenes"][0]["scene"] == "wall.pcd"
+    assert result["failed_scenes"][0]["reason"].startswith("NoTableFound")
+    assert "wall.pcd" in capsys.readouterr().out
+
+
+def test_groups_come_from_a_scene_manifest(tmp_path, scene_file):
+    path, _ = scene_file
+    folder = tmp_path / "rendered"
+    folder.mkdir()
+    (folder / "s0.pcd").symlink_to(path)
+    (folder / "manifest.json").write_text(json.dumps({"scenes": [{"file": "s0.pcd", "group": "sparse"}]}))
+    out = tmp_path / "o"
+    assert main(["eval-segmentation", str(folder), "--out", str(out), "--jobs", "1"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert set(result["groups"]) == {"sparse"} and result["groups"]["sparse"]["scenes"] == 1
