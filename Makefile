@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test test-fast bench sysdeps clean FORCE
+.PHONY: demo test test-fast bench pcl sysdeps clean FORCE
 
 # Open3D's wheel links against libusb-1.0; install it when missing and we are root.
 sysdeps:
@@ -48,7 +48,19 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(VENV)/bin/pytest -n 2 --dist loadfile -q -m "not slow"
 
-bench: $(STAMP)
+# The perception benchmark compiles and runs the PCL peer beside Graspling when
+# pkg-config finds PCL; install it when missing and we are root (only the benchmarks need it).
+pcl:
+	@if ! pkg-config --exists pcl_common 2>/dev/null; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing libpcl-dev, g++ and pkg-config for the PCL peer (a few minutes)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libpcl-dev g++ pkg-config >/dev/null; \
+	  else \
+	    echo "note: PCL not found; benchmarks/perception.py will skip the PCL peer (apt-get install libpcl-dev)"; \
+	  fi; \
+	fi
+
+bench: $(STAMP) pcl
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b --out $(OUT)/bench || exit 1; done
 
 clean:

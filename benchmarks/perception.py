@@ -1,12 +1,26 @@
-"""Stage timings of the perception pipeline on PCL's two tabletop scenes.
+"""Stage timings of the perception pipeline on PCL's two tabletop scenes, and PCL
+itself run side by side in the same benchmark run.
 
-For each scene: the median (over ``--repeats`` runs) of every stage, from the raw
-cloud to the visual-word histograms of all objects, next to PCL 1.13's figures on
-the milk scene, and in-process baselines: Open3D's own voxel downsampling (with and
-without the point trace), Open3D DBSCAN against the KD-tree graph for the clusters,
-Open3D's default RANSAC probability against PCL's 0.99, the counting-sort voxel
-grouping against the argsort one, the spin images on thread blocks against one
-kernel call per object, and the plain NumPy spin images against the numba kernel.
+PCL: when ``pkg-config`` finds PCL, ``../shared/peers/pcl_pipeline.cpp`` (the classic
+PCL tabletop chain: NaN + z pass-through + 1 cm voxel grid, RANSAC plane, hull +
+prism, Euclidean clusters, normals + spin images at every point of each 1 cm
+cluster) is compiled into ``OUT/pcl_pipeline`` and run on the milk scene in
+``--rounds`` rounds, each followed by Graspling on the same scene: (a) the same five
+steps on PCL's exact workload (1 cm object points, spin images of width 8 at every
+point, support-angle cosine 0.5, 5 cm support, 2 cm normal radius), and (b) the whole
+pipeline, cloud to the visual-word histograms of all objects, with the library's
+default Euclidean clustering and (second figure) with the convex segmentation the
+commands use. Ratios are Graspling / PCL of medians taken in the same round, so both
+see the same load on a shared machine; ``make bench`` installs ``libpcl-dev`` when
+root. Without PCL the side-by-side part is skipped and says why; no PCL figure is
+ever quoted from elsewhere.
+
+For each scene also: the median (over ``--repeats`` runs) of every stage, and
+in-process baselines: Open3D's own voxel downsampling (with and without the point
+trace), Open3D DBSCAN against the KD-tree graph for the clusters, Open3D's default
+RANSAC probability against PCL's 0.99, the counting-sort voxel grouping against the
+argsort one, the spin images on thread blocks against one kernel call per object,
+and the plain NumPy spin images against the numba kernel.
 
     .venv/bin/python benchmarks/perception.py --out out/bench
 """
@@ -28,6 +42,7 @@ from graspling.perception import (
     DescriptorConfig,
     DetectionConfig,
     VisualWordDictionary,
+    color_histogram,
     _kernels,
     describe_object,
     detect_objects,
@@ -57,9 +72,11 @@ from graspling.perception.spin_images import (
 from graspling.perception.table import TableConfig, find_table
 
 SCENES = ("table_scene_mug_stereo_textured.pcd", "milk_cartoon_all_small_clorox.pcd")
-# PCL 1.13 on the milk scene (ms), as quoted in the issue
-PCL_MILK_MS = {"voxel_downsampling": 21.0, "plane": 5.0, "hull_and_prism": 5.5,
-               "clusters": 16.5, "normals_and_spin_images": 82.0}
+PEER_SOURCE = Path(os.environ.get("GRASPLING_PEERS", SHARED_DATA.parent / "peers")) / "pcl_pipeline.cpp"
+PCL_MODULES = ("pcl_io", "pcl_filters", "pcl_segmentation", "pcl_features", "pcl_surface",
+               "pcl_search", "pcl_kdtree", "pcl_sample_consensus", "pcl_common")
+#: PCL's steps, as pcl_pipeline.cpp names them, and what Graspling runs for each
+PCL_STEPS = ("1 preprocess+voxel", "2 plane", "3 hull+prism", "4 clusters", "5 normals+spin")
 
 
 def median_ms(fn, repeats: int) -> dict:
@@ -132,7 +149,7 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
         "visual-word histograms": median_ms(
             lambda: [dictionary.transform(i) for i in images], repeats),
         "colour histograms": median_ms(
-            lambda: [__import__("perception").color_histogram(o.colors) for o in objects], repeats),
+            lambda: [color_histogram(o.colors) for o in objects], repeats),
         "describe_object, all objects": median_ms(describe_all, repeats),
     }
     whole = median_ms(lambda: [describe_object(o, dictionary, descriptor)
@@ -190,10 +207,161 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
     }
 
 
+# -- PCL, side by side ------------------------------------------------------------
+def build_pcl_peer(out: Path) -> tuple[Path | None, str]:
+    """Compile the PCL peer into ``out`` when pkg-config finds PCL; ``(binary, note)``."""
+    import shutil
+    import subprocess
+
+    if not PEER_SOURCE.is_file():
+        return None, f"peer source not found: {PEER_SOURCE}"
+    if shutil.which("pkg-config") is None or subprocess.run(
+            ["pkg-config", "--exists", *PCL_MODULES]).returncode != 0:
+        return None, "pkg-config does not find PCL (Debian/Ubuntu: apt-get install libpcl-dev; make bench does it as root)"
+    binary = out / "pcl_pipeline"
+    if binary.exists() and binary.stat().st_mtime > PEER_SOURCE.stat().st_mtime:
+        return binary, "cached build"
+    flags = subprocess.run(["pkg-config", "--cflags", "--libs", *PCL_MODULES], capture_output=True,
+                           text=True, check=True).stdout.split()
+    print(f"compiling {PEER_SOURCE.name} against PCL "
+          f"{subprocess.run(['pkg-config', '--modversion', 'pcl_common'], capture_output=True, text=True).stdout.strip()}"
+          " (about a minute)", flush=True)
+    built = subprocess.run(["g++", "-O2", "-std=c++17", "-fopenmp", str(PEER_SOURCE), *flags, "-o",
+                            str(binary)], capture_output=True, text=True)
+    if built.returncode != 0:
+        return None, f"g++ failed: {built.stderr[-400:]}"
+    return binary, "built"
+
+
+def run_pcl(binary: Path, scene: Path, repeats: int, threads: int = 2) -> dict:
+    """One run of the peer: median ms per step over ``repeats`` (its own JSON line)."""
+    import subprocess
+
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+    done = subprocess.run([str(binary), str(scene), str(repeats)], capture_output=True, text=True,
+                          env=env, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def pcl_workload_steps(cloud, repeats: int) -> dict:
+    """Graspling doing PCL's five steps on PCL's workload: 1 cm voxels, Euclidean
+    clusters (2 cm, 100-25000), normals (2 cm radius) and spin images of width 8,
+    support-angle cosine 0.5 and 5 cm support at every point of each cluster."""
+    config = DetectionConfig()
+    spin = DescriptorConfig(image_width=8, support_angle_cos=0.5, support_length=0.05,
+                            normal_radius=0.02)
+    runs: dict[str, list[float]] = {k: [] for k in PCL_STEPS + ("total",)}
+    objects = 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        down = preprocess(cloud, config.preprocess).downsampled
+        t1 = time.perf_counter()
+        fit = find_table(down, config.table)
+        t2 = time.perf_counter()
+        hull = table_hull(fit.plane, down.points[fit.inliers])
+        rest = np.setdiff1d(np.arange(len(down)), fit.inliers)
+        above = down.points[rest[prism_mask(down.points[rest], hull, config.prism)]]
+        t3 = time.perf_counter()
+        labels = filter_by_size(_components_kdtree(above, 0.02), 100, 25000)
+        order = np.argsort(labels, kind="stable")
+        starts = np.searchsorted(labels[order], np.arange(labels.max() + 2))
+        t4 = time.perf_counter()
+        objects = 0
+        for k in range(labels.max() + 1):
+            pts = np.ascontiguousarray(above[order[starts[k]:starts[k + 1]]])
+            normals = estimate_normals(pts, spin)
+            spin_images(pts, normals, pts, normals, spin.image_width, spin.support_length,
+                        spin.support_angle_cos)
+            objects += 1
+        t5 = time.perf_counter()
+        for key, (a, b) in zip(PCL_STEPS + ("total",),
+                               ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5), (t0, t5))):
+            runs[key].append(1000.0 * (b - a))
+    return {"objects": objects, **{k: statistics.median(v) for k, v in runs.items()}}
+
+
+def whole_pipeline_ms(cloud, dictionary, config: DetectionConfig, repeats: int) -> float:
+    descriptor = DescriptorConfig()
+    return median_ms(lambda: [describe_object(o, dictionary, descriptor)
+                              for o in detect_objects(cloud, config).objects], repeats)["wall_ms"]
+
+
+def side_by_side(binary: Path, scene: Path, dictionary, rounds: int, repeats: int) -> dict:
+    """``rounds`` of: PCL, Graspling on PCL's workload, Graspling's whole pipeline
+    (Euclidean, then convex); ratios of the medians within each round."""
+    cloud = read_cloud(scene)
+    euclidean = DetectionConfig()
+    convex = euclidean.replace(clustering=euclidean.clustering.replace(method="convex"))
+    per_round = []
+    for _ in range(rounds):
+        pcl = run_pcl(binary, scene, repeats)
+        ours = pcl_workload_steps(cloud, repeats)
+        whole = whole_pipeline_ms(cloud, dictionary, euclidean, repeats)
+        whole_convex = whole_pipeline_ms(cloud, dictionary, convex, repeats)
+        per_round.append({"pcl_ms": pcl, "graspling_pcl_workload_ms": ours,
+                          "graspling_whole_pipeline_ms": whole,
+                          "graspling_whole_pipeline_convex_ms": whole_convex,
+                          "load_average": os.getloadavg()[0]})
+    def med(get):
+        return statistics.median(get(r) for r in per_round)
+
+    steps = {k: {"pcl_ms": med(lambda r: r["pcl_ms"][k]),
+                 "graspling_ms": med(lambda r: r["graspling_pcl_workload_ms"][k]),
+                 "ratio": med(lambda r: r["graspling_pcl_workload_ms"][k] / r["pcl_ms"][k])}
+             for k in PCL_STEPS + ("total",)}
+    return {
+        "scene": scene.name, "rounds": rounds, "repeats": repeats,
+        "pcl_objects": per_round[-1]["pcl_ms"]["objects"],
+        "pcl_spin_images": per_round[-1]["pcl_ms"]["spin_images"],
+        "graspling_objects": per_round[-1]["graspling_pcl_workload_ms"]["objects"],
+        "same_steps": steps,
+        "whole_pipeline": {
+            "euclidean_ms": med(lambda r: r["graspling_whole_pipeline_ms"]),
+            "convex_ms": med(lambda r: r["graspling_whole_pipeline_convex_ms"]),
+            "pcl_total_ms": steps["total"]["pcl_ms"],
+            "ratio_euclidean": med(lambda r: r["graspling_whole_pipeline_ms"] / r["pcl_ms"]["total"]),
+            "ratio_convex": med(lambda r: r["graspling_whole_pipeline_convex_ms"] / r["pcl_ms"]["total"]),
+        },
+        "per_round": per_round,
+    }
+
+
+def plot_side_by_side(result: dict, path: Path) -> None:
+    from graspling.evaluation.reporting import pyplot
+
+    plt = pyplot()
+    steps = list(PCL_STEPS)
+    pcl = [result["same_steps"][k]["pcl_ms"] for k in steps]
+    ours = [result["same_steps"][k]["graspling_ms"] for k in steps]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [3, 2]})
+    x = np.arange(len(steps))
+    axes[0].bar(x - 0.2, pcl, 0.4, label="PCL (pcl_pipeline.cpp)")
+    axes[0].bar(x + 0.2, ours, 0.4, label="Graspling, PCL's workload")
+    axes[0].set_xticks(x, [k.split(" ", 1)[1] for k in steps], rotation=20)
+    axes[0].set_ylabel("median wall ms")
+    axes[0].legend()
+    axes[0].set_title("the same steps, same run")
+    whole = result["whole_pipeline"]
+    names = ["PCL total", "Graspling whole\n(Euclidean)", "Graspling whole\n(convex)"]
+    values = [whole["pcl_total_ms"], whole["euclidean_ms"], whole["convex_ms"]]
+    axes[1].bar(names, values, color=["C0", "C1", "C2"])
+    for i, v in enumerate(values):
+        axes[1].text(i, v, f"{v:.0f}", ha="center", va="bottom")
+    axes[1].set_title(f"cloud to histograms: ratio {whole['ratio_euclidean']:.2f} / "
+                      f"{whole['ratio_convex']:.2f}")
+    fig.suptitle(f"{result['scene']}: {result['rounds']} rounds x {result['repeats']} repeats")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/bench")
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--rounds", type=int, default=3, help="PCL / Graspling rounds side by side")
+    parser.add_argument("--pcl-only", action="store_true",
+                        help="only the side-by-side part, not the per-stage breakdown")
     args = parser.parse_args(argv)
     folder = SHARED_DATA / "scenes" / "pcl"
     paths = [folder / name for name in SCENES]
@@ -204,22 +372,22 @@ def main(argv=None) -> int:
     # warm up numba's caches and fit a 90-word dictionary on both scenes' objects
     pool = np.vstack([spin_image_pool(detect_objects(read_cloud(p)).objects) for p in paths])
     dictionary = VisualWordDictionary(n_words=90, seed=0).fit(pool)
-    results = [bench_scene(p, args.repeats, dictionary) for p in paths]
-    milk = results[1]
-    pcl_total = sum(PCL_MILK_MS.values())
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    binary, note = build_pcl_peer(out)
+    peer = None
+    if binary is not None:
+        peer = side_by_side(binary, paths[1], dictionary, args.rounds, args.repeats)
+        plot_side_by_side(peer, out / "perception_pcl.png")
+    results = [] if args.pcl_only else [bench_scene(p, args.repeats, dictionary) for p in paths]
     report = {
         "benchmark": "perception", "repeats": args.repeats, "python": platform.python_version(),
         "machine": platform.machine(), "cpus": os.cpu_count(), "load_average": os.getloadavg(),
         "pool_spin_images": len(pool),
-        "pcl_milk_reference_ms": {**PCL_MILK_MS, "total": pcl_total},
-        "milk_whole_pipeline_ms": milk["whole_pipeline_ms"],
-        "milk_ratio_to_pcl_total": {k: v / pcl_total for k, v in milk["whole_pipeline_ms"].items()},
-        "milk_1cm_surface_ratio_to_pcl_total": {
-            k: v / pcl_total for k, v in milk["whole_pipeline_1cm_surface_ms"].items()},
+        "pcl_peer": {"binary": str(binary) if binary else None, "note": note},
+        "pcl_side_by_side": peer,
         "scenes": results,
     }
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "perception.json").write_text(json.dumps(report, indent=2) + "\n")
     for r in results:
         print(f"\n{r['scene']}: {r['points']} points, {r['finite_in_range']} finite in range, "
@@ -234,11 +402,21 @@ def main(argv=None) -> int:
         coarse = r["whole_pipeline_1cm_surface_ms"]
         print(f"  {coarse['wall_ms']:8.2f}  {coarse['cpu_ms']:8.2f} ms  whole pipeline, 1 cm "
               f"object surface (PCL's workload)")
-    ratio = report["milk_ratio_to_pcl_total"]
-    print(f"\nmilk scene, whole pipeline: {milk['whole_pipeline_ms']['wall_ms']:.1f} ms wall "
-          f"({100 * ratio['wall_ms']:.0f}% of PCL's {pcl_total:.0f} ms), "
-          f"{milk['whole_pipeline_ms']['cpu_ms']:.1f} ms CPU ({100 * ratio['cpu_ms']:.0f}%); "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    if peer is None:
+        print(f"\nPCL side by side: skipped ({note})")
+    else:
+        print(f"\nPCL 1.13 side by side on {peer['scene']} ({peer['rounds']} rounds x "
+              f"{peer['repeats']} repeats, medians; ratio = Graspling / PCL within a round):")
+        print("       PCL  Graspling  ratio   step (Graspling on PCL's workload: 1 cm points, "
+              "width-8 spin images at every point)")
+        for name, step in peer["same_steps"].items():
+            print(f"  {step['pcl_ms']:8.1f}  {step['graspling_ms']:8.1f}  {step['ratio']:5.2f}   {name}")
+        whole = peer["whole_pipeline"]
+        print(f"  whole pipeline, cloud -> histograms of all objects: {whole['euclidean_ms']:.1f} ms "
+              f"= {whole['ratio_euclidean']:.2f} x PCL's {whole['pcl_total_ms']:.1f} ms (Euclidean); "
+              f"{whole['convex_ms']:.1f} ms = {whole['ratio_convex']:.2f} x with convex segmentation")
+        print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
+              f"wrote {out / 'perception_pcl.png'}")
     print(f"wrote {out / 'perception.json'}")
     return 0
 
