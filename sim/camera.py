@@ -133,6 +133,10 @@ class RGBDFrame:
     pybullet body ids (-1 for background), the ground truth of which body each
     pixel sees; ``cloud`` the organised point cloud in the camera (optical) frame,
     with colours and the segmentation as labels; ``T_world_camera`` its pose.
+    ``window`` is ``(u0, v0, w, h)`` when only that part of the image was rendered
+    (:meth:`Camera.capture` with a window): every array is then ``h x w``, pixel
+    ``(r, c)`` is pixel ``(v0 + r, u0 + c)`` of the full image, and ``intrinsics``
+    has its principal point shifted by ``(u0, v0)`` accordingly.
     """
 
     rgb: np.ndarray
@@ -141,6 +145,7 @@ class RGBDFrame:
     cloud: PointCloud
     T_world_camera: np.ndarray
     intrinsics: np.ndarray
+    window: tuple[int, int, int, int] | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -217,6 +222,54 @@ def projection_matrix(config: CameraConfig) -> list[float]:
                   [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)],
                   [0, 0, -1, 0]])
     return P.T.reshape(-1).tolist()
+
+
+def window_projection_matrix(config: CameraConfig, window: tuple[int, int, int, int]) -> list[float]:
+    """Projection rendering only the pixels ``window = (u0, v0, w, h)`` of the full
+    image, each exactly where the full-frame projection samples it: the full frustum's
+    normalised device coordinates of that window stretched back to [-1, 1]."""
+    u0, v0, w, h = (int(v) for v in window)
+    W, H = config.width, config.height
+    xl, xr = -1.0 + 2.0 * u0 / W, -1.0 + 2.0 * (u0 + w) / W
+    yb, yt = -1.0 + 2.0 * (H - v0 - h) / H, -1.0 + 2.0 * (H - v0) / H
+    S = np.array([[2.0 / (xr - xl), 0, 0, -(xr + xl) / (xr - xl)],
+                  [0, 2.0 / (yt - yb), 0, -(yt + yb) / (yt - yb)],
+                  [0, 0, 1, 0],
+                  [0, 0, 0, 1]])
+    P = np.asarray(projection_matrix(config)).reshape(4, 4).T
+    return (S @ P).T.reshape(-1).tolist()
+
+
+def check_window(config: CameraConfig, window) -> tuple[int, int, int, int]:
+    """``(u0, v0, w, h)`` as ints inside the image, or :class:`CameraError`."""
+    try:
+        u0, v0, w, h = (int(v) for v in window)
+    except (TypeError, ValueError) as exc:
+        raise CameraError(f"a window is (u0, v0, width, height), got {window!r}") from exc
+    if w < 1 or h < 1 or u0 < 0 or v0 < 0 or u0 + w > config.width or v0 + h > config.height:
+        raise CameraError(f"window {window!r} is not inside the {config.width} x {config.height} image")
+    return u0, v0, w, h
+
+
+def region_window(config: CameraConfig, T_world_camera: np.ndarray, corners_world: np.ndarray,
+                  margin: float = 0.6, min_margin_px: int = 40) -> tuple[int, int, int, int] | None:
+    """The image window that holds ``corners_world`` (e.g. an object's box corners)
+    with ``margin`` times its size (at least ``min_margin_px``) of border on each
+    side, clipped to the image; None when a corner is behind the camera."""
+    T = check_pose(T_world_camera)
+    corners = np.asarray(corners_world, dtype=np.float64).reshape(-1, 3)
+    local = (corners - T[:3, 3]) @ T[:3, :3]
+    if np.any(local[:, 2] <= 1e-6):
+        return None
+    uv = project(local, config.intrinsics)
+    low, high = uv.min(axis=0), uv.max(axis=0)
+    pad = np.maximum(margin * (high - low), min_margin_px)
+    u0, v0 = np.floor(np.maximum(low - pad, 0.0)).astype(int)
+    u1 = int(np.ceil(min(high[0] + pad[0], config.width)))
+    v1 = int(np.ceil(min(high[1] + pad[1], config.height)))
+    if u1 - u0 < 8 or v1 - v0 < 8:
+        return None
+    return int(u0), int(v0), int(u1 - u0), int(v1 - v0)
 
 
 def depth_buffer_to_metres(buffer: np.ndarray, near: float, far: float) -> np.ndarray:
@@ -388,41 +441,58 @@ class Camera:
     def intrinsics(self) -> np.ndarray:
         return self.config.intrinsics
 
-    def render(self, client: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Raw render: rgb (H, W, 3) uint8, clean depth in metres (NaN beyond range), segmentation."""
+    def render(self, client: int, window: tuple[int, int, int, int] | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Raw render: rgb (H, W, 3) uint8, clean depth in metres (NaN beyond range),
+        segmentation; with a ``window`` ``(u0, v0, w, h)`` only those pixels (h x w)."""
         import pybullet as p
 
         cfg = self.config
+        if window is None:
+            width, height, projection = cfg.width, cfg.height, self._projection
+        else:
+            window = check_window(cfg, window)
+            width, height = window[2], window[3]
+            projection = window_projection_matrix(cfg, window)
         try:
             _, _, rgba, buffer, seg = p.getCameraImage(
-                cfg.width, cfg.height, viewMatrix=view_matrix(self._pose),
-                projectionMatrix=self._projection, renderer=p.ER_TINY_RENDERER,
+                width, height, viewMatrix=view_matrix(self._pose),
+                projectionMatrix=projection, renderer=p.ER_TINY_RENDERER,
                 shadow=int(bool(cfg.shadows)), lightDirection=[0.4, -0.3, 1.0], physicsClientId=client)
         except p.error as exc:
             raise CameraError(f"pybullet cannot render: {exc}") from exc
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(cfg.height, cfg.width, 4)
-        buffer = np.asarray(buffer, dtype=np.float64).reshape(cfg.height, cfg.width)
-        seg = np.asarray(seg, dtype=np.int32).reshape(cfg.height, cfg.width)
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+        buffer = np.asarray(buffer, dtype=np.float64).reshape(height, width)
+        seg = np.asarray(seg, dtype=np.int32).reshape(height, width)
         depth = depth_buffer_to_metres(buffer, cfg.near, cfg.far)
         depth[(buffer >= 1.0) | (depth < cfg.min_range) | (depth > cfg.max_range)] = np.nan
         return np.ascontiguousarray(rgba[..., :3]), depth, seg
 
     def capture(self, client: int, rng: np.random.Generator | None = None,
-                noise: bool | None = None) -> RGBDFrame:
-        """Render, add sensor noise (unless ``noise`` is False), back-project."""
-        rgb, depth, seg = self.render(client)
+                noise: bool | None = None, window: tuple[int, int, int, int] | None = None
+                ) -> RGBDFrame:
+        """Render, add sensor noise (unless ``noise`` is False), back-project. With a
+        ``window`` only that region of the image is rendered (see :class:`RGBDFrame`)."""
+        if window is not None:
+            window = check_window(self.config, window)
+        rgb, depth, seg = self.render(client, window)
+        intrinsics = self.intrinsics
+        if window is not None:
+            intrinsics = intrinsics.copy()
+            intrinsics[0, 2] -= window[0]
+            intrinsics[1, 2] -= window[1]
         use_noise = self.noise.enabled if noise is None else bool(noise)
         if use_noise:
             rng = rng if rng is not None else np.random.default_rng(0)
-            depth = structured_light_noise(depth, self.intrinsics, self.noise, rng)
+            depth = structured_light_noise(depth, intrinsics, self.noise, rng)
             if self.noise.color_sigma > 0:
                 jitter = rng.standard_normal(size=rgb.shape, dtype=np.float32) * np.float32(self.noise.color_sigma)
                 rgb = np.clip(rgb + jitter, 0, 255).astype(np.uint8)
-        points = back_project(depth, self.intrinsics)
+        points = back_project(depth, intrinsics)
         colors = rgb.reshape(-1, 3).astype(np.float64) / 255.0
         cloud = PointCloud(points, colors=colors, labels=seg.reshape(-1), grid_shape=depth.shape)
         return RGBDFrame(rgb=rgb, depth=depth, segmentation=seg, cloud=cloud,
-                         T_world_camera=self.T_world_camera, intrinsics=self.intrinsics)
+                         T_world_camera=self.T_world_camera, intrinsics=intrinsics, window=window)
 
     def to_dict(self) -> dict:
         return {"config": self.config.to_dict(), "noise": self.noise.to_dict(),

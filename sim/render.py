@@ -47,14 +47,14 @@ from graspling.config import StageConfig, require_positive
 from graspling.errors import (DatasetError, GrasplingError, InvalidConfig, ObjectLoadError,
                               ObjectNotSettled)
 from .builtin_objects import GENERATOR_VERSION, default_cache_dir
-from .camera import CameraConfig, NoiseConfig, look_at
+from .camera import CameraConfig, NoiseConfig, look_at, region_window
 from .objects import ObjectLibrary, ObjectSpec, load_library
 from .world import TabletopWorld, WorldConfig
 
 log = logging.getLogger(__name__)
 
 #: Bump when the rendering of a view changes, so that caches are not reused.
-RENDERER_VERSION = 2
+RENDERER_VERSION = 3
 
 
 def _detection_default():
@@ -73,6 +73,12 @@ class RenderConfig(StageConfig):
     dataset's 30/45/60 deg); ``distance`` the camera's distance (m) to the object's
     centre; ``views_per_object`` are split evenly over the elevations, the azimuths
     of each elevation evenly spaced over a full turn and offset between elevations.
+    ``region_only`` renders just the window of the image that holds the object's box
+    plus ``region_margin`` times its size of table around it (at least 40 px) instead
+    of the whole frame: the pixels are the ones the full frame has there (the same
+    projection, see :func:`graspling.sim.camera.window_projection_matrix`), and the
+    crop sees the same table around the object, for a fraction of the render, noise
+    and detection work. Masks are still written at the full image size.
     """
 
     views_per_object: int = 18
@@ -84,6 +90,8 @@ class RenderConfig(StageConfig):
     table_size: float = 3.0           # a table large enough to fill every view
     random_yaw: bool = True           # drop each object at a seeded random yaw
     preview: bool = True              # write a thumbnail of each object's first view
+    region_only: bool = True          # render only the object's region of the image
+    region_margin: float = 0.6        # border around the object's box, times its size
 
     def validate(self) -> None:
         if not isinstance(self.views_per_object, int) or self.views_per_object < 1:
@@ -212,6 +220,8 @@ def render_object(spec: ObjectSpec, out: str | Path, config: RenderConfig | None
         T_world_object = placed.T_world_object
         low, high = (np.asarray(v) for v in _aabb(world, placed.body_id))
         target = (low + high) / 2
+        corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1])
+                            for z in (low[2], high[2])])
         entry.update(T_world_object=T_world_object.tolist(), yaw=yaw,
                      extent=(high - low).tolist(), settle_steps=placed.settle_steps)
         for view, view_seed in zip(viewpoints(config.views_per_object, config.elevations_deg), view_seeds):
@@ -219,13 +229,19 @@ def render_object(spec: ObjectSpec, out: str | Path, config: RenderConfig | None
             eye = target + config.distance * np.array([math.cos(e) * math.cos(a),
                                                        math.cos(e) * math.sin(a), math.sin(e)])
             world.set_camera_pose(look_at(eye, target))
-            frame = world.capture(rng=np.random.default_rng(view_seed))
+            window = None
+            if config.region_only:
+                window = region_window(config.camera, world.camera.T_world_camera, corners,
+                                       margin=config.region_margin)
+            frame = world.camera.capture(world.client, rng=np.random.default_rng(view_seed),
+                                         window=window)
             T_world_camera = frame.T_world_camera
             truth = frame.mask(placed.body_id)
             stem = f"{folder_name}_{view.tag}"
             mask_rel = f"{entry['folder']}/{stem}_mask.png"
-            cv2.imwrite(str(out / mask_rel), truth.astype(np.uint8) * 255)
+            cv2.imwrite(str(out / mask_rel), _full_mask(truth, frame.window, config.camera))
             item = {"elevation": view.elevation, "azimuth": view.azimuth, "mask": mask_rel,
+                    "window": list(frame.window) if frame.window else None,
                     "T_world_camera": T_world_camera.tolist(),
                     "T_camera_object": (np.linalg.inv(T_world_camera) @ T_world_object).tolist(),
                     "truth_pixels": int(truth.sum()), "file": None}
@@ -298,6 +314,16 @@ def _run_record(config: dict, seed: int, **extra) -> dict:
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "argv": sys.argv, "python": platform.python_version(), "seed": seed, "config": config,
             **extra}
+
+
+def _full_mask(truth: np.ndarray, window, camera: CameraConfig) -> np.ndarray:
+    """The ground-truth mask as a full-size 8-bit image (0 / 255), from a window's."""
+    if window is None:
+        return truth.astype(np.uint8) * 255
+    u0, v0, w, h = window
+    full = np.zeros((camera.height, camera.width), dtype=np.uint8)
+    full[v0:v0 + h, u0:u0 + w] = truth.astype(np.uint8) * 255
+    return full
 
 
 def _aabb(world: TabletopWorld, body: int):

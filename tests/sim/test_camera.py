@@ -233,3 +233,31 @@ def test_projector_shadow_falls_left_of_a_nearer_object():
     # with the model on, the band is lost in the noisy depth as well
     noisy = structured_light_noise(depth, K, NoiseConfig(edge_dropout=0.0), np.random.default_rng(0))
     assert np.isnan(noisy[40:80, 76:79]).all()
+
+
+def test_a_window_renders_the_pixels_the_full_frame_has_there():
+    from graspling.sim.camera import region_window
+    from graspling.sim.objects import builtin_library
+    from graspling.sim.world import TabletopWorld, WorldConfig
+
+    with TabletopWorld(WorldConfig(camera=CameraConfig(width=320, height=240))) as world:
+        placed = world.add_object(builtin_library()["mug_1"], xy=(0.45, 0.05))
+        import pybullet as p
+
+        low, high = p.getAABB(placed.body_id, -1, physicsClientId=world.client)
+        corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1])
+                            for z in (low[2], high[2])])
+        window = region_window(world.camera.config, world.camera.T_world_camera, corners)
+        u0, v0, w, h = window
+        assert w < 320 and h < 240 and w * h < 0.5 * 320 * 240
+        full = world.camera.capture(world.client, noise=False)
+        part = world.camera.capture(world.client, noise=False, window=window)
+        assert part.depth.shape == (h, w) and part.window == window
+        np.testing.assert_array_equal(part.segmentation, full.segmentation[v0:v0 + h, u0:u0 + w])
+        np.testing.assert_allclose(part.depth, full.depth[v0:v0 + h, u0:u0 + w], atol=1e-5)
+        np.testing.assert_allclose(part.cloud.points,
+                                   full.cloud.points.reshape(240, 320, 3)[v0:v0 + h, u0:u0 + w].reshape(-1, 3),
+                                   atol=1e-5)
+        assert np.count_nonzero(part.mask(placed.body_id)) == np.count_nonzero(full.mask(placed.body_id))
+        with pytest.raises(CameraError, match="not inside"):
+            world.camera.capture(world.client, window=(300, 0, 40, 10))
