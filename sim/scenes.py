@@ -76,6 +76,12 @@ class SceneConfig(StageConfig):
     """How scenes are built and seen.
 
     ``objects_per_scene`` bounds every group's own range (:data:`GROUPS`);
+    ``object_height`` (m, standing upright) and ``max_object_width`` (m, the longer
+    side of its footprint) choose the library's objects a scene may hold: the
+    graspable, table-standing objects the perception is for. Flat things (plates,
+    trays, cutlery and markers lying down: under 3 cm, i.e. within the table's 1 cm
+    RANSAC band and the prism's 1 cm floor for most of their surface) and furniture-
+    sized ones are left out by default; ``(0, inf)`` and ``inf`` keep everything.
     ``area`` is the side (m) of the square of the table the objects are spread on;
     the camera looks at the scene's centre from ``distance`` (m) and ``elevation_deg``
     above the table (both drawn uniformly from the ranges), at any azimuth within
@@ -85,6 +91,8 @@ class SceneConfig(StageConfig):
     """
 
     objects_per_scene: tuple[int, int] = (3, 20)
+    object_height: tuple[float, float] = (0.03, 0.35)
+    max_object_width: float = 0.25
     area: float = 0.55
     distance: tuple[float, float] = (0.8, 1.2)
     elevation_deg: tuple[float, float] = (40.0, 70.0)
@@ -101,7 +109,9 @@ class SceneConfig(StageConfig):
         if not (isinstance(low, int) and isinstance(high, int)) or not 1 <= low <= high <= 40:
             raise InvalidConfig(f"SceneConfig.objects_per_scene must be 1 <= MIN <= MAX <= 40, "
                                 f"got {self.objects_per_scene!r}")
-        require_positive("SceneConfig", area=self.area, azimuth_deg=self.azimuth_deg)
+        require_positive("SceneConfig", area=self.area, azimuth_deg=self.azimuth_deg,
+                         max_object_width=self.max_object_width)
+        require_range("SceneConfig", "object_height", *self.object_height)
         require_range("SceneConfig", "distance", *self.distance)
         require_range("SceneConfig", "elevation_deg", *self.elevation_deg)
         if not 10.0 <= self.elevation_deg[0] <= self.elevation_deg[1] <= 89.0:
@@ -120,7 +130,7 @@ class SceneConfig(StageConfig):
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         for name in ("camera", "noise"):
             out[name] = out[name].to_dict()
-        for name in ("objects_per_scene", "distance", "elevation_deg"):
+        for name in ("objects_per_scene", "object_height", "distance", "elevation_deg"):
             out[name] = list(out[name])
         return out
 
@@ -159,6 +169,42 @@ def scene_library(source: str) -> ObjectLibrary:
     if len(library) == 0:
         raise DatasetError(f"object library {source!r} has no objects")
     return library
+
+
+def upright_extent(spec: ObjectSpec) -> np.ndarray:
+    """Extent (m) of the object's axis-aligned box standing as the world drops it
+    (the mesh turned by ``mesh_rpy`` and scaled)."""
+    from scipy.spatial.transform import Rotation
+
+    from .objects import read_mesh_vertices
+
+    vertices = read_mesh_vertices(spec.visual_mesh, spec.name) * np.asarray(spec.scale3)
+    upright = vertices @ Rotation.from_euler("xyz", spec.mesh_rpy).as_matrix().T
+    return upright.max(axis=0) - upright.min(axis=0)
+
+
+def eligible_objects(library: ObjectLibrary, config: SceneConfig) -> list[ObjectSpec]:
+    """The objects of ``library`` a scene may hold (``object_height``, ``max_object_width``)."""
+    specs = [spec for spec in library
+             if _fits(spec, config.object_height, config.max_object_width)]
+    if not specs:
+        raise DatasetError(f"no object of {library.name!r} is {config.object_height[0]}-"
+                           f"{config.object_height[1]} m tall and at most {config.max_object_width} m "
+                           "wide; widen SceneConfig.object_height / max_object_width")
+    return specs
+
+
+@lru_cache(maxsize=4096)
+def _extent_of(spec: ObjectSpec) -> tuple[float, float, float] | None:
+    try:
+        return tuple(float(v) for v in upright_extent(spec))
+    except ObjectLoadError:
+        return None
+
+
+def _fits(spec: ObjectSpec, height: tuple[float, float], width: float) -> bool:
+    extent = _extent_of(spec)
+    return extent is not None and height[0] <= extent[2] <= height[1] and max(extent[:2]) <= width
 
 
 # -- placing objects ------------------------------------------------------------
@@ -378,7 +424,8 @@ def render_scene(library: ObjectLibrary, index: int, seed_sequence: np.random.Se
     group = list(GROUPS)[index % len(GROUPS)]
     rng = np.random.default_rng(seed_sequence)
     n = config.object_count(group, rng)
-    specs = [library[int(i)] for i in rng.choice(len(library), size=n, replace=n > len(library))]
+    pool = eligible_objects(library, config)
+    specs = [pool[int(i)] for i in rng.choice(len(pool), size=n, replace=n > len(pool))]
     record = {"index": index, "group": group, "objects": [], "fell_off": []}
     wconf = config.world_config()
     centre = np.array([0.55, 0.0])

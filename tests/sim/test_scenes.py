@@ -107,3 +107,18 @@ def test_render_scenes_then_eval_segmentation_reads_them(tmp_path, capsys):
     result = json.loads((tmp_path / "eval" / "result.json").read_text())
     assert set(result["groups"]) == {"separated", "touching"}
     assert result["object_recall"] > 0.5 and result["table_iou_mean"] > 0.9
+
+
+def test_scenes_hold_only_objects_of_the_chosen_size(library):
+    from graspling.sim.scenes import eligible_objects, upright_extent
+
+    config = SceneConfig()
+    chosen = eligible_objects(library, config)
+    assert 0 < len(chosen) < len(library)          # the flat books and plates are left out
+    for spec in chosen:
+        extent = upright_extent(spec)
+        assert 0.03 <= extent[2] <= 0.35 and max(extent[:2]) <= 0.25
+    everything = eligible_objects(library, config.replace(object_height=(0.0, 10.0), max_object_width=10.0))
+    assert len(everything) == len(library)
+    with pytest.raises(DatasetError, match="no object"):
+        eligible_objects(library, config.replace(object_height=(5.0, 6.0)))
