@@ -19,6 +19,8 @@ Scenes come in groups of rising difficulty, like mOSD's (see :data:`GROUPS`):
 and ``complex`` heaps of 10-20 objects that mix all of it and lean objects against
 their neighbours. Scene ``i`` belongs to group ``GROUPS[i % 5]``.
 
+Many scenes: ``graspling render-scenes`` (one :func:`scene_task` per scene).
+
 Layout::
 
     OUT/manifest.json          run record, per scene: file, group, objects, camera
@@ -506,9 +508,11 @@ def scene_file(index: int) -> str:
     return f"scene_{index:04d}.pcd"
 
 
-def _scene_task(source: str, out: str, index: int, seed: int, n_scenes: int,
-                config: SceneConfig) -> dict:
-    """Render one scene into ``out`` (a worker's job: a library name, not the library)."""
+def scene_task(source: str, out: str, index: int, seed: int, n_scenes: int,
+               config: SceneConfig) -> dict:
+    """Render scene ``index`` of ``n_scenes`` into ``out``; returns its record. One
+    parallel job: it carries the library's name, not the library (each worker loads
+    it once), and writes its cloud itself."""
     from graspling.perception.io import write_cloud
 
     logging.getLogger("graspling").setLevel(logging.WARNING)
@@ -524,45 +528,29 @@ def _scene_task(source: str, out: str, index: int, seed: int, n_scenes: int,
     return record
 
 
-def render_scenes(source: str = "builtin", out: str | Path = "out/scenes", scenes: int = 100,
-                  seed: int = 0, config: SceneConfig | None = None, jobs: int = 1,
-                  scheduler: str | None = None, progress: bool = True) -> dict:
-    """Render ``scenes`` cluttered scenes into ``out``; returns the manifest.
+def new_manifest(source: str, seed: int, config: SceneConfig) -> dict:
+    """The manifest of a scene folder before any scene is in (see :func:`write_manifest`).
 
-    Each scene is one job of :func:`graspling.evaluation.parallel.run_jobs` (``jobs``
-    local processes or a Dask ``scheduler``) carrying only the library's name, the
-    scene's index and the seed; each finished scene's cloud is on disk before the
-    next result is taken, and the manifest is rewritten as results arrive.
+    Raises :class:`DatasetError` for a library that cannot be loaded or is empty, so a
+    run fails before it starts. ``graspling render-scenes`` runs :func:`scene_task` once
+    per scene through :func:`graspling.evaluation.parallel.run_jobs` and writes each
+    record with :func:`write_manifest` as it arrives.
     """
-    from graspling.evaluation.parallel import run_jobs
+    library = scene_library(str(source))
+    eligible_objects(library, config)
+    return {"kind": "graspling scenes", "version": SCENES_VERSION, "source": str(source),
+            "library_objects": len(library), "seed": int(seed), "config": config.to_dict(),
+            "groups": {g: list(r) for g, r in GROUPS.items()},
+            "labels": {"0": "invalid (NaN) or neither table nor object", "1": "table top",
+                       "20-29, 30-39, ...": "one decade per object, in the order of 'objects'"},
+            "frame": "camera optical frame: x right, y down, z forward",
+            "scenes": [], "skipped": []}
 
-    config = config or SceneConfig()
-    if isinstance(scenes, bool) or not isinstance(scenes, int) or scenes < 1:
-        raise InvalidConfig(f"the number of scenes must be a positive integer, got {scenes!r}")
-    library = scene_library(str(source))  # fail early, in this process, on a bad library
+
+def write_manifest(out: str | Path, manifest: dict, records: dict[int, dict]) -> dict:
+    """Write ``OUT/manifest.json`` (atomically) from the scene records so far;
+    returns it, with its summary."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    manifest = {"kind": "graspling scenes", "version": SCENES_VERSION, "source": str(source),
-                "library_objects": len(library), "seed": int(seed), "config": config.to_dict(),
-                "groups": {g: list(r) for g, r in GROUPS.items()},
-                "labels": {"0": "invalid (NaN) or neither table nor object", "1": "table top",
-                           "20-29, 30-39, ...": "one decade per object, in the order of 'objects'"},
-                "frame": "camera optical frame: x right, y down, z forward",
-                "scenes": [], "skipped": []}
-    records: dict[int, dict] = {}
-
-    def arrived(_, record):
-        records[record["index"]] = record
-        if len(records) % 10 == 0:
-            _write_manifest(out, manifest, records)
-
-    run_jobs(_scene_task, [(str(source), str(out), i, int(seed), scenes, config) for i in range(scenes)],
-             jobs=jobs, scheduler=scheduler, progress=progress, desc="render-scenes", unit="scene",
-             on_result=arrived)
-    return _write_manifest(out, manifest, records)
-
-
-def _write_manifest(out: Path, manifest: dict, records: dict[int, dict]) -> dict:
     ordered = [records[i] for i in sorted(records)]
     manifest = dict(manifest,
                     scenes=[r for r in ordered if r.get("file")],

@@ -10,8 +10,41 @@ from pathlib import Path
 from ._options import add_library_argument, add_parallel_arguments
 
 
+def render_scenes(source: str, out, scenes: int = 100, seed: int = 0, config=None, jobs: int = 1,
+                  scheduler: str | None = None, progress: bool = True) -> dict:
+    """Render ``scenes`` cluttered scenes into ``out``; returns the manifest.
+
+    Each scene is one job of :func:`graspling.evaluation.parallel.run_jobs` (``jobs``
+    local processes or a Dask ``scheduler``) carrying only the library's name, the
+    scene's index and the seed; each worker writes its scene's cloud, and the
+    manifest is rewritten every ten scenes as results arrive.
+    """
+    from graspling.errors import InvalidConfig
+    from graspling.sim.scenes import SceneConfig, new_manifest, scene_task, write_manifest
+
+    from ..parallel import run_jobs
+
+    config = config or SceneConfig()
+    if isinstance(scenes, bool) or not isinstance(scenes, int) or scenes < 1:
+        raise InvalidConfig(f"the number of scenes must be a positive integer, got {scenes!r}")
+    out = Path(out)
+    manifest = new_manifest(str(source), seed, config)
+    out.mkdir(parents=True, exist_ok=True)
+    records: dict[int, dict] = {}
+
+    def arrived(_, record):
+        records[record["index"]] = record
+        if len(records) % 10 == 0:
+            write_manifest(out, manifest, records)
+
+    run_jobs(scene_task, [(str(source), str(out), i, int(seed), scenes, config) for i in range(scenes)],
+             jobs=jobs, scheduler=scheduler, progress=progress, desc="render-scenes", unit="scene",
+             on_result=arrived)
+    return write_manifest(out, manifest, records)
+
+
 def run(args: argparse.Namespace) -> int:
-    from graspling.sim.scenes import SceneConfig, preview, render_scenes
+    from graspling.sim.scenes import SceneConfig, preview
 
     from ..reporting import run_record, write_json
 
