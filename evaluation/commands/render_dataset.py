@@ -4,11 +4,12 @@ Washington-layout view dataset (see :mod:`graspling.sim.render`)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import time
 from pathlib import Path
 
-from ._options import add_library_argument
+from ._options import add_library_argument, add_parallel_arguments
 
 
 def run(args: argparse.Namespace) -> int:
@@ -19,10 +20,21 @@ def run(args: argparse.Namespace) -> int:
     config = RenderConfig(views_per_object=args.views_per_object, distance=args.distance)
     if args.no_noise:
         config = config.replace(noise=config.noise.replace(enabled=False))
+    if args.full_frame:
+        config = config.replace(region_only=False)
     categories = args.categories.split(",") if args.categories else None
     start = time.perf_counter()
-    out = render_dataset(args.library, args.out, seed=args.seed, jobs=args.jobs, config=config,
-                         categories=categories, progress=not args.quiet)
+    with contextlib.ExitStack() as stack:
+        if args.scheduler:  # the same joblib calls, on the Dask cluster's workers
+            from joblib import parallel_config
+
+            from ..parallel import dask_client
+
+            stack.enter_context(dask_client(args.scheduler))
+            stack.enter_context(parallel_config(backend="dask"))
+        jobs = -1 if args.scheduler and args.jobs == 1 else args.jobs
+        out = render_dataset(args.library, args.out, seed=args.seed, jobs=jobs, config=config,
+                             categories=categories, progress=not args.quiet)
     seconds = time.perf_counter() - start
     manifest = json.loads((Path(out) / "manifest.json").read_text())
     summary = manifest["summary"]
@@ -66,7 +78,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--categories", default=None, help="comma-separated categories to render")
     parser.add_argument("--no-noise", action="store_true", help="render exact depth")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--jobs", type=int, default=1, help="parallel workers (-1: all cores)")
+    parser.add_argument("--full-frame", action="store_true",
+                        help="render the whole image for every view, not only the object's region")
+    add_parallel_arguments(parser, "objects")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--out", default="out/dataset")
     parser.set_defaults(handler=run)
