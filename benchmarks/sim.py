@@ -6,7 +6,10 @@
   the back-projection is compared with Open3D's ``create_from_depth_image`` (the
   peer library doing the same job) in the same process.
 * ``views``: views per second of the dataset renderer (render, noise, detection,
-  crop selection, PCD and mask written), per object, on one core.
+  crop selection, PCD and mask written) with the camera noise on: per object on one
+  core, and ``render_dataset`` over several objects on ``--jobs`` processes (2
+  cores), each rendering only the object's region of the image (the default)
+  against pybullet's full-frame TinyRenderer path, in the same run.
 * ``steps``: physics steps per second of a tabletop world with five objects;
   :func:`bench_steps` takes a ``setup`` callable so the arm can be added to the
   same world and timed the same way.
@@ -99,9 +102,9 @@ def bench_frame(repeats: int) -> dict:
     return figures
 
 
-def bench_views(objects: tuple[str, ...], views: int) -> dict:
+def bench_views(objects: tuple[str, ...], views: int, region_only: bool = True) -> dict:
     library = builtin_library()
-    config = RenderConfig(views_per_object=views, preview=False)
+    config = RenderConfig(views_per_object=views, preview=False, region_only=region_only)
     per_object = {}
     with tempfile.TemporaryDirectory() as tmp:
         render_object(library["can_3"], Path(tmp) / "warm", config.replace(views_per_object=1))
@@ -111,10 +114,27 @@ def bench_views(objects: tuple[str, ...], views: int) -> dict:
             seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
             per_object[name] = {"seconds": seconds, "cpu_seconds": cpu, "views_per_second": views / seconds,
                                 "views_per_cpu_second": views / cpu}
-    return {"views_per_object": views, "per_object": per_object,
+    return {"views_per_object": views, "region_only": region_only, "per_object": per_object,
             "views_per_second_median": statistics.median(v["views_per_second"] for v in per_object.values()),
             "views_per_cpu_second_median": statistics.median(v["views_per_cpu_second"]
                                                              for v in per_object.values())}
+
+
+def bench_dataset(objects: tuple[str, ...], views: int, jobs: int, region_only: bool) -> dict:
+    """``render_dataset`` of ``objects`` on ``jobs`` processes: views per wall second."""
+    from graspling.sim.objects import ObjectLibrary
+    from graspling.sim.render import render_dataset
+
+    library = builtin_library()
+    subset = ObjectLibrary([library[n] for n in objects], name="bench")
+    config = RenderConfig(views_per_object=views, preview=False, region_only=region_only)
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        render_dataset(subset, tmp, config=config, jobs=jobs, progress=False)
+        seconds = time.perf_counter() - start
+    total = views * len(objects)
+    return {"objects": len(objects), "views": total, "jobs": jobs, "region_only": region_only,
+            "seconds": seconds, "views_per_second": total / seconds}
 
 
 def bench_steps(setup: Callable[[TabletopWorld], None] | None = None, steps: int = 2400,
@@ -143,11 +163,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="out/bench")
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--views", type=int, default=6)
+    parser.add_argument("--jobs", type=int, default=2, help="processes of the dataset figure")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
 
     frame = bench_frame(args.repeats)
     views = bench_views(("mug_1", "bowl_2", "marker_2"), args.views)
+    views_full = bench_views(("mug_1", "bowl_2", "marker_2"), args.views, region_only=False)
+    several = ("mug_1", "bowl_2", "marker_2", "box_1", "bottle_2", "can_1")
+    dataset = bench_dataset(several, args.views, args.jobs, region_only=True)
+    dataset_full = bench_dataset(several, args.views, args.jobs, region_only=False)
     steps = bench_steps()
     steps_arm = bench_steps_with_arm()
     print(f"640x480 frame: render {frame['render_s'] * 1e3:.1f} ms, back-project "
@@ -156,16 +181,25 @@ def main(argv: list[str] | None = None) -> int:
     print(f"capture clean {frame['capture_clean_s'] * 1e3:.1f} ms ({frame['frames_per_second_clean']:.1f} fps), "
           f"noisy {frame['capture_noisy_s'] * 1e3:.1f} ms ({frame['frames_per_second_noisy']:.1f} fps)")
     print("CPU time: " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in frame["cpu"].items()))
-    print(f"dataset renderer: {views['views_per_second_median']:.2f} views/s per core "
-          f"({views['views_per_cpu_second_median']:.2f} per CPU second): "
-          + ", ".join(f"{k} {v['views_per_second']:.2f}" for k, v in views["per_object"].items()))
+    for label, v in (("object's region", views), ("full frame (TinyRenderer's whole image)", views_full)):
+        print(f"dataset renderer, {label}, noise on: {v['views_per_second_median']:.2f} views/s on one core "
+              f"({v['views_per_cpu_second_median']:.2f} per CPU second): "
+              + ", ".join(f"{k} {o['views_per_second']:.2f}" for k, o in v["per_object"].items()))
+    print(f"render_dataset, {dataset['views']} views of {dataset['objects']} objects on {args.jobs} processes, "
+          f"noise on: {dataset['views_per_second']:.1f} views/s rendering the object's region, "
+          f"{dataset_full['views_per_second']:.1f} views/s full frame "
+          f"(x{dataset['views_per_second'] / dataset_full['views_per_second']:.1f}); "
+          f"load average {__import__('os').getloadavg()[0]:.1f}")
     print(f"physics, five objects: {steps['steps_per_second']:.0f} steps/s "
           f"({steps['real_time_factor']:.1f}x real time; {steps['steps_per_cpu_second']:.0f} per CPU second)")
     print(f"physics, five objects and the arm: {steps_arm['steps_per_second']:.0f} steps/s "
           f"({steps_arm['real_time_factor']:.1f}x real time; {steps_arm['steps_per_cpu_second']:.0f} per CPU second)")
     path = write_json(Path(args.out) / "sim.json",
                       {**run_record("bench-sim", {"repeats": args.repeats, "views": args.views}),
-                       "frame": frame, "views": views, "steps": steps, "steps_with_arm": steps_arm})
+                       "frame": frame, "views": views, "views_full_frame": views_full,
+                       "dataset": dataset, "dataset_full_frame": dataset_full,
+                       "load_average": __import__("os").getloadavg(),
+                       "steps": steps, "steps_with_arm": steps_arm})
     print(f"wrote {path}")
     return 0
 
