@@ -21,7 +21,9 @@ sheet, incoherent normals) pass through unsplit.
 On the 45 labelled mOSD learn scenes (``graspling eval-segmentation
 ../shared/data/scenes/mosd/learn --out DIR --method convex|euclidean``, objects as
 label decades, IoU >= 0.5, detection constraints applied), with the pipeline's
-defaults (1 cm voxels):
+defaults (1 cm voxels), as first measured (best match per object, before the
+one-to-one scoring and before ``min_segment_points`` went from 100 to 40; with both,
+convex gives 0.973 / 0.982 there):
 
 ===========  ==================  ==================
 group        euclidean P / R     convex P / R
@@ -140,7 +142,12 @@ class ConvexSegmentationConfig(StageConfig):
         large one.
     min_segment_points : int
         Segments still smaller than this after merging (isolated specks) are dropped
-        as noise (label -1): the ``min_size`` of Euclidean clustering.
+        as noise (label -1): the ``min_size`` of Euclidean clustering. 40 (was 100),
+        chosen on the mOSD learn split together with rendered clutter (development
+        seed): a small object standing alone (a can or a toy 1 m away covers 40-100
+        voxels of 1 cm) is kept; recall on the clutter rose from 0.61 to 0.75 at equal
+        precision (0.83), on the learn split precision went from 0.991 to 0.973 at equal
+        recall 0.982 (see ``scripts/segmentation_sweep.py``).
     stack_split : bool
         Split a segment where a table-parallel face of it lies well below its top
         and the points above that face stand on it (stacked boxes).
@@ -203,7 +210,7 @@ class ConvexSegmentationConfig(StageConfig):
     smoothness_check: bool = True
     smoothness_threshold: float = 0.25
     min_fragment_points: int = 100
-    min_segment_points: int = 100
+    min_segment_points: int = 40
     stack_split: bool = True
     stack_min_height: float = 0.02
     stack_min_face_fraction: float = 0.1
