@@ -16,6 +16,8 @@ on disk (``cache=True``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -101,6 +103,87 @@ def gibbs_sweeps_reference(word, mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_
             n_wk[w, k_new] += 1.0
             n_mk[m, k_new] += 1.0
             inv[m][k_new] = 1.0 / (float(n_mk[m, k_new]) + float(w_pi[m]))
+
+
+# ---------------------------------------------------------------------------
+# Sequential initialisation: each token is assigned given the tokens placed
+# before it (the first pass of o-LDA / incremental Gibbs), instead of at random
+# ---------------------------------------------------------------------------
+@njit(cache=True, nogil=True)
+def sequential_assign(word, mod, doc, order, z, u, n_dk, n_wk, n_mk, alpha, pi, w_pi):
+    """Assign the tokens ``order[0], order[1], ...`` one after the other, adding each to the counts.
+
+    Token ``t`` is drawn from P(z = k) proportional to (N_kj + alpha_k)
+    (N_mwk + pi_m) / (N_mk + W_m pi_m) over the counts as they stand (the
+    earlier model plus the tokens of this call placed so far), with the
+    uniform ``u[i]`` for the i-th token of ``order``. The tokens must not be
+    in the counts yet; ``z`` receives their categories.
+
+    Returns the sum over the tokens of log P(token | counts placed before it),
+    the left-to-right estimate of log P(tokens | model) (one particle); it is
+    exact for a single document whose tokens are all new to it.
+    """
+    n_topics = n_dk.shape[1]
+    cum = np.empty(n_topics)
+    alpha_sum = 0.0
+    for k in range(n_topics):
+        alpha_sum += alpha[k]
+    log_evidence = 0.0
+    for i in range(order.shape[0]):
+        t = order[i]
+        w = word[t]
+        m = mod[t]
+        d = doc[t]
+        total = 0.0
+        p_m = pi[m]
+        wp = w_pi[m]
+        for k in range(n_topics):
+            total += (n_dk[d, k] + alpha[k]) * (n_wk[w, k] + p_m) / (n_mk[m, k] + wp)
+            cum[k] = total
+        n_d = 0.0
+        for k in range(n_topics):
+            n_d += n_dk[d, k]
+        log_evidence += np.log(total / (n_d + alpha_sum))
+        threshold = u[i] * total
+        k_new = n_topics - 1
+        for k in range(n_topics):
+            if threshold < cum[k]:
+                k_new = k
+                break
+        z[t] = k_new
+        n_dk[d, k_new] += 1.0
+        n_wk[w, k_new] += 1.0
+        n_mk[m, k_new] += 1.0
+    return log_evidence
+
+
+def sequential_assign_reference(word, mod, doc, order, z, u, n_dk, n_wk, n_mk, alpha, pi, w_pi):
+    """Plain-Python twin of :func:`sequential_assign`."""
+    n_topics = n_dk.shape[1]
+    alpha_sum = sum(float(a) for a in alpha)
+    log_evidence = 0.0
+    for i in range(len(order)):
+        t = int(order[i])
+        w, m, d = int(word[t]), int(mod[t]), int(doc[t])
+        cum = []
+        total = 0.0
+        for k in range(n_topics):
+            total += (float(n_dk[d, k]) + float(alpha[k])) * (float(n_wk[w, k]) + float(pi[m])) \
+                / (float(n_mk[m, k]) + float(w_pi[m]))
+            cum.append(total)
+        n_d = sum(float(n_dk[d, k]) for k in range(n_topics))
+        log_evidence += math.log(total / (n_d + alpha_sum))
+        threshold = float(u[i]) * total
+        k_new = n_topics - 1
+        for k in range(n_topics):
+            if threshold < cum[k]:
+                k_new = k
+                break
+        z[t] = k_new
+        n_dk[d, k_new] += 1.0
+        n_wk[w, k_new] += 1.0
+        n_mk[m, k_new] += 1.0
+    return log_evidence
 
 
 # ---------------------------------------------------------------------------

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.special import gammaln
 from sklearn.base import BaseEstimator
 
 from . import _kernels
@@ -236,6 +237,28 @@ def tokenize(arrays: Sequence[np.ndarray | None], offsets: np.ndarray,
     mod = np.concatenate([w for ws in per_doc_mods for w in ws]) if doc_ptr[-1] else np.zeros(0, empty)
     doc = np.repeat(np.arange(n_objects, dtype=np.int64), lengths)
     return Tokens(word.astype(np.int64), mod.astype(np.int64), doc, doc_ptr)
+
+
+def joint_log_likelihood(n_dk: np.ndarray, n_wk: np.ndarray, n_mk: np.ndarray, alpha: np.ndarray,
+                         pi: np.ndarray, offsets: np.ndarray) -> float:
+    """log P(w, z | alpha, pi) of an assignment, theta and beta integrated out (Eq. 2's joint).
+
+    sum_m sum_k [log G(W_m pi_m) - log G(N_mk + W_m pi_m) + sum_w (log G(N_mwk + pi_m) - log G(pi_m))]
+    + sum_j [log G(sum alpha) - log G(N_j + sum alpha) + sum_k (log G(N_kj + alpha_k) - log G(alpha_k))].
+    The Gibbs sampler climbs it on average; restarts are compared on it.
+    """
+    n_topics = n_wk.shape[1]
+    ll = 0.0
+    for m in range(n_mk.shape[0]):
+        block = n_wk[offsets[m]:offsets[m + 1]]
+        w = block.shape[0]
+        ll += n_topics * (gammaln(w * pi[m]) - w * gammaln(pi[m]))
+        ll += float(gammaln(block + pi[m]).sum() - gammaln(n_mk[m] + w * pi[m]).sum())
+    a_sum = float(alpha.sum())
+    n_docs = n_dk.shape[0]
+    ll += n_docs * (gammaln(a_sum) - float(gammaln(alpha).sum()))
+    ll += float(gammaln(n_dk + alpha).sum() - gammaln(n_dk.sum(axis=1) + a_sum).sum())
+    return float(ll)
 
 
 def _per_modality(value: Any, n_mod: int, what: str, *, allow_none: bool = False) -> list:
@@ -506,6 +529,10 @@ class MLDA(_MultimodalLDABase):
     transform_iter : int
         Gibbs sweeps when inferring theta of unseen objects; the second half
         is averaged.
+    n_init : int
+        Independent restarts of ``fit`` from different random assignments; the
+        one with the highest final joint log-likelihood (:func:`joint_log_likelihood`)
+        is kept, as the lab's MLDA program and scikit-learn's k-means do.
     modality_names : sequence of str, optional
         Names of the modalities, for mapping input and messages.
     random_state : int, Generator or None
@@ -513,6 +540,12 @@ class MLDA(_MultimodalLDABase):
 
     Attributes
     ----------
+    log_likelihoods_ : ndarray (n_init, n_iter)
+        Joint log-likelihood after every sweep of every restart of ``fit``.
+    log_likelihood_ : float
+        The kept restart's final joint log-likelihood.
+    best_init_ : int
+        Index of the kept restart.
     theta_ : ndarray (n_objects, K)
         Category proportions of the training objects (Eq. 6).
     labels_ : ndarray (n_objects,)
@@ -537,7 +570,8 @@ class MLDA(_MultimodalLDABase):
 
     def __init__(self, n_components: int = 10, *, alpha: float | Sequence[float] = 1.0,
                  pi: float | Sequence[float] = 1.0, weights: Any = None, n_iter: int = 100,
-                 transform_iter: int = 50, modality_names: Sequence[str] | None = None,
+                 transform_iter: int = 50, n_init: int = 1,
+                 modality_names: Sequence[str] | None = None,
                  random_state: int | np.random.Generator | None = None):
         self.n_components = n_components
         self.alpha = alpha
@@ -545,6 +579,7 @@ class MLDA(_MultimodalLDABase):
         self.weights = weights
         self.n_iter = n_iter
         self.transform_iter = transform_iter
+        self.n_init = n_init
         self.modality_names = modality_names
         self.random_state = random_state
 
@@ -552,23 +587,54 @@ class MLDA(_MultimodalLDABase):
                      "z_", "_word", "_mod", "_doc", "_n_dk")
 
     def fit(self, X: Any, y: Any = None):
-        """Learn the categories of all objects in ``X`` at once (y is ignored)."""
+        """Learn the categories of all objects in ``X`` at once (y is ignored).
+
+        Runs ``n_init`` restarts of ``n_iter`` sweeps and keeps the one with
+        the highest joint log-likelihood.
+
+        Raises
+        ------
+        ModalityError
+            A modality has no count for any object (nothing could be learned
+            about it: leave it out), or the input is malformed.
+        InvalidConfig
+            K larger than the number of objects.
+        """
         self._check_params()
-        for name in ("n_wk_", "n_mk_", "n_features_"):
+        check_count("n_init", self.n_init)
+        for name in ("n_wk_", "n_mk_", "n_features_", "n_iter_"):
             if hasattr(self, name):
                 delattr(self, name)
         arrays, names = self._check_X(X, training=True)
+        empty = [names[m] for m, a in enumerate(arrays) if not a.any()]
+        if empty:
+            raise ModalityError(f"modality {empty} has no count for any object; nothing can be "
+                                "learned about it: leave it out of X")
+        n_objects = arrays[0].shape[0]
+        if self.n_components > n_objects:
+            raise InvalidConfig(f"n_components (K) = {self.n_components} is larger than the number "
+                                f"of objects ({n_objects}): some categories could hold no object")
         self._setup_layout(arrays, names)
         self._rng = self._rng_for(0)
         tokens = tokenize(arrays, self._offsets, self._weights(len(arrays)))
-        z = self._rng.integers(self.n_components, size=tokens.n_tokens).astype(np.int64)
-        n_dk, n_wk, n_mk = _kernels.count_assignments(
-            tokens.word, tokens.mod, tokens.doc, z, tokens.n_docs, int(self._offsets[-1]),
-            len(arrays), self.n_components)
-        self._word, self._mod, self._doc, self.z_ = tokens.word, tokens.mod, tokens.doc, z
-        self._n_dk, self.n_wk_, self.n_mk_ = n_dk, n_wk, n_mk
         self.observed_modalities_ = np.array([a.sum() > 0 for a in arrays])
-        self._run_sweeps(self.n_iter)
+        self._word, self._mod, self._doc = tokens.word, tokens.mod, tokens.doc
+        best = None
+        curves = []
+        for restart in range(self.n_init):
+            z = self._rng.integers(self.n_components, size=tokens.n_tokens).astype(np.int64)
+            n_dk, n_wk, n_mk = _kernels.count_assignments(
+                tokens.word, tokens.mod, tokens.doc, z, tokens.n_docs, int(self._offsets[-1]),
+                len(arrays), self.n_components)
+            self.z_, self._n_dk, self.n_wk_, self.n_mk_ = z, n_dk, n_wk, n_mk
+            self.n_iter_ = 0
+            curves.append(self._run_sweeps(self.n_iter))
+            if best is None or curves[-1][-1] > best[0]:
+                best = (curves[-1][-1], restart, self.z_, self._n_dk, self.n_wk_, self.n_mk_)
+        self.log_likelihood_, self.best_init_, self.z_, self._n_dk, self.n_wk_, self.n_mk_ = best
+        self.log_likelihoods_ = np.array(curves)
+        self.n_iter_ = self.n_iter
+        self._update_theta()
         return self
 
     def partial_fit(self, X: Any, y: Any = None):
@@ -598,22 +664,29 @@ class MLDA(_MultimodalLDABase):
         self.z_ = np.concatenate([self.z_, z])
         self._n_dk = np.vstack([self._n_dk, new_dk])
         self.observed_modalities_ = self.observed_modalities_ | np.array([a.sum() > 0 for a in arrays])
-        self._run_sweeps(self.n_iter)
+        curve = self._run_sweeps(self.n_iter)
+        self.log_likelihood_ = float(curve[-1])
         return self
 
-    def _run_sweeps(self, n_sweeps: int, chunk: int = 20) -> None:
+    def _run_sweeps(self, n_sweeps: int, chunk: int = 20) -> np.ndarray:
+        """``n_sweeps`` sweeps over all tokens; returns the joint log-likelihood after each."""
         alpha = self._alpha_vector()
         done = 0
         n_tokens = self._word.shape[0]
+        curve = np.empty(n_sweeps)
         while done < n_sweeps:
             step = min(chunk, n_sweeps - done)
             u = self._rng.random((step, n_tokens))
-            _kernels.gibbs_sweeps(self._word, self._mod, self._doc, self.z_, u, self._n_dk,
-                                  self.n_wk_, self.n_mk_, alpha, self._pi, self._w_pi)
+            for s in range(step):
+                _kernels.gibbs_sweeps(self._word, self._mod, self._doc, self.z_, u[s:s + 1], self._n_dk,
+                                      self.n_wk_, self.n_mk_, alpha, self._pi, self._w_pi)
+                curve[done + s] = joint_log_likelihood(self._n_dk, self.n_wk_, self.n_mk_, alpha,
+                                                       self._pi, self._offsets)
             done += step
         self.n_iter_ = getattr(self, "n_iter_", 0) + n_sweeps
         self._update_theta()
         log.debug("MLDA: %d sweeps over %d tokens of %d objects", n_sweeps, n_tokens, self._n_dk.shape[0])
+        return curve
 
     def _update_theta(self) -> None:
         alpha = self._alpha_vector()

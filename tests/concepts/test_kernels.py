@@ -116,3 +116,31 @@ def test_kernel_and_reference_agree_on_random_problems(seed, n_tokens, k):
     _kernels.gibbs_sweeps_reference(word, mod, doc, z_ref, u, *counts_ref, alpha, pi, w_pi)
     assert np.array_equal(z_fast, z_ref)
     assert np.all(counts[0] >= 0) and counts[0].sum() == n_tokens
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_sequential_assign_matches_reference_and_its_evidence_is_exact_for_one_token(seed):
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(seed, n_tokens=40, n_docs=1)
+    doc = np.zeros_like(doc)
+    # a model from other documents to start from
+    _, w_prev, m_prev, d_prev, z_prev, *_ = _problem(seed + 10, n_tokens=200)
+    _, n_wk, n_mk = _kernels.count_assignments(w_prev, m_prev, d_prev, z_prev, 4, n_words, 2, 3)
+    n_dk = np.zeros((1, 3))
+    order = rng.permutation(40).astype(np.int64)
+    u = rng.random(40)
+    fast = [n_dk.copy(), n_wk.copy(), n_mk.copy()]
+    ref = [n_dk.copy(), n_wk.copy(), n_mk.copy()]
+    z_fast, z_ref = np.zeros(40, np.int64), np.zeros(40, np.int64)
+    ev_fast = _kernels.sequential_assign(word, mod, doc, order, z_fast, u, *fast, alpha, pi, w_pi)
+    ev_ref = _kernels.sequential_assign_reference(word, mod, doc, order, z_ref, u, *ref, alpha, pi, w_pi)
+    assert np.array_equal(z_fast, z_ref) and ev_fast == pytest.approx(ev_ref, rel=1e-12)
+    for a, b in zip(fast, ref):
+        assert np.array_equal(a, b)
+    # every token was added once: the counts are the old ones plus this document's
+    assert fast[0].sum() == 40 and fast[1].sum() == n_wk.sum() + 40
+    w3, m3, d3 = word[:1], mod[:1], np.zeros(1, np.int64)
+    # the left-to-right estimate's expectation over its own draws is the marginal: with one token it is exact
+    ev1 = _kernels.sequential_assign(w3[:1], m3[:1], d3[:1], np.zeros(1, np.int64), np.zeros(1, np.int64),
+                                     np.array([0.5]), np.zeros((1, 3)), n_wk.copy(), n_mk.copy(), alpha, pi, w_pi)
+    one = ((alpha / alpha.sum()) * (n_wk[w3[0]] + pi[m3[0]]) / (n_mk[m3[0]] + w_pi[m3[0]])).sum()
+    assert ev1 == pytest.approx(np.log(one), rel=1e-12)

@@ -194,10 +194,25 @@ def test_other_bad_parameters():
         MLDA(n_components=2, weights=(10, 10)).fit(X)
 
 
-def test_modality_missing_at_training_cannot_be_recalled():
+def test_modality_empty_for_every_object_is_refused_by_batch_fit():
     X, _ = two_category_data()
     X[1] = np.zeros_like(X[1])  # never shaken
-    model = MLDA(n_components=2, n_iter=5, random_state=0).fit(X)
+    with pytest.raises(ModalityError, match=r"\['m1'\] has no count for any object"):
+        MLDA(n_components=2, n_iter=5, random_state=0).fit(X)
+
+
+def test_more_categories_than_objects_is_refused():
+    X, _ = two_category_data()
+    with pytest.raises(InvalidConfig, match="larger than the number of objects"):
+        MLDA(n_components=X[0].shape[0] + 1, n_iter=5, random_state=0).fit(X)
+
+
+def test_modality_missing_at_training_cannot_be_recalled():
+    from graspling.concepts.online_mlda import OnlineMLDA
+
+    X, _ = two_category_data()
+    X[1] = np.zeros_like(X[1])  # never shaken: an online learner may still be asked
+    model = OnlineMLDA(n_components=2, n_iter=5, random_state=0).fit(X)
     with pytest.raises(MissingModality, match="never observed"):
         model.recall([X[0], None, X[2]], 1)
     with pytest.raises(MissingModality, match="unknown modality"):
@@ -223,3 +238,44 @@ def test_none_modality_at_training_is_refused():
     X, _ = two_category_data()
     with pytest.raises(ModalityError, match="None"):
         MLDA(n_components=2).fit([X[0], None, X[2]])
+
+
+def test_joint_log_likelihood_matches_a_direct_dirichlet_multinomial_sum():
+    from scipy.special import gammaln
+
+    from graspling.concepts.mlda import joint_log_likelihood
+
+    rng = np.random.default_rng(3)
+    n_dk = rng.integers(0, 5, (4, 3)).astype(float)
+    n_wk = rng.integers(0, 4, (7, 3)).astype(float)   # modality 0: rows 0-4, modality 1: rows 5-6
+    offsets = np.array([0, 5, 7])
+    n_mk = np.vstack([n_wk[:5].sum(0), n_wk[5:].sum(0)])
+    alpha, pi = np.array([0.5, 1.0, 2.0]), np.array([0.3, 1.5])
+
+    def dirmult(counts, prior):  # log of the integral of Mult(counts | p) Dir(p | prior), no coefficient
+        return gammaln(prior.sum()) - gammaln(counts.sum() + prior.sum()) + (gammaln(counts + prior) - gammaln(prior)).sum()
+
+    expected = sum(dirmult(n_dk[j], alpha) for j in range(4))
+    for m in range(2):
+        block = n_wk[offsets[m]:offsets[m + 1]]
+        expected += sum(dirmult(block[:, k], np.full(block.shape[0], pi[m])) for k in range(3))
+    assert joint_log_likelihood(n_dk, n_wk, n_mk, alpha, pi, offsets) == pytest.approx(expected, rel=1e-12)
+
+
+def test_restarts_keep_the_most_likely_and_report_every_sweep():
+    X, labels = two_category_data()
+    model = MLDA(n_components=2, n_iter=30, n_init=4, random_state=0).fit(X)
+    assert model.log_likelihoods_.shape == (4, 30)
+    finals = model.log_likelihoods_[:, -1]
+    assert model.best_init_ == int(np.argmax(finals))
+    assert model.log_likelihood_ == finals.max()
+    # the kept counts are those of the best restart: recomputing the likelihood gives its value
+    from graspling.concepts.mlda import joint_log_likelihood
+    assert joint_log_likelihood(model._n_dk, model.n_wk_, model.n_mk_, model._alpha_vector(), model._pi,
+                                model._offsets) == pytest.approx(finals.max())
+    # sampling climbs from the random start: the last sweeps are far above the first
+    assert np.all(model.log_likelihoods_[:, -5:].mean(axis=1) > model.log_likelihoods_[:, 0])
+    one = MLDA(n_components=2, n_iter=30, n_init=1, random_state=0).fit(X)
+    np.testing.assert_array_equal(one.log_likelihoods_[0], model.log_likelihoods_[0])
+    with pytest.raises(InvalidConfig, match="n_init"):
+        MLDA(n_components=2, n_init=0).fit(X)
