@@ -1,20 +1,26 @@
 """PFoMLDA: online MLDA whose hyperparameters are chosen by a particle filter.
 
 Sect. 4.3 and Algorithm 1 of the online MLDA paper; Sect. II-B of the
-long-term learning paper. Each particle is an online MLDA model with its own
-alpha and forgetting factor lambda. When an object arrives and the teacher
-gave words for it, each particle is first weighted by how well it predicts
-those words from the perceptual modalities alone, P(w^w | w^v, w^a, w^h)
-(Eq. 14), before it learns the object (see :meth:`PFoMLDA._select` for why
-before); then
+long-term learning paper. A particle is a whole online MLDA model: its counts
+N_mwk (and N_mk), its own alpha and forgetting factor lambda, and a weight.
+When an object arrives and the teacher gave words for it, every particle's
+log weight grows by how well it predicts those words from the perceptual
+modalities alone, log P(w^w | w^v, w^a, w^h) (Eq. 14), scored before the
+particle learns the object (see :meth:`PFoMLDA._reweight` for why before).
+The weights accumulate over the worded objects (a particle filter's
+p(y_1..t | particle)). Then
 
-* the counts of the best-predicting model are copied over the worst ones, as
-  their initial values for this object ("the model parameters with high
-  accuracy in word prediction are selected and are used to replace the models
-  with low accuracy"), and
-* the particles' (alpha, lambda) are resampled in proportion to the weights
-  (systematic resampling) and jittered, so that new hyperparameters near the
-  good ones are tried.
+* ``selection="resample"`` (default): when the effective sample size
+  1 / sum w_i^2 falls below ``ess_threshold`` x n_particles, whole particles
+  (counts with their alpha and lambda) are drawn in proportion to their
+  weights (systematic resampling), the copies' hyperparameters are jittered
+  so that new values near the good ones are tried, and the weights reset to
+  uniform;
+* ``selection="best_replaces_worst"``: the paper's step as it reads ("the
+  model parameters with high accuracy in word prediction are selected and are
+  used to replace the models with low accuracy"): after every worded object
+  the worst ``replace_fraction`` of the particles become copies of the best
+  one (counts, weight and jittered hyperparameters).
 
 Then every particle learns the object (Eq. 7-12). Recognition and recall use
 the particle with the highest weight.
@@ -28,13 +34,18 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from scipy.special import logsumexp
 
 from ._validation import check_count
 from .mlda import MissingModality, Tokens, _MultimodalLDABase, infer_theta, tokenize
-from .online_mlda import online_update
+from .online_mlda import INITS, online_update
 from graspling.errors import InvalidConfig
 
 log = logging.getLogger(__name__)
+
+
+#: the particle-selection schemes (see the module docstring)
+SELECTIONS = ("resample", "best_replaces_worst")
 
 
 def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -60,19 +71,31 @@ class PFoMLDA(_MultimodalLDABase):
     forgetting_range : (float, float)
         Initial forgetting factors are uniform in this range (within [0, 1]).
     alpha_jitter, forgetting_jitter : float
-        Standard deviation of the jitter after resampling (of log alpha, of lambda).
+        Standard deviation of the jitter of a copied particle (of log alpha, of lambda).
+    selection : {"resample", "best_replaces_worst"}
+        How particles are selected (module docstring).
+    ess_threshold : float in (0, 1]
+        Resample when the effective sample size falls below this share of
+        the particles (``selection="resample"``).
     replace_fraction : float in [0, 1)
-        Share of the worst particles whose counts are replaced by the best one's.
+        Share of the worst particles replaced by the best one
+        (``selection="best_replaces_worst"``).
     word_modality : int or str
         The modality of the taught words (default: the last one).
     n_iter : int
         Gibbs sweeps per online update of each particle.
+    init : {"sequential", "object", "random"}
+        First assignment of an arriving object's tokens in each particle
+        (:func:`~graspling.concepts.online_mlda.online_update`).
 
     Attributes
     ----------
+    particle_n_wk_, particle_n_mk_ : ndarray (n_particles, ...), every particle's counts
     alphas_, forgetting_factors_ : ndarray (n_particles,)
-    particle_weights_ : ndarray (n_particles,), normalised weights of the last word step
+    log_weights_ : ndarray (n_particles,), accumulated log weights (normalised: logsumexp 0)
+    particle_weights_ : ndarray (n_particles,), exp(log_weights_)
     log_scores_ : ndarray (n_particles,), last log P(words | perception) per particle
+    n_resamples_ : int, resampling (or replacement) steps so far
     best_ : int, the particle used for prediction
     n_wk_, n_mk_ : counts of the best particle
 
@@ -95,9 +118,11 @@ class PFoMLDA(_MultimodalLDABase):
                  alpha_range: tuple[float, float] = (0.1, 10.0),
                  forgetting_range: tuple[float, float] = (0.0, 1.0),
                  alpha_jitter: float = 0.2, forgetting_jitter: float = 0.05,
+                 selection: str = "resample", ess_threshold: float = 0.5,
                  replace_fraction: float = 0.1, pi: float | Sequence[float] = 1.0,
                  weights: Any = None, word_modality: int | str = -1, n_iter: int = 50,
-                 transform_iter: int = 50, modality_names: Sequence[str] | None = None,
+                 transform_iter: int = 50, init: str = "sequential",
+                 modality_names: Sequence[str] | None = None,
                  random_state: int | np.random.Generator | None = None):
         self.n_components = n_components
         self.n_particles = n_particles
@@ -105,12 +130,15 @@ class PFoMLDA(_MultimodalLDABase):
         self.forgetting_range = forgetting_range
         self.alpha_jitter = alpha_jitter
         self.forgetting_jitter = forgetting_jitter
+        self.selection = selection
+        self.ess_threshold = ess_threshold
         self.replace_fraction = replace_fraction
         self.pi = pi
         self.weights = weights
         self.word_modality = word_modality
         self.n_iter = n_iter
         self.transform_iter = transform_iter
+        self.init = init
         self.modality_names = modality_names
         self.random_state = random_state
 
@@ -120,9 +148,9 @@ class PFoMLDA(_MultimodalLDABase):
         return float(self.alpha_range[0])
 
     _REQUIRED_STATE = ("particle_n_wk_", "particle_n_mk_", "alphas_", "forgetting_factors_",
-                       "particle_weights_", "n_features_", "observed_modalities_")
+                       "log_weights_", "n_features_", "observed_modalities_")
     _STATE_ARRAYS = ("particle_n_wk_", "particle_n_mk_", "alphas_", "forgetting_factors_",
-                     "particle_weights_", "log_scores_", "n_features_", "observed_modalities_")
+                     "log_weights_", "log_scores_", "n_features_", "observed_modalities_")
 
     # -- parameters ----------------------------------------------------------
     def _check_params(self) -> None:
@@ -134,10 +162,16 @@ class PFoMLDA(_MultimodalLDABase):
         if not (0.0 <= lo <= hi <= 1.0):
             raise InvalidConfig(f"forgetting_range must lie in [0, 1] with low <= high, "
                                 f"got {self.forgetting_range!r}")
+        if self.selection not in SELECTIONS:
+            raise InvalidConfig(f"selection must be one of {SELECTIONS}, got {self.selection!r}")
+        if not 0.0 < self.ess_threshold <= 1.0:
+            raise InvalidConfig(f"ess_threshold must lie in (0, 1], got {self.ess_threshold!r}")
         if not 0.0 <= self.replace_fraction < 1.0:
             raise InvalidConfig(f"replace_fraction must lie in [0, 1), got {self.replace_fraction!r}")
         if self.alpha_jitter < 0 or self.forgetting_jitter < 0:
             raise InvalidConfig("jitters must be non-negative")
+        if self.init not in INITS:
+            raise InvalidConfig(f"init must be one of {INITS}, got {self.init!r}")
         super()._check_params()
 
     # -- the model used for prediction ---------------------------------------
@@ -158,8 +192,17 @@ class PFoMLDA(_MultimodalLDABase):
         return self.particle_n_mk_[self.best_]
 
     @property
+    def particle_weights_(self) -> np.ndarray:
+        return np.exp(self.log_weights_)
+
+    @property
+    def effective_sample_size_(self) -> float:
+        """1 / sum w_i^2 of the normalised weights (n_particles when they are equal)."""
+        return float(1.0 / np.sum(self.particle_weights_ ** 2))
+
+    @property
     def best_(self) -> int:
-        return int(np.argmax(self.particle_weights_))
+        return int(np.argmax(self.log_weights_))
 
     # -- learning -------------------------------------------------------------
     def fit(self, X: Any, y: Any = None):
@@ -179,14 +222,15 @@ class PFoMLDA(_MultimodalLDABase):
         lo, hi = self.alpha_range
         self.alphas_ = np.exp(rng.uniform(math.log(lo), math.log(hi), p))
         self.forgetting_factors_ = rng.uniform(*self.forgetting_range, p)
-        self.particle_weights_ = np.full(p, 1.0 / p)
+        self.log_weights_ = np.full(p, -math.log(p))
         self.log_scores_ = np.zeros(p)
         self.observed_modalities_ = np.zeros(len(arrays), dtype=bool)
         self.n_objects_seen_ = 0
         self.n_selections_ = 0
+        self.n_resamples_ = 0
 
     def partial_fit(self, X: Any, y: Any = None):
-        """For each object of ``X`` in turn: select on its words (if any), then learn it (Algorithm 1)."""
+        """For each object of ``X`` in turn: weight on its words (if any), select, learn (Algorithm 1)."""
         self._check_params()
         arrays, names = self._check_X(X, training=True)
         if not hasattr(self, "particle_n_wk_"):
@@ -205,47 +249,75 @@ class PFoMLDA(_MultimodalLDABase):
     def _step(self, tokens: Tokens, perceptual: Tokens, word_hist: np.ndarray) -> None:
         rng = self._rng
         if word_hist.sum() > 0 and perceptual.n_tokens > 0 and self.n_objects_seen_ > 0:
-            self._select(perceptual, word_hist, rng)
+            self._reweight(perceptual, word_hist, rng)
+            self._select(rng)
         for i in range(self.n_particles):
             online_update(tokens, self.particle_n_wk_[i], self.particle_n_mk_[i],
                           self._alpha_vector(self.alphas_[i]), self._pi, self._w_pi,
-                          float(self.forgetting_factors_[i]), self.n_iter, rng)
+                          float(self.forgetting_factors_[i]), self.n_iter, rng, init=self.init)
         self.n_objects_seen_ += 1
 
-    def _select(self, perceptual: Tokens, word_hist: np.ndarray, rng: np.random.Generator) -> None:
-        """Weight, copy best over worst, resample (alpha, lambda) (Sect. 4.3).
+    def _reweight(self, perceptual: Tokens, word_hist: np.ndarray, rng: np.random.Generator) -> None:
+        """log w_i += log P(taught words | perception, particle i), then normalise.
 
-        The taught words are scored by the models as they stand before
-        learning the object, i.e. as a prediction (the particle filter's
-        p(y_t | state_{t-1})). Scoring after the update, as Algorithm 1 is
-        drawn, rewards lambda -> 1: a model that forgot everything but the
-        object it has just learned predicts that object's words best.
+        The words are scored by the models as they stand before learning the
+        object, i.e. as a prediction (the particle filter's p(y_t | state_{t-1})).
+        Scoring after the update, as Algorithm 1 is drawn, rewards lambda -> 1:
+        a model that forgot everything but the object it has just learned
+        predicts that object's words best.
         """
         self.log_scores_ = self._word_log_likelihoods(perceptual, word_hist, rng)
-        w = np.exp(self.log_scores_ - self.log_scores_.max())
-        self.particle_weights_ = w / w.sum()
-        order = np.argsort(-self.particle_weights_, kind="stable")
-        best = int(order[0])
-        # Sect. 4.3: the best model's counts replace the worst models' as next initial values
-        n_replace = int(math.floor(self.replace_fraction * self.n_particles))
-        for i in (order[self.n_particles - n_replace:] if n_replace else ()):
-            self.particle_n_wk_[i] = self.particle_n_wk_[best]
-            self.particle_n_mk_[i] = self.particle_n_mk_[best]
-        # new (alpha, lambda) near the well-predicting ones: resample and jitter
-        idx = systematic_resample(self.particle_weights_, rng)
-        lo, hi = self.alpha_range
-        log_alpha = np.log(self.alphas_[idx]) + rng.normal(0.0, self.alpha_jitter, self.n_particles)
-        new_alpha = np.exp(np.clip(log_alpha, math.log(lo), math.log(hi)))
-        flo, fhi = self.forgetting_range
-        new_lambda = np.clip(self.forgetting_factors_[idx]
-                             + rng.normal(0.0, self.forgetting_jitter, self.n_particles), flo, fhi)
-        # the best model keeps its own hyperparameters
-        new_alpha[best] = self.alphas_[best]
-        new_lambda[best] = self.forgetting_factors_[best]
-        self.alphas_, self.forgetting_factors_ = new_alpha, new_lambda
+        log_w = self.log_weights_ + self.log_scores_
+        self.log_weights_ = log_w - logsumexp(log_w)
         self.n_selections_ += 1
-        log.debug("PFoMLDA: best particle %d (alpha %.3g, lambda %.3g), log P(words) %.3f",
-                  best, self.alphas_[best], self.forgetting_factors_[best], self.log_scores_[best])
+
+    def _select(self, rng: np.random.Generator) -> None:
+        if self.selection == "resample":
+            if self.effective_sample_size_ < self.ess_threshold * self.n_particles:
+                self._resample(rng)
+            return
+        n_replace = int(math.floor(self.replace_fraction * self.n_particles))
+        if n_replace:
+            order = np.argsort(-self.log_weights_, kind="stable")
+            best, worst = int(order[0]), order[self.n_particles - n_replace:]
+            self._copy_particles(np.asarray(worst), np.full(n_replace, best), rng)
+            self.log_weights_[worst] = self.log_weights_[best]
+            self.log_weights_ -= logsumexp(self.log_weights_)
+            self.n_resamples_ += 1
+
+    def _resample(self, rng: np.random.Generator) -> None:
+        """Whole particles drawn by weight (systematic), copies' hyperparameters jittered, weights uniform."""
+        idx = systematic_resample(self.particle_weights_, rng)
+        self.particle_n_wk_ = self.particle_n_wk_[idx]
+        self.particle_n_mk_ = self.particle_n_mk_[idx]
+        self.alphas_ = self.alphas_[idx]
+        self.forgetting_factors_ = self.forgetting_factors_[idx]
+        self.log_scores_ = self.log_scores_[idx]
+        # every copy after the first of a particle tries hyperparameters near its parent's
+        first = np.zeros(idx.shape[0], dtype=bool)
+        first[np.unique(idx, return_index=True)[1]] = True
+        dup = np.flatnonzero(~first)
+        self._jitter(dup, rng)
+        self.log_weights_ = np.full(self.n_particles, -math.log(self.n_particles))
+        self.n_resamples_ += 1
+        log.debug("PFoMLDA: resampled, %d distinct particles kept", int(first.sum()))
+
+    def _copy_particles(self, targets: np.ndarray, sources: np.ndarray, rng: np.random.Generator) -> None:
+        self.particle_n_wk_[targets] = self.particle_n_wk_[sources]
+        self.particle_n_mk_[targets] = self.particle_n_mk_[sources]
+        self.alphas_[targets] = self.alphas_[sources]
+        self.forgetting_factors_[targets] = self.forgetting_factors_[sources]
+        self._jitter(targets, rng)
+
+    def _jitter(self, which: np.ndarray, rng: np.random.Generator) -> None:
+        if which.size == 0:
+            return
+        lo, hi = self.alpha_range
+        log_alpha = np.log(self.alphas_[which]) + rng.normal(0.0, self.alpha_jitter, which.size)
+        self.alphas_[which] = np.exp(np.clip(log_alpha, math.log(lo), math.log(hi)))
+        flo, fhi = self.forgetting_range
+        self.forgetting_factors_[which] = np.clip(
+            self.forgetting_factors_[which] + rng.normal(0.0, self.forgetting_jitter, which.size), flo, fhi)
 
     def _word_log_likelihoods(self, perceptual: Tokens, word_hist: np.ndarray,
                               rng: np.random.Generator) -> np.ndarray:
@@ -268,11 +340,13 @@ class PFoMLDA(_MultimodalLDABase):
         return self.recall(X, self._word_m)
 
     def _extra_meta(self) -> dict:
-        return {"n_objects_seen": int(self.n_objects_seen_), "n_selections": int(self.n_selections_)}
+        return {"n_objects_seen": int(self.n_objects_seen_), "n_selections": int(self.n_selections_),
+                "n_resamples": int(self.n_resamples_)}
 
     def _restore_meta(self, meta: dict) -> None:
         self.n_objects_seen_ = int(meta.get("n_objects_seen", 0))
         self.n_selections_ = int(meta.get("n_selections", 0))
+        self.n_resamples_ = int(meta.get("n_resamples", 0))
         self._word_m = self._modality_index(self.word_modality)
 
 

@@ -251,6 +251,7 @@ class MLDAEvalConfig(StageConfig):
     alpha: float = 1.0
     pi: float = 1.0
     batch_iter: int = 200
+    batch_init: int = 1                         # MLDA restarts kept by likelihood (n_init)
     online_iter: int = 50
     transform_iter: int = 30
     forgetting_factor: float = 0.1              # the paper's best fixed lambda
@@ -262,11 +263,12 @@ class MLDAEvalConfig(StageConfig):
     threshold_step: float = 0.01                # A grid (the paper: 0.001)
     mds_snapshots: tuple = (1, 10, 25, 50)
     mds_words: int = 35
-    vb_iter: int = 10                           # VB LDA converges within ~10 passes here
+    vb_iter: int = 10                           # VB LDA passes (scikit-learn's default)
 
     def validate(self) -> None:
         require_positive("MLDAEvalConfig", n_objects=self.n_objects, trials=self.trials,
-                         batch_iter=self.batch_iter, online_iter=self.online_iter,
+                         batch_iter=self.batch_iter, batch_init=self.batch_init,
+                         online_iter=self.online_iter,
                          transform_iter=self.transform_iter, n_particles=self.n_particles,
                          forgetting_every=self.forgetting_every, threshold_step=self.threshold_step)
         if self.n_objects < self.n_categories:
@@ -281,21 +283,51 @@ def _learners(cfg: MLDAEvalConfig, seed: int) -> dict:
     common = dict(n_components=cfg.n_categories, pi=cfg.pi, weights=cfg.weights,
                   transform_iter=cfg.transform_iter, modality_names=MODALITIES, random_state=seed)
     return {
-        "gibbs_batch": lambda: MLDA(alpha=cfg.alpha, n_iter=cfg.batch_iter, **common),
+        "gibbs_batch": lambda: MLDA(alpha=cfg.alpha, n_iter=cfg.batch_iter, n_init=cfg.batch_init, **common),
         "gibbs_online": lambda: OnlineMLDA(alpha=cfg.alpha, n_iter=cfg.online_iter,
                                            forgetting_factor=cfg.forgetting_factor, **common),
         "pfomlda": lambda: PFoMLDA(n_particles=cfg.n_particles, n_iter=cfg.online_iter, **common),
     }
 
 
-def _vb_labels(X: list, k: int, seed: int, max_iter: int = 10) -> np.ndarray:
-    """The baseline a user would pick: scikit-learn's VB LDA on the concatenated histograms."""
+def _vb_labels(X: list, k: int, seed: int, max_iter: int = 10, weights=None, alpha: float | None = None,
+               pi: float | None = None) -> np.ndarray:
+    """scikit-learn's VB LDA on the concatenated histograms, each modality given the same
+    per-object token weight as the Gibbs learners (so the comparison is of inference, not of input).
+    """
     from sklearn.decomposition import LatentDirichletAllocation
 
-    stacked = np.hstack([x for x in X])
+    from graspling.concepts.mlda import _integer_counts
+
+    weights = [None] * len(X) if weights is None else list(weights)
+    parts = [(_integer_counts(np.asarray(x, dtype=np.float64), w) if w is not None else np.asarray(x))
+             for x, w in zip(X, weights)]
     lda = LatentDirichletAllocation(n_components=k, learning_method="batch", max_iter=max_iter,
-                                    random_state=seed)
-    return lda.fit_transform(stacked).argmax(axis=1)
+                                    doc_topic_prior=alpha, topic_word_prior=pi, random_state=seed)
+    return lda.fit_transform(np.hstack(parts)).argmax(axis=1)
+
+
+def majority_share(labels) -> float:
+    """The accuracy a constant predictor gets under Hungarian matching: the largest category's share."""
+    labels = np.asarray(labels)
+    return float(np.bincount(labels).max() / labels.size)
+
+
+def _fit_batch(model, X: list):
+    """Batch fit on ``X``; a modality with no count at all (no words given yet) is left out.
+
+    Returns the model and the indices of the modalities it was fitted on.
+    """
+    keep = [i for i, x in enumerate(X) if np.asarray(x).any()]
+    if len(keep) == len(X):
+        return model.fit(X), keep
+    weights = model.weights
+    if weights is not None and not np.isscalar(weights):
+        model.set_params(weights=tuple(weights[i] for i in keep))
+    names = model.modality_names
+    if names is not None:
+        model.set_params(modality_names=tuple(names[i] for i in keep))
+    return model.fit([X[i] for i in keep]), keep
 
 
 def _learn_online(model, X: list, order: np.ndarray):
@@ -313,7 +345,7 @@ def accuracy_vs_words_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, tria
     for n_words in cfg.word_counts:
         X = data.as_list(word_order[:n_words])
         learners = _learners(cfg, trial_seed)
-        labels = {"vb_batch": _vb_labels(X, cfg.n_categories, trial_seed, cfg.vb_iter),
+        labels = {"vb_batch": _vb_labels(X, cfg.n_categories, trial_seed, cfg.vb_iter, cfg.weights),
                   "gibbs_batch": learners["gibbs_batch"]().fit(X).labels_,
                   "gibbs_online": _learn_online(learners["gibbs_online"](), X, order).predict(X),
                   "pfomlda": _learn_online(learners["pfomlda"](), X, order).predict(X)}
@@ -345,10 +377,40 @@ def forgetting_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, trial_seed:
     run_online(learners["pfomlda"](), "pfomlda")
     batch = []
     for n in checkpoints:
-        model = learners["gibbs_batch"]().fit([x[order[:n]] for x in X])
-        batch.append(categorization_accuracy(data.labels, model.predict(X)))
+        if n < cfg.n_categories:   # K categories need at least K objects
+            batch.append(float("nan"))
+            continue
+        model, keep = _fit_batch(learners["gibbs_batch"](), [x[order[:n]] for x in X])
+        batch.append(categorization_accuracy(data.labels, model.predict([X[i] for i in keep])))
     curves["gibbs_batch"] = batch
     return {"checkpoints": checkpoints, "curves": curves}
+
+
+def likelihood_trace(data: MultimodalObjectSet, cfg: MLDAEvalConfig, seed: int,
+                     n_init: int | None = None) -> dict:
+    """Batch MLDA restarts (all words given): the joint log-likelihood after every sweep of
+    each, its final value and the accuracy it reaches, and the accuracy of the restart that
+    selection by likelihood keeps, beside the mean over restarts."""
+    n_init = max(cfg.batch_init, 5) if n_init is None else n_init
+    X = data.as_list()
+    curves, accs = [], []
+    for r in range(n_init):
+        model = _learners(cfg, seed * 1000 + r)["gibbs_batch"]().set_params(n_init=1).fit(X)
+        curves.append(model.log_likelihoods_[0])
+        accs.append(categorization_accuracy(data.labels, model.labels_))
+    curves = np.array(curves)
+    best = int(np.argmax(curves[:, -1]))
+    return {"log_likelihoods": curves.tolist(), "accuracy": accs, "best_init": best,
+            "accuracy_selected": accs[best], "accuracy_mean": float(np.mean(accs)),
+            "rank_correlation": float(_spearman(curves[:, -1], np.array(accs)))}
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    from scipy.stats import spearmanr
+
+    if np.ptp(a) == 0 or np.ptp(b) == 0:
+        return float("nan")
+    return float(spearmanr(a, b).statistic)
 
 
 def word_recall_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, trial_seed: int) -> dict:

@@ -28,8 +28,8 @@ import numpy as np
 from joblib import Parallel, delayed
 
 from ..multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
-                                   forgetting_trial, load_object_set, make_multimodal_objects,
-                                   mds_snapshots, save_figure, word_recall_trial)
+                          forgetting_trial, likelihood_trace, load_object_set, majority_share,
+                          make_multimodal_objects, mds_snapshots, save_figure, word_recall_trial)
 from ..reporting import prepare_out, pyplot, run_record, write_json
 
 log = logging.getLogger(__name__)
@@ -94,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     mds = mds_snapshots(data, cfg, seeds[0])
     timings["mds"] = time.perf_counter() - start
+    start = time.perf_counter()
+    trace = likelihood_trace(data, cfg, seeds[0])
+    timings["likelihood_trace"] = time.perf_counter() - start
 
     acc_summary = {str(n): {m: _mean_std([t[n][m]["accuracy"] for t in words]) for m in METHODS}
                    for n in cfg.word_counts}
@@ -107,10 +110,11 @@ def run(args: argparse.Namespace) -> int:
 
     files = [
         _plot_accuracy(out, cfg, acc_summary, source),
-        _plot_matrices(out, cfg, data, words[0]),
-        _plot_forgetting(out, checkpoints, curves, cfg),
-        _plot_recall(out, grid, recall_mean, data.n_categories),
-        _plot_mds(out, data, mds),
+        _plot_matrices(out, cfg, data, words[0], source),
+        _plot_forgetting(out, checkpoints, curves, cfg, source),
+        _plot_recall(out, grid, recall_mean, data.n_categories, source),
+        _plot_mds(out, data, mds, source),
+        _plot_likelihood(out, trace, source),
     ]
 
     def at(A):
@@ -123,12 +127,13 @@ def run(args: argparse.Namespace) -> int:
         "data": {"synthetic": not args.data, "source": source, "n_objects": data.n_objects,
                  "n_categories": data.n_categories,
                  "category_names": data.category_names, "sizes": data.sizes,
-                 "lexicon_size": len(data.lexicon)},
+                 "lexicon_size": len(data.lexicon),
+                 "majority_share": majority_share(data.labels)},
         "note": (f"Data: {source}, not the paper's 50 real objects: the "
                  "trends compare, the numbers do not. The paper averages 100 trials; "
-                 f"this run averages {cfg.trials}. VB batch sees the raw concatenated counts, where an "
-                 "object's few words are a tiny share of its perceptual counts, so words barely move it; "
-                 f"the Gibbs learners give each modality a fixed token weight {list(cfg.weights)}. "
+                 f"this run averages {cfg.trials}. Every learner, VB included, gives each modality the "
+                 f"same token weight per object {list(cfg.weights)}. A constant predictor scores the "
+                 "majority share (data.majority_share). "
                  "PFoMLDA scores the taught words before learning each object (see concepts.pf_mlda)."),
         "accuracy_vs_words": acc_summary,
         "forgetting": {"checkpoints": checkpoints,
@@ -139,6 +144,8 @@ def run(args: argparse.Namespace) -> int:
                         "function_word_share": {k: _mean_std([t["function_word_share"][k] for t in recall])
                                                 for k in ("plain", "tfidf")},
                         "examples_at_A_0.5": {k: recall[0][k]["words_at_A_0.5"] for k in ("plain", "tfidf")}},
+        "likelihood": {k: trace[k] for k in ("accuracy", "best_init", "accuracy_selected",
+                                               "accuracy_mean", "rank_correlation")},
         "mds": [{"n_learned": f["n_learned"], "accuracy": f["accuracy"]} for f in mds["frames"]],
         "paper": PAPER,
         "per_trial": {"accuracy_vs_words": [{str(n): {m: t[n][m]["accuracy"] for m in METHODS}
@@ -153,6 +160,10 @@ def run(args: argparse.Namespace) -> int:
     finals = summary["forgetting"]["final_accuracy"]
     print("final accuracy (words on %d): " % cfg.forgetting_words
           + "  ".join(f"{k} {v:.3f}" for k, v in finals.items()))
+    print(f"data: {source}; a constant predictor scores {majority_share(data.labels):.3f}")
+    print(f"batch restarts: mean accuracy {trace['accuracy_mean']:.3f}, kept by likelihood "
+          f"{trace['accuracy_selected']:.3f} (rank correlation likelihood/accuracy "
+          f"{trace['rank_correlation']:.2f})")
     a3 = summary["word_recall"]["at_A_0.3"]
     print(f"word recall at A=0.3: plain P {a3['plain']['precision']:.2f} R {a3['plain']['recall']:.2f}; "
           f"TF-IDF P {a3['tfidf']['precision']:.2f} R {a3['tfidf']['recall']:.2f}")
@@ -185,7 +196,7 @@ def _plot_accuracy(out, cfg, acc_summary, source):
     return save_figure(fig, out / "accuracy_vs_words.png")
 
 
-def _plot_matrices(out, cfg, data, trial):
+def _plot_matrices(out, cfg, data, trial, source):
     from graspling.concepts.clustering_metrics import match_categories
 
     plt = pyplot()
@@ -209,13 +220,13 @@ def _plot_matrices(out, cfg, data, trial):
                 ax.set_ylabel("object")
             if r == len(METHODS) - 1:
                 ax.set_xlabel("category")
-    fig.suptitle("Categorisation of each object, first trial (cf. Fig. 12; ground truth is block diagonal)",
-                 fontsize=9)
+    fig.suptitle(f"Categorisation of each object, first trial, {source} "
+                 "(cf. Fig. 12; ground truth is block diagonal)", fontsize=9)
     fig.tight_layout()
     return save_figure(fig, out / "categorisation_matrices.png", dpi=110)
 
 
-def _plot_forgetting(out, checkpoints, curves, cfg):
+def _plot_forgetting(out, checkpoints, curves, cfg, source):
     plt = pyplot()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.5), gridspec_kw={"width_ratios": [2, 1]})
     lambdas = [k for k in curves if k.startswith("lambda=")]
@@ -227,7 +238,8 @@ def _plot_forgetting(out, checkpoints, curves, cfg):
     ax.set_xlabel("objects learned")
     ax.set_ylabel("accuracy on all objects")
     ax.set_ylim(0, 1.05)
-    ax.set_title(f"Learning one object at a time, words on {cfg.forgetting_words} (cf. Fig. 14)")
+    ax.set_title(f"Accuracy vs objects seen, words on {cfg.forgetting_words} (cf. Fig. 14)\n{source}",
+                 fontsize=9)
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     lam_values = [float(k.split("=")[1]) for k in lambdas]
@@ -246,7 +258,7 @@ def _plot_forgetting(out, checkpoints, curves, cfg):
     return save_figure(fig, out / "accuracy_vs_forgetting.png")
 
 
-def _plot_recall(out, grid, recall_mean, n_test):
+def _plot_recall(out, grid, recall_mean, n_test, source):
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for kind, ls in (("plain", "-"), ("tfidf", "--")):
@@ -266,13 +278,13 @@ def _plot_recall(out, grid, recall_mean, n_test):
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=7, loc="center right")
-    ax.set_title("Words recalled for unseen objects from perception (cf. Fig. 15)")
+    ax.set_title(f"Words recalled for unseen objects from perception (cf. Fig. 15)\n{source}", fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, out / "word_recall.png")
 
 
-def _plot_mds(out, data, mds):
+def _plot_mds(out, data, mds, source):
     plt = pyplot()
     frames = mds["frames"]
     fig, axes = plt.subplots(1, len(frames), figsize=(3.3 * len(frames), 3.6), squeeze=False)
@@ -287,9 +299,30 @@ def _plot_mds(out, data, mds):
         ax.set_xticks([])
         ax.set_yticks([])
     axes[0][-1].legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
-    fig.suptitle("MDS of theta over online learning (cf. Fig. 13)", fontsize=10)
+    fig.suptitle(f"MDS of theta over online learning (cf. Fig. 13), {source}", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, out / "mds_theta.png")
+
+
+def _plot_likelihood(out, trace, source):
+    plt = pyplot()
+    curves = np.asarray(trace["log_likelihoods"])
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for r, curve in enumerate(curves):
+        kept = r == trace["best_init"]
+        ax.plot(np.arange(1, curve.size + 1), curve, lw=2.2 if kept else 1, color="tab:red" if kept else None,
+                label=f"restart {r}: Acc {trace['accuracy'][r]:.2f}" + (" (kept)" if kept else ""))
+    ax.set_xlabel("Gibbs sweep")
+    ax.set_ylabel("joint log-likelihood log P(w, z)")
+    ax.set_title(f"Batch MLDA restarts, all words given ({source})\nkept by likelihood "
+                 f"{trace['accuracy_selected']:.2f}, mean of restarts {trace['accuracy_mean']:.2f}",
+                 fontsize=9)
+    lo = np.percentile(curves[:, curves.shape[1] // 10:], 1)
+    ax.set_ylim(lo, curves.max() + 0.05 * (curves.max() - lo))
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, out / "likelihood_per_sweep.png")
 
 
 def register(subparsers) -> None:

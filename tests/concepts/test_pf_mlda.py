@@ -48,18 +48,69 @@ def test_hyperparameters_stay_in_their_ranges_and_diversify():
     assert np.unique(model.alphas_).size > 1
 
 
-def test_best_model_counts_are_copied_over_the_worst():
-    X, _ = two_category_data()
-    model = _learn(PFoMLDA(n_components=2, n_particles=10, replace_fraction=0.3, random_state=2),
-                   X, [0, 9, 1, 10])
-    arrays, _ = model._check_X([x[2:3] for x in X])
+def _worded_step(model, X, j):
+    arrays, _ = model._check_X([x[j:j + 1] for x in X])
     perceptual = tokenize(arrays, model._offsets, model._weights(3), skip=[2])
-    model._select(perceptual, arrays[2][0], model._rng)
-    order = np.argsort(-model.particle_weights_, kind="stable")
-    best = order[0]
-    for worst in order[-3:]:
-        np.testing.assert_array_equal(model.particle_n_wk_[worst], model.particle_n_wk_[best])
+    return perceptual, arrays[2][0]
+
+
+def test_best_replaces_worst_option_copies_whole_best_particle():
+    X, _ = two_category_data()
+    model = _learn(PFoMLDA(n_components=2, n_particles=10, selection="best_replaces_worst",
+                           replace_fraction=0.3, alpha_jitter=0.0, forgetting_jitter=0.0, random_state=2),
+                   X, [0, 9, 1, 10])
+    perceptual, words = _worded_step(model, X, 2)
+    model._reweight(perceptual, words, model._rng)
+    order = np.argsort(-model.log_weights_, kind="stable")
+    best, worst = order[0], order[-3:]
+    model._select(model._rng)
+    for i in worst:
+        np.testing.assert_array_equal(model.particle_n_wk_[i], model.particle_n_wk_[best])
+        assert model.alphas_[i] == model.alphas_[best]
+        assert model.forgetting_factors_[i] == model.forgetting_factors_[best]
     assert not np.array_equal(model.particle_n_wk_[order[1]], model.particle_n_wk_[best])
+    np.testing.assert_allclose(model.particle_weights_.sum(), 1.0)
+
+
+def test_weights_accumulate_over_worded_objects_until_resampling():
+    X, _ = two_category_data()
+    model = _learn(PFoMLDA(n_components=2, n_particles=8, ess_threshold=1e-9, random_state=3), X, [0, 9])
+    before = model.log_weights_.copy()
+    perceptual, words = _worded_step(model, X, 1)
+    model._reweight(perceptual, words, model._rng)
+    # log w_t = log w_{t-1} + log P(words | perception), normalised
+    expected = before + model.log_scores_
+    expected -= np.logaddexp.reduce(expected)
+    np.testing.assert_allclose(model.log_weights_, expected)
+    assert model.n_resamples_ == 0
+
+
+def test_low_effective_sample_size_resamples_whole_particles():
+    X, _ = two_category_data()
+    model = _learn(PFoMLDA(n_components=2, n_particles=8, alpha_jitter=0.0, forgetting_jitter=0.0,
+                           random_state=4), X, [0, 9, 1])
+    # make particle 5 dominate: ESS ~ 1 < 0.5 x 8
+    model.log_weights_ = np.log(np.r_[np.full(5, 1e-6), 1.0, np.full(2, 1e-6)])
+    model.log_weights_ -= np.logaddexp.reduce(model.log_weights_)
+    counts, alpha, lam = model.particle_n_wk_[5].copy(), model.alphas_[5], model.forgetting_factors_[5]
+    model._select(model._rng)
+    assert model.n_resamples_ == 1
+    for i in range(8):  # the counts travel with their own hyperparameters
+        np.testing.assert_array_equal(model.particle_n_wk_[i], counts)
+        assert model.alphas_[i] == alpha and model.forgetting_factors_[i] == lam
+    np.testing.assert_allclose(model.particle_weights_, 1 / 8)
+    assert model.effective_sample_size_ == pytest.approx(8.0)
+
+
+def test_resampled_copies_try_nearby_hyperparameters():
+    X, _ = two_category_data()
+    model = _learn(PFoMLDA(n_components=2, n_particles=8, random_state=4), X, [0, 9, 1])
+    model.log_weights_ = np.log(np.r_[np.full(5, 1e-6), 1.0, np.full(2, 1e-6)])
+    model.log_weights_ -= np.logaddexp.reduce(model.log_weights_)
+    alpha = model.alphas_[5]
+    model._select(model._rng)
+    assert np.sum(model.alphas_ == alpha) == 1          # one copy keeps the parent's value
+    assert np.all(np.abs(np.log(model.alphas_ / alpha)) < 1.5)
 
 
 def test_objects_without_words_do_not_select():
@@ -91,5 +142,9 @@ def test_bad_pf_parameters():
         PFoMLDA(n_components=2, forgetting_range=(0.2, 1.5)).fit(X)
     with pytest.raises(InvalidConfig, match="alpha_range"):
         PFoMLDA(n_components=2, alpha_range=(0.0, 1.0)).fit(X)
+    with pytest.raises(InvalidConfig, match="selection"):
+        PFoMLDA(n_components=2, selection="best").fit(X)
+    with pytest.raises(InvalidConfig, match="ess_threshold"):
+        PFoMLDA(n_components=2, ess_threshold=0.0).fit(X)
     with pytest.raises(NotFitted):
         PFoMLDA().predict(X)

@@ -76,9 +76,19 @@ def test_mlda_eval_command_writes_summary_and_figures(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["command"] == "mlda-eval" and summary["seed"] == 1
     assert summary["data"]["synthetic"] is True
-    for n in ("5", "22"):
-        for method in ("vb_batch", "gibbs_batch", "gibbs_online", "pfomlda"):
-            assert 1 / 11 <= summary["accuracy_vs_words"][n][method]["mean"] <= 1.0
+    majority = summary["data"]["majority_share"]
+    assert majority == pytest.approx(2 / 22)   # a constant predictor under Hungarian matching
+    acc = {n: {m: summary["accuracy_vs_words"][n][m]["mean"] for m in
+               ("vb_batch", "gibbs_batch", "gibbs_online", "pfomlda")} for n in ("5", "22")}
+    # the Gibbs learners are far above a constant predictor, and the paper's trends hold:
+    # words on all objects beat words on 5, batch beats online
+    for method in ("gibbs_batch", "gibbs_online", "pfomlda"):
+        assert acc["22"][method] >= majority + 0.4
+    assert acc["22"]["gibbs_batch"] > acc["5"]["gibbs_batch"]
+    assert acc["22"]["gibbs_batch"] >= acc["22"]["gibbs_online"]
+    assert acc["22"]["vb_batch"] > majority
+    lik = summary["likelihood"]
+    assert lik["accuracy_selected"] == lik["accuracy"][lik["best_init"]]
     assert summary["forgetting"]["checkpoints"] == [1, 11, 22]
     assert set(summary["forgetting"]["final_accuracy"]) == {"lambda=0.1", "lambda=1.0", "pfomlda",
                                                            "gibbs_batch"}
@@ -88,7 +98,7 @@ def test_mlda_eval_command_writes_summary_and_figures(tmp_path):
     assert shares["tfidf"]["mean"] < shares["plain"]["mean"]
     for name in summary["figures"]:
         assert (out / name).stat().st_size > 10_000
-    assert len(summary["figures"]) == 5
+    assert len(summary["figures"]) == 6 and "likelihood_per_sweep.png" in summary["figures"]
 
 
 def test_mlda_eval_rejects_a_bad_config(tmp_path, capsys):
