@@ -331,6 +331,36 @@ def infer_theta_reference(word, mod, doc_ptr, z, u, n_wk_fixed, n_mk_fixed, alph
                 (local_dk[k] + float(alpha[k])) / (n_tok + alpha_sum)
 
 
+@njit(cache=True, nogil=True)
+def joint_log_likelihood(n_dk, n_wk, n_mk, alpha, pi, offsets):
+    """Compiled twin of :func:`graspling.concepts.mlda.joint_log_likelihood` (math.lgamma)."""
+    n_topics = n_wk.shape[1]
+    ll = 0.0
+    for m in range(n_mk.shape[0]):
+        w = offsets[m + 1] - offsets[m]
+        p = pi[m]
+        ll += n_topics * (math.lgamma(w * p) - w * math.lgamma(p))
+        for i in range(offsets[m], offsets[m + 1]):
+            for k in range(n_topics):
+                ll += math.lgamma(n_wk[i, k] + p)
+        for k in range(n_topics):
+            ll -= math.lgamma(n_mk[m, k] + w * p)
+    a_sum = 0.0
+    lg_alpha = 0.0
+    for k in range(n_topics):
+        a_sum += alpha[k]
+        lg_alpha += math.lgamma(alpha[k])
+    n_docs = n_dk.shape[0]
+    ll += n_docs * (math.lgamma(a_sum) - lg_alpha)
+    for j in range(n_docs):
+        n_j = 0.0
+        for k in range(n_topics):
+            ll += math.lgamma(n_dk[j, k] + alpha[k])
+            n_j += n_dk[j, k]
+        ll -= math.lgamma(n_j + a_sum)
+    return ll
+
+
 def count_assignments(word, mod, doc, z, n_docs, n_words, n_mod, n_topics):
     """The count matrices N_kj, N_mwk, N_mk (Eq. 3-4) of a token assignment."""
     n_dk = np.zeros((n_docs, n_topics))

@@ -676,12 +676,14 @@ class MLDA(_MultimodalLDABase):
         curve = np.empty(n_sweeps)
         while done < n_sweeps:
             step = min(chunk, n_sweeps - done)
-            u = self._rng.random((step, n_tokens))
+            # single-precision uniforms: half the cost of drawing them, and 2^-24 is far
+            # below any category probability that matters when choosing among K
+            u = self._rng.random((step, n_tokens), dtype=np.float32)
             for s in range(step):
                 _kernels.gibbs_sweeps(self._word, self._mod, self._doc, self.z_, u[s:s + 1], self._n_dk,
                                       self.n_wk_, self.n_mk_, alpha, self._pi, self._w_pi)
-                curve[done + s] = joint_log_likelihood(self._n_dk, self.n_wk_, self.n_mk_, alpha,
-                                                       self._pi, self._offsets)
+                curve[done + s] = _kernels.joint_log_likelihood(self._n_dk, self.n_wk_, self.n_mk_, alpha,
+                                                                self._pi, self._offsets)
             done += step
         self.n_iter_ = getattr(self, "n_iter_", 0) + n_sweeps
         self._update_theta()

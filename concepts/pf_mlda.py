@@ -95,6 +95,8 @@ class PFoMLDA(_MultimodalLDABase):
     log_weights_ : ndarray (n_particles,), accumulated log weights (normalised: logsumexp 0)
     particle_weights_ : ndarray (n_particles,), exp(log_weights_)
     log_scores_ : ndarray (n_particles,), last log P(words | perception) per particle
+    lineage_scores_ : ndarray (n_particles,), that score summed over every worded object of the
+        particle's history (carried through resampling; breaks ties of equal weights)
     n_resamples_ : int, resampling (or replacement) steps so far
     best_ : int, the particle used for prediction
     n_wk_, n_mk_ : counts of the best particle
@@ -150,7 +152,7 @@ class PFoMLDA(_MultimodalLDABase):
     _REQUIRED_STATE = ("particle_n_wk_", "particle_n_mk_", "alphas_", "forgetting_factors_",
                        "log_weights_", "n_features_", "observed_modalities_")
     _STATE_ARRAYS = ("particle_n_wk_", "particle_n_mk_", "alphas_", "forgetting_factors_",
-                     "log_weights_", "log_scores_", "n_features_", "observed_modalities_")
+                     "log_weights_", "log_scores_", "lineage_scores_", "n_features_", "observed_modalities_")
 
     # -- parameters ----------------------------------------------------------
     def _check_params(self) -> None:
@@ -202,7 +204,11 @@ class PFoMLDA(_MultimodalLDABase):
 
     @property
     def best_(self) -> int:
-        return int(np.argmax(self.log_weights_))
+        """The particle of highest weight; among equal weights (after resampling), the one whose
+        history predicted all the words so far best (``lineage_scores_``), then the first."""
+        lineage = getattr(self, "lineage_scores_", np.zeros(self.n_particles))
+        top = np.flatnonzero(self.log_weights_ >= self.log_weights_.max() - 1e-12)
+        return int(top[np.argmax(lineage[top])])
 
     # -- learning -------------------------------------------------------------
     def fit(self, X: Any, y: Any = None):
@@ -224,6 +230,7 @@ class PFoMLDA(_MultimodalLDABase):
         self.forgetting_factors_ = rng.uniform(*self.forgetting_range, p)
         self.log_weights_ = np.full(p, -math.log(p))
         self.log_scores_ = np.zeros(p)
+        self.lineage_scores_ = np.zeros(p)
         self.observed_modalities_ = np.zeros(len(arrays), dtype=bool)
         self.n_objects_seen_ = 0
         self.n_selections_ = 0
@@ -267,6 +274,7 @@ class PFoMLDA(_MultimodalLDABase):
         predicts that object's words best.
         """
         self.log_scores_ = self._word_log_likelihoods(perceptual, word_hist, rng)
+        self.lineage_scores_ = self.lineage_scores_ + self.log_scores_
         log_w = self.log_weights_ + self.log_scores_
         self.log_weights_ = log_w - logsumexp(log_w)
         self.n_selections_ += 1
@@ -293,6 +301,7 @@ class PFoMLDA(_MultimodalLDABase):
         self.alphas_ = self.alphas_[idx]
         self.forgetting_factors_ = self.forgetting_factors_[idx]
         self.log_scores_ = self.log_scores_[idx]
+        self.lineage_scores_ = self.lineage_scores_[idx]
         # every copy after the first of a particle tries hyperparameters near its parent's
         first = np.zeros(idx.shape[0], dtype=bool)
         first[np.unique(idx, return_index=True)[1]] = True
@@ -307,6 +316,7 @@ class PFoMLDA(_MultimodalLDABase):
         self.particle_n_mk_[targets] = self.particle_n_mk_[sources]
         self.alphas_[targets] = self.alphas_[sources]
         self.forgetting_factors_[targets] = self.forgetting_factors_[sources]
+        self.lineage_scores_[targets] = self.lineage_scores_[sources]
         self._jitter(targets, rng)
 
     def _jitter(self, which: np.ndarray, rng: np.random.Generator) -> None:

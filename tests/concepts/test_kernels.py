@@ -144,3 +144,13 @@ def test_sequential_assign_matches_reference_and_its_evidence_is_exact_for_one_t
                                      np.array([0.5]), np.zeros((1, 3)), n_wk.copy(), n_mk.copy(), alpha, pi, w_pi)
     one = ((alpha / alpha.sum()) * (n_wk[w3[0]] + pi[m3[0]]) / (n_mk[m3[0]] + w_pi[m3[0]])).sum()
     assert ev1 == pytest.approx(np.log(one), rel=1e-12)
+
+
+def test_compiled_joint_log_likelihood_equals_the_numpy_one():
+    from graspling.concepts.mlda import joint_log_likelihood
+
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(7)
+    n_dk, n_wk, n_mk = _kernels.count_assignments(word, mod, doc, z, n_docs, n_words, 2, 3)
+    offsets = np.array([0, 6, 11])
+    assert _kernels.joint_log_likelihood(n_dk, n_wk, n_mk, alpha, pi, offsets) == pytest.approx(
+        joint_log_likelihood(n_dk, n_wk, n_mk, alpha, pi, offsets), rel=1e-10)
