@@ -9,7 +9,7 @@ from the touch to the end of the finger motion (the hardness cue: a soft
 object rises slowly, a small ``b``), ``c`` the moment of contact (it depends
 on the object's size), ``d`` an offset proportional to ``a``. The pair
 ``(a, b)`` is the taxel's feature; a k-means codebook of 15 words
-(:func:`graspling.evaluation.multimodal.histogram_codebook`) turns a grasp's features
+(:class:`graspling.perception.dictionary.KMeansCodebook`, standardised) turns a grasp's features
 into a histogram.
 
 A taxel the object never touched has nothing to fit: it gets the feature

@@ -25,7 +25,7 @@ the hand. Here the sound comes from the physics:
    grows with its joint speeds.
 
 An object with nothing inside makes only motor noise and the small knocks of
-the fingers; the MFCC path (:func:`graspling.evaluation.multimodal.mfcc_frames`) drops
+the fingers; the MFCC path (:func:`graspling.perception.sound.mfcc_frames`) drops
 frames below the energy threshold as the paper does.
 """
 

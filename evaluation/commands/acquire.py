@@ -46,7 +46,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..multimodal import histogram_codebook, mfcc_frames, save_figure
+from graspling.perception.sound import mfcc_frames
+
+from ..multimodal import save_figure
 from ..reporting import prepare_out, pyplot, run_record, write_json
 from graspling.config import StageConfig, require_positive
 from graspling.errors import GrasplingError, InvalidInput
@@ -329,40 +331,42 @@ def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out
         out.failures.append(f"shaking: {type(exc).__name__}: {exc}")
 
 
-def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
-    """Codebooks over all objects, then one histogram per object and sense."""
-    from graspling.perception.dictionary import VisualWordDictionary
+def _histograms(features: list, n_words: int, seed: int, *, standardize: bool) -> np.ndarray:
+    """One histogram per object over a k-means codebook fitted on every object's features.
 
-    n = len(acquired)
-    out = {}
-    pool = [s for a in acquired for s in a.spin_images if len(s)]
-    visual = np.zeros((n, cfg.visual_words))
-    if pool:
-        stacked = np.vstack(pool)
-        n_words = min(cfg.visual_words, len(np.unique(stacked, axis=0)))
-        dictionary = VisualWordDictionary(n_words=n_words, seed=seed).fit(stacked)
-        for j, a in enumerate(acquired):
-            for s in a.spin_images:
-                if len(s):
-                    visual[j, :n_words] += dictionary.transform(s)
-    out["visual"] = visual
-    haptic = np.zeros((n, cfg.haptic_words))
-    feats = [a.haptic_features for a in acquired if a.haptic_features is not None]
-    if feats and sum(len(f) for f in feats) >= cfg.haptic_words:
-        book = histogram_codebook(np.vstack(feats), cfg.haptic_words, seed)
-        for j, a in enumerate(acquired):
-            if a.haptic_features is not None:
-                haptic[j] = book(a.haptic_features)
-    out["haptic"] = haptic
-    audio = np.zeros((n, cfg.audio_words))
-    frames = [mfcc_frames(a.sound, SAMPLE_RATE) if a.sound is not None else None for a in acquired]
-    present = [f for f in frames if f is not None]
-    if present and sum(len(f) for f in present) >= cfg.audio_words:
-        book = histogram_codebook(np.vstack(present), cfg.audio_words, seed)
-        for j, f in enumerate(frames):
-            if f is not None:
-                audio[j] = book(f)
-    out["audio"] = audio
+    ``features[j]`` is a list of (n, D) arrays of object ``j`` (views, grasps, shakes; empty
+    when the sense was not acquired). With fewer distinct features than ``n_words`` the
+    codebook has as many words as there are, and the remaining bins stay empty.
+    """
+    from graspling.perception.dictionary import KMeansCodebook
+
+    hist = np.zeros((len(features), n_words))
+    pool = [f for parts in features for f in parts if len(f)]
+    if not pool:
+        return hist
+    stacked = np.vstack(pool)
+    n_fit = min(n_words, len(np.unique(stacked, axis=0)))
+    book = KMeansCodebook(n_fit, random_state=seed, standardize=standardize).fit(stacked)
+    for j, parts in enumerate(features):
+        for f in parts:
+            if len(f):
+                hist[j, :n_fit] += book.transform(f)
+    return hist
+
+
+def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
+    """Codebooks over all objects, then one histogram per object and sense.
+
+    One codebook class for every sense (:class:`graspling.perception.dictionary.KMeansCodebook`):
+    spin images as they are (the visual-word dictionary), the haptic (a, b) fits and the
+    MFCC frames standardised per dimension.
+    """
+    out = {"visual": _histograms([list(a.spin_images) for a in acquired], cfg.visual_words, seed,
+                                 standardize=False),
+           "haptic": _histograms([[a.haptic_features] if a.haptic_features is not None else []
+                                  for a in acquired], cfg.haptic_words, seed, standardize=True),
+           "audio": _histograms([[mfcc_frames(a.sound, SAMPLE_RATE)] if a.sound is not None else []
+                                 for a in acquired], cfg.audio_words, seed, standardize=True)}
     lexicon = sorted({w for a in acquired for w in a.words})
     words = np.zeros((n, len(lexicon)))
     for j, a in enumerate(acquired):

@@ -9,9 +9,10 @@ import pytest
 
 from graspling.evaluation.cli import main
 from graspling.evaluation.commands.acquire import select_specs, teacher_words
-from graspling.evaluation.multimodal import (arctan_model, fit_arctan, histogram_codebook, mfcc_frames,
-                                   synthesize_shake_sound)
-from graspling.errors import InvalidInput
+from graspling.errors import DictionaryError, InvalidInput
+from graspling.perception.dictionary import KMeansCodebook
+from graspling.perception.haptic import arctan_model, fit_arctan
+from graspling.perception.sound import mfcc_frames
 
 
 @pytest.mark.parametrize("a,b,c,d", [(0.3, 8.0, -1.2, 0.5), (2.0, 20.0, -0.6, 2.1), (0.05, 3.0, -1.0, 0.0)])
@@ -40,38 +41,54 @@ def test_arctan_fit_bad_input():
 def test_codebook_histograms_count_every_feature():
     rng = np.random.default_rng(1)
     features = np.vstack([rng.normal(0, 0.1, (40, 2)), rng.normal(5, 0.1, (40, 2))])
-    book = histogram_codebook(features, 2, seed=0)
-    h1, h2 = book(features[:40]), book(features[40:])
+    book = KMeansCodebook(2, random_state=0, standardize=True).fit(features)
+    h1, h2 = book.transform(features[:40]), book.transform(features[40:])
     assert h1.sum() == 40 and h2.sum() == 40
     assert sorted(h1.tolist()) == [0.0, 40.0] and np.argmax(h1) != np.argmax(h2)
-    with pytest.raises(InvalidInput, match="at least 15"):
-        histogram_codebook(features[:5], 15)
+    with pytest.raises(DictionaryError, match="fewer than n_words=15"):
+        KMeansCodebook(15).fit(features[:5])
 
 
-def test_contents_rattle_and_empty_objects_do_not():
-    t = np.linspace(0.0, 3.0, 720)
-    acc = 4.0 * np.sin(2 * np.pi * 1.5 * t)
-    empty = synthesize_shake_sound(t, acc, None, 0.0, seed=0)
-    rice = synthesize_shake_sound(t, acc, "rice", 0.0, seed=0)
-    liquid = synthesize_shake_sound(t, acc, "liquid", 0.0, seed=0)
-    assert np.abs(rice).max() > 10 * np.abs(empty).max()
-    # rice rings high, liquid low: compare the spectral centroids
-    def centroid(y):
-        spectrum = np.abs(np.fft.rfft(y))
-        freqs = np.fft.rfftfreq(y.size, 1 / 16000)
-        return float((spectrum * freqs).sum() / spectrum.sum())
-    assert centroid(rice - empty) > 4 * centroid(liquid - empty)
+def test_standardised_codebook_is_not_ruled_by_the_dimension_with_the_largest_unit():
+    # two groups told apart by dimension 0 (small units); dimension 1 is large-unit noise
+    rng = np.random.default_rng(2)
+    groups = np.repeat([0, 1], 50)
+    x = np.c_[groups * 1.0 + rng.normal(0, 0.05, 100), rng.normal(0, 100.0, 100)]
+    plain = KMeansCodebook(2, random_state=0).fit(x).predict(x)
+    scaled = KMeansCodebook(2, random_state=0, standardize=True).fit(x).predict(x)
+    agreement = lambda p: max(np.mean(p == groups), np.mean(p != groups))
+    assert agreement(scaled) == 1.0 and agreement(plain) < 0.8
+
+
+def test_codebook_save_load_round_trip(tmp_path):
+    x = np.random.default_rng(3).normal(size=(40, 3)) * [1.0, 10.0, 100.0]
+    book = KMeansCodebook(4, random_state=1, standardize=True).fit(x)
+    back = KMeansCodebook.load(book.save(tmp_path / "audio"))
+    np.testing.assert_array_equal(back.transform(x), book.transform(x))
+    np.testing.assert_array_equal(back.mean_, book.mean_)
+
+
+def _bursts(seed: int = 0) -> np.ndarray:
+    """Quiet noise with five loud decaying tone bursts: a shake of a container with contents."""
+    rng = np.random.default_rng(seed)
+    sr = 16000
+    y = 0.002 * rng.standard_normal(3 * sr)
+    ring = np.arange(int(0.05 * sr)) / sr
+    for start in (0.3, 0.9, 1.5, 2.1, 2.7):
+        i = int(start * sr)
+        y[i:i + ring.size] += 0.5 * np.exp(-ring / 0.01) * np.sin(2 * np.pi * 5200 * ring)
+    return y
 
 
 def test_mfcc_frames_drop_quiet_frames():
-    t = np.linspace(0.0, 3.0, 720)
-    acc = 4.0 * np.sin(2 * np.pi * 1.5 * t)
-    rice = synthesize_shake_sound(t, acc, "rice", 0.0, seed=0)
-    frames = mfcc_frames(rice)
-    all_frames = mfcc_frames(rice, energy_ratio=0.0)
-    assert frames.shape[1] == 13 and 0 < frames.shape[0] < all_frames.shape[0]
+    sound = _bursts()
+    frames = mfcc_frames(sound)
+    all_frames = mfcc_frames(sound, energy_ratio=0.0)
+    assert frames.shape[1] == 13 and 0 < frames.shape[0] < all_frames.shape[0] / 4
     with pytest.raises(InvalidInput, match="512 samples"):
         mfcc_frames(np.zeros(100))
+    with pytest.raises(InvalidInput, match="NaN"):
+        mfcc_frames(np.r_[sound[:1000], np.nan])
 
 
 class _Spec:
