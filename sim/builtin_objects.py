@@ -390,6 +390,26 @@ _INSTANCES: list[tuple[str, dict, float, tuple, dict]] = [
 ]
 
 
+#: What each built-in instance is made of and its wall's thickness (m), for its sound
+#: (:func:`graspling.sim.shake.container_material`). Materials cross categories (plastic
+#: bottles, cups, bowls, a canister and a box; metal cans, a tin box and an enamel mug;
+#: glass bottle, bowl and plate; paper cups and a cardboard box), and instances of one
+#: category differ. The simulated walls of hollow containers are 5 mm thick for the
+#: physics (HOLLOW_WALL); the acoustic thickness is the real object's.
+ACOUSTICS: dict[str, tuple[str, float]] = {
+    "mug_1": ("ceramic", 0.005), "mug_2": ("ceramic", 0.006), "mug_3": ("metal", 0.0003),
+    "cup_1": ("cardboard", 0.0004), "cup_2": ("plastic", 0.001), "cup_3": ("cardboard", 0.0004),
+    "bowl_1": ("ceramic", 0.005), "bowl_2": ("plastic", 0.002), "bowl_3": ("glass", 0.004),
+    "plate_1": ("ceramic", 0.005), "plate_2": ("plastic", 0.002), "plate_3": ("glass", 0.005),
+    "bottle_1": ("plastic", 0.0004), "bottle_2": ("glass", 0.003), "bottle_3": ("plastic", 0.001),
+    "can_1": ("metal", 0.0001), "can_2": ("metal", 0.0002), "can_3": ("plastic", 0.0015),
+    "box_1": ("cardboard", 0.001), "box_2": ("metal", 0.0003), "box_3": ("plastic", 0.002),
+    "ball_1": ("rubber", 0.005), "ball_2": ("rubber", 0.003), "ball_3": ("plastic", 0.002),
+    "book_1": ("cardboard", 0.002), "book_2": ("cardboard", 0.002), "book_3": ("cardboard", 0.0015),
+    "marker_1": ("plastic", 0.001), "marker_2": ("plastic", 0.001), "marker_3": ("plastic", 0.0015),
+}
+
+
 def builtin_shapes(categories: list[str] | None = None) -> list[BuiltinShape]:
     """Generate every built-in instance (or those of ``categories``), in a fixed order."""
     counts: dict[str, int] = {}
