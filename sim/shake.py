@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -49,22 +49,30 @@ GRIP_TAU = 0.02      # s, low-pass of the grip force before its rises count as i
 
 @dataclass(frozen=True)
 class Material:
-    """Modal response of a material: mode frequencies (Hz), their relative gains, decay time (s)."""
+    """Modal response of a material: mode frequencies (Hz), their relative gains, decay time (s).
+
+    For a container material the frequencies and decay are those of a reference wall,
+    ``thickness`` thick with a span ``span`` (m): :func:`object_modes` scales them to an
+    object's own wall and size. A contents material (grains, water) is used as it is.
+    """
 
     frequencies: tuple[float, ...]
     gains: tuple[float, ...]
     decay: float
+    thickness: float = 0.0
+    span: float = 0.035
 
 
 #: Containers' and contents' materials. Thin metal rings long and high, cardboard
 #: thuds short and low, water sloshes low; small hard grains click high and short.
+#: The containers' values are for the reference wall (thickness, span 3.5 cm).
 MATERIALS: dict[str, Material] = {
-    "metal": Material((1850.0, 4100.0, 6900.0), (1.0, 0.7, 0.4), 0.050),
-    "plastic": Material((900.0, 2300.0, 4200.0), (1.0, 0.6, 0.3), 0.012),
-    "glass": Material((2600.0, 5400.0, 8800.0), (1.0, 0.6, 0.4), 0.080),
-    "ceramic": Material((1400.0, 3300.0, 6100.0), (1.0, 0.6, 0.3), 0.030),
-    "cardboard": Material((350.0, 900.0, 1900.0), (1.0, 0.5, 0.2), 0.006),
-    "rubber": Material((200.0, 520.0), (1.0, 0.3), 0.004),
+    "metal": Material((1850.0, 4100.0, 6900.0), (1.0, 0.7, 0.4), 0.050, thickness=0.0001),
+    "plastic": Material((900.0, 2300.0, 4200.0), (1.0, 0.6, 0.3), 0.012, thickness=0.001),
+    "glass": Material((2600.0, 5400.0, 8800.0), (1.0, 0.6, 0.4), 0.080, thickness=0.003),
+    "ceramic": Material((1400.0, 3300.0, 6100.0), (1.0, 0.6, 0.3), 0.030, thickness=0.005),
+    "cardboard": Material((350.0, 900.0, 1900.0), (1.0, 0.5, 0.2), 0.006, thickness=0.001),
+    "rubber": Material((200.0, 520.0), (1.0, 0.3), 0.004, thickness=0.005),
     "grain": Material((4500.0, 7200.0), (1.0, 0.6), 0.003),
     "seed": Material((2200.0, 3500.0), (1.0, 0.5), 0.006),
     "acrylic": Material((3800.0, 6000.0), (1.0, 0.5), 0.008),
@@ -72,7 +80,10 @@ MATERIALS: dict[str, Material] = {
     "water": Material((150.0, 380.0, 600.0), (1.0, 0.5, 0.3), 0.040),
 }
 
-#: What a category's container is made of (``spec.metadata["material"]`` overrides).
+#: A guess of a container's material from its category, for objects whose material is
+#: not known (meshes of other libraries); the built-in objects have their own
+#: (:data:`graspling.sim.builtin_objects.ACOUSTICS`), and ``spec.metadata["material"]``
+#: (with ``"wall_thickness"`` in metres) overrides both.
 CONTAINER_MATERIAL = {"can": "metal", "bottle": "plastic", "box": "cardboard", "book": "cardboard",
                       "mug": "ceramic", "bowl": "ceramic", "plate": "ceramic", "cup": "plastic",
                       "ball": "rubber", "marker": "plastic"}
@@ -102,16 +113,75 @@ CONTENTS: dict[str, Contents] = {
 }
 
 
+def object_acoustics(spec) -> tuple[str, float | None, float | None]:
+    """(material name, wall thickness m or None, span m or None) of an object.
+
+    The material and wall come from ``spec.metadata`` ("material", "wall_thickness"), else
+    from the built-in table, else the material is guessed from the category (and the
+    wall is the material's reference). The span is the object's own size: the radius of a
+    round container, half the geometric mean of a box's two largest sides.
+    """
+    from .builtin_objects import ACOUSTICS
+
+    meta = spec.metadata or {}
+    name, wall = meta.get("material"), meta.get("wall_thickness")
+    if name is None and spec.source == "builtin" and spec.name in ACOUSTICS:
+        name, wall = ACOUSTICS[spec.name]
+    if name is None:
+        name = CONTAINER_MATERIAL.get(spec.category, "plastic")
+    if name not in MATERIALS or MATERIALS[name].thickness <= 0:
+        raise InvalidInput(f"object {spec.name!r}: unknown container material {name!r}; "
+                           f"known: {sorted(k for k, m in MATERIALS.items() if m.thickness > 0)}")
+    params = meta.get("parameters") or {}
+    span = None
+    for key in ("r", "rt"):
+        if key in params:
+            span = float(params[key])
+            break
+    if span is None and all(k in params for k in ("x", "y", "z")):
+        sides = sorted((float(params["x"]), float(params["y"]), float(params["z"])))
+        span = 0.5 * math.sqrt(sides[1] * sides[2])
+    return name, (None if wall is None else float(wall)), span
+
+
+def object_modes(material: Material, thickness: float | None = None, span: float | None = None) -> Material:
+    """The material's modes for a wall ``thickness`` thick spanning ``span`` (m).
+
+    A thin wall's bending modes scale as f ~ c h / L^2 (thickness h, span L, c from the
+    material's stiffness and density): the reference frequencies are multiplied by
+    (h / h_ref) (L_ref / L)^2. The decay of a mode follows the material's loss factor
+    eta, tau = 1 / (pi eta f), so it shrinks by the same factor. Unknown thickness or
+    span leave the reference value.
+
+    >>> m = object_modes(MATERIALS["metal"], thickness=0.0002, span=0.035)
+    >>> m.frequencies[0], round(m.decay, 4)
+    (3700.0, 0.025)
+    """
+    h = material.thickness if thickness is None else thickness
+    L = material.span if span is None else span
+    if not (h > 0 and L > 0 and math.isfinite(h) and math.isfinite(L)):
+        raise InvalidInput(f"wall thickness and span must be positive, got {thickness!r}, {span!r}")
+    factor = (h / material.thickness) * (material.span / L) ** 2
+    return replace(material, frequencies=tuple(f * factor for f in material.frequencies),
+                   decay=material.decay / factor, thickness=h, span=L)
+
+
 def container_material(spec) -> Material:
-    """The material a container's modes come from: its metadata's, else its category's.
+    """The modes an object rings with: its own material, wall thickness and size.
+
+    Not its category: two objects of one category can be of different materials
+    (``can_1`` is aluminium, ``can_3`` a plastic canister) and two of different
+    categories of the same material ring alike but for their size and wall.
 
     >>> from graspling.sim.objects import builtin_library
-    >>> container_material(builtin_library()["can_2"]).frequencies[0]
-    1850.0
+    >>> lib = builtin_library()
+    >>> round(container_material(lib["can_1"]).frequencies[0])     # 0.1 mm aluminium, r 3.3 cm
+    2081
+    >>> round(container_material(lib["can_3"]).frequencies[0])     # 1.5 mm plastic, r 2.7 cm
+    2269
     """
-    name = spec.metadata.get("material") if spec.metadata else None
-    name = name or CONTAINER_MATERIAL.get(spec.category, "plastic")
-    return MATERIALS[name]
+    name, wall, span = object_acoustics(spec)
+    return object_modes(MATERIALS[name], wall, span)
 
 
 def cavity(spec) -> tuple[np.ndarray, np.ndarray]:

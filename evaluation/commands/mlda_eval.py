@@ -25,11 +25,11 @@ import logging
 import time
 
 import numpy as np
-from joblib import Parallel, delayed
 
 from ..multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
                           forgetting_trial, likelihood_trace, load_object_set, majority_share,
                           make_multimodal_objects, mds_snapshots, save_figure, word_recall_trial)
+from ..parallel import add_parallel_arguments, run_jobs
 from ..reporting import prepare_out, pyplot, run_record, write_json
 from ._options import add_config_argument, load_config
 
@@ -81,16 +81,20 @@ def run(args: argparse.Namespace) -> int:
         source = "synthetic set"
     seeds = [args.seed * 1000 + t for t in range(cfg.trials)]
     timings = {}
-    parallel = Parallel(n_jobs=args.jobs)
+    progress = not args.no_progress
+
+    def parallel(function, desc):
+        return run_jobs(function, [(data, cfg, s) for s in seeds], jobs=args.jobs, scheduler=args.scheduler,
+                        progress=progress, desc=desc, unit="trial")
 
     start = time.perf_counter()
-    words = parallel(delayed(accuracy_vs_words_trial)(data, cfg, s) for s in seeds)
+    words = parallel(accuracy_vs_words_trial, "accuracy vs words")
     timings["accuracy_vs_words"] = time.perf_counter() - start
     start = time.perf_counter()
-    forgetting = parallel(delayed(forgetting_trial)(data, cfg, s) for s in seeds)
+    forgetting = parallel(forgetting_trial, "one object at a time")
     timings["forgetting"] = time.perf_counter() - start
     start = time.perf_counter()
-    recall = parallel(delayed(word_recall_trial)(data, cfg, s) for s in seeds)
+    recall = parallel(word_recall_trial, "word recall")
     timings["word_recall"] = time.perf_counter() - start
     start = time.perf_counter()
     mds = mds_snapshots(data, cfg, seeds[0])
@@ -333,7 +337,8 @@ def register(subparsers) -> None:
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--seed", type=int, default=0, help="seed of the object set and the trials")
     parser.add_argument("--trials", type=int, default=None, help="trials per setting (default 5)")
-    parser.add_argument("--jobs", type=int, default=1, help="parallel trials (joblib)")
+    add_parallel_arguments(parser, "trials")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_config_argument(parser, "mlda_eval")
     parser.add_argument("--quick", action="store_true", help="one small trial (for smoke tests)")
     parser.add_argument("--data", default=None,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from graspling.evaluation.cli import main
-from graspling.evaluation.commands.acquire import select_specs, teacher_words
+from graspling.evaluation.acquisition import select_specs, teacher_words
 from graspling.errors import DictionaryError, InvalidInput
 from graspling.perception.dictionary import KMeansCodebook
 from graspling.perception.haptic import arctan_model, fit_arctan

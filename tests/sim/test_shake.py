@@ -153,3 +153,49 @@ def test_hollow_containers_keep_their_outside():
         solid = hull(shape.visual.vertices).vertices
         np.testing.assert_allclose(vertices.min(axis=0), solid.min(axis=0), atol=1e-3)
         np.testing.assert_allclose(vertices.max(axis=0), solid.max(axis=0), atol=1e-3)
+
+
+def test_sound_modes_come_from_each_object_not_its_category(library):
+    from graspling.sim.shake import object_acoustics
+
+    names = {s.name: s for s in library}
+    material = {n: object_acoustics(s)[0] for n, s in names.items()}
+    # materials cross categories, and one category holds several materials
+    plastic = {n.rsplit("_", 1)[0] for n, m in material.items() if m == "plastic"}
+    assert {"bottle", "can", "box", "cup"} <= plastic
+    for category in ("can", "bottle", "box", "mug"):
+        assert len({m for n, m in material.items() if n.startswith(category + "_")}) > 1
+    # the two plastic bottles of different wall and size ring at different pitches
+    f1 = container_material(names["bottle_1"]).frequencies[0]
+    f3 = container_material(names["bottle_3"]).frequencies[0]
+    assert f3 > 2 * f1
+    # the same material keeps its mode ratios whatever the object
+    ratios = lambda n: np.array(container_material(names[n]).frequencies) / container_material(names[n]).frequencies[0]
+    np.testing.assert_allclose(ratios("bottle_1"), ratios("box_3"))
+
+
+def test_object_modes_follow_the_thin_wall_bending_law():
+    from graspling.errors import InvalidInput
+    from graspling.sim.shake import object_modes
+
+    metal = MATERIALS["metal"]
+    ref = object_modes(metal)
+    assert ref.frequencies == metal.frequencies
+    thick = object_modes(metal, thickness=2 * metal.thickness)
+    wide = object_modes(metal, span=2 * metal.span)
+    np.testing.assert_allclose(thick.frequencies, 2 * np.array(metal.frequencies))   # f ~ h
+    np.testing.assert_allclose(wide.frequencies, np.array(metal.frequencies) / 4)    # f ~ 1 / L^2
+    assert thick.decay == pytest.approx(metal.decay / 2)                              # tau ~ 1 / f
+    with pytest.raises(InvalidInput, match="positive"):
+        object_modes(metal, thickness=0.0)
+
+
+def test_unknown_container_material_is_named(library):
+    import dataclasses
+
+    from graspling.errors import InvalidInput
+
+    spec = next(iter(library))
+    odd = dataclasses.replace(spec, metadata={**(spec.metadata or {}), "material": "cheese"})
+    with pytest.raises(InvalidInput, match="unknown container material 'cheese'"):
+        container_material(odd)
