@@ -222,9 +222,11 @@ class OnlineMLDA(_MultimodalLDABase):
         return self
 
     def _extra_meta(self) -> dict:
-        return {"n_objects_seen": int(self.n_objects_seen_)}
+        return {"n_objects_seen": int(self.n_objects_seen_),
+                "log_evidence": float(getattr(self, "log_evidence_", 0.0))}
 
     def _restore_meta(self, meta: dict) -> None:
         self.n_objects_seen_ = int(meta.get("n_objects_seen", 0))
+        self.log_evidence_ = float(meta.get("log_evidence", 0.0))
         if not hasattr(self, "theta_"):
             self.theta_ = np.zeros((0, self.n_components))

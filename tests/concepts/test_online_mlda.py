@@ -107,3 +107,40 @@ def test_state_saved_in_the_perceptual_memory(tmp_path):
     restored = OnlineMLDA().set_state(state)
     assert restored.modality_names_ == ["visual", "audio", "words"]
     np.testing.assert_array_equal(restored.recall(X, "words"), model.recall(X, "words"))
+
+
+def test_first_assignment_options_and_the_sequential_evidence():
+    from graspling.concepts.mlda import check_multimodal, tokenize
+    from graspling.concepts.online_mlda import object_log_likelihoods, online_update
+
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, n_iter=20, random_state=0).fit([x[:6] for x in X])
+    arrays, _ = check_multimodal([x[8:9] for x in X])
+    tokens = tokenize(arrays, model._offsets, model._weights(3))
+    alpha = model._alpha_vector()
+    results = {}
+    for init in ("sequential", "object", "random"):
+        n_wk, n_mk = model.n_wk_.copy(), model.n_mk_.copy()
+        theta, evidence = online_update(tokens, n_wk, n_mk, alpha, model._pi, model._w_pi, 0.0, 0,
+                                        np.random.default_rng(1), init=init)
+        # every token of the object is added once, whatever the first assignment
+        assert n_wk.sum() == pytest.approx(model.n_wk_.sum() + tokens.n_tokens)
+        results[init] = (theta, evidence)
+    # "object" puts all tokens in one category before any sweep
+    assert np.sort(results["object"][0])[-2] == pytest.approx(alpha[0] / (tokens.n_tokens + alpha.sum()))
+    # its evidence is the one-category mixture's: log mean_k exp(ll_k)
+    ll = object_log_likelihoods(tokens, model.n_wk_, model.n_mk_, model._pi, model._w_pi)
+    assert results["object"][1] == pytest.approx(np.logaddexp.reduce(ll) - np.log(2))
+    assert np.isfinite(results["sequential"][1]) and results["sequential"][1] < 0
+    assert np.isnan(results["random"][1])
+    with pytest.raises(InvalidConfig, match="init"):
+        OnlineMLDA(n_components=2, init="greedy").fit(X)
+
+
+def test_log_evidence_accumulates_over_learned_objects():
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, n_iter=5, random_state=0)
+    model.partial_fit([x[:1] for x in X])
+    first = model.log_evidence_
+    model.partial_fit([x[1:2] for x in X])
+    assert model.log_evidence_ < first < 0
