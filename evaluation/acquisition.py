@@ -170,8 +170,7 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
     rng = np.random.default_rng(seed)
     out = Acquired(spec.name, spec.category, words=teacher_words(spec, rng))
     world.reset()
-    robot.arm.reset(robot.config.park_pose)
-    robot.hand.hold_open()
+    robot.reset()
     placed = world.add_object(spec, xy=cfg.object_xy, yaw=float(rng.uniform(0, 2 * math.pi)), seed=seed)
     beads: list[int] = []
     if spec.rattle:
