@@ -368,7 +368,7 @@ def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
            "audio": _histograms([[mfcc_frames(a.sound, SAMPLE_RATE)] if a.sound is not None else []
                                  for a in acquired], cfg.audio_words, seed, standardize=True)}
     lexicon = sorted({w for a in acquired for w in a.words})
-    words = np.zeros((n, len(lexicon)))
+    words = np.zeros((len(acquired), len(lexicon)))
     for j, a in enumerate(acquired):
         for w in a.words:
             words[j, lexicon.index(w)] += 1
