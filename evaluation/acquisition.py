@@ -506,17 +506,21 @@ def _write_raw(folder, acquired) -> None:
 def _categorise(hist: dict, labels: np.ndarray, k: int, seed: int) -> dict | None:
     from graspling.concepts import MLDA, categorization_accuracy
 
-    X = [hist[m] for m in ("visual", "audio", "haptic", "words")]
+    names = ("visual", "audio", "haptic", "words")
+    X = [hist[m] for m in names]
     if k < 2 or not (sum(x.sum(axis=1) for x in X) > 0).all():
         return None
-    model = MLDA(n_components=k, weights=(100, 100, 100, 20), n_iter=200, random_state=seed,
-                 modality_names=("visual", "audio", "haptic", "words")).fit(X)
-    perceptual = MLDA(n_components=k, weights=(100, 100, 100, 20), n_iter=200, random_state=seed)
-    has_perception = (sum(x.sum(axis=1) for x in X[:3]) > 0)
+    # a sense acquired for no object is left out (MLDA refuses an empty modality)
+    keep = [i for i, x in enumerate(X) if x.any()]
+    weights = (100, 100, 100, 20)
+    model = MLDA(n_components=k, weights=tuple(weights[i] for i in keep), n_iter=200, random_state=seed,
+                 modality_names=tuple(names[i] for i in keep)).fit([X[i] for i in keep])
     result = {"accuracy": categorization_accuracy(labels, model.labels_)}
-    if has_perception.all():
-        perceptual.fit([X[0], X[1], X[2], np.zeros_like(X[3])])
-        result["accuracy_without_words"] = categorization_accuracy(labels, perceptual.labels_)
+    perceptual = [i for i in keep if i < 3]
+    if perceptual and (sum(X[i].sum(axis=1) for i in perceptual) > 0).all():
+        alone = MLDA(n_components=k, weights=tuple(weights[i] for i in perceptual), n_iter=200,
+                     random_state=seed).fit([X[i] for i in perceptual])
+        result["accuracy_without_words"] = categorization_accuracy(labels, alone.labels_)
     return result
 
 
