@@ -30,11 +30,36 @@ import numpy as np
 
 from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
-from graspling.grasping import GraspConfig, GraspPlan, centroid_top_grasp, plan_grasps
+from graspling.grasping import (AntipodalConfig, GraspConfig, GraspPlan, ObjectModel,
+                                check_grasp, centroid_top_grasp, plan_antipodal, plan_grasps)
 
 log = logging.getLogger(__name__)
 
-PLANNERS = ("heuristic", "centroid_top")
+#: The planners a trial can run: the bounding-box heuristics with the hand checks
+#: (``GraspTrialsConfig.grasp``, :meth:`GraspConfig.for_jaco` by default), the same
+#: planner with the paper's literal settings (``GraspConfig()``), the centroid-top
+#: baseline and the antipodal sampler.
+PLANNERS = ("heuristic", "paper", "centroid_top", "antipodal")
+BASELINE = "centroid_top"
+
+#: Object groups for the report, by a word of the category (the first that matches).
+OBJECT_GROUPS: tuple[tuple[str, str], ...] = (
+    ("plate", "flat objects"), ("book", "flat objects"), ("remote", "flat objects"),
+    ("mug", "containers"), ("cup", "containers"), ("bowl", "containers"),
+    ("pitcher", "containers"),
+    ("box", "boxes"), ("soap", "boxes"), ("block", "boxes"),
+    ("bottle", "cylinders"), ("can", "cylinders"), ("chips", "cylinders"), ("jar", "cylinders"),
+    ("glue", "cylinders"), ("marker", "cylinders"), ("tube", "cylinders"),
+    ("fruit", "fruit"), ("apple", "fruit"), ("orange", "fruit"), ("pear", "fruit"),
+    ("lemon", "fruit"), ("banana", "fruit"), ("peach", "fruit"), ("plum", "fruit"),
+    ("strawberry", "fruit"), ("ball", "fruit"),
+)
+
+
+def object_group(category: str) -> str:
+    """The report's group of a category (``"other"`` when no word matches)."""
+    name = category.lower()
+    return next((group for word, group in OBJECT_GROUPS if word in name), "other")
 
 #: 21 objects of ``../shared/data/meshes/ocrtoc`` a JACO hand could hold in life:
 #: each has one side under the hand's 12 cm opening, weighs well under the arm's
@@ -80,19 +105,31 @@ class GraspTrialsConfig(StageConfig):
     baseline: bool = True
     min_cluster_points: int = 20
     detection_radius: float = 0.15
-    #: when the best grasp is out of the arm's reach (the arm has not moved yet),
-    #: the next grasps of the plan's ranking are tried, up to this many in all
-    max_ranked_grasps: int = 3
+    #: the ranked grasps are checked for reach (IK of the whole sequence, before the
+    #: arm moves) in turn, up to this many; the first reachable one is executed
+    max_ranked_grasps: int = 8
+    #: attempts per trial: after a failure the robot looks again and replans
+    #: without the grasps that failed (closed loop); success at the first attempt
+    #: and within all attempts are reported separately
+    max_attempts: int = 3
+    #: planners run in every trial (see :data:`PLANNERS`)
+    planners: tuple[str, ...] = ("heuristic", "paper", "centroid_top", "antipodal")
     #: a grasp out of reach is tried again with the hand rolled half a turn about its
     #: approach (:meth:`graspling.grasping.Grasp.turned`: same grasp point, same closing line)
     turned_hand: bool = True
     thumbnail_size: tuple[int, int] = (200, 150)
     jobs: int = 1
     grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
+    antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
 
     def validate(self) -> None:
         owner = type(self).__name__
-        for name in ("n_objects", "orientations", "min_cluster_points", "jobs", "max_ranked_grasps"):
+        planners = tuple(self.planners)
+        if not planners or any(p not in PLANNERS for p in planners) or len(set(planners)) != len(planners):
+            raise InvalidConfig(f"{owner}.planners must be distinct names from {PLANNERS}, "
+                                f"got {self.planners!r}")
+        for name in ("n_objects", "orientations", "min_cluster_points", "jobs", "max_ranked_grasps",
+                     "max_attempts"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidConfig(f"{owner}.{name} must be a positive integer, got {value!r}")
@@ -110,11 +147,22 @@ class GraspTrialsConfig(StageConfig):
             raise InvalidConfig(f"{owner}.turned_hand must be true or false")
         if not isinstance(self.grasp, GraspConfig):
             raise InvalidConfig(f"{owner}.grasp must be a GraspConfig")
+        if not isinstance(self.antipodal, AntipodalConfig):
+            raise InvalidConfig(f"{owner}.antipodal must be an AntipodalConfig")
+
+    @property
+    def run_planners(self) -> tuple[str, ...]:
+        """The planners to run: ``planners``, without the baseline when ``baseline`` is off."""
+        return tuple(p for p in self.planners if self.baseline or p != BASELINE)
 
 
 @dataclass(frozen=True, eq=False)
 class TrialResult:
-    """One grasp attempt on one object in one orientation by one planner."""
+    """One trial (up to ``max_attempts`` grasp attempts) on one object in one
+    orientation by one planner. ``success`` is success within the attempts,
+    ``first_success`` at the first one; ``attempts`` lists every attempt's outcome.
+    ``cannot_take`` marks a trial the planner refused before any motion (no
+    feasible or reachable grasp), with the reason in ``message``."""
 
     object: str
     category: str
@@ -137,11 +185,18 @@ class TrialResult:
     wall_s: float = 0.0
     grasp: dict | None = None
     object_frame: dict | None = None
+    group: str = "other"
+    first_success: bool = False
+    n_attempts: int = 0
+    cannot_take: bool = False
+    sensed_grip: str | None = None
+    attempts: tuple = ()
     image: np.ndarray | None = field(default=None, repr=False)
 
-    CSV_FIELDS = ("object", "category", "orientation", "yaw_deg", "planner", "success", "stage",
-                  "failure", "chosen_strategy", "strategy", "width", "candidates", "grasp_rank", "points",
-                  "planning_ms", "simulated_s", "wall_s", "plan_reason", "message")
+    CSV_FIELDS = ("object", "category", "group", "orientation", "yaw_deg", "planner", "success",
+                  "first_success", "n_attempts", "cannot_take", "stage", "failure",
+                  "chosen_strategy", "strategy", "width", "candidates", "grasp_rank", "points",
+                  "planning_ms", "simulated_s", "wall_s", "sensed_grip", "plan_reason", "message")
 
     def row(self) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self.CSV_FIELDS}
@@ -234,26 +289,20 @@ def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
 
 
 # -- the moment of lifting --------------------------------------------------------
-class _LiftWatcher:
-    """The world as the robot sees it (``client``, ``step``, ``capture``), which also
-    renders a thumbnail the first time the target has risen ``rise`` above its start
-    (the moment of lifting)."""
+class LiftWatcher:
+    """A step hook on the world that renders a thumbnail the first time the watched
+    object has risen ``rise`` above where it rested (the moment of lifting)."""
 
     def __init__(self, world, rise: float, size, look_at_xy) -> None:
-        import pybullet as pb
-
-        self._pb = pb
         self.world = world
-        self.client = world.client
         self.rise = rise
         self.size = (int(size[0]), int(size[1]))
         self.body: int | None = None
         self.z0 = 0.0
         self.image: np.ndarray | None = None
-        self._count = 0
         x, y = (float(v) for v in look_at_xy)
-        self._view = pb.computeViewMatrix([x + 0.35, y - 0.55, 0.45], [x - 0.02, y, 0.10], [0, 0, 1])
-        self._projection = pb.computeProjectionMatrixFOV(55.0, self.size[0] / self.size[1], 0.05, 3.0)
+        self._eye, self._target = (x + 0.35, y - 0.55, 0.45), (x - 0.02, y, 0.10)
+        world.add_step_hook(self)
 
     def watch(self, body: int) -> None:
         """Watch a new target from where it rests now."""
@@ -262,121 +311,195 @@ class _LiftWatcher:
         self.image = None
 
     def _z(self) -> float:
-        return float(self._pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)[0][2])
+        return float(self.world.object_pose(self.body)[2, 3])
 
-    def step(self, n: int = 1) -> None:
-        self.world.step(n)
-        self._count += n
-        if (self.image is None and self.body is not None and self._count % 8 == 0
+    def __call__(self, count: int) -> None:
+        if (self.image is None and self.body is not None and count % 8 == 0
                 and self._z() - self.z0 >= self.rise):
             self.image = self.render()
 
-    def capture(self, *args, **kwargs):
-        return self.world.capture(*args, **kwargs)
-
     def render(self) -> np.ndarray:
-        pb = self._pb
-        width, height = self.size
-        _, _, rgba, _, _ = pb.getCameraImage(width, height, self._view, self._projection,
-                                             renderer=pb.ER_TINY_RENDERER,
-                                             physicsClientId=self.client)
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+        return self.world.render_view(self._eye, self._target, self.size)
 
 
 # -- one trial --------------------------------------------------------------------
-def _plan(planner: str, points, plane, config: GraspTrialsConfig) -> tuple[GraspPlan, float]:
+def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int = 0
+             ) -> tuple[GraspPlan, float]:
+    """The plan of ``planner`` for one observed object and the milliseconds it took."""
     start = time.perf_counter()
     if planner == "heuristic":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
-    else:
+    elif planner == "paper":
+        plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=GraspConfig())
+    elif planner == "antipodal":
+        plan = plan_antipodal(points, plane, arm_base=(0.0, 0.0, 0.0),
+                              config=config.antipodal.replace(seed=int(seed) % (2 ** 31)))
+    elif planner == BASELINE:
         plan = centroid_top_grasp(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
+    else:
+        raise InvalidInput(f"unknown planner {planner!r}; known: {PLANNERS}")
     return plan, (time.perf_counter() - start) * 1e3
 
 
+def baseline_verdict(plan: GraspPlan, points, plane, config: GraspConfig) -> str | None:
+    """What the hand checks say of the baseline's grasp (None: feasible). The
+    baseline executes it anyway; the verdict is recorded to show what the checks
+    would have predicted."""
+    from graspling.grasping.frame import as_table_normal
+
+    if not plan.grasps or plan.object_frame is None:
+        return None
+    frame = plan.object_frame
+    local = (np.asarray(points, float) - frame.origin) @ frame.rotation
+    normal, offset = as_table_normal(plane)
+    table = None if offset is None else float(-offset - normal @ frame.origin)
+    verdict = check_grasp(plan.grasps[0], ObjectModel(frame, local, table, config.hand, normals=False),
+                          table_margin=config.table_margin)
+    return None if verdict.ok else f"{verdict.reason}: {verdict.message}"
+
+
 def execute_first_reachable(robot, grasps: Sequence, target_xy, centre, lift_height: float,
-                            object_id: int | None = None):
-    """Execute ``grasps`` in turn until one gets past motion planning.
+                            object_id: int | None = None, check_reach: bool = True):
+    """Execute the first of ``grasps`` whose whole sequence the arm can reach.
 
-    A grasp found out of reach before the arm moved leaves the world unchanged, so
-    the next one is tried; any other outcome (success or failure) ends the search.
-    The object's centre, not the grasp point, goes to ``target_xy``: the hand puts
-    the grasp point down at the target plus the grasp's offset from ``centre``.
-    Returns ``(index, grasp, place, outcome)`` of the last grasp executed.
+    Each grasp is first checked without moving (:meth:`SimulatedRobot.check_reachable`:
+    IK of pre-grasp, grasp, lift, carry, place and retreat, and the straight-line
+    paths); the first reachable one is executed. The object's centre, not the grasp
+    point, goes to ``target_xy``: the hand puts the grasp point down at the target
+    plus the grasp's offset from ``centre``. Returns ``(index, grasp, place,
+    outcome)``; ``outcome`` is None (and ``index`` -1) when no grasp is reachable,
+    with the reasons in ``place``.
     """
-    from graspling.sim.robot import FailureReason, GraspStage
-
     if not grasps:
         raise InvalidInput("no grasp to execute")
     target_xy = np.asarray(target_xy, dtype=np.float64)
     centre = np.asarray(centre, dtype=np.float64)
+    reasons = []
     for index, grasp in enumerate(grasps):
         place = np.append(target_xy + (grasp.position[:2] - centre[:2]), grasp.position[2])
+        if check_reach:
+            why = robot.check_reachable(grasp, place_position=place, lift_height=lift_height)
+            if why is not None:
+                reasons.append(why)
+                continue
         outcome = robot.execute_grasp(grasp, place_position=place, lift_height=lift_height,
                                       object_id=object_id)
-        if not (outcome.failure is FailureReason.UNREACHABLE
-                and outcome.stage is GraspStage.PLANNING):
-            break
-    return index, grasp, place, outcome
+        return index, grasp, place, outcome
+    return -1, None, reasons, None
 
 
-def run_trial(world, robot, watcher: _LiftWatcher, spec, orientation: int, planner: str,
-              config: GraspTrialsConfig, seed: int) -> TrialResult:
-    """Place ``spec`` in its ``orientation``, look, plan with ``planner``, execute.
+def _same_grasp(a, b, tolerance: float = 0.02) -> bool:
+    """Whether two grasps hold the same point along the same line (either roll)."""
+    return (a.strategy == b.strategy
+            and float(np.linalg.norm(np.asarray(a.position) - np.asarray(b.position))) < tolerance
+            and abs(float(np.dot(a.closing, b.closing))) > 0.9
+            and float(np.dot(a.approach, b.approach)) > 0.9)
 
-    ``robot`` is a :class:`graspling.sim.robot.SimulatedRobot` driving ``watcher`` (the world
-    seen through :class:`_LiftWatcher`)."""
-    wall = time.perf_counter()
-    yaw_deg = orientation * config.yaw_step_deg
-    base = dict(object=spec.name, category=spec.category, orientation=orientation,
-                yaw_deg=yaw_deg, planner=planner)
-    world.reset()
-    # the arm waits parked out of the camera's view while the object is put down
-    robot.arm.reset(robot.config.park_pose)
-    robot.hand.hold_open()
-    placed = world.add_object(spec, xy=config.object_xy, yaw=math.radians(yaw_deg), seed=seed)
-    watcher.watch(placed.body_id)
+
+def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near_xy,
+             failed: list, seed: int) -> dict[str, Any]:
+    """One look, plan and grasp attempt; the grasps in ``failed`` are left out."""
     frame = robot.observe()
-    points, plane = observe_object(frame, robot.arm.body, config.object_xy, config)
+    points, plane = observe_object(frame, robot.body, near_xy, config)
     # to the ready pose (hand above the table) by a real motion first: a joint-space
     # motion straight from the park pose to a side pre-grasp can sweep through the object
-    robot.arm.move_to_joints(robot.arm.config.rest_pose, watcher.step)
+    robot.go_ready()
     if points is None:
-        return TrialResult(**base, success=False, stage="perception", failure=NOT_DETECTED,
-                           message=plane, image=watcher.render(),
-                           wall_s=time.perf_counter() - wall)
-    plan, planning_ms = _plan(planner, points, plane, config)
-    common = dict(base, chosen_strategy=None if plan.chosen_strategy is None else plan.chosen_strategy.value,
-                  candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,
-                  planning_ms=planning_ms,
-                  object_frame=None if plan.object_frame is None else plan.object_frame.to_dict())
+        return dict(stage="perception", failure=NOT_DETECTED, message=plane, cannot_take=False)
+    plan, planning_ms = plan_for(planner, points, plane, config, seed)
+    out: dict[str, Any] = dict(
+        chosen_strategy=None if plan.chosen_strategy is None else plan.chosen_strategy.value,
+        candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,
+        planning_ms=planning_ms,
+        object_frame=None if plan.object_frame is None else plan.object_frame.to_dict())
     if not plan.grasps:
-        return TrialResult(**common, success=False, stage="planning", failure=NO_GRASP,
-                           message=plan.reason or "", image=watcher.render(),
-                           wall_s=time.perf_counter() - wall)
-    start = np.asarray(world.object_pose(placed)[:3, 3])
+        return dict(out, stage="planning", failure=NO_GRASP, message=plan.reason or "",
+                    cannot_take=True)
+    if planner == BASELINE:
+        out["baseline_check"] = baseline_verdict(plan, points, plane, config.grasp)
+    ranked = [(rank, g) for rank, g in enumerate(plan.grasps)
+              if not any(_same_grasp(g, f) for f in failed)][:config.max_ranked_grasps]
+    if not ranked:
+        return dict(out, stage="planning", failure=NO_GRASP, cannot_take=True,
+                    message="every planned grasp has failed before")
+    attempts = [(rank, hand) for rank, grasp in ranked
+                for hand in ((grasp, grasp.turned()) if config.turned_hand else (grasp,))]
+    centre = np.asarray(world.object_pose(placed)[:3, 3])
     target = np.asarray(config.place_xy, dtype=np.float64)
-    # out of reach: the same grasp with the hand rolled half a turn, then the next one
-    attempts = [(rank, hand) for rank, ranked in enumerate(plan.grasps[:config.max_ranked_grasps])
-                for hand in ((ranked, ranked.turned()) if config.turned_hand else (ranked,))]
-    tried, grasp, _, outcome = execute_first_reachable(
-        robot, [hand for _, hand in attempts], target, start, config.lift_height,
+    tried, grasp, place, outcome = execute_first_reachable(
+        robot, [hand for _, hand in attempts], target, centre, config.lift_height,
         object_id=placed.body_id)
-    rank = attempts[tried][0]
+    if outcome is None:
+        from graspling.sim.robot import FailureReason
+
+        return dict(out, stage="planning", failure=FailureReason.UNREACHABLE.value, cannot_take=True,
+                    message=f"none of {len(attempts)} grasps is within reach: {place[0]}")
+    out.update(strategy=grasp.strategy.value, width=float(grasp.width), grasp_rank=attempts[tried][0],
+               grasp=grasp.to_dict(), grasp_object=grasp,
+               simulated_s=float(sum(outcome.timings.values())), sensed_grip=outcome.sensed_grip,
+               cannot_take=False)
     success, failure, stage, message = (outcome.success, outcome.failure and outcome.failure.value,
                                         outcome.stage.value, outcome.message)
     if success:
         # set down where the hand put it, without slipping on the way
-        expected = target
         final = np.asarray(world.object_pose(placed)[:3, 3])
-        miss = float(np.linalg.norm(final[:2] - expected))
+        miss = float(np.linalg.norm(final[:2] - target))
         if miss > config.set_down_tolerance or final[2] < -0.02:
             success, failure, stage = False, NOT_SET_DOWN, "release"
             message = f"released, but came to rest {miss:.3f} m from where it was put down"
+    return dict(out, success=success, failure=failure, stage=stage, message=message)
+
+
+def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planner: str,
+              config: GraspTrialsConfig, seed: int) -> TrialResult:
+    """Place ``spec`` in its ``orientation``; look, plan with ``planner``, execute; after
+    a failure look again and replan without the failed grasps, up to
+    ``config.max_attempts`` attempts (closed loop).
+
+    ``robot`` is a :class:`graspling.sim.robot.SimulatedRobot` in ``world``; ``watcher``
+    a :class:`LiftWatcher` on it."""
+    wall = time.perf_counter()
+    yaw_deg = orientation * config.yaw_step_deg
+    base = dict(object=spec.name, category=spec.category, group=object_group(spec.category),
+                orientation=orientation, yaw_deg=yaw_deg, planner=planner)
+    world.reset()
+    # the arm waits parked out of the camera's view while the object is put down
+    robot.reset(observe=False, step=False)
+    placed = world.add_object(spec, xy=config.object_xy, yaw=math.radians(yaw_deg), seed=seed)
+    watcher.watch(placed.body_id)
+    near = np.asarray(config.object_xy, dtype=np.float64)
+    failed: list = []
+    records: list[dict[str, Any]] = []
+    for attempt in range(config.max_attempts):
+        if attempt:
+            # look again: the arm leaves the camera's view; the object may have moved
+            robot.park()
+            position = np.asarray(world.object_pose(placed)[:3, 3])
+            if position[2] < -0.05:
+                break                       # it fell off the table: nothing left to grasp
+            watcher.watch(placed.body_id)
+        record = _attempt(world, robot, planner, config, placed, near, failed, seed)
+        records.append(record)
+        if record.get("success"):
+            break
+        if record.get("grasp_object") is not None:
+            failed.append(record["grasp_object"])
+        if record.get("cannot_take") or record.get("failure") == NOT_DETECTED:
+            break                           # nothing new to try
+    last = records[-1]
+    keys = ("chosen_strategy", "strategy", "width", "candidates", "grasp_rank", "points",
+            "plan_reason", "planning_ms", "grasp", "object_frame", "sensed_grip")
+    fields = {k: last[k] for k in keys if k in last}
+    summary = tuple({k: v for k, v in r.items() if k not in ("grasp_object", "object_frame")}
+                    for r in records)
     image = watcher.image if watcher.image is not None else watcher.render()
-    return TrialResult(**common, success=success, stage=stage, failure=failure, message=message,
-                       strategy=grasp.strategy.value, width=float(grasp.width), grasp_rank=rank,
-                       grasp=grasp.to_dict(), simulated_s=float(sum(outcome.timings.values())),
-                       wall_s=time.perf_counter() - wall, image=image)
+    return TrialResult(**base, **fields, success=bool(last.get("success", False)),
+                       first_success=bool(records[0].get("success", False)),
+                       n_attempts=sum(1 for r in records if r.get("grasp_object") is not None),
+                       cannot_take=bool(records[0].get("cannot_take", False)) and len(records) == 1,
+                       stage=last["stage"], failure=last.get("failure"), message=last.get("message", ""),
+                       simulated_s=float(sum(r.get("simulated_s", 0.0) for r in records)),
+                       wall_s=time.perf_counter() - wall, attempts=summary, image=image)
 
 
 def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
@@ -387,10 +510,10 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
 
     results = []
     with TabletopWorld(WorldConfig(seed=seed)) as world:
-        watcher = _LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
-                               config.object_xy)
+        watcher = LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
+                              config.object_xy)
         # every trial starts from a reset, so the robot need not park after a grasp
-        robot = SimulatedRobot(watcher, config=RobotConfig(return_to_park=False))
+        robot = SimulatedRobot(world, config=RobotConfig(return_to_park=False))
         try:
             for orientation in range(config.orientations):
                 for planner in planners:
@@ -401,6 +524,7 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
                     except GrasplingError as exc:
                         # e.g. the object does not settle: the trial cannot start
                         result = TrialResult(object=spec.name, category=spec.category,
+                                             group=object_group(spec.category),
                                              orientation=orientation,
                                              yaw_deg=orientation * config.yaw_step_deg,
                                              planner=planner, success=False, stage="setup",
@@ -409,7 +533,7 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
                              "success" if result.success else "failure", result.failure or "")
                     results.append(result)
         finally:
-            robot.arm.close()
+            robot.close()
     return results
 
 
@@ -428,7 +552,7 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
     specs = select_objects(library, config.n_objects)
     if not specs:
         raise InvalidInput("the object library is empty")
-    planners = PLANNERS if config.baseline else PLANNERS[:1]
+    planners = config.run_planners
     jobs = [delayed(run_object_trials)(spec, config, seed + index, planners)
             for index, spec in enumerate(specs)]
     iterator = Parallel(n_jobs=config.jobs, return_as="generator")(jobs)
@@ -448,16 +572,25 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
 def _rate(items: Iterable[TrialResult]) -> dict[str, Any]:
     items = list(items)
     successes = sum(r.success for r in items)
+    first = sum(r.first_success for r in items)
     return {"trials": len(items), "successes": successes,
-            "success_rate": successes / len(items) if items else None}
+            "success_rate": successes / len(items) if items else None,
+            "first_attempt_successes": first,
+            "first_attempt_rate": first / len(items) if items else None}
 
 
 def summarise(results: Sequence[TrialResult], planner: str = "heuristic") -> dict[str, Any]:
-    """``trials``, ``successes``, ``success_rate`` and the breakdowns of one planner."""
+    """``trials``, ``successes``, ``success_rate`` (within all attempts),
+    ``first_attempt_rate`` and the breakdowns of one planner: per object, group,
+    category, strategy and failure reason; the trials refused before any motion
+    (``cannot_take``, with their reasons); how often the hand's own sense of the
+    grip agreed with the outcome."""
     mine = [r for r in results if r.planner == planner]
     summary = _rate(mine)
     summary["per_object"] = {name: _rate(r for r in mine if r.object == name)
                              for name in dict.fromkeys(r.object for r in mine)}
+    summary["per_group"] = {name: _rate(r for r in mine if r.group == name)
+                            for name in sorted({r.group for r in mine})}
     summary["per_category"] = {name: _rate(r for r in mine if r.category == name)
                                for name in sorted({r.category for r in mine})}
     summary["per_strategy"] = {name: _rate(r for r in mine if (r.strategy or "none") == name)
@@ -466,13 +599,27 @@ def summarise(results: Sequence[TrialResult], planner: str = "heuristic") -> dic
         name: _rate(r for r in mine if (r.chosen_strategy or "none") == name)
         for name in sorted({r.chosen_strategy or "none" for r in mine})}
     failures: dict[str, int] = {}
+    attempt_failures: dict[str, int] = {}
     for r in mine:
         if not r.success:
             failures[r.failure or "unknown"] = failures.get(r.failure or "unknown", 0) + 1
+        for a in r.attempts:
+            if not a.get("success") and a.get("failure"):
+                attempt_failures[a["failure"]] = attempt_failures.get(a["failure"], 0) + 1
     summary["per_failure_reason"] = dict(sorted(failures.items()))
+    summary["per_attempt_failure_reason"] = dict(sorted(attempt_failures.items()))
+    summary["cannot_take"] = [{"object": r.object, "orientation": r.orientation, "reason": r.message}
+                              for r in mine if r.cannot_take]
+    summary["attempts_executed"] = sum(r.n_attempts for r in mine)
+    sensed = [(a.get("sensed_grip"), a.get("success"), a.get("failure")) for r in mine
+              for a in r.attempts if a.get("sensed_grip") is not None]
+    agree = sum((s == "held") == bool(ok or failure == NOT_SET_DOWN) for s, ok, failure in sensed)
+    summary["sensed_grip_agreement"] = {"attempts": len(sensed), "agree": agree}
     summary["objects_grasped_at_least_once"] = sum(
         v["successes"] > 0 for v in summary["per_object"].values())
-    summary["planning_ms_median"] = float(np.median([r.planning_ms for r in mine])) if mine else None
+    times = [a.get("planning_ms") for r in mine for a in r.attempts if a.get("planning_ms") is not None]
+    summary["planning_ms_median"] = float(np.median(times)) if times else None
+    summary["planning_ms_max"] = float(np.max(times)) if times else None
     return summary
 
 
@@ -506,7 +653,8 @@ def contact_sheet(path: str | Path, results: Sequence[TrialResult], planner: str
     h, w = (150, 200) if sample is None else sample.shape[:2]
     label_w, border = 150, 4
     sheet = np.full((len(objects) * (h + border) + 40, label_w + columns * (w + border), 3), 255, np.uint8)
-    cv2.putText(sheet, f"{planner}: {sum(r.success for r in mine)}/{len(mine)} grasps succeeded",
+    cv2.putText(sheet, f"{planner}: {sum(r.first_success for r in mine)}/{len(mine)} at the first "
+                       f"attempt, {sum(r.success for r in mine)}/{len(mine)} within the attempts",
                 (8, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 2, cv2.LINE_AA)
     for result in mine:
         row, col = objects.index(result.object), result.orientation
@@ -516,7 +664,10 @@ def contact_sheet(path: str | Path, results: Sequence[TrialResult], planner: str
         tile = image.copy()
         cv2.rectangle(tile, (0, 0), (w - 1, h - 1), colour, 4)
         text = result.strategy or "-"
-        text += " ok" if result.success else f" {result.failure}"
+        if result.success:
+            text += " ok" if result.first_success else f" ok at {result.n_attempts}"
+        else:
+            text += f" {'cannot take' if result.cannot_take else result.failure}"
         cv2.putText(tile, f"{int(result.yaw_deg)} deg", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
                     (0, 0, 0), 1, cv2.LINE_AA)
         cv2.putText(tile, text[:30], (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
@@ -555,3 +706,17 @@ def success_plot(path: str | Path, summaries: dict[str, dict]) -> Path:
 
 def to_jsonable_results(results: Sequence[TrialResult]) -> list[dict[str, Any]]:
     return [{k: v for k, v in dataclasses.asdict(r).items() if k != "image"} for r in results]
+
+
+def object_records(specs) -> list[dict[str, Any]]:
+    """Name, category, group, mass and friction of each trial object, with where the
+    mass and friction came from (``spec.metadata["physics"]`` for folder objects)."""
+    out = []
+    for spec in specs:
+        physics = dict(spec.metadata.get("physics", {})) if spec.metadata else {}
+        physics.setdefault("mass_source", spec.source)
+        physics.setdefault("friction_source", spec.source)
+        out.append({"name": spec.name, "category": spec.category, "group": object_group(spec.category),
+                    "mass_kg": float(spec.mass), "friction": float(spec.friction), **{
+                        k: v for k, v in physics.items() if k not in ("mass", "friction")}})
+    return out

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import InvalidConfig
+from .hand import HandGeometry
+
+RANKINGS = ("paper", "quality")
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,33 @@ class GraspConfig(StageConfig):
     fallback
         Try the next strategy when the one chosen by Algorithm 1 has no valid
         candidate (the order is given in :data:`graspling.grasping.planner.FALLBACK_ORDER`).
+    check_feasibility
+        Check every candidate of every strategy with
+        :func:`graspling.grasping.feasibility.check_grasp` (the hand's swept volume
+        against the observed cloud and the table, every finger meeting the object)
+        and keep only the feasible ones. Off in the paper's planner.
+    ranking
+        ``"paper"``: Algorithm 1's strategy first, then the fallbacks; within one, the
+        centred slice first, then by palm fit (Sect. 7). ``"quality"``: every feasible
+        candidate ranked by ``quality_weights`` . (antipodal, centred, clearance)
+        plus ``strategy_bonus`` for the strategy Algorithm 1 chose (needs
+        ``check_feasibility``).
+    quality_weights
+        Weights of the antipodal quality of the predicted contacts, the closeness of
+        the grasp to the box centre and the fingers' clearance from the table.
+    strategy_bonus
+        Added to the quality of candidates of Algorithm 1's strategy.
+    depth_steps
+        Top grasps are also tried this many ``finger_depth / 2`` steps shallower and
+        deeper than ``finger_depth`` (the checks decide which the hand can do).
+    depth_penalty
+        Taken off the quality per step away from the paper's depth, so that the
+        others are chosen when the paper's is infeasible or clearly worse.
+    table_margin
+        The fingers' path must stay this far (plus the finger's half thickness) above
+        the table, m.
+    hand
+        The hand's geometry (:class:`graspling.grasping.hand.HandGeometry`, the JACO2's).
     """
 
     gripper_max_width: float = 0.12
@@ -84,18 +114,28 @@ class GraspConfig(StageConfig):
     side_grasp_min_height: float = 0.0
     vertical_side_tilt_deg: float = 0.0
     fallback: bool = True
+    check_feasibility: bool = False
+    ranking: str = "paper"
+    quality_weights: tuple[float, float, float] = (0.5, 0.3, 0.2)
+    strategy_bonus: float = 0.3
+    depth_steps: int = 0
+    depth_penalty: float = 0.2
+    table_margin: float = 0.003
+    hand: HandGeometry = field(default_factory=HandGeometry)
 
     @classmethod
     def for_jaco(cls, **overrides) -> "GraspConfig":
-        """The paper's values plus two settings for the JACO hand at a table.
+        """The paper's planner with the checks a real hand at a table needs.
 
-        The horizontal side grasp keeps the grasp point at least 5 cm above the
-        table (the palm's radius plus a margin), and the vertical side grasp tilts
-        its approach 70 degrees down within the vertical plane, so the palm passes
-        over a flat object's rim. Found in the simulated grasp trials: with the
-        paper's literal poses every side grasp of a low object touches the table.
+        Every candidate of every strategy is checked against the JACO2 hand's
+        geometry (:attr:`check_feasibility`), top grasps are tried at several depths,
+        and the feasible ones are ranked by quality. The vertical side grasp tilts its
+        approach 70 degrees down within the vertical plane, so the palm passes over a
+        flat object's rim. The horizontal side grasp's minimum height is left to the
+        checks (the palm's and fingers' clearance from the table).
         """
-        values = {"side_grasp_min_height": 0.05, "vertical_side_tilt_deg": 70.0, **overrides}
+        values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True,
+                  "ranking": "quality", "depth_steps": 1, **overrides}
         return cls(**values)
 
     def validate(self) -> None:
@@ -125,6 +165,24 @@ class GraspConfig(StageConfig):
         if self.min_width >= self.gripper_max_width:
             raise InvalidConfig(f"{owner}: min_width {self.min_width} must be below "
                                 f"gripper_max_width {self.gripper_max_width}")
-        for name in ("box_to_table", "fallback"):
+        if self.ranking not in RANKINGS:
+            raise InvalidConfig(f"{owner}.ranking must be one of {RANKINGS}, got {self.ranking!r}")
+        if self.ranking == "quality" and not self.check_feasibility:
+            raise InvalidConfig(f"{owner}: ranking 'quality' needs check_feasibility (the quality "
+                                "terms come from the checks)")
+        weights = tuple(self.quality_weights)
+        if (len(weights) != 3 or not all(isinstance(w, (int, float)) and not isinstance(w, bool)
+                                         and w >= 0 for w in weights) or sum(weights) <= 0):
+            raise InvalidConfig(f"{owner}.quality_weights needs three non-negative numbers "
+                                f"with a positive sum, got {self.quality_weights!r}")
+        require_non_negative(owner, strategy_bonus=self.strategy_bonus,
+                             depth_penalty=self.depth_penalty,
+                             table_margin=self.table_margin)
+        if isinstance(self.depth_steps, bool) or not isinstance(self.depth_steps, int) \
+                or not 0 <= self.depth_steps <= 4:
+            raise InvalidConfig(f"{owner}.depth_steps must be an integer in [0, 4], got {self.depth_steps!r}")
+        if not isinstance(self.hand, HandGeometry):
+            raise InvalidConfig(f"{owner}.hand must be a HandGeometry")
+        for name in ("box_to_table", "fallback", "check_feasibility"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")

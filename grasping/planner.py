@@ -139,6 +139,9 @@ def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
         return GraspPlan((), frame, None, reason)
     chosen = select_strategy(frame.extent)
     order = FALLBACK_ORDER[chosen] if config.fallback else (chosen,)
+    if config.check_feasibility:
+        return _checked_plan(frame, local, chosen, order, _table_height(frame, local, table_plane),
+                             config)
     rejected: dict[str, dict[str, int]] = {}
     for strategy in order:
         candidates = strategy_candidates(strategy, local, frame.extent, config)
@@ -153,12 +156,97 @@ def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
             for position, width, score in zip(candidates.positions, candidates.widths,
                                               candidates.scores))
         return GraspPlan(grasps, frame, chosen, None, rejected)
+    return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, {}), rejected)
+
+
+def _no_grasp_reason(config: GraspConfig, rejected: dict, messages: dict) -> str:
     summary = "; ".join(
         f"{name}: " + ", ".join(f"{count} {why.replace('_', ' ')}" for why, count in counts.items())
-        for name, counts in rejected.items())
-    return GraspPlan((), frame, chosen,
-                     f"no valid grasp candidate (gripper {config.gripper_max_width} m): {summary}",
-                     rejected)
+        for name, counts in rejected.items() if counts)
+    head = "no feasible grasp" if config.check_feasibility else "no valid grasp candidate"
+    text = f"{head} (gripper {config.gripper_max_width} m): {summary or 'no candidates'}"
+    if messages:
+        # the first message of the most frequent reason says what the hand cannot do
+        counts: dict[str, int] = {}
+        for per in rejected.values():
+            for why, count in per.items():
+                counts[why] = counts.get(why, 0) + count
+        common = max((why for why in messages), key=lambda why: counts.get(why, 0))
+        text += f". E.g. {messages[common]}"
+    return text
+
+
+def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float | None:
+    """The table's height in object coordinates, when the plane's offset is known."""
+    normal, offset = as_table_normal(table_plane)
+    if offset is None:
+        return None
+    # world points on the table satisfy n . p = -d; the frame's z is n
+    return float(-offset - normal @ frame.origin)
+
+
+def _depth_variants(strategy: GraspStrategy, candidates, local: np.ndarray, config: GraspConfig):
+    """Candidate positions of one strategy, with top grasps also at other depths."""
+    for position, width, score in zip(candidates.positions, candidates.widths, candidates.scores):
+        yield position, width, score, 0
+        if strategy is not GraspStrategy.TOP or config.depth_steps == 0:
+            continue
+        step = config.finger_depth / 2.0
+        for k in range(1, config.depth_steps + 1):
+            for sign in (1.0, -1.0):
+                moved = position.copy()
+                moved[2] = position[2] + sign * k * step
+                yield moved, width, score, k
+
+
+def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
+                  table_height: float | None, config: GraspConfig) -> GraspPlan:
+    """Every candidate of every strategy in ``order``, checked; the feasible ones ranked."""
+    from .feasibility import ObjectModel, check_grasp
+
+    model = ObjectModel(frame, local, table_height, config.hand, normals=config.ranking == "quality")
+    rejected: dict[str, dict[str, int]] = {}
+    messages: dict[str, str] = {}
+    feasible: list[tuple[float, int, Grasp]] = []
+    weights = np.asarray(config.quality_weights, dtype=np.float64)
+    weights = weights / weights.sum()
+    rank = 0
+    for priority, strategy in enumerate(order):
+        candidates = strategy_candidates(strategy, local, frame.extent, config)
+        counts = dict(candidates.rejected)
+        approach, closing = strategy_axes(strategy, config)
+        for position, width, score, moved in _depth_variants(strategy, candidates, local, config):
+            grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, config)
+            verdict = check_grasp(grasp, model, table_margin=config.table_margin)
+            if not verdict.ok:
+                counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
+                messages.setdefault(verdict.reason, f"{strategy.value}: {verdict.message}")
+                continue
+            if config.ranking == "quality":
+                quality = float(weights @ [verdict.antipodal, verdict.centred, verdict.clearance])
+                quality += config.strategy_bonus * (strategy is chosen)
+                # the paper's depth first; the others are there for when it is infeasible
+                quality -= config.depth_penalty * moved
+                key = -quality
+            else:
+                quality = float(score)
+                key = priority * 10.0 - quality     # strategy order first, then the paper's
+            grasp = _with_score(grasp, quality)
+            feasible.append((key, rank, grasp))
+            rank += 1
+        rejected[strategy.value] = counts
+    if not feasible:
+        return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, messages), rejected,
+                         messages)
+    feasible.sort(key=lambda item: (item[0], item[1]))
+    return GraspPlan(tuple(g for _, _, g in feasible), frame, chosen, None, rejected, messages)
+
+
+def _with_score(grasp: Grasp, score: float) -> Grasp:
+    return Grasp(strategy=grasp.strategy, position=grasp.position, orientation=grasp.orientation,
+                 width=grasp.width, pre_grasp_position=grasp.pre_grasp_position,
+                 pre_grasp_orientation=grasp.pre_grasp_orientation, score=float(score),
+                 object_frame=grasp.object_frame, approach=grasp.approach, closing=grasp.closing)
 
 
 def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),

@@ -24,6 +24,7 @@ class GraspStrategy(str, enum.Enum):
     HORIZONTAL_SIDE = "horizontal_side"  # approach along y, close along x, slices along z
     VERTICAL_SIDE = "vertical_side"      # approach along y, close along z, slices along x (flat objects)
     CENTROID_TOP = "centroid_top"        # the baseline: from above at the centroid only
+    ANTIPODAL = "antipodal"              # the antipodal sampler's grasps (grasping.antipodal)
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,7 +118,9 @@ class GraspPlan:
     object_frame: ObjectFrame | None
     chosen_strategy: GraspStrategy | None
     reason: str | None = None
-    rejected: dict = field(default_factory=dict)  # strategy -> {reason: number of slices}
+    rejected: dict = field(default_factory=dict)  # strategy -> {reason: number of candidates}
+    #: one message per rejection reason, saying what the hand could not do
+    messages: dict = field(default_factory=dict)
 
     @property
     def best(self) -> Grasp | None:
@@ -129,5 +132,6 @@ class GraspPlan:
     def to_dict(self) -> dict:
         return {"chosen_strategy": None if self.chosen_strategy is None else self.chosen_strategy.value,
                 "reason": self.reason, "rejected": dict(self.rejected),
+                "messages": dict(self.messages),
                 "object_frame": None if self.object_frame is None else self.object_frame.to_dict(),
                 "grasps": [g.to_dict() for g in self.grasps]}

@@ -209,6 +209,35 @@ class JacoHand:
         states = pb.getJointStates(self.body, self.proximal, physicsClientId=self.client)
         return np.array([s[3] for s in states])
 
+    def grip_check(self, closing: "ClosingResult | None" = None, slip_angle: float = 0.22,
+                   empty_margin: float = 0.05) -> tuple[bool, str]:
+        """Whether the hand still holds something, from its own joints only.
+
+        Judged on the fingers' angles and torques, as a real hand's encoders and
+        current sensors would, never on the simulator's contacts: after ``close``, at
+        least two fingers must have stopped on torque short of their joint limit
+        (``empty_margin`` rad); later, a pressing finger that has swung more than
+        ``slip_angle`` rad past the angle it stopped at has lost what it pressed on
+        (its motor aims past the stop, so without an object it closes further).
+        Returns ``(holding, reason)``.
+        """
+        closing = closing if closing is not None else self.last_closing
+        if closing is None:
+            return False, "empty: the hand has not closed"
+        cfg = self.config
+        stopped = [f for f in closing.fingers
+                   if f.stopped_by == "torque" and f.proximal_angle < cfg.proximal_limit - empty_margin]
+        if len(stopped) < 2:
+            return False, ("empty: fingers stopped by "
+                           f"{[f.stopped_by for f in closing.fingers]} at "
+                           f"{[round(f.proximal_angle, 2) for f in closing.fingers]} rad")
+        proximal, _ = self.joint_angles()
+        swung = [f.finger for f in stopped if proximal[f.finger - 1] - f.proximal_angle > slip_angle]
+        if len(stopped) - len(swung) < 2 or (swung and len(stopped) - len(swung) < 2):
+            return False, (f"lost: finger(s) {swung} swung more than {slip_angle} rad past "
+                           "their stop, the object left the hand")
+        return True, "held"
+
     # --- motion --------------------------------------------------------------------------
     def _hold_positions(self, proximal, distal, force: float) -> None:
         pb.setJointMotorControlArray(

@@ -31,13 +31,14 @@ True
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import logging
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Iterable, Iterator, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -290,8 +291,19 @@ def pybullet_library() -> ObjectLibrary:
 
 
 # -- source 3: a folder ------------------------------------------------------
-def folder_library(path: str | Path, scale: float = 1.0, collision_mode: str = "vhacd") -> ObjectLibrary:
+def folder_library(path: str | Path, scale: float = 1.0, collision_mode: str = "vhacd", *,
+                   mass: float | None = None, density: float | None = None,
+                   friction: float | None = None) -> ObjectLibrary:
     """Objects from a folder: OCRTOC layout (``categories.csv``) or ``category/instance/mesh``.
+
+    Physical properties (recorded per object in ``spec.metadata["physics"]``): the
+    mass is the mesh's volume times a density, the category's bulk density
+    (:data:`CATEGORY_DENSITY`) unless ``density`` is given; ``mass`` fixes it for
+    every object of a plain folder. In the OCRTOC layout a ``model.urdf``'s mass is
+    used unless every object's URDF gives the same one (a template value), and
+    ``categories.csv`` may give ``mass``, ``density`` or ``friction`` columns per
+    object. Friction is what the URDF, the csv or ``friction`` says, else
+    :data:`DEFAULT_FRICTION`; never raised to a floor.
 
     A mesh without a ``collision.obj`` beside it collides as its V-HACD convex
     decomposition (``collision_mode="vhacd"``, computed once and cached) or as its
@@ -317,9 +329,14 @@ def folder_library(path: str | Path, scale: float = 1.0, collision_mode: str = "
             preferred = [m for m in meshes if m.stem in ("mesh", "textured", "model")]
             mesh = (preferred or meshes)[0]
             collision = next((m for m in meshes if m.stem == "collision" and m.suffix == ".obj"), None)
+            physics = physical_properties(instance_dir.name, category_dir.name, collision or mesh, scale,
+                                          mass=mass, density=density, friction=friction,
+                                          mass_source="caller", friction_source="caller")
             specs.append(ObjectSpec(name=instance_dir.name, category=category_dir.name,
                                     instance=instance_dir.name, visual_mesh=mesh, collision_mesh=collision,
-                                    scale=scale, source="folder", collision=collision_mode))
+                                    scale=scale, mass=physics["mass"], friction=physics["friction"],
+                                    source="folder", collision=collision_mode,
+                                    metadata={"physics": physics}))
     if not specs:
         raise ObjectLoadError(
             f"object folder {root} has no categories: expected a categories.csv (OCRTOC layout) "
@@ -332,7 +349,7 @@ def _ocrtoc_library(root: Path, scale: float, collision_mode: str) -> ObjectLibr
         rows = list(csv.DictReader(handle))
     if not rows or "object" not in rows[0] or "category" not in rows[0]:
         raise ObjectLoadError(f"{root / 'categories.csv'}: needs columns 'object' and 'category'")
-    specs = []
+    rows_out = []
     for row in rows:
         name, category = row["object"].strip(), row["category"].strip()
         folder = root / name
@@ -342,29 +359,151 @@ def _ocrtoc_library(root: Path, scale: float, collision_mode: str) -> ObjectLibr
         visual = folder / best
         if not visual.exists():
             visual = folder / "collision.obj"
-        mass, friction = 0.1, 0.8
         urdf = folder / "model.urdf"
-        if urdf.exists():
-            mass, friction = _urdf_mass_friction(urdf, name)
+        urdf_mass, urdf_friction = _urdf_mass_friction(urdf, name) if urdf.exists() else (None, None)
         collision = folder / "collision.obj"
+        rows_out.append((name, category, row, visual, collision, urdf_mass, urdf_friction))
+    # a URDF mass shared by every object of the library is the template's value, not a
+    # measurement of the object (OCRTOC's URDFs all say 0.1 kg): the mesh's volume
+    # times its category's density says more
+    masses = {m for *_, m, _ in rows_out}
+    template = len(rows_out) > 1 and len(masses) == 1
+    specs = []
+    for name, category, row, visual, collision, urdf_mass, urdf_friction in rows_out:
+        coarse = row.get("coarse_category", category)
+        override = row.get("mass") or row.get("density")
+        physics = physical_properties(
+            name, category, collision if collision.exists() else visual, scale,
+            mass=float(row["mass"]) if row.get("mass") else (None if template else urdf_mass),
+            density=float(row["density"]) if row.get("density") else None,
+            friction=float(row["friction"]) if row.get("friction") else urdf_friction,
+            coarse_category=coarse,
+            mass_source=("categories.csv" if override else "urdf"),
+            friction_source="categories.csv" if row.get("friction") else "urdf")
+        if template and urdf_mass is not None and not override:
+            physics["urdf_mass_ignored"] = urdf_mass
         specs.append(ObjectSpec(name=name, category=category, instance=name, visual_mesh=visual,
                                 collision_mesh=collision if collision.exists() else None,
-                                scale=scale, mass=mass, friction=max(friction, 0.5), source="folder",
-                                collision=collision_mode,
-                                metadata={"coarse_category": row.get("coarse_category", category)}))
+                                scale=scale, mass=physics["mass"], friction=physics["friction"],
+                                source="folder", collision=collision_mode,
+                                metadata={"coarse_category": coarse, "physics": physics}))
     return ObjectLibrary(specs, root.name)
 
 
-def _urdf_mass_friction(urdf: Path, name: str) -> tuple[float, float]:
+def _urdf_mass_friction(urdf: Path, name: str) -> tuple[float | None, float | None]:
+    """The URDF's ``inertial/mass`` and ``contact/lateral_friction`` (None where absent)."""
     try:
         tree = ET.parse(urdf)
     except ET.ParseError as exc:
         raise ObjectLoadError(f"object {name!r}: cannot parse {urdf}: {exc}") from exc
     mass_el = tree.find(".//inertial/mass")
     friction_el = tree.find(".//contact/lateral_friction")
-    mass = float(mass_el.get("value", 0.1)) if mass_el is not None else 0.1
-    friction = float(friction_el.get("value", 0.8)) if friction_el is not None else 0.8
-    return (mass if mass > 0 else 0.1), friction
+    try:
+        mass = float(mass_el.get("value")) if mass_el is not None and mass_el.get("value") else None
+        friction = (float(friction_el.get("value"))
+                    if friction_el is not None and friction_el.get("value") else None)
+    except ValueError as exc:
+        raise ObjectLoadError(f"object {name!r}: {urdf} has a non-numeric mass or friction: {exc}") from exc
+    if mass is not None and not (math.isfinite(mass) and mass > 0):
+        raise ObjectLoadError(f"object {name!r}: {urdf} gives mass {mass}, which is not positive")
+    if friction is not None and not (math.isfinite(friction) and friction >= 0):
+        raise ObjectLoadError(f"object {name!r}: {urdf} gives friction {friction}, which is negative")
+    return mass, friction
+
+
+# -- physical properties of meshes ----------------------------------------------
+#: Bulk densities (kg/m^3) of household objects as wholes - packaging, walls and
+#: contents over the volume the mesh encloses - by a word of their category. From
+#: the published masses and sizes of YCB objects of each kind (e.g. sugar box 514 g in
+#: 0.65 l, potted-meat can 370 g in 0.36 l, mug 118 g in 0.4 l of hull, plastic
+#: fruit 30-70 g in 0.1-0.2 l). The first word found in the category name wins.
+CATEGORY_DENSITY: tuple[tuple[str, float], ...] = (
+    ("pitcher", 100.0), ("chips", 170.0), ("cup", 150.0), ("mug", 300.0), ("bowl", 250.0),
+    ("plate", 400.0), ("dish", 300.0), ("box", 500.0), ("can", 900.0), ("jar", 700.0),
+    ("bottle", 600.0), ("cleanser", 600.0), ("shampoo", 600.0), ("conditioner", 600.0),
+    ("repellent", 600.0), ("tube", 600.0), ("glue", 600.0), ("soap", 900.0),
+    ("fruit", 300.0), ("apple", 300.0), ("orange", 300.0), ("pear", 300.0), ("lemon", 300.0),
+    ("banana", 300.0), ("peach", 300.0), ("plum", 300.0), ("strawberry", 300.0),
+    ("marker", 600.0), ("pen", 600.0), ("clamp", 500.0), ("drill", 600.0),
+    ("scissors", 600.0), ("screwdriver", 700.0), ("hammer", 1200.0), ("remote", 600.0),
+    ("stapler", 900.0), ("book", 600.0), ("block", 600.0), ("wood", 600.0),
+)
+#: Density for a category none of the words of :data:`CATEGORY_DENSITY` names.
+DEFAULT_DENSITY = 400.0
+#: Lateral friction when neither the object's files nor its caller give one
+#: (plastic or cardboard on the pads' rubber).
+DEFAULT_FRICTION = 0.8
+
+
+def category_density(*names: str) -> tuple[float, str]:
+    """The bulk density of an object of these categories and the word that chose it."""
+    for word, density in CATEGORY_DENSITY:
+        for name in names:
+            if name and word in name.lower():
+                return density, word
+    return DEFAULT_DENSITY, "default"
+
+
+def mesh_volume(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, str]:
+    """Volume (m^3) the mesh encloses, scaled, and how it was found.
+
+    The signed volume of the closed triangle surface (divergence theorem), summed
+    over every ``o`` piece for a collision OBJ of convex pieces; the convex hull's
+    volume when the surface is not closed (the signed sum is then meaningless).
+    """
+    import open3d as o3d
+    from scipy.spatial import ConvexHull, QhullError
+
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    vertices = np.asarray(mesh.vertices, dtype=np.float64) * np.asarray(scale, dtype=np.float64)
+    triangles = np.asarray(mesh.triangles)
+    if len(vertices) < 4:
+        raise ObjectLoadError(f"object {name!r}: mesh {path} has no volume (fewer than 4 vertices)")
+    try:
+        hull = float(ConvexHull(vertices).volume)
+    except QhullError as exc:
+        raise ObjectLoadError(f"object {name!r}: mesh {path} is flat, it has no volume") from exc
+    if len(triangles) and mesh.is_watertight():
+        a, b, c = (vertices[triangles[:, k]] for k in range(3))
+        signed = abs(float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6.0)
+        if 0.0 < signed <= hull * 1.0001:
+            return signed, "closed surface"
+    return hull, "convex hull"
+
+
+def physical_properties(name: str, category: str, mesh: Path, scale=1.0, *, mass=None,
+                        density=None, friction=None, coarse_category: str = "",
+                        mass_source: str = "given", friction_source: str = "given") -> dict:
+    """Mass and friction of a mesh object, with where each came from.
+
+    ``mass`` wins when given; otherwise volume of ``mesh`` x ``density`` (or the
+    category's density, :func:`category_density`). ``friction`` is used as given
+    (no floor); absent, :data:`DEFAULT_FRICTION`.
+    """
+    scale3 = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,))
+    out: dict[str, Any] = {}
+    if mass is not None:
+        out.update(mass=float(mass), mass_source=mass_source)
+    else:
+        if density is None:
+            density, word = category_density(category, coarse_category)
+            out["density_source"] = f"category word {word!r}"
+        else:
+            out["density_source"] = mass_source
+        volume, how = _cached_volume(str(Path(mesh).resolve()), Path(mesh).stat().st_mtime_ns,
+                                     name, tuple(float(s) for s in scale3))
+        out.update(mass=max(float(volume * density), 1e-3), mass_source="volume x density",
+                   volume_m3=volume, volume_from=how, density=float(density))
+    if friction is None:
+        out.update(friction=DEFAULT_FRICTION, friction_source="library default")
+    else:
+        out.update(friction=float(friction), friction_source=friction_source)
+    return out
+
+
+@functools.lru_cache(maxsize=512)
+def _cached_volume(path: str, mtime: int, name: str, scale: tuple) -> tuple[float, str]:
+    return mesh_volume(Path(path), name, scale)
 
 
 def load_library(source: str | Path | ObjectLibrary, cache_dir: str | Path | None = None) -> ObjectLibrary:

@@ -145,6 +145,9 @@ class ExecutionResult:
     wall_time: float
     closing: ClosingResult | None = None
     message: str = ""
+    #: what the robot itself felt at the end (:meth:`JacoHand.grip_check`): "held",
+    #: "empty: ..." / "lost: ..." or None when the hand never closed
+    sensed_grip: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"success": self.success, "stage": self.stage.value,
@@ -154,6 +157,7 @@ class ExecutionResult:
                 "approach_displacement": self.approach_displacement,
                 "lift_height": self.lift_height, "timings": dict(self.timings),
                 "wall_time": self.wall_time, "message": self.message,
+                "sensed_grip": self.sensed_grip,
                 "fingers": [f.to_dict() for f in self.closing.fingers] if self.closing else None}
 
 
@@ -189,12 +193,77 @@ class SimulatedRobot:
     def _step(self) -> None:
         self.world.step(1)
 
-    def reset(self):
-        """Arm parked out of the camera's view, hand open; returns :meth:`observe`."""
+    @property
+    def body(self) -> int:
+        """The robot's body id (its pixels are removed from what the camera sees)."""
+        return self.arm.body
+
+    def reset(self, observe: bool = True, step: bool = True):
+        """Arm parked out of the camera's view, hand open (teleported); returns
+        :meth:`observe` (None with ``observe=False``)."""
         self.arm.reset(self.config.park_pose)
         self.hand.hold_open()
-        self.world.step(1)
-        return self.observe()
+        if step:
+            self.world.step(1)
+        return self.observe() if observe else None
+
+    def go_ready(self) -> MotionRecord:
+        """Move (by ruckig) to the ready pose, the hand above the table."""
+        return self.arm.move_to_joints(self.arm.config.rest_pose, self._step)
+
+    def close(self) -> None:
+        """Remove the arm from the world (the world itself stays)."""
+        self.arm.close()
+
+    def check_reachable(self, grasp, place_position=None, lift_height: float = 0.15) -> str | None:
+        """Whether the whole grasp sequence is within the arm's reach, without moving:
+        IK of every pose (pre-grasp, grasp, lift, carry, place, retreat) and the
+        straight-line paths between them. Returns None, or why not."""
+        try:
+            poses, _, place = self._sequence(grasp, place_position, lift_height)
+            plan = self._plan(poses)
+            self._paths(plan, np.asarray(grasp.position, float), place,
+                        np.array([0.0, 0.0, lift_height]), np.asarray(grasp.orientation, float),
+                        lift_height)
+        except _Abort as abort:
+            return abort.message
+        return None
+
+    def _sequence(self, grasp, place_position, lift_height: float):
+        """The scenario's poses (name, position, orientation), the approach direction
+        and the place position."""
+        if not np.isfinite(lift_height) or lift_height <= 0:
+            raise InvalidInput(f"execute_grasp: lift_height must be positive, got {lift_height}")
+        grasp_position = np.asarray(grasp.position, float)
+        orientation = np.asarray(grasp.orientation, float)
+        pre_position = np.asarray(grasp.pre_grasp_position, float)
+        pre_orientation = np.asarray(grasp.pre_grasp_orientation, float)
+        for label, value in (("position", grasp_position), ("orientation", orientation),
+                             ("pre-grasp position", pre_position),
+                             ("pre-grasp orientation", pre_orientation)):
+            if not np.all(np.isfinite(value)):
+                raise InvalidInput(f"execute_grasp: the grasp's {label} is not finite: {value}")
+        place = grasp_position if place_position is None else np.asarray(place_position, float)
+        if place.shape != (3,) or not np.all(np.isfinite(place)):
+            raise InvalidInput(f"execute_grasp: place_position must be 3 finite numbers, got {place_position}")
+        up = np.array([0.0, 0.0, lift_height])
+        approach_dir = pre_position - grasp_position
+        side = np.linalg.norm(approach_dir) > 0 and approach_dir[2] < 0.7 * np.linalg.norm(approach_dir)
+        waypoints = []
+        if side:
+            # a side grasp's pre-grasp is beside the object: come down to it from above,
+            # or the joint-space transit could sweep the hand through the object
+            waypoints = [("above_pre_grasp", pre_position + [0.0, 0.0, height], pre_orientation)
+                         for height in (self.config.transit_clearance, self.config.transit_clearance / 2)]
+        poses = waypoints + [
+            ("pre_grasp", pre_position, pre_orientation),
+            ("grasp", grasp_position, orientation),
+            ("lift", grasp_position + up, orientation),
+            ("carry", place + up, orientation),
+            ("place", place, orientation),
+            ("retreat", place + up * (self.config.retreat_height / lift_height), orientation),
+        ]
+        return poses, approach_dir, place
 
     def observe(self):
         """The world camera's current frame (``world.capture()``)."""
@@ -331,17 +400,11 @@ class SimulatedRobot:
         ExecutionResult
             Never raises for a failed grasp: the failure is in the result.
         """
-        if not np.isfinite(lift_height) or lift_height <= 0:
-            raise InvalidInput(f"execute_grasp: lift_height must be positive, got {lift_height}")
+        poses, approach_dir, place = self._sequence(grasp, place_position, lift_height)
         wall = time.perf_counter()
         dt = self.arm.time_step
         grasp_position = np.asarray(grasp.position, float)
         orientation = np.asarray(grasp.orientation, float)
-        pre_position = np.asarray(grasp.pre_grasp_position, float)
-        pre_orientation = np.asarray(grasp.pre_grasp_orientation, float)
-        place = grasp_position if place_position is None else np.asarray(place_position, float)
-        if place.shape != (3,) or not np.all(np.isfinite(place)):
-            raise InvalidInput(f"execute_grasp: place_position must be 3 finite numbers, got {place_position}")
         up = np.array([0.0, 0.0, lift_height])
         target = object_id if object_id is not None else self._nearest_object(grasp_position)
         start = self._position(target) if target is not None else None
@@ -350,6 +413,7 @@ class SimulatedRobot:
         closing = None
         lifted = 0.0
         pushed = 0.0
+        sensed = None
 
         def timed(name: str, steps: int) -> None:
             timings[name] = timings.get(name, 0.0) + steps * dt
@@ -364,23 +428,12 @@ class SimulatedRobot:
                 raise _Abort(abort_stage, FailureReason.COLLISION_ON_APPROACH, record.aborted)
             return record
 
-        approach_dir = pre_position - grasp_position
-        side = np.linalg.norm(approach_dir) > 0 and approach_dir[2] < 0.7 * np.linalg.norm(approach_dir)
-        waypoints = []
-        if side:
-            # a side grasp's pre-grasp is beside the object: come down to it from above,
-            # or the joint-space transit could sweep the hand through the object
-            waypoints = [("above_pre_grasp", pre_position + [0.0, 0.0, height], pre_orientation)
-                         for height in (self.config.transit_clearance, self.config.transit_clearance / 2)]
+        def feel() -> str:
+            holding, why = self.hand.grip_check(closing)
+            return "held" if holding else why
+
         try:
-            plan = self._plan(waypoints + [
-                ("pre_grasp", pre_position, pre_orientation),
-                ("grasp", grasp_position, orientation),
-                ("lift", grasp_position + up, orientation),
-                ("carry", place + up, orientation),
-                ("place", place, orientation),
-                ("retreat", place + up * (self.config.retreat_height / lift_height), orientation),
-            ])
+            plan = self._plan(poses)
             paths = self._paths(plan, grasp_position, place, up, orientation, lift_height)
             stage = GraspStage.PRE_GRASP
             timed("open", int(round(self.hand.open(self._step) / dt)))
@@ -405,6 +458,7 @@ class SimulatedRobot:
             stage = GraspStage.CLOSE
             closing = self.hand.close(self._step)
             timed("close", int(round(closing.duration / dt)))
+            sensed = feel()
             if target is not None:
                 pushed = float(np.linalg.norm(self._position(target) - start))
             touching = target is not None and target in self.hand.contact_bodies()
@@ -417,6 +471,7 @@ class SimulatedRobot:
             z_before = self._position(target)[2]
             stage = GraspStage.LIFT
             move("lift", paths["lift"])
+            sensed = feel()
             lifted = float(self._position(target)[2] - z_before)
             held, drift = self._in_hand(target, offset)
             if not held or lifted < self.config.min_lift_fraction * lift_height:
@@ -429,6 +484,7 @@ class SimulatedRobot:
                 raise _Abort(stage, FailureReason.SLIPPED, message)
             stage = GraspStage.CARRY
             move("carry", plan["carry"], self.config.carry_speed)
+            sensed = feel()
             held, drift = self._in_hand(target, offset)
             if not held:
                 raise _Abort(stage, FailureReason.SLIPPED, f"object drifted {drift:.3f} m in the hand")
@@ -464,4 +520,5 @@ class SimulatedRobot:
         return ExecutionResult(success=success, stage=stage, failure=failure, object_id=target,
                                object_displacement=displacement, approach_displacement=pushed,
                                lift_height=lifted, timings=timings,
-                               wall_time=time.perf_counter() - wall, closing=closing, message=message)
+                               wall_time=time.perf_counter() - wall, closing=closing, message=message,
+                               sensed_grip=sensed)

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from graspling.config import StageConfig, require_positive
-from graspling.errors import CameraError, InvalidConfig, ObjectNotSettled, SimulationError
+from graspling.errors import CameraError, InvalidConfig, InvalidInput, ObjectNotSettled, SimulationError
 from .camera import Camera, CameraConfig, NoiseConfig, RGBDFrame, check_pose, look_at
 from .objects import ObjectSpec, create_body
 
@@ -161,6 +161,8 @@ class TabletopWorld:
         if self.client < 0:
             raise SimulationError("pybullet could not start a physics server")
         self._objects: dict[int, PlacedObject] = {}
+        self._hooks: list = []
+        self._steps = 0
         self._rng = np.random.default_rng(self.config.seed)
         self._build_scene()
         self.camera = Camera(self.config.camera, self.config.noise,
@@ -322,10 +324,39 @@ class TabletopWorld:
 
     # -- simulation ----------------------------------------------------------
     def step(self, n: int = 1) -> None:
+        """Advance the physics ``n`` steps, calling every step hook after each."""
         import pybullet as p
 
         for _ in range(int(n)):
             p.stepSimulation(physicsClientId=self.client)
+            self._steps += 1
+            for hook in self._hooks:
+                hook(self._steps)
+
+    def add_step_hook(self, hook) -> None:
+        """Call ``hook(step_count)`` after every physics step (e.g. to watch an object)."""
+        if not callable(hook):
+            raise InvalidInput(f"a step hook must be callable, got {hook!r}")
+        self._hooks.append(hook)
+
+    def remove_step_hook(self, hook) -> None:
+        """Stop calling ``hook``; a hook that is not registered is ignored."""
+        if hook in self._hooks:
+            self._hooks.remove(hook)
+
+    def render_view(self, eye, target, size=(200, 150), fov_deg: float = 55.0) -> np.ndarray:
+        """An RGB picture ``(H, W, 3)`` uint8 from ``eye`` looking at ``target``
+        (pybullet's TinyRenderer, no noise): for reports, not for perception."""
+        import pybullet as p
+
+        width, height = (int(v) for v in size)
+        if width < 1 or height < 1:
+            raise InvalidInput(f"render_view: size must be positive, got {size}")
+        view = p.computeViewMatrix(list(map(float, eye)), list(map(float, target)), [0, 0, 1])
+        projection = p.computeProjectionMatrixFOV(float(fov_deg), width / height, 0.05, 3.0)
+        _, _, rgba, _, _ = p.getCameraImage(width, height, view, projection,
+                                            renderer=p.ER_TINY_RENDERER, physicsClientId=self.client)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
     # -- sensing --------------------------------------------------------------
     def check_camera_pose(self, T_world_camera: np.ndarray) -> None:

@@ -25,6 +25,14 @@ def register(subparsers) -> None:
     p.add_argument("--n-objects", type=int, default=21, help="objects taken from the library")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--jobs", type=int, default=1, help="objects run in parallel (joblib)")
+    p.add_argument("--planner", action="append", default=None, metavar="NAME",
+                   help="planner to run (repeat for several): heuristic (the bounding-box "
+                        "heuristics with the hand checks), paper (the same with the paper's literal "
+                        "settings), centroid_top (the baseline), antipodal (the antipodal sampler); "
+                        "default: all four in the same trials")
+    p.add_argument("--attempts", type=int, default=None,
+                   help="grasp attempts per trial (closed loop: look again and replan after a "
+                        "failure); default 3")
     p.add_argument("--no-baseline", action="store_true", help="skip the centroid-top baseline")
     p.add_argument("--config", default=None,
                    help="TOML file with a [grasp_trials] section (and [grasp_trials.grasp])")
@@ -33,53 +41,58 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..grasp_trials import (GraspTrialsConfig, contact_sheet, run_grasp_trials,
-                                         select_objects, success_plot, summarise,
-                                         to_jsonable_results, write_csv)
+    from ..grasp_trials import (BASELINE, GraspTrialsConfig, contact_sheet, object_records,
+                                run_grasp_trials, select_objects, success_plot, summarise,
+                                to_jsonable_results, write_csv)
     from ..reporting import prepare_out, run_record, write_json
     from graspling.memory import MemoryStore
     from graspling.sim.objects import load_library
 
     base = (GraspTrialsConfig.from_toml(args.config, "grasp_trials") if args.config
             else GraspTrialsConfig())
-    config = base.replace(orientations=args.orientations, yaw_step_deg=args.yaw_step,
-                          n_objects=args.n_objects, jobs=args.jobs,
-                          baseline=base.baseline and not args.no_baseline)
+    changes = dict(orientations=args.orientations, yaw_step_deg=args.yaw_step,
+                   n_objects=args.n_objects, jobs=args.jobs,
+                   baseline=base.baseline and not args.no_baseline)
+    if args.planner:
+        changes["planners"] = tuple(dict.fromkeys(args.planner))
+    if args.attempts is not None:
+        changes["max_attempts"] = args.attempts
+    config = base.replace(**changes)
     out = prepare_out(args.out)
     library = load_library(args.objects)
     objects = select_objects(library, config.n_objects)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     with MemoryStore(out / "memory") as store:
         results = run_grasp_trials(library, config, seed=args.seed, memory=store.working,
                                    progress=True)
         recorded = len(store.working.grasp_trials())
     elapsed = time.perf_counter() - start
-    summaries = {"heuristic": summarise(results, "heuristic")}
-    if config.baseline:
-        summaries["centroid_top"] = summarise(results, "centroid_top")
+    planners = config.run_planners
+    summaries = {planner: summarise(results, planner) for planner in planners}
     record = run_record("grasp-trials", config.to_dict(), seed=args.seed,
-                        objects_source=str(args.objects),
-                        objects=[{"name": s.name, "category": s.category} for s in objects])
-    heuristic = summaries["heuristic"]
-    record.update({"trials": heuristic["trials"], "successes": heuristic["successes"],
-                   "success_rate": heuristic["success_rate"],
-                   "per_object": heuristic["per_object"],
-                   "per_strategy": heuristic["per_strategy"],
-                   "per_failure_reason": heuristic["per_failure_reason"],
+                        objects_source=str(args.objects), objects=object_records(objects))
+    main = summaries[planners[0]]
+    record.update({"trials": main["trials"], "successes": main["successes"],
+                   "success_rate": main["success_rate"],
+                   "first_attempt_rate": main["first_attempt_rate"],
+                   "per_object": main["per_object"], "per_group": main["per_group"],
+                   "per_strategy": main["per_strategy"],
+                   "per_failure_reason": main["per_failure_reason"],
                    "planners": summaries, "wall_time_s": elapsed,
+                   "cpu_time_s_main_process": time.process_time() - cpu,
                    "memory_records": recorded})
     write_json(out / "summary.json", record)
     write_json(out / "trials.json", to_jsonable_results(results))
     write_csv(out / "trials.csv", results)
-    contact_sheet(out / "contact_sheet.png", results, "heuristic")
-    if config.baseline:
-        contact_sheet(out / "contact_sheet_baseline.png", results, "centroid_top")
+    for planner in planners:
+        name = "contact_sheet.png" if planner == planners[0] else f"contact_sheet_{planner}.png"
+        if planner == BASELINE and planner != planners[0]:
+            name = "contact_sheet_baseline.png"
+        contact_sheet(out / name, results, planner)
     success_plot(out / "success_per_object.png", summaries)
-    line = (f"{heuristic['trials']} trials on {len(objects)} objects: heuristic "
-            f"{heuristic['successes']}/{heuristic['trials']} ({heuristic['success_rate']:.0%})")
-    if config.baseline:
-        baseline = summaries["centroid_top"]
-        line += (f", centroid-top baseline {baseline['successes']}/{baseline['trials']} "
-                 f"({baseline['success_rate']:.0%})")
-    print(f"{line}; {elapsed:.0f} s; wrote {out}")
+    parts = [f"{p} {s['first_attempt_successes']}/{s['trials']} ({s['first_attempt_rate']:.0%}) first, "
+             f"{s['successes']}/{s['trials']} ({s['success_rate']:.0%}) within {config.max_attempts}"
+             for p, s in summaries.items()]
+    print(f"{main['trials']} trials per planner on {len(objects)} objects: " + "; ".join(parts)
+          + f"; {elapsed:.0f} s; wrote {out}")
     return 0

@@ -304,7 +304,9 @@ def test_vertical_side_tilt_turns_approach_and_closing_in_the_yz_plane(tilt):
 def test_jaco_preset_keeps_paper_values_and_adds_hand_settings():
     config = GraspConfig.for_jaco()
     assert config.gripper_max_width == 0.12 and config.palm_width == 0.05
-    assert config.side_grasp_min_height == 0.05 and config.vertical_side_tilt_deg == 70.0
+    assert config.vertical_side_tilt_deg == 70.0
+    assert config.check_feasibility and config.ranking == "quality"
+    assert not GraspConfig().check_feasibility and GraspConfig().ranking == "paper"
     assert GraspConfig.for_jaco(palm_width=0.04).palm_width == 0.04
     with pytest.raises(InvalidConfig):
         GraspConfig(vertical_side_tilt_deg=95.0)
@@ -314,7 +316,8 @@ def test_jaco_preset_keeps_paper_values_and_adds_hand_settings():
 @pytest.mark.parametrize("tilt", [0.0, 70.0])
 def test_turned_grasp_holds_the_same_point_along_the_same_line(tilt):
     points = plate_surface(radius=0.10, height=0.02, xy=(0.45, 0.05))
-    plan = plan_grasps(points, TABLE, config=GraspConfig.for_jaco(vertical_side_tilt_deg=tilt))
+    # the geometry of the turn, without the hand checks (which find this plate too flat)
+    plan = plan_grasps(points, TABLE, config=GraspConfig(vertical_side_tilt_deg=tilt))
     grasp = require_grasp(plan)
     turned = grasp.turned()
     assert turned.strategy is grasp.strategy and turned.width == grasp.width

@@ -1,0 +1,227 @@
+"""Checking a grasp before it is executed: pure geometry on the observed cloud and
+the table plane.
+
+The object is represented by an occupancy grid in its own frame (z = table
+normal): every voxel holding an observed point, and every voxel below one down to
+the table (an object stands on the table; a camera above it sees its top and near
+side, and what lies under them is taken as solid). The grid is dilated by the
+fingers' half thickness, so a finger's centre line in a dilated voxel touches the
+object.
+
+For one grasp, :func:`check_grasp`
+
+1. sweeps the open hand (fingers at angle 0 and the palm's face) from the
+   pre-grasp pose to the grasp pose along the approach: it must not enter the
+   object or come nearer the table than a margin;
+2. closes every finger along its path (:meth:`HandGeometry.finger_points`) until it
+   meets the object: every finger must meet it before its joint limit, and no
+   point of a finger's path up to that contact may come nearer the table than the
+   finger's half thickness plus the margin. So a grasp that closes over a low
+   object's height with the lower finger below the table top is infeasible, and
+   the minimum height of an object for each strategy follows from the finger
+   geometry and the grasp pose, not from a constant;
+3. scores the feasible grasp: antipodal quality of the contacts (how well the
+   cloud's normals at the predicted contacts line up with the closing direction),
+   distance of the grasp from the box centre, and clearance from the table.
+
+Rejected grasps keep their reason (:attr:`Feasibility.reason`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .hand import HandGeometry
+from .types import Grasp, ObjectFrame
+
+#: Reasons a grasp is rejected, as short keys (the message adds the numbers).
+APPROACH_COLLISION = "approach_hits_object"
+APPROACH_TABLE = "approach_hits_table"
+FINGER_MISSES = "finger_misses_object"
+FINGER_TABLE = "finger_hits_table"
+
+
+@dataclass(frozen=True)
+class Feasibility:
+    """The verdict on one grasp: ``ok``, or the ``reason`` key and a ``message``;
+    for a feasible grasp the predicted ``contacts`` (world, one per finger), the
+    finger angles at contact, and the three quality terms in [0, 1]."""
+
+    ok: bool
+    reason: str | None = None
+    message: str = ""
+    contacts: np.ndarray | None = None
+    contact_angles: np.ndarray | None = None
+    antipodal: float = 0.0
+    centred: float = 0.0
+    clearance: float = 0.0
+
+
+class ObjectModel:
+    """What the checks need to know of one observed object, computed once and shared
+    by all its candidate grasps: the frame, the occupancy grid and the normals.
+
+    Parameters
+    ----------
+    frame
+        The object's frame (:func:`graspling.grasping.frame.object_frame`).
+    local
+        ``(N, 3)`` object points in that frame (box centred on the origin).
+    table_height
+        Height of the table in the frame's z (``None``: the lowest point).
+    hand
+        The hand whose fingers will be checked (sets the grid's dilation).
+    voxel
+        Edge of the occupancy voxels, m.
+    """
+
+    def __init__(self, frame: ObjectFrame, local: np.ndarray, table_height: float | None,
+                 hand: HandGeometry, voxel: float | None = None, normals: bool = True,
+                 angle_steps: int = 24) -> None:
+        from scipy import ndimage
+
+        self.frame = frame
+        self.local = local
+        self.hand = hand
+        # voxels as large as the finger's pad offset: one voxel of dilation covers it
+        self.voxel = float(voxel) if voxel is not None else hand.finger_half_thickness
+        self.table = float(local[:, 2].min()) if table_height is None else float(table_height)
+        pad = hand.finger_half_thickness + 2 * self.voxel
+        self.lo = local.min(axis=0) - pad
+        self.lo[2] = min(self.lo[2], self.table)
+        hi = local.max(axis=0) + pad
+        shape = np.maximum(np.ceil((hi - self.lo) / self.voxel).astype(int), 1)
+        index = np.floor((local - self.lo) / self.voxel).astype(int)
+        grid = np.zeros(shape, dtype=bool)
+        grid[index[:, 0], index[:, 1], index[:, 2]] = True
+        # fill every column from the table up to its highest observed voxel
+        top = np.where(grid.any(axis=2), shape[2] - 1 - np.argmax(grid[:, :, ::-1], axis=2), -1)
+        floor = max(int(np.floor((self.table - self.lo[2]) / self.voxel)), 0)
+        levels = np.arange(shape[2])
+        grid = (levels[None, None, :] <= top[:, :, None]) & (levels[None, None, :] >= floor)
+        radius = int(np.ceil(hand.finger_half_thickness / self.voxel - 1e-9))
+        self.grid = (ndimage.binary_dilation(grid, structure=ndimage.generate_binary_structure(3, 1),
+                                             iterations=radius) if radius > 0 else grid)
+        self.shape = np.array(self.grid.shape)
+        # the hand's closing paths and palm in the gripper frame, shared by every grasp
+        self.thetas = np.linspace(0.0, hand.proximal_limit, angle_steps)
+        self.paths = np.stack([hand.finger_points(f, self.thetas) for f in range(len(hand.sides))])
+        self.palm = hand.palm_points()
+        self._tree = None
+        if normals and len(local) >= 4:
+            from scipy.spatial import cKDTree
+
+            self._tree = cKDTree(local)
+
+    def occupied(self, points: np.ndarray) -> np.ndarray:
+        """Whether each local point (any leading shape, last axis 3) touches the object."""
+        index = np.floor((points - self.lo) / self.voxel).astype(np.int64)
+        inside = np.all((index >= 0) & (index < self.shape), axis=-1)
+        out = np.zeros(points.shape[:-1], dtype=bool)
+        hit = index[inside]
+        out[inside] = self.grid[hit[:, 0], hit[:, 1], hit[:, 2]]
+        return out
+
+    def height(self, points: np.ndarray) -> np.ndarray:
+        """Height of local points above the table, m."""
+        return points[..., 2] - self.table
+
+    def normal_alignment(self, points: np.ndarray, direction: np.ndarray,
+                         radius: float = 0.012) -> np.ndarray:
+        """``|n . direction|`` of the observed normal nearest each local point; 0.5
+        (unknown) where no observed point lies within ``radius`` (an unseen side)."""
+        out = np.full(len(points), 0.5)
+        if self._tree is None:
+            return out
+        distance, _ = self._tree.query(points, k=1, distance_upper_bound=radius)
+        seen = np.flatnonzero(np.isfinite(distance))
+        if len(seen) == 0:
+            return out
+        # the normal of the observed surface there: the least-variance axis of the
+        # nearest points (only where it is needed, not for the whole cloud)
+        k = min(12, len(self.local))
+        _, neighbours = self._tree.query(points[seen], k=k)
+        patches = self.local[np.atleast_2d(neighbours)]
+        centred = patches - patches.mean(axis=1, keepdims=True)
+        _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
+        out[seen] = np.abs(vectors[:, :, 0] @ direction)
+        return out
+
+
+def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
+                approach_step: float = 0.015) -> Feasibility:
+    """The feasibility verdict and quality terms of one grasp (see the module)."""
+    hand = model.hand
+    R_obj = model.frame.rotation
+    origin = model.frame.origin
+    # gripper frame -> object frame
+    R = R_obj.T @ grasp.rotation_matrix()
+    p = R_obj.T @ (np.asarray(grasp.position, float) - origin)
+    approach = R[:, 2]
+    n_fingers = len(hand.sides)
+    thetas = model.thetas
+    paths = model.paths @ R.T + p                           # (F, T, S, 3), object frame
+    need = hand.finger_half_thickness + table_margin
+
+    # 1. the open hand's approach from the pre-grasp pose
+    distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
+    offsets = -np.arange(0.0, distance + 1e-9, approach_step)
+    open_hand = paths[:, 0].reshape(-1, 3)
+    palm = model.palm @ R.T + p
+    swept_fingers = open_hand[None] + offsets[:, None, None] * approach
+    swept_palm = palm[None] + offsets[:, None, None] * approach
+    hits = model.occupied(swept_fingers)
+    if hits.any():
+        first = int(np.argmax(hits.any(axis=1)))
+        return Feasibility(False, APPROACH_COLLISION,
+                           f"the open fingers meet the object {abs(offsets[first]):.3f} m before "
+                           "the grasp pose (object wider than the opening there, or in the way)")
+    if model.occupied(swept_palm).any():
+        return Feasibility(False, APPROACH_COLLISION,
+                           "the palm meets the object before the grasp pose (grasp too deep)")
+    lowest_fingers = float(model.height(swept_fingers).min())
+    lowest_palm = float(model.height(swept_palm).min())
+    if lowest_fingers < need or lowest_palm < table_margin:
+        what = "fingers" if lowest_fingers < need else "palm"
+        return Feasibility(False, APPROACH_TABLE,
+                           f"the open hand's {what} would come {min(lowest_fingers, lowest_palm):.3f} m "
+                           f"above the table on approach (needs {need:.3f} m)")
+
+    # 2. close every finger until it meets the object
+    touching = model.occupied(paths)                       # (F, T, S)
+    met = touching.any(axis=2)                             # (F, T)
+    angles = np.full(n_fingers, np.nan)
+    contacts = np.zeros((n_fingers, 3))
+    lowest = np.inf
+    for f in range(n_fingers):
+        if not met[f].any():
+            return Feasibility(False, FINGER_MISSES,
+                               f"finger {f + 1} closes to its limit without meeting the object "
+                               "(the object is too thin or too low where this finger passes)")
+        k = int(np.argmax(met[f]))
+        swept = paths[f, :k + 1]
+        low = float(model.height(swept).min())
+        if low < need:
+            return Feasibility(False, FINGER_TABLE,
+                               f"finger {f + 1} would reach {low:.3f} m above the table before "
+                               f"it meets the object (needs {need:.3f} m): the object is too low "
+                               "for this grasp")
+        lowest = min(lowest, low)
+        angles[f] = thetas[k]
+        contacts[f] = paths[f, k][touching[f, k]].mean(axis=0)
+
+    # 3. quality
+    closing = R[:, 1]
+    alignment = model.normal_alignment(contacts, closing)
+    sides = np.asarray(hand.sides)
+    antipodal = 0.5 * (float(alignment[sides > 0].mean()) + float(alignment[sides < 0].mean()))
+    # nearer the box centre's vertical line (the proxy of the centre of mass) the
+    # object turns less in the hand
+    half = 0.5 * np.asarray(model.frame.extent, float)
+    reach = float(np.hypot(half[0], half[1])) or 1.0
+    centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
+    clearance = min(1.0, (lowest - need) / 0.02)
+    world = contacts @ R_obj.T + origin
+    return Feasibility(True, None, "", world, angles, antipodal, centred, clearance)
