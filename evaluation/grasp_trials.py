@@ -539,12 +539,15 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
 
 # -- the whole run -------------------------------------------------------------------
 def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int = 0,
-                     memory=None, progress: bool = False) -> list[TrialResult]:
+                     memory=None, progress: bool = False,
+                     partial_path: str | Path | None = None) -> list[TrialResult]:
     """Run the protocol on the objects of ``library`` (see :func:`select_objects`).
 
     ``memory`` is a :class:`graspling.memory.WorkingMemory` (or None): every trial outcome is
     recorded there. Objects run in parallel with joblib (``config.jobs``), each in
     its own world, so the result does not depend on the number of jobs.
+    ``partial_path``: each object's results are appended there (JSON lines) as they
+    arrive, so an interrupted run keeps what it did.
     """
     from joblib import Parallel, delayed
 
@@ -563,6 +566,12 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
     results: list[TrialResult] = []
     for object_results in iterator:
         results.extend(object_results)
+        if partial_path is not None:
+            import json
+
+            with open(partial_path, "a") as handle:
+                for row in to_jsonable_results(object_results):
+                    handle.write(json.dumps(row, default=str) + "\n")
         if memory is not None:
             for result in object_results:
                 memory.record_grasp(result.memory_record(), sync=False)

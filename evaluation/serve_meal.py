@@ -173,18 +173,15 @@ class MealScenario:
         self.learner = None
 
     def close(self) -> None:
-        self.robot.arm.close()
+        self.robot.close()
         self.world.close()
 
     # -- seeing --------------------------------------------------------------------------
     def _look(self):
         from .grasp_trials import detect_in_world
 
-        self.robot.arm.reset(self.robot.config.park_pose)
-        self.robot.hand.hold_open()
-        self.world.step(1)
-        frame = self.robot.observe()
-        objects, plane = detect_in_world(frame, self.robot.arm.body, self.config.min_cluster_points)
+        frame = self.robot.reset()
+        objects, plane = detect_in_world(frame, self.robot.body, self.config.min_cluster_points)
         return frame, objects, plane
 
     def _show(self, spec, yaw: float, seed: int):
@@ -330,12 +327,19 @@ class MealScenario:
                                  "success": False, "failure": "no_grasp_planned"})
                 continue
             # from the park pose to the ready pose above the table by a real motion
-            self.robot.arm.move_to_joints(self.robot.arm.config.rest_pose, self.world.step)
+            self.robot.go_ready()
             # a second attempt on the same object starts further down the ranking
             first = min(attempts[key] - 1, len(plan.grasps) - 1)
             _, grasp, place, result = execute_first_reachable(
                 self.robot, plan.grasps[first:first + self.config.max_ranked_grasps],
                 self.config.place_of(entry["label"]), obj.centroid, self.config.lift_height)
+            if result is None:
+                steps.append(MealStep(step, [e for _, e in seen], entry, None,
+                                      {"success": False, "failure": "unreachable",
+                                       "message": "; ".join(place)}, picture))
+                wm.record_grasp({"track_id": entry["track_id"], "label": entry["label"],
+                                 "success": False, "failure": "unreachable"})
+                continue
             outcome = result.to_dict()
             outcome.pop("fingers", None)
             wm.record_grasp({"track_id": entry["track_id"], "label": entry["label"],

@@ -14,7 +14,7 @@ quality terms.
 
 >>> import numpy as np
 >>> from graspling.perception.synthetic import box_surface
->>> plan = plan_antipodal(box_surface((0.06, 0.06, 0.12), xy=(0.45, 0.0), seed=1), [0, 0, 1])
+>>> plan = plan_antipodal(box_surface((0.06, 0.06, 0.12), xy=(0.45, 0.0)), [0, 0, 1])
 >>> bool(plan), plan.best.strategy.value
 (True, 'antipodal')
 """

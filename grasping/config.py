@@ -132,9 +132,10 @@ class GraspConfig(StageConfig):
         and the feasible ones are ranked by quality. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
         flat object's rim. The horizontal side grasp's minimum height is left to the
-        checks (the palm's and fingers' clearance from the table).
+        checks (the palm's and fingers' clearance from the table). A cloud of fewer
+        than 50 points is not planned on: its box and normals say too little.
         """
-        values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True,
+        values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "ranking": "quality", "depth_steps": 1, **overrides}
         return cls(**values)
 

@@ -64,7 +64,7 @@ def run(args) -> int:
     start, cpu = time.perf_counter(), time.process_time()
     with MemoryStore(out / "memory") as store:
         results = run_grasp_trials(library, config, seed=args.seed, memory=store.working,
-                                   progress=True)
+                                   progress=True, partial_path=out / "trials.partial.jsonl")
         recorded = len(store.working.grasp_trials())
     elapsed = time.perf_counter() - start
     planners = config.run_planners

@@ -66,7 +66,9 @@ def test_summary_counts_per_object_strategy_and_failure(results):
     assert summary["trials"] == 12 and summary["successes"] == 5
     assert summary["success_rate"] == pytest.approx(5 / 12)
     assert summary["per_object"]["mug_1"] == {"trials": 6, "successes": 5,
-                                              "success_rate": pytest.approx(5 / 6)}
+                                              "success_rate": pytest.approx(5 / 6),
+                                              "first_attempt_successes": 0,
+                                              "first_attempt_rate": 0.0}
     assert summary["per_strategy"]["vertical_side"]["successes"] == 0
     assert summary["per_failure_reason"] == {"empty_hand": 1, "slipped": 2, "unreachable": 4}
     assert summary["objects_grasped_at_least_once"] == 1
@@ -163,15 +165,29 @@ def test_turned_hand_must_be_a_bool():
 
 
 @pytest.mark.slow
-def test_flat_book_vertical_side_grasp_is_an_empty_hand_not_a_slip():
-    # a book lying flat has no rim: one finger closes on its top, the other stops on
-    # the table; the lift leaves it behind, which is an empty hand (never held)
+def test_flat_book_is_refused_before_any_motion_by_the_checked_planner():
+    # a book lying flat (3 cm): the lower finger of a vertical side grasp would meet
+    # the table and a top grasp cannot close on it; the planner says so before the
+    # arm moves, and the trial reports it as an object the hand cannot take
     from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["book_1"]
     [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1), 0, ["heuristic"])
+    assert not result.success and result.cannot_take
+    assert result.stage == "planning" and result.n_attempts == 0
+    assert "no feasible grasp" in result.message and "table" in result.message
+
+
+@pytest.mark.slow
+def test_flat_book_vertical_side_grasp_of_the_paper_is_an_empty_hand_not_a_slip():
+    # the paper's planner executes it: one finger closes on the book's top, the other
+    # stops on the table; the lift leaves the book behind: an empty hand (never held)
+    from graspling.sim.objects import builtin_library
+
+    spec = builtin_library()["book_1"]
+    [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1, max_attempts=1), 0, ["paper"])
     assert result.strategy == "vertical_side"
-    assert not result.success
+    assert not result.success and not result.cannot_take
     assert result.failure == "empty_hand"
     assert "only 1 finger(s) closed on the object" in result.message
 
@@ -179,17 +195,52 @@ def test_flat_book_vertical_side_grasp_is_an_empty_hand_not_a_slip():
 @pytest.mark.slow
 @pytest.mark.parametrize("turned, failure", [(False, "unreachable"), (True, "collision_on_approach")])
 def test_plate_grasp_out_of_reach_is_reached_with_the_hand_turned(turned, failure):
-    # the tilted vertical side grasp at the plate's near rim is beyond the joint
-    # limits with one roll of the hand and within them with the other; the trial
-    # then gets to the approach, where the open fingertips meet the table
+    # without the hand checks, the tilted vertical side grasp at the plate's near rim
+    # is beyond the joint limits with one roll of the hand and within them with the
+    # other; the trial then gets to the approach, where the open fingertips meet the table
+    from graspling.grasping import GraspConfig
     from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["plate_1"]
-    config = GraspTrialsConfig(orientations=1, turned_hand=turned, max_ranked_grasps=1)
+    config = GraspTrialsConfig(orientations=1, turned_hand=turned, max_ranked_grasps=1, max_attempts=1,
+                               grasp=GraspConfig(vertical_side_tilt_deg=70.0))
     [result] = run_object_trials(spec, config, 0, ["heuristic"])
-    assert result.strategy == "vertical_side"
     assert result.failure == failure
     if turned:
+        assert result.strategy == "vertical_side"
         assert result.stage == "approach" and "touched body" in result.message
     else:
-        assert result.stage == "planning"
+        # found out of reach before the arm moved: refused, not executed
+        assert result.stage == "planning" and result.cannot_take
+
+
+def test_object_groups_cover_the_report_groups():
+    from graspling.evaluation.grasp_trials import object_group
+
+    assert object_group("food_box") == "boxes" and object_group("chips_can") == "cylinders"
+    assert object_group("round_plate") == "flat objects" and object_group("mug") == "containers"
+    assert object_group("apple") == "fruit" and object_group("widget") == "other"
+
+
+def test_planners_must_be_known_and_distinct():
+    with pytest.raises(InvalidConfig, match="planners"):
+        GraspTrialsConfig(planners=("heuristic", "magic"))
+    with pytest.raises(InvalidConfig, match="planners"):
+        GraspTrialsConfig(planners=("heuristic", "heuristic"))
+    assert GraspTrialsConfig(baseline=False).run_planners == ("heuristic", "paper", "antipodal")
+
+
+def test_summary_separates_first_attempt_from_within_attempts():
+    first = make("mug_1", 0)
+    first = TrialResult(**{**first.__dict__, "first_success": True, "n_attempts": 1})
+    second = make("mug_1", 1)
+    second = TrialResult(**{**second.__dict__, "first_success": False, "n_attempts": 2})
+    refused = TrialResult(**{**make("plate_1", 0, success=False, failure="no_grasp_planned",
+                                    category="plate").__dict__,
+                             "cannot_take": True, "message": "no feasible grasp: too flat"})
+    summary = summarise([first, second, refused], "heuristic")
+    assert summary["successes"] == 2 and summary["first_attempt_successes"] == 1
+    assert summary["success_rate"] == pytest.approx(2 / 3)
+    assert summary["first_attempt_rate"] == pytest.approx(1 / 3)
+    assert summary["cannot_take"] == [{"object": "plate_1", "orientation": 0,
+                                       "reason": "no feasible grasp: too flat"}]

@@ -32,7 +32,11 @@ def check_plan(plan, config=CONFIG):
         for array in (grasp.position, grasp.orientation, grasp.pre_grasp_position):
             assert np.all(np.isfinite(array))
         local = rotation.T @ (grasp.position - frame.origin)
-        assert np.all(np.abs(local) <= frame.extent / 2 + 1e-9)
+        # top grasps may be tried shallower than the paper's depth, up to above a
+        # flat object's top (the fingertips curl down to it); never beside the box
+        above = config.depth_steps * config.finger_depth / 2.0
+        assert np.all(np.abs(local[:2]) <= frame.extent[:2] / 2 + 1e-9)
+        assert -frame.extent[2] / 2 - 1e-9 <= local[2] <= frame.extent[2] / 2 + above + 1e-9
         gripper = grasp.rotation_matrix()
         np.testing.assert_allclose(gripper.T @ gripper, np.eye(3), atol=1e-9)
         assert np.linalg.det(gripper) > 0

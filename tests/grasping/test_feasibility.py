@@ -1,0 +1,119 @@
+"""The hand checks: swept volume against the cloud and the table, every finger
+meeting the object, quality terms; the checked planner and the antipodal sampler."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from graspling.errors import InvalidConfig
+from graspling.grasping import (AntipodalConfig, GraspConfig, GraspStrategy, HandGeometry,
+                                ObjectModel, check_grasp, plan_antipodal, plan_grasps)
+from graspling.grasping.planner import _prepare, _table_height
+from graspling.perception.synthetic import box_surface, cylinder_surface, plate_surface
+from graspling.perception.types import TablePlane
+
+TABLE = TablePlane(normal=[0.0, 0.0, 1.0], offset=0.0)
+JACO = GraspConfig.for_jaco()
+
+
+def model_of(points, config=JACO):
+    config, frame, local, reason = _prepare(points, TABLE, (0.0, 0.0, 0.0), config)
+    assert reason is None
+    return ObjectModel(frame, local, _table_height(frame, local, TABLE), config.hand)
+
+
+def test_hand_opening_and_paths_follow_the_finger_geometry():
+    hand = HandGeometry()
+    # the open distal joints are about 13 cm apart: the pads leave a 12 cm gap (Sect. 7)
+    assert 0.11 < hand.max_opening < 0.125
+    theta = np.linspace(0.0, hand.proximal_limit, 20)
+    tips = np.array([hand.fingertip(0, t) for t in theta])
+    # finger 1 closes from +y towards -y and curls forward past the grasp point
+    assert tips[0, 1] > 0.09 and tips[-1, 1] < 0.0
+    assert tips[:, 2].max() > 0.01
+    with pytest.raises(InvalidConfig):
+        HandGeometry(sides=(1, 1, 1))
+
+
+def test_can_top_grasp_meets_the_can_on_both_sides():
+    plan = plan_grasps(cylinder_surface(0.033, 0.12, xy=(0.45, 0.0)), TABLE, config=JACO)
+    best = plan.best
+    assert best.strategy is GraspStrategy.TOP and abs(best.width - 0.066) < 0.005
+    verdict = check_grasp(best, model_of(cylinder_surface(0.033, 0.12, xy=(0.45, 0.0))))
+    assert verdict.ok
+    # finger 1 on one side of the can, fingers 2 and 3 on the other, along the closing line
+    along = (verdict.contacts - best.position) @ best.closing
+    assert along[0] > 0.02 and along[1] < -0.02 and along[2] < -0.02
+    assert verdict.antipodal > 0.8
+
+
+def test_a_plate_is_too_flat_for_the_fingers_before_any_motion():
+    plan = plan_grasps(plate_surface(0.10, 0.02, xy=(0.45, 0.0)), TABLE, config=JACO)
+    assert not plan and "no feasible grasp" in plan.reason
+    assert "table" in plan.reason
+    # the paper's planner, without the checks, does plan a vertical side grasp
+    assert plan_grasps(plate_surface(0.10, 0.02, xy=(0.45, 0.0)), TABLE).best.strategy \
+        is GraspStrategy.VERTICAL_SIDE
+
+
+def test_low_object_vertical_side_grasp_is_rejected_for_the_table():
+    points = box_surface((0.10, 0.10, 0.03), xy=(0.45, 0.0))
+    plan = plan_grasps(points, TABLE, config=JACO)
+    assert plan.rejected["vertical_side"].get("approach_hits_table", 0) \
+        + plan.rejected["vertical_side"].get("finger_hits_table", 0) > 0
+    # what is left is a top grasp whose fingers clear the table
+    assert plan.best is not None and plan.best.strategy is GraspStrategy.TOP
+
+
+def test_box_wider_than_the_hand_every_way_is_a_reasoned_no_grasp():
+    plan = plan_grasps(box_surface((0.20, 0.20, 0.20), xy=(0.45, 0.0)), TABLE, config=JACO)
+    assert not plan and "wider than gripper" in plan.reason
+    assert not plan_antipodal(box_surface((0.20, 0.20, 0.20), xy=(0.45, 0.0)), TABLE)
+
+
+def test_a_barely_seen_object_is_a_reasoned_no_grasp():
+    points = cylinder_surface(0.03, 0.1, n=40, xy=(0.45, 0.0))
+    plan = plan_grasps(points, TABLE, config=JACO)
+    assert not plan and "too few points" in plan.reason
+    assert not plan_antipodal(points, TABLE) and "too few points" in plan_antipodal(points, TABLE).reason
+
+
+def test_paper_ranking_keeps_algorithm_1_order_among_feasible_grasps():
+    config = GraspConfig.for_jaco(ranking="paper")
+    plan = plan_grasps(box_surface((0.06, 0.06, 0.15), xy=(0.45, 0.0)), TABLE, config=config)
+    assert plan.chosen_strategy is GraspStrategy.TOP
+    strategies = [g.strategy for g in plan.grasps]
+    assert strategies[0] is GraspStrategy.TOP
+    # one strategy's grasps come together, Algorithm 1's first
+    assert strategies == sorted(strategies, key=lambda s: strategies.index(s))
+    with pytest.raises(InvalidConfig, match="check_feasibility"):
+        GraspConfig(ranking="quality")
+
+
+def test_antipodal_grasps_close_across_the_can():
+    plan = plan_antipodal(cylinder_surface(0.033, 0.12, xy=(0.45, 0.0)), TABLE)
+    assert plan and all(g.strategy is GraspStrategy.ANTIPODAL for g in plan.grasps)
+    best = plan.best
+    assert abs(best.width - 0.066) < 0.01
+    assert abs(best.closing[2]) < 0.3          # a horizontal closing line
+    again = plan_antipodal(cylinder_surface(0.033, 0.12, xy=(0.45, 0.0)), TABLE)
+    np.testing.assert_allclose(again.best.position, best.position)   # seeded
+    with pytest.raises(InvalidConfig):
+        AntipodalConfig(samples=0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(sx=st.floats(0.01, 0.25), sy=st.floats(0.01, 0.25), sz=st.floats(0.005, 0.3),
+       yaw=st.floats(0.0, 3.2), n=st.integers(0, 600))
+def test_random_boxes_never_give_a_nan_pose(sx, sy, sz, yaw, n):
+    rng = np.random.default_rng(n)
+    points = box_surface((sx, sy, sz), n=max(n, 1), xy=(0.45, 0.05), yaw=yaw, rng=rng)[:n]
+    for plan in (plan_grasps(points, TABLE, config=JACO), plan_antipodal(points, TABLE)):
+        if not plan:
+            assert plan.reason
+        for grasp in plan.grasps:
+            assert np.all(np.isfinite(grasp.position)) and np.all(np.isfinite(grasp.orientation))
+            assert np.all(np.isfinite(grasp.pre_grasp_position))
