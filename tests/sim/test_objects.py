@@ -240,3 +240,45 @@ def test_unreadable_obj_vertices_are_named(tmp_path):
     path.write_text("v 0 0 0\n")
     with pytest.raises(ObjectLoadError, match="no usable vertices"):
         read_mesh_vertices(path, "bad")
+
+
+# -- mass and friction --------------------------------------------------------------
+def _box_folder(root, category="box", instance="box_a", size=(0.05, 0.04, 0.10)):
+    import open3d as o3d
+
+    mesh = o3d.geometry.TriangleMesh.create_box(*size)
+    (root / category / instance).mkdir(parents=True)
+    o3d.io.write_triangle_mesh(str(root / category / instance / "mesh.ply"), mesh)
+
+
+def test_plain_folder_mass_is_volume_times_the_categorys_density(tmp_path):
+    from graspling.sim.objects import DEFAULT_DENSITY, DEFAULT_FRICTION, category_density
+
+    _box_folder(tmp_path, "box", "box_a")
+    _box_folder(tmp_path, "widget", "widget_a", size=(0.02, 0.02, 0.05))
+    library = folder_library(tmp_path)
+    box, widget = library["box_a"], library["widget_a"]
+    density, word = category_density("box")
+    assert word == "box"
+    assert box.mass == pytest.approx(0.05 * 0.04 * 0.10 * density, rel=1e-6)
+    assert widget.mass == pytest.approx(0.02 * 0.02 * 0.05 * DEFAULT_DENSITY, rel=1e-6)
+    physics = box.metadata["physics"]
+    assert physics["mass_source"] == "volume x density" and physics["volume_from"] == "closed surface"
+    # friction is the library default, recorded as such
+    assert box.friction == DEFAULT_FRICTION and physics["friction_source"] == "library default"
+    # the caller overrides both, and a low friction is kept as given (no floor)
+    given = folder_library(tmp_path, mass=0.25, friction=0.2)["box_a"]
+    assert given.mass == 0.25 and given.friction == 0.2
+    assert folder_library(tmp_path, density=1000.0)["box_a"].mass == pytest.approx(0.2, rel=1e-6)
+
+
+def test_ocrtoc_urdf_friction_is_kept_and_a_template_mass_is_replaced():
+    library = folder_library(shared_path("meshes", "ocrtoc"))
+    mug = library["mug"]
+    physics = mug.metadata["physics"]
+    # every OCRTOC URDF says 0.1 kg and lateral friction 0.3: the friction is used as
+    # written (no floor), the shared template mass is replaced by volume x density
+    assert mug.friction == pytest.approx(0.3) and physics["friction_source"] == "urdf"
+    assert physics["mass_source"] == "volume x density" and physics["urdf_mass_ignored"] == 0.1
+    assert len({round(spec.mass, 4) for spec in library}) > 50
+    assert 0.005 < library["large_marker"].mass < library["cleanser"].mass < 1.0

@@ -112,10 +112,17 @@ def test_grasp_from_above_picks_carries_and_places_a_box(robot, world):
     assert result.timings["approach"] >= 0.9 * 0.15 / robot.config.approach_speed
     assert all(f.stopped_by == "torque" for f in result.closing.fingers)
     assert result.to_dict()["failure"] is None
+    # the hand's own joints said it held the box all the way
+    assert result.sensed_grip == "held"
 
 
 def test_unreachable_grasp_fails_before_the_arm_moves(robot, world):
     before = robot.arm.joint_positions()
+    # the check alone, without moving: the whole sequence is out of reach, and why
+    why = robot.check_reachable(top_grasp(1.30, 0.0, 0.05))
+    assert why is not None and "1.3" in why
+    assert robot.check_reachable(top_grasp(0.45, 0.0, 0.05)) is None
+    np.testing.assert_allclose(robot.arm.joint_positions(), before, atol=1e-9)
     result = robot.execute_grasp(top_grasp(1.30, 0.0, 0.05))
     assert not result.success
     assert result.failure is FailureReason.UNREACHABLE and result.stage is GraspStage.PLANNING
@@ -129,6 +136,8 @@ def test_closing_on_air_is_an_empty_hand(robot, world):
     assert not result.success
     assert result.failure is FailureReason.EMPTY_HAND and result.stage is GraspStage.CLOSE
     assert all(f.stopped_by == "limit" for f in result.closing.fingers)
+    # the hand knows it from its joints alone (no torque stop short of the limit)
+    assert result.sensed_grip.startswith("empty")
 
 
 def test_a_grasp_too_low_collides_on_the_approach(robot, world):
@@ -148,6 +157,8 @@ def test_a_slippery_heavy_object_slips_on_the_lift(robot, world):
     assert result.failure is FailureReason.SLIPPED and result.stage is GraspStage.LIFT
     assert result.lift_height < 0.6 * 0.15
     assert world.position(box)[2] < 0.06          # it stayed on (or fell back to) the table
+    # the pressing fingers swung past their stop as the box left them: a sensed loss
+    assert result.sensed_grip.startswith("lost")
 
 
 def test_bad_arguments_are_rejected(robot, world):
