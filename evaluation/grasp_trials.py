@@ -128,7 +128,9 @@ class GraspTrialsConfig(StageConfig):
         if not planners or any(p not in PLANNERS for p in planners) or len(set(planners)) != len(planners):
             raise InvalidConfig(f"{owner}.planners must be distinct names from {PLANNERS}, "
                                 f"got {self.planners!r}")
-        for name in ("n_objects", "orientations", "min_cluster_points", "jobs", "max_ranked_grasps",
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs == 0:
+            raise InvalidConfig(f"{owner}.jobs must be a non-zero integer (-1: all cores), got {self.jobs!r}")
+        for name in ("n_objects", "orientations", "min_cluster_points", "max_ranked_grasps",
                      "max_attempts"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -540,32 +542,27 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
 # -- the whole run -------------------------------------------------------------------
 def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int = 0,
                      memory=None, progress: bool = False,
-                     partial_path: str | Path | None = None) -> list[TrialResult]:
+                     partial_path: str | Path | None = None,
+                     scheduler: str | None = None) -> list[TrialResult]:
     """Run the protocol on the objects of ``library`` (see :func:`select_objects`).
 
     ``memory`` is a :class:`graspling.memory.WorkingMemory` (or None): every trial outcome is
-    recorded there. Objects run in parallel with joblib (``config.jobs``), each in
+    recorded there. Objects run in parallel (:func:`graspling.evaluation.parallel.run_jobs`:
+    ``config.jobs`` local processes, or the Dask scheduler at ``scheduler``), each in
     its own world, so the result does not depend on the number of jobs.
     ``partial_path``: each object's results are appended there (JSON lines) as they
     arrive, so an interrupted run keeps what it did.
     """
-    from joblib import Parallel, delayed
+    from .parallel import run_jobs
 
     config = config or GraspTrialsConfig()
     specs = select_objects(library, config.n_objects)
     if not specs:
         raise InvalidInput("the object library is empty")
     planners = config.run_planners
-    jobs = [delayed(run_object_trials)(spec, config, seed + index, planners)
-            for index, spec in enumerate(specs)]
-    iterator = Parallel(n_jobs=config.jobs, return_as="generator")(jobs)
-    if progress:
-        from tqdm import tqdm
-
-        iterator = tqdm(iterator, total=len(jobs), desc="grasp trials", unit="object")
     results: list[TrialResult] = []
-    for object_results in iterator:
-        results.extend(object_results)
+
+    def arrived(index: int, object_results: list[TrialResult]) -> None:
         if partial_path is not None:
             import json
 
@@ -575,6 +572,13 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
         if memory is not None:
             for result in object_results:
                 memory.record_grasp(result.memory_record(), sync=False)
+
+    chunks = run_jobs(run_object_trials,
+                      [(spec, config, seed + index, planners) for index, spec in enumerate(specs)],
+                      jobs=config.jobs, scheduler=scheduler, progress=progress, desc="grasp trials",
+                      unit="object", on_result=arrived)
+    for object_results in chunks:
+        results.extend(object_results)
     return results
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 import time
 
+from ._options import add_config_argument, add_library_argument, add_parallel_arguments, load_config
+
 log = logging.getLogger(__name__)
 
 
@@ -17,14 +19,12 @@ def register(subparsers) -> None:
                     "DIR/contact_sheet.png (one image per trial at the moment of lifting), "
                     "DIR/contact_sheet_baseline.png and DIR/success_per_object.png. Outcomes "
                     "are also recorded in the Working Memory under DIR/memory.")
-    p.add_argument("--objects", default="builtin",
-                   help="builtin, pybullet or a folder of meshes (OCRTOC layout or "
-                        "category/instance/mesh)")
+    add_library_argument(p, legacy_objects=True)
     p.add_argument("--orientations", type=int, default=6, help="orientations per object")
     p.add_argument("--yaw-step", type=float, default=60.0, help="degrees between orientations")
     p.add_argument("--n-objects", type=int, default=21, help="objects taken from the library")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--jobs", type=int, default=1, help="objects run in parallel (joblib)")
+    add_parallel_arguments(p, "objects")
     p.add_argument("--planner", action="append", default=None, metavar="NAME",
                    help="planner to run (repeat for several): heuristic (the bounding-box "
                         "heuristics with the hand checks), paper (the same with the paper's literal "
@@ -34,8 +34,7 @@ def register(subparsers) -> None:
                    help="grasp attempts per trial (closed loop: look again and replan after a "
                         "failure); default 3")
     p.add_argument("--no-baseline", action="store_true", help="skip the centroid-top baseline")
-    p.add_argument("--config", default=None,
-                   help="TOML file with a [grasp_trials] section (and [grasp_trials.grasp])")
+    add_config_argument(p, "grasp_trials")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(handler=run)
 
@@ -48,8 +47,7 @@ def run(args) -> int:
     from graspling.memory import MemoryStore
     from graspling.sim.objects import load_library
 
-    base = (GraspTrialsConfig.from_toml(args.config, "grasp_trials") if args.config
-            else GraspTrialsConfig())
+    base = load_config(args, GraspTrialsConfig)
     changes = dict(orientations=args.orientations, yaw_step_deg=args.yaw_step,
                    n_objects=args.n_objects, jobs=args.jobs,
                    baseline=base.baseline and not args.no_baseline)
@@ -59,18 +57,19 @@ def run(args) -> int:
         changes["max_attempts"] = args.attempts
     config = base.replace(**changes)
     out = prepare_out(args.out)
-    library = load_library(args.objects)
+    library = load_library(args.library)
     objects = select_objects(library, config.n_objects)
     start, cpu = time.perf_counter(), time.process_time()
     with MemoryStore(out / "memory") as store:
         results = run_grasp_trials(library, config, seed=args.seed, memory=store.working,
-                                   progress=True, partial_path=out / "trials.partial.jsonl")
+                                   progress=True, partial_path=out / "trials.partial.jsonl",
+                                   scheduler=args.scheduler)
         recorded = len(store.working.grasp_trials())
     elapsed = time.perf_counter() - start
     planners = config.run_planners
     summaries = {planner: summarise(results, planner) for planner in planners}
     record = run_record("grasp-trials", config.to_dict(), seed=args.seed,
-                        objects_source=str(args.objects), objects=object_records(objects))
+                        objects_source=str(args.library), objects=object_records(objects))
     main = summaries[planners[0]]
     record.update({"trials": main["trials"], "successes": main["successes"],
                    "success_rate": main["success_rate"],
@@ -80,6 +79,7 @@ def run(args) -> int:
                    "per_failure_reason": main["per_failure_reason"],
                    "planners": summaries, "wall_time_s": elapsed,
                    "cpu_time_s_main_process": time.process_time() - cpu,
+                   "jobs": args.jobs, "scheduler": args.scheduler,
                    "memory_records": recorded})
     write_json(out / "summary.json", record)
     write_json(out / "trials.json", to_jsonable_results(results))
