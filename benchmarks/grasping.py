@@ -1,13 +1,22 @@
-"""Planning time of the grasp planner per object (target: under 5 ms).
+"""Planning time of the grasp planners per object, and the time of whole trials.
 
 For synthetic objects of realistic size and point count (a can, a bottle, a
 mug-sized box, a lying box, a plate, a long box that needs the fallback) this
-times ``plan_grasps`` (median of repeats), against two baselines in the same
-process: the same planner with the per-slice statistics computed by the plain
-per-slice loop (``slice_statistics_reference``), and the centroid-top baseline
-grasp. Prints a table and writes ``grasping.json`` to ``--out``.
+times, median of repeats (wall and CPU): the paper's ``plan_grasps`` against two
+baselines in the same process (the same planner with the per-slice statistics of
+the plain per-slice loop, ``slice_statistics_reference``, and the centroid-top
+baseline grasp); the planner with all the hand checks and the quality ranking
+(``GraspConfig.for_jaco()``, target under 20 ms); and the antipodal sampler.
 
-    .venv/bin/python benchmarks/grasping.py --out out/bench
+``--trials N`` also runs N whole grasp trials (look, plan, reach checks, execute,
+up to three attempts) of the checked planner and N of the baseline on built-in
+objects, one process, and reports wall and CPU seconds per trial and the
+extrapolation to the protocol's 126 + 126 trials on two cores (the machine may be
+shared: the CPU figure is the one to compare).
+
+Prints a table and writes ``grasping.json`` and ``grasping.png`` to ``--out``.
+
+    .venv/bin/python benchmarks/grasping.py --out out/bench [--trials 6]
 """
 
 from __future__ import annotations
@@ -23,7 +32,7 @@ from unittest import mock
 import graspling.grasping.strategies as strategies
 import numpy as np
 from graspling.evaluation.reporting import run_record, write_json
-from graspling.grasping import GraspConfig, centroid_top_grasp, plan_grasps
+from graspling.grasping import GraspConfig, centroid_top_grasp, plan_antipodal, plan_grasps
 from graspling.perception.synthetic import box_surface, cylinder_surface, plate_surface
 from graspling.perception.types import TablePlane
 
@@ -41,14 +50,44 @@ def objects(n_points: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
     }
 
 
-def median_time(fn, repeats: int) -> float:
+def median_time(fn, repeats: int, cpu: bool = False):
     fn()  # warm caches
-    samples = []
+    samples, cpus = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         fn()
         samples.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - start_cpu)
+    if cpu:
+        return statistics.median(samples), statistics.median(cpus)
     return statistics.median(samples)
+
+
+def whole_trials(n: int, seed: int) -> dict:
+    """Wall and CPU seconds of ``n`` trials of the checked planner and of the baseline."""
+    from graspling.evaluation.grasp_trials import GraspTrialsConfig, run_object_trials
+    from graspling.sim.objects import builtin_library
+
+    library = builtin_library()
+    names = ["can_1", "box_1", "mug_1", "bottle_1", "bowl_1", "ball_1", "cup_1", "marker_1"]
+    out = {}
+    for planner in ("heuristic", "centroid_top"):
+        wall, cpu, successes, trials = 0.0, 0.0, 0, 0
+        for k in range(n):
+            spec = library[names[k % len(names)]]
+            start, start_cpu = time.perf_counter(), time.process_time()
+            [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1), seed + k, [planner])
+            wall += time.perf_counter() - start
+            cpu += time.process_time() - start_cpu
+            successes += result.success
+            trials += 1
+        out[planner] = {"trials": trials, "successes": successes, "wall_s_per_trial": wall / trials,
+                        "cpu_s_per_trial": cpu / trials}
+    per_pair = sum(v["cpu_s_per_trial"] for v in out.values())
+    out["protocol_126_plus_baseline_cpu_s"] = 126 * per_pair
+    out["protocol_126_plus_baseline_on_2_cores_s"] = 126 * per_pair / 2.0
+    out["target_s"] = 180.0
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,12 +96,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=50)
     parser.add_argument("--points", type=int, nargs="+", default=[1000, 5000, 20000])
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--trials", type=int, default=0,
+                        help="also time this many whole trials per planner (0: none)")
     args = parser.parse_args(argv)
     table = TablePlane([0.0, 0.0, 1.0], 0.0)
     config = GraspConfig()
+    checked = GraspConfig.for_jaco()
     rows = []
     print(f"{'object':<20}{'points':>8}{'strategy':>17}{'plan ms':>10}"
-          f"{'naive ms':>10}{'speed-up':>10}{'centroid ms':>13}")
+          f"{'naive ms':>10}{'speed-up':>10}{'centroid ms':>13}{'checked ms':>12}{'cpu':>8}"
+          f"{'antipodal ms':>14}")
     for n_points in args.points:
         rng = np.random.default_rng(args.seed)
         for name, points in objects(n_points, rng).items():
@@ -76,29 +119,76 @@ def main(argv: list[str] | None = None) -> int:
             assert np.allclose(naive_plan.best.position, plan.best.position)
             baseline = median_time(lambda: centroid_top_grasp(points, table, config=config),
                                    args.repeats)
+            checked_plan = plan_grasps(points, table, config=checked)
+            checked_wall, checked_cpu = median_time(
+                lambda: plan_grasps(points, table, config=checked), max(3, args.repeats // 5), cpu=True)
+            antipodal = median_time(lambda: plan_antipodal(points, table), max(3, args.repeats // 10))
             row = {"object": name, "points": n_points,
                    "chosen_strategy": plan.chosen_strategy.value,
                    "strategy": plan.best.strategy.value, "candidates": len(plan.grasps),
                    "plan_ms": fast * 1e3, "naive_loop_ms": naive * 1e3,
-                   "speedup_vs_naive": naive / fast, "centroid_baseline_ms": baseline * 1e3}
+                   "speedup_vs_naive": naive / fast, "centroid_baseline_ms": baseline * 1e3,
+                   "checked_plan_ms": checked_wall * 1e3, "checked_plan_cpu_ms": checked_cpu * 1e3,
+                   "checked_strategy": checked_plan.best.strategy.value if checked_plan else None,
+                   "checked_reason": checked_plan.reason,
+                   "antipodal_ms": antipodal * 1e3}
             rows.append(row)
             print(f"{name:<20}{n_points:>8}{row['strategy']:>17}{row['plan_ms']:>10.3f}"
                   f"{row['naive_loop_ms']:>10.3f}{row['speedup_vs_naive']:>10.2f}"
-                  f"{row['centroid_baseline_ms']:>13.3f}")
+                  f"{row['centroid_baseline_ms']:>13.3f}{row['checked_plan_ms']:>12.2f}"
+                  f"{row['checked_plan_cpu_ms']:>8.2f}{row['antipodal_ms']:>14.2f}")
     worst = max(r["plan_ms"] for r in rows)
     typical = [r["plan_ms"] for r in rows if r["points"] <= 5000]
+    worst_checked = max(r["checked_plan_ms"] for r in rows)
+    worst_checked_cpu = max(r["checked_plan_cpu_ms"] for r in rows)
     summary = {"max_plan_ms": worst,
                "max_plan_ms_up_to_5000_points": max(typical) if typical else None,
-               "target_ms": 5.0, "meets_target": worst < 5.0}
+               "target_ms": 5.0, "meets_target": worst < 5.0,
+               "max_checked_plan_ms": worst_checked, "max_checked_plan_cpu_ms": worst_checked_cpu,
+               "checked_target_ms": 20.0, "checked_meets_target": worst_checked_cpu < 20.0,
+               "max_antipodal_ms": max(r["antipodal_ms"] for r in rows)}
     print(f"worst planning time {worst:.3f} ms (target < 5 ms): "
-          f"{'met' if summary['meets_target'] else 'NOT met'}")
+          f"{'met' if summary['meets_target'] else 'NOT met'}; with all checks "
+          f"{worst_checked:.1f} ms wall, {worst_checked_cpu:.1f} ms CPU (target < 20 ms): "
+          f"{'met' if summary['checked_meets_target'] else 'NOT met'}")
+    if args.trials:
+        summary["whole_trials"] = whole_trials(args.trials, args.seed)
+        w = summary["whole_trials"]
+        print(f"whole trials: heuristic {w['heuristic']['cpu_s_per_trial']:.2f} CPU s "
+              f"({w['heuristic']['wall_s_per_trial']:.2f} s wall) per trial, baseline "
+              f"{w['centroid_top']['cpu_s_per_trial']:.2f} CPU s; 126 + 126 trials on 2 cores: "
+              f"{w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s (target < 180 s)")
     out = Path(args.out)
     write_json(out / "grasping.json", {
         **run_record("benchmarks/grasping.py", config.to_dict(), seed=args.seed,
-                     repeats=args.repeats),
+                     repeats=args.repeats, trials=args.trials),
         "summary": summary, "rows": rows})
+    _plot(out / "grasping.png", rows)
     print(f"wrote {out / 'grasping.json'}")
     return 0
+
+
+def _plot(path: Path, rows: list[dict]) -> None:
+    from graspling.evaluation.reporting import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    labels = [f"{r['object']}\n{r['points']}" for r in rows]
+    x = np.arange(len(rows))
+    for k, (key, name) in enumerate((("plan_ms", "paper planner"),
+                                     ("checked_plan_cpu_ms", "with all checks (CPU)"),
+                                     ("antipodal_ms", "antipodal sampler"))):
+        ax.bar(x + (k - 1) * 0.27, [r[key] for r in rows], 0.27, label=name)
+    ax.axhline(20.0, color="k", lw=0.8, ls="--", label="20 ms target")
+    ax.set_yscale("log")
+    ax.set_xticks(x)
+    ax.set_xticklabels(labels, rotation=70, fontsize=6)
+    ax.set_ylabel("ms per object")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -32,3 +32,96 @@ def slice_bounds(local: np.ndarray, index: np.ndarray, n: int):
                 mins[k, axis] = np.nan
                 maxs[k, axis] = np.nan
     return counts, mins, maxs
+
+
+@numba.njit(cache=True, nogil=True)
+def _occupied(x, y, z, grid, lo, voxel):
+    i = int(np.floor((x - lo[0]) / voxel))
+    j = int(np.floor((y - lo[1]) / voxel))
+    k = int(np.floor((z - lo[2]) / voxel))
+    if i < 0 or j < 0 or k < 0 or i >= grid.shape[0] or j >= grid.shape[1] or k >= grid.shape[2]:
+        return False
+    return grid[i, j, k]
+
+
+@numba.njit(cache=True, nogil=True)
+def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin):
+    """The hand checks of :func:`graspling.grasping.feasibility.check_grasp` in one pass.
+
+    ``paths (F, T, S, 3)`` are the fingers' centre-line points at the closing angles
+    and ``palm (P, 3)`` the palm's face, gripper frame; ``R, p`` map the gripper frame
+    into the object frame (z up, the table at height ``table``); ``offsets`` the
+    approach positions behind the grasp (m, <= 0). Returns ``(code, where, value,
+    contact_index (F,), contacts (F, 3), lowest)``: code 0 feasible, 1 the open fingers
+    meet the object on approach (``where`` = offset index), 2 the palm does, 3 the
+    open hand comes nearer the table than ``need`` (fingers) or ``margin`` (palm)
+    (``value`` = lowest height, ``where`` = 0 fingers / 1 palm), 4 finger ``where``
+    never meets the object, 5 finger ``where`` comes to ``value`` above the table
+    before it meets the object.
+    """
+    F, T, S = paths.shape[0], paths.shape[1], paths.shape[2]
+    ax, ay, az = R[0, 2], R[1, 2], R[2, 2]
+    contact_index = np.full(F, -1, np.int64)
+    contacts = np.zeros((F, 3))
+    lowest_open = 1e9
+    lowest_palm = 1e9
+    # 1. the open hand (angle index 0) and the palm swept along the approach
+    for o in range(offsets.shape[0]):
+        d = offsets[o]
+        for f in range(F):
+            for s in range(S):
+                g = paths[f, 0, s]
+                x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0] + d * ax
+                y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1] + d * ay
+                z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2] + d * az
+                if _occupied(x, y, z, grid, lo, voxel):
+                    return 1, o, 0.0, contact_index, contacts, 0.0
+                if z - table < lowest_open:
+                    lowest_open = z - table
+        for s in range(palm.shape[0]):
+            g = palm[s]
+            x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0] + d * ax
+            y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1] + d * ay
+            z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2] + d * az
+            if _occupied(x, y, z, grid, lo, voxel):
+                return 2, o, 0.0, contact_index, contacts, 0.0
+            if z - table < lowest_palm:
+                lowest_palm = z - table
+    if lowest_open < need:
+        return 3, 0, lowest_open, contact_index, contacts, 0.0
+    if lowest_palm < margin:
+        return 3, 1, lowest_palm, contact_index, contacts, 0.0
+    # 2. every finger closes until it meets the object, clear of the table
+    lowest = 1e9
+    for f in range(F):
+        low = 1e9
+        for t in range(T):
+            hits = 0
+            cx = 0.0
+            cy = 0.0
+            cz = 0.0
+            for s in range(S):
+                g = paths[f, t, s]
+                x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0]
+                y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1]
+                z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2]
+                if z - table < low:
+                    low = z - table
+                if _occupied(x, y, z, grid, lo, voxel):
+                    hits += 1
+                    cx += x
+                    cy += y
+                    cz += z
+            if low < need:
+                return 5, f, low, contact_index, contacts, 0.0
+            if hits:
+                contact_index[f] = t
+                contacts[f, 0] = cx / hits
+                contacts[f, 1] = cy / hits
+                contacts[f, 2] = cz / hits
+                break
+        if contact_index[f] < 0:
+            return 4, f, 0.0, contact_index, contacts, 0.0
+        if low < lowest:
+            lowest = low
+    return 0, 0, 0.0, contact_index, contacts, lowest

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels import hand_sweep
 from .hand import HandGeometry
 from .types import Grasp, ObjectFrame
 
@@ -57,6 +58,7 @@ class Feasibility:
     antipodal: float = 0.0
     centred: float = 0.0
     clearance: float = 0.0
+    local_contacts: np.ndarray | None = None
 
 
 class ObjectModel:
@@ -107,8 +109,10 @@ class ObjectModel:
         self.shape = np.array(self.grid.shape)
         # the hand's closing paths and palm in the gripper frame, shared by every grasp
         self.thetas = np.linspace(0.0, hand.proximal_limit, angle_steps)
-        self.paths = np.stack([hand.finger_points(f, self.thetas) for f in range(len(hand.sides))])
-        self.palm = hand.palm_points()
+        self.paths = np.ascontiguousarray(
+            np.stack([hand.finger_points(f, self.thetas) for f in range(len(hand.sides))]))
+        self.palm = np.ascontiguousarray(hand.palm_points())
+        self.grid = np.ascontiguousarray(self.grid)
         self._tree = None
         if normals and len(local) >= 4:
             from scipy.spatial import cKDTree
@@ -131,7 +135,8 @@ class ObjectModel:
     def normal_alignment(self, points: np.ndarray, direction: np.ndarray,
                          radius: float = 0.012) -> np.ndarray:
         """``|n . direction|`` of the observed normal nearest each local point; 0.5
-        (unknown) where no observed point lies within ``radius`` (an unseen side)."""
+        (unknown) where no observed point lies within ``radius`` (an unseen side).
+        ``direction`` is one unit vector or one per point."""
         out = np.full(len(points), 0.5)
         if self._tree is None:
             return out
@@ -146,77 +151,54 @@ class ObjectModel:
         patches = self.local[np.atleast_2d(neighbours)]
         centred = patches - patches.mean(axis=1, keepdims=True)
         _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
-        out[seen] = np.abs(vectors[:, :, 0] @ direction)
+        direction = np.broadcast_to(np.asarray(direction, float), points.shape)[seen]
+        out[seen] = np.abs(np.einsum("ij,ij->i", vectors[:, :, 0], direction))
         return out
 
 
 def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
-                approach_step: float = 0.015) -> Feasibility:
-    """The feasibility verdict and quality terms of one grasp (see the module)."""
+                approach_step: float = 0.015, antipodal: bool = True) -> Feasibility:
+    """The feasibility verdict and quality terms of one grasp (see the module).
+
+    ``antipodal=False`` leaves the antipodal term at 0 (for a caller that scores many
+    grasps' contacts at once with :func:`antipodal_quality`)."""
     hand = model.hand
     R_obj = model.frame.rotation
     origin = model.frame.origin
     # gripper frame -> object frame
     R = R_obj.T @ grasp.rotation_matrix()
     p = R_obj.T @ (np.asarray(grasp.position, float) - origin)
-    approach = R[:, 2]
-    n_fingers = len(hand.sides)
-    thetas = model.thetas
-    paths = model.paths @ R.T + p                           # (F, T, S, 3), object frame
     need = hand.finger_half_thickness + table_margin
-
-    # 1. the open hand's approach from the pre-grasp pose
     distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
     offsets = -np.arange(0.0, distance + 1e-9, approach_step)
-    open_hand = paths[:, 0].reshape(-1, 3)
-    palm = model.palm @ R.T + p
-    swept_fingers = open_hand[None] + offsets[:, None, None] * approach
-    swept_palm = palm[None] + offsets[:, None, None] * approach
-    hits = model.occupied(swept_fingers)
-    if hits.any():
-        first = int(np.argmax(hits.any(axis=1)))
+    code, where, value, index, contacts, lowest = hand_sweep(
+        model.paths, model.palm, np.ascontiguousarray(R), p, offsets, model.grid, model.lo,
+        model.voxel, model.table, need, table_margin)
+    if code == 1:
         return Feasibility(False, APPROACH_COLLISION,
-                           f"the open fingers meet the object {abs(offsets[first]):.3f} m before "
+                           f"the open fingers meet the object {abs(offsets[where]):.3f} m before "
                            "the grasp pose (object wider than the opening there, or in the way)")
-    if model.occupied(swept_palm).any():
+    if code == 2:
         return Feasibility(False, APPROACH_COLLISION,
                            "the palm meets the object before the grasp pose (grasp too deep)")
-    lowest_fingers = float(model.height(swept_fingers).min())
-    lowest_palm = float(model.height(swept_palm).min())
-    if lowest_fingers < need or lowest_palm < table_margin:
-        what = "fingers" if lowest_fingers < need else "palm"
+    if code == 3:
+        what = ("fingers", "palm")[where]
         return Feasibility(False, APPROACH_TABLE,
-                           f"the open hand's {what} would come {min(lowest_fingers, lowest_palm):.3f} m "
-                           f"above the table on approach (needs {need:.3f} m)")
-
-    # 2. close every finger until it meets the object
-    touching = model.occupied(paths)                       # (F, T, S)
-    met = touching.any(axis=2)                             # (F, T)
-    angles = np.full(n_fingers, np.nan)
-    contacts = np.zeros((n_fingers, 3))
-    lowest = np.inf
-    for f in range(n_fingers):
-        if not met[f].any():
-            return Feasibility(False, FINGER_MISSES,
-                               f"finger {f + 1} closes to its limit without meeting the object "
-                               "(the object is too thin or too low where this finger passes)")
-        k = int(np.argmax(met[f]))
-        swept = paths[f, :k + 1]
-        low = float(model.height(swept).min())
-        if low < need:
-            return Feasibility(False, FINGER_TABLE,
-                               f"finger {f + 1} would reach {low:.3f} m above the table before "
-                               f"it meets the object (needs {need:.3f} m): the object is too low "
-                               "for this grasp")
-        lowest = min(lowest, low)
-        angles[f] = thetas[k]
-        contacts[f] = paths[f, k][touching[f, k]].mean(axis=0)
+                           f"the open hand's {what} would come {value:.3f} m above the table on "
+                           f"approach (needs {need if where == 0 else table_margin:.3f} m)")
+    if code == 4:
+        return Feasibility(False, FINGER_MISSES,
+                           f"finger {where + 1} closes to its limit without meeting the object "
+                           "(the object is too thin or too low where this finger passes)")
+    if code == 5:
+        return Feasibility(False, FINGER_TABLE,
+                           f"finger {where + 1} would reach {value:.3f} m above the table before "
+                           f"it meets the object (needs {need:.3f} m): the object is too low "
+                           "for this grasp")
+    angles = model.thetas[index]
 
     # 3. quality
-    closing = R[:, 1]
-    alignment = model.normal_alignment(contacts, closing)
-    sides = np.asarray(hand.sides)
-    antipodal = 0.5 * (float(alignment[sides > 0].mean()) + float(alignment[sides < 0].mean()))
+    quality = antipodal_quality(model, [contacts], [R[:, 1]])[0] if antipodal else 0.0
     # nearer the box centre's vertical line (the proxy of the centre of mass) the
     # object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
@@ -224,4 +206,18 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
     clearance = min(1.0, (lowest - need) / 0.02)
     world = contacts @ R_obj.T + origin
-    return Feasibility(True, None, "", world, angles, antipodal, centred, clearance)
+    return Feasibility(True, None, "", world, angles, quality, centred, clearance, contacts)
+
+
+def antipodal_quality(model: ObjectModel, contacts, closings) -> np.ndarray:
+    """Antipodal quality in [0, 1] of several grasps at once: per grasp, the mean over
+    the hand's two sides of ``|n . closing|`` at the predicted contacts (object
+    frame, ``(F, 3)`` each), 0.5 for a contact on an unseen side."""
+    if not len(contacts):
+        return np.zeros(0)
+    points = np.concatenate(contacts)
+    per = len(contacts[0])
+    directions = np.repeat(np.asarray(closings, float), per, axis=0)
+    alignment = model.normal_alignment(points, directions).reshape(len(contacts), per)
+    sides = np.asarray(model.hand.sides)
+    return 0.5 * (alignment[:, sides > 0].mean(axis=1) + alignment[:, sides < 0].mean(axis=1))

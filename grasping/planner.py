@@ -202,44 +202,49 @@ def _depth_variants(strategy: GraspStrategy, candidates, local: np.ndarray, conf
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
                   table_height: float | None, config: GraspConfig) -> GraspPlan:
     """Every candidate of every strategy in ``order``, checked; the feasible ones ranked."""
-    from .feasibility import ObjectModel, check_grasp
+    from .feasibility import ObjectModel, antipodal_quality, check_grasp
 
-    model = ObjectModel(frame, local, table_height, config.hand, normals=config.ranking == "quality")
+    quality_ranking = config.ranking == "quality"
+    model = ObjectModel(frame, local, table_height, config.hand, normals=quality_ranking)
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
-    feasible: list[tuple[float, int, Grasp]] = []
-    weights = np.asarray(config.quality_weights, dtype=np.float64)
-    weights = weights / weights.sum()
-    rank = 0
+    feasible: list[tuple] = []
     for priority, strategy in enumerate(order):
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
         approach, closing = strategy_axes(strategy, config)
         for position, width, score, moved in _depth_variants(strategy, candidates, local, config):
             grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, config)
-            verdict = check_grasp(grasp, model, table_margin=config.table_margin)
+            verdict = check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
                 messages.setdefault(verdict.reason, f"{strategy.value}: {verdict.message}")
                 continue
-            if config.ranking == "quality":
-                quality = float(weights @ [verdict.antipodal, verdict.centred, verdict.clearance])
-                quality += config.strategy_bonus * (strategy is chosen)
-                # the paper's depth first; the others are there for when it is infeasible
-                quality -= config.depth_penalty * moved
-                key = -quality
-            else:
-                quality = float(score)
-                key = priority * 10.0 - quality     # strategy order first, then the paper's
-            grasp = _with_score(grasp, quality)
-            feasible.append((key, rank, grasp))
-            rank += 1
+            feasible.append((priority, strategy, moved, float(score), grasp, verdict))
         rejected[strategy.value] = counts
     if not feasible:
         return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, messages), rejected,
                          messages)
-    feasible.sort(key=lambda item: (item[0], item[1]))
-    return GraspPlan(tuple(g for _, _, g in feasible), frame, chosen, None, rejected, messages)
+    if quality_ranking:
+        weights = np.asarray(config.quality_weights, dtype=np.float64)
+        weights = weights / weights.sum()
+        # the antipodal term of every feasible grasp in one batch
+        antipodal = antipodal_quality(model, [v.local_contacts for *_, v in feasible],
+                                      [frame.rotation.T @ g.closing for *_, g, _ in feasible])
+        keyed = []
+        for rank, ((priority, strategy, moved, score, grasp, verdict), a) in enumerate(
+                zip(feasible, antipodal)):
+            quality = float(weights @ [a, verdict.centred, verdict.clearance])
+            quality += config.strategy_bonus * (strategy is chosen)
+            # the paper's depth first; the others are there for when it is infeasible
+            quality -= config.depth_penalty * moved
+            keyed.append((-quality, rank, _with_score(grasp, quality)))
+    else:
+        # Algorithm 1's strategy order first, then the paper's ranking within one
+        keyed = [(priority * 10.0 - score, rank, _with_score(grasp, score))
+                 for rank, (priority, _, _, score, grasp, _) in enumerate(feasible)]
+    keyed.sort(key=lambda item: (item[0], item[1]))
+    return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
 
 
 def _with_score(grasp: Grasp, score: float) -> Grasp:
