@@ -1,15 +1,25 @@
 """Grasp trials of Sect. 8.3 of the Naive Bayes paper, in simulation.
 
 The protocol: 21 household objects, each put on the table in 6 orientations 60
-degrees apart (126 trials). In each trial the robot looks at the table, finds
-the object (``perception.detect_objects``, robot points removed), plans a grasp
-(``grasping.plan_grasps``) and executes it (``sim.robot.SimulatedRobot``:
-pre-grasp, approach, close, lift, carry to the place pose, release). A trial
-succeeds when the object was lifted, carried to the place pose without slipping
-and set down there (it rests within ``set_down_tolerance`` of where the hand put
-it). The centroid-top baseline (``grasping.centroid_top_grasp``) runs on the same
-objects, orientations and seeds in the same run, so the report shows what the
-heuristics add.
+degrees apart (126 trials per planner). In each trial the robot looks at the
+table, finds the object (``perception.detect_objects``, robot points removed),
+plans (one of :data:`PLANNERS`), checks the ranked grasps for reach in turn (IK of
+the whole sequence before the arm moves, :meth:`SimulatedRobot.check_reachable`,
+with the hand also rolled half a turn) and executes the first reachable one
+(pre-grasp, approach, close, lift, carry to the place pose, release). After a
+failure it looks again and replans without the grasps that failed, up to
+``max_attempts`` attempts (closed loop); success at the first attempt and within
+the attempts are reported separately. An object the planner refuses before any
+motion (no feasible grasp: too wide or too flat for the hand; nothing reachable)
+is reported as such, with the reason, not as an execution failure.
+
+A trial succeeds when the object was lifted, carried to the place pose without
+slipping and set down there (it rests within ``set_down_tolerance`` of where the
+hand put it). The centroid-top baseline gets the same perception, the same reach
+checks, both rolls of the hand and the same retries; the hand checks' verdict on
+its grasp is recorded (``baseline_check`` in each attempt) but it is executed
+anyway, so the baseline stays the trivial planner it is. The planners run on the
+same objects, orientations and seeds.
 
 Every outcome is written to the Working Memory (``memory.WorkingMemory.record_grasp``)
 with the grasp, the object and the reason of any failure.
