@@ -139,6 +139,35 @@ def test_cli_registers_the_commands():
                               "--seed", "3", "--out", "x"])
     assert args.orientations == 2 and args.seed == 3 and callable(args.handler)
     assert callable(parser.parse_args(["serve-meal", "--out", "y"]).handler)
+    args = parser.parse_args(["grasp-trials", "--planner", "antipodal", "--planner", "heuristic",
+                              "--attempts", "1", "--jobs", "2", "--scheduler", "tcp://h:8786",
+                              "--out", "x"])
+    assert args.planner == ["antipodal", "heuristic"] and args.attempts == 1
+    assert args.jobs == 2 and args.scheduler == "tcp://h:8786"
+
+
+def test_trials_run_through_the_shared_parallel_switch(monkeypatch):
+    # the objects go to evaluation.parallel.run_jobs with the scheduler address
+    import graspling.evaluation.parallel as parallel
+    from graspling.evaluation.grasp_trials import run_grasp_trials
+    from graspling.sim.objects import builtin_library
+
+    seen = {}
+
+    def fake(function, arguments, jobs=1, scheduler=None, on_result=None, **kwargs):
+        arguments = list(arguments)
+        seen.update(jobs=jobs, scheduler=scheduler, n=len(arguments), planners=arguments[0][3])
+        results = [[make(a[0].name, 0)] for a in arguments]
+        for i, r in enumerate(results):
+            on_result(i, r)
+        return results
+
+    monkeypatch.setattr(parallel, "run_jobs", fake)
+    results = run_grasp_trials(builtin_library(), GraspTrialsConfig(n_objects=3, jobs=2,
+                                                                    planners=("heuristic",)),
+                               scheduler="tcp://h:8786")
+    assert seen == {"jobs": 2, "scheduler": "tcp://h:8786", "n": 3, "planners": ("heuristic",)}
+    assert len(results) == 3
 
 
 @pytest.mark.slow
