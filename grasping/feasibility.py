@@ -221,3 +221,81 @@ def antipodal_quality(model: ObjectModel, contacts, closings) -> np.ndarray:
     alignment = model.normal_alignment(points, directions).reshape(len(contacts), per)
     sides = np.asarray(model.hand.sides)
     return 0.5 * (alignment[:, sides > 0].mean(axis=1) + alignment[:, sides < 0].mean(axis=1))
+
+
+def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
+                          approach_step: float = 0.015) -> Feasibility:
+    """The same checks in plain NumPy, one step at a time: the reference the tests
+    compare :func:`check_grasp` (one compiled sweep) with."""
+    hand = model.hand
+    R_obj = model.frame.rotation
+    origin = model.frame.origin
+    # gripper frame -> object frame
+    R = R_obj.T @ grasp.rotation_matrix()
+    p = R_obj.T @ (np.asarray(grasp.position, float) - origin)
+    approach = R[:, 2]
+    n_fingers = len(hand.sides)
+    thetas = model.thetas
+    paths = model.paths @ R.T + p                           # (F, T, S, 3), object frame
+    need = hand.finger_half_thickness + table_margin
+
+    # 1. the open hand's approach from the pre-grasp pose
+    distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
+    offsets = -np.arange(0.0, distance + 1e-9, approach_step)
+    open_hand = paths[:, 0].reshape(-1, 3)
+    palm = model.palm @ R.T + p
+    swept_fingers = open_hand[None] + offsets[:, None, None] * approach
+    swept_palm = palm[None] + offsets[:, None, None] * approach
+    hits = model.occupied(swept_fingers)
+    if hits.any():
+        first = int(np.argmax(hits.any(axis=1)))
+        return Feasibility(False, APPROACH_COLLISION,
+                           f"the open fingers meet the object {abs(offsets[first]):.3f} m before "
+                           "the grasp pose (object wider than the opening there, or in the way)")
+    if model.occupied(swept_palm).any():
+        return Feasibility(False, APPROACH_COLLISION,
+                           "the palm meets the object before the grasp pose (grasp too deep)")
+    lowest_fingers = float(model.height(swept_fingers).min())
+    lowest_palm = float(model.height(swept_palm).min())
+    if lowest_fingers < need or lowest_palm < table_margin:
+        what = "fingers" if lowest_fingers < need else "palm"
+        return Feasibility(False, APPROACH_TABLE,
+                           f"the open hand's {what} would come {min(lowest_fingers, lowest_palm):.3f} m "
+                           f"above the table on approach (needs {need:.3f} m)")
+
+    # 2. close every finger until it meets the object
+    touching = model.occupied(paths)                       # (F, T, S)
+    met = touching.any(axis=2)                             # (F, T)
+    angles = np.full(n_fingers, np.nan)
+    contacts = np.zeros((n_fingers, 3))
+    lowest = np.inf
+    for f in range(n_fingers):
+        if not met[f].any():
+            return Feasibility(False, FINGER_MISSES,
+                               f"finger {f + 1} closes to its limit without meeting the object "
+                               "(the object is too thin or too low where this finger passes)")
+        k = int(np.argmax(met[f]))
+        swept = paths[f, :k + 1]
+        low = float(model.height(swept).min())
+        if low < need:
+            return Feasibility(False, FINGER_TABLE,
+                               f"finger {f + 1} would reach {low:.3f} m above the table before "
+                               f"it meets the object (needs {need:.3f} m): the object is too low "
+                               "for this grasp")
+        lowest = min(lowest, low)
+        angles[f] = thetas[k]
+        contacts[f] = paths[f, k][touching[f, k]].mean(axis=0)
+
+    # 3. quality
+    closing = R[:, 1]
+    alignment = model.normal_alignment(contacts, closing)
+    sides = np.asarray(hand.sides)
+    antipodal = 0.5 * (float(alignment[sides > 0].mean()) + float(alignment[sides < 0].mean()))
+    # nearer the box centre's vertical line (the proxy of the centre of mass) the
+    # object turns less in the hand
+    half = 0.5 * np.asarray(model.frame.extent, float)
+    reach = float(np.hypot(half[0], half[1])) or 1.0
+    centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
+    clearance = min(1.0, (lowest - need) / 0.02)
+    world = contacts @ R_obj.T + origin
+    return Feasibility(True, None, "", world, angles, antipodal, centred, clearance)

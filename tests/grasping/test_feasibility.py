@@ -117,3 +117,31 @@ def test_random_boxes_never_give_a_nan_pose(sx, sy, sz, yaw, n):
         for grasp in plan.grasps:
             assert np.all(np.isfinite(grasp.position)) and np.all(np.isfinite(grasp.orientation))
             assert np.all(np.isfinite(grasp.pre_grasp_position))
+
+
+@settings(max_examples=20, deadline=None)
+@given(sx=st.floats(0.015, 0.2), sy=st.floats(0.015, 0.15), sz=st.floats(0.01, 0.25),
+       yaw=st.floats(0.0, 3.2), cylinder=st.booleans(), seed=st.integers(0, 1000))
+def test_compiled_sweep_equals_the_numpy_reference(sx, sy, sz, yaw, cylinder, seed):
+    from graspling.grasping.feasibility import check_grasp_reference
+    from graspling.grasping.planner import _depth_variants, _world_grasp
+    from graspling.grasping.strategies import FALLBACK_ORDER, strategy_axes, strategy_candidates
+
+    rng = np.random.default_rng(seed)
+    points = (cylinder_surface(sx / 2, sz, n=800, xy=(0.45, 0.0), rng=rng) if cylinder
+              else box_surface((sx, sy, sz), n=800, xy=(0.45, 0.05), yaw=yaw, rng=rng))
+    config, frame, local, reason = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    if reason is not None:
+        return
+    model = ObjectModel(frame, local, _table_height(frame, local, TABLE), JACO.hand)
+    for strategy in FALLBACK_ORDER[GraspStrategy.TOP]:
+        candidates = strategy_candidates(strategy, local, frame.extent, JACO)
+        approach, closing = strategy_axes(strategy, JACO)
+        for position, width, score, _ in _depth_variants(strategy, candidates, local, JACO):
+            grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, JACO)
+            fast, slow = check_grasp(grasp, model), check_grasp_reference(grasp, model)
+            assert (fast.ok, fast.reason) == (slow.ok, slow.reason)
+            if fast.ok:
+                np.testing.assert_allclose(fast.contacts, slow.contacts, atol=1e-12)
+                assert fast.antipodal == pytest.approx(slow.antipodal, abs=1e-12)
+                assert fast.clearance == pytest.approx(slow.clearance, abs=1e-12)
