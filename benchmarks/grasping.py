@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     print(f"{'object':<20}{'points':>8}{'strategy':>17}{'plan ms':>10}"
           f"{'naive ms':>10}{'speed-up':>10}{'centroid ms':>13}{'checked ms':>12}{'cpu':>8}"
-          f"{'antipodal ms':>14}")
+          f"{'antipodal cpu':>14}")
     for n_points in args.points:
         rng = np.random.default_rng(args.seed)
         for name, points in objects(n_points, rng).items():
@@ -122,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
             checked_plan = plan_grasps(points, table, config=checked)
             checked_wall, checked_cpu = median_time(
                 lambda: plan_grasps(points, table, config=checked), max(3, args.repeats // 5), cpu=True)
-            antipodal = median_time(lambda: plan_antipodal(points, table), max(3, args.repeats // 10))
+            antipodal, antipodal_cpu = median_time(lambda: plan_antipodal(points, table),
+                                                   max(3, args.repeats // 10), cpu=True)
             row = {"object": name, "points": n_points,
                    "chosen_strategy": plan.chosen_strategy.value,
                    "strategy": plan.best.strategy.value, "candidates": len(plan.grasps),
@@ -131,12 +132,12 @@ def main(argv: list[str] | None = None) -> int:
                    "checked_plan_ms": checked_wall * 1e3, "checked_plan_cpu_ms": checked_cpu * 1e3,
                    "checked_strategy": checked_plan.best.strategy.value if checked_plan else None,
                    "checked_reason": checked_plan.reason,
-                   "antipodal_ms": antipodal * 1e3}
+                   "antipodal_ms": antipodal * 1e3, "antipodal_cpu_ms": antipodal_cpu * 1e3}
             rows.append(row)
             print(f"{name:<20}{n_points:>8}{row['strategy']:>17}{row['plan_ms']:>10.3f}"
                   f"{row['naive_loop_ms']:>10.3f}{row['speedup_vs_naive']:>10.2f}"
                   f"{row['centroid_baseline_ms']:>13.3f}{row['checked_plan_ms']:>12.2f}"
-                  f"{row['checked_plan_cpu_ms']:>8.2f}{row['antipodal_ms']:>14.2f}")
+                  f"{row['checked_plan_cpu_ms']:>8.2f}{row['antipodal_cpu_ms']:>14.2f}")
     worst = max(r["plan_ms"] for r in rows)
     typical = [r["plan_ms"] for r in rows if r["points"] <= 5000]
     worst_checked = max(r["checked_plan_ms"] for r in rows)
@@ -146,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
                "target_ms": 5.0, "meets_target": worst < 5.0,
                "max_checked_plan_ms": worst_checked, "max_checked_plan_cpu_ms": worst_checked_cpu,
                "checked_target_ms": 20.0, "checked_meets_target": worst_checked_cpu < 20.0,
-               "max_antipodal_ms": max(r["antipodal_ms"] for r in rows)}
+               "max_antipodal_ms": max(r["antipodal_ms"] for r in rows),
+               "max_antipodal_cpu_ms": max(r["antipodal_cpu_ms"] for r in rows)}
     print(f"worst planning time {worst:.3f} ms (target < 5 ms): "
           f"{'met' if summary['meets_target'] else 'NOT met'}; with all checks "
           f"{worst_checked:.1f} ms wall, {worst_checked_cpu:.1f} ms CPU (target < 20 ms): "
@@ -177,7 +179,7 @@ def _plot(path: Path, rows: list[dict]) -> None:
     x = np.arange(len(rows))
     for k, (key, name) in enumerate((("plan_ms", "paper planner"),
                                      ("checked_plan_cpu_ms", "with all checks (CPU)"),
-                                     ("antipodal_ms", "antipodal sampler"))):
+                                     ("antipodal_cpu_ms", "antipodal sampler (CPU)"))):
         ax.bar(x + (k - 1) * 0.27, [r[key] for r in rows], 0.27, label=name)
     ax.axhline(20.0, color="k", lw=0.8, ls="--", label="20 ms target")
     ax.set_yscale("log")
