@@ -675,10 +675,11 @@ def contact_sheet(path: str | Path, results: Sequence[TrialResult], planner: str
     sample = next((r.image for r in mine if r.image is not None), None)
     h, w = (150, 200) if sample is None else sample.shape[:2]
     label_w, border = 150, 4
-    sheet = np.full((len(objects) * (h + border) + 40, label_w + columns * (w + border), 3), 255, np.uint8)
+    sheet = np.full((len(objects) * (h + border) + 40, max(label_w + columns * (w + border), 640), 3),
+                    255, np.uint8)
     cv2.putText(sheet, f"{planner}: {sum(r.first_success for r in mine)}/{len(mine)} at the first "
                        f"attempt, {sum(r.success for r in mine)}/{len(mine)} within the attempts",
-                (8, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 2, cv2.LINE_AA)
+                (8, 26), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2, cv2.LINE_AA)
     for result in mine:
         row, col = objects.index(result.object), result.orientation
         y0, x0 = 40 + row * (h + border), label_w + col * (w + border)
