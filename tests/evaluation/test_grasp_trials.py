@@ -90,7 +90,8 @@ def test_contact_sheet_frames_successes_green_and_failures_red(results, tmp_path
     path = contact_sheet(tmp_path / "sheet.png", results, "heuristic")
     sheet = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
     h, w = 30, 40
-    assert sheet.shape == (40 + 2 * (h + 4), 150 + 6 * (w + 4), 3)
+    # at least 640 px wide, so that the title fits
+    assert sheet.shape == (40 + 2 * (h + 4), max(150 + 6 * (w + 4), 640), 3)
     ok = sheet[40 + 1, 150 + 1]            # mug_1, 0 deg: success
     bad = sheet[40 + 1, 150 + 2 * (w + 4) + 1]   # mug_1, 120 deg: failure
     assert ok[1] > 150 and ok[0] < 80
