@@ -413,9 +413,6 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
     """One look, plan and grasp attempt; the grasps in ``failed`` are left out."""
     frame = robot.observe()
     points, plane = observe_object(frame, robot.body, near_xy, config)
-    # to the ready pose (hand above the table) by a real motion first: a joint-space
-    # motion straight from the park pose to a side pre-grasp can sweep through the object
-    robot.go_ready()
     if points is None:
         return dict(stage="perception", failure=NOT_DETECTED, message=plane, cannot_take=False)
     plan, planning_ms = plan_for(planner, points, plane, config, seed)
@@ -438,6 +435,10 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
                 for hand in ((grasp, grasp.turned()) if config.turned_hand else (grasp,))]
     centre = np.asarray(world.object_pose(placed)[:3, 3])
     target = np.asarray(config.place_xy, dtype=np.float64)
+    # the arm first moves (only now that there is a grasp to try) to the ready pose
+    # above the table: a joint-space motion straight from the park pose to a side
+    # pre-grasp could sweep through the object
+    robot.go_ready()
     tried, grasp, place, outcome = execute_first_reachable(
         robot, [hand for _, hand in attempts], target, centre, config.lift_height,
         object_id=placed.body_id)
