@@ -335,10 +335,11 @@ class LiftWatcher:
 
 
 # -- one trial --------------------------------------------------------------------
-def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int = 0
-             ) -> tuple[GraspPlan, float]:
-    """The plan of ``planner`` for one observed object and the milliseconds it took."""
-    start = time.perf_counter()
+def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int = 0,
+             cpu: list | None = None) -> tuple[GraspPlan, float]:
+    """The plan of ``planner`` for one observed object and the milliseconds it took
+    (wall; the CPU milliseconds are appended to ``cpu`` when given)."""
+    start, start_cpu = time.perf_counter(), time.process_time()
     if planner == "heuristic":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
     elif planner == "paper":
@@ -350,6 +351,8 @@ def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int =
         plan = centroid_top_grasp(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
     else:
         raise InvalidInput(f"unknown planner {planner!r}; known: {PLANNERS}")
+    if cpu is not None:
+        cpu.append((time.process_time() - start_cpu) * 1e3)
     return plan, (time.perf_counter() - start) * 1e3
 
 
@@ -415,11 +418,12 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
     points, plane = observe_object(frame, robot.body, near_xy, config)
     if points is None:
         return dict(stage="perception", failure=NOT_DETECTED, message=plane, cannot_take=False)
-    plan, planning_ms = plan_for(planner, points, plane, config, seed)
+    cpu: list[float] = []
+    plan, planning_ms = plan_for(planner, points, plane, config, seed, cpu)
     out: dict[str, Any] = dict(
         chosen_strategy=None if plan.chosen_strategy is None else plan.chosen_strategy.value,
         candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,
-        planning_ms=planning_ms,
+        planning_ms=planning_ms, planning_cpu_ms=cpu[0],
         object_frame=None if plan.object_frame is None else plan.object_frame.to_dict())
     if not plan.grasps:
         return dict(out, stage="planning", failure=NO_GRASP, message=plan.reason or "",
@@ -641,9 +645,10 @@ def summarise(results: Sequence[TrialResult], planner: str = "heuristic") -> dic
     summary["sensed_grip_agreement"] = {"attempts": len(sensed), "agree": agree}
     summary["objects_grasped_at_least_once"] = sum(
         v["successes"] > 0 for v in summary["per_object"].values())
-    times = [a.get("planning_ms") for r in mine for a in r.attempts if a.get("planning_ms") is not None]
-    summary["planning_ms_median"] = float(np.median(times)) if times else None
-    summary["planning_ms_max"] = float(np.max(times)) if times else None
+    for key in ("planning_ms", "planning_cpu_ms"):
+        times = [a.get(key) for r in mine for a in r.attempts if a.get(key) is not None]
+        summary[f"{key}_median"] = float(np.median(times)) if times else None
+        summary[f"{key}_max"] = float(np.max(times)) if times else None
     return summary
 
 
