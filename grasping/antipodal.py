@@ -116,16 +116,16 @@ def _pair_grasps(pairs, thin, frame, config: GraspConfig, up, antipodal: Antipod
         if grasp is None:
             counts["vertical_closing_line"] = counts.get("vertical_closing_line", 0) + 1
             continue
-        for offset in antipodal.depth_offsets:
+        for k, offset in enumerate(antipodal.depth_offsets):
             if offset == 0:
-                yield grasp
+                yield grasp, k
                 continue
             shift = -float(offset) * grasp.approach
             yield Grasp(strategy=grasp.strategy, position=grasp.position + shift,
                         orientation=grasp.orientation, width=grasp.width,
                         pre_grasp_position=grasp.pre_grasp_position + shift,
                         pre_grasp_orientation=grasp.pre_grasp_orientation,
-                        object_frame=frame, approach=grasp.approach, closing=grasp.closing)
+                        object_frame=frame, approach=grasp.approach, closing=grasp.closing), k
 
 
 def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
@@ -199,7 +199,7 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     kept: list[tuple[float, Grasp]] = []
     seen: set = set()
     checks = 0
-    for grasp in _pair_grasps(pairs, thin, frame, grasp_config, up, config, counts):
+    for grasp, moved in _pair_grasps(pairs, thin, frame, grasp_config, up, config, counts):
         key = (tuple(np.round(grasp.position / 0.005).astype(int)),
                tuple(np.round(np.abs(grasp.closing) * 10).astype(int)))
         if key in seen:
@@ -214,6 +214,10 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
             messages.setdefault(verdict.reason, f"antipodal: {verdict.message}")
             continue
         quality = float(weights @ [verdict.antipodal, verdict.centred, verdict.clearance])
+        # as for the heuristic's depths: the contacts on the pads (the pair's midpoint)
+        # first; a grasp moved back, whose fingertips only reach the contacts, when
+        # that is infeasible (the clearance term alone would prefer it)
+        quality -= grasp_config.depth_penalty * moved
         kept.append((quality, _with_score(grasp, quality)))
     rejected = {GraspStrategy.ANTIPODAL.value: counts}
     if not kept:
