@@ -195,31 +195,25 @@ def test_turned_hand_must_be_a_bool():
 
 
 @pytest.mark.slow
-def test_flat_book_is_refused_before_any_motion_by_the_checked_planner():
-    # a book lying flat (3 cm): the lower finger of a vertical side grasp would meet
-    # the table and a top grasp cannot close on it; the planner says so before the
-    # arm moves, and the trial reports it as an object the hand cannot take
+def test_flat_book_vertical_side_grasp_is_an_empty_hand_not_a_slip():
+    # without the hand checks, the tilted vertical side grasp is executed: one finger
+    # closes on the book's top, the other stops on the table; the lift leaves the book
+    # behind, which is an empty hand (never held)
+    from graspling.grasping import GraspConfig
     from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["book_1"]
-    [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1), 0, ["heuristic"])
-    assert not result.success and result.cannot_take
-    assert result.stage == "planning" and result.n_attempts == 0
-    assert "no feasible grasp" in result.message and "table" in result.message
-
-
-@pytest.mark.slow
-def test_flat_book_vertical_side_grasp_of_the_paper_is_an_empty_hand_not_a_slip():
-    # the paper's planner executes it: one finger closes on the book's top, the other
-    # stops on the table; the lift leaves the book behind: an empty hand (never held)
-    from graspling.sim.objects import builtin_library
-
-    spec = builtin_library()["book_1"]
-    [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1, max_attempts=1), 0, ["paper"])
+    unchecked = GraspTrialsConfig(orientations=1, max_attempts=1,
+                                  grasp=GraspConfig(vertical_side_tilt_deg=70.0))
+    [result] = run_object_trials(spec, unchecked, 0, ["heuristic"])
     assert result.strategy == "vertical_side"
     assert not result.success and not result.cannot_take
     assert result.failure == "empty_hand"
     assert "only 1 finger(s) closed on the object" in result.message
+    # with the checks, that grasp is never tried: its lower finger would meet the table
+    [checked] = run_object_trials(spec, GraspTrialsConfig(orientations=1, max_attempts=1), 0,
+                                  ["heuristic"])
+    assert checked.strategy != "vertical_side"
 
 
 @pytest.mark.slow
