@@ -139,6 +139,9 @@ def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
         return GraspPlan((), frame, None, reason)
     chosen = select_strategy(frame.extent)
     order = FALLBACK_ORDER[chosen] if config.fallback else (chosen,)
+    if config.check_feasibility:
+        return _checked_plan(frame, local, chosen, order, _table_height(frame, local, table_plane),
+                             config)
     rejected: dict[str, dict[str, int]] = {}
     for strategy in order:
         candidates = strategy_candidates(strategy, local, frame.extent, config)
@@ -153,12 +156,102 @@ def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
             for position, width, score in zip(candidates.positions, candidates.widths,
                                               candidates.scores))
         return GraspPlan(grasps, frame, chosen, None, rejected)
+    return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, {}), rejected)
+
+
+def _no_grasp_reason(config: GraspConfig, rejected: dict, messages: dict) -> str:
     summary = "; ".join(
         f"{name}: " + ", ".join(f"{count} {why.replace('_', ' ')}" for why, count in counts.items())
-        for name, counts in rejected.items())
-    return GraspPlan((), frame, chosen,
-                     f"no valid grasp candidate (gripper {config.gripper_max_width} m): {summary}",
-                     rejected)
+        for name, counts in rejected.items() if counts)
+    head = "no feasible grasp" if config.check_feasibility else "no valid grasp candidate"
+    text = f"{head} (gripper {config.gripper_max_width} m): {summary or 'no candidates'}"
+    if messages:
+        # the first message of the most frequent reason says what the hand cannot do
+        counts: dict[str, int] = {}
+        for per in rejected.values():
+            for why, count in per.items():
+                counts[why] = counts.get(why, 0) + count
+        common = max((why for why in messages), key=lambda why: counts.get(why, 0))
+        text += f". E.g. {messages[common]}"
+    return text
+
+
+def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float | None:
+    """The table's height in object coordinates, when the plane's offset is known."""
+    normal, offset = as_table_normal(table_plane)
+    if offset is None:
+        return None
+    # world points on the table satisfy n . p = -d; the frame's z is n
+    return float(-offset - normal @ frame.origin)
+
+
+def _depth_variants(strategy: GraspStrategy, candidates, local: np.ndarray, config: GraspConfig):
+    """Candidate positions of one strategy, with top grasps also at other depths."""
+    for position, width, score in zip(candidates.positions, candidates.widths, candidates.scores):
+        yield position, width, score, 0
+        if strategy is not GraspStrategy.TOP or config.depth_steps == 0:
+            continue
+        step = config.finger_depth / 2.0
+        for k in range(1, config.depth_steps + 1):
+            for sign in (1.0, -1.0):
+                moved = position.copy()
+                moved[2] = position[2] + sign * k * step
+                yield moved, width, score, k
+
+
+def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
+                  table_height: float | None, config: GraspConfig) -> GraspPlan:
+    """Every candidate of every strategy in ``order``, checked; the feasible ones ranked."""
+    from .feasibility import ObjectModel, antipodal_quality, check_grasp
+
+    quality_ranking = config.ranking == "quality"
+    model = ObjectModel(frame, local, table_height, config.hand, normals=quality_ranking)
+    rejected: dict[str, dict[str, int]] = {}
+    messages: dict[str, str] = {}
+    feasible: list[tuple] = []
+    for priority, strategy in enumerate(order):
+        candidates = strategy_candidates(strategy, local, frame.extent, config)
+        counts = dict(candidates.rejected)
+        approach, closing = strategy_axes(strategy, config)
+        for position, width, score, moved in _depth_variants(strategy, candidates, local, config):
+            grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, config)
+            verdict = check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
+            if not verdict.ok:
+                counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
+                messages.setdefault(verdict.reason, f"{strategy.value}: {verdict.message}")
+                continue
+            feasible.append((priority, strategy, moved, float(score), grasp, verdict))
+        rejected[strategy.value] = counts
+    if not feasible:
+        return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, messages), rejected,
+                         messages)
+    if quality_ranking:
+        weights = np.asarray(config.quality_weights, dtype=np.float64)
+        weights = weights / weights.sum()
+        # the antipodal term of every feasible grasp in one batch
+        antipodal = antipodal_quality(model, [v.local_contacts for *_, v in feasible],
+                                      [frame.rotation.T @ g.closing for *_, g, _ in feasible])
+        keyed = []
+        for rank, ((priority, strategy, moved, score, grasp, verdict), a) in enumerate(
+                zip(feasible, antipodal)):
+            quality = float(weights @ [a, verdict.centred, verdict.clearance])
+            quality += config.strategy_bonus * (strategy is chosen)
+            # the paper's depth first; the others are there for when it is infeasible
+            quality -= config.depth_penalty * moved
+            keyed.append((-quality, rank, _with_score(grasp, quality)))
+    else:
+        # Algorithm 1's strategy order first, then the paper's ranking within one
+        keyed = [(priority * 10.0 - score, rank, _with_score(grasp, score))
+                 for rank, (priority, _, _, score, grasp, _) in enumerate(feasible)]
+    keyed.sort(key=lambda item: (item[0], item[1]))
+    return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
+
+
+def _with_score(grasp: Grasp, score: float) -> Grasp:
+    return Grasp(strategy=grasp.strategy, position=grasp.position, orientation=grasp.orientation,
+                 width=grasp.width, pre_grasp_position=grasp.pre_grasp_position,
+                 pre_grasp_orientation=grasp.pre_grasp_orientation, score=float(score),
+                 object_frame=grasp.object_frame, approach=grasp.approach, closing=grasp.closing)
 
 
 def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),

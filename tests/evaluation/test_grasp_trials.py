@@ -66,7 +66,9 @@ def test_summary_counts_per_object_strategy_and_failure(results):
     assert summary["trials"] == 12 and summary["successes"] == 5
     assert summary["success_rate"] == pytest.approx(5 / 12)
     assert summary["per_object"]["mug_1"] == {"trials": 6, "successes": 5,
-                                              "success_rate": pytest.approx(5 / 6)}
+                                              "success_rate": pytest.approx(5 / 6),
+                                              "first_attempt_successes": 0,
+                                              "first_attempt_rate": 0.0}
     assert summary["per_strategy"]["vertical_side"]["successes"] == 0
     assert summary["per_failure_reason"] == {"empty_hand": 1, "slipped": 2, "unreachable": 4}
     assert summary["objects_grasped_at_least_once"] == 1
@@ -88,7 +90,8 @@ def test_contact_sheet_frames_successes_green_and_failures_red(results, tmp_path
     path = contact_sheet(tmp_path / "sheet.png", results, "heuristic")
     sheet = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
     h, w = 30, 40
-    assert sheet.shape == (40 + 2 * (h + 4), 150 + 6 * (w + 4), 3)
+    # at least 640 px wide, so that the title fits
+    assert sheet.shape == (40 + 2 * (h + 4), max(150 + 6 * (w + 4), 640), 3)
     ok = sheet[40 + 1, 150 + 1]            # mug_1, 0 deg: success
     bad = sheet[40 + 1, 150 + 2 * (w + 4) + 1]   # mug_1, 120 deg: failure
     assert ok[1] > 150 and ok[0] < 80
@@ -137,6 +140,35 @@ def test_cli_registers_the_commands():
                               "--seed", "3", "--out", "x"])
     assert args.orientations == 2 and args.seed == 3 and callable(args.handler)
     assert callable(parser.parse_args(["serve-meal", "--out", "y"]).handler)
+    args = parser.parse_args(["grasp-trials", "--planner", "antipodal", "--planner", "heuristic",
+                              "--attempts", "1", "--jobs", "2", "--scheduler", "tcp://h:8786",
+                              "--out", "x"])
+    assert args.planner == ["antipodal", "heuristic"] and args.attempts == 1
+    assert args.jobs == 2 and args.scheduler == "tcp://h:8786"
+
+
+def test_trials_run_through_the_shared_parallel_switch(monkeypatch):
+    # the objects go to evaluation.parallel.run_jobs with the scheduler address
+    import graspling.evaluation.parallel as parallel
+    from graspling.evaluation.grasp_trials import run_grasp_trials
+    from graspling.sim.objects import builtin_library
+
+    seen = {}
+
+    def fake(function, arguments, jobs=1, scheduler=None, on_result=None, **kwargs):
+        arguments = list(arguments)
+        seen.update(jobs=jobs, scheduler=scheduler, n=len(arguments), planners=arguments[0][3])
+        results = [[make(a[0].name, 0)] for a in arguments]
+        for i, r in enumerate(results):
+            on_result(i, r)
+        return results
+
+    monkeypatch.setattr(parallel, "run_jobs", fake)
+    results = run_grasp_trials(builtin_library(), GraspTrialsConfig(n_objects=3, jobs=2,
+                                                                    planners=("heuristic",)),
+                               scheduler="tcp://h:8786")
+    assert seen == {"jobs": 2, "scheduler": "tcp://h:8786", "n": 3, "planners": ("heuristic",)}
+    assert len(results) == 3
 
 
 @pytest.mark.slow
@@ -164,32 +196,75 @@ def test_turned_hand_must_be_a_bool():
 
 @pytest.mark.slow
 def test_flat_book_vertical_side_grasp_is_an_empty_hand_not_a_slip():
-    # a book lying flat has no rim: one finger closes on its top, the other stops on
-    # the table; the lift leaves it behind, which is an empty hand (never held)
+    # without the hand checks, the tilted vertical side grasp is executed: one finger
+    # closes on the book's top, the other stops on the table; the lift leaves the book
+    # behind, which is an empty hand (never held)
+    from graspling.grasping import GraspConfig
     from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["book_1"]
-    [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1), 0, ["heuristic"])
+    unchecked = GraspTrialsConfig(orientations=1, max_attempts=1,
+                                  grasp=GraspConfig(vertical_side_tilt_deg=70.0))
+    [result] = run_object_trials(spec, unchecked, 0, ["heuristic"])
     assert result.strategy == "vertical_side"
-    assert not result.success
+    assert not result.success and not result.cannot_take
     assert result.failure == "empty_hand"
     assert "only 1 finger(s) closed on the object" in result.message
+    # with the checks, that grasp is never tried: its lower finger would meet the table
+    [checked] = run_object_trials(spec, GraspTrialsConfig(orientations=1, max_attempts=1), 0,
+                                  ["heuristic"])
+    assert checked.strategy != "vertical_side"
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("turned, failure", [(False, "unreachable"), (True, "collision_on_approach")])
 def test_plate_grasp_out_of_reach_is_reached_with_the_hand_turned(turned, failure):
-    # the tilted vertical side grasp at the plate's near rim is beyond the joint
-    # limits with one roll of the hand and within them with the other; the trial
-    # then gets to the approach, where the open fingertips meet the table
+    # without the hand checks, the tilted vertical side grasp at the plate's near rim
+    # is beyond the joint limits with one roll of the hand and within them with the
+    # other; the trial then gets to the approach, where the open fingertips meet the table
+    from graspling.grasping import GraspConfig
     from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["plate_1"]
-    config = GraspTrialsConfig(orientations=1, turned_hand=turned, max_ranked_grasps=1)
+    config = GraspTrialsConfig(orientations=1, turned_hand=turned, max_ranked_grasps=1, max_attempts=1,
+                               grasp=GraspConfig(vertical_side_tilt_deg=70.0))
     [result] = run_object_trials(spec, config, 0, ["heuristic"])
-    assert result.strategy == "vertical_side"
     assert result.failure == failure
     if turned:
+        assert result.strategy == "vertical_side"
         assert result.stage == "approach" and "touched body" in result.message
     else:
-        assert result.stage == "planning"
+        # found out of reach before the arm moved: refused, not executed
+        assert result.stage == "planning" and result.cannot_take
+
+
+def test_object_groups_cover_the_report_groups():
+    from graspling.evaluation.grasp_trials import object_group
+
+    assert object_group("food_box") == "boxes" and object_group("chips_can") == "cylinders"
+    assert object_group("round_plate") == "flat objects" and object_group("mug") == "containers"
+    assert object_group("apple") == "fruit" and object_group("widget") == "other"
+
+
+def test_planners_must_be_known_and_distinct():
+    with pytest.raises(InvalidConfig, match="planners"):
+        GraspTrialsConfig(planners=("heuristic", "magic"))
+    with pytest.raises(InvalidConfig, match="planners"):
+        GraspTrialsConfig(planners=("heuristic", "heuristic"))
+    assert GraspTrialsConfig(baseline=False).run_planners == ("heuristic", "paper", "antipodal")
+
+
+def test_summary_separates_first_attempt_from_within_attempts():
+    first = make("mug_1", 0)
+    first = TrialResult(**{**first.__dict__, "first_success": True, "n_attempts": 1})
+    second = make("mug_1", 1)
+    second = TrialResult(**{**second.__dict__, "first_success": False, "n_attempts": 2})
+    refused = TrialResult(**{**make("plate_1", 0, success=False, failure="no_grasp_planned",
+                                    category="plate").__dict__,
+                             "cannot_take": True, "message": "no feasible grasp: too flat"})
+    summary = summarise([first, second, refused], "heuristic")
+    assert summary["successes"] == 2 and summary["first_attempt_successes"] == 1
+    assert summary["success_rate"] == pytest.approx(2 / 3)
+    assert summary["first_attempt_rate"] == pytest.approx(1 / 3)
+    assert summary["cannot_take"] == [{"object": "plate_1", "orientation": 0,
+                                       "reason": "no feasible grasp: too flat"}]
