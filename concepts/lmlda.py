@@ -171,6 +171,9 @@ class LMLDA(ClassifierMixin, BaseEstimator):
         if empty.size:
             raise InvalidInput(f"LMLDA: document(s) {empty[:10].tolist()} have neither words "
                                "nor terms")
+        if self.n_topics > X.shape[0]:
+            raise InvalidConfig(f"LMLDA: n_topics = {self.n_topics} is larger than the number of "
+                                f"training documents ({X.shape[0]}); use at most that many topics")
         self.classes_, index = np.unique(labels, return_inverse=True)
         self.n_features_in_ = X.shape[1]
         self.n_terms_ = 0 if T is None else T.shape[1]

@@ -99,6 +99,8 @@ def test_bad_input_is_named():
     X, T, y = two_cue_data(n_per_class=3)
     with pytest.raises(InvalidConfig, match="n_topics"):
         LMLDA(n_topics=0).fit(X, y, terms=T)
+    with pytest.raises(InvalidConfig, match="larger than the number of training documents"):
+        LMLDA(n_topics=len(X) + 1, n_iter=5).fit(X, y, terms=T)
     with pytest.raises(InvalidConfig, match="alpha"):
         LMLDA(alpha=-1.0).fit(X, y, terms=T)
     with pytest.raises(InvalidInput, match="rows of terms"):

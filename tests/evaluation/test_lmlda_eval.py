@@ -75,8 +75,11 @@ def test_the_command_collects_experience_in_simulation(tmp_path, capsys):
     from graspling.evaluation.cli import main
 
     out = tmp_path / "o"
+    config = tmp_path / "c.toml"
+    config.write_text("[lmlda_eval]\nn_topics = 3\nn_words = 10\nn_iter = 50\n")
     code = main(["lmlda-eval", "--categories", "box,can", "--orientations", "1",
-                 "--grasps-per-view", "2", "--runs", "1", "--out", str(out)])
+                 "--grasps-per-view", "2", "--runs", "1", "--config", str(config),
+                 "--out", str(out)])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_objects"] == 6 and summary["executed_grasps"] >= 6
