@@ -70,9 +70,9 @@ def test_every_sampled_segmentation_concatenates_back(model, text):
 
 
 def test_backward_samples_follow_the_exact_posterior():
-    # a barely trained model, so that many segmentations have mass
+    # a barely trained model and phonemes it never heard, so that many segmentations have mass
     m = NPYLM(max_word_length=3, n_iter=1, random_state=1).fit(["kupuisu", "isukupu", "kuisu"])
-    text = "kupis"
+    text = "aeoia"
     segs = list(R.segmentations(text, 3))
     lp = np.array([R.segmentation_log_prob(ws, _prob(m)) for ws in segs])
     p = np.exp(lp - lp.max())
@@ -81,6 +81,7 @@ def test_backward_samples_follow_the_exact_posterior():
     counts = collections.Counter(tuple(ws) for ws in m.sample_segmentations(text, n))
     observed = np.array([counts[tuple(ws)] for ws in segs]) / n
     assert sum(counts.values()) == n and set(counts) <= {tuple(ws) for ws in segs}
+    assert p.max() < 0.9 and (p > 0.02).sum() >= 4     # the check is not about one sure answer
     # every frequency within 4.5 standard errors of its probability
     se = np.sqrt(p * (1 - p) / n) + 1e-4
     assert np.all(np.abs(observed - p) < 4.5 * se)
