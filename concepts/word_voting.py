@@ -160,27 +160,9 @@ class WordSelection:
     lexicon: Lexicon
 
 
-def candidate_histograms(candidates: Sequence[Sequence[Sequence[Sequence[str]]]],
-                         lexicon: Lexicon) -> list[list[np.ndarray]]:
-    """Word histograms of every candidate: [object][utterance] -> (n_candidates, n_words)."""
-    idx = [[[[lexicon.add(w) for w in cand] for cand in utt] for utt in obj] for obj in candidates]
-    n = len(lexicon)
-    out = []
-    for obj in idx:
-        rows = []
-        for utt in obj:
-            if not utt:
-                raise InvalidInput("an utterance has no candidate segmentation")
-            h = np.zeros((len(utt), n))
-            for c, words in enumerate(utt):
-                np.add.at(h[c], np.asarray(words, dtype=np.int64), 1.0)
-            rows.append(h)
-        out.append(rows)
-    return out
-
-
 def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_senses: Sequence[np.ndarray],
-                 make_model: Callable[[], object], *, lexicon: Lexicon | None = None) -> WordSelection:
+                 make_model: Callable[[], object], *, lexicon: Lexicon | None = None,
+                 score: str = "likelihood") -> WordSelection:
     """Eq. 11-12 of the word paper: per utterance, the candidate the concepts find most probable.
 
     Parameters
@@ -191,23 +173,38 @@ def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_
     make_model : returns a fresh, unfitted MLDA-like learner with ``fit(X)`` and
         ``recall(X, modality=-1)`` (the word modality given last)
     lexicon : lexicon to grow (a new one by default)
+    score : "likelihood" ranks candidates by sum_w h_w log p(w | senses), Eq. 11
+        as written; "per_word" by its mean over the candidate's words, which
+        does not favour candidates with fewer words (deletions, merged words)
 
     For object j the learner is fitted on every other object's senses and the
     mean candidate histogram of each of its utterances (the set W^w_{-j} of
     step 3-i), p(word | senses of j) is recalled (Eq. 9), and each utterance of
-    j keeps the candidate of highest log-likelihood sum_w h_w log p(w) (Eq. 11).
+    j keeps its best candidate (Eq. 11); the object's histogram is the sum of
+    its utterances' (Eq. 12).
     """
+    if score not in ("likelihood", "per_word"):
+        raise InvalidConfig(f"select_words score must be 'likelihood' or 'per_word', got {score!r}")
     lexicon = lexicon or Lexicon()
-    hists = candidate_histograms(candidates, lexicon)
-    n_obj = len(hists)
+    n_obj = len(candidates)
+    # word indices of every candidate: [object][utterance][candidate] -> int array
+    index = []
+    for obj in candidates:
+        rows = []
+        for utt in obj:
+            if not utt:
+                raise InvalidInput("an utterance has no candidate segmentation")
+            rows.append([np.fromiter((lexicon.add(w) for w in cand), dtype=np.int64) for cand in utt])
+        index.append(rows)
     senses = [np.asarray(x, dtype=np.float64) for x in other_senses]
     if any(x.ndim != 2 or x.shape[0] != n_obj for x in senses):
         raise InvalidInput(f"other_senses must be (n_objects={n_obj}, W_m) arrays")
     n_words = len(lexicon)
     expected = np.zeros((n_obj, n_words))
-    for j, obj in enumerate(hists):
-        for h in obj:
-            expected[j] += h.mean(axis=0)
+    for j, obj in enumerate(index):
+        for utt in obj:
+            for cand in utt:
+                np.add.at(expected[j], cand, 1.0 / len(utt))
     selected = np.zeros((n_obj, n_words))
     chosen: list[list[int]] = []
     for j in range(n_obj):
@@ -215,12 +212,13 @@ def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_
         model = make_model()
         model.fit([x[rest] for x in senses] + [expected[rest]])
         query = [x[j:j + 1] for x in senses] + [np.zeros((1, n_words))]
-        p_words = np.asarray(model.recall(query, modality=len(senses)))[0]
-        log_p = np.log(np.maximum(p_words, 1e-300))
+        log_p = np.log(np.maximum(np.asarray(model.recall(query, modality=len(senses)))[0], 1e-300))
         picks = []
-        for h in hists[j]:
-            c = int(np.argmax(h @ log_p))      # Eq. 11
+        for utt in index[j]:
+            values = [log_p[cand].sum() if score == "likelihood" else log_p[cand].mean()
+                      for cand in utt]
+            c = int(np.argmax(values))                 # Eq. 11
             picks.append(c)
-            selected[j] += h[c]                # Eq. 12
+            np.add.at(selected[j], utt[c], 1.0)         # Eq. 12
         chosen.append(picks)
     return WordSelection(selected, chosen, lexicon)

@@ -307,7 +307,8 @@ def speak_about(descriptions: Sequence[Sequence[str]], utterances_per_object: in
     """Teacher sentences about every object, ``utterances_per_object`` each, seeded.
 
     Each sentence names one or two of the object's content words (its
-    description without function words), drawn without replacement.
+    description without function words; the whole description when it has
+    only function words), drawn without replacement.
 
     Returns
     -------
@@ -318,9 +319,9 @@ def speak_about(descriptions: Sequence[Sequence[str]], utterances_per_object: in
     rng = np.random.default_rng(seed)
     out = []
     for j, description in enumerate(descriptions):
-        content = sorted(set(object_content_words(description)))
+        content = sorted(set(object_content_words(description))) or sorted(set(description))
         if not content:
-            raise InvalidInput(f"object {j} has no content word to describe it with")
+            raise InvalidInput(f"object {j} has an empty description")
         for _ in range(utterances_per_object):
             k = min(len(content), 1 + int(rng.random() < 0.7))
             picked = [content[i] for i in rng.choice(len(content), size=k, replace=False)]

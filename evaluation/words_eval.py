@@ -71,6 +71,7 @@ class WordsEvalConfig(StageConfig):
     transform_iter: int = 30
     weights: tuple = (200, 200, 200, 50)
     voting_threshold: float = 0.5
+    selection_score: str = "likelihood"
 
     def validate(self) -> None:
         require_positive("WordsEvalConfig", n_utterances=self.n_utterances, sweeps=self.sweeps,
@@ -185,8 +186,8 @@ def selection_experiment(cfg: WordsEvalConfig, seed: int) -> dict:
                 cands.extend(sample[k] for sample in samples)
                 k += 1
             candidates[owner[u_index]].append(cands)
-        selection = select_words(candidates, senses,
-                                 lambda: _mlda(cfg, data.n_categories, seed))
+        selection = select_words(candidates, senses, lambda: _mlda(cfg, data.n_categories, seed),
+                                 score=cfg.selection_score)
         chosen_text = []
         for j in range(data.n_objects):
             for cand_list, c in zip(candidates[j], selection.chosen[j]):

@@ -1,0 +1,101 @@
+"""Growing lexicon, edit-distance voting (Algorithm 3, Eq. 5) and word selection (Eq. 11-12)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from graspling.concepts.mlda import MLDA
+from graspling.concepts.phonemes import InventoryMismatch, PhonemeInventory, UnknownPhoneme
+from graspling.concepts.word_voting import Lexicon, select_words, vote_histogram, voting_weight
+from graspling.errors import InvalidConfig, InvalidInput
+
+
+def test_lexicon_grows_without_renumbering():
+    lex = Lexicon(["kupu", "isu"])
+    before = lex.histogram(["kupu", "kupu"], size=10)
+    assert before[:2].tolist() == [2, 0] and before.shape == (10,)
+    assert lex.add("redo") == 2 and lex.index("kupu") == 0 and len(lex) == 3
+    with pytest.raises(UnknownPhoneme):
+        lex.add("cup")
+    with pytest.raises(InvalidInput):
+        lex.histogram(["kupu"], size=2)
+
+
+def test_lexicon_state_round_trip_and_inventory_check():
+    lex = Lexicon(["kupu", "isu"])
+    again = Lexicon.from_state(lex.get_state())
+    assert again.words == lex.words
+    with pytest.raises(InventoryMismatch):
+        Lexicon.from_state(lex.get_state(), PhonemeInventory("kupis", similar=()))
+
+
+def test_voting_weights_follow_eq5():
+    assert voting_weight("kupu", "kupu") == 1.0
+    assert voting_weight("kopu", "kupu") == pytest.approx(0.75)
+    assert voting_weight("kup", "kupu") == pytest.approx(0.75)    # length = the longer word's
+    lex = Lexicon(["kupu", "isu", "bokusu"])
+    h = vote_histogram(["kopu", "isu"], lex, threshold=0.5)
+    # "kopu" joins the lexicon, votes 1 for itself and 0.75 for "kupu"; "isu" votes for itself
+    assert lex.words == ("kupu", "isu", "bokusu", "kopu")
+    assert h.tolist() == pytest.approx([0.75, 1.0, 0.0, 1.0])
+    # a far word gets nothing (weight below D)
+    assert vote_histogram(["redo"], Lexicon(["bokusu"]), grow=False).tolist() == [0.0]
+
+
+@settings(max_examples=40, deadline=None)
+@given(heard=st.lists(st.text(alphabet="kupiso", min_size=1, max_size=6), min_size=1, max_size=6),
+       vocab=st.lists(st.text(alphabet="kupiso", min_size=1, max_size=6), min_size=1, max_size=6),
+       threshold=st.floats(0.0, 0.95))
+def test_vote_histogram_matches_algorithm_3_word_by_word(heard, vocab, threshold):
+    lex = Lexicon(vocab)
+    h = vote_histogram(heard, lex, threshold=threshold)
+    expected = np.zeros(len(lex))
+    for w in heard:
+        for i, v in enumerate(lex.words):
+            weight = voting_weight(w, v)
+            if weight > threshold:
+                expected[i] += weight
+    assert h == pytest.approx(expected)
+    assert all(w in lex for w in heard)
+
+
+def test_voting_refuses_a_bad_threshold():
+    with pytest.raises(InvalidConfig):
+        vote_histogram(["kupu"], Lexicon(), threshold=1.0)
+
+
+def test_select_words_picks_the_candidate_the_concepts_expect():
+    rng = np.random.default_rng(0)
+    n = 24
+    labels = np.repeat([0, 1], n // 2)
+    visual = np.vstack([rng.multinomial(100, [0.45, 0.45, 0.05, 0.05] if c == 0 else
+                                        [0.05, 0.05, 0.45, 0.45]) for c in labels]).astype(float)
+    names = {0: "kupu", 1: "bokusu"}
+    candidates = []
+    for j, c in enumerate(labels):
+        utts = []
+        for i in range(3):
+            # the right word and a misheard one, a different error each time (as a recogniser's)
+            word = names[c]
+            pos = int(rng.integers(len(word)))
+            misheard = word[:pos] + "aeiou"[(i + j) % 5] * 2 + word[pos + 1:]
+            right, wrong = [["zisu", word]], [["zisu", misheard]]
+            utts.append(wrong + right if (i + j) % 2 else right + wrong)
+        candidates.append(utts)
+    sel = select_words(candidates, [visual],
+                       lambda: MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0))
+    lex = sel.lexicon
+    chosen_words = {lex.words[i] for i in np.flatnonzero(sel.histograms.sum(axis=0))}
+    assert chosen_words == {"zisu", "kupu", "bokusu"}
+    assert sel.histograms.sum() == n * 3 * 2     # Eq. 12: every utterance's words once
+
+
+def test_select_words_bad_input():
+    with pytest.raises(InvalidInput):
+        select_words([[[]]], [np.ones((1, 2))], lambda: None)
+    with pytest.raises(InvalidInput):
+        select_words([[[["kupu"]]]], [np.ones((2, 2))], lambda: None)
+    with pytest.raises(InvalidConfig):
+        select_words([[[["kupu"]]]], [np.ones((1, 2))], lambda: None, score="best")
