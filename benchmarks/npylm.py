@@ -41,19 +41,25 @@ def corpus(n: int, seed: int, error_rate: float):
     return [channel.recognise(u, rng)[0] for u in pool]
 
 
-def time_first_sweep(texts, seed: int) -> float:
-    """Wall time of one sweep from the whole-utterance start (what the reference child runs)."""
+def timed(fn) -> tuple[float, float]:
+    """(wall, CPU) seconds of ``fn()``: on a shared machine the CPU time is the one to read."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def time_first_sweep(texts, seed: int) -> tuple[float, float]:
+    """(wall, CPU) time of one sweep from the whole-utterance start (what the reference child runs)."""
     from graspling.concepts.npylm import NPYLM
 
     model = NPYLM(max_word_length=12, n_iter=0, random_state=seed).fit(texts)
-    start = time.perf_counter()
-    model.sweep(1)
-    return time.perf_counter() - start
+    return timed(lambda: model.sweep(1))
 
 
 def reference_child(args) -> int:
     texts = json.loads(Path(args.reference_child).read_text())
-    print(json.dumps({"seconds": time_first_sweep(texts, args.seed)}))
+    wall, cpu = time_first_sweep(texts, args.seed)
+    print(json.dumps({"seconds": wall, "cpu_seconds": cpu}))
     return 0
 
 
@@ -84,18 +90,20 @@ def main(argv=None) -> int:
     # compile (cached on disk after the first run), then time the sweeps
     NPYLM(max_word_length=12, n_iter=2, random_state=0).fit(texts[:20])
     model = NPYLM(max_word_length=12, n_iter=0, random_state=args.seed).fit(texts)
-    times = []
+    times, cpu_times = [], []
     for _ in range(args.sweeps):
-        start = time.perf_counter()
-        model.sweep(1)
-        times.append(time.perf_counter() - start)
+        wall, cpu = timed(lambda: model.sweep(1))
+        times.append(wall)
+        cpu_times.append(cpu)
     seg = model.segment(texts)
     scores = segmentation_scores([np.cumsum([len(w) for w in s])[:-1].tolist() for s in seg],
                                  [h.boundaries for h in hyps], [len(t) for t in texts])
 
     # plain-Python reference on a subset, and the compiled kernels on the same subset
     subset = texts[:args.reference_sentences]
-    compiled = statistics.median(time_first_sweep(subset, args.seed) for _ in range(3))
+    runs = [time_first_sweep(subset, args.seed) for _ in range(3)]
+    compiled = statistics.median(r[0] for r in runs)
+    compiled_cpu = statistics.median(r[1] for r in runs)
     tmp = out / "npylm_reference_input.json"
     tmp.write_text(json.dumps(subset))
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
@@ -103,26 +111,32 @@ def main(argv=None) -> int:
                             "--seed", str(args.seed)], env=env, capture_output=True, text=True,
                            check=True)
     tmp.unlink()
-    reference = json.loads(child.stdout.strip().splitlines()[-1])["seconds"]
+    child_times = json.loads(child.stdout.strip().splitlines()[-1])
+    reference, reference_cpu = child_times["seconds"], child_times["cpu_seconds"]
 
     # the pseudo-online step: 100 held utterances, J = 10
     online = OnlineNPYLM(max_word_length=12, window=100, sweeps_per_utterance=10,
                          random_state=args.seed)
     online.partial_fit(texts[:100])
-    steps = []
+    steps, step_cpu = [], []
     for text in texts[100:100 + args.online_steps]:
-        start = time.perf_counter()
-        online.partial_fit([text])
-        steps.append(time.perf_counter() - start)
+        wall, cpu = timed(lambda: online.partial_fit([text]))
+        steps.append(wall)
+        step_cpu.append(cpu)
 
     result = {
         "sentences": len(texts), "mean_phonemes": mean_len, "max_word_length": 12,
         "error_rate": args.error_rate,
+        "load_average_1min": os.getloadavg()[0],
         "sweep_seconds_median": statistics.median(times), "sweep_seconds_all": times,
+        "sweep_cpu_seconds_median": statistics.median(cpu_times),
         "sweeps": args.sweeps, "boundary_f": scores.boundary_f, "token_f": scores.token_f,
         "reference_sentences": len(subset), "reference_sweep_seconds": reference,
-        "compiled_sweep_seconds_same_subset": compiled, "speedup_vs_reference": reference / compiled,
+        "reference_sweep_cpu_seconds": reference_cpu,
+        "compiled_sweep_seconds_same_subset": compiled, "compiled_sweep_cpu_seconds_same_subset": compiled_cpu,
+        "speedup_vs_reference": reference / compiled, "speedup_vs_reference_cpu": reference_cpu / compiled_cpu,
         "online_step_seconds_median": statistics.median(steps), "online_steps": len(steps),
+        "online_step_cpu_seconds_median": statistics.median(step_cpu),
         "online_window": 100, "online_sweeps_per_utterance": 10,
         "for_scale_not_measured_here": {"musyoku_cpp_epoch_s": 0.5, "nhpylm_cython_epoch_s": 33.0,
                                         "paper_online_step_s": 1.0},
@@ -131,25 +145,34 @@ def main(argv=None) -> int:
                                     "results": result})
     plt = pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
-    ax[0].bar(["sweep (numba)\n1,000 utt.", "online step\nJ=10, 100 held"],
-              [result["sweep_seconds_median"], result["online_step_seconds_median"]],
-              color=["tab:blue", "tab:green"])
+    names = ["sweep (numba)\n1,000 utt.", "online step\nJ=10, 100 held"]
+    x = np.arange(2)
+    ax[0].bar(x - 0.2, [result["sweep_seconds_median"], result["online_step_seconds_median"]], 0.4,
+              color="tab:blue", label="wall")
+    ax[0].bar(x + 0.2, [result["sweep_cpu_seconds_median"], result["online_step_cpu_seconds_median"]],
+              0.4, color="tab:green", label="CPU")
+    ax[0].set_xticks(x, names)
+    ax[0].legend()
     ax[0].axhline(0.5, color="gray", ls="--", lw=1)
     ax[0].set_ylabel("seconds")
     ax[0].set_title("NPYLM time (targets: 0.5 s sweep, 1 s step)")
-    ax[1].bar(["numba", "plain Python"], [compiled, reference], color=["tab:blue", "tab:gray"])
+    ax[1].bar(["numba", "plain Python"], [compiled_cpu, reference_cpu], color=["tab:blue", "tab:gray"])
     ax[1].set_yscale("log")
-    ax[1].set_title(f"one sweep over {len(subset)} utterances ({reference / compiled:.0f}x)")
+    ax[1].set_ylabel("CPU seconds")
+    ax[1].set_title(f"one sweep over {len(subset)} utterances ({reference_cpu / compiled_cpu:.0f}x)")
     fig.tight_layout()
     fig.savefig(out / "npylm.png", dpi=110)
     plt.close(fig)
+    print(f"load average {result['load_average_1min']:.1f} on {os.cpu_count()} cores")
     print(f"sweep over {len(texts)} utterances ({mean_len:.1f} phonemes, L = 12): "
-          f"{result['sweep_seconds_median'] * 1e3:.0f} ms median of {args.sweeps}; "
+          f"{result['sweep_seconds_median'] * 1e3:.0f} ms wall / "
+          f"{result['sweep_cpu_seconds_median'] * 1e3:.0f} ms CPU, median of {args.sweeps}; "
           f"boundary F {scores.boundary_f:.3f}, token F {scores.token_f:.3f} after {args.sweeps} sweeps "
           f"at {args.error_rate:.0%} phoneme errors")
-    print(f"plain Python {reference:.2f} s vs numba {compiled * 1e3:.1f} ms on {len(subset)} "
-          f"utterances: {reference / compiled:.0f}x")
-    print(f"pseudo-online step (100 held, J = 10): {result['online_step_seconds_median'] * 1e3:.0f} ms median")
+    print(f"plain Python {reference_cpu:.2f} s vs numba {compiled_cpu * 1e3:.1f} ms CPU on {len(subset)} "
+          f"utterances: {reference_cpu / compiled_cpu:.0f}x (wall {reference / compiled:.0f}x)")
+    print(f"pseudo-online step (100 held, J = 10): {result['online_step_seconds_median'] * 1e3:.0f} ms "
+          f"wall / {result['online_step_cpu_seconds_median'] * 1e3:.0f} ms CPU, median")
     return 0
 
 

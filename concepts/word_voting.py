@@ -160,6 +160,9 @@ class WordSelection:
     lexicon: Lexicon
 
 
+SCORES = ("likelihood", "per_word", "ratio")
+
+
 def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_senses: Sequence[np.ndarray],
                  make_model: Callable[[], object], *, lexicon: Lexicon | None = None,
                  score: str = "likelihood") -> WordSelection:
@@ -175,7 +178,11 @@ def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_
     lexicon : lexicon to grow (a new one by default)
     score : "likelihood" ranks candidates by sum_w h_w log p(w | senses), Eq. 11
         as written; "per_word" by its mean over the candidate's words, which
-        does not favour candidates with fewer words (deletions, merged words)
+        does not favour candidates with fewer words (deletions, merged words);
+        "ratio" by sum_w h_w log(p(w | senses) / p(w)), p(w) the model's word
+        distribution averaged over the training objects: words every object
+        has (function words, chunks of them) count for nothing, words of the
+        object's concept for much
 
     For object j the learner is fitted on every other object's senses and the
     mean candidate histogram of each of its utterances (the set W^w_{-j} of
@@ -183,8 +190,8 @@ def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_
     j keeps its best candidate (Eq. 11); the object's histogram is the sum of
     its utterances' (Eq. 12).
     """
-    if score not in ("likelihood", "per_word"):
-        raise InvalidConfig(f"select_words score must be 'likelihood' or 'per_word', got {score!r}")
+    if score not in SCORES:
+        raise InvalidConfig(f"select_words score must be one of {SCORES}, got {score!r}")
     lexicon = lexicon or Lexicon()
     n_obj = len(candidates)
     # word indices of every candidate: [object][utterance][candidate] -> int array
@@ -213,9 +220,12 @@ def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_
         model.fit([x[rest] for x in senses] + [expected[rest]])
         query = [x[j:j + 1] for x in senses] + [np.zeros((1, n_words))]
         log_p = np.log(np.maximum(np.asarray(model.recall(query, modality=len(senses)))[0], 1e-300))
+        if score == "ratio":
+            background = np.asarray(model.theta_).mean(axis=0) @ np.asarray(model.beta_[len(senses)])
+            log_p = log_p - np.log(np.maximum(background, 1e-300))
         picks = []
         for utt in index[j]:
-            values = [log_p[cand].sum() if score == "likelihood" else log_p[cand].mean()
+            values = [log_p[cand].mean() if score == "per_word" else log_p[cand].sum()
                       for cand in utt]
             c = int(np.argmax(values))                 # Eq. 11
             picks.append(c)
