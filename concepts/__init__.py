@@ -1,4 +1,5 @@
-"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA).
+"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA),
+and words from phoneme strings (NPYLM segmentation, edit-distance voting, word selection).
 
 They see histograms of visual words, never clouds, and follow scikit-learn's
 estimator conventions (``fit``, ``partial_fit`` accepting new categories,
@@ -13,6 +14,10 @@ from .online_mlda import OnlineMLDA
 from .pf_mlda import PFoMLDA
 from .clustering_metrics import categorization_accuracy, concordance, match_categories
 from .word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
+from .phonemes import (EmptyUtterance, InventoryMismatch, PhonemeError, PhonemeInventory,
+                       UnknownPhoneme)
+from .npylm import NPYLM, OnlineNPYLM
+from .word_voting import Lexicon, WordSelection, select_words, vote_histogram, voting_weight
 
 __all__ = [
     "UNKNOWN",
@@ -35,4 +40,16 @@ __all__ = [
     "recall_words",
     "tfidf_word_probabilities",
     "word_precision_recall",
+    "PhonemeInventory",
+    "PhonemeError",
+    "UnknownPhoneme",
+    "EmptyUtterance",
+    "InventoryMismatch",
+    "NPYLM",
+    "OnlineNPYLM",
+    "Lexicon",
+    "WordSelection",
+    "select_words",
+    "vote_histogram",
+    "voting_weight",
 ]

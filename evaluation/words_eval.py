@@ -53,7 +53,7 @@ class WordsEvalConfig(StageConfig):
     """Settings of ``graspling words-eval`` (chosen on the development seed)."""
 
     n_utterances: int = 1000
-    error_rates: tuple = (0.0, 0.05, 0.1, 0.2, 0.3)
+    error_rates: tuple = (0.0, 0.1, 0.2, 0.3)
     sweeps: int = 200
     curve_rate: float = 0.1
     curve_every: int = 25
