@@ -1,4 +1,4 @@
-"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA),
+"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA, LM-LDA),
 and words from phoneme strings (NPYLM segmentation, edit-distance voting, word selection).
 
 They see histograms of visual words, never clouds, and follow scikit-learn's
@@ -14,6 +14,7 @@ from .online_mlda import OnlineMLDA
 from .pf_mlda import PFoMLDA
 from .clustering_metrics import categorization_accuracy, concordance, match_categories
 from .word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
+from .lmlda import LMLDA
 from .phonemes import (EmptyUtterance, InventoryMismatch, PhonemeError, PhonemeInventory,
                        UnknownPhoneme)
 from .npylm import NPYLM, OnlineNPYLM
@@ -32,6 +33,7 @@ __all__ = [
     "MLDA",
     "OnlineMLDA",
     "PFoMLDA",
+    "LMLDA",
     "ModalityError",
     "MissingModality",
     "categorization_accuracy",
