@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from ._options import add_config_argument, load_config
 from ..multimodal import save_figure
 from ..reporting import prepare_out, pyplot, run_record, write_json
 from ..words_eval import (DEV_SEED, TEST_SEED, WordsEvalConfig, segmentation_experiment,
@@ -30,7 +31,7 @@ PAPER = {"distinct_words": {"1,1": 255, "10,1": 204, "1,20": 238, "10,20": 208},
 
 def run(args: argparse.Namespace) -> int:
     out = prepare_out(args.out)
-    cfg = WordsEvalConfig.from_toml(args.config) if args.config else WordsEvalConfig()
+    cfg = load_config(args, WordsEvalConfig)
     if args.quick:
         cfg = cfg.replace(n_utterances=200, error_rates=(0.0, 0.1), sweeps=30, curve_every=10,
                           n_objects=22, utterances_per_object=2, selection_sweeps=20, n_best=3,
@@ -124,7 +125,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--seed", type=int, default=TEST_SEED,
                    help=f"data seed (default {TEST_SEED}, the test split; {DEV_SEED} is the development split)")
-    p.add_argument("--config", help="TOML file with WordsEvalConfig fields")
+    add_config_argument(p, "words_eval")
     p.add_argument("--quick", action="store_true", help="a small, fast run (for smoke tests)")
     p.add_argument("--skip-segmentation", action="store_true")
     p.add_argument("--skip-selection", action="store_true")
