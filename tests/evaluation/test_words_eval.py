@@ -50,3 +50,10 @@ def test_config_refuses_bad_conditions():
         WordsEvalConfig(n_best=5, conditions=((10, 1),))
     with pytest.raises(InvalidConfig):
         WordsEvalConfig(error_rates=(1.2,))
+
+
+def test_a_bad_config_file_is_a_named_error(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[words_eval]\nmax_word_length = 0\n")
+    assert main(["words-eval", "--out", str(tmp_path / "o"), "--config", str(cfg)]) == 3
+    assert "InvalidConfig" in capsys.readouterr().err
