@@ -13,7 +13,9 @@
   categorisation accuracy of MLDA with the selected words, beside the same
   MLDA with the clean (spoken) words and with no words at all. The selected
   words are also scored through edit-distance voting (long-term paper
-  Algorithm 3).
+  Algorithm 3). Beside Eq. 11 as written (the candidate's log-likelihood,
+  ``selection_score``), the same candidates are selected by the other scores
+  of :func:`~graspling.concepts.word_voting.select_words` (``compare_scores``).
 
 Splits: settings were chosen on the development seed (``DEV_SEED``); the
 command reports on the seed it is given (default ``TEST_SEED``), whose
@@ -71,7 +73,8 @@ class WordsEvalConfig(StageConfig):
     transform_iter: int = 30
     weights: tuple = (200, 200, 200, 50)
     voting_threshold: float = 0.5
-    selection_score: str = "likelihood"
+    selection_score: str = "likelihood"       # the one plotted; Eq. 11 as written
+    compare_scores: tuple = ("ratio",)
 
     def validate(self) -> None:
         require_positive("WordsEvalConfig", n_utterances=self.n_utterances, sweeps=self.sweeps,
@@ -81,6 +84,10 @@ class WordsEvalConfig(StageConfig):
                          mlda_iter=self.mlda_iter, mlda_trials=self.mlda_trials)
         if any(not 0.0 <= r <= 0.9 for r in (*self.error_rates, self.selection_error_rate)):
             raise InvalidConfig("WordsEvalConfig: error rates must lie in [0, 0.9]")
+        from graspling.concepts.word_voting import SCORES
+
+        if any(sc not in SCORES for sc in (self.selection_score, *self.compare_scores)):
+            raise InvalidConfig(f"WordsEvalConfig: selection scores must be among {SCORES}")
         if any(n < 1 or n > self.n_best or l < 1 for n, l in self.conditions):
             raise InvalidConfig("WordsEvalConfig.conditions: (N, L) with 1 <= N <= n_best, L >= 1")
 
@@ -145,6 +152,25 @@ def _accuracy(cfg: WordsEvalConfig, data, words: np.ndarray | None, seed: int) -
     return float(np.mean(accs))
 
 
+def _score_selection(cfg, data, senses, candidates, true_text, seed, score) -> dict:
+    selection = select_words(candidates, senses, lambda: _mlda(cfg, data.n_categories, seed),
+                             score=score)
+    chosen_words = [[cand_list[c] for cand_list, c in zip(candidates[j], selection.chosen[j])]
+                    for j in range(data.n_objects)]
+    chosen_text = ["".join(words) for obj in chosen_words for words in obj]
+    dist = [Levenshtein.distance(a, b) for a, b in zip(chosen_text, true_text)]
+    selected = selection.histograms
+    # edit-distance voting of the selected words (Algorithm 3) over their lexicon
+    flat = [[w for words in obj for w in words] for obj in chosen_words]
+    vote_lex = Lexicon(w for words in flat for w in words)
+    voted = np.vstack([vote_histogram(words, vote_lex, threshold=cfg.voting_threshold,
+                                      size=len(vote_lex), grow=False) for words in flat])
+    return {"levenshtein_mean": float(np.mean(dist)),
+            "distinct_words": int((selected.sum(axis=0) > 0).sum()),
+            "accuracy": _accuracy(cfg, data, selected, seed),
+            "accuracy_with_voting": _accuracy(cfg, data, voted, seed)}
+
+
 def selection_experiment(cfg: WordsEvalConfig, seed: int) -> dict:
     """Word selection in every (N, L) condition, with the clean words and no words beside it."""
     data = make_multimodal_objects(cfg.n_objects, seed=seed)
@@ -186,29 +212,11 @@ def selection_experiment(cfg: WordsEvalConfig, seed: int) -> dict:
                 cands.extend(sample[k] for sample in samples)
                 k += 1
             candidates[owner[u_index]].append(cands)
-        selection = select_words(candidates, senses, lambda: _mlda(cfg, data.n_categories, seed),
-                                 score=cfg.selection_score)
-        chosen_text = []
-        for j in range(data.n_objects):
-            for cand_list, c in zip(candidates[j], selection.chosen[j]):
-                chosen_text.append("".join(cand_list[c]))
         true_text = [u.phonemes for _, u in spoken]       # spoken is in object order
-        dist = [Levenshtein.distance(a, b) for a, b in zip(chosen_text, true_text)]
-        selected = selection.histograms
-        # edit-distance voting of the selected words (Algorithm 3) over their lexicon
-        vote_lex = Lexicon()
-        chosen_words = [[w for cand_list, c in zip(candidates[j], selection.chosen[j])
-                         for w in cand_list[c]] for j in range(data.n_objects)]
-        for words in chosen_words:
-            for w in words:
-                vote_lex.add(w)
-        voted = np.vstack([vote_histogram(words, vote_lex, threshold=cfg.voting_threshold,
-                                          size=len(vote_lex), grow=False) for words in chosen_words])
+        by_score = {}
+        for score in (cfg.selection_score, *[c for c in cfg.compare_scores if c != cfg.selection_score]):
+            by_score[score] = _score_selection(cfg, data, senses, candidates, true_text, seed, score)
         out["conditions"][f"{n_best},{n_seg}"] = {
             "N": n_best, "L": n_seg, "candidates_per_utterance": n_best * n_seg,
-            "levenshtein_mean": float(np.mean(dist)),
-            "distinct_words": int((selected.sum(axis=0) > 0).sum()),
-            "accuracy": _accuracy(cfg, data, selected, seed),
-            "accuracy_with_voting": _accuracy(cfg, data, voted, seed),
-        }
+            **by_score[cfg.selection_score], "score": cfg.selection_score, "by_score": by_score}
     return out

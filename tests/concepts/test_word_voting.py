@@ -66,7 +66,8 @@ def test_voting_refuses_a_bad_threshold():
         vote_histogram(["kupu"], Lexicon(), threshold=1.0)
 
 
-def test_select_words_picks_the_candidate_the_concepts_expect():
+@pytest.mark.parametrize("score", ["likelihood", "ratio"])
+def test_select_words_picks_the_candidate_the_concepts_expect(score):
     rng = np.random.default_rng(0)
     n = 24
     labels = np.repeat([0, 1], n // 2)
@@ -85,7 +86,8 @@ def test_select_words_picks_the_candidate_the_concepts_expect():
             utts.append(wrong + right if (i + j) % 2 else right + wrong)
         candidates.append(utts)
     sel = select_words(candidates, [visual],
-                       lambda: MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0))
+                       lambda: MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0),
+                       score=score)
     lex = sel.lexicon
     chosen_words = {lex.words[i] for i in np.flatnonzero(sel.histograms.sum(axis=0))}
     assert chosen_words == {"zisu", "kupu", "bokusu"}

@@ -23,6 +23,7 @@ selection_sweeps = 2
 mlda_iter = 5
 mlda_trials = 1
 transform_iter = 3
+compare_scores = []
 """
 
 
@@ -42,6 +43,7 @@ def test_words_eval_writes_results_and_plots(tmp_path):
     assert set(res["selection"]["conditions"]) == {"1,1", "2,2"}
     for c in res["selection"]["conditions"].values():
         assert c["levenshtein_mean"] >= 0 and c["distinct_words"] > 0 and 0 <= c["accuracy"] <= 1
+        assert set(c["by_score"]) == {"likelihood"} and c["score"] == "likelihood"
     assert (out / "segmentation.png").stat().st_size > 0 and (out / "selection.png").stat().st_size > 0
 
 
