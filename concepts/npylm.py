@@ -181,6 +181,18 @@ class NPYLM:
         np.cumsum(lengths, out=word_ptr[1:])
         word_chars = (np.concatenate(self._word_chars).astype(np.int32) if n_words > 2
                       else np.zeros(0, np.int32))
+        self._state = st._replace(word_ptr=word_ptr, word_chars=word_chars)
+        self._ensure_capacity()
+
+    def _ensure_capacity(self) -> None:
+        """Room for what one sweep can add: restaurants of every word, pairs, hash slots, tables.
+
+        Called before every sweep: the kernels write into these arrays without
+        bounds checks, and every word token of a sweep may create two new
+        word pairs.
+        """
+        st = self._state
+        n_words = len(self._words)
         n_ctx = int(self._dims[2])
         R = n_ctx + 1 + n_words
         rest_c, rest_t, rest_depth = st.rest_c, st.rest_t, st.rest_depth
@@ -219,8 +231,8 @@ class NPYLM:
         self._state = st._replace(rest_c=rest_c, rest_t=rest_t, rest_depth=rest_depth,
                                   pair_c=pair_c, pair_t=pair_t, pair_head=pair_head,
                                   pair_rest=pair_rest, node_size=node_size, node_next=node_next,
-                                  free=free, hkeys=hkeys, hvals=hvals, word_ptr=word_ptr,
-                                  word_chars=word_chars)
+                                  free=free, hkeys=hkeys, hvals=hvals)
+
 
     def _add_corpus(self, utterances: Sequence[str]) -> np.ndarray:
         """Append utterances to the corpus (unsegmented); returns their indices."""
@@ -292,6 +304,7 @@ class NPYLM:
         self._check_fitted()
         which = self._active if which is None else np.asarray(which, dtype=np.int64)
         for _ in range(n_sweeps):
+            self._ensure_capacity()
             order = self._rng.permutation(which).astype(np.int64)
             K.gibbs_sweep(self._state, self._chars_flat, self._sent_ptr, self._sub_flat,
                           self._sub_ptr, self._seg, self._seg_n, order, int(self.max_word_length))

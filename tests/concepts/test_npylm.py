@@ -183,3 +183,12 @@ def test_another_inventory_is_used_throughout():
 def test_docstring_examples(name):
     result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_capacity_keeps_ahead_of_the_pairs_sweeps_create():
+    m = NPYLM(max_word_length=6, n_iter=40, random_state=2).fit(CORPUS)
+    st_ = m._state
+    word_pairs = int(st_.n_pairs[0]) - int(m._dims[3])
+    assert st_.n_pairs[0] <= st_.pair_c.shape[0]
+    assert (st_.hkeys != -1).sum() == word_pairs <= st_.hkeys.shape[0] // 2
+    assert st_.rest_c.shape[0] >= int(m._dims[2]) + 1 + len(m._words)
