@@ -89,7 +89,8 @@ def plot(results: dict, out) -> None:
             ax[1].set_title(f"along the sweeps, error rate {r['error_rate']:.2f}")
         ax[1].set_xlabel("sweeps")
         ax[1].set_ylim(0, 1)
-        ax[1].legend()
+        if curves:
+            ax[1].legend()
         fig.tight_layout()
         save_figure(fig, out / "segmentation.png")
     sel = results["selection"]
