@@ -153,8 +153,9 @@ def _accuracy(cfg: WordsEvalConfig, data, words: np.ndarray | None, seed: int) -
 
 
 def _score_selection(cfg, data, senses, candidates, true_text, seed, score) -> dict:
-    selection = select_words(candidates, senses, lambda: _mlda(cfg, data.n_categories, seed),
-                             score=score)
+    # the model of step 3-i sees the other objects only: at most one category per object
+    k = min(data.n_categories, data.n_objects - 1)
+    selection = select_words(candidates, senses, lambda: _mlda(cfg, k, seed), score=score)
     chosen_words = [[cand_list[c] for cand_list, c in zip(candidates[j], selection.chosen[j])]
                     for j in range(data.n_objects)]
     chosen_text = ["".join(words) for obj in chosen_words for words in obj]
