@@ -1,4 +1,5 @@
-"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA, LM-LDA).
+"""Concepts: open-ended category learners (incremental Naive Bayes, instance-based, MLDA, LM-LDA),
+and words from phoneme strings (NPYLM segmentation, edit-distance voting, word selection).
 
 They see histograms of visual words, never clouds, and follow scikit-learn's
 estimator conventions (``fit``, ``partial_fit`` accepting new categories,
@@ -14,6 +15,10 @@ from .pf_mlda import PFoMLDA
 from .clustering_metrics import categorization_accuracy, concordance, match_categories
 from .word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
 from .lmlda import LMLDA
+from .phonemes import (EmptyUtterance, InventoryMismatch, PhonemeError, PhonemeInventory,
+                       UnknownPhoneme)
+from .npylm import NPYLM, OnlineNPYLM
+from .word_voting import Lexicon, WordSelection, select_words, vote_histogram, voting_weight
 
 __all__ = [
     "UNKNOWN",
@@ -37,4 +42,16 @@ __all__ = [
     "recall_words",
     "tfidf_word_probabilities",
     "word_precision_recall",
+    "PhonemeInventory",
+    "PhonemeError",
+    "UnknownPhoneme",
+    "EmptyUtterance",
+    "InventoryMismatch",
+    "NPYLM",
+    "OnlineNPYLM",
+    "Lexicon",
+    "WordSelection",
+    "select_words",
+    "vote_histogram",
+    "voting_weight",
 ]
