@@ -40,3 +40,30 @@ def test_child_seeds_do_not_depend_on_how_many_are_drawn():
 def test_bad_job_counts_are_named(jobs):
     with pytest.raises(InvalidConfig, match="jobs"):
         run_jobs(abs, [(1,)], jobs=jobs)
+
+
+def test_the_same_jobs_on_a_local_dask_cluster():
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] is an optional extra")
+    args = [(x, 0) for x in range(6)]
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster.scheduler_address) as observer, \
+                distributed.get_task_stream(client=observer) as stream:
+            seen = []
+            out = run_jobs(_square_after, args, scheduler=cluster.scheduler_address,
+                           on_result=lambda i, r: seen.append(i))
+        assert len(stream.data) >= 1          # the jobs really ran on the cluster
+    assert out == [x * x for x in range(6)] and seen == list(range(6))
+
+
+@pytest.mark.parametrize("command", ["teach", "sweep", "grasp-trials", "render-dataset",
+                                     "render-scenes", "eval-segmentation", "acquire",
+                                     "mlda-eval", "lmlda-eval"])
+def test_every_many_job_command_takes_jobs_and_a_scheduler(command):
+    import argparse
+
+    from graspling.evaluation.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    options = {o for a in sub.choices[command]._actions for o in a.option_strings}
+    assert {"--jobs", "--scheduler"} <= options
