@@ -205,7 +205,7 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
         eye = (x + cfg.view_radius * math.cos(angle), y + cfg.view_radius * math.sin(angle), cfg.view_height)
         try:
             world.look_at(eye, (x, y, 0.04))
-            objects, _ = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
+            objects, _ = detect_in_world(world.capture(), robot.body, cfg.min_cluster_points)
             seen = _nearest(objects, cfg.object_xy)
             if seen is None:
                 out.failures.append(f"view {k}: object not detected")
@@ -218,7 +218,7 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
 
     start = time.perf_counter()
     try:
-        objects, plane = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
+        objects, plane = detect_in_world(world.capture(), robot.body, cfg.min_cluster_points)
         seen = _nearest(objects, cfg.object_xy)
         if seen is None:
             raise InvalidInput("object not detected from the default view")
@@ -288,7 +288,7 @@ def _replan(world, robot, cfg, previous):
     from .grasp_trials import GraspTrialsConfig, detect_in_world
 
     try:
-        objects, plane = detect_in_world(world.capture(), robot.arm.body, cfg.min_cluster_points)
+        objects, plane = detect_in_world(world.capture(), robot.body, cfg.min_cluster_points)
         seen = _nearest(objects, cfg.object_xy)
         if seen is None:
             return previous
