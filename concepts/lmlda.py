@@ -39,12 +39,13 @@ Examples
 from __future__ import annotations
 
 import json
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, ClassifierMixin
 
+from graspling.config import require_positive
 from graspling.errors import InvalidConfig, InvalidInput
 
 from ._validation import check_count, check_fitted, check_histograms, check_labels
@@ -54,15 +55,6 @@ __all__ = ["LMLDA"]
 
 _STATE_VERSION = 1
 _CUES = ("words", "terms")
-
-
-def _positive(name: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating,
-                                                                      np.integer)):
-        raise InvalidConfig(f"{name} must be a positive number, got {value!r}")
-    if not np.isfinite(value) or value <= 0:
-        raise InvalidConfig(f"{name} must be a positive number, got {value!r}")
-    return float(value)
 
 
 class LMLDA(ClassifierMixin, BaseEstimator):
@@ -123,11 +115,9 @@ class LMLDA(ClassifierMixin, BaseEstimator):
         check_count("n_topics", self.n_topics)
         check_count("n_iter", self.n_iter)
         check_count("transform_iter", self.transform_iter)
-        for name in ("alpha", "pi", "kappa"):
-            _positive(name, getattr(self, name))
-        for name in ("word_weight", "term_weight"):
-            if getattr(self, name) is not None:
-                _positive(name, getattr(self, name))
+        require_positive("LMLDA", alpha=self.alpha, pi=self.pi, kappa=self.kappa,
+                         **{name: getattr(self, name) for name in ("word_weight", "term_weight")
+                            if getattr(self, name) is not None})
         if isinstance(self.random_state, np.random.Generator):
             raise InvalidConfig("LMLDA takes an integer random_state (its answers must be "
                                 "reproducible from the saved model), not a Generator")

@@ -281,10 +281,10 @@ def detect_in_world(frame, robot_body: int, min_cluster_points: int = 20):
     return objects, plane
 
 
-def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
-    """The points (world frame) of the detected object nearest ``near_xy`` (within
-    ``detection_radius``) and the table plane: ``(points, plane)``, or
-    ``(None, reason)`` when there is none."""
+def observe_seen(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
+    """The detected object nearest ``near_xy`` (within ``detection_radius``) as a
+    :class:`SeenObject`, and the table plane: ``(seen, plane)``, or ``(None, reason)``
+    when there is none."""
     try:
         objects, plane = detect_in_world(frame, robot_body, config.min_cluster_points)
     except GrasplingError as exc:
@@ -297,7 +297,22 @@ def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
     if best is None:
         return None, (f"no object detected within {config.detection_radius} m of "
                       f"{tuple(near_xy)} ({len(objects)} elsewhere)")
-    return best.points, plane
+    return best, plane
+
+
+def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
+    """:func:`observe_seen` with the object's points (world frame): ``(points, plane)``,
+    or ``(None, reason)``."""
+    seen, plane = observe_seen(frame, robot_body, near_xy, config)
+    return (None, plane) if seen is None else (seen.points, plane)
+
+
+def set_down_miss(world, placed, target_xy, config: GraspTrialsConfig) -> float | None:
+    """How far from ``target_xy`` a released object came to rest (m), or None when it
+    rests within ``set_down_tolerance`` of it on the table (a set-down without slipping)."""
+    final = np.asarray(world.object_pose(placed)[:3, 3])
+    miss = float(np.linalg.norm(final[:2] - np.asarray(target_xy, dtype=np.float64)))
+    return None if miss <= config.set_down_tolerance and final[2] >= -0.02 else miss
 
 
 # -- the moment of lifting --------------------------------------------------------
@@ -459,9 +474,8 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
                                         outcome.stage.value, outcome.message)
     if success:
         # set down where the hand put it, without slipping on the way
-        final = np.asarray(world.object_pose(placed)[:3, 3])
-        miss = float(np.linalg.norm(final[:2] - target))
-        if miss > config.set_down_tolerance or final[2] < -0.02:
+        miss = set_down_miss(world, placed, target, config)
+        if miss is not None:
             success, failure, stage = False, NOT_SET_DOWN, "release"
             message = f"released, but came to rest {miss:.3f} m from where it was put down"
     return dict(out, success=success, failure=failure, stage=stage, message=message)

@@ -38,10 +38,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from graspling.config import StageConfig
+from graspling.config import StageConfig, require_positive
 from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
 
-from .grasp_trials import GraspTrialsConfig, detect_in_world, execute_first_reachable, plan_for
+from .grasp_trials import (GraspTrialsConfig, execute_first_reachable, observe_seen, plan_for,
+                           set_down_miss)
 from .parallel import child_seeds, run_jobs
 
 log = logging.getLogger(__name__)
@@ -77,11 +78,8 @@ class LMLDAEvalConfig(StageConfig):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidConfig(f"{owner}.{name} must be a positive integer, got {value!r}")
-        for name in ("alpha", "pi", "kappa", "term_weight"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value <= 0:
-                raise InvalidConfig(f"{owner}.{name} must be a positive number, got {value!r}")
+        require_positive(owner, alpha=self.alpha, pi=self.pi, kappa=self.kappa,
+                         term_weight=self.term_weight)
         if not isinstance(self.trials, GraspTrialsConfig):
             raise InvalidConfig(f"{owner}.trials must be a GraspTrialsConfig")
 
@@ -119,15 +117,6 @@ def _place(world, robot, spec, trials: GraspTrialsConfig, yaw_deg: float, seed: 
     return world.add_object(spec, xy=trials.object_xy, yaw=math.radians(yaw_deg), seed=seed)
 
 
-def _look(world, robot, trials: GraspTrialsConfig):
-    objects, plane = detect_in_world(robot.observe(), robot.body, trials.min_cluster_points)
-    near = np.asarray(trials.object_xy, dtype=np.float64)
-    best = min(objects, key=lambda s: float(np.linalg.norm(s.centroid[:2] - near)), default=None)
-    if best is None or np.linalg.norm(best.centroid[:2] - near) > trials.detection_radius:
-        return None, plane
-    return best, plane
-
-
 def collect_object(spec, config: LMLDAEvalConfig, seed: int) -> list[ViewExperience]:
     """The experience of one object (all its orientations), in a world of its own."""
     from graspling.perception import DescriptorConfig, compute_spin_images
@@ -144,11 +133,12 @@ def collect_object(spec, config: LMLDAEvalConfig, seed: int) -> list[ViewExperie
                 view_seed = view_seed % (2 ** 31)
                 try:
                     placed = _place(world, robot, spec, trials, yaw, view_seed)
-                    seen, plane = _look(world, robot, trials)
                 except GrasplingError as exc:
                     log.info("%s #%d: %s", spec.name, orientation, exc)
                     continue
+                seen, plane = observe_seen(robot.observe(), robot.body, trials.object_xy, trials)
                 if seen is None:
+                    log.info("%s #%d: %s", spec.name, orientation, plane)
                     continue
                 spin = compute_spin_images(seen.candidate.cloud, DescriptorConfig()).spin_images
                 plan, _ = plan_for("heuristic", seen.points, plane, trials, view_seed)
@@ -169,11 +159,8 @@ def collect_object(spec, config: LMLDAEvalConfig, seed: int) -> list[ViewExperie
                         object_id=placed.body_id)
                     if outcome is None:
                         continue
-                    success = bool(outcome.success)
-                    if success:
-                        rest = np.asarray(world.object_pose(placed)[:3, 3])
-                        success = bool(np.linalg.norm(rest[:2] - np.asarray(trials.place_xy))
-                                       <= trials.set_down_tolerance and rest[2] > -0.02)
+                    success = bool(outcome.success) and set_down_miss(
+                        world, placed, trials.place_xy, trials) is None
                     grasps.append({"term": vocabulary.encode(done, frame), "success": success,
                                    "rank": rank, "strategy": done.strategy.value,
                                    "position": ((np.asarray(done.position) - frame.origin)
