@@ -231,9 +231,7 @@ def _documents(views, dictionary, vocabulary) -> tuple[np.ndarray, np.ndarray]:
 def _dictionary(n_words: int, seed: int):
     from graspling.perception import VisualWordDictionary
 
-    dictionary = VisualWordDictionary(n_words=n_words)
-    key = "random_state" if "random_state" in dictionary.get_params() else "seed"
-    return dictionary.set_params(**{key: int(seed) % (2 ** 31)})
+    return VisualWordDictionary(n_words=n_words, seed=int(seed) % (2 ** 31))
 
 
 def evaluate(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = None,
