@@ -371,7 +371,7 @@ def main(argv=None) -> int:
         return 1
     # warm up numba's caches and fit a 90-word dictionary on both scenes' objects
     pool = np.vstack([spin_image_pool(detect_objects(read_cloud(p)).objects) for p in paths])
-    dictionary = VisualWordDictionary(n_words=90, seed=0).fit(pool)
+    dictionary = VisualWordDictionary(n_words=90, random_state=0).fit(pool)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     binary, note = build_pcl_peer(out)

@@ -429,11 +429,12 @@ def acquire_in_new_world(library: str, name: str, cfg: AcquireConfig, seed: int)
 
 def acquire_objects(library: str, specs, cfg: AcquireConfig, seed: int, *, jobs: int = 1,
                     scheduler: str | None = None, progress: bool = False) -> list[Acquired]:
-    """Acquire every object of ``specs`` (object ``i`` with seed ``seed * 1000 + i``),
+    """Acquire every object of ``specs`` (object ``i`` with the ``i``-th child seed of ``seed``),
     on ``jobs`` local processes or a Dask scheduler (:mod:`graspling.evaluation.parallel`)."""
-    from .parallel import run_jobs
+    from .parallel import child_seeds, run_jobs
 
-    arguments = [(library, spec.name, cfg, seed * 1000 + i) for i, spec in enumerate(specs)]
+    arguments = [(library, spec.name, cfg, object_seed)
+                 for spec, object_seed in zip(specs, child_seeds(seed, len(specs)))]
     return run_jobs(acquire_in_new_world, arguments, jobs=jobs, scheduler=scheduler, progress=progress,
                     desc="acquire", unit="object")
 

@@ -410,13 +410,9 @@ def exploration_split(dataset_instances: Sequence[str], fraction: float, seed: i
 
 
 def _make_dictionary(config: RepresentationConfig) -> VisualWordDictionary:
-    import inspect
-
-    params = inspect.signature(VisualWordDictionary).parameters
-    seed_name = "random_state" if "random_state" in params else "seed"
     return VisualWordDictionary(n_words=int(config.dictionary_size),
                                 n_init=int(config.dictionary_n_init),
-                                **{seed_name: int(config.dictionary_seed)})
+                                random_state=int(config.dictionary_seed))
 
 
 def _fit_pool(pool: np.ndarray, config: RepresentationConfig) -> VisualWordDictionary:

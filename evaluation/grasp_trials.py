@@ -42,6 +42,7 @@ from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
 from graspling.grasping import (AntipodalConfig, GraspConfig, GraspPlan, ObjectModel,
                                 check_grasp, centroid_top_grasp, plan_antipodal, plan_grasps)
+from .parallel import child_seeds
 
 log = logging.getLogger(__name__)
 
@@ -115,6 +116,9 @@ class GraspTrialsConfig(StageConfig):
     baseline: bool = True
     min_cluster_points: int = 20
     detection_radius: float = 0.15
+    #: the robot looks at the table within this distance (m) of ``object_xy`` only:
+    #: the camera renders that window of its image (0: the whole image)
+    view_half_size: float = 0.25
     #: the ranked grasps are checked for reach (IK of the whole sequence, before the
     #: arm moves) in turn, up to this many; the first reachable one is executed
     max_ranked_grasps: int = 8
@@ -148,7 +152,8 @@ class GraspTrialsConfig(StageConfig):
         require_positive(owner, lift_height=self.lift_height,
                          set_down_tolerance=self.set_down_tolerance,
                          detection_radius=self.detection_radius)
-        require_non_negative(owner, yaw_step_deg=self.yaw_step_deg)
+        require_non_negative(owner, yaw_step_deg=self.yaw_step_deg,
+                             view_half_size=self.view_half_size)
         for name in ("object_xy", "place_xy", "thumbnail_size"):
             value = getattr(self, name)
             if len(value) != 2 or not all(math.isfinite(float(v)) for v in value):
@@ -426,10 +431,24 @@ def _same_grasp(a, b, tolerance: float = 0.02) -> bool:
             and float(np.dot(a.approach, b.approach)) > 0.9)
 
 
+def view_window(world, config: GraspTrialsConfig, near_xy, height: float = 0.35):
+    """The camera's image window that sees the table within ``view_half_size`` of
+    ``near_xy`` up to ``height`` (None: the whole image)."""
+    from graspling.sim.camera import region_window
+
+    if config.view_half_size <= 0:
+        return None
+    h = config.view_half_size
+    x, y = (float(v) for v in near_xy)
+    corners = np.array([[x + dx, y + dy, z] for dx in (-h, h) for dy in (-h, h) for z in (0.0, height)])
+    return region_window(world.camera.config, world.camera.T_world_camera, corners, margin=0.0,
+                         min_margin_px=0)
+
+
 def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near_xy,
              failed: list, seed: int) -> dict[str, Any]:
     """One look, plan and grasp attempt; the grasps in ``failed`` are left out."""
-    frame = robot.observe()
+    frame = robot.observe(view_window(world, config, near_xy))
     points, plane = observe_object(frame, robot.body, near_xy, config)
     if points is None:
         return dict(stage="perception", failure=NOT_DETECTED, message=plane, cannot_take=False)
@@ -494,6 +513,8 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
     base = dict(object=spec.name, category=spec.category, group=object_group(spec.category),
                 orientation=orientation, yaw_deg=yaw_deg, planner=planner)
     world.reset()
+    # the same camera noise for every planner in this orientation, whatever ran before
+    world.reseed(seed)
     # the arm waits parked out of the camera's view while the object is put down
     robot.reset(observe=False, step=False)
     placed = world.add_object(spec, xy=config.object_xy, yaw=math.radians(yaw_deg), seed=seed)
@@ -518,6 +539,10 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
         if record.get("cannot_take") or record.get("failure") == NOT_DETECTED:
             break                           # nothing new to try
     last = records[-1]
+    executed = [r for r in records if r.get("grasp_object") is not None]
+    if not last.get("success") and last.get("failure") == NOT_DETECTED and executed:
+        # a failed grasp moved the object out of sight: the trial failed as that grasp did
+        last = executed[-1]
     keys = ("chosen_strategy", "strategy", "width", "candidates", "grasp_rank", "points",
             "plan_reason", "planning_ms", "grasp", "object_frame", "sensed_grip")
     fields = {k: last[k] for k in keys if k in last}
@@ -546,9 +571,8 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
         # every trial starts from a reset, so the robot need not park after a grasp
         robot = SimulatedRobot(world, config=RobotConfig(return_to_park=False))
         try:
-            for orientation in range(config.orientations):
+            for orientation, trial_seed in enumerate(child_seeds(seed, config.orientations)):
                 for planner in planners:
-                    trial_seed = seed * 1000 + orientation
                     try:
                         result = run_trial(world, robot, watcher, spec, orientation, planner, config,
                                            trial_seed)

@@ -231,7 +231,7 @@ def _documents(views, dictionary, vocabulary) -> tuple[np.ndarray, np.ndarray]:
 def _dictionary(n_words: int, seed: int):
     from graspling.perception import VisualWordDictionary
 
-    return VisualWordDictionary(n_words=n_words, seed=int(seed) % (2 ** 31))
+    return VisualWordDictionary(n_words=n_words, random_state=int(seed) % (2 ** 31))
 
 
 def evaluate(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = None,

@@ -30,6 +30,7 @@ from graspling.concepts.word_recall import recall_words, tfidf_word_probabilitie
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
 from graspling.perception.haptic import arctan_model, fit_arctan  # noqa: F401  (re-exported)
+from .parallel import child_seeds
 
 MODALITIES = ("visual", "audio", "haptic", "words")
 
@@ -394,8 +395,8 @@ def likelihood_trace(data: MultimodalObjectSet, cfg: MLDAEvalConfig, seed: int,
     n_init = max(cfg.batch_init, 5) if n_init is None else n_init
     X = data.as_list()
     curves, accs = [], []
-    for r in range(n_init):
-        model = _learners(cfg, seed * 1000 + r)["gibbs_batch"]().set_params(n_init=1).fit(X)
+    for restart_seed in child_seeds(seed, n_init):
+        model = _learners(cfg, restart_seed)["gibbs_batch"]().set_params(n_init=1).fit(X)
         curves.append(model.log_likelihoods_[0])
         accs.append(categorization_accuracy(data.labels, model.labels_))
     curves = np.array(curves)

@@ -217,7 +217,7 @@ class MealScenario:
                     if seen is not None:
                         views.append(seen.candidate)
         pool = spin_image_pool(views)
-        self.dictionary = VisualWordDictionary(n_words=self.config.n_words, seed=self.seed).fit(pool)
+        self.dictionary = VisualWordDictionary(n_words=self.config.n_words, random_state=self.seed).fit(pool)
         self.store.perceptual.save_dictionary(self.dictionary.words_,
                                               self.dictionary.get_params())
         return {"views": len(views), "spin_images": int(len(pool)), "n_words": self.config.n_words}

@@ -116,16 +116,17 @@ def _pair_grasps(pairs, thin, frame, config: GraspConfig, up, antipodal: Antipod
         if grasp is None:
             counts["vertical_closing_line"] = counts.get("vertical_closing_line", 0) + 1
             continue
-        for k, offset in enumerate(antipodal.depth_offsets):
+        for offset in antipodal.depth_offsets:
             if offset == 0:
-                yield grasp, k
+                yield grasp, 0.0
                 continue
             shift = -float(offset) * grasp.approach
             yield Grasp(strategy=grasp.strategy, position=grasp.position + shift,
                         orientation=grasp.orientation, width=grasp.width,
                         pre_grasp_position=grasp.pre_grasp_position + shift,
                         pre_grasp_orientation=grasp.pre_grasp_orientation,
-                        object_frame=frame, approach=grasp.approach, closing=grasp.closing), k
+                        object_frame=frame, approach=grasp.approach,
+                        closing=grasp.closing), abs(float(offset))
 
 
 def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
@@ -208,7 +209,8 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
         if checks >= config.max_checks:
             break
         checks += 1
-        verdict = check_grasp(grasp, model, table_margin=grasp_config.table_margin)
+        verdict = check_grasp(grasp, model, table_margin=grasp_config.table_margin,
+                              min_contact_alignment=grasp_config.min_contact_alignment)
         if not verdict.ok:
             counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
             messages.setdefault(verdict.reason, f"antipodal: {verdict.message}")

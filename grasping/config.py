@@ -87,11 +87,18 @@ class GraspConfig(StageConfig):
     strategy_bonus
         Added to the quality of candidates of Algorithm 1's strategy.
     depth_steps
-        Top grasps are also tried this many ``finger_depth / 2`` steps shallower and
-        deeper than ``finger_depth`` (the checks decide which the hand can do).
+        Top grasps are also tried this many ``depth_step`` steps shallower and
+        deeper than the paper's depth (the checks decide which the hand can do).
+    depth_step
+        The step between those depths, m.
     depth_penalty
-        Taken off the quality per step away from the paper's depth, so that the
+        Taken off the quality per metre away from the paper's depth, so that the
         others are chosen when the paper's is infeasible or clearly worse.
+    min_contact_alignment
+        With the checks on, a finger whose predicted contact lies on an observed face
+        turned more than ``arccos(min_contact_alignment)`` from the closing direction
+        rejects the grasp (it would meet the top of a low object, not its side).
+        0 turns the check off.
     table_margin
         The fingers' path must stay this far (plus the finger's half thickness) above
         the table, m.
@@ -119,7 +126,9 @@ class GraspConfig(StageConfig):
     quality_weights: tuple[float, float, float] = (0.5, 0.3, 0.2)
     strategy_bonus: float = 0.3
     depth_steps: int = 0
-    depth_penalty: float = 0.2
+    depth_step: float = 0.01
+    depth_penalty: float = 10.0
+    min_contact_alignment: float = 0.0
     table_margin: float = 0.003
     hand: HandGeometry = field(default_factory=HandGeometry)
 
@@ -129,14 +138,16 @@ class GraspConfig(StageConfig):
 
         Every candidate of every strategy is checked against the JACO2 hand's
         geometry (:attr:`check_feasibility`), top grasps are tried at several depths,
-        and the feasible ones are ranked by quality. The vertical side grasp tilts its
+        and the feasible ones are ranked by quality; a finger may not meet the
+        object on a face more than 66 degrees from the closing line. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
         flat object's rim. The horizontal side grasp's minimum height is left to the
         checks (the palm's and fingers' clearance from the table). A cloud of fewer
         than 50 points is not planned on: its box and normals say too little.
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
-                  "ranking": "quality", "depth_steps": 1, **overrides}
+                  "ranking": "quality", "depth_steps": 3, "min_contact_alignment": 0.4,
+                  **overrides}
         return cls(**values)
 
     def validate(self) -> None:
@@ -179,6 +190,11 @@ class GraspConfig(StageConfig):
         require_non_negative(owner, strategy_bonus=self.strategy_bonus,
                              depth_penalty=self.depth_penalty,
                              table_margin=self.table_margin)
+        require_positive(owner, depth_step=self.depth_step)
+        if not (isinstance(self.min_contact_alignment, (int, float))
+                and 0.0 <= self.min_contact_alignment < 1.0):
+            raise InvalidConfig(f"{owner}.min_contact_alignment must lie in [0, 1), "
+                                f"got {self.min_contact_alignment!r}")
         if isinstance(self.depth_steps, bool) or not isinstance(self.depth_steps, int) \
                 or not 0 <= self.depth_steps <= 4:
             raise InvalidConfig(f"{owner}.depth_steps must be an integer in [0, 4], got {self.depth_steps!r}")

@@ -42,6 +42,7 @@ APPROACH_COLLISION = "approach_hits_object"
 APPROACH_TABLE = "approach_hits_table"
 FINGER_MISSES = "finger_misses_object"
 FINGER_TABLE = "finger_hits_table"
+CONTACT_NOT_SIDE = "contact_not_on_a_side"
 
 
 @dataclass(frozen=True)
@@ -87,8 +88,9 @@ class ObjectModel:
         self.frame = frame
         self.local = local
         self.hand = hand
-        # voxels as large as the finger's pad offset: one voxel of dilation covers it
-        self.voxel = float(voxel) if voxel is not None else hand.finger_half_thickness
+        # voxels half the finger's pad offset: a coarser grid puts the object's faces up
+        # to a voxel beyond where they are, and the predicted contacts with them
+        self.voxel = float(voxel) if voxel is not None else 0.5 * hand.finger_half_thickness
         self.table = float(local[:, 2].min()) if table_height is None else float(table_height)
         pad = hand.finger_half_thickness + 2 * self.voxel
         self.lo = local.min(axis=0) - pad
@@ -103,9 +105,11 @@ class ObjectModel:
         floor = max(int(np.floor((self.table - self.lo[2]) / self.voxel)), 0)
         levels = np.arange(shape[2])
         grid = (levels[None, None, :] <= top[:, :, None]) & (levels[None, None, :] >= floor)
-        radius = int(np.ceil(hand.finger_half_thickness / self.voxel - 1e-9))
-        self.grid = (ndimage.binary_dilation(grid, structure=ndimage.generate_binary_structure(3, 1),
-                                             iterations=radius) if radius > 0 else grid)
+        # dilated by the finger's half thickness (Euclidean, voxel centre to voxel centre)
+        if grid.any() and not grid.all():
+            grid = ndimage.distance_transform_edt(~grid, sampling=self.voxel) \
+                <= hand.finger_half_thickness + 1e-9
+        self.grid = grid
         self.shape = np.array(self.grid.shape)
         # the hand's closing paths and palm in the gripper frame, shared by every grasp
         self.thetas = np.linspace(0.0, hand.proximal_limit, angle_steps)
@@ -118,6 +122,11 @@ class ObjectModel:
             from scipy.spatial import cKDTree
 
             self._tree = cKDTree(local)
+
+    @property
+    def has_normals(self) -> bool:
+        """Whether the observed normals are available (``normals=True``, 4+ points)."""
+        return self._tree is not None
 
     def occupied(self, points: np.ndarray) -> np.ndarray:
         """Whether each local point (any leading shape, last axis 3) touches the object."""
@@ -157,11 +166,16 @@ class ObjectModel:
 
 
 def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
-                approach_step: float = 0.015, antipodal: bool = True) -> Feasibility:
+                approach_step: float = 0.015, antipodal: bool = True,
+                min_contact_alignment: float = 0.0) -> Feasibility:
     """The feasibility verdict and quality terms of one grasp (see the module).
 
     ``antipodal=False`` leaves the antipodal term at 0 (for a caller that scores many
-    grasps' contacts at once with :func:`antipodal_quality`)."""
+    grasps' contacts at once with :func:`antipodal_quality`). With
+    ``min_contact_alignment`` > 0 (and normals in ``model``) a finger whose predicted
+    contact lies on an observed face turned away from the closing direction by more
+    than ``arccos(min_contact_alignment)`` rejects the grasp: a finger that meets
+    the top of a low object, not its side, pushes it down or rolls it away."""
     hand = model.hand
     R_obj = model.frame.rotation
     origin = model.frame.origin
@@ -196,9 +210,23 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
                            f"it meets the object (needs {need:.3f} m): the object is too low "
                            "for this grasp")
     angles = model.thetas[index]
+    if min_contact_alignment > 0.0 and model.has_normals:
+        alignment = model.normal_alignment(contacts, R[:, 1])
+        worst = int(np.argmin(alignment))
+        if alignment[worst] < min_contact_alignment:
+            return Feasibility(False, CONTACT_NOT_SIDE,
+                               f"finger {worst + 1} would meet a face {_degrees(alignment[worst]):.0f} "
+                               "degrees from the closing direction (the object's top, not its "
+                               f"side; needs at most {_degrees(min_contact_alignment):.0f})")
+        if antipodal:
+            sides = np.asarray(hand.sides)
+            quality = 0.5 * (float(alignment[sides > 0].mean()) + float(alignment[sides < 0].mean()))
+    elif antipodal:
+        quality = antipodal_quality(model, [contacts], [R[:, 1]])[0]
+    if not antipodal:
+        quality = 0.0
 
     # 3. quality
-    quality = antipodal_quality(model, [contacts], [R[:, 1]])[0] if antipodal else 0.0
     # nearer the box centre's vertical line (the proxy of the centre of mass) the
     # object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
@@ -207,6 +235,10 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     clearance = min(1.0, (lowest - need) / 0.02)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, quality, centred, clearance, contacts)
+
+
+def _degrees(alignment: float) -> float:
+    return float(np.degrees(np.arccos(np.clip(alignment, 0.0, 1.0))))
 
 
 def antipodal_quality(model: ObjectModel, contacts, closings) -> np.ndarray:

@@ -191,12 +191,11 @@ def _depth_variants(strategy: GraspStrategy, candidates, local: np.ndarray, conf
         yield position, width, score, 0
         if strategy is not GraspStrategy.TOP or config.depth_steps == 0:
             continue
-        step = config.finger_depth / 2.0
         for k in range(1, config.depth_steps + 1):
             for sign in (1.0, -1.0):
                 moved = position.copy()
-                moved[2] = position[2] + sign * k * step
-                yield moved, width, score, k
+                moved[2] = position[2] + sign * k * config.depth_step
+                yield moved, width, score, k * config.depth_step
 
 
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
@@ -205,7 +204,12 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     from .feasibility import ObjectModel, antipodal_quality, check_grasp
 
     quality_ranking = config.ranking == "quality"
-    model = ObjectModel(frame, local, table_height, config.hand, normals=quality_ranking)
+    contact_check = config.min_contact_alignment > 0
+    model = ObjectModel(frame, local, table_height, config.hand,
+                        normals=quality_ranking or contact_check)
+    # the contact check finds each grasp's normals anyway; otherwise they are found for
+    # every feasible grasp at once
+    per_grasp = quality_ranking and contact_check
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
     feasible: list[tuple] = []
@@ -215,7 +219,9 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         approach, closing = strategy_axes(strategy, config)
         for position, width, score, moved in _depth_variants(strategy, candidates, local, config):
             grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, config)
-            verdict = check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
+            verdict = check_grasp(grasp, model, table_margin=config.table_margin,
+                                  antipodal=per_grasp,
+                                  min_contact_alignment=config.min_contact_alignment)
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
                 messages.setdefault(verdict.reason, f"{strategy.value}: {verdict.message}")
@@ -229,8 +235,9 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         weights = np.asarray(config.quality_weights, dtype=np.float64)
         weights = weights / weights.sum()
         # the antipodal term of every feasible grasp in one batch
-        antipodal = antipodal_quality(model, [v.local_contacts for *_, v in feasible],
-                                      [frame.rotation.T @ g.closing for *_, g, _ in feasible])
+        antipodal = ([v.antipodal for *_, v in feasible] if per_grasp else
+                     antipodal_quality(model, [v.local_contacts for *_, v in feasible],
+                                       [frame.rotation.T @ g.closing for *_, g, _ in feasible]))
         keyed = []
         for rank, ((priority, strategy, moved, score, grasp, verdict), a) in enumerate(
                 zip(feasible, antipodal)):

@@ -239,9 +239,8 @@ class VisualWordDictionary(KMeansCodebook):
     ----------
     n_words : int
         Dictionary size N (the paper's best: 90).
-    seed : int
-        Seeds k-means++ initialisation, so that one pool always gives one dictionary
-        (the codebook's ``random_state``).
+    random_state : int
+        Seeds k-means++ initialisation, so that one pool always gives one dictionary.
     n_init : int
         k-means restarts; the best inertia is kept.
     max_iter : int
@@ -256,7 +255,7 @@ class VisualWordDictionary(KMeansCodebook):
     --------
     >>> import numpy as np
     >>> pool = np.random.default_rng(0).random((200, 45))
-    >>> vocab = VisualWordDictionary(n_words=5, seed=0).fit(pool)
+    >>> vocab = VisualWordDictionary(n_words=5, random_state=0).fit(pool)
     >>> h = vocab.transform(pool[:10])
     >>> h.shape, float(h.sum())
     ((5,), 10.0)
@@ -265,19 +264,13 @@ class VisualWordDictionary(KMeansCodebook):
     _kind = "dictionary"
     _feature_name = "spin images"
 
-    def __init__(self, n_words: int = 90, seed: int = 0, n_init: int = 3, max_iter: int = 300):
-        super().__init__(n_words, random_state=seed, n_init=n_init, max_iter=max_iter, standardize=False)
-
-    @property
-    def seed(self) -> int:
-        return self.random_state
-
-    @seed.setter
-    def seed(self, value: int) -> None:
-        self.random_state = value
+    def __init__(self, n_words: int = 90, random_state: int = 0, n_init: int = 3,
+                 max_iter: int = 300):
+        super().__init__(n_words, random_state=random_state, n_init=n_init, max_iter=max_iter,
+                         standardize=False)
 
     def get_params(self, deep: bool = True) -> dict:
-        return {"n_words": self.n_words, "seed": self.seed, "n_init": self.n_init,
+        return {"n_words": self.n_words, "random_state": self.random_state, "n_init": self.n_init,
                 "max_iter": self.max_iter}
 
     def predict(self, spin_images) -> np.ndarray:
@@ -291,4 +284,4 @@ class VisualWordDictionary(KMeansCodebook):
 
     def __repr__(self) -> str:
         state = "fitted" if self.is_fitted else "unfitted"
-        return f"VisualWordDictionary(n_words={self.n_words}, seed={self.seed}, {state})"
+        return f"VisualWordDictionary(n_words={self.n_words}, random_state={self.random_state}, {state})"

@@ -317,6 +317,10 @@ class TabletopWorld:
         position, quaternion = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
         return pose_matrix(position, quaternion)
 
+    def reseed(self, seed: int) -> None:
+        """Restart the camera's noise from ``seed`` (a trial reproducible on its own)."""
+        self._rng = np.random.default_rng(seed)
+
     def reset(self) -> None:
         """Remove every object; the table, the camera (and bodies others added) stay."""
         for body in list(self._objects):
@@ -389,9 +393,12 @@ class TabletopWorld:
         self.set_camera_pose(T)
         return T
 
-    def capture(self, noise: bool | None = None, rng: np.random.Generator | None = None) -> RGBDFrame:
-        """One RGB-D frame from the camera (noise as configured unless ``noise`` says)."""
-        return self.camera.capture(self.client, rng=rng if rng is not None else self._rng, noise=noise)
+    def capture(self, noise: bool | None = None, rng: np.random.Generator | None = None,
+                window: tuple[int, int, int, int] | None = None) -> RGBDFrame:
+        """One RGB-D frame from the camera (noise as configured unless ``noise`` says);
+        with a ``window`` ``(u0, v0, w, h)`` only that part of the image."""
+        return self.camera.capture(self.client, rng=rng if rng is not None else self._rng,
+                                   noise=noise, window=window)
 
     # -- lifetime ---------------------------------------------------------------
     def close(self) -> None:

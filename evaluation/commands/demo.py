@@ -51,7 +51,7 @@ def run_perception(args: argparse.Namespace, out) -> int:
     n_words = min(args.words, len(np.unique(pool, axis=0))) if len(pool) else 0
     views = []
     if n_words:
-        dictionary = VisualWordDictionary(n_words=n_words, seed=args.seed).fit(pool)
+        dictionary = VisualWordDictionary(n_words=n_words, random_state=args.seed).fit(pool)
         dictionary.save(out / "dictionary.npz")
         views = [describe_object(obj, dictionary, descriptor) for obj in scene.objects]
     timings["describe"] = time.perf_counter() - start

@@ -29,7 +29,7 @@ import numpy as np
 from ..multimodal import (MLDAEvalConfig, accuracy_vs_words_trial, fit_config_to,
                           forgetting_trial, likelihood_trace, load_object_set, majority_share,
                           make_multimodal_objects, mds_snapshots, save_figure, word_recall_trial)
-from ..parallel import add_parallel_arguments, run_jobs
+from ..parallel import add_parallel_arguments, child_seeds, run_jobs
 from ..reporting import prepare_out, pyplot, run_record, write_json
 from ._options import add_config_argument, load_config
 
@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         data = make_multimodal_objects(cfg.n_objects, seed=args.seed)
         source = "synthetic set"
-    seeds = [args.seed * 1000 + t for t in range(cfg.trials)]
+    seeds = child_seeds(args.seed, cfg.trials)
     timings = {}
     progress = not args.no_progress
 

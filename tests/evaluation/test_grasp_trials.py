@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from graspling.evaluation.grasp_trials import (OCRTOC_SELECTION, GraspTrialsConfig, TrialResult,
-                                     contact_sheet, run_object_trials, select_objects,
-                                     success_plot, summarise, write_csv)
+                                     contact_sheet, execute_first_reachable, run_object_trials,
+                                     select_objects, success_plot, summarise, write_csv)
 from graspling.errors import InvalidConfig, InvalidInput
 from tests.helpers import shared_path
 
@@ -216,26 +216,48 @@ def test_flat_book_vertical_side_grasp_is_an_empty_hand_not_a_slip():
     assert checked.strategy != "vertical_side"
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("turned, failure", [(False, "unreachable"), (True, "collision_on_approach")])
-def test_plate_grasp_out_of_reach_is_reached_with_the_hand_turned(turned, failure):
-    # without the hand checks, the tilted vertical side grasp at the plate's near rim
-    # is beyond the joint limits with one roll of the hand and within them with the
-    # other; the trial then gets to the approach, where the open fingertips meet the table
-    from graspling.grasping import GraspConfig
-    from graspling.sim.objects import builtin_library
+class _ReachOnlyTurned:
+    """A robot stand-in whose arm reaches a grasp only with the hand rolled (closing
+    along -y in the world) and records what it executes."""
 
-    spec = builtin_library()["plate_1"]
-    config = GraspTrialsConfig(orientations=1, turned_hand=turned, max_ranked_grasps=1, max_attempts=1,
-                               grasp=GraspConfig(vertical_side_tilt_deg=70.0))
-    [result] = run_object_trials(spec, config, 0, ["heuristic"])
-    assert result.failure == failure
-    if turned:
-        assert result.strategy == "vertical_side"
-        assert result.stage == "approach" and "touched body" in result.message
-    else:
-        # found out of reach before the arm moved: refused, not executed
-        assert result.stage == "planning" and result.cannot_take
+    def __init__(self):
+        self.checked, self.executed = [], []
+
+    def check_reachable(self, grasp, place_position=None, lift_height=0.15):
+        self.checked.append(grasp)
+        return None if grasp.closing[1] < 0 else "joint 5 beyond its limit at the pre-grasp"
+
+    def execute_grasp(self, grasp, place_position=None, lift_height=0.15, object_id=None):
+        self.executed.append(grasp)
+        return "executed"
+
+
+def _top_grasp():
+    from graspling.grasping import plan_grasps
+
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0, 2 * np.pi, 1500)
+    can = np.column_stack([0.45 + 0.03 * np.cos(t), 0.03 * np.sin(t), rng.uniform(0, 0.1, 1500)])
+    grasp = plan_grasps(can, (0.0, 0.0, 1.0)).best
+    return grasp if grasp.closing[1] > 0 else grasp.turned()
+
+
+def test_a_grasp_out_of_reach_is_executed_with_the_hand_turned():
+    grasp = _top_grasp()
+    robot = _ReachOnlyTurned()
+    index, chosen, place, outcome = execute_first_reachable(
+        robot, [grasp, grasp.turned()], (0.35, -0.3), grasp.position, 0.15)
+    assert index == 1 and outcome == "executed" and robot.executed == [chosen]
+    assert chosen.closing[1] < 0 and np.allclose(chosen.position, grasp.position)
+
+
+def test_no_reachable_grasp_is_refused_before_any_motion():
+    grasp = _top_grasp()
+    robot = _ReachOnlyTurned()
+    index, chosen, reasons, outcome = execute_first_reachable(
+        robot, [grasp], (0.35, -0.3), grasp.position, 0.15)
+    assert (index, chosen, outcome) == (-1, None, None) and robot.executed == []
+    assert reasons == ["joint 5 beyond its limit at the pre-grasp"]
 
 
 def test_object_groups_cover_the_report_groups():

@@ -16,7 +16,7 @@ def pool():
 
 
 def test_words_are_the_k_means_centres_and_histograms_count_nearest_words(pool):
-    vocab = VisualWordDictionary(n_words=6, seed=0).fit(pool)
+    vocab = VisualWordDictionary(n_words=6, random_state=0).fit(pool)
     assert vocab.words_.shape == (6, 45)
     words = vocab.predict(pool)
     # every well-separated group maps to one word
@@ -26,13 +26,13 @@ def test_words_are_the_k_means_centres_and_histograms_count_nearest_words(pool):
 
 
 def test_same_seed_same_words(pool):
-    a = VisualWordDictionary(n_words=8, seed=5).fit(pool)
-    b = VisualWordDictionary(n_words=8, seed=5).fit(pool)
+    a = VisualWordDictionary(n_words=8, random_state=5).fit(pool)
+    b = VisualWordDictionary(n_words=8, random_state=5).fit(pool)
     np.testing.assert_array_equal(a.words_, b.words_)
 
 
 def test_save_and_load_keep_words_and_parameters(tmp_path, pool):
-    vocab = VisualWordDictionary(n_words=6, seed=2, n_init=2).fit(pool)
+    vocab = VisualWordDictionary(n_words=6, random_state=2, n_init=2).fit(pool)
     path = vocab.save(tmp_path / "vocab")
     assert path.suffix == ".npz"
     back = VisualWordDictionary.load(path)
@@ -62,7 +62,7 @@ def test_object_views_from_a_scene_have_word_and_colour_histograms():
     synthetic = tabletop_scene(seed=4, n_objects=3, image_size=(240, 180))
     scene = detect_objects(synthetic.cloud, up=synthetic.up)
     pool = spin_image_pool(scene.objects)
-    vocab = VisualWordDictionary(n_words=90, seed=0).fit(pool)
+    vocab = VisualWordDictionary(n_words=90, random_state=0).fit(pool)
     views = [describe_object(obj, vocab) for obj in scene.objects]
     for view, obj in zip(views, scene.objects):
         assert view.histogram.shape == (90,)
