@@ -94,6 +94,11 @@ class GraspConfig(StageConfig):
     depth_penalty
         Taken off the quality per metre away from the paper's depth, so that the
         others are chosen when the paper's is infeasible or clearly worse.
+    min_grip_depth
+        With the checks on, a top grasp (at any of its depths) holds the object at
+        least this far below the top of its slice: a grasp point above the object
+        leaves the fingertips only its upper edge (None: no limit, the paper; 0: the
+        grasp point within the object's height).
     min_contact_alignment
         With the checks on, a finger whose predicted contact lies on an observed face
         turned more than ``arccos(min_contact_alignment)`` from the closing direction
@@ -129,6 +134,7 @@ class GraspConfig(StageConfig):
     depth_step: float = 0.01
     depth_penalty: float = 10.0
     min_contact_alignment: float = 0.0
+    min_grip_depth: float | None = None
     table_margin: float = 0.003
     hand: HandGeometry = field(default_factory=HandGeometry)
 
@@ -139,7 +145,8 @@ class GraspConfig(StageConfig):
         Every candidate of every strategy is checked against the JACO2 hand's
         geometry (:attr:`check_feasibility`), top grasps are tried at several depths,
         and the feasible ones are ranked by quality; a finger may not meet the
-        object on a face more than 66 degrees from the closing line. The vertical side grasp tilts its
+        object on a face more than 66 degrees from the closing line, and a top grasp
+        holds the object no higher than its top. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
         flat object's rim. The horizontal side grasp's minimum height is left to the
         checks (the palm's and fingers' clearance from the table). A cloud of fewer
@@ -147,6 +154,7 @@ class GraspConfig(StageConfig):
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "ranking": "quality", "depth_steps": 3, "min_contact_alignment": 0.4,
+                  "min_grip_depth": 0.0,
                   **overrides}
         return cls(**values)
 
@@ -191,6 +199,8 @@ class GraspConfig(StageConfig):
                              depth_penalty=self.depth_penalty,
                              table_margin=self.table_margin)
         require_positive(owner, depth_step=self.depth_step)
+        if self.min_grip_depth is not None:
+            require_non_negative(owner, min_grip_depth=self.min_grip_depth)
         if not (isinstance(self.min_contact_alignment, (int, float))
                 and 0.0 <= self.min_contact_alignment < 1.0):
             raise InvalidConfig(f"{owner}.min_contact_alignment must lie in [0, 1), "

@@ -187,15 +187,23 @@ def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float |
 
 def _depth_variants(strategy: GraspStrategy, candidates, local: np.ndarray, config: GraspConfig):
     """Candidate positions of one strategy, with top grasps also at other depths."""
-    for position, width, score in zip(candidates.positions, candidates.widths, candidates.scores):
-        yield position, width, score, 0
-        if strategy is not GraspStrategy.TOP or config.depth_steps == 0:
+    top_grasp = strategy is GraspStrategy.TOP
+    tops = candidates.tops if candidates.tops is not None else np.full(len(candidates.widths), np.inf)
+    for position, width, score, top in zip(candidates.positions, candidates.widths,
+                                           candidates.scores, tops):
+        # a top grasp holds the object at least min_grip_depth below its slice's top
+        highest = (top - config.min_grip_depth
+                   if top_grasp and config.min_grip_depth is not None else np.inf)
+        if position[2] <= highest:
+            yield position, width, score, 0
+        if not top_grasp or config.depth_steps == 0:
             continue
         for k in range(1, config.depth_steps + 1):
             for sign in (1.0, -1.0):
                 moved = position.copy()
                 moved[2] = position[2] + sign * k * config.depth_step
-                yield moved, width, score, k * config.depth_step
+                if moved[2] <= highest:
+                    yield moved, width, score, k * config.depth_step
 
 
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,

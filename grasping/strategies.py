@@ -148,6 +148,7 @@ class Candidates:
     centred: np.ndarray        # (K,) bool, the slice around the origin
     slice_count: int
     rejected: dict[str, int]   # reason -> number of slices
+    tops: np.ndarray | None = None   # (K,) height of each candidate's slice top
 
 
 def palm_fit(widths: np.ndarray, palm_width: float) -> np.ndarray:
@@ -208,4 +209,4 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
     scores = fit + centred.astype(float)
     order = np.lexsort((np.abs(index - centre_slice), -scores))
     return Candidates(strategy, positions[order], widths[index][order], scores[order],
-                      centred[order], n, rejected)
+                      centred[order], n, rejected, maxs[index, 2][order])

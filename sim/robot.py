@@ -268,7 +268,7 @@ class SimulatedRobot:
     def observe(self, window: tuple[int, int, int, int] | None = None):
         """The world camera's current frame (``world.capture()``), or only the image
         ``window`` ``(u0, v0, w, h)`` of it."""
-        return self.world.capture(window=window)
+        return self.world.capture() if window is None else self.world.capture(window=window)
 
     def move_to_pose(self, position, quaternion, speed: float = 1.0) -> MotionRecord:
         """Move the gripper frame to a world pose (quaternion x, y, z, w) by one ruckig
