@@ -63,32 +63,34 @@ def _slot(r, w, mask):
     return (r * 1000003 + w * 7919) & mask
 
 
-@njit(cache=True)
-def find_pair(st, r, w):
-    """Pair index of word ``w`` in restaurant ``r``, or -1."""
+@njit(cache=True, inline="always")
+def _probe(st, r, w):
+    """The hash slot of word ``w`` in restaurant ``r``: its own, or the empty one
+    where it would go."""
     mask = st.hkeys.shape[0] - 1
     key = (r << 32) | w
     i = _slot(r, w, mask)
-    while st.hkeys[i] != _EMPTY:
-        if st.hkeys[i] == key:
-            return st.hvals[i]
+    while st.hkeys[i] != _EMPTY and st.hkeys[i] != key:
         i = (i + 1) & mask
-    return -1
+    return i
+
+
+@njit(cache=True)
+def find_pair(st, r, w):
+    """Pair index of word ``w`` in restaurant ``r``, or -1."""
+    i = _probe(st, r, w)
+    return st.hvals[i] if st.hkeys[i] != _EMPTY else -1
 
 
 @njit(cache=True)
 def get_pair(st, r, w):
     """Pair index of word ``w`` in restaurant ``r``, created when new."""
-    mask = st.hkeys.shape[0] - 1
-    key = (r << 32) | w
-    i = _slot(r, w, mask)
-    while st.hkeys[i] != _EMPTY:
-        if st.hkeys[i] == key:
-            return st.hvals[i]
-        i = (i + 1) & mask
+    i = _probe(st, r, w)
+    if st.hkeys[i] != _EMPTY:
+        return st.hvals[i]
     idx = st.n_pairs[0]
     st.n_pairs[0] = idx + 1
-    st.hkeys[i] = key
+    st.hkeys[i] = (r << 32) | w
     st.hvals[i] = idx
     st.pair_rest[idx] = r
     return idx

@@ -44,6 +44,15 @@ def _occupied(x, y, z, grid, lo, voxel):
     return grid[i, j, k]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _to_object(R, p, g, d):
+    """Gripper-frame point ``g`` in the object frame, moved ``d`` along the approach."""
+    x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0] + d * R[0, 2]
+    y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1] + d * R[1, 2]
+    z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2] + d * R[2, 2]
+    return x, y, z
+
+
 @numba.njit(cache=True, nogil=True)
 def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin):
     """The hand checks of :func:`graspling.grasping.feasibility.check_grasp` in one pass.
@@ -60,7 +69,6 @@ def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin)
     before it meets the object.
     """
     F, T, S = paths.shape[0], paths.shape[1], paths.shape[2]
-    ax, ay, az = R[0, 2], R[1, 2], R[2, 2]
     contact_index = np.full(F, -1, np.int64)
     contacts = np.zeros((F, 3))
     lowest_open = 1e9
@@ -70,19 +78,13 @@ def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin)
         d = offsets[o]
         for f in range(F):
             for s in range(S):
-                g = paths[f, 0, s]
-                x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0] + d * ax
-                y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1] + d * ay
-                z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2] + d * az
+                x, y, z = _to_object(R, p, paths[f, 0, s], d)
                 if _occupied(x, y, z, grid, lo, voxel):
                     return 1, o, 0.0, contact_index, contacts, 0.0
                 if z - table < lowest_open:
                     lowest_open = z - table
         for s in range(palm.shape[0]):
-            g = palm[s]
-            x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0] + d * ax
-            y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1] + d * ay
-            z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2] + d * az
+            x, y, z = _to_object(R, p, palm[s], d)
             if _occupied(x, y, z, grid, lo, voxel):
                 return 2, o, 0.0, contact_index, contacts, 0.0
             if z - table < lowest_palm:
@@ -101,10 +103,7 @@ def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin)
             cy = 0.0
             cz = 0.0
             for s in range(S):
-                g = paths[f, t, s]
-                x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0]
-                y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1]
-                z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2]
+                x, y, z = _to_object(R, p, paths[f, t, s], 0.0)
                 if z - table < low:
                     low = z - table
                 if _occupied(x, y, z, grid, lo, voxel):

@@ -210,23 +210,19 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
                            f"it meets the object (needs {need:.3f} m): the object is too low "
                            "for this grasp")
     angles = model.thetas[index]
-    if min_contact_alignment > 0.0 and model.has_normals:
-        alignment = model.normal_alignment(contacts, R[:, 1])
+    check_faces = min_contact_alignment > 0.0 and model.has_normals
+    alignment = (model.normal_alignment(contacts, R[:, 1]) if antipodal or check_faces
+                 else None)
+    if check_faces:
         worst = int(np.argmin(alignment))
         if alignment[worst] < min_contact_alignment:
             return Feasibility(False, CONTACT_NOT_SIDE,
                                f"finger {worst + 1} would meet a face {_degrees(alignment[worst]):.0f} "
                                "degrees from the closing direction (the object's top, not its "
                                f"side; needs at most {_degrees(min_contact_alignment):.0f})")
-        if antipodal:
-            sides = np.asarray(hand.sides)
-            quality = 0.5 * (float(alignment[sides > 0].mean()) + float(alignment[sides < 0].mean()))
-    elif antipodal:
-        quality = antipodal_quality(model, [contacts], [R[:, 1]])[0]
-    if not antipodal:
-        quality = 0.0
 
     # 3. quality
+    quality = float(_side_mean(alignment, hand.sides)) if antipodal else 0.0
     # nearer the box centre's vertical line (the proxy of the centre of mass) the
     # object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
@@ -235,6 +231,12 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     clearance = min(1.0, (lowest - need) / 0.02)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, quality, centred, clearance, contacts)
+
+
+def _side_mean(alignment: np.ndarray, sides) -> np.ndarray:
+    """The mean over the hand's two sides of the per-finger alignments (last axis)."""
+    sides = np.asarray(sides)
+    return 0.5 * (alignment[..., sides > 0].mean(axis=-1) + alignment[..., sides < 0].mean(axis=-1))
 
 
 def _degrees(alignment: float) -> float:
@@ -251,8 +253,7 @@ def antipodal_quality(model: ObjectModel, contacts, closings) -> np.ndarray:
     per = len(contacts[0])
     directions = np.repeat(np.asarray(closings, float), per, axis=0)
     alignment = model.normal_alignment(points, directions).reshape(len(contacts), per)
-    sides = np.asarray(model.hand.sides)
-    return 0.5 * (alignment[:, sides > 0].mean(axis=1) + alignment[:, sides < 0].mean(axis=1))
+    return _side_mean(alignment, model.hand.sides)
 
 
 def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
@@ -302,27 +303,25 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     contacts = np.zeros((n_fingers, 3))
     lowest = np.inf
     for f in range(n_fingers):
-        if not met[f].any():
-            return Feasibility(False, FINGER_MISSES,
-                               f"finger {f + 1} closes to its limit without meeting the object "
-                               "(the object is too thin or too low where this finger passes)")
-        k = int(np.argmax(met[f]))
-        swept = paths[f, :k + 1]
-        low = float(model.height(swept).min())
+        # the first event along the path decides: the table, or the end of the path
+        k = int(np.argmax(met[f])) if met[f].any() else len(thetas) - 1
+        low = float(model.height(paths[f, :k + 1]).min())
         if low < need:
             return Feasibility(False, FINGER_TABLE,
                                f"finger {f + 1} would reach {low:.3f} m above the table before "
                                f"it meets the object (needs {need:.3f} m): the object is too low "
                                "for this grasp")
+        if not met[f].any():
+            return Feasibility(False, FINGER_MISSES,
+                               f"finger {f + 1} closes to its limit without meeting the object "
+                               "(the object is too thin or too low where this finger passes)")
         lowest = min(lowest, low)
         angles[f] = thetas[k]
         contacts[f] = paths[f, k][touching[f, k]].mean(axis=0)
 
     # 3. quality
     closing = R[:, 1]
-    alignment = model.normal_alignment(contacts, closing)
-    sides = np.asarray(hand.sides)
-    antipodal = 0.5 * (float(alignment[sides > 0].mean()) + float(alignment[sides < 0].mean()))
+    antipodal = float(_side_mean(model.normal_alignment(contacts, closing), hand.sides))
     # nearer the box centre's vertical line (the proxy of the centre of mass) the
     # object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)

@@ -185,12 +185,11 @@ def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float |
     return float(-offset - normal @ frame.origin)
 
 
-def _depth_variants(strategy: GraspStrategy, candidates, local: np.ndarray, config: GraspConfig):
+def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
     """Candidate positions of one strategy, with top grasps also at other depths."""
     top_grasp = strategy is GraspStrategy.TOP
-    tops = candidates.tops if candidates.tops is not None else np.full(len(candidates.widths), np.inf)
     for position, width, score, top in zip(candidates.positions, candidates.widths,
-                                           candidates.scores, tops):
+                                           candidates.scores, candidates.tops):
         # a top grasp holds the object at least min_grip_depth below its slice's top
         highest = (top - config.min_grip_depth
                    if top_grasp and config.min_grip_depth is not None else np.inf)
@@ -225,7 +224,7 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
         approach, closing = strategy_axes(strategy, config)
-        for position, width, score, moved in _depth_variants(strategy, candidates, local, config):
+        for position, width, score, moved in _depth_variants(strategy, candidates, config):
             grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, config)
             verdict = check_grasp(grasp, model, table_margin=config.table_margin,
                                   antipodal=per_grasp,

@@ -148,7 +148,7 @@ class Candidates:
     centred: np.ndarray        # (K,) bool, the slice around the origin
     slice_count: int
     rejected: dict[str, int]   # reason -> number of slices
-    tops: np.ndarray | None = None   # (K,) height of each candidate's slice top
+    tops: np.ndarray           # (K,) height of each candidate's slice top
 
 
 def palm_fit(widths: np.ndarray, palm_width: float) -> np.ndarray:

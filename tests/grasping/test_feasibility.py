@@ -137,7 +137,7 @@ def test_compiled_sweep_equals_the_numpy_reference(sx, sy, sz, yaw, cylinder, se
     for strategy in FALLBACK_ORDER[GraspStrategy.TOP]:
         candidates = strategy_candidates(strategy, local, frame.extent, JACO)
         approach, closing = strategy_axes(strategy, JACO)
-        for position, width, score, _ in _depth_variants(strategy, candidates, local, JACO):
+        for position, width, score, _ in _depth_variants(strategy, candidates, JACO):
             grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, JACO)
             fast, slow = check_grasp(grasp, model), check_grasp_reference(grasp, model)
             assert (fast.ok, fast.reason) == (slow.ok, slow.reason)
