@@ -45,7 +45,9 @@ class StageConfig:
             template = default if default is not dataclasses.MISSING else (
                 factory() if factory is not dataclasses.MISSING else None)
             if isinstance(template, StageConfig) and isinstance(value, dict):
-                value = type(template).from_dict(value)
+                # a nested table changes the field's own default (which may not be
+                # its class's defaults, e.g. GraspConfig.for_jaco), key by key
+                value = template.updated(value)
             elif isinstance(template, tuple) and isinstance(value, list):
                 value = tuple(value)
             kwargs[name] = value
@@ -72,6 +74,24 @@ class StageConfig:
     def replace(self: C, **changes: Any) -> C:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def updated(self: C, values: dict[str, Any]) -> C:
+        """A copy with the fields of a mapping changed; a nested mapping changes a
+        nested configuration's fields the same way (unknown keys are an error)."""
+        fields = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(values) - fields)
+        if unknown:
+            raise InvalidConfig(f"{type(self).__name__}: unknown option(s) {unknown}; "
+                                f"known: {sorted(fields)}")
+        changes = {}
+        for name, value in values.items():
+            current = getattr(self, name)
+            if isinstance(current, StageConfig) and isinstance(value, dict):
+                value = current.updated(value)
+            elif isinstance(current, tuple) and isinstance(value, list):
+                value = tuple(value)
+            changes[name] = value
+        return self.replace(**changes)
 
 
 # -- small validators shared by the stage configs ----------------------------

@@ -37,6 +37,32 @@ def test_from_dict_builds_nested_configs_and_tuples():
     assert config.to_dict() == {"name": "x", "bounds": (0.1, 0.2), "inner": {"size": 0.5}}
 
 
+@dataclasses.dataclass(frozen=True)
+class Pair(StageConfig):
+    size: float = 0.01
+    count: int = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Holder(StageConfig):
+    pair: Pair = dataclasses.field(default_factory=lambda: Pair(size=0.2, count=5))
+
+
+def test_a_nested_table_changes_the_fields_own_default_key_by_key():
+    # the field's default is not its class's defaults: a table naming one key keeps the rest
+    assert Holder.from_dict({"pair": {"count": 7}}).pair == Pair(size=0.2, count=7)
+    with pytest.raises(InvalidConfig, match="unknown option.*'cont'"):
+        Holder.from_dict({"pair": {"cont": 7}})
+
+
+def test_a_toml_grasp_table_keeps_the_jaco_checks():
+    from graspling.evaluation.grasp_trials import GraspTrialsConfig
+    from graspling.grasping import GraspConfig
+
+    config = GraspTrialsConfig.from_dict({"grasp": {"strategy_bonus": 0.0}})
+    assert config.grasp == GraspConfig.for_jaco(strategy_bonus=0.0)
+
+
 def test_unknown_option_is_named():
     with pytest.raises(InvalidConfig, match="unknown option.*'sise'"):
         Outer.from_dict({"sise": 3})
