@@ -38,6 +38,11 @@ class GraspConfig(StageConfig):
         below the slice's mid-height), so the palm stays clear of the object.
     rim_depth
         Vertical side grasps hold a flat object this far in from its rim.
+    min_rim_drop
+        Vertical side (rim) grasps are kept only where the inside of the slice lies
+        at least this far below its top (:func:`graspling.grasping.strategies.rim_drops`):
+        a bowl's or a plate's rim, not the edge of a solid box. 0 (the paper) turns
+        the check off.
     pre_grasp_distance
         Distance of the pre-grasp pose behind the grasp along the approach, metres.
         The paper writes "0.2cm", which cannot be meant: 2 mm leaves the fingers
@@ -119,6 +124,7 @@ class GraspConfig(StageConfig):
     min_width: float = 0.004
     finger_depth: float = 0.04
     rim_depth: float = 0.02
+    min_rim_drop: float = 0.0
     pre_grasp_distance: float = 0.10
     min_points: int = 10
     min_extent: float = 0.002
@@ -148,13 +154,16 @@ class GraspConfig(StageConfig):
         object on a face more than 66 degrees from the closing line, and a top grasp
         holds the object no higher than its top. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
-        flat object's rim. The horizontal side grasp's minimum height is left to the
+        flat object's rim, and is kept only where there is a rim (the inside 1 cm or
+        more below it). The fingers may come down to their half thickness above the
+        table (no further margin): the pads then brush it, as they do when a hand
+        takes a low object. The horizontal side grasp's minimum height is left to the
         checks (the palm's and fingers' clearance from the table). A cloud of fewer
         than 50 points is not planned on: its box and normals say too little.
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "ranking": "quality", "depth_steps": 3, "min_contact_alignment": 0.4,
-                  "min_grip_depth": 0.0,
+                  "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   **overrides}
         return cls(**values)
 
@@ -165,7 +174,7 @@ class GraspConfig(StageConfig):
                          pre_grasp_distance=self.pre_grasp_distance,
                          min_extent=self.min_extent)
         require_non_negative(owner, min_width=self.min_width, finger_depth=self.finger_depth,
-                             rim_depth=self.rim_depth,
+                             rim_depth=self.rim_depth, min_rim_drop=self.min_rim_drop,
                              side_grasp_min_height=self.side_grasp_min_height)
         if not (isinstance(self.vertical_side_tilt_deg, (int, float))
                 and 0.0 <= self.vertical_side_tilt_deg <= 80.0):

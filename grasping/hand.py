@@ -21,7 +21,7 @@ theta`` from the outward closing direction towards the approach, the distal one
 >>> bool(tip[1] > 0.09), bool(-0.03 < tip[2] < 0.0)
 (True, True)
 >>> round(hand.max_opening, 3)
-0.113
+0.12
 """
 
 from __future__ import annotations

@@ -131,6 +131,20 @@ def slice_statistics_reference(local: np.ndarray, axis: int, length: float, n: i
     return counts, mins, maxs
 
 
+def rim_drops(local: np.ndarray, axis: int, length: float, n: int, mins: np.ndarray,
+              maxs: np.ndarray, rim_depth: float) -> np.ndarray:
+    """How far the inside of each slice lies below its top (m): the top minus the mean
+    height of the slice's points more than ``rim_depth`` in from both of its y ends
+    (the rim band at each side); NaN for a slice with no such points seen."""
+    index = slice_index(local[:, axis], length, n)
+    y = local[:, 1]
+    inner = (y < maxs[index, 1] - rim_depth) & (y > mins[index, 1] + rim_depth)
+    count = np.bincount(index[inner], minlength=n)
+    total = np.bincount(index[inner], weights=local[inner, 2], minlength=n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return maxs[:, 2] - total / count
+
+
 def slice_index(values: np.ndarray, length: float, n: int) -> np.ndarray:
     step = length / n
     index = np.floor((values + length / 2.0) / step).astype(np.int64)
@@ -180,6 +194,13 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
     reasons[wide] = "wider_than_gripper"
     thin = (reasons == "") & (widths < config.min_width)
     reasons[thin] = "thinner_than_min_width"
+    if strategy is GraspStrategy.VERTICAL_SIDE and config.min_rim_drop > 0:
+        # a rim pinch needs a rim: inside it the object must lie lower (a bowl, a plate),
+        # else the "rim" is the edge of a solid top and the fingers clamp a corner (a
+        # slice whose inside was not seen is left to the hand checks)
+        drop = rim_drops(local, geometry.slice_axis, length, n, mins, maxs, config.rim_depth)
+        solid = (reasons == "") & (drop < config.min_rim_drop)
+        reasons[solid] = "no_rim"
     if strategy is GraspStrategy.HORIZONTAL_SIDE and config.side_grasp_min_height > 0:
         # the height the grasp would be held at above the box's bottom (the table)
         held = centres + length / 2.0

@@ -61,11 +61,29 @@ def test_a_plate_is_too_flat_for_the_fingers_before_any_motion():
 
 def test_low_object_vertical_side_grasp_is_rejected_for_the_table():
     points = box_surface((0.10, 0.10, 0.03), xy=(0.45, 0.0))
-    plan = plan_grasps(points, TABLE, config=JACO)
+    # without the rim rule, which would refuse these grasps before the hand checks
+    plan = plan_grasps(points, TABLE, config=JACO.replace(min_rim_drop=0.0))
     assert plan.rejected["vertical_side"].get("approach_hits_table", 0) \
         + plan.rejected["vertical_side"].get("finger_hits_table", 0) > 0
     # what is left is a top grasp whose fingers clear the table
     assert plan.best is not None and plan.best.strategy is GraspStrategy.TOP
+
+
+def test_rim_grasps_need_a_rim():
+    # a solid low box has no rim to pinch; a plate's rim stands above its well
+    box = plan_grasps(box_surface((0.10, 0.10, 0.03), xy=(0.45, 0.0)), TABLE, config=JACO)
+    assert box.rejected["vertical_side"].get("no_rim", 0) > 0
+    from graspling.grasping.frame import object_frame
+    from graspling.grasping.strategies import rim_drops, slice_count, slice_statistics
+
+    for points, solid in ((box_surface((0.10, 0.10, 0.03), xy=(0.45, 0.0)), True),
+                          (plate_surface(0.09, 0.03, xy=(0.45, 0.0)), False)):
+        frame, local = object_frame(points, np.array([0.0, 0.0, 1.0]), 0.0, np.zeros(3), True)
+        n = slice_count(frame.extent[0], JACO)
+        _, mins, maxs = slice_statistics(local, 0, frame.extent[0], n)
+        drops = rim_drops(local, 0, frame.extent[0], n, mins, maxs, JACO.rim_depth)
+        middle = drops[n // 2]
+        assert (middle < JACO.min_rim_drop) if solid else (middle >= JACO.min_rim_drop)
 
 
 def test_box_wider_than_the_hand_every_way_is_a_reasoned_no_grasp():
