@@ -54,19 +54,21 @@ def _to_object(R, p, g, d):
 
 
 @numba.njit(cache=True, nogil=True)
-def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin):
+def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin):
     """The hand checks of :func:`graspling.grasping.feasibility.check_grasp` in one pass.
 
-    ``paths (F, T, S, 3)`` are the fingers' centre-line points at the closing angles
-    and ``palm (P, 3)`` the palm's face, gripper frame; ``R, p`` map the gripper frame
+    ``paths (F, T, S, 3)`` are the fingers' centre-line points at the closing angles,
+    ``drops (F, T, S)`` how far below each the finger's surface reaches (up being the
+    object's z), and ``palm (P, 3)`` the palm's face, gripper frame; ``R, p`` map the gripper frame
     into the object frame (z up, the table at height ``table``); ``offsets`` the
     approach positions behind the grasp (m, <= 0). Returns ``(code, where, value,
     contact_index (F,), contacts (F, 3), lowest)``: code 0 feasible, 1 the open fingers
     meet the object on approach (``where`` = offset index), 2 the palm does, 3 the
-    open hand comes nearer the table than ``need`` (fingers) or ``margin`` (palm)
-    (``value`` = lowest height, ``where`` = 0 fingers / 1 palm), 4 finger ``where``
-    never meets the object, 5 finger ``where`` comes to ``value`` above the table
-    before it meets the object.
+    open hand's surface comes nearer the table than ``margin`` (``value`` = lowest
+    height, ``where`` = 0 fingers / 1 palm), 4 finger ``where`` never meets the
+    object, 5 finger ``where``'s surface comes to ``value`` above the table before
+    it meets the object. ``lowest`` is the fingers' lowest surface height up to
+    their contacts.
     """
     F, T, S = paths.shape[0], paths.shape[1], paths.shape[2]
     contact_index = np.full(F, -1, np.int64)
@@ -81,15 +83,15 @@ def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin)
                 x, y, z = _to_object(R, p, paths[f, 0, s], d)
                 if _occupied(x, y, z, grid, lo, voxel):
                     return 1, o, 0.0, contact_index, contacts, 0.0
-                if z - table < lowest_open:
-                    lowest_open = z - table
+                if z - drops[f, 0, s] - table < lowest_open:
+                    lowest_open = z - drops[f, 0, s] - table
         for s in range(palm.shape[0]):
             x, y, z = _to_object(R, p, palm[s], d)
             if _occupied(x, y, z, grid, lo, voxel):
                 return 2, o, 0.0, contact_index, contacts, 0.0
             if z - table < lowest_palm:
                 lowest_palm = z - table
-    if lowest_open < need:
+    if lowest_open < margin:
         return 3, 0, lowest_open, contact_index, contacts, 0.0
     if lowest_palm < margin:
         return 3, 1, lowest_palm, contact_index, contacts, 0.0
@@ -104,14 +106,14 @@ def hand_sweep(paths, palm, R, p, offsets, grid, lo, voxel, table, need, margin)
             cz = 0.0
             for s in range(S):
                 x, y, z = _to_object(R, p, paths[f, t, s], 0.0)
-                if z - table < low:
-                    low = z - table
+                if z - drops[f, t, s] - table < low:
+                    low = z - drops[f, t, s] - table
                 if _occupied(x, y, z, grid, lo, voxel):
                     hits += 1
                     cx += x
                     cy += y
                     cz += z
-            if low < need:
+            if low < margin:
                 return 5, f, low, contact_index, contacts, 0.0
             if hits:
                 contact_index[f] = t

@@ -110,8 +110,8 @@ class GraspConfig(StageConfig):
         rejects the grasp (it would meet the top of a low object, not its side).
         0 turns the check off.
     table_margin
-        The fingers' path must stay this far (plus the finger's half thickness) above
-        the table, m.
+        The fingers' surface (:meth:`HandGeometry.finger_drops`) and the palm must stay
+        this far above the table, m.
     hand
         The hand's geometry (:class:`graspling.grasping.hand.HandGeometry`, the JACO2's).
     """
@@ -155,16 +155,14 @@ class GraspConfig(StageConfig):
         holds the object no higher than its top. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
         flat object's rim, and is kept only where there is a rim (the inside 1 cm or
-        more below it). The fingers may come down to their half thickness above the
-        table (no further margin): the pads then brush it, as they do when a hand
-        takes a low object. The horizontal side grasp's minimum height is left to the
-        checks (the palm's and fingers' clearance from the table). A cloud of fewer
-        than 50 points is not planned on: its box and normals say too little.
+        more below it). The fingers' surfaces may come down to the table (no
+        margin): the pads then brush it, as they do when a hand takes a low object.
+        The horizontal side grasp's minimum height is left to the checks (the palm's
+        and fingers' clearance from the table). A cloud of fewer than 50 points is not planned on: its box and normals say too little.
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "ranking": "quality", "depth_steps": 3, "min_contact_alignment": 0.4,
-                  "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
-                  **overrides}
+                  "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0, **overrides}
         return cls(**values)
 
     def validate(self) -> None:

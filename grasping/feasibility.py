@@ -15,8 +15,9 @@ For one grasp, :func:`check_grasp`
    object or come nearer the table than a margin;
 2. closes every finger along its path (:meth:`HandGeometry.finger_points`) until it
    meets the object: every finger must meet it before its joint limit, and no
-   point of a finger's path up to that contact may come nearer the table than the
-   finger's half thickness plus the margin. So a grasp that closes over a low
+   point of a finger's surface up to that contact (the phalanx's cross-section
+   around its centre line, :meth:`HandGeometry.finger_drops`) may come nearer the
+   table than the margin. So a grasp that closes over a low
    object's height with the lower finger below the table top is infeasible, and
    the minimum height of an object for each strategy follows from the finger
    geometry and the grasp pose, not from a constant;
@@ -116,12 +117,20 @@ class ObjectModel:
         self.paths = np.ascontiguousarray(
             np.stack([hand.finger_points(f, self.thetas) for f in range(len(hand.sides))]))
         self.palm = np.ascontiguousarray(hand.palm_points())
+        self._normals = [hand.finger_normals(f, self.thetas) for f in range(len(hand.sides))]
         self.grid = np.ascontiguousarray(self.grid)
         self._tree = None
         if normals and len(local) >= 4:
             from scipy.spatial import cKDTree
 
             self._tree = cKDTree(local)
+
+    def drops(self, up: np.ndarray) -> np.ndarray:
+        """How far below each point of :attr:`paths` the fingers' surface reaches
+        along ``up`` (gripper frame), ``(F, T, S)``: :meth:`HandGeometry.finger_drops`
+        for every finger."""
+        return np.ascontiguousarray(np.stack(
+            [self.hand.section_drops(f, normals, up) for f, normals in enumerate(self._normals)]))
 
     @property
     def has_normals(self) -> bool:
@@ -182,12 +191,14 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     # gripper frame -> object frame
     R = R_obj.T @ grasp.rotation_matrix()
     p = R_obj.T @ (np.asarray(grasp.position, float) - origin)
-    need = hand.finger_half_thickness + table_margin
     distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
     offsets = -np.arange(0.0, distance + 1e-9, approach_step)
+    # the object's up (z) in the gripper frame sets how far below its centre line
+    # each finger point's surface reaches
+    drops = model.drops(R[2])
     code, where, value, index, contacts, lowest = hand_sweep(
-        model.paths, model.palm, np.ascontiguousarray(R), p, offsets, model.grid, model.lo,
-        model.voxel, model.table, need, table_margin)
+        model.paths, drops, model.palm, np.ascontiguousarray(R), p, offsets, model.grid,
+        model.lo, model.voxel, model.table, table_margin)
     if code == 1:
         return Feasibility(False, APPROACH_COLLISION,
                            f"the open fingers meet the object {abs(offsets[where]):.3f} m before "
@@ -199,7 +210,7 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
         what = ("fingers", "palm")[where]
         return Feasibility(False, APPROACH_TABLE,
                            f"the open hand's {what} would come {value:.3f} m above the table on "
-                           f"approach (needs {need if where == 0 else table_margin:.3f} m)")
+                           f"approach (needs {table_margin:.3f} m)")
     if code == 4:
         return Feasibility(False, FINGER_MISSES,
                            f"finger {where + 1} closes to its limit without meeting the object "
@@ -207,8 +218,8 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     if code == 5:
         return Feasibility(False, FINGER_TABLE,
                            f"finger {where + 1} would reach {value:.3f} m above the table before "
-                           f"it meets the object (needs {need:.3f} m): the object is too low "
-                           "for this grasp")
+                           f"it meets the object (needs {table_margin:.3f} m): the object is too "
+                           "low for this grasp")
     angles = model.thetas[index]
     check_faces = min_contact_alignment > 0.0 and model.has_normals
     alignment = (model.normal_alignment(contacts, R[:, 1]) if antipodal or check_faces
@@ -228,7 +239,7 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
     centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
-    clearance = min(1.0, (lowest - need) / 0.02)
+    clearance = min(1.0, (lowest - table_margin) / 0.02)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, quality, centred, clearance, contacts)
 
@@ -270,7 +281,8 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     n_fingers = len(hand.sides)
     thetas = model.thetas
     paths = model.paths @ R.T + p                           # (F, T, S, 3), object frame
-    need = hand.finger_half_thickness + table_margin
+    # the fingers' surface below each centre-line point, along the object's up
+    drops = np.stack([hand.finger_drops(f, thetas, R[2]) for f in range(n_fingers)])
 
     # 1. the open hand's approach from the pre-grasp pose
     distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
@@ -288,13 +300,14 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     if model.occupied(swept_palm).any():
         return Feasibility(False, APPROACH_COLLISION,
                            "the palm meets the object before the grasp pose (grasp too deep)")
-    lowest_fingers = float(model.height(swept_fingers).min())
+    open_drops = drops[:, 0].reshape(-1)
+    lowest_fingers = float((model.height(swept_fingers) - open_drops[None]).min())
     lowest_palm = float(model.height(swept_palm).min())
-    if lowest_fingers < need or lowest_palm < table_margin:
-        what = "fingers" if lowest_fingers < need else "palm"
+    if lowest_fingers < table_margin or lowest_palm < table_margin:
+        what = "fingers" if lowest_fingers < table_margin else "palm"
         return Feasibility(False, APPROACH_TABLE,
                            f"the open hand's {what} would come {min(lowest_fingers, lowest_palm):.3f} m "
-                           f"above the table on approach (needs {need:.3f} m)")
+                           f"above the table on approach (needs {table_margin:.3f} m)")
 
     # 2. close every finger until it meets the object
     touching = model.occupied(paths)                       # (F, T, S)
@@ -305,12 +318,12 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     for f in range(n_fingers):
         # the first event along the path decides: the table, or the end of the path
         k = int(np.argmax(met[f])) if met[f].any() else len(thetas) - 1
-        low = float(model.height(paths[f, :k + 1]).min())
-        if low < need:
+        low = float((model.height(paths[f, :k + 1]) - drops[f, :k + 1]).min())
+        if low < table_margin:
             return Feasibility(False, FINGER_TABLE,
                                f"finger {f + 1} would reach {low:.3f} m above the table before "
-                               f"it meets the object (needs {need:.3f} m): the object is too low "
-                               "for this grasp")
+                               f"it meets the object (needs {table_margin:.3f} m): the object is "
+                               "too low for this grasp")
         if not met[f].any():
             return Feasibility(False, FINGER_MISSES,
                                f"finger {f + 1} closes to its limit without meeting the object "
@@ -327,6 +340,6 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
     centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
-    clearance = min(1.0, (lowest - need) / 0.02)
+    clearance = min(1.0, (lowest - table_margin) / 0.02)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, antipodal, centred, clearance)

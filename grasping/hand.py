@@ -10,9 +10,10 @@ finger placement; phalanx sizes from the bounds of Kinova's finger meshes):
 model's forward kinematics, so the two cannot drift apart.
 
 A finger is a planar two-link chain. Its knuckle sits at ``knuckle`` (gripper
-frame); it swings in the plane through the knuckle spanned by y and z, towards the
-hand's axis as its proximal angle ``theta`` grows from 0 (open) to
-``proximal_limit``. The proximal phalanx points at angle ``proximal_angle0 +
+frame); it swings towards the hand's axis as its proximal angle ``theta`` grows
+from 0 (open) to ``proximal_limit``, in the plane through the knuckle whose normal
+is its joint axis (``finger_planes``: the JACO's fingers lean about 10 degrees from
+the y-z plane, so the outer two splay apart as they open). The proximal phalanx points at angle ``proximal_angle0 +
 theta`` from the outward closing direction towards the approach, the distal one
 ``distal_angle0 + (1 + distal_coupling) * theta``.
 
@@ -46,6 +47,10 @@ class HandGeometry(StageConfig):
         Finger 1 faces fingers 2 and 3 across y.
     sides
         +1 for a finger on the +y side (it closes towards -y), -1 for the others.
+    finger_planes
+        Each finger's joint axis (the normal of the plane it closes in), gripper
+        frame; its y and z coordinates are those of the planar chain below, its x
+        follows from the plane.
     proximal_length, distal_length
         Lengths of the phalanges projected on the finger's plane, m.
     proximal_angle0, distal_angle0
@@ -57,9 +62,17 @@ class HandGeometry(StageConfig):
     proximal_limit
         Proximal joint range, rad (Kinova: 0 .. 1.51).
     finger_half_thickness
-        Distance from a phalanx's centre line to its pad, m (Kinova's phalanges span
-        -13 .. +5 mm around the joint line, the pad on the closing side; a curled
-        finger meets the table with its tip's end, which the centre line ends at).
+        How far from a phalanx's centre line (its joint line) it meets an object, m:
+        the occupancy grid is dilated by this much, a little more than the pad's
+        offset so that a contact is predicted before the pad presses in.
+    pad_offset, back_offsets
+        The phalanx's cross-section across its centre line, m: the pad lies
+        ``pad_offset`` towards the closing side, the back ``back_offsets`` (proximal,
+        distal) away from it (Kinova's phalanges span -13 .. +5 and -11 .. +5 mm
+        around the joint line). With ``finger_half_width`` they give each finger
+        point's lowest surface point (:meth:`finger_drops`), which the table checks
+        use: a distal phalanx pointing straight down meets the table with its end,
+        one lying flat with its pad or back.
     finger_half_width
         Half the phalanx's width along the gripper's x, m.
     palm_radius
@@ -71,6 +84,8 @@ class HandGeometry(StageConfig):
     knuckles: tuple[tuple[float, float, float], ...] = (
         (-0.0028, 0.0313, -0.0653), (-0.0223, -0.0271, -0.0652), (0.0223, -0.0271, -0.0652))
     sides: tuple[int, ...] = (1, -1, -1)
+    finger_planes: tuple[tuple[float, float, float], ...] = (
+        (0.9776, -0.1815, 0.1065), (-0.983, 0.1836, 0.0), (-0.983, -0.1836, 0.0))
     proximal_length: float = 0.0438
     distal_length: float = 0.0419
     proximal_angle0: float = 0.5825
@@ -78,6 +93,8 @@ class HandGeometry(StageConfig):
     distal_coupling: float = 0.6
     proximal_limit: float = 1.51
     finger_half_thickness: float = 0.006
+    pad_offset: float = 0.005
+    back_offsets: tuple[float, float] = (0.013, 0.011)
     finger_half_width: float = 0.011
     palm_radius: float = 0.040
     palm_offset: float = 0.075
@@ -87,14 +104,24 @@ class HandGeometry(StageConfig):
         require_positive(owner, proximal_length=self.proximal_length,
                          distal_length=self.distal_length, proximal_limit=self.proximal_limit,
                          finger_half_thickness=self.finger_half_thickness,
+                         pad_offset=self.pad_offset,
                          finger_half_width=self.finger_half_width, palm_radius=self.palm_radius)
         if len(self.knuckles) != len(self.sides) or not self.knuckles:
             raise InvalidConfig(f"{owner}: one side per knuckle, got {len(self.knuckles)} knuckles "
                                 f"and {len(self.sides)} sides")
         if any(len(k) != 3 or not all(math.isfinite(float(v)) for v in k) for k in self.knuckles):
             raise InvalidConfig(f"{owner}.knuckles must be finite 3-vectors, got {self.knuckles}")
+        if (len(self.finger_planes) != len(self.sides)
+                or any(len(w) != 3 or not all(math.isfinite(float(v)) for v in w)
+                       or abs(float(w[0])) < 0.5 for w in self.finger_planes)):
+            raise InvalidConfig(f"{owner}.finger_planes needs one finite 3-vector per finger, "
+                                f"mostly along x, got {self.finger_planes!r}")
         if set(self.sides) != {1, -1}:
             raise InvalidConfig(f"{owner}.sides needs fingers on both sides (+1 and -1), got {self.sides}")
+        if (len(self.back_offsets) != 2
+                or not all(math.isfinite(float(v)) and v > 0 for v in self.back_offsets)):
+            raise InvalidConfig(f"{owner}.back_offsets needs two positive numbers (proximal, "
+                                f"distal), got {self.back_offsets!r}")
         if not math.isfinite(self.palm_offset) or self.palm_offset < 0:
             raise InvalidConfig(f"{owner}.palm_offset must be >= 0, got {self.palm_offset}")
 
@@ -119,10 +146,55 @@ class HandGeometry(StageConfig):
         outward = np.concatenate([o1, o2], axis=1)
         forward = np.concatenate([f1, f2], axis=1)
         points = np.empty(outward.shape + (3,))
-        points[..., 0] = kx
         points[..., 1] = ky + side * outward
         points[..., 2] = kz + forward
+        # x from the finger's plane through the knuckle
+        w = self._plane(finger)
+        points[..., 0] = kx - (w[1] * side * outward + w[2] * forward) / w[0]
         return points
+
+    def _plane(self, finger: int) -> np.ndarray:
+        w = np.asarray(self.finger_planes[finger], dtype=np.float64)
+        return w / np.linalg.norm(w)
+
+    def finger_normals(self, finger: int, theta, samples: int = 6) -> np.ndarray:
+        """Unit normals towards the pad (the closing side) of the phalanges at the
+        points of :meth:`finger_points`, gripper frame, ``(len(theta), 2 * samples, 3)``."""
+        theta = np.atleast_1d(np.asarray(theta, dtype=np.float64))
+        side = float(self.sides[finger])
+        a1 = self.proximal_angle0 + theta
+        a2 = a1 + self.distal_angle0 + self.distal_coupling * theta
+        # a phalanx pointing at angle a (outward -> forward) has its pad towards
+        # (-sin a) outward + (cos a) forward
+        angles = np.concatenate([np.repeat(a1[:, None], samples, axis=1),
+                                 np.repeat(a2[:, None], samples, axis=1)], axis=1)
+        normals = np.zeros(angles.shape + (3,))
+        normals[..., 1] = -side * np.sin(angles)
+        normals[..., 2] = np.cos(angles)
+        # within the finger's plane
+        w = self._plane(finger)
+        normals[..., 0] = -(w[1] * normals[..., 1] + w[2] * normals[..., 2]) / w[0]
+        return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+
+    def finger_backs(self, samples: int = 6) -> np.ndarray:
+        """The back offset at each point of :meth:`finger_points` (``(2 * samples,)``)."""
+        return np.repeat(np.asarray(self.back_offsets, dtype=np.float64), samples)
+
+    def finger_drops(self, finger: int, theta, up, samples: int = 6) -> np.ndarray:
+        """How far below each centre-line point of :meth:`finger_points` the phalanx's
+        surface reaches along ``up`` (a unit vector, gripper frame): the lowest corner
+        of its cross-section (pad or back across the finger's plane, half its width
+        across the plane). ``(len(theta), 2 * samples)``, m."""
+        return self.section_drops(finger, self.finger_normals(finger, theta, samples), up)
+
+    def section_drops(self, finger: int, normals: np.ndarray, up) -> np.ndarray:
+        """:meth:`finger_drops` from the finger's pad normals (``(..., 2 * samples, 3)``,
+        as :meth:`finger_normals` gives them), for callers that keep the normals."""
+        up = np.asarray(up, dtype=np.float64)
+        u = normals @ up
+        backs = self.finger_backs(normals.shape[-2] // 2)
+        across = np.where(u > 0, backs * u, -self.pad_offset * u)
+        return across + self.finger_half_width * abs(float(self._plane(finger) @ up))
 
     def fingertip(self, finger: int, theta: float) -> np.ndarray:
         """The tip of finger ``finger`` at proximal angle ``theta`` (gripper frame)."""

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -262,10 +263,7 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
 
 
 def _with_score(grasp: Grasp, score: float) -> Grasp:
-    return Grasp(strategy=grasp.strategy, position=grasp.position, orientation=grasp.orientation,
-                 width=grasp.width, pre_grasp_position=grasp.pre_grasp_position,
-                 pre_grasp_orientation=grasp.pre_grasp_orientation, score=float(score),
-                 object_frame=grasp.object_frame, approach=grasp.approach, closing=grasp.closing)
+    return dataclasses.replace(grasp, score=float(score))
 
 
 def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),

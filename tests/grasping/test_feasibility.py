@@ -38,6 +38,22 @@ def test_hand_opening_and_paths_follow_the_finger_geometry():
         HandGeometry(sides=(1, 1, 1))
 
 
+def test_finger_surfaces_reach_below_the_centre_line_by_the_phalanx_section():
+    hand = HandGeometry()
+    down = np.array([0.0, 0.0, -1.0])          # a top grasp: the world's up, gripper frame
+    theta = np.linspace(0.0, hand.proximal_limit, 12)
+    drops = hand.finger_drops(0, theta, down)
+    # never more than the phalanx's widest half section, never negative
+    assert np.all(drops >= 0.0) and np.all(drops <= max(hand.back_offsets) + 1e-12)
+    # a distal phalanx pointing straight down meets the table with its end: no drop
+    a2 = hand.proximal_angle0 + theta + hand.distal_angle0 + hand.distal_coupling * theta
+    upright = int(np.argmin(np.abs(a2 - np.pi / 2)))
+    assert drops[upright, -1] < 0.002
+    # lying on its side (horizontal side grasp, x up) it reaches down half its width
+    side = hand.finger_drops(1, [0.0], np.array([1.0, 0.0, 0.0]))
+    assert np.all(side >= 0.9 * hand.finger_half_width)
+
+
 def test_can_top_grasp_meets_the_can_on_both_sides():
     plan = plan_grasps(cylinder_surface(0.033, 0.12, xy=(0.45, 0.0)), TABLE, config=JACO)
     best = plan.best
