@@ -149,8 +149,9 @@ class GraspConfig(StageConfig):
         """The paper's planner with the checks a real hand at a table needs.
 
         Every candidate of every strategy is checked against the JACO2 hand's
-        geometry (:attr:`check_feasibility`), top grasps are tried at several depths,
-        and the feasible ones are ranked by quality; a finger may not meet the
+        geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
+        3 cm above and below the paper's depth, and the feasible ones are ranked by
+        quality; a finger may not meet the
         object on a face more than 66 degrees from the closing line, and a top grasp
         holds the object no higher than its top. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
@@ -158,10 +159,12 @@ class GraspConfig(StageConfig):
         more below it). The fingers' surfaces may come down to the table (no
         margin): the pads then brush it, as they do when a hand takes a low object.
         The horizontal side grasp's minimum height is left to the checks (the palm's
-        and fingers' clearance from the table). A cloud of fewer than 50 points is not planned on: its box and normals say too little.
+        and fingers' clearance from the table). A cloud of fewer than 50 points is
+        not planned on: its box and normals say too little.
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
-                  "ranking": "quality", "depth_steps": 3, "min_contact_alignment": 0.4,
+                  "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
+                  "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0, **overrides}
         return cls(**values)
 
@@ -213,8 +216,8 @@ class GraspConfig(StageConfig):
             raise InvalidConfig(f"{owner}.min_contact_alignment must lie in [0, 1), "
                                 f"got {self.min_contact_alignment!r}")
         if isinstance(self.depth_steps, bool) or not isinstance(self.depth_steps, int) \
-                or not 0 <= self.depth_steps <= 4:
-            raise InvalidConfig(f"{owner}.depth_steps must be an integer in [0, 4], got {self.depth_steps!r}")
+                or not 0 <= self.depth_steps <= 8:
+            raise InvalidConfig(f"{owner}.depth_steps must be an integer in [0, 8], got {self.depth_steps!r}")
         if not isinstance(self.hand, HandGeometry):
             raise InvalidConfig(f"{owner}.hand must be a HandGeometry")
         for name in ("box_to_table", "fallback", "check_feasibility"):

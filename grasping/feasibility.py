@@ -118,6 +118,7 @@ class ObjectModel:
             np.stack([hand.finger_points(f, self.thetas) for f in range(len(hand.sides))]))
         self.palm = np.ascontiguousarray(hand.palm_points())
         self._normals = [hand.finger_normals(f, self.thetas) for f in range(len(hand.sides))]
+        self._drops: dict[tuple, np.ndarray] = {}
         self.grid = np.ascontiguousarray(self.grid)
         self._tree = None
         if normals and len(local) >= 4:
@@ -128,9 +129,17 @@ class ObjectModel:
     def drops(self, up: np.ndarray) -> np.ndarray:
         """How far below each point of :attr:`paths` the fingers' surface reaches
         along ``up`` (gripper frame), ``(F, T, S)``: :meth:`HandGeometry.finger_drops`
-        for every finger."""
-        return np.ascontiguousarray(np.stack(
-            [self.hand.section_drops(f, normals, up) for f, normals in enumerate(self._normals)]))
+        for every finger. The candidates of one strategy share their orientation, so
+        the last few answers are kept."""
+        key = tuple(np.round(up, 9))
+        drops = self._drops.get(key)
+        if drops is None:
+            drops = np.ascontiguousarray(np.stack(
+                [self.hand.section_drops(f, normals, up) for f, normals in enumerate(self._normals)]))
+            if len(self._drops) >= 64:
+                self._drops.clear()
+            self._drops[key] = drops
+        return drops
 
     @property
     def has_normals(self) -> bool:
@@ -158,15 +167,14 @@ class ObjectModel:
         out = np.full(len(points), 0.5)
         if self._tree is None:
             return out
-        distance, _ = self._tree.query(points, k=1, distance_upper_bound=radius)
-        seen = np.flatnonzero(np.isfinite(distance))
-        if len(seen) == 0:
-            return out
         # the normal of the observed surface there: the least-variance axis of the
         # nearest points (only where it is needed, not for the whole cloud)
         k = min(12, len(self.local))
-        _, neighbours = self._tree.query(points[seen], k=k)
-        patches = self.local[np.atleast_2d(neighbours)]
+        distance, neighbours = self._tree.query(points, k=k)
+        seen = np.flatnonzero(np.atleast_2d(distance.T).T[:, 0] <= radius)
+        if len(seen) == 0:
+            return out
+        patches = self.local[np.atleast_2d(neighbours.T).T[seen]]
         centred = patches - patches.mean(axis=1, keepdims=True)
         _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
         direction = np.broadcast_to(np.asarray(direction, float), points.shape)[seen]
