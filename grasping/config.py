@@ -151,7 +151,8 @@ class GraspConfig(StageConfig):
         Every candidate of every strategy is checked against the JACO2 hand's
         geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
         3 cm above and below the paper's depth, and the feasible ones are ranked by
-        quality; a finger may not meet the
+        quality, the closeness to the box centre weighted most (an object held off
+        its centre of mass turns in the hand); a finger may not meet the
         object on a face more than 66 degrees from the closing line, and a top grasp
         holds the object no higher than its top. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
@@ -165,7 +166,8 @@ class GraspConfig(StageConfig):
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
-                  "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0, **overrides}
+                  "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
+                  "quality_weights": (0.3, 0.5, 0.2), **overrides}
         return cls(**values)
 
     def validate(self) -> None:

@@ -114,10 +114,12 @@ class ObjectModel:
         self.shape = np.array(self.grid.shape)
         # the hand's closing paths and palm in the gripper frame, shared by every grasp
         self.thetas = np.linspace(0.0, hand.proximal_limit, angle_steps)
-        self.paths = np.ascontiguousarray(
-            np.stack([hand.finger_points(f, self.thetas) for f in range(len(hand.sides))]))
+        # each finger sampled across its width (the outer fingers straddle a small
+        # object: their inner edges meet it, not their centre lines)
+        lines = [hand.finger_lines(f, self.thetas) for f in range(len(hand.sides))]
+        self.paths = np.ascontiguousarray(np.stack([points for points, *_ in lines]))
         self.palm = np.ascontiguousarray(hand.palm_points())
-        self._normals = [hand.finger_normals(f, self.thetas) for f in range(len(hand.sides))]
+        self._sections = [rest for _, *rest in lines]
         self._drops: dict[tuple, np.ndarray] = {}
         self.grid = np.ascontiguousarray(self.grid)
         self._tree = None
@@ -135,7 +137,7 @@ class ObjectModel:
         drops = self._drops.get(key)
         if drops is None:
             drops = np.ascontiguousarray(np.stack(
-                [self.hand.section_drops(f, normals, up) for f, normals in enumerate(self._normals)]))
+                [self.hand.section_drops(f, *section, up) for f, section in enumerate(self._sections)]))
             if len(self._drops) >= 64:
                 self._drops.clear()
             self._drops[key] = drops
@@ -290,7 +292,8 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     thetas = model.thetas
     paths = model.paths @ R.T + p                           # (F, T, S, 3), object frame
     # the fingers' surface below each centre-line point, along the object's up
-    drops = np.stack([hand.finger_drops(f, thetas, R[2]) for f in range(n_fingers)])
+    drops = np.stack([hand.section_drops(f, *hand.finger_lines(f, thetas)[1:], R[2])
+                      for f in range(n_fingers)])
 
     # 1. the open hand's approach from the pre-grasp pose
     distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))

@@ -185,16 +185,44 @@ class HandGeometry(StageConfig):
         surface reaches along ``up`` (a unit vector, gripper frame): the lowest corner
         of its cross-section (pad or back across the finger's plane, half its width
         across the plane). ``(len(theta), 2 * samples)``, m."""
-        return self.section_drops(finger, self.finger_normals(finger, theta, samples), up)
+        normals = self.finger_normals(finger, theta, samples)
+        return self.section_drops(finger, normals, self.finger_backs(samples),
+                                  np.zeros(normals.shape[-2]), up)
 
-    def section_drops(self, finger: int, normals: np.ndarray, up) -> np.ndarray:
-        """:meth:`finger_drops` from the finger's pad normals (``(..., 2 * samples, 3)``,
-        as :meth:`finger_normals` gives them), for callers that keep the normals."""
+    def width_offsets(self) -> np.ndarray:
+        """Where across its width (along the finger's plane normal, m) a finger is
+        sampled: its centre line and, for a finger wider than it is thick, a line
+        each side that far in from its edges that the contact dilation
+        (``finger_half_thickness``) reaches them."""
+        inner = self.finger_half_width - self.finger_half_thickness
+        return np.array([0.0]) if inner <= 0 else np.array([-inner, 0.0, inner])
+
+    def finger_lines(self, finger: int, theta, samples: int = 6
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The finger sampled across its width: the points of :meth:`finger_points`
+        shifted along the plane normal by each of :meth:`width_offsets`. Returns
+        ``points (T, P, 3)``, their pad ``normals (T, P, 3)``, back offsets ``(P,)``
+        and width offsets ``(P,)`` (``P = lines * 2 * samples``, line after line)."""
+        centre = self.finger_points(finger, theta, samples)
+        normals = self.finger_normals(finger, theta, samples)
+        offsets = self.width_offsets()
+        w = self._plane(finger)
+        points = np.concatenate([centre + e * w for e in offsets], axis=1)
+        return (points, np.tile(normals, (1, len(offsets), 1)),
+                np.tile(self.finger_backs(samples), len(offsets)),
+                np.repeat(offsets, centre.shape[1]))
+
+    def section_drops(self, finger: int, normals: np.ndarray, backs: np.ndarray,
+                      offsets: np.ndarray, up) -> np.ndarray:
+        """How far below finger points the phalanx's surface reaches along ``up``,
+        from the points' pad ``normals``, back offsets and width offsets (as
+        :meth:`finger_lines` gives them): the lowest corner of the section is the pad
+        or back across the plane, plus the rest of the width beyond the point's line."""
         up = np.asarray(up, dtype=np.float64)
         u = normals @ up
-        backs = self.finger_backs(normals.shape[-2] // 2)
         across = np.where(u > 0, backs * u, -self.pad_offset * u)
-        return across + self.finger_half_width * abs(float(self._plane(finger) @ up))
+        tilt = float(self._plane(finger) @ up)
+        return across + self.finger_half_width * abs(tilt) + offsets * tilt
 
     def fingertip(self, finger: int, theta: float) -> np.ndarray:
         """The tip of finger ``finger`` at proximal angle ``theta`` (gripper frame)."""

@@ -52,6 +52,13 @@ def test_finger_surfaces_reach_below_the_centre_line_by_the_phalanx_section():
     # lying on its side (horizontal side grasp, x up) it reaches down half its width
     side = hand.finger_drops(1, [0.0], np.array([1.0, 0.0, 0.0]))
     assert np.all(side >= 0.9 * hand.finger_half_width)
+    # sampled across its width: the outer lines, dilated by the half thickness,
+    # reach the finger's edges
+    points, _, _, offsets = hand.finger_lines(1, [0.3])
+    across = (points[0] - hand.finger_points(1, [0.3])[0][np.arange(points.shape[1]) % 12]) \
+        @ np.asarray(hand.finger_planes[1]) / np.linalg.norm(hand.finger_planes[1])
+    np.testing.assert_allclose(across, offsets, atol=1e-12)
+    assert np.abs(offsets).max() + hand.finger_half_thickness == pytest.approx(hand.finger_half_width)
 
 
 def test_can_top_grasp_meets_the_can_on_both_sides():

@@ -101,3 +101,7 @@ def test_finger_surfaces_reach_as_low_as_the_models_phalanx_boxes(arm, up):
             drops = hand.finger_drops(finger, [theta], up)[0]
             ours = float((centre @ up - drops).min())
             assert ours == pytest.approx(lowest_model, abs=3e-3), (finger, theta)
+            # the finger sampled across its width reaches exactly as low
+            points, normals, backs, offsets = hand.finger_lines(finger, [theta])
+            lines = float((points[0] @ up - hand.section_drops(finger, normals, backs, offsets, up)[0]).min())
+            assert lines == pytest.approx(ours, abs=1e-9)
