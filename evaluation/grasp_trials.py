@@ -102,7 +102,8 @@ class GraspTrialsConfig(StageConfig):
     height for placing). ``set_down_tolerance`` bounds how far from where the hand
     released it the object may come to rest (a set-down without slipping).
     ``min_cluster_points`` lowers perception's minimum cluster size (in 1 cm voxels)
-    so that thin objects such as markers are detected. ``grasp`` is the planner's
+    so that thin and small objects (a marker, a 3 cm toy brick: under 20 voxels
+    seen) are detected; the planner still needs ``grasp.min_points`` points. ``grasp`` is the planner's
     configuration, :meth:`graspling.grasping.GraspConfig.for_jaco` by default.
     """
 
@@ -114,7 +115,7 @@ class GraspTrialsConfig(StageConfig):
     lift_height: float = 0.15
     set_down_tolerance: float = 0.05
     baseline: bool = True
-    min_cluster_points: int = 20
+    min_cluster_points: int = 10
     detection_radius: float = 0.15
     #: the robot looks at the table within this distance (m) of ``object_xy`` only:
     #: the camera renders that window of its image (0: the whole image)

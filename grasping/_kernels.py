@@ -54,12 +54,13 @@ def _to_object(R, p, g, d):
 
 
 @numba.njit(cache=True, nogil=True)
-def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin):
+def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin, chain):
     """The hand checks of :func:`graspling.grasping.feasibility.check_grasp` in one pass.
 
     ``paths (F, T, S, 3)`` are the fingers' centre-line points at the closing angles,
     ``drops (F, T, S)`` how far below each the finger's surface reaches (up being the
-    object's z), and ``palm (P, 3)`` the palm's face, gripper frame; ``R, p`` map the gripper frame
+    object's z), and ``palm (P, 3)`` the palm's face, gripper frame (a finger's points
+    are lines of ``chain`` points each, knuckle to tip); ``R, p`` map the gripper frame
     into the object frame (z up, the table at height ``table``); ``offsets`` the
     approach positions behind the grasp (m, <= 0). Returns ``(code, where, value,
     contact_index (F,), contacts (F, 3), lowest)``: code 0 feasible, 1 the open fingers
@@ -68,7 +69,9 @@ def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin
     height, ``where`` = 0 fingers / 1 palm), 4 finger ``where`` never meets the
     object, 5 finger ``where``'s surface comes to ``value`` above the table before
     it meets the object. ``lowest`` is the fingers' lowest surface height up to
-    their contacts.
+    their contacts; a finger's contact is the mean of its points in the object at
+    the first angle that has any, nearest the tip along the chain (the pad presses
+    there; a knuckle grazing an edge on the way does not).
     """
     F, T, S = paths.shape[0], paths.shape[1], paths.shape[2]
     contact_index = np.full(F, -1, np.int64)
@@ -101,6 +104,7 @@ def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin
         low = 1e9
         for t in range(T):
             hits = 0
+            deepest = -1
             cx = 0.0
             cy = 0.0
             cz = 0.0
@@ -109,10 +113,18 @@ def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin
                 if z - drops[f, t, s] - table < low:
                     low = z - drops[f, t, s] - table
                 if _occupied(x, y, z, grid, lo, voxel):
-                    hits += 1
-                    cx += x
-                    cy += y
-                    cz += z
+                    along = s % chain
+                    if along > deepest:
+                        deepest = along
+                        hits = 0
+                        cx = 0.0
+                        cy = 0.0
+                        cz = 0.0
+                    if along == deepest:
+                        hits += 1
+                        cx += x
+                        cy += y
+                        cz += z
             if low < margin:
                 return 5, f, low, contact_index, contacts, 0.0
             if hits:

@@ -45,6 +45,11 @@ FINGER_MISSES = "finger_misses_object"
 FINGER_TABLE = "finger_hits_table"
 CONTACT_NOT_SIDE = "contact_not_on_a_side"
 
+#: The fingers' clearance from the table scores 1 from this height up (m): enough to
+#: stay clear of the table plane's error, while a grasp higher up, holding less of
+#: a low object, earns nothing more for it.
+CLEARANCE_SCALE = 0.005
+
 
 @dataclass(frozen=True)
 class Feasibility:
@@ -118,6 +123,8 @@ class ObjectModel:
         # object: their inner edges meet it, not their centre lines)
         lines = [hand.finger_lines(f, self.thetas) for f in range(len(hand.sides))]
         self.paths = np.ascontiguousarray(np.stack([points for points, *_ in lines]))
+        #: points per line of a finger (knuckle to tip)
+        self.chain = self.paths.shape[2] // len(hand.width_offsets())
         self.palm = np.ascontiguousarray(hand.palm_points())
         self._sections = [rest for _, *rest in lines]
         self._drops: dict[tuple, np.ndarray] = {}
@@ -162,10 +169,16 @@ class ObjectModel:
         return points[..., 2] - self.table
 
     def normal_alignment(self, points: np.ndarray, direction: np.ndarray,
-                         radius: float = 0.012) -> np.ndarray:
+                         radius: float | None = None) -> np.ndarray:
         """``|n . direction|`` of the observed normal nearest each local point; 0.5
         (unknown) where no observed point lies within ``radius`` (an unseen side).
-        ``direction`` is one unit vector or one per point."""
+        ``direction`` is one unit vector or one per point. The default radius is the
+        finger's half thickness plus a voxel: a predicted contact lies that close to
+        the surface it meets (the grid is dilated by the half thickness), so an
+        observed point farther away belongs to another face, not the one under
+        the finger."""
+        if radius is None:
+            radius = self.hand.finger_half_thickness + self.voxel
         out = np.full(len(points), 0.5)
         if self._tree is None:
             return out
@@ -208,7 +221,7 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     drops = model.drops(R[2])
     code, where, value, index, contacts, lowest = hand_sweep(
         model.paths, drops, model.palm, np.ascontiguousarray(R), p, offsets, model.grid,
-        model.lo, model.voxel, model.table, table_margin)
+        model.lo, model.voxel, model.table, table_margin, model.chain)
     if code == 1:
         return Feasibility(False, APPROACH_COLLISION,
                            f"the open fingers meet the object {abs(offsets[where]):.3f} m before "
@@ -249,7 +262,7 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
     centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
-    clearance = min(1.0, (lowest - table_margin) / 0.02)
+    clearance = min(1.0, (lowest - table_margin) / CLEARANCE_SCALE)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, quality, centred, clearance, contacts)
 
@@ -341,7 +354,10 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
                                "(the object is too thin or too low where this finger passes)")
         lowest = min(lowest, low)
         angles[f] = thetas[k]
-        contacts[f] = paths[f, k][touching[f, k]].mean(axis=0)
+        # the hits nearest the tip along the chain: where the pad presses
+        along = np.flatnonzero(touching[f, k]) % model.chain
+        nearest_tip = np.flatnonzero(touching[f, k])[along == along.max()]
+        contacts[f] = paths[f, k][nearest_tip].mean(axis=0)
 
     # 3. quality
     closing = R[:, 1]
@@ -351,6 +367,6 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
     centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
-    clearance = min(1.0, (lowest - table_margin) / 0.02)
+    clearance = min(1.0, (lowest - table_margin) / CLEARANCE_SCALE)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, antipodal, centred, clearance)

@@ -228,6 +228,21 @@ class ObjectLibrary(Sequence[ObjectSpec]):
                               if (cats is None or s.category in cats)
                               and (wanted is None or s.name in wanted)], self.name)
 
+    def with_friction(self, friction: float) -> "ObjectLibrary":
+        """The same objects with every lateral friction coefficient set to
+        ``friction`` (a robustness condition: how the grasps hold on slippery or
+        grippy objects), recorded as the objects' friction source."""
+        if isinstance(friction, bool) or not isinstance(friction, (int, float)) \
+                or not np.isfinite(friction) or friction <= 0:
+            raise InvalidConfig(f"friction must be a positive number, got {friction!r}")
+        specs = []
+        for spec in self._specs:
+            metadata = dict(spec.metadata)
+            metadata["physics"] = {**metadata.get("physics", {}), "friction": float(friction),
+                                   "friction_source": "set for every object"}
+            specs.append(replace(spec, friction=float(friction), metadata=metadata))
+        return ObjectLibrary(specs, self.name)
+
     def __repr__(self) -> str:
         return f"ObjectLibrary({self.name!r}, {len(self)} objects, {len(self.categories)} categories)"
 

@@ -34,6 +34,9 @@ def register(subparsers) -> None:
                    help="grasp attempts per trial (closed loop: look again and replan after a "
                         "failure); default 3")
     p.add_argument("--no-baseline", action="store_true", help="skip the centroid-top baseline")
+    p.add_argument("--friction", type=float, default=None, metavar="MU",
+                   help="set every object's lateral friction coefficient to MU (default: each "
+                        "object's own, from its URDF, the library or the folder's defaults)")
     add_config_argument(p, "grasp_trials")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(handler=run)
@@ -58,6 +61,8 @@ def run(args) -> int:
     config = base.replace(**changes)
     out = prepare_out(args.out)
     library = load_library(args.library)
+    if args.friction is not None:
+        library = library.with_friction(args.friction)
     objects = select_objects(library, config.n_objects)
     start, cpu = time.perf_counter(), time.process_time()
     with MemoryStore(out / "memory") as store:

@@ -145,6 +145,8 @@ def test_cli_registers_the_commands():
                               "--out", "x"])
     assert args.planner == ["antipodal", "heuristic"] and args.attempts == 1
     assert args.jobs == 2 and args.scheduler == "tcp://h:8786"
+    assert args.friction is None
+    assert parser.parse_args(["grasp-trials", "--friction", "0.3", "--out", "x"]).friction == 0.3
 
 
 def test_trials_run_through_the_shared_parallel_switch(monkeypatch):

@@ -282,3 +282,20 @@ def test_ocrtoc_urdf_friction_is_kept_and_a_template_mass_is_replaced():
     assert physics["mass_source"] == "volume x density" and physics["urdf_mass_ignored"] == 0.1
     assert len({round(spec.mass, 4) for spec in library}) > 50
     assert 0.005 < library["large_marker"].mass < library["cleanser"].mass < 1.0
+
+
+def test_friction_set_for_every_object_is_applied_and_recorded(library, world):
+    import pybullet as pb
+
+    slippery = library.with_friction(0.3)
+    assert [s.name for s in slippery] == [s.name for s in library]
+    assert all(s.friction == 0.3 for s in slippery)
+    assert slippery[0].metadata["physics"]["friction_source"] == "set for every object"
+    # the library itself is unchanged, and the world spawns the new coefficient
+    assert library[0].friction != 0.3
+    placed = world.add_object(slippery[0], xy=(0.45, 0.0))
+    assert pb.getDynamicsInfo(placed.body_id, -1, physicsClientId=world.client)[1] == pytest.approx(0.3)
+    world.remove_object(placed)
+    for bad in (0.0, -1.0, float("nan"), True):
+        with pytest.raises(InvalidConfig):
+            library.with_friction(bad)
