@@ -91,6 +91,12 @@ class GraspConfig(StageConfig):
         the grasp to the box centre and the fingers' clearance from the table.
     strategy_bonus
         Added to the quality of candidates of Algorithm 1's strategy.
+    strategy_margin
+        With a positive value the bonus grows from 0 to ``strategy_bonus`` as the
+        box's sizes lie from 0 to this relative margin inside the region of
+        Algorithm 1's choice (:func:`graspling.grasping.strategies.selection_margin`):
+        a box as tall as it is wide, whose "choice" a few millimetres of a partial
+        view decide, gets little of it. 0: always the whole bonus (the paper's order).
     depth_steps
         Top grasps are also tried this many ``depth_step`` steps shallower and
         deeper than the paper's depth (the checks decide which the hand can do).
@@ -136,6 +142,7 @@ class GraspConfig(StageConfig):
     ranking: str = "paper"
     quality_weights: tuple[float, float, float] = (0.5, 0.3, 0.2)
     strategy_bonus: float = 0.3
+    strategy_margin: float = 0.0
     depth_steps: int = 0
     depth_step: float = 0.01
     depth_penalty: float = 10.0
@@ -152,9 +159,11 @@ class GraspConfig(StageConfig):
         geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
         3 cm above and below the paper's depth, and the feasible ones are ranked by
         quality, the closeness to the box centre weighted most (an object held off
-        its centre of mass turns in the hand); a finger may not meet the
-        object on a face more than 66 degrees from the closing line, and a top grasp
-        holds the object no higher than its top. The vertical side grasp tilts its
+        its centre of mass turns in the hand), Algorithm 1's strategy preferred in
+        proportion to how clearly the box's sizes choose it (fully from a 25%
+        margin, the size of a partial view's errors on a 5-10 cm object); a finger
+        may not meet the object on a face more than 66 degrees from the closing
+        line, and a top grasp holds the object no higher than its top. The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
         flat object's rim, and is kept only where there is a rim (the inside 1 cm or
         more below it). The fingers' surfaces may come down to the table (no
@@ -167,7 +176,7 @@ class GraspConfig(StageConfig):
                   "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
-                  "quality_weights": (0.3, 0.5, 0.2), **overrides}
+                  "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25, **overrides}
         return cls(**values)
 
     def validate(self) -> None:
@@ -208,6 +217,7 @@ class GraspConfig(StageConfig):
             raise InvalidConfig(f"{owner}.quality_weights needs three non-negative numbers "
                                 f"with a positive sum, got {self.quality_weights!r}")
         require_non_negative(owner, strategy_bonus=self.strategy_bonus,
+                             strategy_margin=self.strategy_margin,
                              depth_penalty=self.depth_penalty,
                              table_margin=self.table_margin)
         require_positive(owner, depth_step=self.depth_step)

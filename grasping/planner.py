@@ -21,7 +21,7 @@ from graspling.errors import CloudError, GraspPlanningError, InvalidInput
 from .config import GraspConfig
 from .frame import as_table_normal, object_frame, quaternion_from_matrix
 from .strategies import (FALLBACK_ORDER, GEOMETRY, palm_fit, select_strategy,
-                                 strategy_axes, strategy_candidates)
+                         selection_margin, strategy_axes, strategy_candidates)
 from .types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
 
 logger = logging.getLogger(__name__)
@@ -246,11 +246,14 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         antipodal = ([v.antipodal for *_, v in feasible] if per_grasp else
                      antipodal_quality(model, [v.local_contacts for *_, v in feasible],
                                        [frame.rotation.T @ g.closing for *_, g, _ in feasible]))
+        bonus = config.strategy_bonus
+        if config.strategy_margin > 0:
+            bonus *= min(1.0, selection_margin(frame.extent) / config.strategy_margin)
         keyed = []
         for rank, ((priority, strategy, moved, score, grasp, verdict), a) in enumerate(
                 zip(feasible, antipodal)):
             quality = float(weights @ [a, verdict.centred, verdict.clearance])
-            quality += config.strategy_bonus * (strategy is chosen)
+            quality += bonus * (strategy is chosen)
             # the paper's depth first; the others are there for when it is infeasible
             quality -= config.depth_penalty * moved
             keyed.append((-quality, rank, _with_score(grasp, quality)))

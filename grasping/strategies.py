@@ -90,6 +90,27 @@ def select_strategy(extent: np.ndarray) -> GraspStrategy:
     return GraspStrategy.HORIZONTAL_SIDE
 
 
+def selection_margin(extent: np.ndarray) -> float:
+    """How clearly the box's sizes put it in the region of :func:`select_strategy`'s
+    choice: the ratio, less one, of the two sizes whose comparison decides it at
+    its nearest boundary (0 on a boundary: a mug as tall as it is wide is "flat" or
+    "tall" by a millimetre of noise).
+
+    >>> round(selection_margin(np.array([0.07, 0.07, 0.20])), 2)     # clearly tall
+    1.86
+    >>> round(selection_margin(np.array([0.09, 0.088, 0.086])), 2)   # barely flat
+    0.02
+    """
+    sx, sy, sz = (max(float(v), 1e-9) for v in extent)
+    strategy = select_strategy(np.array([sx, sy, sz]))
+    if strategy is GraspStrategy.TOP:
+        return sz / max(sx, sy) - 1.0
+    if strategy is GraspStrategy.VERTICAL_SIDE:
+        return min(sx, sy) / sz - 1.0
+    # one side longer than the height, one not: the nearer of the two boundaries
+    return max(min(max(sx, sy) / sz, sz / min(sx, sy)) - 1.0, 0.0)
+
+
 def slice_count(length: float, config: GraspConfig) -> int:
     """An odd number (>= 3) of equal slices, each at most ``config.slice_width`` long."""
     n = int(np.ceil(length / config.slice_width - 1e-9))

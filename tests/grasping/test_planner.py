@@ -329,3 +329,22 @@ def test_turned_grasp_holds_the_same_point_along_the_same_line(tilt):
     for q in (turned.orientation, turned.pre_grasp_orientation):
         np.testing.assert_allclose(matrix_from_quaternion(q), turned.rotation_matrix(), atol=1e-9)
     np.testing.assert_allclose(np.abs(turned.turned().orientation @ grasp.orientation), 1.0, atol=1e-12)
+
+
+def test_the_strategy_bonus_follows_how_clearly_algorithm_1_chose():
+    from graspling.grasping.strategies import selection_margin
+    from graspling.perception.synthetic import box_surface
+
+    # a box a millimetre wider than tall is "flat" by Algorithm 1, but barely
+    assert selection_margin(np.array([0.09, 0.088, 0.087])) < 0.05
+    assert selection_margin(np.array([0.20, 0.20, 0.02])) > 1.0
+    table = TablePlane(normal=[0.0, 0.0, 1.0], offset=0.0)
+    points = box_surface((0.12, 0.08, 0.079), xy=(0.45, 0.0), rng=np.random.default_rng(1))
+    # (the rim rule off, so that the solid box keeps its vertical side candidates)
+    full = plan_grasps(points, table, config=GraspConfig.for_jaco(strategy_margin=0.0,
+                                                                  min_rim_drop=0.0))
+    scaled = plan_grasps(points, table, config=GraspConfig.for_jaco(min_rim_drop=0.0))
+    chosen = scaled.chosen_strategy
+    best_of = lambda plan: max(g.score for g in plan.grasps if g.strategy is chosen)
+    # the chosen strategy's grasps score nearly the whole bonus less when the choice is marginal
+    assert best_of(full) - best_of(scaled) > 0.8 * GraspConfig.for_jaco().strategy_bonus
