@@ -107,41 +107,6 @@ class Acquired:
     timings: dict = field(default_factory=dict)
 
 
-class _Recorder:
-    """The world as the robot sees it, recording the held object's motion at every step."""
-
-    def __init__(self, world) -> None:
-        self.world = world
-        self.client = world.client
-        self.body: int | None = None
-        self.t: list[float] = []
-        self.v: list[float] = []
-        self._time = 0.0
-        self.probes: list = []          # called after every step (tactile array, impact recorder)
-
-    def start(self, body: int) -> None:
-        self.body, self.t, self.v, self._time = body, [], [], 0.0
-
-    def stop(self) -> None:
-        self.body = None
-
-    def step(self, n: int = 1) -> None:
-        import pybullet as pb
-
-        for _ in range(n):
-            self.world.step(1)
-            self._time += self.world.config.time_step
-            if self.body is not None:
-                v = pb.getBaseVelocity(self.body, physicsClientId=self.client)[0]
-                self.t.append(self._time)
-                self.v.append(v[2])
-            for probe in self.probes:
-                probe()
-
-    def capture(self, *args, **kwargs):
-        return self.world.capture(*args, **kwargs)
-
-
 def teacher_words(spec, rng: np.random.Generator) -> tuple[str, ...]:
     """What the simulated teacher says about an object: its name and attributes, in a few words."""
     words = [spec.category, spec.category]
@@ -163,10 +128,22 @@ def _nearest(objects, xy):
     return best
 
 
-def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) -> Acquired:
-    """Look at, grasp five times and shake one object; never raises for a failed sense."""
-    from graspling.sim import shake as shaking
+class _Hooked:
+    """Calls ``probe()`` after every physics step of ``world`` while in the block."""
 
+    def __init__(self, world, probe) -> None:
+        self.world, self.hook = world, lambda _count: probe()
+
+    def __enter__(self) -> "_Hooked":
+        self.world.add_step_hook(self.hook)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.world.remove_step_hook(self.hook)
+
+
+def acquire_object(world, robot, spec, cfg: AcquireConfig, seed: int) -> Acquired:
+    """Look at, grasp five times and shake one object; never raises for a failed sense."""
     rng = np.random.default_rng(seed)
     out = Acquired(spec.name, spec.category, words=teacher_words(spec, rng))
     world.reset()
@@ -175,24 +152,23 @@ def acquire_object(world, recorder, robot, spec, cfg: AcquireConfig, seed: int) 
     beads: list[int] = []
     if spec.rattle:
         try:
-            beads = shaking.add_contents(world.client, placed.body_id, spec, seed=seed)
+            beads = world.add_contents(placed, spec, seed=seed)
             world.step(int(0.3 / world.config.time_step))      # let them settle on the floor
         except GrasplingError as exc:
             out.failures.append(f"contents: {type(exc).__name__}: {exc}")
     out.n_beads = len(beads)
     try:
-        _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out, seed)
+        _explore(world, robot, spec, placed, beads, cfg, rng, out, seed)
     finally:
-        recorder.probes = []
-        shaking.remove_contents(world.client, beads)
+        world.remove_bodies(beads)
     return out
 
 
-def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquired, seed: int) -> None:
+def _explore(world, robot, spec, placed, beads, cfg, rng, out: Acquired, seed: int) -> None:
     from graspling.grasping import plan_grasps
     from graspling.perception.haptic import taxel_features
     from graspling.perception.spin_images import DescriptorConfig, compute_spin_images
-    from graspling.sim.tactile import TactileArray, TactileConfig
+    from graspling.sim.tactile import TactileConfig
 
     from .grasp_trials import GraspTrialsConfig, detect_in_world
 
@@ -222,7 +198,7 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
         seen = _nearest(objects, cfg.object_xy)
         if seen is None:
             raise InvalidInput("object not detected from the default view")
-        robot.arm.move_to_joints(robot.arm.config.rest_pose, recorder.step)
+        robot.go_ready()
         plan = plan_grasps(seen.points, plane, arm_base=(0.0, 0.0, 0.0), config=GraspTrialsConfig().grasp)
         grasp = plan.best
         if grasp is None:
@@ -231,7 +207,7 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
         out.failures.append(f"grasp planning: {type(exc).__name__}: {exc}")
         return
     tactile_cfg = TactileConfig(hold_time=cfg.hold_time)
-    tactile = TactileArray(robot.arm, tactile_cfg)
+    tactile = robot.tactile_array(tactile_cfg)
     features = []
     haptic_s = 0.0
     try:
@@ -241,13 +217,12 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
             jitter = np.zeros(3) if g == 0 else np.r_[0.0, 0.0, rng.uniform(-1, 1) * cfg.grasp_jitter]
             robot.move_to_pose(grasp.pre_grasp_position, grasp.pre_grasp_orientation)
             robot.move_to_pose(np.asarray(grasp.position) + jitter, grasp.orientation, speed=0.3)
-            recorder.probes = [tactile.sample]
             tactile.start()
             try:
-                closing = robot.close_hand()
-                recorder.step(int(round(cfg.hold_time / world.config.time_step)))    # the hold
+                with _Hooked(world, tactile.sample):
+                    closing = robot.close_hand()
+                    world.step(int(round(cfg.hold_time / world.config.time_step)))    # the hold
             finally:
-                recorder.probes = []
                 series = tactile.stop()
             out.tactile.append(series)
             feats, params, taxels = taxel_features(series.times, series.forces, tactile_cfg.touch_threshold)
@@ -259,7 +234,7 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
             if g == 0:
                 haptic_s += time.perf_counter() - start
                 shake_start = time.perf_counter()
-                _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out, seed)
+                _shake(world, robot, spec, placed, beads, grasp, closing, cfg, out, seed)
                 out.timings["audio_s"] = time.perf_counter() - shake_start
                 start = time.perf_counter()
             robot.open_hand()
@@ -271,7 +246,7 @@ def _explore(world, recorder, robot, spec, placed, beads, cfg, rng, out: Acquire
             if g == 0 and cfg.n_grasps > 1:
                 # the object was set down again, maybe not where it was: look and plan anew
                 robot.move_to_pose(grasp.pre_grasp_position, grasp.pre_grasp_orientation)
-                robot.arm.move_to_joints(robot.arm.config.rest_pose, recorder.step)
+                robot.go_ready()
                 grasp = _replan(world, robot, cfg, grasp)
         out.haptic_features = np.vstack(features)
     except GrasplingError as exc:
@@ -298,11 +273,11 @@ def _replan(world, robot, cfg, previous):
     return plan.best if plan.best is not None else previous
 
 
-def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out: Acquired, seed: int) -> None:
+def _shake(world, robot, spec, placed, beads, grasp, closing, cfg, out: Acquired, seed: int) -> None:
     """Lift the held object, shake it while recording the impulses, synthesise the sound, put it back."""
     from graspling.sim import shake as shaking
 
-    impacts = shaking.ImpactRecorder(world.client, placed.body_id, beads, robot.arm)
+    impacts = robot.impact_recorder(placed.body_id, beads)
     try:
         if not closing.holding:
             raise InvalidInput("the hand does not hold the object: nothing to shake")
@@ -313,12 +288,11 @@ def _shake(world, recorder, robot, spec, placed, beads, grasp, closing, cfg, out
         if rise < 0.3 * cfg.lift_height:
             raise InvalidInput(f"the object slipped out of the hand while lifting (it rose {rise:.3f} m "
                                f"of {cfg.lift_height:.3f} m): nothing to shake")
-        recorder.probes = [impacts.sample]
         impacts.start()
         try:
-            shaking.shake(robot.arm, recorder.step, cycles=cfg.shake_cycles, amplitude=cfg.shake_amplitude)
+            with _Hooked(world, impacts.sample):
+                robot.shake(cycles=cfg.shake_cycles, amplitude=cfg.shake_amplitude)
         finally:
-            recorder.probes = []
             record = impacts.stop()
         contents = shaking.CONTENTS.get(spec.rattle) if beads else None
         out.impacts = record
@@ -411,16 +385,15 @@ def acquire_in_new_world(library: str, name: str, cfg: AcquireConfig, seed: int)
 
     spec = load_library(library)[name]
     with TabletopWorld(WorldConfig(seed=seed)) as world:
-        recorder = _Recorder(world)
-        robot = SimulatedRobot(recorder, config=RobotConfig(return_to_park=False))
+        robot = SimulatedRobot(world, config=RobotConfig(return_to_park=False))
         try:
             try:
-                a = acquire_object(world, recorder, robot, spec, cfg, seed)
+                a = acquire_object(world, robot, spec, cfg, seed)
             except GrasplingError as exc:   # e.g. the object does not settle on the table
                 a = Acquired(spec.name, spec.category, failures=[f"setup: {type(exc).__name__}: {exc}"],
                              words=teacher_words(spec, np.random.default_rng(seed)))
         finally:
-            robot.arm.close()
+            robot.close()
     log.info("%s: %d views, %s haptic, %s sound, failures %s", spec.name, len(a.spin_images),
              "no" if a.haptic_features is None else len(a.haptic_features),
              "no" if a.sound is None else "yes", a.failures)

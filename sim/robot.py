@@ -287,6 +287,28 @@ class SimulatedRobot:
         """Close at constant velocity with the per-finger torque stop."""
         return self.hand.close(self._step)
 
+    # --- the senses of the hand and wrist ------------------------------------------------
+    def tactile_array(self, config=None):
+        """The taxels of the hand's pads (:class:`graspling.sim.tactile.TactileArray`);
+        record a series by adding its ``sample`` as a step hook of the world."""
+        from .tactile import TactileArray
+
+        return TactileArray(self.arm, config)
+
+    def impact_recorder(self, container: int, beads=()):
+        """The contact impulses of a held container and its contents, with the wrist's
+        motor noise (:class:`graspling.sim.shake.ImpactRecorder`)."""
+        from .shake import ImpactRecorder
+
+        return ImpactRecorder(self.client, container, beads, self.arm)
+
+    def shake(self, cycles: int = 3, amplitude: float = 0.5) -> None:
+        """Tilt the wrist back and forth ``cycles`` times by ``amplitude`` rad and
+        back (:func:`graspling.sim.shake.shake`)."""
+        from .shake import shake
+
+        shake(self.arm, self._step, cycles=cycles, amplitude=amplitude)
+
     # --- grasp execution -----------------------------------------------------------------
     def _object_bodies(self) -> list[int]:
         bodies = []

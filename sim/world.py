@@ -326,6 +326,21 @@ class TabletopWorld:
         for body in list(self._objects):
             self.remove_object(body)
 
+    def add_contents(self, placed: PlacedObject | int, spec: ObjectSpec, seed: int = 0) -> list[int]:
+        """Put the spec's contents (beads that rattle, :data:`graspling.sim.shake.CONTENTS`)
+        into a placed container; returns the beads' body ids (see
+        :func:`graspling.sim.shake.add_contents`)."""
+        from .shake import add_contents
+
+        body = placed.body_id if isinstance(placed, PlacedObject) else int(placed)
+        return add_contents(self.client, body, spec, seed=seed)
+
+    def remove_bodies(self, bodies) -> None:
+        """Remove bodies added outside :meth:`add_object` (a container's beads)."""
+        from .shake import remove_contents
+
+        remove_contents(self.client, bodies)
+
     # -- simulation ----------------------------------------------------------
     def step(self, n: int = 1) -> None:
         """Advance the physics ``n`` steps, calling every step hook after each."""

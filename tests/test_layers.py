@@ -108,3 +108,20 @@ def test_the_graph_sees_the_imports_it_checks():
     graph = import_graph()
     assert "graspling.memory.db" in graph["graspling.memory.store"]
     assert "graspling.evaluation.parallel" in graph["graspling.evaluation.teacher"]
+
+
+def test_scenarios_talk_to_the_robot_and_the_world_through_their_methods():
+    # grasp trials, serving a meal and acquisition use SimulatedRobot and TabletopWorld,
+    # never the arm, the hand or the physics client behind them
+    offending = []
+    for path in sorted((ROOT / "evaluation").rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
+                if any(n.split(".")[0] == "pybullet" for n in names):
+                    offending.append(f"{path.name}:{node.lineno} imports pybullet")
+            if isinstance(node, ast.Attribute) and node.attr in ("arm", "hand", "client") \
+                    and isinstance(node.value, ast.Name) and node.value.id in ("robot", "world"):
+                offending.append(f"{path.name}:{node.lineno} uses {node.value.id}.{node.attr}")
+    assert not offending, offending
