@@ -13,9 +13,10 @@ A finger is a planar two-link chain. Its knuckle sits at ``knuckle`` (gripper
 frame); it swings towards the hand's axis as its proximal angle ``theta`` grows
 from 0 (open) to ``proximal_limit``, in the plane through the knuckle whose normal
 is its joint axis (``finger_planes``: the JACO's fingers lean about 10 degrees from
-the y-z plane, so the outer two splay apart as they open). The proximal phalanx points at angle ``proximal_angle0 +
-theta`` from the outward closing direction towards the approach, the distal one
-``distal_angle0 + (1 + distal_coupling) * theta``.
+the y-z plane, so the outer two splay apart as they open). The proximal phalanx
+points at angle ``proximal_angle0 + theta`` from the outward closing direction
+towards the approach, the distal one ``distal_angle0 + (1 + distal_coupling) *
+theta``.
 
 >>> hand = HandGeometry()
 >>> tip = hand.fingertip(0, 0.0)      # finger 1, open
