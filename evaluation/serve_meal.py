@@ -157,7 +157,8 @@ def _save(path: Path, image: np.ndarray) -> str:
 class MealScenario:
     """The world, the robot, the memory and the learner of one demonstration."""
 
-    def __init__(self, library, store, config: ServeMealConfig, seed: int, out: Path) -> None:
+    def __init__(self, library, store, config: ServeMealConfig, seed: int, out: Path,
+                 on_look=None) -> None:
         from graspling.sim.robot import RobotConfig, SimulatedRobot
         from graspling.sim.world import TabletopWorld, WorldConfig
 
@@ -171,6 +172,16 @@ class MealScenario:
         self.rng = np.random.default_rng(seed)
         self.dictionary = None
         self.learner = None
+        #: called after every look (a progress bar's update)
+        self.on_look = on_look
+
+    @property
+    def looks(self) -> int:
+        """How many looks the demonstration takes at most: the exploration and
+        teaching views and up to three per meal object while serving."""
+        cfg = self.config
+        return (len(cfg.exploration) * cfg.exploration_views
+                + len(cfg.meal) * len(cfg.teach_instances) * cfg.teach_views + 3 * len(cfg.meal))
 
     def close(self) -> None:
         self.robot.close()
@@ -182,6 +193,8 @@ class MealScenario:
 
         frame = self.robot.reset()
         objects, plane = detect_in_world(frame, self.robot.body, self.config.min_cluster_points)
+        if self.on_look is not None:
+            self.on_look()
         return frame, objects, plane
 
     def _show(self, spec, yaw: float, seed: int):
@@ -362,12 +375,17 @@ class MealScenario:
 
 
 def run_serve_meal(library, store, config: ServeMealConfig | None = None, seed: int = 0,
-                   out: str | Path = ".") -> dict[str, Any]:
-    """Run the whole demonstration; pictures go to ``out``. Returns the report."""
+                   out: str | Path = ".", progress: bool = False) -> dict[str, Any]:
+    """Run the whole demonstration; pictures go to ``out``; ``progress`` shows a bar
+    over the robot's looks. Returns the report."""
+    from tqdm.auto import tqdm
+
     config = config or ServeMealConfig()
     out = Path(out)
     start = time.perf_counter()
-    scenario = MealScenario(library, store, config, seed, out)
+    bar = tqdm(desc="serve meal", unit="look", disable=not progress)
+    scenario = MealScenario(library, store, config, seed, out, on_look=bar.update)
+    bar.total = scenario.looks
     try:
         exploration = scenario.explore()
         taught = scenario.teach()
@@ -384,6 +402,8 @@ def run_serve_meal(library, store, config: ServeMealConfig | None = None, seed: 
                                      "served": distance < 0.08}
     finally:
         scenario.close()
+        bar.total = bar.n
+        bar.close()
     picks = [s for s in steps if s.picked is not None]
     recognitions = [e for s in steps for e in s.seen]
     report = {

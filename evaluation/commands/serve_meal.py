@@ -22,6 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("--meal", default=None,
                    help="comma-separated categories to serve (default: mug,bowl,cup,bottle)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_config_argument(p, "serve_meal")
     p.add_argument("--out", required=True, help="output folder (must not hold a memory yet)")
     p.set_defaults(handler=run)
@@ -44,7 +45,8 @@ def run(args) -> int:
                            f"empty memory, choose a new --out")
     library = load_library(args.library)
     with MemoryStore(out / "memory") as store:
-        report = run_serve_meal(library, store, config, seed=args.seed, out=out)
+        report = run_serve_meal(library, store, config, seed=args.seed, out=out,
+                                progress=not args.no_progress)
         report["memory"] = {"views": store.perceptual.counters().get("views"),
                             "grasp_records": len(store.working.grasp_trials())}
     record = run_record("serve-meal", config.to_dict(), seed=args.seed,

@@ -89,7 +89,7 @@ def test_command_reports_a_run_where_nothing_was_seen(tmp_path, monkeypatch, cap
     import graspling.evaluation.serve_meal as scenario
     from graspling.evaluation.cli import main
 
-    def nothing_seen(library, store, config, seed=0, out=None):
+    def nothing_seen(library, store, config, seed=0, out=None, progress=False):
         return {"served": 0, "objects": 4, "picks": 0, "successful_picks": 0,
                 "recognition_accuracy": None, "wall_time_s": 1.0}
 
