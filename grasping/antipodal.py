@@ -45,6 +45,10 @@ class AntipodalConfig(StageConfig):
     approach by ``depth_offsets`` (the fingertips curl forward as they close), and at
     most ``max_checks`` grasps are checked. The hand, the pre-grasp distance, the table
     margin and the quality weights come from ``grasp`` (a :class:`GraspConfig`).
+    With ``complete_far_side``, a drawn contact with no observed partner is paired
+    with the point where the line along its normal leaves the object's occupancy
+    (the camera sees one side of an object; the grid holds what lies below what it
+    saw), as if the far side were parallel.
     """
 
     samples: int = 150
@@ -55,6 +59,7 @@ class AntipodalConfig(StageConfig):
     voxel: float = 0.005
     depth_offsets: tuple[float, ...] = (0.0, 0.015, 0.03)
     seed: int = 0
+    complete_far_side: bool = True
     grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
 
     def validate(self) -> None:
@@ -72,6 +77,8 @@ class AntipodalConfig(StageConfig):
             raise InvalidConfig(f"{owner}.normal_k must be at least 3, got {self.normal_k}")
         if not isinstance(self.grasp, GraspConfig):
             raise InvalidConfig(f"{owner}.grasp must be a GraspConfig")
+        if not isinstance(self.complete_far_side, bool):
+            raise InvalidConfig(f"{owner}.complete_far_side must be true or false")
 
 
 def _normals(local: np.ndarray, tree, k: int) -> np.ndarray:
@@ -109,10 +116,34 @@ def _grasp_from_pair(a: np.ndarray, b: np.ndarray, frame, config: GraspConfig,
                  closing=closing_w)
 
 
-def _pair_grasps(pairs, thin, frame, config: GraspConfig, up, antipodal: AntipodalConfig, counts):
-    """Grasps of the pairs, each at its midpoint and moved back along its approach."""
-    for i, j in pairs:
-        grasp = _grasp_from_pair(thin[i], thin[j], frame, config, up)
+def _far_side(model, start: np.ndarray, normal: np.ndarray, opening: float) -> np.ndarray | None:
+    """Where a line from the observed contact ``start`` through the object along its
+    normal leaves the object's occupancy (the seen surface and what lies below it,
+    :class:`ObjectModel`): the far contact of a pair whose far side the camera did
+    not see. None when the line never enters the object or leaves it beyond
+    ``opening``."""
+    step = 0.5 * model.voxel
+    offsets = np.arange(step, opening + model.hand.finger_half_thickness, step)
+    for direction in (-normal, normal):
+        line = start[None, :] + offsets[:, None] * direction[None, :]
+        inside = model.occupied(line)
+        # the grid is dilated by the finger's half thickness: the line is inside it
+        # from the start; it must run a finger's thickness inside to be in the object
+        if not inside[:int(np.ceil(2 * model.hand.finger_half_thickness / step))].all():
+            continue
+        out = np.flatnonzero(~inside)
+        if len(out) == 0:
+            return None
+        # the last point inside less the dilation is the surface
+        end = offsets[out[0]] - step - model.hand.finger_half_thickness
+        return start + end * direction if end > 0 else None
+    return None
+
+
+def _pair_grasps(pairs, frame, config: GraspConfig, up, antipodal: AntipodalConfig, counts):
+    """Grasps of the contact pairs, each at its midpoint and moved back along its approach."""
+    for a, b in pairs:
+        grasp = _grasp_from_pair(a, b, frame, config, up)
         if grasp is None:
             counts["vertical_closing_line"] = counts.get("vertical_closing_line", 0) + 1
             continue
@@ -161,10 +192,12 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     tree = cKDTree(thin)
     normals = _normals(thin, tree, config.normal_k)
     rng = np.random.default_rng(config.seed)
+    model = ObjectModel(frame, local, _table_height(frame, local, table_plane), grasp_config.hand)
     opening = min(grasp_config.gripper_max_width, grasp_config.hand.max_opening)
     cone = np.cos(np.arctan(config.friction))
     up = np.array([0.0, 0.0, 1.0])
     first = rng.choice(len(thin), size=min(config.samples, len(thin)), replace=False)
+    shortest = max(grasp_config.min_width, 2 * grasp_config.hand.finger_half_thickness)
     pairs = []
     for i in first:
         n = normals[i]
@@ -173,26 +206,26 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
         # partners within the hand's opening, the line to them inside both friction
         # cones (normals' signs are arbitrary: their lines must align with it)
         near = np.asarray(tree.query_ball_point(thin[i], opening), dtype=np.int64)
-        if len(near) == 0:
-            continue
         line = thin[near] - thin[i]
         length = np.linalg.norm(line, axis=1)
-        ok = length > max(grasp_config.min_width, 2 * grasp_config.hand.finger_half_thickness)
-        if not ok.any():
-            continue
+        ok = length > shortest
         near, line, length = near[ok], line[ok], length[ok]
-        direction = line / length[:, None]
+        direction = line / np.maximum(length, 1e-12)[:, None]
         inside = ((np.abs(direction @ n) >= cone)
                   & (np.abs(np.einsum("ij,ij->i", normals[near], direction)) >= cone))
-        if not inside.any():
-            continue
-        j = near[np.flatnonzero(inside)[int(rng.integers(inside.sum()))]]
-        pairs.append((i, int(j)))
+        if inside.any():
+            j = near[np.flatnonzero(inside)[int(rng.integers(inside.sum()))]]
+            pairs.append((thin[i], thin[int(j)]))
+        elif config.complete_far_side:
+            # the far side unseen (a single view sees half a can): its contact where
+            # the normal's line leaves the object
+            far = _far_side(model, thin[i], n, opening)
+            if far is not None and float(np.linalg.norm(far - thin[i])) > shortest:
+                pairs.append((thin[i], far))
     if not pairs:
         return GraspPlan((), frame, None,
                          f"no antipodal pair within the hand's {opening:.3f} m opening among "
                          f"{len(first)} sampled points (friction cone {config.friction})")
-    model = ObjectModel(frame, local, _table_height(frame, local, table_plane), grasp_config.hand)
     weights = np.asarray(grasp_config.quality_weights, float)
     weights = weights / weights.sum()
     counts: dict[str, int] = {}
@@ -200,7 +233,7 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     kept: list[tuple[float, Grasp]] = []
     seen: set = set()
     checks = 0
-    for grasp, moved in _pair_grasps(pairs, thin, frame, grasp_config, up, config, counts):
+    for grasp, moved in _pair_grasps(pairs, frame, grasp_config, up, config, counts):
         key = (tuple(np.round(grasp.position / 0.005).astype(int)),
                tuple(np.round(np.abs(grasp.closing) * 10).astype(int)))
         if key in seen:

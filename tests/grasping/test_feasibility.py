@@ -186,3 +186,22 @@ def test_compiled_sweep_equals_the_numpy_reference(sx, sy, sz, yaw, cylinder, se
                 np.testing.assert_allclose(fast.contacts, slow.contacts, atol=1e-12)
                 assert fast.antipodal == pytest.approx(slow.antipodal, abs=1e-12)
                 assert fast.clearance == pytest.approx(slow.clearance, abs=1e-12)
+
+
+def test_antipodal_far_contact_completed_through_the_unseen_side():
+    from graspling.grasping.antipodal import _far_side
+
+    # one camera sees the box's -y face and its top; the +y face is hidden
+    points = box_surface((0.06, 0.05, 0.10), n=4000, xy=(0.45, 0.0), rng=np.random.default_rng(0))
+    seen = points[(points[:, 1] < -0.024) | (points[:, 2] > 0.099)]
+    config, frame, local, reason = _prepare(seen, TABLE, (0.0, 0.0, 0.0), JACO)
+    model = ObjectModel(frame, local, _table_height(frame, local, TABLE), JACO.hand)
+    start = frame.rotation.T @ (np.array([0.45, -0.025, 0.05]) - frame.origin)
+    normal = frame.rotation.T @ np.array([0.0, -1.0, 0.0])
+    far = _far_side(model, start, normal, 0.12)
+    # the hidden face, within a voxel; either sign of the normal finds it
+    assert far is not None
+    np.testing.assert_allclose(frame.rotation @ far + frame.origin, [0.45, 0.025, 0.05], atol=0.004)
+    np.testing.assert_allclose(_far_side(model, start, -normal, 0.12), far)
+    # wider than the opening: no far contact
+    assert _far_side(model, start, normal, 0.03) is None
