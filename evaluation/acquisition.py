@@ -128,20 +128,6 @@ def _nearest(objects, xy):
     return best
 
 
-class _Hooked:
-    """Calls ``probe()`` after every physics step of ``world`` while in the block."""
-
-    def __init__(self, world, probe) -> None:
-        self.world, self.hook = world, lambda _count: probe()
-
-    def __enter__(self) -> "_Hooked":
-        self.world.add_step_hook(self.hook)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.world.remove_step_hook(self.hook)
-
-
 def acquire_object(world, robot, spec, cfg: AcquireConfig, seed: int) -> Acquired:
     """Look at, grasp five times and shake one object; never raises for a failed sense."""
     rng = np.random.default_rng(seed)
@@ -219,7 +205,7 @@ def _explore(world, robot, spec, placed, beads, cfg, rng, out: Acquired, seed: i
             robot.move_to_pose(np.asarray(grasp.position) + jitter, grasp.orientation, speed=0.3)
             tactile.start()
             try:
-                with _Hooked(world, tactile.sample):
+                with world.step_hook(lambda _step: tactile.sample()):
                     closing = robot.close_hand()
                     world.step(int(round(cfg.hold_time / world.config.time_step)))    # the hold
             finally:
@@ -290,7 +276,7 @@ def _shake(world, robot, spec, placed, beads, grasp, closing, cfg, out: Acquired
                                f"of {cfg.lift_height:.3f} m): nothing to shake")
         impacts.start()
         try:
-            with _Hooked(world, impacts.sample):
+            with world.step_hook(lambda _step: impacts.sample()):
                 robot.shake(cycles=cfg.shake_cycles, amplitude=cfg.shake_amplitude)
         finally:
             record = impacts.stop()

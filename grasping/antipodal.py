@@ -21,7 +21,7 @@ quality terms.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -152,12 +152,8 @@ def _pair_grasps(pairs, frame, config: GraspConfig, up, antipodal: AntipodalConf
                 yield grasp, 0.0
                 continue
             shift = -float(offset) * grasp.approach
-            yield Grasp(strategy=grasp.strategy, position=grasp.position + shift,
-                        orientation=grasp.orientation, width=grasp.width,
-                        pre_grasp_position=grasp.pre_grasp_position + shift,
-                        pre_grasp_orientation=grasp.pre_grasp_orientation,
-                        object_frame=frame, approach=grasp.approach,
-                        closing=grasp.closing), abs(float(offset))
+            yield replace(grasp, position=grasp.position + shift,
+                          pre_grasp_position=grasp.pre_grasp_position + shift), abs(float(offset))
 
 
 def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),

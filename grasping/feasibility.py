@@ -115,7 +115,7 @@ class ObjectModel:
         if grid.any() and not grid.all():
             grid = ndimage.distance_transform_edt(~grid, sampling=self.voxel) \
                 <= hand.finger_half_thickness + 1e-9
-        self.grid = grid
+        self.grid = np.ascontiguousarray(grid)
         self.shape = np.array(self.grid.shape)
         # the hand's closing paths and palm in the gripper frame, shared by every grasp
         self.thetas = np.linspace(0.0, hand.proximal_limit, angle_steps)
@@ -128,7 +128,6 @@ class ObjectModel:
         self.palm = np.ascontiguousarray(hand.palm_points())
         self._sections = [rest for _, *rest in lines]
         self._drops: dict[tuple, np.ndarray] = {}
-        self.grid = np.ascontiguousarray(self.grid)
         self._tree = None
         if normals and len(local) >= 4:
             from scipy.spatial import cKDTree

@@ -133,11 +133,9 @@ class HandGeometry(StageConfig):
         Returns ``(len(theta), 2 * samples, 3)`` gripper-frame points (knuckle to
         distal joint, then distal joint to tip), on the phalanges' centre line.
         """
-        theta = np.atleast_1d(np.asarray(theta, dtype=np.float64))
         kx, ky, kz = (float(v) for v in self.knuckles[finger])
         side = float(self.sides[finger])
-        a1 = self.proximal_angle0 + theta                                     # (T,)
-        a2 = a1 + self.distal_angle0 + self.distal_coupling * theta
+        a1, a2 = self._phalanx_angles(theta)                                  # (T,) each
         t = (np.arange(samples) + 1.0) / samples                              # (S,)
         # outward (along side * y) and forward (along z) coordinates from the knuckle
         o1 = self.proximal_length * np.cos(a1)[:, None] * t
@@ -154,6 +152,13 @@ class HandGeometry(StageConfig):
         points[..., 0] = kx - (w[1] * side * outward + w[2] * forward) / w[0]
         return points
 
+    def _phalanx_angles(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """The proximal and distal phalanges' angles from the outward closing
+        direction at proximal joint angles ``theta``."""
+        theta = np.atleast_1d(np.asarray(theta, dtype=np.float64))
+        a1 = self.proximal_angle0 + theta
+        return a1, a1 + self.distal_angle0 + self.distal_coupling * theta
+
     def _plane(self, finger: int) -> np.ndarray:
         w = np.asarray(self.finger_planes[finger], dtype=np.float64)
         return w / np.linalg.norm(w)
@@ -161,10 +166,8 @@ class HandGeometry(StageConfig):
     def finger_normals(self, finger: int, theta, samples: int = 6) -> np.ndarray:
         """Unit normals towards the pad (the closing side) of the phalanges at the
         points of :meth:`finger_points`, gripper frame, ``(len(theta), 2 * samples, 3)``."""
-        theta = np.atleast_1d(np.asarray(theta, dtype=np.float64))
         side = float(self.sides[finger])
-        a1 = self.proximal_angle0 + theta
-        a2 = a1 + self.distal_angle0 + self.distal_coupling * theta
+        a1, a2 = self._phalanx_angles(theta)
         # a phalanx pointing at angle a (outward -> forward) has its pad towards
         # (-sin a) outward + (cos a) forward
         angles = np.concatenate([np.repeat(a1[:, None], samples, axis=1),

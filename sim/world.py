@@ -22,6 +22,8 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
+
 import logging
 import math
 from dataclasses import dataclass, field
@@ -362,6 +364,15 @@ class TabletopWorld:
         """Stop calling ``hook``; a hook that is not registered is ignored."""
         if hook in self._hooks:
             self._hooks.remove(hook)
+
+    @contextlib.contextmanager
+    def step_hook(self, hook):
+        """:meth:`add_step_hook` for the length of a ``with`` block."""
+        self.add_step_hook(hook)
+        try:
+            yield hook
+        finally:
+            self.remove_step_hook(hook)
 
     def render_view(self, eye, target, size=(200, 150), fov_deg: float = 55.0) -> np.ndarray:
         """An RGB picture ``(H, W, 3)`` uint8 from ``eye`` looking at ``target``

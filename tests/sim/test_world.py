@@ -120,3 +120,13 @@ def test_noise_is_seeded_by_the_world(library):
     np.testing.assert_array_equal(frames[0].depth, frames[1].depth)
     np.testing.assert_array_equal(frames[0].rgb, frames[1].rgb)
     assert np.isnan(frames[0].depth).any()  # noise drops some returns
+
+
+def test_a_step_hook_runs_only_inside_its_block(world):
+    seen = []
+    with pytest.raises(RuntimeError):
+        with world.step_hook(seen.append):
+            world.step(3)
+            raise RuntimeError("the block fails")
+    world.step(2)
+    assert len(seen) == 3 and seen == sorted(seen)
