@@ -17,13 +17,15 @@ histograms with 37 categories, 3 instances each, 30 views per instance, 90 words
 Feature extraction (``--extraction-views 1000,10000,20000``): spin images of a
 synthetic set of cloud files of that size (seeded boxes, cylinders and spheres in
 20 categories x 5 instances, the visible half of each seen from a random viewpoint
-0.8 m away, ~2,400 points per view with 1 mm noise, like a rendered crop), three
+0.8 m away, ~2,400 points per view with 1 mm noise, like a rendered crop), four
 ways in the same run: the plain single-process loop a user would write
 (``read_cloud`` + ``perception.compute_spin_images`` per file, results dropped),
+which lets one view's normals and spin images use every core; the same loop kept
+to one thread (``perception.limit_threads(1)``), the serial cost of the work;
 Graspling's extraction into a fresh chunked cache in this process (``jobs=1``) and
-on two workers (``jobs=2``). Views per second, CPU seconds (this process and its
-workers), the main process's peak resident memory, and the ratios to the plain
-loop: a super-linear cost would show as a ratio falling with the size.
+on two workers (``jobs=2``, one thread each). Views per second, CPU seconds (this
+process and its workers), the main process's peak resident memory, and the ratios
+to both loops: a super-linear cost would show as a ratio falling with the size.
 ``--extraction-serial 1000,20000`` picks the sizes that also run ``jobs=1``.
 
     .venv/bin/python benchmarks/teacher.py --out out/bench
@@ -177,11 +179,14 @@ class Meter:
         return False
 
 
-def plain_loop(paths, descriptor) -> None:
-    from graspling.perception import compute_spin_images, read_cloud
+def plain_loop(paths, descriptor, threads: int | None = None) -> None:
+    """``read_cloud`` + ``compute_spin_images`` per file; ``threads=1`` keeps perception on
+    one thread (by default a view's normals and spin images use every core)."""
+    from graspling.perception import compute_spin_images, limit_threads, read_cloud
 
-    for path in paths:
-        compute_spin_images(read_cloud(path), descriptor)
+    with limit_threads(threads):
+        for path in paths:
+            compute_spin_images(read_cloud(path), descriptor)
 
 
 def extraction_benchmark(sizes, serial_sizes, data_dir: Path) -> dict:
@@ -201,6 +206,10 @@ def extraction_benchmark(sizes, serial_sizes, data_dir: Path) -> dict:
             plain_loop(paths, descriptor)
         row["plain_loop"] = {"seconds": m.seconds, "cpu_seconds": m.cpu_seconds,
                              "views_per_s": len(paths) / m.seconds}
+        with Meter() as m:
+            plain_loop(paths, descriptor, threads=1)
+        row["plain_loop_one_thread"] = {"seconds": m.seconds, "cpu_seconds": m.cpu_seconds,
+                                        "views_per_s": len(paths) / m.seconds}
         for jobs in ((1, 2) if n in serial_sizes else (2,)):
             cache = Path(tempfile.mkdtemp(prefix="graspling-bench-cache-", dir=data_dir))
             try:
@@ -213,18 +222,22 @@ def extraction_benchmark(sizes, serial_sizes, data_dir: Path) -> dict:
                                    "views_per_s": len(paths) / m.seconds,
                                    "main_peak_rss_mb": m.peak_rss / 2**20,
                                    "ratio_to_plain_loop": row["plain_loop"]["seconds"] / m.seconds,
+                                   "ratio_to_one_thread_loop":
+                                       row["plain_loop_one_thread"]["seconds"] / m.seconds,
                                    "skipped": len(report.skipped)}
         if "jobs_1" in row:
             row["jobs_2_over_jobs_1"] = row["jobs_1"]["seconds"] / row["jobs_2"]["seconds"]
         row["load_average_end"] = os.getloadavg()[0]
         rows.append(row)
         parts = [f"{n} views: plain loop {row['plain_loop']['views_per_s']:.1f} views/s "
-                 f"({row['plain_loop']['cpu_seconds']:.0f} CPU s)"]
+                 f"({row['plain_loop']['cpu_seconds']:.0f} CPU s), on one thread "
+                 f"{row['plain_loop_one_thread']['views_per_s']:.1f} views/s"]
         for jobs in (1, 2):
             if f"jobs_{jobs}" in row:
                 r = row[f"jobs_{jobs}"]
                 parts.append(f"jobs={jobs} {r['views_per_s']:.1f} views/s ({r['cpu_seconds']:.0f} "
-                             f"CPU s, x{r['ratio_to_plain_loop']:.2f} the loop, main "
+                             f"CPU s, x{r['ratio_to_plain_loop']:.2f} the loop, "
+                             f"x{r['ratio_to_one_thread_loop']:.2f} on one thread, main "
                              f"{r['main_peak_rss_mb']:.0f} MB)")
         print("; ".join(parts) + f"  [load {row['load_average_start']:.1f}-{row['load_average_end']:.1f}]")
     return {"sets": "synthetic clouds (benchmarks/teacher.py write_synthetic_cloud_set)",
@@ -270,7 +283,9 @@ def plot_extraction(result: dict, path: Path) -> None:
     plt = pyplot()
     rows = result["rows"]
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8), dpi=110)
-    series = [("plain_loop", "plain loop", "tab:blue"), ("jobs_1", "graspling jobs=1", "tab:orange"),
+    series = [("plain_loop", "plain loop", "tab:blue"),
+              ("plain_loop_one_thread", "plain loop, one thread", "tab:purple"),
+              ("jobs_1", "graspling jobs=1", "tab:orange"),
               ("jobs_2", "graspling jobs=2", "tab:green")]
     for key, label, colour in series:
         pts = [(r["views"], r[key]) for r in rows if key in r]
@@ -278,11 +293,13 @@ def plot_extraction(result: dict, path: Path) -> None:
         axes[0].plot(n, [p[1]["views_per_s"] for p in pts], "o-", color=colour, label=label)
         axes[2].plot(n, [1e3 * p[1]["cpu_seconds"] / p[0] for p in pts], "o-", color=colour,
                      label=label)
-        if key != "plain_loop":
+        if key.startswith("jobs"):
             axes[1].plot(n, [p[1]["ratio_to_plain_loop"] for p in pts], "s-", color=colour,
-                         label=label)
+                         label=f"{label} / plain loop")
+            axes[1].plot(n, [p[1]["ratio_to_one_thread_loop"] for p in pts], "^--",
+                         color=colour, label=f"{label} / loop on one thread")
     axes[0].set_ylabel("views per second (wall)")
-    axes[1].set_ylabel("wall speed / plain single-process loop")
+    axes[1].set_ylabel("wall speed / plain loop")
     axes[1].axhline(1.0, color="0.6", lw=0.8)
     axes[2].set_ylabel("CPU ms per view (process + workers)")
     for ax in axes:

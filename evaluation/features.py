@@ -9,8 +9,12 @@ of cloud files into :class:`~graspling.evaluation.view_features.ViewFeatures`
 1. **Spin images** of every view, in batches of view files on ``jobs`` workers (or a
    Dask cluster, through :func:`graspling.evaluation.parallel.run_jobs`). A task
    carries only its batch of paths; each finished batch is written to the cache as
-   one chunk as it arrives, so a killed extraction keeps what it finished and a
-   later call computes only the views that are new or changed. A view file that
+   one chunk as it arrives (by the local worker itself, so only the chunk's index
+   travels back; a Dask worker sends the images to this process to write), so a
+   killed extraction keeps what it finished and a later call computes only the views
+   that are new or changed. Each local worker keeps perception to one thread
+   (:func:`graspling.perception.limit_threads`); in this process (``jobs=1``) a view
+   uses every core. A view file that
    vanished or is damaged between listing and reading is skipped and named in the
    :class:`ExtractionReport`; the run goes on.
 2. **The dictionary**, fitted by k-means on a pool of spin images of a separate
@@ -50,7 +54,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import DatasetError, EmptyCloud, GrasplingError, InvalidConfig
-from graspling.perception import DescriptorConfig, VisualWordDictionary
+from graspling.perception import DescriptorConfig, VisualWordDictionary, limit_threads
 from graspling.perception import compute_spin_images as _perception_spin_images
 
 from .datasets import ViewDataset, ViewRecord, read_view_file
@@ -60,7 +64,7 @@ from .view_features import ViewFeatures, validate_for_protocol
 log = logging.getLogger(__name__)
 
 __all__ = ["ViewFeatures", "RepresentationConfig", "ExtractionReport", "SpinImageCache",
-           "compute_features", "compute_spin_images", "extract_spin_images",
+           "write_chunk", "compute_features", "compute_spin_images", "extract_spin_images",
            "exploration_split", "fit_dictionary", "histograms_of", "validate_for_protocol",
            "config_hash", "descriptor_version"]
 
@@ -184,6 +188,33 @@ class ExtractionReport:
 
 
 # -- the chunked spin-image cache -------------------------------------------
+def _flatten(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The views' spin images stacked in one array, and each view's row offsets."""
+    width = next((im.shape[1] for im in images if im.ndim == 2), 0)
+    flat = (np.concatenate([im.reshape(-1, width) for im in images], axis=0) if width
+            else np.zeros((0, 0)))
+    offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
+    return flat, offsets
+
+
+def write_chunk(directory: str | Path, identities: Sequence[str], images: Sequence[np.ndarray]
+                ) -> tuple[str, np.ndarray]:
+    """Write one batch of views' spin images as a chunk of the cache in ``directory``:
+    the images first, the index last, each through a rename, so a chunk is complete or
+    absent, whoever writes it and whenever the writer is killed. Returns the chunk's
+    name and the views' row offsets."""
+    directory = Path(directory)
+    flat, offsets = _flatten(images)
+    chunk = uuid.uuid4().hex[:16]
+    directory.mkdir(parents=True, exist_ok=True)
+    tmp = directory / f".{chunk}.{os.getpid()}.tmp"
+    np.save(f"{tmp}.npy", flat)
+    os.replace(f"{tmp}.npy", directory / f"{chunk}.images.npy")
+    np.savez(f"{tmp}.npz", views=np.asarray(list(identities), dtype=str), offsets=offsets)
+    os.replace(f"{tmp}.npz", directory / f"{chunk}.index.npz")
+    return chunk, offsets
+
+
 class SpinImageCache:
     """Spin images of many views in chunk files under one folder (one setting).
 
@@ -221,20 +252,16 @@ class SpinImageCache:
         """Store one batch as a chunk (images first, the index last: atomic per chunk)."""
         if not identities:
             return
-        width = next((im.shape[1] for im in images if im.ndim == 2), 0)
-        flat = (np.concatenate([im.reshape(-1, width) for im in images], axis=0) if width
-                else np.zeros((0, 0)))
-        offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
-        chunk = f"{uuid.uuid4().hex[:16]}"
         if self.directory is None:
+            flat, offsets = _flatten(images)
+            chunk = uuid.uuid4().hex[:16]
             self._memory[chunk] = flat
         else:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            tmp = self.directory / f".{chunk}.{os.getpid()}.tmp"
-            np.save(f"{tmp}.npy", flat)
-            os.replace(f"{tmp}.npy", self.directory / f"{chunk}.images.npy")
-            np.savez(f"{tmp}.npz", views=np.asarray(list(identities), dtype=str), offsets=offsets)
-            os.replace(f"{tmp}.npz", self.directory / f"{chunk}.index.npz")
+            chunk, offsets = write_chunk(self.directory, identities, images)
+        self.register(chunk, identities, offsets)
+
+    def register(self, chunk: str, identities: Sequence[str], offsets: Sequence[int]) -> None:
+        """Index a chunk that :func:`write_chunk` wrote (in this process or a worker)."""
         for i, identity in enumerate(identities):
             self._index[identity] = (chunk, int(offsets[i]), int(offsets[i + 1]))
 
@@ -273,15 +300,36 @@ class SpinImageCache:
 
 
 # -- phase 1: spin images ----------------------------------------------------
-def _spin_images_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorConfig
-                       ) -> list[tuple[str, Any]]:
-    """Spin images of a batch of view files (runs on a worker).
+def _spin_images_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorConfig,
+                       threads: int | None = None, directory: str | None = None,
+                       identities: Sequence[str] | None = None) -> list[tuple[str, Any]]:
+    """Spin images of a batch of view files (runs on a worker, on at most ``threads``
+    threads; None: perception's limit as it stands).
 
     Returns one ``("ok", images)`` or ``("skipped", reason)`` per ``(path, kind)``.
     A view file that vanished or cannot be parsed is skipped with the reason; an empty
-    crop gives no spin image (an empty histogram later).
+    crop gives no spin image (an empty histogram later). With a cache ``directory``
+    (and the views' cache ``identities``) the worker writes the batch's chunk itself
+    and returns ``("ok", n_images)`` per view, then ``("chunk", name)``: only the small
+    index travels back to the main process, not the spin images.
     """
     logging.getLogger("graspling.perception").setLevel(logging.WARNING)
+    if threads is None:
+        results = _describe_batch(items, descriptor)
+    else:
+        with limit_threads(threads):
+            results = _describe_batch(items, descriptor)
+    if directory is None:
+        return results
+    kept = [(identity, value) for identity, (status, value) in zip(identities, results)
+            if status == "ok"]
+    chunk = write_chunk(directory, [k for k, _ in kept], [v for _, v in kept])[0] if kept else None
+    return ([("ok", len(value)) if status == "ok" else (status, value)
+             for status, value in results] + [("chunk", chunk)])
+
+
+def _describe_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorConfig
+                    ) -> list[tuple[str, Any]]:
     width = descriptor.n_bins
     out: list[tuple[str, Any]] = []
     for path, kind in items:
@@ -337,19 +385,31 @@ def extract_spin_images(records: Sequence[ViewRecord], config: RepresentationCon
                  len(records), config.voxel_size, config.image_width, config.support_length)
         descriptor = config.descriptor()
         batches = _batches(missing, max(1, int(batch_size)))
-        arguments = [([(str(records[i].path), records[i].kind) for i in batch], descriptor)
+        # In this process a view may use every core; beside other workers each worker
+        # keeps to one thread (two processes' threads on two cores only add hand-overs)
+        # and, on this machine, writes its chunk itself.
+        local_workers = jobs != 1 and not scheduler and cache.directory is not None
+        threads = None if jobs == 1 and not scheduler else 1
+        directory = str(cache.directory) if local_workers else None
+        arguments = [([(str(records[i].path), records[i].kind) for i in batch], descriptor,
+                      threads, directory,
+                      [identities[i] for i in batch] if local_workers else None)
                      for batch in batches]
 
         def store(index: int, results: list[tuple[str, Any]]) -> None:
-            kept_ids, kept_images = [], []
+            chunk = results.pop()[1] if results and results[-1][0] == "chunk" else None
+            kept_ids, kept_values = [], []
             for i, (status, value) in zip(batches[index], results):
                 if status == "ok":
                     kept_ids.append(identities[i])
-                    kept_images.append(value)
+                    kept_values.append(value)
                 else:
                     report.skip(records[i].path, value)
                     identities[i] = None
-            cache.add(kept_ids, kept_images)
+            if chunk is None:
+                cache.add(kept_ids, kept_values)
+            else:  # written by the worker: index its rows
+                cache.register(chunk, kept_ids, np.concatenate([[0], np.cumsum(kept_values)]))
             report.computed += len(kept_ids)
             # run_jobs also keeps each result; emptying it here keeps the main process at
             # one batch of spin images, whatever the number of views

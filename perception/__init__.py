@@ -30,6 +30,7 @@ from .spin_images import (DescriptorConfig, SpinImages, compute_spin_images,
 from .synthetic import (SceneObject, SyntheticScene, box_surface, cylinder_surface, moved,
                         plate_surface, tabletop_scene)
 from .table import TableConfig, TableFit, find_table
+from .threads import limit_threads, set_thread_limit, thread_limit
 from .tracking import ObjectTracker, TrackingConfig, TrackUpdate
 from .types import (ObjectCandidate, ObjectView, OrientedBox, Plane, PointCloud,
                               TablePlane, TableScene)
@@ -44,4 +45,5 @@ __all__ = ["ClusteringConfig", "ConstraintConfig", "ConvexSegmentationConfig", "
            "box_surface", "cylinder_surface", "plate_surface",
            "prism_mask", "read_cloud", "scene_labels", "segment_convex", "spin_image_pool",
            "spin_images", "spin_images_reference", "table_aligned_box", "table_hull",
-           "tabletop_scene", "voxel_grid", "voxel_keypoints", "write_cloud"]
+           "tabletop_scene", "limit_threads", "set_thread_limit", "thread_limit", "voxel_grid",
+           "voxel_keypoints", "write_cloud"]

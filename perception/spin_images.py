@@ -27,6 +27,7 @@ from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
 from . import _kernels
 from .preprocess import voxel_grid, voxel_groups
+from .threads import thread_limit
 from .types import PointCloud
 
 
@@ -220,11 +221,12 @@ def _pool() -> ThreadPoolExecutor:
 def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, image_width,
                        support_length, support_angle_cos, blocks: int | None = None):
     """:func:`graspling.perception._kernels.spin_images` over ``blocks`` slices of the keypoints
-    in parallel (default: one per core, each of at least ``_MIN_KEYPOINTS_PER_BLOCK``
-    keypoints), concatenated in order. Inputs are contiguous float64 arrays."""
+    in parallel (default: one per thread that :func:`graspling.perception.thread_limit`
+    allows, each of at least ``_MIN_KEYPOINTS_PER_BLOCK`` keypoints), concatenated in
+    order. Inputs are contiguous float64 arrays."""
     m = len(keypoints)
     if blocks is None:
-        blocks = min(os.cpu_count() or 1, m // _MIN_KEYPOINTS_PER_BLOCK)
+        blocks = min(thread_limit(), m // _MIN_KEYPOINTS_PER_BLOCK)
     args = (int(image_width), float(support_length), float(support_angle_cos))
     if blocks <= 1:
         return _kernels.spin_images(keypoints, keypoint_normals, surface, surface_normals, *args)

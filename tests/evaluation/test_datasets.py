@@ -228,7 +228,7 @@ def test_spin_image_cache_computes_only_new_views(tmp_path, monkeypatch):
     computed = []
     original = features._spin_images_batch
     monkeypatch.setattr(features, "_spin_images_batch",
-                        lambda items, d: computed.extend(items) or original(items, d))
+                        lambda items, *rest: computed.extend(items) or original(items, *rest))
     grown = load_dataset(root)
     second = compute_spin_images(grown, config, tmp_path / "cache")
     assert sorted(path.rsplit("_", 1)[1] for path, _ in computed) == ["9.pcd", "9.pcd"]
@@ -249,18 +249,18 @@ def test_a_killed_extraction_keeps_the_batches_it_finished(tmp_path, monkeypatch
     original = features._spin_images_batch
     calls = []
 
-    def dies_on_the_third(items, descriptor):
+    def dies_on_the_third(items, *rest):
         calls.append(len(items))
         if len(calls) == 3:
             raise KeyboardInterrupt  # the user's Ctrl-C, or a kill, mid-extraction
-        return original(items, descriptor)
+        return original(items, *rest)
 
     monkeypatch.setattr(features, "_spin_images_batch", dies_on_the_third)
     with pytest.raises(KeyboardInterrupt):
         extract_spin_images(ds.records, config, tmp_path / "cache", batch_size=4)
     calls.clear()
     monkeypatch.setattr(features, "_spin_images_batch",
-                        lambda items, d: calls.append(len(items)) or original(items, d))
+                        lambda items, *rest: calls.append(len(items)) or original(items, *rest))
     report = ExtractionReport()
     cache, identities = extract_spin_images(ds.records, config, tmp_path / "cache",
                                             batch_size=4, report=report)
@@ -307,6 +307,12 @@ def test_extraction_on_two_workers_equals_the_serial_one(tmp_path):
     parallel = compute_features(ds, config, cache_dir=tmp_path / "b", jobs=2, batch_size=3)
     np.testing.assert_array_equal(serial.histograms, parallel.histograms)
     assert serial.keys.tolist() == parallel.keys.tolist()
+    # the workers wrote their chunks themselves: a later call finds every view on disk
+    from graspling.evaluation.features import extract_spin_images
+
+    report = ExtractionReport()
+    extract_spin_images(ds.records, config, tmp_path / "b", report=report)
+    assert report.cached == len(ds) and report.computed == 0
 
 
 @pytest.mark.slow
@@ -331,3 +337,28 @@ def test_teach_command_on_a_cloud_folder_computes_caches_and_teaches(tmp_path):
     assert all(run["TLC"] >= 2 for run in a["runs"] + b["runs"])
     # one feature file for the configuration, shared by both runs
     assert len(list((tmp_path / "cache").glob("features-*.npz"))) == 1
+
+
+def test_extraction_workers_keep_to_one_thread_and_this_process_to_its_limit(tmp_path,
+                                                                              monkeypatch):
+    import graspling.evaluation.features as features
+    from graspling.evaluation.features import extract_spin_images
+
+    ds = load_dataset(write_washington(tmp_path / "rgbd", views=2))
+    seen = []
+
+    def in_process(function, arguments, jobs=1, on_result=None, **_):
+        results = []
+        for index, args in enumerate(arguments):
+            seen.append((jobs, args[2]))
+            results.append(function(*args))
+            on_result(index, results[-1])
+        return results
+
+    monkeypatch.setattr(features, "run_jobs", in_process)
+    config = RepresentationConfig(voxel_size=0.02)
+    _, two = extract_spin_images(ds.records, config, None, jobs=2, batch_size=2)
+    _, one = extract_spin_images(ds.records, config, None, jobs=1, batch_size=2)
+    assert {threads for jobs, threads in seen if jobs == 2} == {1}
+    assert {threads for jobs, threads in seen if jobs == 1} == {None}
+    assert None not in two and None not in one

@@ -159,3 +159,36 @@ def test_spin_images_in_parallel_blocks_equal_one_kernel_call(rng, blocks):
     split, split_counts = _spin_image_blocks(*args, blocks=blocks)
     np.testing.assert_array_equal(split, whole)
     np.testing.assert_array_equal(split_counts, whole_counts)
+
+
+def test_a_thread_limit_gives_the_same_descriptors_and_is_restored(rng, monkeypatch):
+    import sys
+
+    import open3d as o3d
+
+    from graspling.perception import limit_threads, set_thread_limit, thread_limit
+
+    # the module (its name is shadowed by the function on the package)
+    spin_module = sys.modules["graspling.perception.spin_images"]
+    monkeypatch.setattr(spin_module, "_MIN_KEYPOINTS_PER_BLOCK", 4)  # blocks on a small cloud
+    cloud = np.c_[rng.uniform(-0.05, 0.05, (1500, 2)), rng.uniform(0.95, 1.0, 1500)]
+    free = compute_spin_images(cloud)
+    blocks = []
+    original = spin_module._spin_image_blocks
+
+    def counting(*args, **kwargs):
+        blocks.append(min(spin_module.thread_limit(), len(args[0]) // 4))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(spin_module, "_spin_image_blocks", counting)
+    before = thread_limit()
+    with limit_threads(1):
+        assert thread_limit() == 1 and o3d.utility.get_max_threads() == 1
+        one = compute_spin_images(cloud)
+    assert blocks == [1]
+    assert thread_limit() == before
+    np.testing.assert_array_equal(one.spin_images, free.spin_images)
+    np.testing.assert_array_equal(one.keypoints, free.keypoints)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(InvalidConfig, match="thread limit"):
+            set_thread_limit(bad)
