@@ -84,11 +84,15 @@ class ObjectModel:
         The hand whose fingers will be checked (sets the grid's dilation).
     voxel
         Edge of the occupancy voxels, m.
+    angle_steps
+        Closing angles the fingers are checked at, open to the limit (default
+        :meth:`HandGeometry.closing_steps` of the voxel: no finger point moves more
+        than a voxel from one to the next).
     """
 
     def __init__(self, frame: ObjectFrame, local: np.ndarray, table_height: float | None,
                  hand: HandGeometry, voxel: float | None = None, normals: bool = True,
-                 angle_steps: int = 24) -> None:
+                 angle_steps: int | None = None) -> None:
         from scipy import ndimage
 
         self.frame = frame
@@ -118,7 +122,9 @@ class ObjectModel:
         self.grid = np.ascontiguousarray(grid)
         self.shape = np.array(self.grid.shape)
         # the hand's closing paths and palm in the gripper frame, shared by every grasp
-        self.thetas = np.linspace(0.0, hand.proximal_limit, angle_steps)
+        # the closing path at angles no more than a voxel of finger travel apart
+        steps = hand.closing_steps(self.voxel) if angle_steps is None else int(angle_steps)
+        self.thetas = np.linspace(0.0, hand.proximal_limit, steps)
         # each finger sampled across its width (the outer fingers straddle a small
         # object: their inner edges meet it, not their centre lines)
         lines = [hand.finger_lines(f, self.thetas) for f in range(len(hand.sides))]

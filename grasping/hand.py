@@ -100,6 +100,19 @@ class HandGeometry(StageConfig):
     palm_radius: float = 0.040
     palm_offset: float = 0.075
 
+    def closing_steps(self, spacing: float) -> int:
+        """How many closing angles, open to the limit, keep every finger point within
+        ``spacing`` of where it was at the angle before: the fingertip moves fastest,
+        at most ``proximal_length + (1 + distal_coupling) * distal_length`` per radian
+        of the proximal joint in the finger's plane (lengths projected on y-z, so the
+        plane's tilt from x stretches it by ``1 / |plane_x|``). A coarser path lets
+        the check put a contact, or a finger's lowest point, a step beyond where the
+        finger stops."""
+        require_positive(type(self).__name__, spacing=spacing)
+        speed = self.proximal_length + (1.0 + self.distal_coupling) * self.distal_length
+        stretch = 1.0 / min(abs(float(self._plane(f)[0])) for f in range(len(self.sides)))
+        return int(math.ceil(self.proximal_limit * speed * stretch / spacing)) + 1
+
     def validate(self) -> None:
         owner = type(self).__name__
         require_positive(owner, proximal_length=self.proximal_length,

@@ -61,6 +61,20 @@ def test_finger_surfaces_reach_below_the_centre_line_by_the_phalanx_section():
     assert np.abs(offsets).max() + hand.finger_half_thickness == pytest.approx(hand.finger_half_width)
 
 
+def test_closing_path_moves_no_finger_point_more_than_a_voxel_per_angle():
+    points = box_surface((0.05, 0.04, 0.06), n=1500, rng=np.random.default_rng(0))
+    model = model_of(points)
+    # every point of every finger, between neighbouring closing angles
+    step = np.linalg.norm(np.diff(model.paths, axis=1), axis=-1)
+    assert step.max() <= model.voxel
+    assert len(model.thetas) == model.hand.closing_steps(model.voxel)
+    # at the old 24 angles the fingertips jumped more than two voxels
+    coarse = ObjectModel(model.frame, model.local, model.table, model.hand, angle_steps=24)
+    assert np.linalg.norm(np.diff(coarse.paths, axis=1), axis=-1).max() > 2 * model.voxel
+    with pytest.raises(InvalidConfig):
+        model.hand.closing_steps(0.0)
+
+
 def test_can_top_grasp_meets_the_can_on_both_sides():
     plan = plan_grasps(cylinder_surface(0.033, 0.12, xy=(0.45, 0.0)), TABLE, config=JACO)
     best = plan.best
