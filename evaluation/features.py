@@ -30,7 +30,8 @@ chunk of spin images, whatever the number of views.
 
 Cache layout (``cache_dir``): ``spin-<hash>/`` holds the spin images of every view
 ever seen for one (VS, IW, SL) setting and one version of the descriptor code, as
-chunks ``<id>.images.npy`` (all spin images of the batch, memory-mappable) and
+chunks ``<id>.images.npy`` (all spin images of the batch in single precision,
+memory-mappable; read back as float64) and
 ``<id>.index.npz`` (the views' identities, path + size + modification time, and
 their row offsets; written last, so a chunk without it is incomplete and ignored).
 ``features-<hash>.npz`` holds the histograms of one dataset for one full setting
@@ -69,8 +70,8 @@ __all__ = ["ViewFeatures", "RepresentationConfig", "ExtractionReport", "SpinImag
            "config_hash", "descriptor_version"]
 
 #: Bumped when the cache layout or the meaning of a cached value changes.
-SPIN_CACHE_VERSION = "spin-images-v3"
-FEATURES_CACHE_VERSION = "features-v2"
+SPIN_CACHE_VERSION = "spin-images-v4"
+FEATURES_CACHE_VERSION = "features-v3"
 #: Views per extraction task (and per cache chunk).
 DEFAULT_BATCH = 64
 
@@ -188,11 +189,18 @@ class ExtractionReport:
 
 
 # -- the chunked spin-image cache -------------------------------------------
+#: Spin images are stored in single precision: a bin's share of its image (0..1, the
+#: image summing to 1) keeps seven digits, and the cache takes half the disk (about
+#: 13 GB for 250,000 views of 300 keypoints) and half the time to write.
+STORED_DTYPE = np.float32
+
+
 def _flatten(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The views' spin images stacked in one array, and each view's row offsets."""
+    """The views' spin images stacked in one array (:data:`STORED_DTYPE`), and each
+    view's row offsets."""
     width = next((im.shape[1] for im in images if im.ndim == 2), 0)
-    flat = (np.concatenate([im.reshape(-1, width) for im in images], axis=0) if width
-            else np.zeros((0, 0)))
+    flat = (np.concatenate([im.reshape(-1, width) for im in images], axis=0).astype(
+        STORED_DTYPE, copy=False) if width else np.zeros((0, 0), dtype=STORED_DTYPE))
     offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
     return flat, offsets
 
