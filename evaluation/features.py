@@ -12,9 +12,9 @@ of cloud files into :class:`~graspling.evaluation.view_features.ViewFeatures`
    one chunk as it arrives (by the local worker itself, so only the chunk's index
    travels back; a Dask worker sends the images to this process to write), so a
    killed extraction keeps what it finished and a later call computes only the views
-   that are new or changed. Each local worker keeps perception to one thread
+   that are new or changed. Each local worker process keeps perception to one thread
    (:func:`graspling.perception.limit_threads`); in this process (``jobs=1``) a view
-   uses every core. A view file that
+   may use every core, and Dask workers keep their own setting. A view file that
    vanished or is damaged between listing and reading is skipped and named in the
    :class:`ExtractionReport`; the run goes on.
 2. **The dictionary**, fitted by k-means on a pool of spin images of a separate
@@ -59,7 +59,7 @@ from graspling.perception import DescriptorConfig, VisualWordDictionary, limit_t
 from graspling.perception import compute_spin_images as _perception_spin_images
 
 from .datasets import ViewDataset, ViewRecord, read_view_file
-from .parallel import run_jobs
+from .parallel import check_jobs, run_jobs
 from .view_features import ViewFeatures, validate_for_protocol
 
 log = logging.getLogger(__name__)
@@ -199,18 +199,35 @@ def _flatten(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The views' spin images stacked in one array (:data:`STORED_DTYPE`), and each
     view's row offsets."""
     width = next((im.shape[1] for im in images if im.ndim == 2), 0)
-    flat = (np.concatenate([im.reshape(-1, width) for im in images], axis=0).astype(
-        STORED_DTYPE, copy=False) if width else np.zeros((0, 0), dtype=STORED_DTYPE))
-    offsets = np.concatenate([[0], np.cumsum([len(im) for im in images])]).astype(np.int64)
-    return flat, offsets
+    flat = (np.concatenate([im.reshape(-1, width) for im in images], axis=0,
+                           dtype=STORED_DTYPE) if width else np.zeros((0, 0), dtype=STORED_DTYPE))
+    return flat, _offsets([len(im) for im in images])
+
+
+def _offsets(counts: Sequence[int]) -> np.ndarray:
+    """Row offsets of views with ``counts`` rows each, stacked: ``(len(counts) + 1,)``."""
+    return np.concatenate([[0], np.cumsum(np.asarray(counts, dtype=np.int64))]).astype(np.int64)
 
 
 def write_chunk(directory: str | Path, identities: Sequence[str], images: Sequence[np.ndarray]
                 ) -> tuple[str, np.ndarray]:
-    """Write one batch of views' spin images as a chunk of the cache in ``directory``:
-    the images first, the index last, each through a rename, so a chunk is complete or
-    absent, whoever writes it and whenever the writer is killed. Returns the chunk's
-    name and the views' row offsets."""
+    """Write one batch of views' spin images as a chunk of the cache in ``directory``.
+
+    The images go first, the index last, each through a rename, so a chunk is
+    complete or absent whoever writes it and whenever the writer is killed; chunk
+    names are random, so several processes may write into one folder at once.
+
+    Parameters
+    ----------
+    directory : the cache folder of one setting (:func:`spin_cache_dir`)
+    identities : the views' cache identities (path, size, modification time)
+    images : one ``(n_keypoints, n_bins)`` array per view
+
+    Returns
+    -------
+    The chunk's name and the views' row offsets ``(len(identities) + 1,)``, for
+    :meth:`SpinImageCache.register`.
+    """
     directory = Path(directory)
     flat, offsets = _flatten(images)
     chunk = uuid.uuid4().hex[:16]
@@ -247,8 +264,7 @@ class SpinImageCache:
         except (OSError, KeyError, ValueError) as exc:  # a damaged chunk is recomputed
             log.warning("ignoring unreadable spin-image chunk %s: %s", index_file, exc)
             return
-        for i, view in enumerate(views):
-            self._index[str(view)] = (chunk, int(offsets[i]), int(offsets[i + 1]))
+        self.register(chunk, [str(view) for view in views], offsets)
 
     def __contains__(self, identity: str) -> bool:
         return identity in self._index
@@ -269,7 +285,8 @@ class SpinImageCache:
         self.register(chunk, identities, offsets)
 
     def register(self, chunk: str, identities: Sequence[str], offsets: Sequence[int]) -> None:
-        """Index a chunk that :func:`write_chunk` wrote (in this process or a worker)."""
+        """Index a chunk that :func:`write_chunk` wrote (in this process or a worker):
+        view ``i`` holds rows ``offsets[i]:offsets[i + 1]`` of it."""
         for i, identity in enumerate(identities):
             self._index[identity] = (chunk, int(offsets[i]), int(offsets[i + 1]))
 
@@ -308,18 +325,29 @@ class SpinImageCache:
 
 
 # -- phase 1: spin images ----------------------------------------------------
+@dataclasses.dataclass
+class _Batch:
+    """What one extraction task sends back: per view, None or the reason it was
+    skipped; then either the kept views' spin images (``images``, for this process
+    to write) or the chunk the worker wrote and the kept views' row offsets in it."""
+
+    skipped: list[str | None]
+    images: list[np.ndarray] | None = None
+    chunk: str | None = None
+    offsets: np.ndarray | None = None
+
+
 def _spin_images_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorConfig,
                        threads: int | None = None, directory: str | None = None,
-                       identities: Sequence[str] | None = None) -> list[tuple[str, Any]]:
-    """Spin images of a batch of view files (runs on a worker, on at most ``threads``
-    threads; None: perception's limit as it stands).
+                       identities: Sequence[str] | None = None) -> _Batch:
+    """Spin images of a batch of ``(path, kind)`` view files (runs on a worker).
 
-    Returns one ``("ok", images)`` or ``("skipped", reason)`` per ``(path, kind)``.
+    ``threads`` limits perception in this task's process
+    (:func:`graspling.perception.limit_threads`; None leaves the limit as it stands).
     A view file that vanished or cannot be parsed is skipped with the reason; an empty
     crop gives no spin image (an empty histogram later). With a cache ``directory``
-    (and the views' cache ``identities``) the worker writes the batch's chunk itself
-    and returns ``("ok", n_images)`` per view, then ``("chunk", name)``: only the small
-    index travels back to the main process, not the spin images.
+    (and the views' cache ``identities``) the worker writes the batch's chunk itself,
+    so only its index travels back to the main process, not the spin images.
     """
     logging.getLogger("graspling.perception").setLevel(logging.WARNING)
     if threads is None:
@@ -327,13 +355,15 @@ def _spin_images_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorC
     else:
         with limit_threads(threads):
             results = _describe_batch(items, descriptor)
+    skipped = [value if status == "skipped" else None for status, value in results]
+    kept = [value for status, value in results if status == "ok"]
     if directory is None:
-        return results
-    kept = [(identity, value) for identity, (status, value) in zip(identities, results)
-            if status == "ok"]
-    chunk = write_chunk(directory, [k for k, _ in kept], [v for _, v in kept])[0] if kept else None
-    return ([("ok", len(value)) if status == "ok" else (status, value)
-             for status, value in results] + [("chunk", chunk)])
+        return _Batch(skipped, images=kept)
+    ids = [identity for identity, reason in zip(identities, skipped) if reason is None]
+    if not ids:
+        return _Batch(skipped, images=[])
+    chunk, offsets = write_chunk(directory, ids, kept)
+    return _Batch(skipped, chunk=chunk, offsets=offsets)
 
 
 def _describe_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorConfig
@@ -375,6 +405,10 @@ def extract_spin_images(records: Sequence[ViewRecord], config: RepresentationCon
     Returns the cache and each record's identity (``None`` for a skipped view, named
     in ``report.skipped``).
     """
+    jobs = check_jobs(jobs)
+    if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) \
+            or batch_size < 1:
+        raise InvalidConfig(f"batch_size must be a positive integer, got {batch_size!r}")
     report = report if report is not None else ExtractionReport()
     start, cpu0 = time.perf_counter(), time.process_time()
     cache = SpinImageCache(spin_cache_dir(cache_dir, config) if cache_dir is not None else None)
@@ -392,36 +426,36 @@ def extract_spin_images(records: Sequence[ViewRecord], config: RepresentationCon
         log.info("spin images: %d of %d views to compute (VS=%s IW=%s SL=%s)", len(missing),
                  len(records), config.voxel_size, config.image_width, config.support_length)
         descriptor = config.descriptor()
-        batches = _batches(missing, max(1, int(batch_size)))
-        # In this process a view may use every core; beside other workers each worker
-        # keeps to one thread (two processes' threads on two cores only add hand-overs)
-        # and, on this machine, writes its chunk itself.
-        local_workers = jobs != 1 and not scheduler and cache.directory is not None
-        threads = None if jobs == 1 and not scheduler else 1
-        directory = str(cache.directory) if local_workers else None
+        batches = _batches(missing, int(batch_size))
+        # In this process a view may use every core; a local worker process keeps to
+        # one thread (two processes' threads on two cores only add hand-overs) and
+        # writes its chunk itself. Dask workers run tasks on threads of one process and
+        # share out their cores themselves: the limit is theirs to set, and their
+        # images come back to be written here (their disk need not be this one).
+        local_workers = jobs != 1 and not scheduler
+        threads = 1 if local_workers else None
+        directory = (str(cache.directory.resolve())
+                     if local_workers and cache.directory is not None else None)
         arguments = [([(str(records[i].path), records[i].kind) for i in batch], descriptor,
-                      threads, directory,
-                      [identities[i] for i in batch] if local_workers else None)
+                      threads, directory, [identities[i] for i in batch] if directory else None)
                      for batch in batches]
 
-        def store(index: int, results: list[tuple[str, Any]]) -> None:
-            chunk = results.pop()[1] if results and results[-1][0] == "chunk" else None
-            kept_ids, kept_values = [], []
-            for i, (status, value) in zip(batches[index], results):
-                if status == "ok":
+        def store(index: int, batch: _Batch) -> None:
+            kept_ids = []
+            for i, reason in zip(batches[index], batch.skipped):
+                if reason is None:
                     kept_ids.append(identities[i])
-                    kept_values.append(value)
                 else:
-                    report.skip(records[i].path, value)
+                    report.skip(records[i].path, reason)
                     identities[i] = None
-            if chunk is None:
-                cache.add(kept_ids, kept_values)
-            else:  # written by the worker: index its rows
-                cache.register(chunk, kept_ids, np.concatenate([[0], np.cumsum(kept_values)]))
+            if batch.chunk is not None:  # written by the worker: index its rows
+                cache.register(batch.chunk, kept_ids, batch.offsets)
+            else:
+                cache.add(kept_ids, batch.images)
             report.computed += len(kept_ids)
-            # run_jobs also keeps each result; emptying it here keeps the main process at
-            # one batch of spin images, whatever the number of views
-            results.clear()
+            # run_jobs also keeps each result; dropping the images here keeps the main
+            # process at one batch of spin images, whatever the number of views
+            batch.images = None
 
         run_jobs(_spin_images_batch, arguments, jobs=jobs, scheduler=scheduler,
                  progress=progress, desc=f"spin images ({batch_size} views/batch)",
@@ -499,7 +533,7 @@ def fit_dictionary(spin_images: Sequence[np.ndarray], config: RepresentationConf
     (at most ``config.dictionary_pool`` of them, drawn with ``dictionary_seed``)."""
     counts = np.asarray([len(im) for im in spin_images], dtype=np.int64)
     rows = _pool_rows(counts, config)
-    offsets = np.concatenate([[0], np.cumsum(counts)])
+    offsets = _offsets(counts)
     views = np.searchsorted(offsets, rows, side="right") - 1
     pool = np.stack([spin_images[v][r - offsets[v]] for v, r in zip(views, rows)]) if len(rows) \
         else np.zeros((0, 0))
@@ -527,7 +561,7 @@ def _fit_from_cache(cache: SpinImageCache, identities: Sequence[str],
     if len(rows) == 0:
         raise DatasetError("no view of the exploration split gave any spin image: the clouds "
                            "are empty or too sparse")
-    offsets = np.concatenate([[0], np.cumsum(counts)])
+    offsets = _offsets(counts)
     views = np.searchsorted(offsets, rows, side="right") - 1
     wanted: dict[int, list[int]] = {}
     for v, r in zip(views, rows):

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspling.errors import InvalidConfig
+
 from ._kernels import hand_sweep
 from .hand import HandGeometry
 from .types import Grasp, ObjectFrame
@@ -123,6 +125,11 @@ class ObjectModel:
         self.shape = np.array(self.grid.shape)
         # the hand's closing paths and palm in the gripper frame, shared by every grasp
         # the closing path at angles no more than a voxel of finger travel apart
+        if angle_steps is not None and (isinstance(angle_steps, bool)
+                                        or not isinstance(angle_steps, (int, np.integer))
+                                        or angle_steps < 2):
+            raise InvalidConfig(f"ObjectModel angle_steps must be an integer of at least 2 "
+                                f"(open and closed), got {angle_steps!r}")
         steps = hand.closing_steps(self.voxel) if angle_steps is None else int(angle_steps)
         self.thetas = np.linspace(0.0, hand.proximal_limit, steps)
         # each finger sampled across its width (the outer fingers straddle a small

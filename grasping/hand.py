@@ -108,7 +108,7 @@ class HandGeometry(StageConfig):
         plane's tilt from x stretches it by ``1 / |plane_x|``). A coarser path lets
         the check put a contact, or a finger's lowest point, a step beyond where the
         finger stops."""
-        require_positive(type(self).__name__, spacing=spacing)
+        require_positive(f"{type(self).__name__}.closing_steps", spacing=spacing)
         speed = self.proximal_length + (1.0 + self.distal_coupling) * self.distal_length
         stretch = 1.0 / min(abs(float(self._plane(f)[0])) for f in range(len(self.sides)))
         return int(math.ceil(self.proximal_limit * speed * stretch / spacing)) + 1

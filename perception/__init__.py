@@ -35,15 +35,15 @@ from .tracking import ObjectTracker, TrackingConfig, TrackUpdate
 from .types import (ObjectCandidate, ObjectView, OrientedBox, Plane, PointCloud,
                               TablePlane, TableScene)
 
-__all__ = ["ClusteringConfig", "ConstraintConfig", "ConvexSegmentationConfig", "DescriptorConfig",
-           "DetectionConfig", "ObjectCandidate", "ObjectTracker", "ObjectView", "OrientedBox",
-           "Plane", "PointCloud", "PreprocessConfig", "PrismConfig", "SceneObject", "SpinImages",
-           "SyntheticScene", "TableConfig", "TableFit", "TableHull", "TablePlane", "TableScene",
-           "TrackUpdate", "TrackingConfig", "VisualWordDictionary", "color_histogram",
-           "compute_spin_images", "convex_segments", "describe_object", "detect_objects",
-           "estimate_normals", "euclidean_clusters", "find_table", "moved", "preprocess",
-           "box_surface", "cylinder_surface", "plate_surface",
-           "prism_mask", "read_cloud", "scene_labels", "segment_convex", "spin_image_pool",
+__all__ = ["ClusteringConfig", "ConstraintConfig", "ConvexSegmentationConfig",
+           "DescriptorConfig", "DetectionConfig", "ObjectCandidate", "ObjectTracker",
+           "ObjectView", "OrientedBox", "Plane", "PointCloud", "PreprocessConfig",
+           "PrismConfig", "SceneObject", "SpinImages", "SyntheticScene", "TableConfig",
+           "TableFit", "TableHull", "TablePlane", "TableScene", "TrackUpdate",
+           "TrackingConfig", "VisualWordDictionary", "box_surface", "color_histogram",
+           "compute_spin_images", "convex_segments", "cylinder_surface", "describe_object",
+           "detect_objects", "estimate_normals", "euclidean_clusters", "find_table",
+           "limit_threads", "moved", "plate_surface", "preprocess", "prism_mask", "read_cloud",
+           "scene_labels", "segment_convex", "set_thread_limit", "spin_image_pool",
            "spin_images", "spin_images_reference", "table_aligned_box", "table_hull",
-           "tabletop_scene", "limit_threads", "set_thread_limit", "thread_limit", "voxel_grid",
-           "voxel_keypoints", "write_cloud"]
+           "tabletop_scene", "thread_limit", "voxel_grid", "voxel_keypoints", "write_cloud"]

@@ -356,10 +356,17 @@ def _write_preview(path: Path, rgb: np.ndarray, truth: np.ndarray, crop_pixels: 
     cv2.imwrite(str(path), thumb[..., ::-1])
 
 
-def _render_task(spec: ObjectSpec, out: str, config: RenderConfig, seed: int) -> dict:
-    logging.getLogger("perception").setLevel(logging.WARNING)
+def _render_task(spec: ObjectSpec, out: str, config: RenderConfig, seed: int,
+                 threads: int | None = None) -> dict:
+    """One object's views (on a worker: perception kept to ``threads`` threads)."""
+    from graspling.perception import limit_threads
+
+    logging.getLogger("graspling.perception").setLevel(logging.WARNING)
     try:
-        return render_object(spec, out, config, seed)
+        if threads is None:
+            return render_object(spec, out, config, seed)
+        with limit_threads(threads):
+            return render_object(spec, out, config, seed)
     except (ObjectLoadError, ObjectNotSettled) as exc:
         # One bad mesh must not sink a whole library: the object is listed as failed
         # (with the named error) and retried on the next run.
@@ -419,7 +426,8 @@ def render_dataset(source: str | Path | ObjectLibrary = "builtin", out: str | Pa
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     specs = list(library)
-    tasks = (delayed(_render_task)(spec, str(out), config, seed) for spec in specs)
+    # beside other workers, each keeps perception's cropping to one thread
+    tasks = (delayed(_render_task)(spec, str(out), config, seed, 1) for spec in specs)
     results: dict[str, dict] = {}
     bar = tqdm(total=len(specs), desc="render-dataset", unit="object", disable=not progress)
     if jobs == 1:

@@ -9,7 +9,7 @@ from graspling.evaluation.datasets import (WASHINGTON_INTRINSICS, load_dataset, 
                                  synthetic_views)
 from graspling.evaluation.features import (ExtractionReport, RepresentationConfig, ViewFeatures,
                                            compute_features)
-from graspling.errors import DatasetError
+from graspling.errors import DatasetError, InvalidConfig
 
 
 def shape_view(kind: str, size: float, seed: int, n: int = 400) -> np.ndarray:
@@ -300,19 +300,37 @@ def test_descriptor_code_version_is_part_of_the_cache_key(tmp_path, monkeypatch)
 
 
 @pytest.mark.slow
-def test_extraction_on_two_workers_equals_the_serial_one(tmp_path):
+def test_extraction_on_two_workers_equals_the_serial_one(tmp_path, monkeypatch):
     ds = load_dataset(write_washington(tmp_path / "rgbd"))
     config = RepresentationConfig(voxel_size=0.02, dictionary_size=8)
     serial = compute_features(ds, config, cache_dir=tmp_path / "a")
     parallel = compute_features(ds, config, cache_dir=tmp_path / "b", jobs=2, batch_size=3)
     np.testing.assert_array_equal(serial.histograms, parallel.histograms)
     assert serial.keys.tolist() == parallel.keys.tolist()
-    # the workers wrote their chunks themselves: a later call finds every view on disk
+    # the workers wrote their chunks themselves (no image came back to be written
+    # here), and a later call finds every view on disk
+    import graspling.evaluation.features as features
     from graspling.evaluation.features import extract_spin_images
 
+    written_here = []
+    original_add = features.SpinImageCache.add
+
+    def add(cache, identities, images):
+        written_here.extend(identities)
+        return original_add(cache, identities, images)
+
+    monkeypatch.setattr(features.SpinImageCache, "add", add)
     report = ExtractionReport()
-    extract_spin_images(ds.records, config, tmp_path / "b", report=report)
+    extract_spin_images(ds.records, config, tmp_path / "c", jobs=2, batch_size=3, report=report)
+    assert report.computed == len(ds) and written_here == []
+    report = ExtractionReport()
+    extract_spin_images(ds.records, config, tmp_path / "c", report=report)
     assert report.cached == len(ds) and report.computed == 0
+    for bad in (0, -2, 2.5):
+        with pytest.raises(InvalidConfig, match="batch_size"):
+            extract_spin_images(ds.records, config, None, batch_size=bad)
+    with pytest.raises(InvalidConfig, match="jobs"):
+        extract_spin_images(ds.records, config, None, jobs=0)
 
 
 @pytest.mark.slow

@@ -71,8 +71,11 @@ def test_closing_path_moves_no_finger_point_more_than_a_voxel_per_angle():
     # at the old 24 angles the fingertips jumped more than two voxels
     coarse = ObjectModel(model.frame, model.local, model.table, model.hand, angle_steps=24)
     assert np.linalg.norm(np.diff(coarse.paths, axis=1), axis=-1).max() > 2 * model.voxel
-    with pytest.raises(InvalidConfig):
+    with pytest.raises(InvalidConfig, match="closing_steps.spacing"):
         model.hand.closing_steps(0.0)
+    for bad in (0, 1, 2.5, True):
+        with pytest.raises(InvalidConfig, match="angle_steps"):
+            ObjectModel(model.frame, model.local, model.table, model.hand, angle_steps=bad)
 
 
 def test_can_top_grasp_meets_the_can_on_both_sides():

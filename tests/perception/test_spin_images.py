@@ -171,24 +171,33 @@ def test_a_thread_limit_gives_the_same_descriptors_and_is_restored(rng, monkeypa
     # the module (its name is shadowed by the function on the package)
     spin_module = sys.modules["graspling.perception.spin_images"]
     monkeypatch.setattr(spin_module, "_MIN_KEYPOINTS_PER_BLOCK", 4)  # blocks on a small cloud
+    monkeypatch.setattr(spin_module, "thread_limit", lambda: 3)      # as on a 3-core machine
     cloud = np.c_[rng.uniform(-0.05, 0.05, (1500, 2)), rng.uniform(0.95, 1.0, 1500)]
+    calls = []
+    kernel = spin_module._kernels.spin_images
+
+    def counting(*args):
+        calls.append(len(args[0]))
+        return kernel(*args)
+
+    monkeypatch.setattr(spin_module._kernels, "spin_images", counting)
     free = compute_spin_images(cloud)
-    blocks = []
-    original = spin_module._spin_image_blocks
-
-    def counting(*args, **kwargs):
-        blocks.append(min(spin_module.thread_limit(), len(args[0]) // 4))
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(spin_module, "_spin_image_blocks", counting)
-    before = thread_limit()
+    assert len(calls) == 3                                # one kernel call per block
+    monkeypatch.undo()
+    monkeypatch.setattr(spin_module, "_MIN_KEYPOINTS_PER_BLOCK", 4)
+    monkeypatch.setattr(spin_module._kernels, "spin_images", counting)
+    calls.clear()
+    open3d_before = o3d.utility.get_max_threads()
     with limit_threads(1):
         assert thread_limit() == 1 and o3d.utility.get_max_threads() == 1
         one = compute_spin_images(cloud)
-    assert blocks == [1]
-    assert thread_limit() == before
+    assert len(calls) == 1                                # one block on one thread
+    assert o3d.utility.get_max_threads() == open3d_before  # Open3D's limit lifted again
     np.testing.assert_array_equal(one.spin_images, free.spin_images)
     np.testing.assert_array_equal(one.keypoints, free.keypoints)
+    set_thread_limit(np.int64(2))                        # numpy integers are integers
+    assert thread_limit() == 2
+    set_thread_limit(None)
     for bad in (0, -1, 1.5, True):
         with pytest.raises(InvalidConfig, match="thread limit"):
             set_thread_limit(bad)
