@@ -95,8 +95,6 @@ class ObjectModel:
     def __init__(self, frame: ObjectFrame, local: np.ndarray, table_height: float | None,
                  hand: HandGeometry, voxel: float | None = None, normals: bool = True,
                  angle_steps: int | None = None) -> None:
-        from scipy import ndimage
-
         self.frame = frame
         self.local = local
         self.hand = hand
@@ -115,12 +113,9 @@ class ObjectModel:
         # fill every column from the table up to its highest observed voxel
         top = np.where(grid.any(axis=2), shape[2] - 1 - np.argmax(grid[:, :, ::-1], axis=2), -1)
         floor = max(int(np.floor((self.table - self.lo[2]) / self.voxel)), 0)
-        levels = np.arange(shape[2])
-        grid = (levels[None, None, :] <= top[:, :, None]) & (levels[None, None, :] >= floor)
         # dilated by the finger's half thickness (Euclidean, voxel centre to voxel centre)
-        if grid.any() and not grid.all():
-            grid = ndimage.distance_transform_edt(~grid, sampling=self.voxel) \
-                <= hand.finger_half_thickness + 1e-9
+        grid = dilated_columns(top, floor, int(shape[2]),
+                               (hand.finger_half_thickness + 1e-9) / self.voxel)
         self.grid = np.ascontiguousarray(grid)
         self.shape = np.array(self.grid.shape)
         # the hand's closing paths and palm in the gripper frame, shared by every grasp
@@ -207,6 +202,43 @@ class ObjectModel:
         direction = np.broadcast_to(np.asarray(direction, float), points.shape)[seen]
         out[seen] = np.abs(np.einsum("ij,ij->i", vectors[:, :, 0], direction))
         return out
+
+
+def dilated_columns(top: np.ndarray, floor: int, depth: int, radius: float) -> np.ndarray:
+    """The occupancy of columns filled from level ``floor`` up to ``top[i, j]`` (a
+    column with ``top < floor`` is empty), dilated by a ball of ``radius`` voxels
+    (voxel centre to voxel centre), as a ``(X, Y, depth)`` boolean grid.
+
+    The same grid as thresholding a Euclidean distance transform of the filled
+    columns, computed on the height map: every filled column holds level ``floor``,
+    so the ball's reach from the columns around ``(i, j)`` is one interval, from
+    ``floor`` less the deepest reach to the highest ``top`` plus its reach
+    (``tests/grasping/test_feasibility.py`` checks it against scipy's transform).
+    """
+    X, Y = top.shape
+    r = int(np.floor(radius))
+    limit = radius * radius
+    present = np.pad(top >= floor, r, constant_values=False)
+    tops = np.pad(top.astype(np.int64), r, constant_values=-1)
+    upper = np.full((X, Y), -1, dtype=np.int64)
+    reach = np.full((X, Y), -1, dtype=np.int64)
+    for di in range(-r, r + 1):
+        for dj in range(-r, r + 1):
+            rest = limit - di * di - dj * dj
+            if rest < 0:
+                continue
+            h = int(np.floor(np.sqrt(rest)))            # the ball's half height here
+            while (h + 1) ** 2 <= rest:
+                h += 1
+            while h * h > rest:
+                h -= 1
+            near = present[r + di:r + di + X, r + dj:r + dj + Y]
+            upper = np.where(near, np.maximum(upper, tops[r + di:r + di + X, r + dj:r + dj + Y] + h),
+                             upper)
+            reach = np.where(near, np.maximum(reach, h), reach)
+    lower = np.where(reach >= 0, floor - reach, depth)
+    levels = np.arange(depth)
+    return (levels >= lower[..., None]) & (levels <= upper[..., None])
 
 
 def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,

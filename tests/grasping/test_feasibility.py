@@ -222,3 +222,22 @@ def test_antipodal_far_contact_completed_through_the_unseen_side():
     np.testing.assert_allclose(_far_side(model, start, -normal, 0.12), far)
     # wider than the opening: no far contact
     assert _far_side(model, start, normal, 0.03) is None
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 9), st.integers(1, 9), st.integers(2, 12), st.integers(0, 5),
+       st.floats(0.5, 3.2), st.integers(0, 2**31 - 1))
+def test_column_dilation_equals_the_euclidean_distance_transform(nx, ny, depth, floor, radius,
+                                                                 seed):
+    from scipy import ndimage
+
+    from graspling.grasping.feasibility import dilated_columns
+
+    floor = min(floor, depth - 1)
+    rng = np.random.default_rng(seed)
+    top = rng.integers(-1, depth, (nx, ny))
+    top[rng.random((nx, ny)) < 0.3] = -1                 # empty columns
+    levels = np.arange(depth)
+    filled = (levels <= top[..., None]) & (levels >= floor)
+    expected = (ndimage.distance_transform_edt(~filled) <= radius) if filled.any() else filled
+    np.testing.assert_array_equal(dilated_columns(top, floor, depth, radius), expected)
