@@ -30,7 +30,9 @@ Rejected grasps keep their reason (:attr:`Feasibility.reason`).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -288,19 +290,7 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
                            f"it meets the object (needs {table_margin:.3f} m): the object is too "
                            "low for this grasp")
     angles = model.thetas[index]
-    check_faces = min_contact_alignment > 0.0 and model.has_normals
-    alignment = (model.normal_alignment(contacts, R[:, 1]) if antipodal or check_faces
-                 else None)
-    if check_faces:
-        worst = int(np.argmin(alignment))
-        if alignment[worst] < min_contact_alignment:
-            return Feasibility(False, CONTACT_NOT_SIDE,
-                               f"finger {worst + 1} would meet a face {_degrees(alignment[worst]):.0f} "
-                               "degrees from the closing direction (the object's top, not its "
-                               f"side; needs at most {_degrees(min_contact_alignment):.0f})")
-
-    # 3. quality
-    quality = float(_side_mean(alignment, hand.sides)) if antipodal else 0.0
+    # 3. quality (the antipodal term and the contact check below)
     # nearer the box centre's vertical line (the proxy of the centre of mass) the
     # object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
@@ -308,7 +298,46 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
     clearance = min(1.0, (lowest - table_margin) / CLEARANCE_SCALE)
     world = contacts @ R_obj.T + origin
-    return Feasibility(True, None, "", world, angles, quality, centred, clearance, contacts)
+    verdict = Feasibility(True, None, "", world, angles, 0.0, centred, clearance, contacts)
+    return check_contacts([grasp], [verdict], model, min_contact_alignment, antipodal)[0]
+
+
+def check_contacts(grasps: Sequence[Grasp], verdicts: Sequence[Feasibility], model: ObjectModel,
+                   min_contact_alignment: float = 0.0, antipodal: bool = True
+                   ) -> list[Feasibility]:
+    """The contact check and the antipodal term of :func:`check_grasp`, for many grasps
+    at once (one neighbour search and one batch of eigenvectors for all their contacts).
+
+    ``verdicts`` are :func:`check_grasp`'s with ``antipodal=False`` and
+    ``min_contact_alignment=0``; the result is what ``check_grasp`` gives with the
+    arguments here: a feasible grasp whose finger meets an observed face turned more
+    than ``arccos(min_contact_alignment)`` from the closing direction is rejected
+    (``contact_not_on_a_side``), and the others get their antipodal term."""
+    check_faces = min_contact_alignment > 0.0 and model.has_normals
+    feasible = [i for i, verdict in enumerate(verdicts) if verdict.ok]
+    out = list(verdicts)
+    if not feasible or not (antipodal or check_faces):
+        return out
+    per = len(verdicts[feasible[0]].local_contacts)
+    R_obj = model.frame.rotation
+    closings = np.stack([(R_obj.T @ grasps[i].rotation_matrix())[:, 1] for i in feasible])
+    alignment = model.normal_alignment(
+        np.concatenate([verdicts[i].local_contacts for i in feasible]),
+        np.repeat(closings, per, axis=0)).reshape(len(feasible), per)
+    for i, row in zip(feasible, alignment):
+        if check_faces:
+            worst = int(np.argmin(row))
+            if row[worst] < min_contact_alignment:
+                out[i] = Feasibility(False, CONTACT_NOT_SIDE,
+                                     f"finger {worst + 1} would meet a face "
+                                     f"{_degrees(row[worst]):.0f} degrees from the closing "
+                                     "direction (the object's top, not its side; needs at most "
+                                     f"{_degrees(min_contact_alignment):.0f})")
+                continue
+        if antipodal:
+            out[i] = dataclasses.replace(verdicts[i],
+                                         antipodal=float(_side_mean(row, model.hand.sides)))
+    return out
 
 
 def _side_mean(alignment: np.ndarray, sides) -> np.ndarray:

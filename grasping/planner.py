@@ -209,7 +209,7 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
                   table_height: float | None, config: GraspConfig) -> GraspPlan:
     """Every candidate of every strategy in ``order``, checked; the feasible ones ranked."""
-    from .feasibility import ObjectModel, antipodal_quality, check_grasp
+    from .feasibility import ObjectModel, antipodal_quality, check_contacts, check_grasp
 
     quality_ranking = config.ranking == "quality"
     contact_check = config.min_contact_alignment > 0
@@ -225,11 +225,16 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
         approach, closing = strategy_axes(strategy, config)
-        for position, width, score, moved in _depth_variants(strategy, candidates, config):
-            grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, config)
-            verdict = check_grasp(grasp, model, table_margin=config.table_margin,
-                                  antipodal=per_grasp,
-                                  min_contact_alignment=config.min_contact_alignment)
+        tried = [(moved, score, _world_grasp(strategy, frame, position, approach, closing, width,
+                                             score, config))
+                 for position, width, score, moved in _depth_variants(strategy, candidates, config)]
+        grasps = [grasp for *_, grasp in tried]
+        # the hand's sweep grasp by grasp, then the contacts' faces of all at once
+        verdicts = check_contacts(
+            grasps, [check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
+                     for grasp in grasps],
+            model, config.min_contact_alignment, antipodal=per_grasp)
+        for (moved, score, grasp), verdict in zip(tried, verdicts):
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
                 messages.setdefault(verdict.reason, f"{strategy.value}: {verdict.message}")
