@@ -69,9 +69,12 @@ class Grasp:
 
     def rotation_matrix(self) -> np.ndarray:
         """The gripper frame's rotation: columns (x, y = closing, z = approach)."""
-        z = np.asarray(self.approach, float)
-        y = np.asarray(self.closing, float)
-        return np.column_stack([np.cross(y, z), y, z])
+        z0, z1, z2 = (float(v) for v in self.approach)
+        y0, y1, y2 = (float(v) for v in self.closing)
+        # x = y cross z, written out (np.cross costs more than the rest of a check here)
+        return np.array([[y1 * z2 - y2 * z1, y0, z0],
+                         [y2 * z0 - y0 * z2, y1, z1],
+                         [y0 * z1 - y1 * z0, y2, z2]])
 
     def turned(self) -> "Grasp":
         """The same grasp with the hand rolled half a turn about its approach.
