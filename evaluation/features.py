@@ -40,6 +40,7 @@ their row offsets; written last, so a chunk without it is incomplete and ignored
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
@@ -350,11 +351,8 @@ def _spin_images_batch(items: Sequence[tuple[str, str]], descriptor: DescriptorC
     so only its index travels back to the main process, not the spin images.
     """
     logging.getLogger("graspling.perception").setLevel(logging.WARNING)
-    if threads is None:
+    with limit_threads(threads) if threads is not None else contextlib.nullcontext():
         results = _describe_batch(items, descriptor)
-    else:
-        with limit_threads(threads):
-            results = _describe_batch(items, descriptor)
     skipped = [value if status == "skipped" else None for status, value in results]
     kept = [value for status, value in results if status == "ok"]
     if directory is None:

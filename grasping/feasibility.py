@@ -248,8 +248,9 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
                 min_contact_alignment: float = 0.0) -> Feasibility:
     """The feasibility verdict and quality terms of one grasp (see the module).
 
-    ``antipodal=False`` leaves the antipodal term at 0 (for a caller that scores many
-    grasps' contacts at once with :func:`antipodal_quality`). With
+    ``antipodal=False`` (with ``min_contact_alignment=0``) leaves the contacts' faces
+    unchecked and the antipodal term at 0, for a caller that checks many grasps'
+    contacts at once with :func:`check_contacts`. With
     ``min_contact_alignment`` > 0 (and normals in ``model``) a finger whose predicted
     contact lies on an observed face turned away from the closing direction by more
     than ``arccos(min_contact_alignment)`` rejects the grasp: a finger that meets
@@ -318,12 +319,9 @@ def check_contacts(grasps: Sequence[Grasp], verdicts: Sequence[Feasibility], mod
     out = list(verdicts)
     if not feasible or not (antipodal or check_faces):
         return out
-    per = len(verdicts[feasible[0]].local_contacts)
     R_obj = model.frame.rotation
-    closings = np.stack([(R_obj.T @ grasps[i].rotation_matrix())[:, 1] for i in feasible])
-    alignment = model.normal_alignment(
-        np.concatenate([verdicts[i].local_contacts for i in feasible]),
-        np.repeat(closings, per, axis=0)).reshape(len(feasible), per)
+    alignment = _alignments(model, [verdicts[i].local_contacts for i in feasible],
+                            [(R_obj.T @ grasps[i].rotation_matrix())[:, 1] for i in feasible])
     for i, row in zip(feasible, alignment):
         if check_faces:
             worst = int(np.argmin(row))
@@ -350,17 +348,13 @@ def _degrees(alignment: float) -> float:
     return float(np.degrees(np.arccos(np.clip(alignment, 0.0, 1.0))))
 
 
-def antipodal_quality(model: ObjectModel, contacts, closings) -> np.ndarray:
-    """Antipodal quality in [0, 1] of several grasps at once: per grasp, the mean over
-    the hand's two sides of ``|n . closing|`` at the predicted contacts (object
-    frame, ``(F, 3)`` each), 0.5 for a contact on an unseen side."""
-    if not len(contacts):
-        return np.zeros(0)
-    points = np.concatenate(contacts)
+def _alignments(model: ObjectModel, contacts, closings) -> np.ndarray:
+    """``|n . closing|`` at every grasp's contacts, ``(grasps, fingers)``, in one batch:
+    ``contacts`` one ``(F, 3)`` array per grasp, ``closings`` one direction per grasp
+    (object frame)."""
     per = len(contacts[0])
     directions = np.repeat(np.asarray(closings, float), per, axis=0)
-    alignment = model.normal_alignment(points, directions).reshape(len(contacts), per)
-    return _side_mean(alignment, model.hand.sides)
+    return model.normal_alignment(np.concatenate(contacts), directions).reshape(len(contacts), per)
 
 
 def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,

@@ -209,15 +209,12 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
                   table_height: float | None, config: GraspConfig) -> GraspPlan:
     """Every candidate of every strategy in ``order``, checked; the feasible ones ranked."""
-    from .feasibility import ObjectModel, antipodal_quality, check_contacts, check_grasp
+    from .feasibility import ObjectModel, check_contacts, check_grasp
 
     quality_ranking = config.ranking == "quality"
     contact_check = config.min_contact_alignment > 0
     model = ObjectModel(frame, local, table_height, config.hand,
                         normals=quality_ranking or contact_check)
-    # the contact check finds each grasp's normals anyway; otherwise they are found for
-    # every feasible grasp at once
-    per_grasp = quality_ranking and contact_check
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
     feasible: list[tuple] = []
@@ -233,7 +230,7 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         verdicts = check_contacts(
             grasps, [check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
                      for grasp in grasps],
-            model, config.min_contact_alignment, antipodal=per_grasp)
+            model, config.min_contact_alignment, antipodal=quality_ranking)
         for (moved, score, grasp), verdict in zip(tried, verdicts):
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
@@ -247,17 +244,12 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     if quality_ranking:
         weights = np.asarray(config.quality_weights, dtype=np.float64)
         weights = weights / weights.sum()
-        # the antipodal term of every feasible grasp in one batch
-        antipodal = ([v.antipodal for *_, v in feasible] if per_grasp else
-                     antipodal_quality(model, [v.local_contacts for *_, v in feasible],
-                                       [frame.rotation.T @ g.closing for *_, g, _ in feasible]))
         bonus = config.strategy_bonus
         if config.strategy_margin > 0:
             bonus *= min(1.0, selection_margin(frame.extent) / config.strategy_margin)
         keyed = []
-        for rank, ((priority, strategy, moved, score, grasp, verdict), a) in enumerate(
-                zip(feasible, antipodal)):
-            quality = float(weights @ [a, verdict.centred, verdict.clearance])
+        for rank, (priority, strategy, moved, score, grasp, verdict) in enumerate(feasible):
+            quality = float(weights @ [verdict.antipodal, verdict.centred, verdict.clearance])
             quality += bonus * (strategy is chosen)
             # the paper's depth first; the others are there for when it is infeasible
             quality -= config.depth_penalty * moved

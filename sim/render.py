@@ -30,6 +30,7 @@ skips that object.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -363,9 +364,7 @@ def _render_task(spec: ObjectSpec, out: str, config: RenderConfig, seed: int,
 
     logging.getLogger("graspling.perception").setLevel(logging.WARNING)
     try:
-        if threads is None:
-            return render_object(spec, out, config, seed)
-        with limit_threads(threads):
+        with limit_threads(threads) if threads is not None else contextlib.nullcontext():
             return render_object(spec, out, config, seed)
     except (ObjectLoadError, ObjectNotSettled) as exc:
         # One bad mesh must not sink a whole library: the object is listed as failed
