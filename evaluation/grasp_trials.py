@@ -14,8 +14,13 @@ motion (no feasible grasp: too wide or too flat for the hand; nothing reachable)
 is reported as such, with the reason, not as an execution failure.
 
 A trial succeeds when the object was lifted, carried to the place pose without
-slipping and set down there (it rests within ``set_down_tolerance`` of where the
-hand put it). The centroid-top baseline gets the same perception, the same reach
+falling from the hand and set down there (it rests within ``set_down_tolerance``
+of where the hand put it): the paper's "carries the object to the placing pose to
+see if the object slips". An object that turns in the hand but stays in it (a
+bowl taken by its rim swings) is carried on; the set-down decides
+(:class:`graspling.sim.robot.RobotConfig` ``hold_tolerance`` sets a stricter
+limit). The hand puts the object down with a guarded move that stops when the
+table takes its weight. The centroid-top baseline gets the same perception, the same reach
 checks, both rolls of the hand and the same retries; the hand checks' verdict on
 its grasp is recorded (``baseline_check`` in each attempt) but it is executed
 anyway, so the baseline stays the trivial planner it is. The planners run on the
@@ -116,6 +121,8 @@ class GraspTrialsConfig(StageConfig):
     set_down_tolerance: float = 0.05
     baseline: bool = True
     min_cluster_points: int = 10
+    #: perception's clustering method (:class:`graspling.perception.ClusteringConfig`)
+    segmentation: str = "euclidean"
     detection_radius: float = 0.15
     #: the robot looks at the table within this distance (m) of ``object_xy`` only:
     #: the camera renders that window of its image (0: the whole image)
@@ -150,6 +157,10 @@ class GraspTrialsConfig(StageConfig):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidConfig(f"{owner}.{name} must be a positive integer, got {value!r}")
+        from graspling.perception.clustering import METHODS
+
+        if self.segmentation not in METHODS:
+            raise InvalidConfig(f"{owner}.segmentation must be one of {METHODS}, got {self.segmentation!r}")
         require_positive(owner, lift_height=self.lift_height,
                          set_down_tolerance=self.set_down_tolerance,
                          detection_radius=self.detection_radius)
@@ -266,7 +277,8 @@ class SeenObject:
     centroid: np.ndarray
 
 
-def detect_in_world(frame, robot_body: int, min_cluster_points: int = 20):
+def detect_in_world(frame, robot_body: int, min_cluster_points: int = 20,
+                    method: str = "euclidean"):
     """Detected objects and the table plane in the world frame, from one RGB-D frame.
 
     Runs the detection chain in the camera frame with the robot's own pixels
@@ -277,7 +289,14 @@ def detect_in_world(frame, robot_body: int, min_cluster_points: int = 20):
 
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
     R, t = T[:3, :3], T[:3, 3]
-    detection = DetectionConfig(clustering=ClusteringConfig(min_size=min_cluster_points))
+    convex = None
+    if method == "convex":
+        from graspling.perception.convex import ConvexSegmentationConfig
+
+        # the same smallest object as the Euclidean clusters (a 3 cm brick)
+        convex = ConvexSegmentationConfig(min_segment_points=min_cluster_points)
+    detection = DetectionConfig(clustering=ClusteringConfig(min_size=min_cluster_points, method=method),
+                                convex=convex)
     robot_mask = np.asarray(frame.segmentation).reshape(-1) == robot_body
     scene = detect_objects(frame.cloud, detection, up=R.T @ np.array([0.0, 0.0, 1.0]),
                            robot=robot_mask)
@@ -292,7 +311,8 @@ def observe_seen(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
     :class:`SeenObject`, and the table plane: ``(seen, plane)``, or ``(None, reason)``
     when there is none."""
     try:
-        objects, plane = detect_in_world(frame, robot_body, config.min_cluster_points)
+        objects, plane = detect_in_world(frame, robot_body, config.min_cluster_points,
+                                         config.segmentation)
     except GrasplingError as exc:
         return None, f"detection failed: {type(exc).__name__}: {exc}"
     best, best_distance = None, config.detection_radius

@@ -566,6 +566,42 @@ class JacoArm:
         """Plan with ruckig and execute a joint-space motion to ``joint_positions``."""
         return self.follow(self.plan_to(joint_positions, speed), step, monitor)
 
+    def move_kinematic(self, joint_positions, speed: float = 1.0,
+                       monitor: MonitorFn | None = None) -> MotionRecord:
+        """The motion of :meth:`move_to_joints` without stepping the physics: the arm
+        is set to each sample of the same ruckig trajectory and the contacts are
+        found there (``performCollisionDetection``) for ``monitor``, which may abort.
+
+        For a hand that carries nothing over a scene at rest (a transit to the
+        ready or pre-grasp pose): nothing else moves in that time, so the end state
+        is the driven motion's, at a fifth of the cost. The record's steps and times
+        are the trajectory's (simulated time as if driven); the world's step hooks
+        are not called.
+        """
+        trajectory = self.plan_to(joint_positions, speed)
+        times, q_ref, qd_ref, _ = trajectory.sample(self.time_step)
+        aborted = None
+        k = 0
+        for k, q in enumerate(q_ref):
+            self._set_joints(q)
+            if monitor is not None:
+                pb.performCollisionDetection(physicsClientId=self.client)
+                aborted = monitor()
+                if aborted:
+                    break
+        steps = k + 1
+        self._target = np.asarray(q_ref[k] if aborted else trajectory.target, float)
+        self._set_joints(self._target)
+        self._command(self._target, np.zeros(6))
+        log.debug("kinematic motion: %d steps%s", steps, f", aborted: {aborted}" if aborted else "")
+        return MotionRecord(trajectory, times[:steps], q_ref[:steps], q_ref[:steps],
+                            np.zeros_like(qd_ref[:steps]), steps, 0.0, aborted, (trajectory,))
+
+    def _set_joints(self, q) -> None:
+        pb.resetJointStatesMultiDof(self.body, self.arm_joints, [[float(v)] for v in q],
+                                    targetVelocities=[[0.0]] * len(self.arm_joints),
+                                    physicsClientId=self.client)
+
     def move_to_pose(self, position, orientation, step: StepFn, speed: float = 1.0,
                      monitor: MonitorFn | None = None) -> MotionRecord:
         """IK to the world pose (raises :class:`IKFailure`), then a joint-space motion."""

@@ -86,11 +86,27 @@ class RobotConfig(StageConfig):
     push_tolerance: float = 0.02
     #: after the lift, the object must have risen by this fraction of the lift height
     min_lift_fraction: float = 0.6
-    #: the object may drift this far from where it sat in the hand after the close
-    hold_tolerance: float = 0.03
+    #: the object counts as lost when it drifted this far from where it sat in the
+    #: hand after the close (m); None: it is held while the hand touches it and it
+    #: rose with the lift, however it turned in the hand (an object taken by its rim
+    #: swings), and the set-down decides (the protocol of Sect. 8.3: carried to the
+    #: place without falling)
+    hold_tolerance: float | None = None
     #: the approach counts as blocked when the hand stops this far from the grasp point
     blocked_tolerance: float = 0.01
     retreat_height: float = 0.10
+    #: put the object down with a guarded move: the descent to the place pose stops
+    #: where the table (or whatever is under the object) takes its weight, so an
+    #: object that slid down in the hand is not pressed into the table and squeezed
+    #: out of the fingers before they open; off, the hand goes all the way down
+    set_down_on_contact: bool = True
+    #: the share of the object's weight the table must carry to end the descent
+    set_down_load: float = 0.5
+    #: empty-handed transits (to the ready and pre-grasp poses, over a scene at rest)
+    #: set the arm along their trajectory with contact checks at every sample instead
+    #: of driving it through the physics: the same end state and contact checks,
+    #: a fifth of the time (:meth:`graspling.sim.arm.JacoArm.move_kinematic`)
+    kinematic_transit: bool = True
     release_settle_time: float = 0.3
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
     park_pose: tuple[float, ...] = jaco_model.PARK_POSE
@@ -106,11 +122,14 @@ class RobotConfig(StageConfig):
         require_positive("RobotConfig", transit_speed=self.transit_speed,
                          approach_speed=self.approach_speed, lift_speed=self.lift_speed,
                          carry_speed=self.carry_speed, push_tolerance=self.push_tolerance,
-                         min_lift_fraction=self.min_lift_fraction, hold_tolerance=self.hold_tolerance,
+                         min_lift_fraction=self.min_lift_fraction,
                          retreat_height=self.retreat_height, blocked_tolerance=self.blocked_tolerance,
                          release_settle_time=self.release_settle_time,
+                         set_down_load=self.set_down_load,
                          via_ready_threshold=self.via_ready_threshold,
                          transit_clearance=self.transit_clearance)
+        if self.hold_tolerance is not None:
+            require_positive("RobotConfig", hold_tolerance=self.hold_tolerance)
         if self.approach_speed > 0.3 or self.lift_speed > 0.3:
             raise InvalidConfig("RobotConfig: approach_speed and lift_speed are gripper speeds in m/s; "
                                 f"above 0.3 m/s is no careful approach (got {self.approach_speed}, "
@@ -188,6 +207,7 @@ class SimulatedRobot:
             raise SimulationError("the arm lives in another pybullet client than the world")
         self.hand = JacoHand(self.arm, self.config.hand)
         self.client = world.client
+        self._last_planned = None       # (key, IK plan, straight-line paths)
 
     # --- the interface -----------------------------------------------------------------
     def _step(self) -> None:
@@ -208,7 +228,11 @@ class SimulatedRobot:
         return self.observe() if observe else None
 
     def go_ready(self) -> MotionRecord:
-        """Move (by ruckig) to the ready pose, the hand above the table."""
+        """Move (by ruckig) to the ready pose, the hand above the table; set along the
+        trajectory without physics when ``kinematic_transit`` (the hand must be empty)."""
+        if self.config.kinematic_transit:
+            return self.arm.move_kinematic(self.arm.config.rest_pose,
+                                           monitor=self._approach_monitor(None, None))
         return self.arm.move_to_joints(self.arm.config.rest_pose, self._step)
 
     def close(self) -> None:
@@ -221,10 +245,7 @@ class SimulatedRobot:
         straight-line paths between them. Returns None, or why not."""
         try:
             poses, _, place = self._sequence(grasp, place_position, lift_height)
-            plan = self._plan(poses)
-            self._paths(plan, np.asarray(grasp.position, float), place,
-                        np.array([0.0, 0.0, lift_height]), np.asarray(grasp.orientation, float),
-                        lift_height)
+            self._planned(grasp, poses, place, lift_height)
         except _Abort as abort:
             return abort.message
         return None
@@ -344,7 +365,8 @@ class SimulatedRobot:
         (its position in the gripper frame right after closing)."""
         touching = body in self.hand.contact_bodies()
         drift = float(np.linalg.norm(self._offset_in_hand(body) - offset0))
-        return touching and drift <= self.config.hold_tolerance, drift
+        limit = self.config.hold_tolerance
+        return touching and (limit is None or drift <= limit), drift
 
     def _offset_in_hand(self, body: int) -> np.ndarray:
         position, quaternion = self.arm.grasp_pose()
@@ -371,6 +393,22 @@ class SimulatedRobot:
             return None
         return monitor
 
+    def _set_down_monitor(self, target: int | None):
+        """Stops the descent once the table (whatever is under ``target`` but the hand)
+        carries ``set_down_load`` of the object's weight, as a wrist's force sensor
+        feels the load leave the hand: a first touch of one corner does not stop it."""
+        if target is None or not self.config.set_down_on_contact:
+            return None
+        arm_body = self.arm.body
+        weight = pb.getDynamicsInfo(target, -1, physicsClientId=self.client)[0] * 9.81
+        needed = self.config.set_down_load * weight
+
+        def monitor() -> str | None:
+            load = sum(contact[9] for contact in pb.getContactPoints(bodyA=target, physicsClientId=self.client)
+                       if contact[2] != arm_body)
+            return f"set down: the table carries {load:.2f} N" if load >= needed else None
+        return monitor
+
     def _plan(self, poses: list[tuple[str, np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
         """IK for every pose of the scenario up front, each seeded by the previous one,
         so that an unreachable pose fails the grasp before the arm moves."""
@@ -388,6 +426,24 @@ class SimulatedRobot:
                 raise _Abort(GraspStage.PLANNING, FailureReason.UNREACHABLE, f"{name}: {exc}") from exc
             joints[name] = seed
         return joints
+
+    def _planned(self, grasp, poses, place, lift_height: float):
+        """:meth:`_plan` and :meth:`_paths` of a grasp sequence; the last one planned is
+        kept, so executing the grasp just checked by :meth:`check_reachable` does not
+        solve its IK again (the plan depends on the poses only: it is seeded by the
+        ready pose, not by where the arm is)."""
+        key = np.concatenate([np.asarray(value, float).reshape(-1) for value in (
+            grasp.position, grasp.orientation, grasp.pre_grasp_position,
+            grasp.pre_grasp_orientation, place, [lift_height])]).tobytes()
+        cached = self._last_planned
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
+        plan = self._plan(poses)
+        paths = self._paths(plan, np.asarray(grasp.position, float), place,
+                            np.array([0.0, 0.0, lift_height]), np.asarray(grasp.orientation, float),
+                            lift_height)
+        self._last_planned = (key, plan, paths)
+        return plan, paths
 
     def _paths(self, plan, grasp_position, place, up, orientation, lift_height) -> dict[str, list]:
         """The straight-line parts of the scenario (approach, lift, put down, retreat),
@@ -441,9 +497,12 @@ class SimulatedRobot:
         def timed(name: str, steps: int) -> None:
             timings[name] = timings.get(name, 0.0) + steps * dt
 
-        def move(name: str, q, speed: float = 1.0, monitor=None, abort_stage=None) -> MotionRecord:
+        def move(name: str, q, speed: float = 1.0, monitor=None, abort_stage=None,
+                 transit: bool = False) -> MotionRecord:
             if isinstance(q, list):       # a straight-line path: ruckig segments
                 record = self.arm.follow(q, self._step, monitor=monitor)
+            elif transit and self.config.kinematic_transit:
+                record = self.arm.move_kinematic(q, speed, monitor=monitor)
             else:
                 record = self.arm.move_to_joints(q, self._step, speed=speed, monitor=monitor)
             timed(name, record.steps)
@@ -456,8 +515,7 @@ class SimulatedRobot:
             return "held" if holding else why
 
         try:
-            plan = self._plan(poses)
-            paths = self._paths(plan, grasp_position, place, up, orientation, lift_height)
+            plan, paths = self._planned(grasp, poses, place, lift_height)
             stage = GraspStage.PRE_GRASP
             timed("open", int(round(self.hand.open(self._step) / dt)))
             ready = np.asarray(self.arm.config.rest_pose, float)
@@ -465,12 +523,12 @@ class SimulatedRobot:
                 # from far away (the park pose) go through the ready pose above the table:
                 # one joint-space motion from behind the base could sweep through objects
                 move("pre_grasp", ready, self.config.transit_speed,
-                     self._approach_monitor(None, None), GraspStage.PRE_GRASP)
+                     self._approach_monitor(None, None), GraspStage.PRE_GRASP, transit=True)
             if "above_pre_grasp" in plan:
                 move("pre_grasp", plan["above_pre_grasp"], self.config.transit_speed,
-                     self._approach_monitor(None, None), GraspStage.PRE_GRASP)
+                     self._approach_monitor(None, None), GraspStage.PRE_GRASP, transit=True)
             move("pre_grasp", plan["pre_grasp"], self.config.transit_speed,
-                 self._approach_monitor(None, None), GraspStage.PRE_GRASP)
+                 self._approach_monitor(None, None), GraspStage.PRE_GRASP, transit=True)
             stage = GraspStage.APPROACH
             move("approach", paths["approach"], monitor=self._approach_monitor(target, start),
                  abort_stage=GraspStage.APPROACH)
@@ -512,9 +570,19 @@ class SimulatedRobot:
             if not held:
                 raise _Abort(stage, FailureReason.SLIPPED, f"object drifted {drift:.3f} m in the hand")
             stage = GraspStage.RELEASE
-            move("place", paths["place"])
+            # a guarded move: a stop on touching down is the set-down, not a failure
+            record = self.arm.follow(paths["place"], self._step, monitor=self._set_down_monitor(target))
+            timed("place", record.steps)
             timed("release", int(round(self.hand.open(self._step) / dt)))
-            move("retreat", paths["retreat"])
+            retreat = paths["retreat"]
+            if record.aborted:
+                # up from where the hand stopped, not from the planned place pose
+                try:
+                    retreat = self.arm.plan_linear(place + up * (self.config.retreat_height / lift_height),
+                                                   orientation, self.config.lift_speed)
+                except (IKFailure, MotionError):
+                    retreat = np.asarray(paths["retreat"][-1].target)   # a joint-space move
+            move("retreat", retreat)
             settle = int(round(self.config.release_settle_time / dt))
             self.world.step(settle)
             timed("release", settle)

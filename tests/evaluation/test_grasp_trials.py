@@ -278,6 +278,12 @@ def test_planners_must_be_known_and_distinct():
     assert GraspTrialsConfig(baseline=False).run_planners == ("heuristic", "paper", "antipodal")
 
 
+def test_the_segmentation_method_is_checked_before_any_trial():
+    with pytest.raises(InvalidConfig, match="segmentation"):
+        GraspTrialsConfig(segmentation="watershed")
+    assert GraspTrialsConfig(segmentation="convex").segmentation == "convex"
+
+
 def test_summary_separates_first_attempt_from_within_attempts():
     first = make("mug_1", 0)
     first = TrialResult(**{**first.__dict__, "first_success": True, "n_attempts": 1})

@@ -149,6 +149,47 @@ def test_monitor_aborts_a_motion_and_the_arm_stops_there(scene):
     assert np.max(np.abs(arm.joint_positions() - record.measured[-1])) < 0.01
 
 
+def test_a_kinematic_motion_ends_where_the_driven_one_does(scene):
+    client, arm, plane = scene
+    step = step_function(client)
+    q = arm.inverse_kinematics([0.45, 0.1, 0.15], TOP_DOWN)
+    arm.reset()
+    driven = arm.move_to_joints(q, step)
+    arm.reset()
+    kinematic = arm.move_kinematic(q)
+    # the same trajectory: the same simulated time, and the arm at its end, held there
+    assert kinematic.steps == len(driven.trajectory.sample(arm.time_step)[0])
+    np.testing.assert_allclose(arm.joint_positions(), q, atol=1e-9)
+    np.testing.assert_allclose(arm.joint_positions(), driven.measured[-1], atol=driven.final_error + 1e-3)
+    for _ in range(120):
+        pb.stepSimulation(physicsClientId=client)
+    assert np.max(np.abs(arm.joint_positions() - q)) < 0.01
+
+
+def test_a_kinematic_motion_checks_contacts_on_the_way(scene):
+    client, arm, plane = scene
+    arm.reset()
+    box = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.05, 0.05, 0.05],
+                                                        physicsClientId=client),
+                             basePosition=[0.45, 0.1, 0.15], physicsClientId=client)
+    try:
+        q = arm.inverse_kinematics([0.45, 0.1, 0.15], TOP_DOWN)
+
+        def monitor():
+            touching = pb.getContactPoints(bodyA=arm.body, bodyB=box, physicsClientId=client)
+            return "hit the box" if touching else None
+
+        record = arm.move_kinematic(q, monitor=monitor)
+        assert record.aborted == "hit the box"
+        assert record.steps < len(record.trajectory.sample(arm.time_step)[0])
+        np.testing.assert_allclose(arm.target, record.commanded[-1])
+        # it stopped where it first touched, not deep inside the box
+        depth = min(c[8] for c in pb.getContactPoints(bodyA=arm.body, bodyB=box, physicsClientId=client))
+        assert depth > -0.01
+    finally:
+        pb.removeBody(box, physicsClientId=client)
+
+
 def _frame(approach, closing):
     z, y = np.asarray(approach, float), np.asarray(closing, float)
     return Rotation.from_matrix(np.column_stack([np.cross(y, z), y, z])).as_quat()

@@ -130,6 +130,29 @@ def test_unreachable_grasp_fails_before_the_arm_moves(robot, world):
     np.testing.assert_allclose(robot.arm.joint_positions(), before, atol=1e-9)
 
 
+def test_the_grasp_just_checked_is_executed_without_solving_its_ik_again(robot, world):
+    world.add_box((0.45, 0.0), [0.025, 0.03, 0.04])
+    grasp = top_grasp(0.45, 0.0, 0.05)
+    place = np.array([0.40, -0.15, 0.05])
+    assert robot.check_reachable(grasp, place_position=place) is None
+    calls = []
+    solve = robot.arm.inverse_kinematics
+
+    def counting(*args, **kwargs):
+        calls.append(args)
+        return solve(*args, **kwargs)
+
+    robot.arm.inverse_kinematics = counting
+    result = robot.execute_grasp(grasp, place_position=place)
+    assert result.success, result.message
+    # the only solves are the retreat's, from where the guarded set-down stopped
+    assert all(np.allclose(args[0][:2], place[:2], atol=2e-3) and args[0][2] > place[2]
+               for args in calls)
+    # another grasp is planned afresh
+    assert robot.check_reachable(top_grasp(0.40, 0.05, 0.05), place_position=place) is None
+    assert len(calls) > 0
+
+
 def test_closing_on_air_is_an_empty_hand(robot, world):
     world.add_box((0.45, 0.25), [0.025, 0.025, 0.04])
     result = robot.execute_grasp(top_grasp(0.40, -0.20, 0.05))
@@ -161,6 +184,35 @@ def test_a_slippery_heavy_object_slips_on_the_lift(robot, world):
     assert result.sensed_grip.startswith("lost")
 
 
+@pytest.mark.parametrize("guarded", [True, False])
+def test_the_set_down_stops_where_the_object_touches_the_table(world, guarded):
+    # the place pose lies 3 cm lower than the grasp, as when the object slid in the
+    # hand: a guarded descent releases it where it meets the table, the blind one
+    # goes on down to the pose, pressing the box into the table
+    robot = SimulatedRobot(world, config=RobotConfig(set_down_on_contact=guarded))
+    robot.reset()
+    box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
+    released = []
+    opening = robot.hand.open
+
+    def record_open(step):
+        released.append(float(robot.arm.grasp_pose()[0][2]))
+        return opening(step)
+
+    robot.hand.open = record_open
+    place = np.array([0.40, -0.15, 0.02])
+    result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05), place_position=place)
+    robot.arm.close()
+    assert result.success, result.message
+    # the hand opens before the approach, then to release
+    assert len(released) == 2
+    if guarded:
+        assert released[-1] > place[2] + 0.02
+    else:
+        assert released[-1] < place[2] + 0.01
+    assert np.linalg.norm(world.position(box)[:2] - place[:2]) < 0.04
+
+
 def test_bad_arguments_are_rejected(robot, world):
     with pytest.raises(InvalidInput, match="lift_height"):
         robot.execute_grasp(top_grasp(0.45, 0.0, 0.05), lift_height=0.0)
@@ -170,6 +222,9 @@ def test_bad_arguments_are_rejected(robot, world):
         RobotConfig(carry_speed=2.0)
     with pytest.raises(InvalidConfig):
         RobotConfig(approach_speed=0.0)
+    with pytest.raises(InvalidConfig, match="hold_tolerance"):
+        RobotConfig(hold_tolerance=0.0)
+    assert RobotConfig(hold_tolerance=0.03).hold_tolerance == 0.03
 
 
 @pytest.mark.slow
