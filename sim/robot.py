@@ -180,6 +180,10 @@ class ExecutionResult:
                 "fingers": [f.to_dict() for f in self.closing.fingers] if self.closing else None}
 
 
+#: the guarded set-down's word for an object that left the hand before the table took it
+DROPPED = "the object left the hand"
+
+
 class _Abort(Exception):
     def __init__(self, stage: GraspStage, reason: FailureReason, message: str) -> None:
         super().__init__(message)
@@ -396,16 +400,28 @@ class SimulatedRobot:
     def _set_down_monitor(self, target: int | None):
         """Stops the descent once the table (whatever is under ``target`` but the hand)
         carries ``set_down_load`` of the object's weight, as a wrist's force sensor
-        feels the load leave the hand: a first touch of one corner does not stop it."""
+        feels the load leave the hand: a first touch of one corner does not stop it.
+        An object that no longer touches the hand for ten steps has fallen out of it
+        on the way down (:data:`DROPPED`)."""
         if target is None or not self.config.set_down_on_contact:
             return None
         arm_body = self.arm.body
         weight = pb.getDynamicsInfo(target, -1, physicsClientId=self.client)[0] * 9.81
         needed = self.config.set_down_load * weight
+        loose = [0]
 
         def monitor() -> str | None:
-            load = sum(contact[9] for contact in pb.getContactPoints(bodyA=target, physicsClientId=self.client)
-                       if contact[2] != arm_body)
+            load, held = 0.0, False
+            for contact in pb.getContactPoints(bodyA=target, physicsClientId=self.client):
+                if contact[2] == arm_body:
+                    held = True
+                else:
+                    load += contact[9]
+            # a contact may flicker for a step; ten steps (40 ms) without one is a drop
+            # (the table carrying an object the hand lost is no set-down)
+            loose[0] = 0 if held else loose[0] + 1
+            if not held:
+                return DROPPED if loose[0] >= 10 else None
             return f"set down: the table carries {load:.2f} N" if load >= needed else None
         return monitor
 
@@ -573,6 +589,8 @@ class SimulatedRobot:
             # a guarded move: a stop on touching down is the set-down, not a failure
             record = self.arm.follow(paths["place"], self._step, monitor=self._set_down_monitor(target))
             timed("place", record.steps)
+            if record.aborted == DROPPED:
+                raise _Abort(stage, FailureReason.SLIPPED, "the object fell from the hand on the way down")
             timed("release", int(round(self.hand.open(self._step) / dt)))
             retreat = paths["retreat"]
             if record.aborted:

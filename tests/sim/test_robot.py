@@ -213,6 +213,19 @@ def test_the_set_down_stops_where_the_object_touches_the_table(world, guarded):
     assert np.linalg.norm(world.position(box)[:2] - place[:2]) < 0.04
 
 
+def test_the_set_down_monitor_names_an_object_that_left_the_hand(robot, world):
+    from graspling.sim.robot import DROPPED
+
+    box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
+    monitor = robot._set_down_monitor(box)
+    world.step(1)
+    # on the table and out of the hand: not a set-down but a drop, after ten steps
+    assert [monitor() for _ in range(9)] == [None] * 9
+    assert monitor() == DROPPED
+    assert SimulatedRobot(world, arm=robot.arm, config=RobotConfig(set_down_on_contact=False)
+                          )._set_down_monitor(box) is None
+
+
 def test_bad_arguments_are_rejected(robot, world):
     with pytest.raises(InvalidInput, match="lift_height"):
         robot.execute_grasp(top_grasp(0.45, 0.0, 0.05), lift_height=0.0)
