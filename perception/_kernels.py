@@ -173,7 +173,7 @@ def voxel_counting(points, colors, keys, n_bins):
     return order, starts[:n_vox + 1].copy(), voxel_of, centroid, mean_color
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_width,
                 search_radius, support_angle_cos):
     """Spin images of ``keypoints`` over ``surface``, exactly as PCL's
@@ -207,54 +207,92 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals, image_wid
     bin_size = search_radius / image_width / math.sqrt(2.0)
     limit = bin_size * image_width
     r2 = search_radius * search_radius
+    # Each keypoint in three passes over scratch arrays: (1) the neighbours in the
+    # window and their offsets, compacted without a branch; (2) every neighbour's
+    # bin and four bilinear weights, a loop without branches that the compiler
+    # vectorises (square roots and divisions four or eight at a time); (3) the votes,
+    # added in the same x order as a one-pass loop would. Every value is computed by
+    # the same operations in the same order as in the one-pass loop, so the images
+    # are the same to the last bit (the tests compare against a scalar twin).
+    near = np.empty(n, dtype=np.int64)
+    off_x = np.empty(n)
+    off_y = np.empty(n)
+    off_z = np.empty(n)
+    off_sq = np.empty(n)
+    base_of = np.empty(n, dtype=np.int64)
+    w00 = np.empty(n)
+    w10 = np.empty(n)
+    w01 = np.empty(n)
+    w11 = np.empty(n)
     for k in range(m):
         px, py, pz = keypoints[k, 0], keypoints[k, 1], keypoints[k, 2]
         nx, ny, nz = keypoint_normals[k, 0], keypoint_normals[k, 1], keypoint_normals[k, 2]
         lo = np.searchsorted(sx, px - search_radius)
         hi = np.searchsorted(sx, px + search_radius)
-        neighbours = 0
+        # (1) neighbours: write every candidate, advance only past those inside
+        cnt = 0
         for i in range(lo, hi):
             dx = sx[i] - px
             dy = sy[i] - py
             dz = sz[i] - pz
             d2 = dx * dx + dy * dy + dz * dz
-            if d2 >= r2:
-                continue
-            neighbours += 1
-            if support_angle_cos > 0.0:
+            near[cnt] = i
+            off_x[cnt] = dx
+            off_y[cnt] = dy
+            off_z[cnt] = dz
+            off_sq[cnt] = d2
+            cnt += d2 < r2
+        counts[k] = cnt
+        if support_angle_cos > 0.0:  # keep those whose normal is within the support angle
+            kept = 0
+            for j in range(cnt):
+                i = near[j]
                 cos_n = nx * snx[i] + ny * sny[i] + nz * snz[i]
                 cos_n = max(-1.0, min(1.0, cos_n))
-                if abs(cos_n) < support_angle_cos:  # counter-directed normals are allowed
-                    continue
-            norm = math.sqrt(d2)
-            if abs(norm) < 10 * _DBL_EPS:
-                continue  # the keypoint itself
-            cos_dir = (dx * nx + dy * ny + dz * nz) / norm
+                off_x[kept] = off_x[j]
+                off_y[kept] = off_y[j]
+                off_z[kept] = off_z[j]
+                off_sq[kept] = off_sq[j]
+                kept += abs(cos_n) >= support_angle_cos  # counter-directed normals are allowed
+            cnt = kept
+        # (2) bins and weights; base -1 marks a point that does not vote
+        for j in range(cnt):
+            norm = math.sqrt(off_sq[j])
+            cos_dir = (off_x[j] * nx + off_y[j] * ny + off_z[j] * nz) / norm
             cos_dir = max(-1.0, min(1.0, cos_dir))
             beta = norm * cos_dir
             alpha = norm * math.sqrt(1.0 - cos_dir * cos_dir)
-            if abs(beta) >= limit or alpha >= limit:
-                continue  # outside the cylinder
+            # the keypoint itself and the points outside the cylinder do not vote
+            votes = abs(norm) >= 10 * _DBL_EPS and abs(beta) < limit and alpha < limit
             beta_bin = math.floor(beta / bin_size) + image_width
             alpha_bin = math.floor(alpha / bin_size)
-            if alpha_bin == image_width:  # on the outer border: into the last bin, as PCL
-                alpha_bin -= 1
-                alpha = bin_size * (alpha_bin + 1) - _DBL_EPS
-            if beta_bin == 2 * image_width:
-                beta_bin -= 1
-                beta = bin_size * (beta_bin - image_width + 1) - _DBL_EPS
+            # on the outer border: into the last bin, as PCL
+            alpha_edge = alpha_bin == image_width
+            beta_edge = beta_bin == 2 * image_width
+            alpha_bin = alpha_bin - 1 if alpha_edge else alpha_bin
+            beta_bin = beta_bin - 1 if beta_edge else beta_bin
+            alpha = bin_size * (alpha_bin + 1) - _DBL_EPS if alpha_edge else alpha
+            beta = bin_size * (beta_bin - image_width + 1) - _DBL_EPS if beta_edge else beta
             a = alpha / bin_size - alpha_bin
             b = beta / bin_size - beta_bin + image_width
-            base = int(alpha_bin) * cols + int(beta_bin)
-            out[k, base] += (1 - a) * (1 - b)
-            out[k, base + cols] += a * (1 - b)
-            out[k, base + 1] += (1 - a) * b
-            out[k, base + cols + 1] += a * b
-        counts[k] = neighbours
+            base_of[j] = alpha_bin * cols + beta_bin if votes else -1
+            w00[j] = (1 - a) * (1 - b)
+            w10[j] = a * (1 - b)
+            w01[j] = (1 - a) * b
+            w11[j] = a * b
+        # (3) the votes
+        for j in range(cnt):
+            base = base_of[j]
+            if base < 0:
+                continue
+            out[k, base] += w00[j]
+            out[k, base + cols] += w10[j]
+            out[k, base + 1] += w01[j]
+            out[k, base + cols + 1] += w11[j]
         s = 0.0
         for j in range(rows * cols):
             s += out[k, j]
-        if neighbours > 1 and s > 0.0:
+        if counts[k] > 1 and s > 0.0:
             for j in range(rows * cols):
                 out[k, j] /= s
     return out, counts

@@ -9,9 +9,12 @@ from hypothesis.extra.numpy import arrays
 
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
 from graspling.perception import _kernels
+from graspling.perception import detect_objects, read_cloud
 from graspling.perception.spin_images import (DescriptorConfig, _spin_image_blocks, compute_spin_images,
-                                    estimate_normals, spin_images, spin_images_reference,
-                                    voxel_keypoints)
+                                    estimate_normals, object_surface, spin_images,
+                                    spin_images_reference, voxel_keypoints)
+from numba import njit
+from tests.helpers import shared_path
 
 IW, SL = 4, 0.05
 BIN = SL / IW / math.sqrt(2)
@@ -201,3 +204,100 @@ def test_a_thread_limit_gives_the_same_descriptors_and_is_restored(rng, monkeypa
     for bad in (0, -1, 1.5, True):
         with pytest.raises(InvalidConfig, match="thread limit"):
             set_thread_limit(bad)
+
+
+# -- the kernel's three passes against the one-pass loop they replaced --------------
+@njit(cache=False)
+def _one_pass_spin_images(keypoints, keypoint_normals, surface, surface_normals, image_width,
+                          search_radius, support_angle_cos):
+    """The spin-image kernel as one loop over each keypoint's x window (the code before
+    it was split into passes): the images must stay equal to these, bit for bit."""
+    eps = np.finfo(np.float64).eps
+    m = keypoints.shape[0]
+    by_x = np.argsort(surface[:, 0])
+    sx, sy, sz = surface[by_x, 0].copy(), surface[by_x, 1].copy(), surface[by_x, 2].copy()
+    snx, sny = surface_normals[by_x, 0].copy(), surface_normals[by_x, 1].copy()
+    snz = surface_normals[by_x, 2].copy()
+    rows, cols = image_width + 1, 2 * image_width + 1
+    out = np.zeros((m, rows * cols))
+    counts = np.zeros(m, dtype=np.int64)
+    bin_size = search_radius / image_width / math.sqrt(2.0)
+    limit = bin_size * image_width
+    r2 = search_radius * search_radius
+    for k in range(m):
+        px, py, pz = keypoints[k, 0], keypoints[k, 1], keypoints[k, 2]
+        nx, ny, nz = keypoint_normals[k, 0], keypoint_normals[k, 1], keypoint_normals[k, 2]
+        lo = np.searchsorted(sx, px - search_radius)
+        hi = np.searchsorted(sx, px + search_radius)
+        neighbours = 0
+        for i in range(lo, hi):
+            dx, dy, dz = sx[i] - px, sy[i] - py, sz[i] - pz
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 >= r2:
+                continue
+            neighbours += 1
+            if support_angle_cos > 0.0:
+                cos_n = max(-1.0, min(1.0, nx * snx[i] + ny * sny[i] + nz * snz[i]))
+                if abs(cos_n) < support_angle_cos:
+                    continue
+            norm = math.sqrt(d2)
+            if abs(norm) < 10 * eps:
+                continue
+            cos_dir = max(-1.0, min(1.0, (dx * nx + dy * ny + dz * nz) / norm))
+            beta = norm * cos_dir
+            alpha = norm * math.sqrt(1.0 - cos_dir * cos_dir)
+            if abs(beta) >= limit or alpha >= limit:
+                continue
+            beta_bin = math.floor(beta / bin_size) + image_width
+            alpha_bin = math.floor(alpha / bin_size)
+            if alpha_bin == image_width:
+                alpha_bin -= 1
+                alpha = bin_size * (alpha_bin + 1) - eps
+            if beta_bin == 2 * image_width:
+                beta_bin -= 1
+                beta = bin_size * (beta_bin - image_width + 1) - eps
+            a = alpha / bin_size - alpha_bin
+            b = beta / bin_size - beta_bin + image_width
+            base = int(alpha_bin) * cols + int(beta_bin)
+            out[k, base] += (1 - a) * (1 - b)
+            out[k, base + cols] += a * (1 - b)
+            out[k, base + 1] += (1 - a) * b
+            out[k, base + cols + 1] += a * b
+        counts[k] = neighbours
+        s = out[k].sum()
+        if neighbours > 1 and s > 0.0:
+            out[k] /= s
+    return out, counts
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 300), st.just(3)), elements=st.floats(-0.08, 0.08)),
+       st.integers(1, 8), st.floats(0.01, 0.1), st.sampled_from([0.0, 0.3, 0.5, 0.9]),
+       st.integers(0, 2 ** 32 - 1))
+def test_kernel_passes_equal_the_one_pass_loop_bit_for_bit(surface, iw, sl, angle_cos, seed):
+    rng = np.random.default_rng(seed)
+    normals = rng.normal(size=surface.shape) + np.array([0, 0, 1e-3])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    # keypoints on surface points (the keypoint itself), between them and on bin borders
+    on_borders = surface[:5] + sl / iw / math.sqrt(2) * rng.integers(-iw, iw, (min(5, len(surface)), 3))
+    keys = np.vstack([surface[::3], on_borders])
+    args = (np.ascontiguousarray(keys), np.ascontiguousarray(np.resize(normals, keys.shape)),
+            surface, normals, iw, sl, angle_cos)
+    images, counts = _kernels.spin_images(*args)
+    twin_images, twin_counts = _one_pass_spin_images(*args)
+    np.testing.assert_array_equal(images, twin_images)
+    np.testing.assert_array_equal(counts, twin_counts)
+
+
+def test_kernel_passes_equal_the_one_pass_loop_on_a_real_object():
+    cloud = read_cloud(shared_path("scenes", "pcl", "milk_cartoon_all_small_clorox.pcd"))
+    config = DescriptorConfig()
+    for obj in detect_objects(cloud).objects:
+        surface = object_surface(obj.cloud, config).points
+        normals = estimate_normals(surface, config)
+        for iw, angle_cos, keys in ((4, 0.0, voxel_keypoints(surface, 0.01)),
+                                    (8, 0.5, np.arange(len(surface)))):  # PCL's workload
+            args = (np.ascontiguousarray(surface[keys]), np.ascontiguousarray(normals[keys]),
+                    surface, normals, iw, 0.05, angle_cos)
+            np.testing.assert_array_equal(_kernels.spin_images(*args)[0],
+                                          _one_pass_spin_images(*args)[0])
