@@ -73,7 +73,9 @@ def test_kernel_matches_the_numpy_reference(surface, raw_normals, iw, sl, angle_
     fast = spin_images(keys, normals[: len(keys)], surface, normals, iw, sl, angle_cos)
     ref = spin_images_reference(keys, normals[: len(keys)], surface, normals, iw, sl, angle_cos)
     assert fast.shape == (len(keys), (iw + 1) * (2 * iw + 1))
-    np.testing.assert_allclose(fast, ref, atol=1e-12)
+    # NumPy's dot rounds differently from the kernel's sum; on points 1e-11 m apart
+    # (which hypothesis finds) a weight near 1e-9 then differs in its second digit
+    np.testing.assert_allclose(fast, ref, atol=1e-9)
     sums = fast.sum(axis=1)
     assert np.all((np.abs(sums - 1) < 1e-9) | (sums == 0))
 
