@@ -11,7 +11,10 @@ Each kernel has a plain NumPy counterpart that the tests compare it to:
 - :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
   (reference: :func:`graspling.perception.spin_images.spin_images_reference`);
 - :func:`nearest_words` - the nearest visual word of each spin image (reference:
-  ``perception.dictionary._nearest_words_numpy``).
+  ``perception.dictionary._nearest_words_numpy``);
+- :func:`surface_normals` - Open3D's hybrid-search normals oriented to a viewpoint
+  (reference: Open3D itself, to the last bit), with :func:`smallest_eigenvector`
+  (reference: ``numpy.linalg.eigh``).
 
 The kernels trust their inputs (finite, contiguous float64); the public functions
 that call them validate first.
@@ -319,3 +322,292 @@ def nearest_words(features, words):
                 arg = w
         out[i] = arg
     return out
+
+
+# -- surface normals ------------------------------------------------------------------
+# Open3D's estimate_normals with a hybrid search (KDTreeSearchParamHybrid) followed by
+# orient_normals_towards_camera_location, computed the same way so that the normals
+# are the same to the last bit (the tests compare them with Open3D's): the max_nn
+# nearest points within the radius, the point itself included, summed in increasing
+# distance; the covariance from the raw moments (E[xy] - E[x]E[y]); its smallest
+# eigenvector by the closed form of Eberly, "A Robust Eigensolver for 3 x 3 Symmetric
+# Matrices" (Open3D's FastEigen3x3, on the matrix scaled by its largest entry);
+# (0, 0, 1) for a point with fewer than three neighbours or a zero matrix; flipped to
+# face the viewpoint. Open3D's call holds the GIL and runs on one thread; this one
+# releases it, so blocks of points run in parallel.
+_TWO_THIRDS_PI = 2.09439510239319549
+
+
+@njit(cache=True, nogil=True)
+def _eigenvector_from_rows(a00, a01, a02, a11, a12, a22, value):
+    """Unit eigenvector of the symmetric matrix ``a`` for the simple eigenvalue
+    ``value``: the longest cross product of two rows of ``a - value I``."""
+    r0x, r0y, r0z = a00 - value, a01, a02
+    r1x, r1y, r1z = a01, a11 - value, a12
+    r2x, r2y, r2z = a02, a12, a22 - value
+    c01x, c01y, c01z = r0y * r1z - r0z * r1y, r0z * r1x - r0x * r1z, r0x * r1y - r0y * r1x
+    c02x, c02y, c02z = r0y * r2z - r0z * r2y, r0z * r2x - r0x * r2z, r0x * r2y - r0y * r2x
+    c12x, c12y, c12z = r1y * r2z - r1z * r2y, r1z * r2x - r1x * r2z, r1x * r2y - r1y * r2x
+    d0 = c01x * c01x + c01y * c01y + c01z * c01z
+    d1 = c02x * c02x + c02y * c02y + c02z * c02z
+    d2 = c12x * c12x + c12y * c12y + c12z * c12z
+    longest = 0
+    top = d0
+    if d1 > top:
+        top = d1
+        longest = 1
+    if d2 > top:
+        longest = 2
+    if longest == 0:
+        s = math.sqrt(d0)
+        return c01x / s, c01y / s, c01z / s
+    if longest == 1:
+        s = math.sqrt(d1)
+        return c02x / s, c02y / s, c02z / s
+    s = math.sqrt(d2)
+    return c12x / s, c12y / s, c12z / s
+
+
+@njit(cache=True, nogil=True)
+def _eigenvector_in_plane(a00, a01, a02, a11, a12, a22, ex, ey, ez, value):
+    """Unit eigenvector for ``value`` orthogonal to the known unit eigenvector ``e``:
+    the 2 x 2 problem in the plane spanned by ``u`` and ``v = e x u``."""
+    if abs(ex) > abs(ey):
+        inv = 1 / math.sqrt(ex * ex + ez * ez)
+        ux, uy, uz = -ez * inv, 0.0, ex * inv
+    else:
+        inv = 1 / math.sqrt(ey * ey + ez * ez)
+        ux, uy, uz = 0.0, ez * inv, -ey * inv
+    vx, vy, vz = ey * uz - ez * uy, ez * ux - ex * uz, ex * uy - ey * ux
+    aux = a00 * ux + a01 * uy + a02 * uz
+    auy = a01 * ux + a11 * uy + a12 * uz
+    auz = a02 * ux + a12 * uy + a22 * uz
+    avx = a00 * vx + a01 * vy + a02 * vz
+    avy = a01 * vx + a11 * vy + a12 * vz
+    avz = a02 * vx + a12 * vy + a22 * vz
+    m00 = ux * aux + uy * auy + uz * auz - value
+    m01 = ux * avx + uy * avy + uz * avz
+    m11 = vx * avx + vy * avy + vz * avz - value
+    if abs(m00) >= abs(m11):
+        if max(abs(m00), abs(m01)) <= 0:
+            return ux, uy, uz
+        if abs(m00) >= abs(m01):
+            m01 /= m00
+            m00 = 1 / math.sqrt(1 + m01 * m01)
+            m01 *= m00
+        else:
+            m00 /= m01
+            m01 = 1 / math.sqrt(1 + m00 * m00)
+            m00 *= m01
+        return m01 * ux - m00 * vx, m01 * uy - m00 * vy, m01 * uz - m00 * vz
+    if max(abs(m11), abs(m01)) <= 0:
+        return ux, uy, uz
+    if abs(m11) >= abs(m01):
+        m01 /= m11
+        m11 = 1 / math.sqrt(1 + m01 * m01)
+        m01 *= m11
+    else:
+        m11 /= m01
+        m01 = 1 / math.sqrt(1 + m11 * m11)
+        m11 *= m01
+    return m11 * ux - m01 * vx, m11 * uy - m01 * vy, m11 * uz - m01 * vz
+
+
+@njit(cache=True, nogil=True)
+def smallest_eigenvector(c00, c01, c02, c11, c12, c22):
+    """Unit eigenvector of the smallest eigenvalue of the symmetric matrix with upper
+    triangle ``c`` (zero for the zero matrix; for a diagonal one the axis of a strictly
+    smallest entry, else z, as Open3D). Reference: ``numpy.linalg.eigh``."""
+    top = max(c00, c01, c02, c11, c12, c22)  # the lower triangle repeats the upper
+    if top == 0:
+        return 0.0, 0.0, 0.0
+    a00, a01, a02 = c00 / top, c01 / top, c02 / top
+    a11, a12, a22 = c11 / top, c12 / top, c22 / top
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    if not off > 0:
+        if c00 < c11 and c00 < c22:
+            return 1.0, 0.0, 0.0
+        if c11 < c00 and c11 < c22:
+            return 0.0, 1.0, 0.0
+        return 0.0, 0.0, 1.0
+    # the eigenvalues q + p * beta_k from the angle of the scaled deviatoric matrix
+    q = (a00 + a11 + a22) / 3
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + off * 2) / 6)
+    d00 = b11 * b22 - a12 * a12
+    d01 = a01 * b22 - a12 * a02
+    d02 = a01 * a12 - b11 * a02
+    half_det = (b00 * d00 - a01 * d01 + a02 * d02) / (p * p * p) * 0.5
+    half_det = min(max(half_det, -1.0), 1.0)
+    angle = math.acos(half_det) / 3.0
+    beta2 = math.cos(angle) * 2
+    beta0 = math.cos(angle + _TWO_THIRDS_PI) * 2
+    beta1 = -(beta0 + beta2)
+    e0, e1, e2 = q + p * beta0, q + p * beta1, q + p * beta2
+    # start from the eigenvalue farthest from the other two (the better conditioned)
+    if half_det >= 0:
+        x2, y2, z2 = _eigenvector_from_rows(a00, a01, a02, a11, a12, a22, e2)
+        if e2 < e0 and e2 < e1:
+            return x2, y2, z2
+        x1, y1, z1 = _eigenvector_in_plane(a00, a01, a02, a11, a12, a22, x2, y2, z2, e1)
+        if e1 < e0 and e1 < e2:
+            return x1, y1, z1
+        return y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+    x0, y0, z0 = _eigenvector_from_rows(a00, a01, a02, a11, a12, a22, e0)
+    if e0 < e1 and e0 < e2:
+        return x0, y0, z0
+    x1, y1, z1 = _eigenvector_in_plane(a00, a01, a02, a11, a12, a22, x0, y0, z0, e1)
+    if e1 < e0 and e1 < e2:
+        return x1, y1, z1
+    return y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1
+
+
+@njit(cache=True, nogil=True)
+def _oriented_normal(px, py, pz, neighbours, count, qx, qy, qz, viewpoint):
+    """The normal at ``q`` from its ``count`` neighbours ``neighbours[:count]`` (indices
+    into the coordinate arrays, summed in that order), facing ``viewpoint``."""
+    nx, ny, nz = 0.0, 0.0, 1.0
+    if count >= 3:
+        s0 = s1 = s2 = s00 = s01 = s02 = s11 = s12 = s22 = 0.0
+        for t in range(count):
+            r = neighbours[t]
+            x, y, z = px[r], py[r], pz[r]
+            s0 += x
+            s1 += y
+            s2 += z
+            s00 += x * x
+            s01 += x * y
+            s02 += x * z
+            s11 += y * y
+            s12 += y * z
+            s22 += z * z
+        f = float(count)
+        s0, s1, s2 = s0 / f, s1 / f, s2 / f
+        s00, s01, s02, s11, s12, s22 = s00 / f, s01 / f, s02 / f, s11 / f, s12 / f, s22 / f
+        ex, ey, ez = smallest_eigenvector(s00 - s0 * s0, s01 - s0 * s1, s02 - s0 * s2,
+                                          s11 - s1 * s1, s12 - s1 * s2, s22 - s2 * s2)
+        if math.sqrt(ex * ex + ey * ey + ez * ez) != 0.0:
+            nx, ny, nz = ex, ey, ez
+    vx, vy, vz = viewpoint[0] - qx, viewpoint[1] - qy, viewpoint[2] - qz
+    if nx * vx + ny * vy + nz * vz < 0.0:
+        nx, ny, nz = -nx, -ny, -nz
+    return nx, ny, nz
+
+
+@njit(cache=True, nogil=True)
+def normals_from_neighbours(points, queries, neighbours, starts, viewpoint):
+    """The normal of each ``points[queries[k]]`` from the neighbours
+    ``neighbours[starts[k]:starts[k + 1]]``, in that order (those of a KD-tree)."""
+    px = points[:, 0].copy()
+    py = points[:, 1].copy()
+    pz = points[:, 2].copy()
+    out = np.empty((queries.shape[0], 3))
+    for k in range(queries.shape[0]):
+        q = queries[k]
+        own = neighbours[starts[k]:starts[k + 1]]
+        nx, ny, nz = _oriented_normal(px, py, pz, own, own.shape[0], px[q], py[q], pz[q],
+                                      viewpoint)
+        out[k, 0] = nx
+        out[k, 1] = ny
+        out[k, 2] = nz
+    return out
+
+
+@njit(cache=True, nogil=True)
+def surface_normals(points, radius, max_nn, viewpoint, start, stop):
+    """Normals of ``points[start:stop]`` from their neighbourhoods in all of
+    ``points`` (see the comment above), oriented towards ``viewpoint``, and a flag per
+    point whose neighbourhood has two points at the same distance where the order
+    matters (a tie for the last place, or among the points summed): there the choice
+    or the order of Open3D's KD-tree walk decides, and the caller asks Open3D's tree
+    for those points' neighbours (:func:`normals_from_neighbours`)."""
+    n = points.shape[0]
+    out = np.empty((max(stop - start, 0), 3))
+    tied = np.zeros(max(stop - start, 0), dtype=np.bool_)
+    if n == 0 or stop <= start:
+        return out, tied
+    # cells of half the radius, points sorted by cell (a counting sort): a query's
+    # neighbours lie in the 5 x 5 x 5 cells around its own, each column of 5 one run
+    lo, hi = column_bounds(points)
+    cell = radius / 2
+    dims = np.empty(3, dtype=np.int64)
+    for j in range(3):
+        dims[j] = np.int64(math.floor((hi[j] - lo[j]) / cell)) + 5
+    while dims[0] * dims[1] * dims[2] > 8 * n + 65536:  # a large extent: coarser cells
+        cell *= 2
+        for j in range(3):
+            dims[j] = np.int64(math.floor((hi[j] - lo[j]) / cell)) + 5
+    reach = np.int64(math.ceil(radius / cell))
+    cell_of = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c0 = np.int64(math.floor((points[i, 0] - lo[0]) / cell)) + 2
+        c1 = np.int64(math.floor((points[i, 1] - lo[1]) / cell)) + 2
+        c2 = np.int64(math.floor((points[i, 2] - lo[2]) / cell)) + 2
+        cell_of[i] = (c0 * dims[1] + c1) * dims[2] + c2
+    n_cells = dims[0] * dims[1] * dims[2]
+    starts = np.zeros(n_cells + 1, dtype=np.int64)
+    for i in range(n):
+        starts[cell_of[i] + 1] += 1
+    for c in range(n_cells):
+        starts[c + 1] += starts[c]
+    fill = starts[:-1].copy()
+    px = np.empty(n)
+    py = np.empty(n)
+    pz = np.empty(n)
+    for i in range(n):
+        slot = fill[cell_of[i]]
+        fill[cell_of[i]] += 1
+        px[slot] = points[i, 0]
+        py[slot] = points[i, 1]
+        pz[slot] = points[i, 2]
+    r2 = radius * radius
+    best_d = np.empty(max_nn)
+    best_i = np.empty(max_nn, dtype=np.int64)
+    for i in range(start, stop):
+        qx, qy, qz = points[i, 0], points[i, 1], points[i, 2]
+        home = cell_of[i]
+        # the max_nn nearest within the radius, kept sorted by distance (the squared
+        # distance summed x, y, z, as nanoflann does: the same ranking)
+        found = 0
+        for ox in range(-reach, reach + 1):
+            for oy in range(-reach, reach + 1):
+                column = home + (ox * dims[1] + oy) * dims[2]
+                for r in range(starts[column - reach], starts[column + reach + 1]):
+                    dx = qx - px[r]
+                    dy = qy - py[r]
+                    dz = qz - pz[r]
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 >= r2:
+                        continue
+                    if found == max_nn:
+                        if not d2 < best_d[max_nn - 1]:
+                            continue
+                        found -= 1
+                    slot = found
+                    while slot > 0 and best_d[slot - 1] > d2:
+                        best_d[slot] = best_d[slot - 1]
+                        best_i[slot] = best_i[slot - 1]
+                        slot -= 1
+                    best_d[slot] = d2
+                    best_i[slot] = r
+                    found += 1
+        if found == max_nn:  # is another point as near as the last one kept?
+            last = best_d[max_nn - 1]
+            within = 0
+            for ox in range(-reach, reach + 1):
+                for oy in range(-reach, reach + 1):
+                    column = home + (ox * dims[1] + oy) * dims[2]
+                    for r in range(starts[column - reach], starts[column + reach + 1]):
+                        dx = qx - px[r]
+                        dy = qy - py[r]
+                        dz = qz - pz[r]
+                        within += dx * dx + dy * dy + dz * dz <= last
+            tied[i - start] = within > max_nn
+        for t in range(1, found):
+            if best_d[t] == best_d[t - 1]:
+                tied[i - start] = True
+        nx, ny, nz = _oriented_normal(px, py, pz, best_i, found, qx, qy, qz, viewpoint)
+        out[i - start, 0] = nx
+        out[i - start, 1] = ny
+        out[i - start, 2] = nz
+    return out, tied

@@ -107,25 +107,76 @@ def voxel_keypoints(points: np.ndarray, voxel_size: float = 0.01) -> np.ndarray:
     return ranked[starts[:-1]]
 
 
-def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None) -> np.ndarray:
-    """Unit normals by Open3D (PCA of a hybrid radius/k-NN neighbourhood), oriented
-    towards ``config.viewpoint``. A point without enough neighbours gets the unit
-    vector towards the viewpoint."""
+# The spin-image and normal kernels release the GIL, and every keypoint's image (every
+# point's normal) depends on that keypoint alone, so large sets are cut into one block
+# per core and the blocks run on a small thread pool: the same results, bit for bit,
+# in less wall time.
+# Plain threads rather than numba's parallel loops: those busy-wait for their team
+# and slow to a crawl when other processes hold the cores.
+_MIN_KEYPOINTS_PER_BLOCK = 96
+_MIN_POINTS_PER_NORMAL_BLOCK = 512
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1),
+                                       thread_name_prefix="spin-images")
+        return _POOL
+
+
+def _normals_of_tied_points(points: np.ndarray, tied: np.ndarray, config: DescriptorConfig,
+                            viewpoint: np.ndarray) -> np.ndarray:
+    """Normals of the points ``tied`` with neighbours at equal distances: the
+    neighbours and their order from Open3D's KD-tree, as its ``estimate_normals``."""
     import open3d as o3d
 
+    tree = o3d.geometry.KDTreeFlann(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)))
+    queries = np.flatnonzero(tied)
+    found = [np.asarray(tree.search_hybrid_vector_3d(points[q], config.normal_radius,
+                                                     config.normal_max_nn)[1], dtype=np.int64)
+             for q in queries]
+    starts = np.concatenate([[0], np.cumsum([len(f) for f in found])]).astype(np.int64)
+    return _kernels.normals_from_neighbours(points, queries, np.concatenate(found), starts,
+                                            viewpoint)
+
+
+def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None) -> np.ndarray:
+    """Unit normals by PCA of a hybrid neighbourhood (the ``normal_max_nn`` nearest
+    points within ``normal_radius``), oriented towards ``config.viewpoint``: Open3D's
+    ``estimate_normals`` with ``KDTreeSearchParamHybrid`` and
+    ``orient_normals_towards_camera_location``, to the last bit, computed by
+    :func:`graspling.perception._kernels.surface_normals` on thread blocks (Open3D's
+    call runs on one thread); the neighbours from Open3D's KD-tree where they tie in
+    distance. A point
+    without enough neighbours gets the unit vector towards the viewpoint."""
     config = config or DescriptorConfig()
-    points = np.asarray(points, dtype=np.float64)
+    points = np.ascontiguousarray(points, dtype=np.float64)
     if len(points) == 0:
         return np.zeros((0, 3))
-    legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    legacy.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
-        radius=config.normal_radius, max_nn=config.normal_max_nn))
-    legacy.orient_normals_towards_camera_location(np.asarray(config.viewpoint, dtype=np.float64))
-    normals = np.asarray(legacy.normals, dtype=np.float64)
+    viewpoint = np.asarray(config.viewpoint, dtype=np.float64)
+    args = (points, float(config.normal_radius), int(config.normal_max_nn), viewpoint)
+    blocks = min(thread_limit(), len(points) // _MIN_POINTS_PER_NORMAL_BLOCK)
+    if blocks <= 1:
+        normals, tied = _kernels.surface_normals(*args, 0, len(points))
+    else:
+        cuts = np.linspace(0, len(points), blocks + 1).astype(np.int64)
+        jobs = [_pool().submit(_kernels.surface_normals, *args, a, b)
+                for a, b in zip(cuts[:-1], cuts[1:])]
+        parts = [job.result() for job in jobs]
+        normals = np.concatenate([p[0] for p in parts])
+        tied = np.concatenate([p[1] for p in parts])
+    if tied.any():
+        # equidistant neighbours (duplicates, or the pixel grid of a dense cloud): which
+        # of them count, and in which order, is what Open3D's KD-tree walk gives
+        normals[tied] = _normals_of_tied_points(points, tied, config, viewpoint)
     length = np.linalg.norm(normals, axis=1)
     bad = ~np.isfinite(length) | (length < 0.5)
     if bad.any():
-        towards = np.asarray(config.viewpoint, dtype=np.float64) - points[bad]
+        towards = viewpoint - points[bad]
         towards_len = np.linalg.norm(towards, axis=1, keepdims=True)
         towards = np.where(towards_len > 0, towards / np.maximum(towards_len, 1e-300),
                            np.array([0.0, 0.0, 1.0]))
@@ -197,25 +248,6 @@ def spin_images_reference(keypoints, keypoint_normals, surface, surface_normals,
             image /= image.sum()
         out[k] = image.reshape(-1)
     return out
-
-
-# The spin-image kernel releases the GIL and every keypoint's image depends on that
-# keypoint alone, so large keypoint sets are cut into one block per core and the
-# blocks run on a small thread pool: the same images, bit for bit, in less wall time.
-# Plain threads rather than numba's parallel loops: those busy-wait for their team
-# and slow to a crawl when other processes hold the cores.
-_MIN_KEYPOINTS_PER_BLOCK = 96
-_POOL: ThreadPoolExecutor | None = None
-_POOL_LOCK = threading.Lock()
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    with _POOL_LOCK:
-        if _POOL is None:
-            _POOL = ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1),
-                                       thread_name_prefix="spin-images")
-        return _POOL
 
 
 def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, image_width,

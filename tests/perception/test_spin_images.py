@@ -303,3 +303,86 @@ def test_kernel_passes_equal_the_one_pass_loop_on_a_real_object():
                     surface, normals, iw, 0.05, angle_cos)
             np.testing.assert_array_equal(_kernels.spin_images(*args)[0],
                                           _one_pass_spin_images(*args)[0])
+
+
+# -- normals: the kernel against Open3D, bit for bit ------------------------------------
+def _open3d_normals(points, config):
+    import open3d as o3d
+
+    legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    legacy.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
+        radius=config.normal_radius, max_nn=config.normal_max_nn))
+    legacy.orient_normals_towards_camera_location(np.asarray(config.viewpoint, dtype=np.float64))
+    return np.asarray(legacy.normals)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(3, 1500), st.integers(0, 2 ** 32 - 1), st.sampled_from([0.01, 0.02, 0.05]),
+       st.sampled_from([3, 10, 30]), st.sampled_from(["box", "plane", "line", "sphere"]))
+def test_normals_equal_open3d_bit_for_bit(n, seed, radius, max_nn, shape):
+    rng = np.random.default_rng(seed)
+    if shape == "box":
+        pts = rng.uniform(-0.06, 0.06, (n, 3)) + [0, 0, 1]
+    elif shape == "plane":
+        pts = np.c_[rng.uniform(-0.1, 0.1, (n, 2)), np.full(n, 0.8)] @ _rotation(rng).T
+    elif shape == "line":
+        pts = np.outer(rng.uniform(-0.1, 0.1, n), rng.normal(size=3)) + [0.1, 0, 1]
+    else:
+        d = rng.normal(size=(n, 3))
+        pts = 0.05 * d / np.linalg.norm(d, axis=1, keepdims=True) + [0, 0.2, 0.9]
+    config = DescriptorConfig(normal_radius=radius, normal_max_nn=max_nn,
+                              viewpoint=tuple(rng.uniform(-0.5, 0.5, 3)))
+    theirs = _open3d_normals(pts, config)
+    ours, tied = _kernels.surface_normals(pts, radius, max_nn, np.asarray(config.viewpoint), 0, n)
+    np.testing.assert_array_equal(ours[~tied], theirs[~tied])
+    np.testing.assert_array_equal(estimate_normals(pts, config), theirs)
+
+
+def _rotation(rng):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q
+
+
+def test_normals_equal_open3d_on_real_objects_and_in_thread_blocks():
+    config = DescriptorConfig()
+    for name in ("milk_cartoon_all_small_clorox.pcd", "table_scene_mug_stereo_textured.pcd"):
+        cloud = read_cloud(shared_path("scenes", "pcl", name))
+        for obj in detect_objects(cloud).objects:
+            for resolution in (0.005, 0.0):  # the 5 mm surface and every point
+                surface = object_surface(obj.cloud, config.replace(surface_voxel_size=resolution))
+                np.testing.assert_array_equal(estimate_normals(surface.points, config),
+                                              _open3d_normals(surface.points, config))
+
+
+def test_normals_of_a_large_extent_use_coarser_cells_and_stay_equal(rng):
+    # two far-apart patches: the cell table would be huge at half the radius
+    pts = np.vstack([rng.uniform(-0.03, 0.03, (300, 3)) + [0, 0, 1],
+                     rng.uniform(-0.03, 0.03, (300, 3)) + [40.0, -30.0, 60.0]])
+    config = DescriptorConfig()
+    np.testing.assert_array_equal(estimate_normals(pts, config), _open3d_normals(pts, config))
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float64, (3, 3), elements=st.floats(-1, 1).filter(lambda x: x == 0 or abs(x) > 1e-6)),
+       st.integers(0, 2))
+def test_smallest_eigenvector_matches_numpy_eigh(m, zeros):
+    # entries of 1e-6 or more: squares of smaller off-diagonal entries underflow, and
+    # the matrix then counts as diagonal (as in Open3D)
+    a = m @ m.T
+    if zeros:  # eigenvalues repeated, or a diagonal matrix
+        a = np.diag(np.diag(a)) if zeros == 1 else np.eye(3) * a[0, 0]
+    vec = np.array(_kernels.smallest_eigenvector(a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]))
+    values, vectors = np.linalg.eigh(a)
+    if np.abs(a).max() == 0:
+        assert np.all(vec == 0)
+        return
+    diagonal = np.diag(a)
+    if np.all(a == np.diag(diagonal)):
+        # as Open3D: the axis of a strictly smallest diagonal entry, else z
+        smallest = [i for i in range(3) if all(diagonal[i] < diagonal[j] for j in range(3) if j != i)]
+        np.testing.assert_array_equal(vec, np.eye(3)[smallest[0] if smallest else 2])
+        return
+    assert np.linalg.norm(vec) == pytest.approx(1.0)
+    # an eigenvector of the smallest eigenvalue (for repeated ones, any in its space)
+    scale = max(np.abs(values).max(), 1e-300)
+    assert np.linalg.norm(a @ vec - values[0] * vec) <= 1e-6 * scale
