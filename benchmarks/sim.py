@@ -7,14 +7,17 @@
   peer library doing the same job) in the same process.
 * ``views``: views per second of the dataset renderer (render, noise, detection,
   crop selection, PCD and mask written) with the camera noise on: per object on one
-  core, and ``render_dataset`` over several objects on ``--jobs`` processes (2
-  cores), each rendering only the object's region of the image (the default)
-  against pybullet's full-frame TinyRenderer path, in the same run.
+  core, and ``render_dataset`` (what ``graspling render-dataset`` runs) over eight
+  objects at the command's 18 views each on ``--jobs`` processes (2 cores) by the
+  wall clock, the workers started before either is timed, each rendering only the
+  object's region of the image (the default) against pybullet's full-frame
+  TinyRenderer path, in the same run; ``sim_views.png`` shows them against the
+  20 views/s of issue 13.
 * ``steps``: physics steps per second of a tabletop world with five objects;
   :func:`bench_steps` takes a ``setup`` callable so the arm can be added to the
   same world and timed the same way.
 
-Prints the figures and writes ``sim.json`` to ``--out`` (default out/bench).
+Prints the figures and writes ``sim.json`` and ``sim_views.png`` to ``--out`` (default out/bench).
 
     .venv/bin/python benchmarks/sim.py --out out/bench
 """
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import statistics
 import sys
 import tempfile
@@ -121,20 +125,60 @@ def bench_views(objects: tuple[str, ...], views: int, region_only: bool = True) 
 
 
 def bench_dataset(objects: tuple[str, ...], views: int, jobs: int, region_only: bool) -> dict:
-    """``render_dataset`` of ``objects`` on ``jobs`` processes: views per wall second."""
+    """``render_dataset`` of ``objects`` on ``jobs`` processes: views per wall second,
+    the command's whole work (render, noise, detection, crop choice, PCD and mask
+    written, manifest) from the call to its return."""
     from graspling.sim.objects import ObjectLibrary
     from graspling.sim.render import render_dataset
 
     library = builtin_library()
     subset = ObjectLibrary([library[n] for n in objects], name="bench")
     config = RenderConfig(views_per_object=views, preview=False, region_only=region_only)
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         render_dataset(subset, tmp, config=config, jobs=jobs, progress=False)
         seconds = time.perf_counter() - start
     total = views * len(objects)
     return {"objects": len(objects), "views": total, "jobs": jobs, "region_only": region_only,
-            "seconds": seconds, "views_per_second": total / seconds}
+            "seconds": seconds, "views_per_second": total / seconds,
+            "load_average_before": load_before, "load_average_after": os.getloadavg()[0]}
+
+
+def warm_workers(jobs: int) -> None:
+    """Start the ``jobs`` joblib workers (imports, numba caches) before any timing:
+    joblib keeps them for the next calls, so whichever path ran first would otherwise
+    pay their start alone."""
+    bench_dataset(("can_3", "box_2", "ball_1", "cup_1")[:max(2, 2 * jobs)], 1, jobs, region_only=True)
+
+
+def plot_views(views: dict, views_full: dict, dataset: dict, dataset_full: dict, path: Path,
+               target: float = 20.0) -> Path:
+    from graspling.evaluation.reporting import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    labels = ["one core", f"render_dataset, {dataset['jobs']} processes"]
+    region = [views["views_per_second_median"], dataset["views_per_second"]]
+    full = [views_full["views_per_second_median"], dataset_full["views_per_second"]]
+    x = np.arange(len(labels))
+    ax.bar(x - 0.2, region, 0.4, label="object's region (default)")
+    ax.bar(x + 0.2, full, 0.4, label="full frame (pybullet TinyRenderer)")
+    for i in range(len(labels)):
+        ax.text(x[i] - 0.2, region[i], f"{region[i]:.1f}", ha="center", va="bottom")
+        ax.text(x[i] + 0.2, full[i], f"{full[i]:.1f}", ha="center", va="bottom")
+    ax.axhline(target, color="k", ls="--", lw=1, label=f"{target:.0f} views/s (issue 13)")
+    ax.set_xticks(x, labels)
+    ax.set_ylabel("object views per wall second, noise on")
+    ax.set_title(f"one core: {views['views_per_object']} views x {len(views['per_object'])} objects; "
+                 f"render_dataset: {dataset['views']} views of {dataset['objects']} objects\n"
+                 f"load average {dataset['load_average_before']:.1f} on {os.cpu_count()} CPUs", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
 
 
 def bench_steps(setup: Callable[[TabletopWorld], None] | None = None, steps: int = 2400,
@@ -162,7 +206,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/bench")
     parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--views", type=int, default=6)
+    parser.add_argument("--views", type=int, default=6, help="views per object of the one-core figure")
+    parser.add_argument("--dataset-views", type=int, default=RenderConfig().views_per_object,
+                        help="views per object of the render_dataset figure (the command's default)")
     parser.add_argument("--jobs", type=int, default=2, help="processes of the dataset figure")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
@@ -170,9 +216,10 @@ def main(argv: list[str] | None = None) -> int:
     frame = bench_frame(args.repeats)
     views = bench_views(("mug_1", "bowl_2", "marker_2"), args.views)
     views_full = bench_views(("mug_1", "bowl_2", "marker_2"), args.views, region_only=False)
-    several = ("mug_1", "bowl_2", "marker_2", "box_1", "bottle_2", "can_1")
-    dataset = bench_dataset(several, args.views, args.jobs, region_only=True)
-    dataset_full = bench_dataset(several, args.views, args.jobs, region_only=False)
+    several = ("mug_1", "bowl_2", "marker_2", "box_1", "bottle_2", "can_1", "cup_2", "book_1")
+    warm_workers(args.jobs)
+    dataset = bench_dataset(several, args.dataset_views, args.jobs, region_only=True)
+    dataset_full = bench_dataset(several, args.dataset_views, args.jobs, region_only=False)
     steps = bench_steps()
     steps_arm = bench_steps_with_arm()
     print(f"640x480 frame: render {frame['render_s'] * 1e3:.1f} ms, back-project "
@@ -185,11 +232,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dataset renderer, {label}, noise on: {v['views_per_second_median']:.2f} views/s on one core "
               f"({v['views_per_cpu_second_median']:.2f} per CPU second): "
               + ", ".join(f"{k} {o['views_per_second']:.2f}" for k, o in v["per_object"].items()))
-    print(f"render_dataset, {dataset['views']} views of {dataset['objects']} objects on {args.jobs} processes, "
-          f"noise on: {dataset['views_per_second']:.1f} views/s rendering the object's region, "
-          f"{dataset_full['views_per_second']:.1f} views/s full frame "
-          f"(x{dataset['views_per_second'] / dataset_full['views_per_second']:.1f}); "
-          f"load average {__import__('os').getloadavg()[0]:.1f}")
+    print(f"render_dataset (the render-dataset command), {dataset['views']} views of {dataset['objects']} "
+          f"objects on {args.jobs} processes, noise on, wall clock: {dataset['views_per_second']:.1f} views/s "
+          f"rendering the object's region, {dataset_full['views_per_second']:.1f} views/s full frame "
+          f"(x{dataset['views_per_second'] / dataset_full['views_per_second']:.1f}); load average "
+          f"{dataset['load_average_before']:.1f} before, {dataset_full['load_average_after']:.1f} after, "
+          f"on {os.cpu_count()} CPUs")
     print(f"physics, five objects: {steps['steps_per_second']:.0f} steps/s "
           f"({steps['real_time_factor']:.1f}x real time; {steps['steps_per_cpu_second']:.0f} per CPU second)")
     print(f"physics, five objects and the arm: {steps_arm['steps_per_second']:.0f} steps/s "
@@ -198,9 +246,10 @@ def main(argv: list[str] | None = None) -> int:
                       {**run_record("bench-sim", {"repeats": args.repeats, "views": args.views}),
                        "frame": frame, "views": views, "views_full_frame": views_full,
                        "dataset": dataset, "dataset_full_frame": dataset_full,
-                       "load_average": __import__("os").getloadavg(),
+                       "load_average": os.getloadavg(),
                        "steps": steps, "steps_with_arm": steps_arm})
-    print(f"wrote {path}")
+    png = plot_views(views, views_full, dataset, dataset_full, Path(args.out) / "sim_views.png")
+    print(f"wrote {path} and {png}")
     return 0
 
 

@@ -78,11 +78,44 @@ def table_hull(plane: TablePlane, table_points: np.ndarray) -> TableHull:
     basis = plane.basis()
     origin = plane.project(table_points.mean(axis=0, keepdims=True))[0]
     uv = (table_points - origin) @ basis[:, :2]
+    outer = uv[_outside_extreme_octagon(uv)]
+    if len(outer) < 3:
+        outer = uv
     try:
-        hull = ConvexHull(uv)
+        hull = ConvexHull(outer)
     except QhullError as exc:
         raise NoTableFound(f"table inliers are degenerate (collinear): {exc}") from exc
-    return TableHull(plane, origin, basis, uv[hull.vertices], hull.equations.copy())
+    return TableHull(plane, origin, basis, outer[hull.vertices], hull.equations.copy())
+
+
+#: how far inside the octagon of extreme points (m) a point must lie to be left out
+_OCTAGON_MARGIN = 1e-9
+
+
+def _outside_extreme_octagon(uv: np.ndarray) -> np.ndarray:
+    """Indices of the points that may be vertices of the convex hull of ``uv``: all but
+    those strictly inside the octagon of the extreme points in eight directions
+    (Akl and Toussaint's filter). The octagon's corners are points of ``uv``, so what
+    lies inside it is inside the hull, and the hull of the rest is the same polygon;
+    qhull then works on a few hundred points instead of the table's ten thousand (the
+    tests check that vertices and edge equations come out the same)."""
+    if len(uv) < 9:
+        return np.arange(len(uv))
+    u, v = uv[:, 0], uv[:, 1]
+    # the extreme point in the directions 0, 45, ..., 315 degrees: counter-clockwise
+    corners = uv[[np.argmax(u), np.argmax(u + v), np.argmax(v), np.argmax(v - u),
+                  np.argmin(u), np.argmin(u + v), np.argmin(v), np.argmax(u - v)]]
+    inside = np.ones(len(uv), dtype=bool)
+    edges = 0
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        length = float(np.hypot(*(b - a)))
+        if length == 0.0:  # two directions share a corner
+            continue
+        edges += 1
+        inside &= (b[0] - a[0]) * (v - a[1]) - (b[1] - a[1]) * (u - a[0]) > _OCTAGON_MARGIN * length
+    if edges < 3:
+        return np.arange(len(uv))
+    return np.flatnonzero(~inside)
 
 
 def prism_mask(points: np.ndarray, hull: TableHull, config: PrismConfig | None = None) -> np.ndarray:

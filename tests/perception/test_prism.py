@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
+from scipy.spatial import QhullError
 
 from graspling.errors import InvalidConfig, NoTableFound
 from graspling.perception.prism import PrismConfig, prism_mask, table_hull
@@ -50,3 +51,60 @@ def test_prism_config_is_validated():
     assert PrismConfig() == PrismConfig(0.01, 0.5)
     with pytest.raises(InvalidConfig):
         PrismConfig(min_height=0.5, max_height=0.1)
+
+
+def _qhull_of_all(uv):
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(uv)
+    return uv[hull.vertices], hull.equations
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(3, 3000), st.integers(0, 2 ** 32 - 1),
+       st.sampled_from(["disc", "square", "grid", "thin", "duplicates"]))
+def test_hull_from_the_points_outside_the_octagon_equals_qhull_of_all(n, seed, shape):
+    # the filter leaves out only points that cannot be hull vertices; qhull on the rest
+    # must give the same vertices, in the same order, and the same edge equations
+    rng = np.random.default_rng(seed)
+    if shape == "disc":
+        r, a = np.sqrt(rng.uniform(0, 1, n)), rng.uniform(0, 2 * np.pi, n)
+        uv = np.c_[r * np.cos(a), r * np.sin(a)] * 0.6
+    elif shape == "square":
+        turn = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
+        uv = rng.uniform(-0.5, 0.5, (n, 2)) @ turn
+    elif shape == "grid":  # a voxel grid: many collinear points on the border
+        side = max(2, int(np.sqrt(n)))
+        uv = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) * 0.01
+    elif shape == "thin":
+        uv = np.c_[rng.uniform(-1, 1, n), rng.uniform(-1e-3, 1e-3, n)]
+    else:
+        uv = np.repeat(rng.uniform(-0.5, 0.5, (max(3, n // 4), 2)), 4, axis=0)
+    points = np.c_[uv, np.zeros(len(uv))]
+    basis = PLANE.basis()
+    origin = PLANE.project(points.mean(axis=0, keepdims=True))[0]
+    try:
+        vertices, equations = _qhull_of_all((points - origin) @ basis[:, :2])
+    except QhullError:
+        with pytest.raises(NoTableFound):
+            table_hull(PLANE, points)
+        return
+    hull = table_hull(PLANE, points)
+    np.testing.assert_array_equal(hull.vertices_2d, vertices)
+    np.testing.assert_array_equal(hull.equations, equations)
+
+
+def test_hull_of_real_tables_equals_qhull_of_all_inliers():
+    from graspling.perception import read_cloud
+    from graspling.perception.preprocess import preprocess
+    from graspling.perception.table import find_table
+    from tests.helpers import shared_path
+
+    for name in ("milk_cartoon_all_small_clorox.pcd", "table_scene_mug_stereo_textured.pcd"):
+        down = preprocess(read_cloud(shared_path("scenes", "pcl", name))).downsampled
+        fit = find_table(down)
+        table = down.points[fit.inliers]
+        hull = table_hull(fit.plane, table)
+        vertices, equations = _qhull_of_all((table - hull.origin) @ hull.basis[:, :2])
+        np.testing.assert_array_equal(hull.vertices_2d, vertices)
+        np.testing.assert_array_equal(hull.equations, equations)
