@@ -10,6 +10,7 @@ spin images are computed on.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import logging
 import time
@@ -70,6 +71,11 @@ class DetectionConfig(StageConfig):
         return out
 
 
+def _points_of_voxels(full: PointCloud, voxel_of: np.ndarray, chosen: np.ndarray) -> PointCloud:
+    """The points of ``full`` whose voxel is ``chosen``."""
+    return full.select(np.flatnonzero(chosen[voxel_of]))
+
+
 def segment_above(cloud_above: PointCloud, plane, config: DetectionConfig) -> np.ndarray:
     """Labels (``-1`` dropped) of the points above the table, by the configured method."""
     clustering = config.clustering
@@ -107,7 +113,8 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     Returns
     -------
     TableScene
-        ``plane``, ``table_cloud`` (full-resolution table points), ``hull``
+        ``plane``, ``table_cloud`` (full-resolution table points, gathered on first
+        access), ``hull``
         vertices, ``candidates`` (kept and rejected, with the reason) ordered by
         decreasing size, and ``cloud`` (the filtered full-resolution cloud). A table
         with nothing on it gives an empty ``candidates``.
@@ -160,7 +167,8 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     voxel_label[above_idx] = labels
     if config.object_resolution == "full":
         source, point_label = full, voxel_label[grid.voxel_of]
-        table_cloud = full.select(np.flatnonzero(is_table[grid.voxel_of]))
+        # the full-resolution table is gathered only if someone asks for it
+        table_cloud = functools.partial(_points_of_voxels, full, grid.voxel_of, is_table)
     else:
         source, point_label = down, voxel_label
         table_cloud = down.select(fit.inliers)

@@ -9,6 +9,7 @@ unit normal pointing up, away from the table, towards the sensor side.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Callable
 
 import numpy as np
 
@@ -241,13 +242,26 @@ class ObjectCandidate:
 
 @dataclass(frozen=True, eq=False)
 class TableScene:
-    """What the detection stage found: the table, its hull, the objects on it."""
+    """What the detection stage found: the table, its hull, the objects on it.
+
+    ``table_cloud`` may be given as a function of no arguments returning the cloud:
+    it is then called on first access, once. :func:`graspling.perception.detect_objects`
+    does so for the table's full-resolution points (a hundred thousand or more in a
+    Kinect frame, which describing the objects never looks at).
+    """
 
     plane: TablePlane
-    table_cloud: PointCloud          # the table's inlier points
+    _table_cloud: PointCloud | Callable[[], PointCloud]  # the table's inlier points
     hull: np.ndarray                 # (M, 3) hull vertices on the plane, in order
     candidates: tuple[ObjectCandidate, ...] = field(default_factory=tuple)
     cloud: PointCloud | None = None  # the preprocessed cloud the scene was found in
+
+    @property
+    def table_cloud(self) -> PointCloud:
+        """The table's inlier points."""
+        if not isinstance(self._table_cloud, PointCloud):
+            object.__setattr__(self, "_table_cloud", self._table_cloud())
+        return self._table_cloud
 
     @property
     def objects(self) -> tuple[ObjectCandidate, ...]:

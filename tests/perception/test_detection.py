@@ -190,3 +190,23 @@ def test_mug_scene_finds_the_mug_on_the_table():
     assert len(scene.objects) == 1
     mug = scene.objects[0]
     assert 0.08 < mug.box.extent[2] < 0.14  # a mug, about 10 cm tall
+
+
+def test_the_full_resolution_table_is_gathered_on_first_access_only(synthetic, monkeypatch):
+    from graspling.perception import detection
+    from graspling.perception.preprocess import preprocess
+
+    calls = []
+    gather = detection._points_of_voxels
+    monkeypatch.setattr(detection, "_points_of_voxels", lambda *a: calls.append(1) or gather(*a))
+    scene = detect_objects(synthetic.cloud, up=synthetic.up)
+    assert calls == []                     # describing the objects never needs it
+    table = scene.table_cloud
+    assert scene.table_cloud is table and calls == [1]
+    # every input point of the table's voxels, in input order, with its image index
+    pre = preprocess(synthetic.cloud)
+    voxel_table = np.isin(np.arange(len(pre.downsampled)), np.unique(pre.grid.voxel_of[
+        np.searchsorted(pre.cloud.grid_indices(), table.grid_indices())]))
+    expected = pre.cloud.select(np.flatnonzero(voxel_table[pre.grid.voxel_of]))
+    np.testing.assert_array_equal(table.grid_indices(), expected.grid_indices())
+    np.testing.assert_array_equal(table.points, expected.points)
