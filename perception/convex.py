@@ -68,7 +68,6 @@ import time
 import math
 
 import numpy as np
-import open3d as o3d
 from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
@@ -76,6 +75,7 @@ from scipy.spatial import cKDTree
 from graspling.config import (StageConfig, require_non_negative, require_positive,
                               require_probability)
 from graspling.errors import CloudError, InvalidConfig
+from .spin_images import hybrid_normals
 from .types import PointCloud, TablePlane
 
 log = logging.getLogger(__name__)
@@ -309,14 +309,11 @@ def _voxelize(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, 
 
 def _voxel_normals(centers: np.ndarray, config: ConvexSegmentationConfig
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Normals of the voxel centroids (Open3D, PCA over a hybrid radius / k-NN
-    neighbourhood) turned towards the sensor, and a mask of the usable ones (finite,
+    """Normals of the voxel centroids (Open3D's PCA over a hybrid radius / k-NN
+    neighbourhood, by :func:`graspling.perception.spin_images.hybrid_normals`) turned
+    towards the sensor, and a mask of the usable ones (finite,
     non-zero). Normals of patches are re-fitted later; these only seed and orient."""
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centers))
-    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
-        radius=config.normal_radius, max_nn=config.normal_max_nn))
-    cloud.orient_normals_towards_camera_location(np.asarray(config.viewpoint, dtype=float))
-    normals = np.asarray(cloud.normals).copy()
+    normals = hybrid_normals(centers, config.normal_radius, config.normal_max_nn, config.viewpoint)
     length = np.linalg.norm(normals, axis=1)
     valid = np.isfinite(length) & (length > 0.5)
     normals[~valid] = 0.0

@@ -128,7 +128,7 @@ def _pool() -> ThreadPoolExecutor:
         return _POOL
 
 
-def _normals_of_tied_points(points: np.ndarray, tied: np.ndarray, config: DescriptorConfig,
+def _normals_of_tied_points(points: np.ndarray, tied: np.ndarray, radius: float, max_nn: int,
                             viewpoint: np.ndarray) -> np.ndarray:
     """Normals of the points ``tied`` with neighbours at equal distances: the
     neighbours and their order from Open3D's KD-tree, as its ``estimate_normals``."""
@@ -136,29 +136,26 @@ def _normals_of_tied_points(points: np.ndarray, tied: np.ndarray, config: Descri
 
     tree = o3d.geometry.KDTreeFlann(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)))
     queries = np.flatnonzero(tied)
-    found = [np.asarray(tree.search_hybrid_vector_3d(points[q], config.normal_radius,
-                                                     config.normal_max_nn)[1], dtype=np.int64)
+    found = [np.asarray(tree.search_hybrid_vector_3d(points[q], radius, max_nn)[1], dtype=np.int64)
              for q in queries]
     starts = np.concatenate([[0], np.cumsum([len(f) for f in found])]).astype(np.int64)
     return _kernels.normals_from_neighbours(points, queries, np.concatenate(found), starts,
                                             viewpoint)
 
 
-def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None) -> np.ndarray:
-    """Unit normals by PCA of a hybrid neighbourhood (the ``normal_max_nn`` nearest
-    points within ``normal_radius``), oriented towards ``config.viewpoint``: Open3D's
-    ``estimate_normals`` with ``KDTreeSearchParamHybrid`` and
+def hybrid_normals(points: np.ndarray, radius: float, max_nn: int, viewpoint) -> np.ndarray:
+    """Normals by PCA of the ``max_nn`` nearest points within ``radius``, turned towards
+    ``viewpoint``: Open3D's ``estimate_normals`` with ``KDTreeSearchParamHybrid`` and
     ``orient_normals_towards_camera_location``, to the last bit, computed by
     :func:`graspling.perception._kernels.surface_normals` on thread blocks (Open3D's
-    call runs on one thread); the neighbours from Open3D's KD-tree where they tie in
-    distance. A point
-    without enough neighbours gets the unit vector towards the viewpoint."""
-    config = config or DescriptorConfig()
+    call runs on one thread), with the neighbours from Open3D's KD-tree where they tie
+    in distance. Points are finite ``(N, 3)``; a point with fewer than three
+    neighbours gets ``(0, 0, 1)`` (turned), as in Open3D."""
     points = np.ascontiguousarray(points, dtype=np.float64)
+    viewpoint = np.asarray(viewpoint, dtype=np.float64)
     if len(points) == 0:
         return np.zeros((0, 3))
-    viewpoint = np.asarray(config.viewpoint, dtype=np.float64)
-    args = (points, float(config.normal_radius), int(config.normal_max_nn), viewpoint)
+    args = (points, float(radius), int(max_nn), viewpoint)
     blocks = min(thread_limit(), len(points) // _MIN_POINTS_PER_NORMAL_BLOCK)
     if blocks <= 1:
         normals, tied = _kernels.surface_normals(*args, 0, len(points))
@@ -172,7 +169,20 @@ def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None)
     if tied.any():
         # equidistant neighbours (duplicates, or the pixel grid of a dense cloud): which
         # of them count, and in which order, is what Open3D's KD-tree walk gives
-        normals[tied] = _normals_of_tied_points(points, tied, config, viewpoint)
+        normals[tied] = _normals_of_tied_points(points, tied, radius, max_nn, viewpoint)
+    return normals
+
+
+def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None) -> np.ndarray:
+    """Unit normals of an object's points (:func:`hybrid_normals` with the config's
+    ``normal_radius``, ``normal_max_nn`` and ``viewpoint``). A point without enough
+    neighbours gets the unit vector towards the viewpoint."""
+    config = config or DescriptorConfig()
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    viewpoint = np.asarray(config.viewpoint, dtype=np.float64)
+    normals = hybrid_normals(points, config.normal_radius, config.normal_max_nn, viewpoint)
     length = np.linalg.norm(normals, axis=1)
     bad = ~np.isfinite(length) | (length < 0.5)
     if bad.any():
