@@ -569,6 +569,7 @@ def surface_normals(points, radius, max_nn, viewpoint, start, stop):
         # the max_nn nearest within the radius, kept sorted by distance (the squared
         # distance summed x, y, z, as nanoflann does: the same ranking)
         found = 0
+        nearest_left_out = np.inf  # of the points within the radius not kept
         for ox in range(-reach, reach + 1):
             for oy in range(-reach, reach + 1):
                 column = home + (ox * dims[1] + oy) * dims[2]
@@ -581,7 +582,9 @@ def surface_normals(points, radius, max_nn, viewpoint, start, stop):
                         continue
                     if found == max_nn:
                         if not d2 < best_d[max_nn - 1]:
+                            nearest_left_out = min(nearest_left_out, d2)
                             continue
+                        nearest_left_out = min(nearest_left_out, best_d[max_nn - 1])
                         found -= 1
                     slot = found
                     while slot > 0 and best_d[slot - 1] > d2:
@@ -591,18 +594,9 @@ def surface_normals(points, radius, max_nn, viewpoint, start, stop):
                     best_d[slot] = d2
                     best_i[slot] = r
                     found += 1
-        if found == max_nn:  # is another point as near as the last one kept?
-            last = best_d[max_nn - 1]
-            within = 0
-            for ox in range(-reach, reach + 1):
-                for oy in range(-reach, reach + 1):
-                    column = home + (ox * dims[1] + oy) * dims[2]
-                    for r in range(starts[column - reach], starts[column + reach + 1]):
-                        dx = qx - px[r]
-                        dy = qy - py[r]
-                        dz = qz - pz[r]
-                        within += dx * dx + dy * dy + dz * dz <= last
-            tied[i - start] = within > max_nn
+        # every point left out is at least as far as the last one kept: a tie for the
+        # last place is one left out at exactly its distance
+        tied[i - start] = found == max_nn and nearest_left_out == best_d[max_nn - 1]
         for t in range(1, found):
             if best_d[t] == best_d[t - 1]:
                 tied[i - start] = True

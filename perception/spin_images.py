@@ -128,6 +128,35 @@ def _pool() -> ThreadPoolExecutor:
         return _POOL
 
 
+def _run_blocks(run, blocks: int) -> list:
+    """``[run(0), ..., run(blocks - 1)]``, computed by the calling thread and
+    ``blocks - 1`` pool threads, each taking the next block not yet taken. On a busy
+    machine a pool thread may start late or not at all: the caller then does its
+    blocks too (a helper that has not started is cancelled), so the wall time is
+    never much worse than one thread's."""
+    if blocks <= 1:
+        return [run(0)]
+    results = [None] * blocks
+    taken = [0]
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                k = taken[0]
+                taken[0] += 1
+            if k >= blocks:
+                return
+            results[k] = run(k)
+
+    helpers = [_pool().submit(work) for _ in range(blocks - 1)]
+    work()
+    for helper in helpers:
+        if not helper.cancel():
+            helper.result()
+    return results
+
+
 def _normals_of_tied_points(points: np.ndarray, tied: np.ndarray, radius: float, max_nn: int,
                             viewpoint: np.ndarray) -> np.ndarray:
     """Normals of the points ``tied`` with neighbours at equal distances: the
@@ -157,15 +186,10 @@ def hybrid_normals(points: np.ndarray, radius: float, max_nn: int, viewpoint) ->
         return np.zeros((0, 3))
     args = (points, float(radius), int(max_nn), viewpoint)
     blocks = min(thread_limit(), len(points) // _MIN_POINTS_PER_NORMAL_BLOCK)
-    if blocks <= 1:
-        normals, tied = _kernels.surface_normals(*args, 0, len(points))
-    else:
-        cuts = np.linspace(0, len(points), blocks + 1).astype(np.int64)
-        jobs = [_pool().submit(_kernels.surface_normals, *args, a, b)
-                for a, b in zip(cuts[:-1], cuts[1:])]
-        parts = [job.result() for job in jobs]
-        normals = np.concatenate([p[0] for p in parts])
-        tied = np.concatenate([p[1] for p in parts])
+    cuts = np.linspace(0, len(points), max(blocks, 1) + 1).astype(np.int64)
+    parts = _run_blocks(lambda k: _kernels.surface_normals(*args, cuts[k], cuts[k + 1]), blocks)
+    normals = np.concatenate([p[0] for p in parts])
+    tied = np.concatenate([p[1] for p in parts])
     if tied.any():
         # equidistant neighbours (duplicates, or the pixel grid of a dense cloud): which
         # of them count, and in which order, is what Open3D's KD-tree walk gives
@@ -264,8 +288,8 @@ def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, im
                        support_length, support_angle_cos, blocks: int | None = None):
     """:func:`graspling.perception._kernels.spin_images` over ``blocks`` slices of the keypoints
     in parallel (default: one per thread that :func:`graspling.perception.thread_limit`
-    allows, each of at least ``_MIN_KEYPOINTS_PER_BLOCK`` keypoints), concatenated in
-    order. Inputs are contiguous float64 arrays."""
+    allows, each of at least ``_MIN_KEYPOINTS_PER_BLOCK`` keypoints; see
+    :func:`_run_blocks`), concatenated in order. Inputs are contiguous float64 arrays."""
     m = len(keypoints)
     if blocks is None:
         blocks = min(thread_limit(), m // _MIN_KEYPOINTS_PER_BLOCK)
@@ -273,10 +297,9 @@ def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, im
     if blocks <= 1:
         return _kernels.spin_images(keypoints, keypoint_normals, surface, surface_normals, *args)
     cuts = np.linspace(0, m, blocks + 1).astype(np.int64)
-    jobs = [_pool().submit(_kernels.spin_images, keypoints[a:b], keypoint_normals[a:b],
-                           surface, surface_normals, *args)
-            for a, b in zip(cuts[:-1], cuts[1:])]
-    parts = [job.result() for job in jobs]
+    parts = _run_blocks(lambda k: _kernels.spin_images(
+        keypoints[cuts[k]:cuts[k + 1]], keypoint_normals[cuts[k]:cuts[k + 1]], surface,
+        surface_normals, *args), blocks)
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 

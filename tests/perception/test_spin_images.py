@@ -386,3 +386,23 @@ def test_smallest_eigenvector_matches_numpy_eigh(m, zeros):
     # an eigenvector of the smallest eigenvalue (for repeated ones, any in its space)
     scale = max(np.abs(values).max(), 1e-300)
     assert np.linalg.norm(a @ vec - values[0] * vec) <= 1e-6 * scale
+
+
+def test_the_caller_does_every_block_when_no_helper_thread_starts(monkeypatch):
+    # on a busy machine a pool thread may not run before the caller is done: the
+    # caller takes every block itself and the helper that never started is cancelled
+    import sys
+    from concurrent.futures import Future
+
+    spin_module = sys.modules["graspling.perception.spin_images"]
+
+    class IdlePool:
+        def submit(self, fn, *args):
+            return Future()  # never runs; cancel() succeeds
+
+    monkeypatch.setattr(spin_module, "_pool", lambda: IdlePool())
+    done = []
+    assert spin_module._run_blocks(lambda k: done.append(k) or 10 * k, 4) == [0, 10, 20, 30]
+    assert done == [0, 1, 2, 3]
+    monkeypatch.undo()
+    assert spin_module._run_blocks(lambda k: 10 * k, 5) == [0, 10, 20, 30, 40]
