@@ -44,6 +44,7 @@ import numpy as np
 from graspling.config import StageConfig, require_positive, require_probability, require_range
 from graspling.errors import CameraError, InvalidConfig
 from graspling.perception.types import PointCloud
+from . import _kernels
 
 #: OpenGL camera axes (x right, y up, z backward) expressed in the optical frame.
 _OPTICAL_FROM_GL = np.diag([1.0, -1.0, -1.0])
@@ -333,7 +334,14 @@ def _normal_components(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def incidence_cosine(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """``|cos|`` of the angle between each pixel's ray and its surface normal (NaN at holes)."""
+    """``|cos|`` of the angle between each pixel's ray and its surface normal (NaN at
+    holes and on the image border); compiled, equal to :func:`_incidence_cosine_numpy`."""
+    grid = np.ascontiguousarray(points, dtype=np.float64).reshape(*shape, 3)
+    return _kernels.incidence_cosine(grid)
+
+
+def _incidence_cosine_numpy(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """:func:`incidence_cosine` in NumPy (the kernel's reference)."""
     grid = points.reshape(*shape, 3)
     nx, ny, nz = _normal_components(grid)
     x, y, z = grid[..., 0], grid[..., 1], grid[..., 2]
@@ -367,14 +375,7 @@ def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: No
     p_drop = np.where(np.isfinite(p_drop), p_drop, 0.0)
     drop = rng.random((h, w)) < p_drop
 
-    padded = np.pad(np.where(valid, depth, np.inf), 1, mode="edge")
-    jump = np.zeros((h, w))
-    centre = padded[1:-1, 1:-1]
-    for dy, dx in ((0, 1), (2, 1), (1, 0), (1, 2)):
-        neighbour = padded[dy:dy + h, dx:dx + w]
-        with np.errstate(invalid="ignore"):
-            jump = np.fmax(jump, np.abs(neighbour - centre))
-    edge = valid & (jump > config.edge_jump * np.where(valid, depth, 1.0))
+    edge = _kernels.depth_edges(depth, float(config.edge_jump))
     drop |= edge & (rng.random((h, w)) < config.edge_dropout)
 
     if config.projector_shadow:
@@ -388,6 +389,22 @@ def structured_light_noise(depth: np.ndarray, intrinsics: np.ndarray, config: No
         noisy = fb / disparity
     noisy[~valid | drop | ~(disparity > 0)] = np.nan
     return noisy
+
+
+def _depth_edges_numpy(depth: np.ndarray, edge_jump: float) -> np.ndarray:
+    """Step 2's edges in NumPy (the reference of :func:`graspling.sim._kernels.depth_edges`):
+    valid pixels whose 4-neighbour depth (holes infinitely far, the border repeated)
+    differs by more than ``edge_jump * z``."""
+    h, w = depth.shape
+    valid = np.isfinite(depth)
+    padded = np.pad(np.where(valid, depth, np.inf), 1, mode="edge")
+    jump = np.zeros((h, w))
+    centre = padded[1:-1, 1:-1]
+    for dy, dx in ((0, 1), (2, 1), (1, 0), (1, 2)):
+        neighbour = padded[dy:dy + h, dx:dx + w]
+        with np.errstate(invalid="ignore"):
+            jump = np.fmax(jump, np.abs(neighbour - centre))
+    return valid & (jump > edge_jump * np.where(valid, depth, 1.0))
 
 
 def projector_shadow(depth: np.ndarray, fb: float, tolerance_px: float = 0.25) -> np.ndarray:

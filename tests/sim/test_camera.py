@@ -261,3 +261,45 @@ def test_a_window_renders_the_pixels_the_full_frame_has_there():
         assert np.count_nonzero(part.mask(placed.body_id)) == np.count_nonzero(full.mask(placed.body_id))
         with pytest.raises(CameraError, match="not inside"):
             world.camera.capture(world.client, window=(300, 0, 40, 10))
+
+
+# -- the compiled noise steps against the NumPy they replaced, bit for bit -------------
+def _depth_image(seed, h, w, holes):
+    rng = np.random.default_rng(seed)
+    rows, cols = np.mgrid[0:h, 0:w]
+    depth = 1.0 + 0.3 * np.sin(rows / 7.0) * np.cos(cols / 5.0) + rng.normal(0, 0.002, (h, w))
+    depth[rng.random((h, w)) < holes] = np.nan
+    if h > 4 and w > 4:
+        depth[h // 3:h // 2, w // 3:w // 2] -= 0.4   # a nearer box: depth edges
+        depth[0, 0] = np.inf
+    return depth
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.integers(1, 60), st.integers(1, 60),
+       st.sampled_from([0.0, 0.05, 0.5]), st.sampled_from([0.005, 0.02, 0.2]))
+def test_compiled_incidence_and_edges_equal_numpy(seed, h, w, holes, edge_jump):
+    from graspling.sim import _kernels
+    from graspling.sim.camera import _depth_edges_numpy, _incidence_cosine_numpy, incidence_cosine
+
+    depth = _depth_image(seed, h, w, holes)
+    K = CameraConfig().intrinsics
+    points = back_project(depth, K)
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(incidence_cosine(points, (h, w)),
+                                      _incidence_cosine_numpy(points, (h, w)))
+    np.testing.assert_array_equal(_kernels.depth_edges(depth, edge_jump),
+                                  _depth_edges_numpy(depth, edge_jump))
+
+
+def test_noise_of_a_rendered_frame_is_unchanged_by_the_kernels(clean_world, monkeypatch):
+    # the whole noise model with the NumPy steps swapped back in: the same noisy depth
+    import graspling.sim.camera as camera
+
+    _, depth, _ = clean_world.camera.render(clean_world.client)
+    K, noise = clean_world.camera.intrinsics, NoiseConfig()
+    fast = structured_light_noise(depth, K, noise, np.random.default_rng(5))
+    monkeypatch.setattr(camera, "incidence_cosine", camera._incidence_cosine_numpy)
+    monkeypatch.setattr(camera._kernels, "depth_edges", camera._depth_edges_numpy)
+    slow = structured_light_noise(depth, K, noise, np.random.default_rng(5))
+    np.testing.assert_array_equal(fast, slow)
