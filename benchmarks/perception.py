@@ -139,8 +139,11 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
     describe = {
         "surface thinning (5 mm)": median_ms(
             lambda: [object_surface(o.cloud, descriptor) for o in objects], repeats),
-        "normals (Open3D)": median_ms(
+        "normals of every surface point (kernel, Open3D's to the last bit)": median_ms(
             lambda: [estimate_normals(s.points, descriptor) for s in surfaces], repeats),
+        "normals of the keypoints only (what describe_object computes)": median_ms(
+            lambda: [estimate_normals(s.points, descriptor, at=k) for s, k in zip(surfaces, keys)],
+            repeats),
         "keypoints (voxel-nearest, VS 1 cm)": median_ms(
             lambda: [voxel_keypoints(s.points, 0.01) for s in surfaces], repeats),
         "spin images (numba)": median_ms(
@@ -181,6 +184,15 @@ def bench_scene(path: Path, repeats: int, dictionary: VisualWordDictionary) -> d
         "RANSAC with Open3D's default probability 0.99999999": median_ms(
             lambda: find_table(down, TableConfig(probability=0.99999999)), repeats),
     }
+    def open3d_normals(points):
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
+            radius=descriptor.normal_radius, max_nn=descriptor.normal_max_nn))
+        pcd.orient_normals_towards_camera_location(np.asarray(descriptor.viewpoint, dtype=float))
+        return np.asarray(pcd.normals)
+
+    base["normals of every surface point, Open3D estimate_normals + orient (the same normals)"] = \
+        median_ms(lambda: [open3d_normals(s.points) for s in surfaces], repeats)
     spin_args = [(np.ascontiguousarray(s.points[k]), np.ascontiguousarray(n[k]), s.points, n,
                   descriptor.image_width, descriptor.support_length, descriptor.support_angle_cos)
                  for s, n, k in zip(surfaces, normals, keys)]
@@ -286,6 +298,49 @@ def whole_pipeline_ms(cloud, dictionary, config: DetectionConfig, repeats: int) 
                               for o in detect_objects(cloud, config).objects], repeats)["wall_ms"]
 
 
+#: the whole pipeline's steps, as :func:`pipeline_steps_ms` times them
+PIPELINE_STEPS = ("preprocess (NaN, range, 1 cm voxels)", "table (RANSAC + refit)",
+                  "hull + prism", "segmentation", "candidates (full-resolution points, boxes, "
+                  "constraints)", "surface (5 mm)", "keypoints", "normals (at the keypoints)",
+                  "spin images", "visual words", "colour histograms")
+
+
+def pipeline_steps_ms(cloud, dictionary, config: DetectionConfig, repeats: int) -> dict:
+    """Where the whole pipeline's time goes: median ms of each step of ``detect_objects``
+    (its own ``timings``) and of each part of ``describe_object`` over all objects
+    (the same functions it calls, timed one by one on the same objects)."""
+    descriptor = DescriptorConfig()
+    runs: dict[str, list[float]] = {k: [] for k in PIPELINE_STEPS}
+    for _ in range(repeats):
+        stages: dict[str, float] = {}
+        objects = detect_objects(cloud, config, timings=stages).objects
+        for key, stage in zip(PIPELINE_STEPS[:5], ("preprocess", "table", "prism", "clustering",
+                                                    "constraints")):
+            runs[key].append(1000.0 * stages[stage])
+        clock = time.perf_counter
+        t0 = clock()
+        surfaces = [object_surface(o.cloud, descriptor) for o in objects]
+        t1 = clock()
+        keys = [voxel_keypoints(s.points, descriptor.voxel_size) for s in surfaces]
+        t2 = clock()
+        # as compute_spin_images: without a support angle, the keypoints' normals only
+        normals = [estimate_normals(s.points, descriptor, at=k) for s, k in zip(surfaces, keys)]
+        t3 = clock()
+        images = [spin_images(s.points[k], n, s.points, np.zeros_like(s.points),
+                              descriptor.image_width, descriptor.support_length,
+                              descriptor.support_angle_cos)
+                  for s, n, k in zip(surfaces, normals, keys)]
+        t4 = clock()
+        [dictionary.transform(i) for i in images]
+        t5 = clock()
+        [color_histogram(o.colors) for o in objects]
+        t6 = clock()
+        for key, (a, b) in zip(PIPELINE_STEPS[5:], ((t0, t1), (t1, t2), (t2, t3), (t3, t4),
+                                                    (t4, t5), (t5, t6))):
+            runs[key].append(1000.0 * (b - a))
+    return {k: statistics.median(v) for k, v in runs.items()}
+
+
 def side_by_side(binary: Path, scene: Path, dictionary, rounds: int, repeats: int) -> dict:
     """``rounds`` of: PCL, Graspling on PCL's workload, Graspling's whole pipeline
     (Euclidean, then convex); ratios of the medians within each round."""
@@ -301,6 +356,10 @@ def side_by_side(binary: Path, scene: Path, dictionary, rounds: int, repeats: in
         per_round.append({"pcl_ms": pcl, "graspling_pcl_workload_ms": ours,
                           "graspling_whole_pipeline_ms": whole,
                           "graspling_whole_pipeline_convex_ms": whole_convex,
+                          "graspling_whole_pipeline_steps_ms": pipeline_steps_ms(
+                              cloud, dictionary, euclidean, repeats),
+                          "graspling_whole_pipeline_convex_steps_ms": pipeline_steps_ms(
+                              cloud, dictionary, convex, repeats),
                           "load_average": os.getloadavg()[0]})
     def med(get):
         return statistics.median(get(r) for r in per_round)
@@ -321,6 +380,10 @@ def side_by_side(binary: Path, scene: Path, dictionary, rounds: int, repeats: in
             "pcl_total_ms": steps["total"]["pcl_ms"],
             "ratio_euclidean": med(lambda r: r["graspling_whole_pipeline_ms"] / r["pcl_ms"]["total"]),
             "ratio_convex": med(lambda r: r["graspling_whole_pipeline_convex_ms"] / r["pcl_ms"]["total"]),
+            "steps_ms": {k: med(lambda r: r["graspling_whole_pipeline_steps_ms"][k])
+                         for k in PIPELINE_STEPS},
+            "convex_steps_ms": {k: med(lambda r: r["graspling_whole_pipeline_convex_steps_ms"][k])
+                                for k in PIPELINE_STEPS},
         },
         "per_round": per_round,
     }
@@ -333,7 +396,7 @@ def plot_side_by_side(result: dict, path: Path) -> None:
     steps = list(PCL_STEPS)
     pcl = [result["same_steps"][k]["pcl_ms"] for k in steps]
     ours = [result["same_steps"][k]["graspling_ms"] for k in steps]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [3, 2]})
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.5), gridspec_kw={"width_ratios": [3, 2, 3]})
     x = np.arange(len(steps))
     axes[0].bar(x - 0.2, pcl, 0.4, label="PCL (pcl_pipeline.cpp)")
     axes[0].bar(x + 0.2, ours, 0.4, label="Graspling, PCL's workload")
@@ -349,6 +412,18 @@ def plot_side_by_side(result: dict, path: Path) -> None:
         axes[1].text(i, v, f"{v:.0f}", ha="center", va="bottom")
     axes[1].set_title(f"cloud to histograms: ratio {whole['ratio_euclidean']:.2f} / "
                       f"{whole['ratio_convex']:.2f}")
+    steps_ms = [whole["steps_ms"], whole["convex_steps_ms"]]
+    bottom = np.zeros(2)
+    colours = plt.cm.tab20(np.linspace(0, 1, len(PIPELINE_STEPS)))
+    for name, colour in zip(PIPELINE_STEPS, colours):
+        heights = np.array([s[name] for s in steps_ms])
+        axes[2].bar([0, 1], heights, 0.5, bottom=bottom, color=colour, label=name.split(" (")[0])
+        bottom += heights
+    axes[2].bar([2], [whole["pcl_total_ms"]], 0.5, color="C0")
+    axes[2].set_xticks([0, 1, 2], ["Euclidean", "convex", "PCL total"])
+    axes[2].set_ylabel("median wall ms per step")
+    axes[2].set_title("where the whole pipeline's time goes")
+    axes[2].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.suptitle(f"{result['scene']}: {result['rounds']} rounds x {result['repeats']} repeats")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -415,8 +490,14 @@ def main(argv=None) -> int:
         print(f"  whole pipeline, cloud -> histograms of all objects: {whole['euclidean_ms']:.1f} ms "
               f"= {whole['ratio_euclidean']:.2f} x PCL's {whole['pcl_total_ms']:.1f} ms (Euclidean); "
               f"{whole['convex_ms']:.1f} ms = {whole['ratio_convex']:.2f} x with convex segmentation")
-        print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
-              f"wrote {out / 'perception_pcl.png'}")
+        print("  where the whole pipeline's time goes (median ms per step; Euclidean / convex):")
+        for name in PIPELINE_STEPS:
+            print(f"  {whole['steps_ms'][name]:8.2f}  {whole['convex_steps_ms'][name]:8.2f}   {name}")
+        print(f"  {sum(whole['steps_ms'].values()):8.2f}  {sum(whole['convex_steps_ms'].values()):8.2f}"
+              f"   sum of the steps")
+        print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs (per round: "
+              + ", ".join(f"{r['load_average']:.1f}" for r in peer["per_round"])
+              + f"); wrote {out / 'perception_pcl.png'}")
     print(f"wrote {out / 'perception.json'}")
     return 0
 

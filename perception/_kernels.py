@@ -127,16 +127,17 @@ def voxel_reduce(points, colors, keys, order):
 
 
 @njit(cache=True, nogil=True)
-def voxel_counting(points, colors, keys, n_bins):
+def voxel_counting(points, colors, keys, n_bins, table):
     """:func:`voxel_reduce` of ``argsort(keys, kind="stable")`` without the sort: a
     counting sort over the ``n_bins`` linear keys (the caller checks that this table
     is small). Returns the same ``(order, starts, voxel_of, centroid, mean_color)``;
     every voxel's points are summed in increasing index order, as there, so the
-    centroids are equal to the last bit."""
+    centroids are equal to the last bit. ``table`` is a zeroed int32 array of at least
+    ``(n_bins, 2)``, left zeroed again (so that the caller can keep it for the next
+    cloud instead of having fresh memory mapped and zeroed for each)."""
     n = points.shape[0]
     # per bin: [0] its count, then its next free slot in ``order``; [1] its voxel.
     # Side by side, the two a point needs share a cache line.
-    table = np.zeros((n_bins, 2), dtype=np.int32)
     for i in range(n):
         table[keys[i], 0] += 1
     starts = np.empty(n + 1, dtype=np.int64)
@@ -167,6 +168,9 @@ def voxel_counting(points, colors, keys, n_bins):
             centroid[vox, j] += points[i, j]
             if has_colors:
                 mean_color[vox, j] += colors[i, j]
+    for i in range(n):
+        table[keys[i], 0] = 0
+        table[keys[i], 1] = 0
     for vox in range(n_vox):
         inv = 1.0 / (starts[vox + 1] - starts[vox])
         for j in range(3):
@@ -514,17 +518,18 @@ def normals_from_neighbours(points, queries, neighbours, starts, viewpoint):
 
 
 @njit(cache=True, nogil=True)
-def surface_normals(points, radius, max_nn, viewpoint, start, stop):
-    """Normals of ``points[start:stop]`` from their neighbourhoods in all of
-    ``points`` (see the comment above), oriented towards ``viewpoint``, and a flag per
+def surface_normals(points, radius, max_nn, viewpoint, queries):
+    """Normals of ``points[queries]`` from their neighbourhoods in all of ``points``
+    (see the comment above), oriented towards ``viewpoint``, and a flag per
     point whose neighbourhood has two points at the same distance where the order
     matters (a tie for the last place, or among the points summed): there the choice
     or the order of Open3D's KD-tree walk decides, and the caller asks Open3D's tree
     for those points' neighbours (:func:`normals_from_neighbours`)."""
     n = points.shape[0]
-    out = np.empty((max(stop - start, 0), 3))
-    tied = np.zeros(max(stop - start, 0), dtype=np.bool_)
-    if n == 0 or stop <= start:
+    m = queries.shape[0]
+    out = np.empty((m, 3))
+    tied = np.zeros(m, dtype=np.bool_)
+    if n == 0 or m == 0:
         return out, tied
     # cells of half the radius, points sorted by cell (a counting sort): a query's
     # neighbours lie in the 5 x 5 x 5 cells around its own, each column of 5 one run
@@ -563,7 +568,8 @@ def surface_normals(points, radius, max_nn, viewpoint, start, stop):
     r2 = radius * radius
     best_d = np.empty(max_nn)
     best_i = np.empty(max_nn, dtype=np.int64)
-    for i in range(start, stop):
+    for k in range(m):
+        i = queries[k]
         qx, qy, qz = points[i, 0], points[i, 1], points[i, 2]
         home = cell_of[i]
         # the max_nn nearest within the radius, kept sorted by distance (the squared
@@ -596,12 +602,12 @@ def surface_normals(points, radius, max_nn, viewpoint, start, stop):
                     found += 1
         # every point left out is at least as far as the last one kept: a tie for the
         # last place is one left out at exactly its distance
-        tied[i - start] = found == max_nn and nearest_left_out == best_d[max_nn - 1]
+        tied[k] = found == max_nn and nearest_left_out == best_d[max_nn - 1]
         for t in range(1, found):
             if best_d[t] == best_d[t - 1]:
-                tied[i - start] = True
+                tied[k] = True
         nx, ny, nz = _oriented_normal(px, py, pz, best_i, found, qx, qy, qz, viewpoint)
-        out[i - start, 0] = nx
-        out[i - start, 1] = ny
-        out[i - start, 2] = nz
+        out[k, 0] = nx
+        out[k, 1] = ny
+        out[k, 2] = nz
     return out, tied

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import threading
 from typing import Sequence
 
 import numpy as np
@@ -109,6 +110,25 @@ def voxel_groups(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.
     return order, starts, voxel_of
 
 
+# The counting sort's table (a pair of int32 per grid cell: 7 MB for a Kinect frame at
+# 1 cm) is kept per thread between calls and left zeroed by the kernel: a fresh one
+# would be mapped and zeroed by the system page by page on every frame, which took
+# longer than the sort itself. Tables larger than this many cells are not kept.
+_KEPT_TABLE_CELLS = 1 << 24
+_SCRATCH = threading.local()
+
+
+def _zeroed_table(n_bins: int) -> np.ndarray:
+    """A zeroed int32 table of at least ``(n_bins, 2)`` for :func:`_kernels.voxel_counting`."""
+    if n_bins > _KEPT_TABLE_CELLS:
+        return np.zeros((n_bins, 2), dtype=np.int32)
+    table = getattr(_SCRATCH, "table", None)
+    if table is None or len(table) < n_bins:
+        table = np.zeros((n_bins, 2), dtype=np.int32)
+        _SCRATCH.table = table
+    return table
+
+
 def _voxelize(points: np.ndarray, colors: np.ndarray | None, voxel_size: float):
     n = len(points)
     if n == 0:
@@ -125,7 +145,7 @@ def _voxelize(points: np.ndarray, colors: np.ndarray | None, voxel_size: float):
         # a dense enough grid: a counting sort (one pass, no comparison sort) gives the
         # same order as the stable argsort below, and the same voxels
         order, starts, voxel_of, centroid, mean_color = _kernels.voxel_counting(
-            points, col, keys, n_bins)
+            points, col, keys, n_bins, _zeroed_table(n_bins))
     else:
         order = np.argsort(keys, kind="stable")
         starts, voxel_of, centroid, mean_color = _kernels.voxel_reduce(points, col, keys, order)

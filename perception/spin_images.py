@@ -157,60 +157,66 @@ def _run_blocks(run, blocks: int) -> list:
     return results
 
 
-def _normals_of_tied_points(points: np.ndarray, tied: np.ndarray, radius: float, max_nn: int,
+def _normals_of_tied_points(points: np.ndarray, queries: np.ndarray, radius: float, max_nn: int,
                             viewpoint: np.ndarray) -> np.ndarray:
-    """Normals of the points ``tied`` with neighbours at equal distances: the
+    """Normals of the points ``queries`` whose neighbours tie in distance: the
     neighbours and their order from Open3D's KD-tree, as its ``estimate_normals``."""
     import open3d as o3d
 
     tree = o3d.geometry.KDTreeFlann(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)))
-    queries = np.flatnonzero(tied)
     found = [np.asarray(tree.search_hybrid_vector_3d(points[q], radius, max_nn)[1], dtype=np.int64)
              for q in queries]
     starts = np.concatenate([[0], np.cumsum([len(f) for f in found])]).astype(np.int64)
-    return _kernels.normals_from_neighbours(points, queries, np.concatenate(found), starts,
-                                            viewpoint)
+    return _kernels.normals_from_neighbours(points, np.asarray(queries, dtype=np.int64),
+                                            np.concatenate(found), starts, viewpoint)
 
 
-def hybrid_normals(points: np.ndarray, radius: float, max_nn: int, viewpoint) -> np.ndarray:
+def hybrid_normals(points: np.ndarray, radius: float, max_nn: int, viewpoint,
+                   at: np.ndarray | None = None) -> np.ndarray:
     """Normals by PCA of the ``max_nn`` nearest points within ``radius``, turned towards
     ``viewpoint``: Open3D's ``estimate_normals`` with ``KDTreeSearchParamHybrid`` and
     ``orient_normals_towards_camera_location``, to the last bit, computed by
     :func:`graspling.perception._kernels.surface_normals` on thread blocks (Open3D's
     call runs on one thread), with the neighbours from Open3D's KD-tree where they tie
     in distance. Points are finite ``(N, 3)``; a point with fewer than three
-    neighbours gets ``(0, 0, 1)`` (turned), as in Open3D."""
+    neighbours gets ``(0, 0, 1)`` (turned), as in Open3D. With ``at`` (indices), only
+    the normals of those points (each from its neighbours among all the points)."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     viewpoint = np.asarray(viewpoint, dtype=np.float64)
-    if len(points) == 0:
+    queries = (np.arange(len(points), dtype=np.int64) if at is None
+               else np.ascontiguousarray(at, dtype=np.int64))
+    if len(queries) == 0:
         return np.zeros((0, 3))
     args = (points, float(radius), int(max_nn), viewpoint)
-    blocks = min(thread_limit(), len(points) // _MIN_POINTS_PER_NORMAL_BLOCK)
-    cuts = np.linspace(0, len(points), max(blocks, 1) + 1).astype(np.int64)
-    parts = _run_blocks(lambda k: _kernels.surface_normals(*args, cuts[k], cuts[k + 1]), blocks)
+    blocks = max(1, min(thread_limit(), len(queries) // _MIN_POINTS_PER_NORMAL_BLOCK))
+    cuts = np.linspace(0, len(queries), blocks + 1).astype(np.int64)
+    parts = _run_blocks(lambda k: _kernels.surface_normals(*args, queries[cuts[k]:cuts[k + 1]]),
+                        blocks)
     normals = np.concatenate([p[0] for p in parts])
     tied = np.concatenate([p[1] for p in parts])
     if tied.any():
         # equidistant neighbours (duplicates, or the pixel grid of a dense cloud): which
         # of them count, and in which order, is what Open3D's KD-tree walk gives
-        normals[tied] = _normals_of_tied_points(points, tied, radius, max_nn, viewpoint)
+        normals[tied] = _normals_of_tied_points(points, queries[tied], radius, max_nn, viewpoint)
     return normals
 
 
-def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None) -> np.ndarray:
+def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None,
+                     at: np.ndarray | None = None) -> np.ndarray:
     """Unit normals of an object's points (:func:`hybrid_normals` with the config's
-    ``normal_radius``, ``normal_max_nn`` and ``viewpoint``). A point without enough
-    neighbours gets the unit vector towards the viewpoint."""
+    ``normal_radius``, ``normal_max_nn`` and ``viewpoint``), or of the points ``at``
+    only. A point without enough neighbours gets the unit vector towards the viewpoint."""
     config = config or DescriptorConfig()
     points = np.ascontiguousarray(points, dtype=np.float64)
-    if len(points) == 0:
+    where = np.arange(len(points)) if at is None else np.asarray(at, dtype=np.int64)
+    if len(points) == 0 or len(where) == 0:
         return np.zeros((0, 3))
     viewpoint = np.asarray(config.viewpoint, dtype=np.float64)
-    normals = hybrid_normals(points, config.normal_radius, config.normal_max_nn, viewpoint)
+    normals = hybrid_normals(points, config.normal_radius, config.normal_max_nn, viewpoint, at)
     length = np.linalg.norm(normals, axis=1)
     bad = ~np.isfinite(length) | (length < 0.5)
     if bad.any():
-        towards = viewpoint - points[bad]
+        towards = viewpoint - points[where[bad]]
         towards_len = np.linalg.norm(towards, axis=1, keepdims=True)
         towards = np.where(towards_len > 0, towards / np.maximum(towards_len, 1e-300),
                            np.array([0.0, 0.0, 1.0]))
@@ -359,9 +365,16 @@ def compute_spin_images(cloud: PointCloud | np.ndarray,
     cloud = PointCloud.from_any(cloud)
     surface = object_surface(cloud, config)
     surface.require_points("object cloud")
-    normals = estimate_normals(surface.points, config)
     key_idx = voxel_keypoints(surface.points, config.voxel_size)
-    images, _ = _spin_image_blocks(surface.points[key_idx], normals[key_idx], surface.points,
+    if config.support_angle_cos > 0:
+        normals = estimate_normals(surface.points, config)
+        key_normals = normals[key_idx]
+    else:
+        # without a support angle the images use only the keypoints' normals (the
+        # spin axes): the other points' normals would be computed for nothing
+        key_normals = estimate_normals(surface.points, config, at=key_idx)
+        normals = np.zeros_like(surface.points)
+    images, _ = _spin_image_blocks(surface.points[key_idx], key_normals, surface.points,
                                    normals, config.image_width, config.support_length,
                                    config.support_angle_cos)
     return SpinImages(surface.points[key_idx], images)

@@ -129,3 +129,17 @@ def test_voxel_keys_equal_the_floor_of_every_point(pts, size):
     keys, got_dims = _kernels.voxel_keys(np.ascontiguousarray(pts), size)
     np.testing.assert_array_equal(got_dims, dims)
     np.testing.assert_array_equal(keys, (rel[:, 0] * dims[1] + rel[:, 1]) * dims[2] + rel[:, 2])
+
+
+def test_the_kept_counting_table_is_left_zeroed_between_clouds(rng):
+    import sys
+
+    pre_module = sys.modules["graspling.perception.preprocess"]  # the function shadows it
+
+    clouds = [rng.uniform(-0.3, 0.3, (n, 3)) + [0, 0, 1] for n in (5000, 300, 5000)]
+    for pts in clouds:  # a large grid, a small one inside it, the large one again
+        fast = _voxelize(pts, None, 0.01)
+        slow = _voxelize_sorted(pts, None, 0.01)
+        for a, b in zip(fast[:4], slow[:4]):
+            np.testing.assert_array_equal(a, b)
+        assert not pre_module._SCRATCH.table.any()

@@ -9,7 +9,7 @@ from hypothesis.extra.numpy import arrays
 
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
 from graspling.perception import _kernels
-from graspling.perception import detect_objects, read_cloud
+from graspling.perception import PointCloud, detect_objects, read_cloud
 from graspling.perception.spin_images import (DescriptorConfig, _spin_image_blocks, compute_spin_images,
                                     estimate_normals, object_surface, spin_images,
                                     spin_images_reference, voxel_keypoints)
@@ -333,7 +333,8 @@ def test_normals_equal_open3d_bit_for_bit(n, seed, radius, max_nn, shape):
     config = DescriptorConfig(normal_radius=radius, normal_max_nn=max_nn,
                               viewpoint=tuple(rng.uniform(-0.5, 0.5, 3)))
     theirs = _open3d_normals(pts, config)
-    ours, tied = _kernels.surface_normals(pts, radius, max_nn, np.asarray(config.viewpoint), 0, n)
+    ours, tied = _kernels.surface_normals(pts, radius, max_nn, np.asarray(config.viewpoint),
+                                          np.arange(n))
     np.testing.assert_array_equal(ours[~tied], theirs[~tied])
     np.testing.assert_array_equal(estimate_normals(pts, config), theirs)
 
@@ -406,3 +407,27 @@ def test_the_caller_does_every_block_when_no_helper_thread_starts(monkeypatch):
     assert done == [0, 1, 2, 3]
     monkeypatch.undo()
     assert spin_module._run_blocks(lambda k: 10 * k, 5) == [0, 10, 20, 30, 40]
+
+
+def test_normals_at_chosen_points_equal_those_of_all_points(rng):
+    pts = np.vstack([np.c_[rng.uniform(-0.05, 0.05, (1500, 2)), rng.uniform(0.98, 1.0, 1500)],
+                     np.repeat(rng.uniform(-0.05, 0.05, (20, 3)) + [0, 0, 1], 3, axis=0)])  # ties
+    at = rng.choice(len(pts), 300, replace=False)
+    config = DescriptorConfig()
+    np.testing.assert_array_equal(estimate_normals(pts, config, at=at), estimate_normals(pts, config)[at])
+    assert estimate_normals(pts, config, at=np.zeros(0, int)).shape == (0, 3)
+
+
+@pytest.mark.parametrize("angle_cos", [0.0, 0.5])
+def test_descriptors_with_keypoint_normals_only_equal_those_with_every_normal(rng, angle_cos):
+    # without a support angle the surface normals are never read: computing only the
+    # keypoints' normals gives the same images
+    cloud = np.c_[rng.uniform(-0.05, 0.05, (2000, 2)), rng.uniform(0.97, 1.0, 2000)]
+    config = DescriptorConfig(support_angle_cos=angle_cos)
+    ours = compute_spin_images(cloud, config)
+    surface = object_surface(PointCloud(cloud), config).points
+    normals = estimate_normals(surface, config)
+    keys = voxel_keypoints(surface, config.voxel_size)
+    every = spin_images(surface[keys], normals[keys], surface, normals, config.image_width,
+                        config.support_length, angle_cos)
+    np.testing.assert_array_equal(ours.spin_images, every)
