@@ -8,6 +8,8 @@ Each kernel has a plain NumPy counterpart that the tests compare it to:
   by a counting sort (reference: :func:`voxel_reduce` after a stable argsort);
 - :func:`column_bounds` - per-column min and max (reference: ``min``/``max`` along
   axis 0), for the boxes of :mod:`graspling.perception.boxes`;
+- :func:`members_by_label` - each object's points in the input cloud (reference: a
+  stable argsort of the points' labels);
 - :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
   (reference: :func:`graspling.perception.spin_images.spin_images_reference`);
 - :func:`nearest_words` - the nearest visual word of each spin image (reference:
@@ -611,3 +613,27 @@ def surface_normals(points, radius, max_nn, viewpoint, queries):
         out[k, 1] = ny
         out[k, 2] = nz
     return out, tied
+
+
+@njit(cache=True, nogil=True)
+def members_by_label(point_voxel, voxel_label, n_labels):
+    """The points of each label's voxels: ``order`` lists them label by label, each
+    label's in increasing point index, and ``order[bounds[k]:bounds[k + 1]]`` are
+    label ``k``'s (``voxel_label`` -1: no label). Reference: the stable argsort of
+    ``voxel_label[point_voxel]`` over the labelled points."""
+    n = point_voxel.shape[0]
+    bounds = np.zeros(n_labels + 1, dtype=np.int64)
+    for i in range(n):
+        label = voxel_label[point_voxel[i]]
+        if label >= 0:
+            bounds[label + 1] += 1
+    for k in range(n_labels):
+        bounds[k + 1] += bounds[k]
+    fill = bounds[:-1].copy()
+    order = np.empty(bounds[n_labels], dtype=np.int64)
+    for i in range(n):
+        label = voxel_label[point_voxel[i]]
+        if label >= 0:
+            order[fill[label]] = i
+            fill[label] += 1
+    return order, bounds

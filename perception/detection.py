@@ -20,6 +20,7 @@ import numpy as np
 
 from graspling.config import StageConfig
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
+from . import _kernels
 from .boxes import table_aligned_box
 from .clustering import ClusteringConfig, euclidean_clusters
 from .constraints import ConstraintConfig, check_edge, check_size
@@ -166,18 +167,16 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     voxel_label = np.full(len(down), -1, dtype=np.int64)
     voxel_label[above_idx] = labels
     if config.object_resolution == "full":
-        source, point_label = full, voxel_label[grid.voxel_of]
+        source, point_voxel = full, grid.voxel_of
         # the full-resolution table is gathered only if someone asks for it
         table_cloud = functools.partial(_points_of_voxels, full, grid.voxel_of, is_table)
     else:
-        source, point_label = down, voxel_label
+        source, point_voxel = down, np.arange(len(down))
         table_cloud = down.select(fit.inliers)
     candidates = []
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters:
-        labelled = np.flatnonzero(point_label >= 0)
-        order = labelled[np.argsort(point_label[labelled], kind="stable")]
-        bounds = np.searchsorted(point_label[order], np.arange(n_clusters + 1))
+        order, bounds = _kernels.members_by_label(point_voxel, voxel_label, n_clusters)
         down_order = np.argsort(labels, kind="stable")
         down_bounds = np.searchsorted(labels[down_order], np.arange(n_clusters + 1))
         for k in range(n_clusters):

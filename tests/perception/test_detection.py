@@ -210,3 +210,19 @@ def test_the_full_resolution_table_is_gathered_on_first_access_only(synthetic, m
     expected = pre.cloud.select(np.flatnonzero(voxel_table[pre.grid.voxel_of]))
     np.testing.assert_array_equal(table.grid_indices(), expected.grid_indices())
     np.testing.assert_array_equal(table.points, expected.points)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.integers(1, 400), st.integers(1, 40), st.integers(1, 6))
+def test_members_by_label_equal_the_stable_argsort(seed, n_points, n_voxels, n_labels):
+    from graspling.perception import _kernels
+
+    rng = np.random.default_rng(seed)
+    point_voxel = rng.integers(0, n_voxels, n_points)
+    voxel_label = rng.integers(-1, n_labels, n_voxels)  # -1: not an object's voxel
+    order, bounds = _kernels.members_by_label(point_voxel, voxel_label, n_labels)
+    point_label = voxel_label[point_voxel]
+    labelled = np.flatnonzero(point_label >= 0)
+    expected = labelled[np.argsort(point_label[labelled], kind="stable")]
+    np.testing.assert_array_equal(order, expected)
+    np.testing.assert_array_equal(bounds, np.searchsorted(point_label[expected], np.arange(n_labels + 1)))
