@@ -271,7 +271,9 @@ def pcl_workload_steps(cloud, repeats: int) -> dict:
         fit = find_table(down, config.table)
         t2 = time.perf_counter()
         hull = table_hull(fit.plane, down.points[fit.inliers])
-        rest = np.setdiff1d(np.arange(len(down)), fit.inliers)
+        rest = np.ones(len(down), dtype=bool)  # as detect_objects: all but the table
+        rest[fit.inliers] = False
+        rest = np.flatnonzero(rest)
         above = down.points[rest[prism_mask(down.points[rest], hull, config.prism)]]
         t3 = time.perf_counter()
         labels = filter_by_size(_components_kdtree(above, 0.02), 100, 25000)
