@@ -407,7 +407,7 @@ def plot_side_by_side(result: dict, path: Path) -> None:
     axes[0].legend()
     axes[0].set_title("the same steps, same run")
     whole = result["whole_pipeline"]
-    names = ["PCL total", "Graspling whole\n(Euclidean)", "Graspling whole\n(convex)"]
+    names = ["PCL total", "Graspling\n(Euclidean)", "Graspling\n(convex)"]
     values = [whole["pcl_total_ms"], whole["euclidean_ms"], whole["convex_ms"]]
     axes[1].bar(names, values, color=["C0", "C1", "C2"])
     for i, v in enumerate(values):

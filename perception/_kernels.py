@@ -637,3 +637,36 @@ def members_by_label(point_voxel, voxel_label, n_labels):
             order[fill[label]] = i
             fill[label] += 1
     return order, bounds
+
+
+@njit(cache=True, nogil=True)
+def connected_components(n, edges):
+    """Component label of each of ``n`` nodes of the undirected graph ``edges`` (E, 2),
+    numbered in the order of each component's smallest node, as SciPy's
+    ``csgraph.connected_components`` numbers them (its reference), by union-find."""
+    parent = np.arange(n)
+    for e in range(edges.shape[0]):
+        a, b = edges[e, 0], edges[e, 1]
+        while parent[a] != a:  # path halving
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            if a < b:
+                parent[b] = a
+            else:
+                parent[a] = b
+    labels = np.empty(n, dtype=np.int64)
+    root_label = np.full(n, -1, dtype=np.int64)
+    count = 0
+    for v in range(n):
+        r = v
+        while parent[r] != r:
+            r = parent[r]
+        if root_label[r] < 0:
+            root_label[r] = count
+            count += 1
+        labels[v] = root_label[r]
+    return labels

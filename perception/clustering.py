@@ -3,8 +3,8 @@ belong to one cluster when a chain of points, each within ``tolerance`` of the
 next, links them; clusters outside ``[min_size, max_size]`` points are dropped.
 
 Two implementations give the same partition: connected components of the
-``tolerance``-graph built from a KD-tree (SciPy's ``cKDTree.query_pairs`` +
-``csgraph.connected_components``) and Open3D's DBSCAN with ``min_points=1`` (every
+``tolerance``-graph built from a KD-tree (SciPy's ``cKDTree.query_pairs``, then a
+union-find numbered as ``csgraph.connected_components``) and Open3D's DBSCAN with ``min_points=1`` (every
 point is then a core point, so DBSCAN's clusters are exactly those components).
 benchmarks/perception.py times both on the PCL scenes: on the milk scene's ~1600
 points above the table the KD-tree graph took about 2/3 of DBSCAN's time, on the
@@ -19,6 +19,7 @@ import numpy as np
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
+from . import _kernels
 
 METHODS = ("euclidean", "convex")
 BACKENDS = ("kdtree", "dbscan")
@@ -57,16 +58,10 @@ class ClusteringConfig(StageConfig):
 
 
 def _components_kdtree(points: np.ndarray, tolerance: float) -> np.ndarray:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    n = len(points)
     pairs = cKDTree(points).query_pairs(tolerance, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
-                       shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    return labels.astype(np.int64)
+    return _kernels.connected_components(len(points), np.ascontiguousarray(pairs, dtype=np.int64))
 
 
 def _components_dbscan(points: np.ndarray, tolerance: float) -> np.ndarray:

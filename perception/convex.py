@@ -69,12 +69,12 @@ import math
 
 import numpy as np
 from scipy import sparse
-from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
 from graspling.config import (StageConfig, require_non_negative, require_positive,
                               require_probability)
 from graspling.errors import CloudError, InvalidConfig
+from . import _kernels
 from .spin_images import hybrid_normals
 from .types import PointCloud, TablePlane
 
@@ -329,9 +329,9 @@ def _pairs(centers: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _components(n: int, edges: np.ndarray) -> np.ndarray:
-    graph = sparse.coo_matrix((np.ones(len(edges), dtype=np.int8), (edges[:, 0], edges[:, 1])),
-                              shape=(n, n))
-    return csgraph.connected_components(graph, directed=False)[1]
+    """Connected components of ``n`` nodes, numbered as SciPy's ``connected_components``."""
+    edges = np.ascontiguousarray(edges, dtype=np.int64).reshape(-1, 2)
+    return _kernels.connected_components(int(n), edges)
 
 
 def _group_means(groups: np.ndarray, n: int, values: np.ndarray, weights: np.ndarray

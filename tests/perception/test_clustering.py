@@ -71,3 +71,18 @@ def test_bad_input_and_config():
         ClusteringConfig(method="kmeans")
     with pytest.raises(InvalidConfig):
         ClusteringConfig(min_size=10, max_size=5)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(1, 300), st.integers(0, 2 ** 32 - 1), st.floats(0.0, 3.0))
+def test_union_find_components_are_numbered_as_scipy(n, seed, edges_per_node):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from graspling.perception import _kernels
+
+    rng = np.random.default_rng(seed)
+    edges = rng.integers(0, n, (int(edges_per_node * n), 2))
+    graph = coo_matrix((np.ones(len(edges), dtype=np.int8), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    expected = connected_components(graph, directed=False)[1]
+    np.testing.assert_array_equal(_kernels.connected_components(n, edges.astype(np.int64)), expected)
