@@ -10,6 +10,7 @@ spin images are computed on.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import logging
 import time
@@ -19,6 +20,7 @@ import numpy as np
 
 from graspling.config import StageConfig
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
+from . import _kernels
 from .boxes import table_aligned_box
 from .clustering import ClusteringConfig, euclidean_clusters
 from .constraints import ConstraintConfig, check_edge, check_size
@@ -70,6 +72,11 @@ class DetectionConfig(StageConfig):
         return out
 
 
+def _points_of_voxels(full: PointCloud, voxel_of: np.ndarray, chosen: np.ndarray) -> PointCloud:
+    """The points of ``full`` whose voxel is ``chosen``."""
+    return full.select(np.flatnonzero(chosen[voxel_of]))
+
+
 def segment_above(cloud_above: PointCloud, plane, config: DetectionConfig) -> np.ndarray:
     """Labels (``-1`` dropped) of the points above the table, by the configured method."""
     clustering = config.clustering
@@ -107,7 +114,8 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     Returns
     -------
     TableScene
-        ``plane``, ``table_cloud`` (full-resolution table points), ``hull``
+        ``plane``, ``table_cloud`` (full-resolution table points, gathered on first
+        access), ``hull``
         vertices, ``candidates`` (kept and rejected, with the reason) ordered by
         decreasing size, and ``cloud`` (the filtered full-resolution cloud). A table
         with nothing on it gives an empty ``candidates``.
@@ -159,17 +167,16 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     voxel_label = np.full(len(down), -1, dtype=np.int64)
     voxel_label[above_idx] = labels
     if config.object_resolution == "full":
-        source, point_label = full, voxel_label[grid.voxel_of]
-        table_cloud = full.select(np.flatnonzero(is_table[grid.voxel_of]))
+        source, point_voxel = full, grid.voxel_of
+        # the full-resolution table is gathered only if someone asks for it
+        table_cloud = functools.partial(_points_of_voxels, full, grid.voxel_of, is_table)
     else:
-        source, point_label = down, voxel_label
+        source, point_voxel = down, np.arange(len(down))
         table_cloud = down.select(fit.inliers)
     candidates = []
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters:
-        labelled = np.flatnonzero(point_label >= 0)
-        order = labelled[np.argsort(point_label[labelled], kind="stable")]
-        bounds = np.searchsorted(point_label[order], np.arange(n_clusters + 1))
+        order, bounds = _kernels.members_by_label(point_voxel, voxel_label, n_clusters)
         down_order = np.argsort(labels, kind="stable")
         down_bounds = np.searchsorted(labels[down_order], np.arange(n_clusters + 1))
         for k in range(n_clusters):

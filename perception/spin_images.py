@@ -107,25 +107,116 @@ def voxel_keypoints(points: np.ndarray, voxel_size: float = 0.01) -> np.ndarray:
     return ranked[starts[:-1]]
 
 
-def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None) -> np.ndarray:
-    """Unit normals by Open3D (PCA of a hybrid radius/k-NN neighbourhood), oriented
-    towards ``config.viewpoint``. A point without enough neighbours gets the unit
-    vector towards the viewpoint."""
+# The spin-image and normal kernels release the GIL, and every keypoint's image (every
+# point's normal) depends on that keypoint alone, so large sets are cut into one block
+# per core and the blocks run on a small thread pool: the same results, bit for bit,
+# in less wall time.
+# Plain threads rather than numba's parallel loops: those busy-wait for their team
+# and slow to a crawl when other processes hold the cores.
+_MIN_KEYPOINTS_PER_BLOCK = 96
+_MIN_POINTS_PER_NORMAL_BLOCK = 512
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1),
+                                       thread_name_prefix="spin-images")
+        return _POOL
+
+
+def _run_blocks(run, blocks: int) -> list:
+    """``[run(0), ..., run(blocks - 1)]``, computed by the calling thread and
+    ``blocks - 1`` pool threads, each taking the next block not yet taken. On a busy
+    machine a pool thread may start late or not at all: the caller then does its
+    blocks too (a helper that has not started is cancelled), so the wall time is
+    never much worse than one thread's."""
+    if blocks <= 1:
+        return [run(0)]
+    results = [None] * blocks
+    taken = [0]
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                k = taken[0]
+                taken[0] += 1
+            if k >= blocks:
+                return
+            results[k] = run(k)
+
+    helpers = [_pool().submit(work) for _ in range(blocks - 1)]
+    work()
+    for helper in helpers:
+        if not helper.cancel():
+            helper.result()
+    return results
+
+
+def _normals_of_tied_points(points: np.ndarray, queries: np.ndarray, radius: float, max_nn: int,
+                            viewpoint: np.ndarray) -> np.ndarray:
+    """Normals of the points ``queries`` whose neighbours tie in distance: the
+    neighbours and their order from Open3D's KD-tree, as its ``estimate_normals``."""
     import open3d as o3d
 
-    config = config or DescriptorConfig()
-    points = np.asarray(points, dtype=np.float64)
-    if len(points) == 0:
+    tree = o3d.geometry.KDTreeFlann(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)))
+    found = [np.asarray(tree.search_hybrid_vector_3d(points[q], radius, max_nn)[1], dtype=np.int64)
+             for q in queries]
+    starts = np.concatenate([[0], np.cumsum([len(f) for f in found])]).astype(np.int64)
+    return _kernels.normals_from_neighbours(points, np.asarray(queries, dtype=np.int64),
+                                            np.concatenate(found), starts, viewpoint)
+
+
+def hybrid_normals(points: np.ndarray, radius: float, max_nn: int, viewpoint,
+                   at: np.ndarray | None = None) -> np.ndarray:
+    """Normals by PCA of the ``max_nn`` nearest points within ``radius``, turned towards
+    ``viewpoint``: Open3D's ``estimate_normals`` with ``KDTreeSearchParamHybrid`` and
+    ``orient_normals_towards_camera_location``, to the last bit, computed by
+    :func:`graspling.perception._kernels.surface_normals` on thread blocks (Open3D's
+    call runs on one thread), with the neighbours from Open3D's KD-tree where they tie
+    in distance. Points are finite ``(N, 3)``; a point with fewer than three
+    neighbours gets ``(0, 0, 1)`` (turned), as in Open3D. With ``at`` (indices), only
+    the normals of those points (each from its neighbours among all the points)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    viewpoint = np.asarray(viewpoint, dtype=np.float64)
+    queries = (np.arange(len(points), dtype=np.int64) if at is None
+               else np.ascontiguousarray(at, dtype=np.int64))
+    if len(queries) == 0:
         return np.zeros((0, 3))
-    legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    legacy.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
-        radius=config.normal_radius, max_nn=config.normal_max_nn))
-    legacy.orient_normals_towards_camera_location(np.asarray(config.viewpoint, dtype=np.float64))
-    normals = np.asarray(legacy.normals, dtype=np.float64)
+    args = (points, float(radius), int(max_nn), viewpoint)
+    blocks = max(1, min(thread_limit(), len(queries) // _MIN_POINTS_PER_NORMAL_BLOCK))
+    cuts = np.linspace(0, len(queries), blocks + 1).astype(np.int64)
+    parts = _run_blocks(lambda k: _kernels.surface_normals(*args, queries[cuts[k]:cuts[k + 1]]),
+                        blocks)
+    normals = np.concatenate([p[0] for p in parts])
+    tied = np.concatenate([p[1] for p in parts])
+    if tied.any():
+        # equidistant neighbours (duplicates, or the pixel grid of a dense cloud): which
+        # of them count, and in which order, is what Open3D's KD-tree walk gives
+        normals[tied] = _normals_of_tied_points(points, queries[tied], radius, max_nn, viewpoint)
+    return normals
+
+
+def estimate_normals(points: np.ndarray, config: DescriptorConfig | None = None,
+                     at: np.ndarray | None = None) -> np.ndarray:
+    """Unit normals of an object's points (:func:`hybrid_normals` with the config's
+    ``normal_radius``, ``normal_max_nn`` and ``viewpoint``), or of the points ``at``
+    only. A point without enough neighbours gets the unit vector towards the viewpoint."""
+    config = config or DescriptorConfig()
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    where = np.arange(len(points)) if at is None else np.asarray(at, dtype=np.int64)
+    if len(points) == 0 or len(where) == 0:
+        return np.zeros((0, 3))
+    viewpoint = np.asarray(config.viewpoint, dtype=np.float64)
+    normals = hybrid_normals(points, config.normal_radius, config.normal_max_nn, viewpoint, at)
     length = np.linalg.norm(normals, axis=1)
     bad = ~np.isfinite(length) | (length < 0.5)
     if bad.any():
-        towards = np.asarray(config.viewpoint, dtype=np.float64) - points[bad]
+        towards = viewpoint - points[where[bad]]
         towards_len = np.linalg.norm(towards, axis=1, keepdims=True)
         towards = np.where(towards_len > 0, towards / np.maximum(towards_len, 1e-300),
                            np.array([0.0, 0.0, 1.0]))
@@ -199,31 +290,12 @@ def spin_images_reference(keypoints, keypoint_normals, surface, surface_normals,
     return out
 
 
-# The spin-image kernel releases the GIL and every keypoint's image depends on that
-# keypoint alone, so large keypoint sets are cut into one block per core and the
-# blocks run on a small thread pool: the same images, bit for bit, in less wall time.
-# Plain threads rather than numba's parallel loops: those busy-wait for their team
-# and slow to a crawl when other processes hold the cores.
-_MIN_KEYPOINTS_PER_BLOCK = 96
-_POOL: ThreadPoolExecutor | None = None
-_POOL_LOCK = threading.Lock()
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    with _POOL_LOCK:
-        if _POOL is None:
-            _POOL = ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1),
-                                       thread_name_prefix="spin-images")
-        return _POOL
-
-
 def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, image_width,
                        support_length, support_angle_cos, blocks: int | None = None):
     """:func:`graspling.perception._kernels.spin_images` over ``blocks`` slices of the keypoints
     in parallel (default: one per thread that :func:`graspling.perception.thread_limit`
-    allows, each of at least ``_MIN_KEYPOINTS_PER_BLOCK`` keypoints), concatenated in
-    order. Inputs are contiguous float64 arrays."""
+    allows, each of at least ``_MIN_KEYPOINTS_PER_BLOCK`` keypoints; see
+    :func:`_run_blocks`), concatenated in order. Inputs are contiguous float64 arrays."""
     m = len(keypoints)
     if blocks is None:
         blocks = min(thread_limit(), m // _MIN_KEYPOINTS_PER_BLOCK)
@@ -231,10 +303,9 @@ def _spin_image_blocks(keypoints, keypoint_normals, surface, surface_normals, im
     if blocks <= 1:
         return _kernels.spin_images(keypoints, keypoint_normals, surface, surface_normals, *args)
     cuts = np.linspace(0, m, blocks + 1).astype(np.int64)
-    jobs = [_pool().submit(_kernels.spin_images, keypoints[a:b], keypoint_normals[a:b],
-                           surface, surface_normals, *args)
-            for a, b in zip(cuts[:-1], cuts[1:])]
-    parts = [job.result() for job in jobs]
+    parts = _run_blocks(lambda k: _kernels.spin_images(
+        keypoints[cuts[k]:cuts[k + 1]], keypoint_normals[cuts[k]:cuts[k + 1]], surface,
+        surface_normals, *args), blocks)
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
@@ -294,9 +365,16 @@ def compute_spin_images(cloud: PointCloud | np.ndarray,
     cloud = PointCloud.from_any(cloud)
     surface = object_surface(cloud, config)
     surface.require_points("object cloud")
-    normals = estimate_normals(surface.points, config)
     key_idx = voxel_keypoints(surface.points, config.voxel_size)
-    images, _ = _spin_image_blocks(surface.points[key_idx], normals[key_idx], surface.points,
+    if config.support_angle_cos > 0:
+        normals = estimate_normals(surface.points, config)
+        key_normals = normals[key_idx]
+    else:
+        # without a support angle the images use only the keypoints' normals (the
+        # spin axes): the other points' normals would be computed for nothing
+        key_normals = estimate_normals(surface.points, config, at=key_idx)
+        normals = np.zeros_like(surface.points)
+    images, _ = _spin_image_blocks(surface.points[key_idx], key_normals, surface.points,
                                    normals, config.image_width, config.support_length,
                                    config.support_angle_cos)
     return SpinImages(surface.points[key_idx], images)
