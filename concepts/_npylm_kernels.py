@@ -376,6 +376,17 @@ def word_probability(st, u, w):
 
 
 @njit(cache=True)
+def word_bases(st, ids, out):
+    """G0 of every word in ``ids`` (``word_base``), written into ``out``."""
+    n = st.dims[1]
+    ctxs = np.zeros(n, dtype=np.int64)
+    probs = np.zeros(n)
+    for i in range(ids.shape[0]):
+        out[i] = word_base(st, ids[i], ctxs, probs)
+    return out
+
+
+@njit(cache=True)
 def add_word(st, u, w, ctxs, probs):
     uni = st.dims[2]
     g0 = word_base(st, w, ctxs, probs)

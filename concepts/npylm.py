@@ -378,18 +378,29 @@ class NPYLM:
 
     def sample_segmentations(self, utterance: str, n_samples: int) -> list[list[str]]:
         """``n_samples`` segmentations of one utterance drawn from p(w | s, model) (model unchanged)."""
+        return self.sample_segmentations_of([utterance], n_samples)[0]
+
+    def sample_segmentations_of(self, utterances: Sequence[str], n_samples: int) -> list[list[list[str]]]:
+        """``n_samples`` segmentations of each utterance from p(w | s, model), the model unchanged.
+
+        The same as :meth:`sample_segmentations` per utterance, with the
+        utterances added to the lattice once.
+        """
         self._check_fitted()
-        check_count("NPYLM.sample_segmentations n_samples", n_samples)
-        s = int(self._query([utterance])[0])
-        N = len(utterance)
-        ends = np.zeros((n_samples, N), np.int8)
-        K.sample_segment(self._state, self._chars_flat, self._sent_ptr, self._sub_flat,
-                         self._sub_ptr, s, int(self.max_word_length), n_samples, ends)
-        self._forget_queries(np.array([s]))
+        check_count("NPYLM.sample_segmentations_of n_samples", n_samples)
+        texts = list(utterances)
+        which = self._query(texts)
         out = []
-        for row in ends:
-            cuts = [0, *(np.flatnonzero(row) + 1).tolist()]
-            out.append([utterance[a:b] for a, b in zip(cuts[:-1], cuts[1:])])
+        for s, text in zip(which, texts):
+            ends = np.zeros((n_samples, len(text)), np.int8)
+            K.sample_segment(self._state, self._chars_flat, self._sent_ptr, self._sub_flat,
+                             self._sub_ptr, int(s), int(self.max_word_length), n_samples, ends)
+            samples = []
+            for row in ends:
+                cuts = [0, *(np.flatnonzero(row) + 1).tolist()]
+                samples.append([text[a:b] for a, b in zip(cuts[:-1], cuts[1:])])
+            out.append(samples)
+        self._forget_queries(which)
         return out
 
     def word_probability(self, word: str, previous: str | None = None) -> float:
@@ -401,6 +412,20 @@ class NPYLM:
                                                            inv.encode(previous))
         self._refresh_words()
         return float(K.word_probability(self._state, u, w))
+
+    def base_probability(self, words: Sequence[str]) -> np.ndarray:
+        """G0(w) of each word: the character HPYLM's spelling probability with the length correction.
+
+        The base measure of the word unigram (Mochihashi et al. 2009, Sect. 4.3):
+        a distribution over every phoneme string, so a long string that was
+        never seen as a word costs more than a short one.
+        """
+        self._check_fitted()
+        inv = self.inventory_
+        ids = np.fromiter((self._word_id(inv.check(w, what="word"), inv.encode(w)) for w in words),
+                          dtype=np.int64, count=len(words))
+        self._refresh_words()
+        return K.word_bases(self._state, ids, np.zeros(len(ids)))
 
     def _forget_queries(self, which: np.ndarray) -> None:
         """Drop query utterances appended after the training corpus (they were not learned)."""

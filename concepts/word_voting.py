@@ -153,19 +153,22 @@ class WordSelection:
     histograms : (n_objects, n_words) the selected word histograms (Eq. 12)
     chosen : per object, per utterance, the index of the chosen candidate
     lexicon : the words, in the histograms' column order
+    changes : per round after the first, how many utterances changed their pick
     """
 
     histograms: np.ndarray
     chosen: list[list[int]]
     lexicon: Lexicon
+    changes: tuple[int, ...] = ()
 
 
-SCORES = ("likelihood", "per_word", "ratio")
+SCORES = ("likelihood", "per_word", "ratio", "base")
 
 
 def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_senses: Sequence[np.ndarray],
                  make_model: Callable[[], object], *, lexicon: Lexicon | None = None,
-                 score: str = "likelihood") -> WordSelection:
+                 score: str = "likelihood", base: Callable[[Sequence[str]], np.ndarray] | None = None,
+                 concentration: float = 1.0, n_rounds: int = 1) -> WordSelection:
     """Eq. 11-12 of the word paper: per utterance, the candidate the concepts find most probable.
 
     Parameters
@@ -173,25 +176,58 @@ def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_
     candidates : candidates[j][i] is the list of N x L candidate segmentations
         (lists of words) of utterance i of object j
     other_senses : the object's other modalities, one (n_objects, W_m) array each
-    make_model : returns a fresh, unfitted MLDA-like learner with ``fit(X)`` and
-        ``recall(X, modality=-1)`` (the word modality given last)
+    make_model : returns a fresh, unfitted MLDA-like learner with ``fit(X)``,
+        ``recall(X, modality=-1)`` and, for ``score="base"``, ``transform(X,
+        ignore=...)``, ``n_wk_`` and ``n_features_`` (the word modality given last)
     lexicon : lexicon to grow (a new one by default)
-    score : "likelihood" ranks candidates by sum_w h_w log p(w | senses), Eq. 11
-        as written; "per_word" by its mean over the candidate's words, which
-        does not favour candidates with fewer words (deletions, merged words);
-        "ratio" by sum_w h_w log(p(w | senses) / p(w)), p(w) the model's word
-        distribution averaged over the training objects: words every object
-        has (function words, chunks of them) count for nothing, words of the
-        object's concept for much
+    score : how a candidate histogram h is scored, given the object's senses s:
 
-    For object j the learner is fitted on every other object's senses and the
-    mean candidate histogram of each of its utterances (the set W^w_{-j} of
-    step 3-i), p(word | senses of j) is recalled (Eq. 9), and each utterance of
-    j keeps its best candidate (Eq. 11); the object's histogram is the sum of
-    its utterances' (Eq. 12).
+        * "likelihood": sum_w h_w log p(w | s), Eq. 11 with Eq. 9 as written,
+          p(w | s) the MLDA's recall over the candidates' words;
+        * "per_word": its mean over the candidate's words;
+        * "ratio": sum_w h_w log(p(w | s) / p(w)), p(w) the model's word
+          distribution averaged over the training objects;
+        * "base": Eq. 11 with each category's word distribution a Dirichlet
+          process over all phoneme strings, p(w | z) = (n_wz + gamma G0(w)) /
+          (n_z + gamma), n the MLDA's word counts, gamma ``concentration`` and
+          G0 the segmenter's spelling model (``base``, e.g.
+          :meth:`~graspling.concepts.npylm.NPYLM.base_probability`). With
+          "likelihood" every word no other object has gets the same smoothed
+          probability however long it is, so merging words into one unseen
+          chunk, or keeping a misheard variant, costs no more than a correct
+          short word; under "base" an unseen string costs its spelling, phoneme
+          by phoneme, and the words the concepts know win.
+    base : G0 of a list of words (needed by ``score="base"``)
+    concentration : gamma of ``score="base"``
+    n_rounds : rounds of step 3. The first fits each object's model on the
+        other objects' candidates (their mean histogram per utterance, the set
+        W^w_{-j} of step 3-i); every further round fits it on the other
+        objects' latest selections (those of this round for the objects
+        already done, coordinate-wise, so that the rounds settle instead of
+        swinging together), so that what one object's utterances settle on
+        is what the next object's are scored against; the rounds stop early
+        when no pick changes (1: the paper's single pass).
+
+    Returns
+    -------
+    WordSelection
+
+    Raises
+    ------
+    InvalidConfig
+        An unknown score, ``score="base"`` without ``base``, ``concentration``
+        <= 0 or ``n_rounds`` < 1.
+    InvalidInput
+        An utterance without candidates; senses of another number of objects.
     """
     if score not in SCORES:
         raise InvalidConfig(f"select_words score must be one of {SCORES}, got {score!r}")
+    if score == "base" and base is None:
+        raise InvalidConfig("select_words score='base' needs the spelling model 'base'")
+    if not concentration > 0:
+        raise InvalidConfig(f"select_words concentration must be > 0, got {concentration}")
+    if isinstance(n_rounds, bool) or int(n_rounds) != n_rounds or n_rounds < 1:
+        raise InvalidConfig(f"select_words n_rounds must be an integer >= 1, got {n_rounds!r}")
     lexicon = lexicon or Lexicon()
     n_obj = len(candidates)
     # word indices of every candidate: [object][utterance][candidate] -> int array
@@ -207,28 +243,64 @@ def select_words(candidates: Sequence[Sequence[Sequence[Sequence[str]]]], other_
     if any(x.ndim != 2 or x.shape[0] != n_obj for x in senses):
         raise InvalidInput(f"other_senses must be (n_objects={n_obj}, W_m) arrays")
     n_words = len(lexicon)
-    expected = np.zeros((n_obj, n_words))
+    g0 = np.asarray(base(list(lexicon.words)), dtype=np.float64) if score == "base" else None
+    training = np.zeros((n_obj, n_words))
     for j, obj in enumerate(index):
         for utt in obj:
             for cand in utt:
-                np.add.at(expected[j], cand, 1.0 / len(utt))
-    selected = np.zeros((n_obj, n_words))
+                np.add.at(training[j], cand, 1.0 / len(utt))
     chosen: list[list[int]] = []
-    for j in range(n_obj):
-        rest = np.flatnonzero(np.arange(n_obj) != j)
-        model = make_model()
-        model.fit([x[rest] for x in senses] + [expected[rest]])
-        query = [x[j:j + 1] for x in senses] + [np.zeros((1, n_words))]
-        log_p = np.log(np.maximum(np.asarray(model.recall(query, modality=len(senses)))[0], 1e-300))
+    changes: list[int] = []
+    m = len(senses)
+    for r in range(int(n_rounds)):
+        selected = np.zeros((n_obj, n_words))
+        picks_round: list[list[int]] = []
+        for j in range(n_obj):
+            rest = np.flatnonzero(np.arange(n_obj) != j)
+            # "base" needs only the words the other objects have: the rest of the lexicon is G0's
+            # (a model over thousands of empty columns would pay their prior in every category)
+            cols = (np.flatnonzero(training[rest].sum(axis=0) > 0) if score == "base"
+                    else np.arange(n_words))
+            model = make_model()
+            model.fit([x[rest] for x in senses] + [training[rest][:, cols]])
+            query = [x[j:j + 1] for x in senses] + [np.zeros((1, cols.size))]
+            log_p = np.log(np.maximum(_word_distribution(model, query, m, score, g0, concentration,
+                                                         cols), 1e-300))
+            picks = []
+            for utt in index[j]:
+                values = [log_p[cand].mean() if score == "per_word" else log_p[cand].sum()
+                          for cand in utt]
+                c = int(np.argmax(values))                 # Eq. 11
+                picks.append(c)
+                np.add.at(selected[j], utt[c], 1.0)         # Eq. 12
+            picks_round.append(picks)
+            if r:
+                training[j] = selected[j]    # later objects of the round see this one's choice
+        if r:
+            changes.append(sum(a != b for old, new in zip(chosen, picks_round) for a, b in zip(old, new)))
+        chosen = picks_round
+        training = selected.copy()
+        if r and changes[-1] == 0:
+            break
+    return WordSelection(selected, chosen, lexicon, tuple(changes))
+
+
+def _word_distribution(model, query, m: int, score: str, g0: np.ndarray | None,
+                       concentration: float, cols: np.ndarray) -> np.ndarray:
+    """p(w | the object's senses) (Eq. 9) over the lexicon, as the score needs it.
+
+    The model was fitted on the lexicon's columns ``cols`` (all of them unless "base").
+    """
+    if score != "base":
+        p = np.asarray(model.recall(query, modality=m))[0]
         if score == "ratio":
-            background = np.asarray(model.theta_).mean(axis=0) @ np.asarray(model.beta_[len(senses)])
-            log_p = log_p - np.log(np.maximum(background, 1e-300))
-        picks = []
-        for utt in index[j]:
-            values = [log_p[cand].mean() if score == "per_word" else log_p[cand].sum()
-                      for cand in utt]
-            c = int(np.argmax(values))                 # Eq. 11
-            picks.append(c)
-            np.add.at(selected[j], utt[c], 1.0)         # Eq. 12
-        chosen.append(picks)
-    return WordSelection(selected, chosen, lexicon)
+            background = np.asarray(model.theta_).mean(axis=0) @ np.asarray(model.beta_[m])
+            p = p / np.maximum(background, 1e-300)
+        return p
+    offsets = np.concatenate([[0], np.cumsum(np.asarray(model.n_features_))]).astype(np.int64)
+    counts = np.zeros((model.n_components, g0.size))
+    counts[:, cols] = np.asarray(model.n_wk_)[offsets[m]:offsets[m + 1]].T     # (K, W)
+    theta = np.asarray(model.transform(query, ignore=[m]))[0]
+    per_category = (counts + concentration * g0[None, :]) / (counts.sum(axis=1, keepdims=True)
+                                                              + concentration)
+    return theta @ per_category

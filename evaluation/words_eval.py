@@ -13,18 +13,35 @@
   categorisation accuracy of MLDA with the selected words, beside the same
   MLDA with the clean (spoken) words and with no words at all. The selected
   words are also scored through edit-distance voting (long-term paper
-  Algorithm 3). Beside Eq. 11 as written (the candidate's log-likelihood,
-  ``selection_score``), the same candidates are selected by the other scores
-  of :func:`~graspling.concepts.word_voting.select_words` (``compare_scores``).
+  Algorithm 3). Candidates are scored by ``selection_score`` ("base": Eq. 11
+  with each category's word distribution a Dirichlet process over phoneme
+  strings whose base measure is the NPYLM's spelling model, see
+  :func:`~graspling.concepts.word_voting.select_words`) and, for comparison,
+  by the other scores in ``compare_scores`` ("likelihood": Eq. 11 with the
+  MLDA's own smoothing, as written).
+
+The object set of the selection experiment is one where the words matter:
+the synthetic objects (:func:`~graspling.evaluation.multimodal.make_multimodal_objects`)
+with more background in every perceptual histogram (``sense_noise``), objects
+varying more within a category (``object_variation``) and two senses
+(``senses``: sight and touch, as a robot that has not shaken the objects).
+There categorisation from the senses alone is about 0.5 and with the clean
+words about 0.7 (development seed); on the default object set the senses
+alone already reach 0.88 and words add nothing.
 
 Splits: settings were chosen on the development seed (``DEV_SEED``); the
 command reports on the seed it is given (default ``TEST_SEED``), whose
 utterances, recognition errors and objects are all different.
 
-Where this departs from the word paper: the L segmentations of a string are L
-samples of one NPYLM chain (``thin`` sweeps apart after ``selection_sweeps``),
-not L runs from random initial parameters; and the MLDA of step 3-i sees each
-other object's candidates as their mean histogram.
+Where this departs from the word paper: the NPYLM is learned from the 1-best
+strings of all utterances (``selection_sweeps`` sweeps) and each of the N
+hypotheses is then segmented L times by sampling from it, the model fixed;
+learning it from all N x (near-duplicate) hypotheses would count every
+utterance N times and make whole phrases words. The MLDA of step 3-i sees
+each other object's candidates as their mean histogram; ``selection_rounds``
+repeats step 3 with the other objects' selections in their place (the paper
+makes one pass). Word selection needs a phoneme error rate and N-best; the
+error rate used (``selection_error_rate``) is 0.2.
 """
 
 from __future__ import annotations
@@ -62,26 +79,43 @@ class WordsEvalConfig(StageConfig):
     max_word_length: int = 12
     # word selection
     n_objects: int = 50
-    utterances_per_object: int = 4
+    utterances_per_object: int = 6
+    senses: tuple = ("visual", "haptic")
+    sense_noise: float = 0.75
+    object_variation: float = 5.0
     selection_error_rate: float = 0.2
     n_best: int = 10
     conditions: tuple = CONDITIONS
-    selection_sweeps: int = 100
-    thin: int = 2
+    selection_sweeps: int = 200
     mlda_iter: int = 100
-    mlda_trials: int = 3
+    mlda_trials: int = 10
     transform_iter: int = 30
-    weights: tuple = (200, 200, 200, 50)
+    sense_weight: int = 200
+    word_weight: int = 100
+    word_pi: float = 0.1
     voting_threshold: float = 0.5
-    selection_score: str = "likelihood"       # the one plotted; Eq. 11 as written
-    compare_scores: tuple = ("ratio",)
+    selection_score: str = "base"             # the one plotted
+    compare_scores: tuple = ("likelihood",)   # Eq. 11 with the MLDA's smoothing, as written
+    concentration: float = 100.0
+    selection_rounds: int = 3
 
     def validate(self) -> None:
         require_positive("WordsEvalConfig", n_utterances=self.n_utterances, sweeps=self.sweeps,
                          curve_every=self.curve_every, max_word_length=self.max_word_length,
                          n_objects=self.n_objects, utterances_per_object=self.utterances_per_object,
-                         n_best=self.n_best, selection_sweeps=self.selection_sweeps, thin=self.thin,
-                         mlda_iter=self.mlda_iter, mlda_trials=self.mlda_trials)
+                         n_best=self.n_best, selection_sweeps=self.selection_sweeps,
+                         mlda_iter=self.mlda_iter, mlda_trials=self.mlda_trials,
+                         sense_weight=self.sense_weight, word_weight=self.word_weight,
+                         selection_rounds=self.selection_rounds)
+        if not self.concentration > 0 or not self.word_pi > 0:
+            raise InvalidConfig("WordsEvalConfig: concentration and word_pi must be > 0")
+        if not 0.0 <= self.sense_noise < 1.0 or not self.object_variation > 0:
+            raise InvalidConfig("WordsEvalConfig: sense_noise in [0, 1), object_variation > 0")
+        from .multimodal import MODALITIES
+
+        if not self.senses or any(m not in MODALITIES[:3] for m in self.senses) \
+                or len(set(self.senses)) != len(self.senses):
+            raise InvalidConfig(f"WordsEvalConfig.senses: distinct names among {MODALITIES[:3]}")
         if any(not 0.0 <= r <= 0.9 for r in (*self.error_rates, self.selection_error_rate)):
             raise InvalidConfig("WordsEvalConfig: error rates must lie in [0, 0.9]")
         from graspling.concepts.word_voting import SCORES
@@ -134,28 +168,35 @@ def segmentation_experiment(cfg: WordsEvalConfig, seed: int, error_rate: float,
     return result
 
 
-def _mlda(cfg: WordsEvalConfig, n_categories: int, seed: int) -> MLDA:
+def _mlda(cfg: WordsEvalConfig, n_categories: int, seed: int, words: bool = True) -> MLDA:
+    weights = [cfg.sense_weight] * len(cfg.senses) + ([cfg.word_weight] if words else [])
+    pi = [1.0] * len(cfg.senses) + ([cfg.word_pi] if words else [])
     return MLDA(n_components=n_categories, n_iter=cfg.mlda_iter, transform_iter=cfg.transform_iter,
-                weights=cfg.weights, random_state=seed)
+                weights=weights, pi=pi, random_state=seed)
 
 
 def _accuracy(cfg: WordsEvalConfig, data, words: np.ndarray | None, seed: int) -> float:
-    senses = [data.histograms[m] for m in ("visual", "audio", "haptic")]
+    senses = [data.histograms[m] for m in cfg.senses]
+    if words is not None:
+        # the words of the histograms only: a lexicon column nobody uses carries only its prior,
+        # and thousands of them (every candidate's words) would merge the categories
+        words = words[:, words.sum(axis=0) > 0]
     accs = []
     for t in range(cfg.mlda_trials):
         if words is None:
-            model = MLDA(n_components=data.n_categories, n_iter=cfg.mlda_iter,
-                         weights=cfg.weights[:3], random_state=1000 * seed + t).fit(senses)
+            model = _mlda(cfg, data.n_categories, 1000 * seed + t, words=False).fit(senses)
         else:
             model = _mlda(cfg, data.n_categories, 1000 * seed + t).fit(senses + [words])
         accs.append(categorization_accuracy(data.labels, model.labels_))
     return float(np.mean(accs))
 
 
-def _score_selection(cfg, data, senses, candidates, true_text, seed, score) -> dict:
+def _score_selection(cfg, data, senses, candidates, true_text, seed, score, base) -> dict:
     # the model of step 3-i sees the other objects only: at most one category per object
     k = min(data.n_categories, data.n_objects - 1)
-    selection = select_words(candidates, senses, lambda: _mlda(cfg, k, seed), score=score)
+    selection = select_words(candidates, senses, lambda: _mlda(cfg, k, seed), score=score,
+                             base=base, concentration=cfg.concentration,
+                             n_rounds=cfg.selection_rounds)
     chosen_words = [[cand_list[c] for cand_list, c in zip(candidates[j], selection.chosen[j])]
                     for j in range(data.n_objects)]
     chosen_text = ["".join(words) for obj in chosen_words for words in obj]
@@ -166,7 +207,10 @@ def _score_selection(cfg, data, senses, candidates, true_text, seed, score) -> d
     vote_lex = Lexicon(w for words in flat for w in words)
     voted = np.vstack([vote_histogram(words, vote_lex, threshold=cfg.voting_threshold,
                                       size=len(vote_lex), grow=False) for words in flat])
+    n_words = [len(words) for obj in chosen_words for words in obj]
     return {"levenshtein_mean": float(np.mean(dist)),
+            "words_per_utterance": float(np.mean(n_words)),
+            "changes_per_round": list(selection.changes),
             "distinct_words": int((selected.sum(axis=0) > 0).sum()),
             "accuracy": _accuracy(cfg, data, selected, seed),
             "accuracy_with_voting": _accuracy(cfg, data, voted, seed)}
@@ -174,13 +218,14 @@ def _score_selection(cfg, data, senses, candidates, true_text, seed, score) -> d
 
 def selection_experiment(cfg: WordsEvalConfig, seed: int) -> dict:
     """Word selection in every (N, L) condition, with the clean words and no words beside it."""
-    data = make_multimodal_objects(cfg.n_objects, seed=seed)
+    data = make_multimodal_objects(cfg.n_objects, seed=seed, noise=cfg.sense_noise,
+                                   object_variation=cfg.object_variation)
     spoken = speak_about(data.descriptions, cfg.utterances_per_object, seed + 7)
     channel = RecognitionChannel(ChannelConfig(error_rate=cfg.selection_error_rate, n_best=cfg.n_best))
     rng = np.random.default_rng([seed, 11])
     hyps = [channel.recognise(u, rng) for _, u in spoken]
     owner = np.array([j for j, _ in spoken])
-    senses = [data.histograms[m] for m in ("visual", "audio", "haptic")]
+    senses = [data.histograms[m] for m in cfg.senses]
 
     clean_lex = Lexicon()
     rows = [clean_lex.histogram(u.words) for _, u in spoken]
@@ -197,26 +242,19 @@ def selection_experiment(cfg: WordsEvalConfig, seed: int) -> dict:
            "conditions": {}}
     for n_best, n_seg in cfg.conditions:
         strings = [[x.phonemes for x in h[:n_best]] for h in hyps]
-        flat = [s for ss in strings for s in ss]
+        # the language model is learned from what was heard (the 1-best strings); each of the N
+        # hypotheses is then segmented L times by sampling from it (step 2)
         model = NPYLM(max_word_length=cfg.max_word_length, n_iter=cfg.selection_sweeps,
-                      random_state=[seed, n_best, n_seg]).fit(flat)
-        samples = []
-        for l in range(n_seg):
-            if l:
-                model.sweep(cfg.thin)
-            samples.append(model.segmentations_)
+                      random_state=[seed, n_best, n_seg]).fit([ss[0] for ss in strings])
         candidates: list[list[list[list[str]]]] = [[] for _ in range(data.n_objects)]
-        k = 0
         for u_index, ss in enumerate(strings):
-            cands = []
-            for _ in ss:
-                cands.extend(sample[k] for sample in samples)
-                k += 1
-            candidates[owner[u_index]].append(cands)
+            samples = model.sample_segmentations_of(ss, n_seg)
+            candidates[owner[u_index]].append([seg for per in samples for seg in per])
         true_text = [u.phonemes for _, u in spoken]       # spoken is in object order
         by_score = {}
         for score in (cfg.selection_score, *[c for c in cfg.compare_scores if c != cfg.selection_score]):
-            by_score[score] = _score_selection(cfg, data, senses, candidates, true_text, seed, score)
+            by_score[score] = _score_selection(cfg, data, senses, candidates, true_text, seed, score,
+                                               model.base_probability)
         out["conditions"][f"{n_best},{n_seg}"] = {
             "N": n_best, "L": n_seg, "candidates_per_utterance": n_best * n_seg,
             **by_score[cfg.selection_score], "score": cfg.selection_score, "by_score": by_score}

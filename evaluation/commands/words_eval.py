@@ -57,7 +57,11 @@ def run(args: argparse.Namespace) -> int:
         for key, c in sel["conditions"].items():
             print(f"(N, L) = ({key}): Levenshtein {c['levenshtein_mean']:.2f}, "
                   f"{c['distinct_words']} distinct words, accuracy {c['accuracy']:.3f} "
-                  f"(with voting {c['accuracy_with_voting']:.3f})")
+                  f"(with voting {c['accuracy_with_voting']:.3f}), score {c['score']}")
+            for name, other in c["by_score"].items():
+                if name != c["score"]:
+                    print(f"    scored by {name}: Levenshtein {other['levenshtein_mean']:.2f}, "
+                          f"{other['distinct_words']} distinct words, accuracy {other['accuracy']:.3f}")
     results["seconds"] = time.perf_counter() - start
     write_json(out / "summary.json", {**run_record("words-eval", cfg, args.seed, split=split),
                                       "results": results, "paper": PAPER})
@@ -98,23 +102,30 @@ def plot(results: dict, out) -> None:
         keys = list(sel["conditions"])
         cond = [sel["conditions"][k] for k in keys]
         labels = [f"({k})" for k in keys]
-        fig, ax = plt.subplots(1, 3, figsize=(13, 4))
-        ax[0].bar(labels, [c["levenshtein_mean"] for c in cond], color="tab:blue")
-        ax[0].set_title("Levenshtein distance to the spoken phonemes")
-        ax[0].set_xlabel("(N, L)")
-        ax[1].bar(labels, [c["distinct_words"] for c in cond], color="tab:orange")
+        fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+        x = np.arange(len(keys))
+        others = [name for name in cond[0]["by_score"] if name != cond[0]["score"]]
+        width = 0.8 / (1 + len(others))
+        for panel, key, title in ((0, "levenshtein_mean", "Levenshtein distance to the spoken phonemes"),
+                                  (1, "distinct_words", "distinct words selected")):
+            ax[panel].bar(x, [c[key] for c in cond], width, label=f"score {cond[0]['score']}")
+            for i, name in enumerate(others):
+                ax[panel].bar(x + (i + 1) * width, [c["by_score"][name][key] for c in cond], width,
+                              hatch="//", alpha=0.6, label=f"score {name}")
+            ax[panel].set_xticks(x + width * len(others) / 2, labels)
+            ax[panel].set_xlabel("(N, L)")
+            ax[panel].set_title(title)
         ax[1].axhline(sel["clean_words"]["distinct_words"], color="gray", ls="--", lw=1,
                       label="words spoken")
-        ax[1].set_title("distinct words selected")
-        ax[1].legend()
-        x = np.arange(len(keys))
+        ax[0].legend(fontsize=8)
+        ax[1].legend(fontsize=8)
         ax[2].bar(x - 0.2, [c["accuracy"] for c in cond], 0.4, label="selected words")
         ax[2].bar(x + 0.2, [c["accuracy_with_voting"] for c in cond], 0.4, label="with voting")
         ax[2].axhline(sel["clean_words"]["accuracy"], color="green", ls="--", lw=1, label="clean words")
         ax[2].axhline(sel["no_words"]["accuracy"], color="red", ls=":", lw=1, label="no words")
         ax[2].set_xticks(x, labels)
         ax[2].set_ylim(0, 1)
-        ax[2].set_title("categorisation accuracy (MLDA)")
+        ax[2].set_title(f"categorisation accuracy (MLDA), score {cond[0]['score']}")
         ax[2].legend(fontsize=8, loc="lower right")
         fig.tight_layout()
         save_figure(fig, out / "selection.png")

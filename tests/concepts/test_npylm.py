@@ -192,3 +192,25 @@ def test_capacity_keeps_ahead_of_the_pairs_sweeps_create():
     assert st_.n_pairs[0] <= st_.pair_c.shape[0]
     assert (st_.hkeys != -1).sum() == word_pairs <= st_.hkeys.shape[0] // 2
     assert st_.rest_c.shape[0] >= int(m._dims[2]) + 1 + len(m._words)
+
+
+def test_base_probability_is_the_base_measure_of_unseen_words():
+    # for a word no table serves, p(w | start) = (a constant of the model) x G0(w): the ratio is
+    # the same for every unseen word, whatever its length and letters
+    m = NPYLM(max_word_length=4, n_iter=5, random_state=0).fit(["kupuisu", "isukupu", "kuisu"] * 3)
+    unseen = ["rerere", "to", "naaaaaaa", "b"]
+    g0 = m.base_probability(unseen)
+    ratios = [m.word_probability(w) / g for w, g in zip(unseen, g0)]
+    assert np.all(g0 > 0) and np.all(g0 < 1)
+    assert np.allclose(ratios, ratios[0], rtol=1e-9)
+    assert m.base_probability(["to"])[0] != m.base_probability(["toto"])[0]
+
+
+def test_sampling_many_utterances_leaves_the_model_as_it_was():
+    m = NPYLM(max_word_length=5, n_iter=5, random_state=0).fit(["kupuisu", "isukupu", "kuisu"])
+    before = m.segmentations_
+    texts = ["isukupukupu", "a", "kupuisuisu"]
+    samples = m.sample_segmentations_of(texts, 4)
+    assert [len(s) for s in samples] == [4, 4, 4]
+    assert all("".join(ws) == t for t, per in zip(texts, samples) for ws in per)
+    assert m.segmentations_ == before and len(m.segment(["kupu"])) == 1

@@ -101,3 +101,72 @@ def test_select_words_bad_input():
         select_words([[[["kupu"]]]], [np.ones((2, 2))], lambda: None)
     with pytest.raises(InvalidConfig):
         select_words([[[["kupu"]]]], [np.ones((1, 2))], lambda: None, score="best")
+
+
+def _spelling(words):
+    # a spelling model over 21 phonemes with a geometric length: every phoneme costs
+    return np.array([(0.5 / 21) ** len(w) for w in words])
+
+
+def _two_concepts(rng, n=24):
+    labels = np.repeat([0, 1], n // 2)
+    visual = np.vstack([rng.multinomial(100, [0.45, 0.45, 0.05, 0.05] if c == 0 else
+                                        [0.05, 0.05, 0.45, 0.45]) for c in labels]).astype(float)
+    return labels, visual
+
+
+def test_base_score_does_not_merge_a_known_word_into_an_unseen_chunk():
+    # every utterance is "zisu" + the object's word; the candidates are a segmentation keeping
+    # "zisu" and one merging it with the (misheard, unseen) rest. Under Eq. 11 with the MLDA's
+    # smoothing an unseen chunk costs the same however long, so the merge (one factor fewer)
+    # wins; with the spelling model as the base measure the split wins.
+    rng = np.random.default_rng(1)
+    labels, visual = _two_concepts(rng)
+    names = {0: "kupu", 1: "bokusu"}
+    candidates = []
+    for j, c in enumerate(labels):
+        utts = []
+        for i in range(3):
+            misheard = names[c][:-1] + "aeiou"[(i + 2 * j) % 5] + "n" * (j % 3 + 1)
+            utts.append([["zisu", misheard], ["zisu" + misheard]])
+        candidates.append(utts)
+
+    def model():
+        return MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0)
+
+    base = select_words(candidates, [visual], model, score="base", base=_spelling)
+    plain = select_words(candidates, [visual], model, score="likelihood")
+    assert all(c == 0 for picks in base.chosen for c in picks)
+    assert all(c == 1 for picks in plain.chosen for c in picks)
+    assert base.histograms[:, base.lexicon.index("zisu")].tolist() == [3.0] * len(labels)
+
+
+def test_further_rounds_score_against_the_other_objects_selections():
+    rng = np.random.default_rng(2)
+    labels, visual = _two_concepts(rng)
+    names = {0: "kupu", 1: "bokusu"}
+    candidates = []
+    for j, c in enumerate(labels):
+        utts = []
+        for i in range(3):
+            word = names[c]
+            misheard = word[:1] + "aeiou"[(i + j) % 5] * 2 + word[2:]
+            # the right word comes second and is outnumbered by variants in round 1's mean
+            utts.append([["zisu", misheard], ["zisu", word]])
+        candidates.append(utts)
+    sel = select_words(candidates, [visual],
+                       lambda: MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0),
+                       score="base", base=_spelling, n_rounds=4)
+    assert all(c == 1 for picks in sel.chosen for c in picks)
+    assert len(sel.changes) <= 3 and (not sel.changes or sel.changes[-1] == 0)
+
+
+def test_select_words_refuses_bad_settings():
+    one = [[[["kupu"]]]]
+    with pytest.raises(InvalidConfig):
+        select_words(one, [np.ones((1, 2))], lambda: None, score="base")         # no spelling model
+    with pytest.raises(InvalidConfig):
+        select_words(one, [np.ones((1, 2))], lambda: None, n_rounds=0)
+    with pytest.raises(InvalidConfig):
+        select_words(one, [np.ones((1, 2))], lambda: None, score="base", base=_spelling,
+                     concentration=0.0)

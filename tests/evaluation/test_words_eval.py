@@ -43,7 +43,8 @@ def test_words_eval_writes_results_and_plots(tmp_path):
     assert set(res["selection"]["conditions"]) == {"1,1", "2,2"}
     for c in res["selection"]["conditions"].values():
         assert c["levenshtein_mean"] >= 0 and c["distinct_words"] > 0 and 0 <= c["accuracy"] <= 1
-        assert set(c["by_score"]) == {"likelihood"} and c["score"] == "likelihood"
+        assert set(c["by_score"]) == {"base"} and c["score"] == "base"
+        assert c["words_per_utterance"] > 0 and len(c["changes_per_round"]) <= 2
     assert (out / "segmentation.png").stat().st_size > 0 and (out / "selection.png").stat().st_size > 0
 
 
