@@ -16,11 +16,13 @@ about it; the robot
    histograms (Algorithm 1), the object's data then discarded.
 
 Two robots learn side by side from the same speech and segmentation, one
-with voting and one without. Along the run the loop records the lexicon
+with voting and one without; beside them, as references, one learns from the
+words the teacher said (clean) and one from the senses alone. Along the run the loop records the lexicon
 size and how much of it is meaningful (a word the teacher said, exactly, or a
 misheard duplicate of one: within the voting distance D), the share of the
 word histograms' mass on meaningful words, the categorisation accuracy of
-the objects taught so far (from their senses, Eq. 1), and the words each robot
+the objects taught so far (Eq. 1, from each object's senses and the word
+histogram it was given), and the words each robot
 infers for held-out objects (one per category, never taught) from what it
 sees (Eq. 2), with and without the TF-IDF weighting (Eq. 3-4): the share of
 inferred words that suit the object (a word of its category or attribute,
@@ -54,6 +56,8 @@ from .speech import FUNCTION_WORDS, ChannelConfig, RecognitionChannel, speak_abo
 
 SENSES = ("visual", "audio", "haptic")
 VARIANTS = ("voting", "exact")
+#: References beside the two robots: the words the teacher said, clean, and no words at all.
+REFERENCES = ("clean", "none")
 
 
 @dataclass(frozen=True)
@@ -65,10 +69,11 @@ class LongTermConfig(StageConfig):
     utterances_per_object : teacher sentences per step
     error_rate : phoneme error rate of the recogniser
     window, sweeps_per_utterance : L and J of Algorithm 2 (100, 10)
-    word_capacity : length of the word histograms; 0: the number of phonemes the
-        teacher will say, which no lexicon can outgrow
+    word_capacity : length of the word histograms (the paper's "as large as possible"
+        BoW); a lexicon that outgrows it is an :class:`~graspling.errors.InvalidInput`
     voting_threshold : D of Algorithm 3
-    n_particles, online_iter, transform_iter, weights : PFoMLDA's settings
+    n_particles, online_iter, transform_iter, weights, pi : PFoMLDA's settings (the words'
+        prior pi small: the histograms have ``word_capacity`` columns, most of them empty)
     eval_every : steps between two evaluations (and the last step)
     A : word threshold of the inferred words (Eq. 17 of the online MLDA paper)
     """
@@ -80,12 +85,13 @@ class LongTermConfig(StageConfig):
     max_word_length: int = 10
     window: int = 100
     sweeps_per_utterance: int = 10
-    word_capacity: int = 0
+    word_capacity: int = 5000
     voting_threshold: float = 0.5
     n_particles: int = 10
     online_iter: int = 20
     transform_iter: int = 20
     weights: tuple = (200, 200, 200, 100)
+    pi: tuple = (1.0, 1.0, 1.0, 0.01)
     eval_every: int = 10
     A: float = 0.5
 
@@ -103,8 +109,10 @@ class LongTermConfig(StageConfig):
             raise InvalidConfig("LongTermConfig.error_rate must lie in [0, 0.9]")
         if not 0.0 <= self.voting_threshold < 1.0 or not 0.0 <= self.A <= 1.0:
             raise InvalidConfig("LongTermConfig: voting_threshold in [0, 1), A in [0, 1]")
-        if self.word_capacity < 0 or len(self.weights) != 4:
-            raise InvalidConfig("LongTermConfig: word_capacity >= 0 and four modality weights")
+        if self.word_capacity < 1 or len(self.weights) != 4 or len(self.pi) != 4:
+            raise InvalidConfig("LongTermConfig: word_capacity >= 1, four modality weights and priors")
+        if any(not p > 0 for p in self.pi):
+            raise InvalidConfig("LongTermConfig.pi: every modality's prior must be > 0")
 
 
 class _WordKinds:
@@ -164,9 +172,11 @@ def _teaching_order(labels: np.ndarray, n_steps: int, rng: np.random.Generator):
     return test, order[:n_steps]
 
 
-def _pfomlda(cfg: LongTermConfig, k: int, seed) -> PFoMLDA:
+def _pfomlda(cfg: LongTermConfig, k: int, seed, words: bool = True) -> PFoMLDA:
+    m = 4 if words else 3
     return PFoMLDA(n_components=k, n_particles=cfg.n_particles, n_iter=cfg.online_iter,
-                   transform_iter=cfg.transform_iter, weights=cfg.weights, random_state=seed)
+                   transform_iter=cfg.transform_iter, weights=tuple(cfg.weights[:m]),
+                   pi=tuple(cfg.pi[:m]), random_state=seed)
 
 
 def _word_block(model: PFoMLDA) -> tuple[np.ndarray, np.ndarray]:
@@ -180,26 +190,33 @@ def long_term_run(cfg: LongTermConfig, seed: int, progress=None) -> dict:
     """Run the loop; returns the curves and the run's summary (see the module docstring)."""
     inventory = PhonemeInventory.default()
     data = make_multimodal_objects(cfg.pool_objects, seed=seed)
-    rng = np.random.default_rng([seed, 21])
-    test, order = _teaching_order(data.labels, cfg.n_objects, rng)
-    spoken = [speak_about([data.descriptions[j]], cfg.utterances_per_object, int(s))
-              for j, s in zip(order, rng.integers(2**31, size=order.size))]
+    test, order = _teaching_order(data.labels, cfg.n_objects, np.random.default_rng([seed, 21]))
     channel = RecognitionChannel(ChannelConfig(error_rate=cfg.error_rate, n_best=1))
-    heard = [[channel.recognise(u, rng)[0].phonemes for _, u in step] for step in spoken]
+    spoken, heard = [], []
+    for t, j in enumerate(order):
+        # a stream per step: a run of N objects is the beginning of a longer one
+        step_rng = np.random.default_rng([seed, 22, t])
+        said = speak_about([data.descriptions[j]], cfg.utterances_per_object,
+                           int(step_rng.integers(2**31)))
+        spoken.append(said)
+        heard.append([channel.recognise(u, step_rng)[0].phonemes for _, u in said])
     true_words = {inventory.romanise(w) for w in data.lexicon} | _function_words()
     true_words = {w for w in true_words if w}
     kinds = _WordKinds(true_words, _category_content(inventory), cfg.voting_threshold)
-    capacity = cfg.word_capacity or sum(len(s) for step in heard for s in step)
+    capacity = int(cfg.word_capacity)
     senses = [data.histograms[m] for m in SENSES]
     k = data.n_categories
 
     segmenter = OnlineNPYLM(max_word_length=cfg.max_word_length, window=cfg.window,
                             sweeps_per_utterance=cfg.sweeps_per_utterance, random_state=seed)
     lexicon = Lexicon(inventory=inventory)
-    models = {v: _pfomlda(cfg, k, 1000 * seed + 31 + i) for i, v in enumerate(VARIANTS)}
+    models = {v: _pfomlda(cfg, k, 1000 * seed + 31 + i, words=v != "none")
+              for i, v in enumerate(VARIANTS + REFERENCES)}
     mass = {v: {"meaningful": 0.0, "total": 0.0} for v in VARIANTS}
     taught: list[int] = []
-    word_rows = {v: [] for v in VARIANTS}
+    clean_lexicon = Lexicon(inventory=inventory)
+    # the word histogram each taught object was last given (for scoring only; the learners keep none)
+    last_words: dict[str, dict[int, np.ndarray]] = {v: {} for v in VARIANTS + ("clean",)}
     curve: list[dict] = []
     for t, (j, strings) in enumerate(zip(order, heard)):
         segmenter.partial_fit(strings)
@@ -212,14 +229,20 @@ def long_term_run(cfg: LongTermConfig, seed: int, progress=None) -> dict:
                 "exact": lexicon.histogram(words, size=capacity)}
         meaningful = np.zeros(capacity, dtype=bool)
         meaningful[:len(lexicon)] = [kinds.kind(w) != "meaningless" for w in lexicon.words]
+        hist["clean"] = clean_lexicon.histogram([w for _, u in spoken[t] for w in u.words],
+                                                size=capacity)
         for v in VARIANTS:
             mass[v]["meaningful"] += float(hist[v][meaningful].sum())
             mass[v]["total"] += float(hist[v].sum())
-            models[v].partial_fit([x[j:j + 1] for x in senses] + [hist[v][None, :]])
-            word_rows[v].append(hist[v])
+        for v in VARIANTS + REFERENCES:
+            words_of = [] if v == "none" else [hist[v][None, :]]
+            models[v].partial_fit([x[j:j + 1] for x in senses] + words_of)
+            if v != "none":
+                last_words[v][int(j)] = hist[v]
         taught.append(int(j))
         if (t + 1) % cfg.eval_every == 0 or t + 1 == cfg.n_objects:
-            curve.append(_evaluate(cfg, t + 1, data, senses, models, lexicon, kinds, taught, test, mass))
+            curve.append(_evaluate(cfg, t + 1, data, senses, models, lexicon, kinds, taught, test, mass,
+                                   last_words))
             if progress is not None:
                 progress(curve[-1])
     counts = {kd: sum(kinds.kind(w) == kd for w in lexicon.words) for kd in ("exact", "duplicate",
@@ -234,7 +257,7 @@ def long_term_run(cfg: LongTermConfig, seed: int, progress=None) -> dict:
                                                   for (_, u), h in zip(step, hs)]))}
 
 
-def _evaluate(cfg, step, data, senses, models, lexicon, kinds, taught, test, mass) -> dict:
+def _evaluate(cfg, step, data, senses, models, lexicon, kinds, taught, test, mass, last_words) -> dict:
     seen = np.unique(taught)
     row = {"step": step, "lexicon_size": len(lexicon)}
     n = len(lexicon)
@@ -244,8 +267,12 @@ def _evaluate(cfg, step, data, senses, models, lexicon, kinds, taught, test, mas
     row["meaningful_share"] = (row["lexicon_exact"] + row["lexicon_duplicate"]) / n if n else 0.0
     row["exact_share"] = row["lexicon_exact"] / n if n else 0.0
     for v, model in models.items():
-        labels = model.predict([x[seen] for x in senses] + [None])
+        # Eq. 1 for the objects taught, from everything each was given (its senses and words)
+        words_of = [] if v == "none" else [np.vstack([last_words[v][int(j)] for j in seen])]
+        labels = model.predict([x[seen] for x in senses] + words_of)
         row[f"accuracy_{v}"] = categorization_accuracy(data.labels[seen], labels)
+        if v in REFERENCES:
+            continue
         row[f"histogram_meaningful_share_{v}"] = (mass[v]["meaningful"] / mass[v]["total"]
                                                   if mass[v]["total"] else 0.0)
         # Eq. 2 from what the robot sees (the visual sense) for the held-out objects

@@ -32,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(row: dict) -> None:
         print(f"object {row['step']}: lexicon {row['lexicon_size']} words "
               f"({row['meaningful_share']:.2f} meaningful), accuracy "
-              f"{row['accuracy_voting']:.3f} with voting / {row['accuracy_exact']:.3f} without", flush=True)
+              f"{row['accuracy_voting']:.3f} with voting / {row['accuracy_exact']:.3f} without "
+              f"(clean words {row['accuracy_clean']:.3f}, none {row['accuracy_none']:.3f})", flush=True)
 
     results = long_term_run(cfg, args.seed, progress=progress)
     results["seconds"] = time.perf_counter() - start
@@ -65,20 +66,22 @@ def plot(results: dict, out) -> None:
     ax[1].set_title("share of meaningful words")
     ax[1].set_xlabel("objects taught")
     ax[1].legend(fontsize=8)
-    for v, style in zip(VARIANTS, ("o-", "s--")):
-        ax[2].plot(steps, [r[f"accuracy_{v}"] for r in curve], style,
-                   label=f"{'with' if v == 'voting' else 'without'} voting")
+    for v, style, label in (("voting", "o-", "with voting"), ("exact", "s--", "without voting"),
+                            ("clean", "g:", "clean words (reference)"),
+                            ("none", "r:", "no words (reference)")):
+        ax[2].plot(steps, [r[f"accuracy_{v}"] for r in curve], style, label=label)
     ax[2].set_ylim(0, 1)
     ax[2].set_title("categorisation accuracy (objects taught)")
     ax[2].set_xlabel("objects taught")
     ax[2].legend(fontsize=8)
-    for v, style in zip(VARIANTS, ("-", "--")):
+    for kind, style in (("suitable", "o-"), ("function", "s--")):
         for name, colour in (("tfidf", "tab:green"), ("plain", "tab:red")):
-            ax[3].plot(steps, [r[f"inferred_suitable_{v}_{name}"] for r in curve], style, color=colour,
-                       label=f"{'voting' if v == 'voting' else 'no voting'}, "
+            ax[3].plot(steps, [r[f"inferred_{kind}_voting_{name}"] for r in curve], style, color=colour,
+                       label=f"{'suit the object' if kind == 'suitable' else 'function words'}, "
                              f"{'TF-IDF' if name == 'tfidf' else 'no TF-IDF'}")
     ax[3].set_ylim(0, 1)
-    ax[3].set_title("inferred words that suit the object (held out)")
+    ax[3].set_ylabel("share of the inferred words")
+    ax[3].set_title("words inferred for held-out objects (voting)")
     ax[3].set_xlabel("objects taught")
     ax[3].legend(fontsize=8)
     fig.tight_layout()

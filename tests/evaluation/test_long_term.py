@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from graspling.errors import InvalidConfig
+from graspling.errors import InvalidConfig, InvalidInput
 from graspling.evaluation.cli import main
 from graspling.evaluation.long_term import LongTermConfig, _WordKinds, long_term_run
 
@@ -35,8 +35,10 @@ def test_a_short_run_records_consistent_curves():
     for r in res["curve"]:
         for v in ("voting", "exact"):
             assert 0 <= r[f"accuracy_{v}"] <= 1 and 0 <= r[f"histogram_meaningful_share_{v}"] <= 1
-    # the same seed, the same run
+    # the same seed, the same run; a shorter run is the beginning of a longer one
     assert long_term_run(cfg, seed=0)["curve"] == res["curve"]
+    shorter = long_term_run(cfg.replace(n_objects=3), seed=0)
+    assert shorter["curve"] == res["curve"][:1] and shorter["order"] == res["order"][:3]
 
 
 def test_config_refuses_bad_settings():
@@ -46,6 +48,11 @@ def test_config_refuses_bad_settings():
         LongTermConfig(voting_threshold=1.0)
     with pytest.raises(InvalidConfig):
         LongTermConfig(n_objects=0)
+
+
+def test_a_lexicon_outgrowing_the_histograms_is_a_named_error():
+    with pytest.raises(InvalidInput):
+        long_term_run(LongTermConfig(**TINY, word_capacity=5), seed=0)
 
 
 def test_the_command_writes_json_and_png(tmp_path):
