@@ -25,7 +25,11 @@ Sect. 3 of the online MLDA paper, on the simulated arm:
   (:func:`graspling.sim.shake.synthesize_sound`); quiet frames are dropped, 13 MFCCs per
   frame (librosa), a 50-word codebook;
 * words: the simulated teacher names the category, the colour, hard or soft,
-  makes a sound or not.
+  makes a sound or not. With ``words_from="clean"`` (the default) these words
+  are the histogram as written; with ``words_from="speech"`` the teacher says
+  sentences with them, the robot hears 1-best phoneme strings with errors,
+  segments them with NPYLM and builds the histograms by edit-distance voting
+  (:func:`graspling.evaluation.speech.heard_word_histograms`).
 
 Writes ``histograms.npz`` (the four histograms of every object, labels,
 names), ``objects.json`` and ``summary.json``, every object's raw signals in
@@ -46,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 from graspling.config import StageConfig, require_positive
-from graspling.errors import GrasplingError, InvalidInput
+from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
 from graspling.perception.sound import mfcc_frames
 
 from .multimodal import save_figure
@@ -80,13 +84,26 @@ class AcquireConfig(StageConfig):
     audio_words: int = 50            # Sect. 3.2.2
     object_xy: tuple = (0.45, 0.0)
     min_cluster_points: int = 20
+    # the words modality: "clean" (the teacher's words as written) or "speech" (sentences heard
+    # through the phoneme recogniser, segmented by NPYLM, histograms by edit-distance voting)
+    words_from: str = "clean"
+    utterances_per_object: int = 4
+    speech_error_rate: float = 0.1
+    segmentation_sweeps: int = 100
+    voting_threshold: float = 0.5
 
     def validate(self) -> None:
         require_positive("AcquireConfig", n_views=self.n_views, view_radius=self.view_radius,
                          view_height=self.view_height, n_grasps=self.n_grasps,
                          shake_cycles=self.shake_cycles, shake_amplitude=self.shake_amplitude,
                          lift_height=self.lift_height, visual_words=self.visual_words,
-                         haptic_words=self.haptic_words, audio_words=self.audio_words)
+                         haptic_words=self.haptic_words, audio_words=self.audio_words,
+                         utterances_per_object=self.utterances_per_object,
+                         segmentation_sweeps=self.segmentation_sweeps)
+        if self.words_from not in ("clean", "speech"):
+            raise InvalidConfig(f"AcquireConfig.words_from must be 'clean' or 'speech', got {self.words_from!r}")
+        if not 0.0 <= self.speech_error_rate <= 0.9 or not 0.0 <= self.voting_threshold < 1.0:
+            raise InvalidConfig("AcquireConfig: speech_error_rate in [0, 0.9], voting_threshold in [0, 1)")
 
 
 @dataclass
@@ -327,6 +344,17 @@ def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
                                   for a in acquired], cfg.haptic_words, seed, standardize=True),
            "audio": _histograms([[mfcc_frames(a.sound, SAMPLE_RATE)] if a.sound is not None else []
                                  for a in acquired], cfg.audio_words, seed, standardize=True)}
+    if cfg.words_from == "speech":
+        from .speech import heard_word_histograms
+
+        heard = heard_word_histograms([a.words for a in acquired], seed,
+                                      utterances_per_object=cfg.utterances_per_object,
+                                      error_rate=cfg.speech_error_rate, sweeps=cfg.segmentation_sweeps,
+                                      voting_threshold=cfg.voting_threshold)
+        out["words"] = heard.histograms
+        out["lexicon"] = list(heard.lexicon)
+        out["heard"] = heard
+        return out
     lexicon = sorted({w for a in acquired for w in a.words})
     words = np.zeros((len(acquired), len(lexicon)))
     for j, a in enumerate(acquired):
@@ -424,6 +452,10 @@ def write_acquisition(out: Path, acquired: list[Acquired], specs, cfg: AcquireCo
                 "sound_s": None if a.sound is None else len(a.sound) / SAMPLE_RATE,
                 "words": a.words, "failures": a.failures, "timings_s": a.timings}
                for a, s in zip(acquired, specs)]
+    if "heard" in hist:
+        for record, heard, segmented in zip(objects, hist["heard"].heard, hist["heard"].segmented):
+            record["heard"] = list(heard)
+            record["segmented"] = [list(w) for w in segmented]
     write_json(out / "objects.json", objects)
     summary = {**run_record("acquire", cfg, seed=seed, library=library),
                "n_objects": len(acquired), "categories": categories,

@@ -342,3 +342,73 @@ def teacher_corpus(n_utterances: int = 1000, seed: int = 0, n_objects: int = 50,
     rng = np.random.default_rng(seed + 2)
     order = rng.permutation(len(spoken))[:n_utterances]
     return [spoken[i][1] for i in order]
+
+
+@dataclass(frozen=True)
+class HeardWords:
+    """Word histograms the robot builds from what it heard (see :func:`heard_word_histograms`).
+
+    histograms : (n_objects, n_words) one row per object, over ``lexicon``
+    lexicon : the words found by segmentation, in column order
+    heard : per object, the 1-best phoneme strings of its utterances
+    segmented : per object, their segmentations
+    """
+
+    histograms: np.ndarray
+    lexicon: tuple[str, ...]
+    heard: tuple[tuple[str, ...], ...]
+    segmented: tuple[tuple[tuple[str, ...], ...], ...]
+
+
+def heard_word_histograms(descriptions: Sequence[Sequence[str]], seed: int, *,
+                          utterances_per_object: int = 4, error_rate: float = 0.1,
+                          sweeps: int = 100, max_word_length: int = 10,
+                          voting_threshold: float | None = 0.5,
+                          inventory: PhonemeInventory | None = None) -> HeardWords:
+    """The words modality from speech: the teacher's sentences heard with errors and segmented.
+
+    Each object's description (written words) becomes ``utterances_per_object``
+    teacher sentences (:func:`speak_about`), the recogniser's 1-best strings at
+    ``error_rate`` (:class:`RecognitionChannel`), segmented by an NPYLM learned
+    on all of them (``sweeps`` blocked Gibbs sweeps, then Viterbi); the words
+    found make the lexicon, and each object's histogram is built by
+    edit-distance voting (Algorithm 3 of the long-term paper, threshold D =
+    ``voting_threshold``) or, with ``voting_threshold=None``, by exact counts.
+
+    Raises
+    ------
+    InvalidConfig
+        A bad count, error rate or threshold.
+    """
+    from graspling.concepts.npylm import NPYLM
+    from graspling.concepts.word_voting import Lexicon, vote_histogram
+
+    inventory = inventory or PhonemeInventory.default()
+    if isinstance(sweeps, bool) or not isinstance(sweeps, int) or sweeps < 1:
+        raise InvalidConfig(f"heard_word_histograms: sweeps must be an integer >= 1, got {sweeps!r}")
+    channel = RecognitionChannel(ChannelConfig(error_rate=error_rate, n_best=1), inventory)
+    spoken = speak_about(descriptions, utterances_per_object, seed, inventory)
+    rng = np.random.default_rng([seed, 13])
+    texts = [channel.recognise(u, rng)[0].phonemes for _, u in spoken]
+    owner = [j for j, _ in spoken]
+    model = NPYLM(max_word_length=max_word_length, n_iter=sweeps, inventory=inventory,
+                  random_state=seed).fit(texts)
+    segmented = model.segment(texts)
+    lexicon = Lexicon(inventory=inventory)
+    per_object: list[list[str]] = [[] for _ in descriptions]
+    for j, words in zip(owner, segmented):
+        per_object[j].extend(words)
+        for w in words:
+            lexicon.add(w)
+    if voting_threshold is None:
+        rows = [lexicon.histogram(words) for words in per_object]
+    else:
+        rows = [vote_histogram(words, lexicon, threshold=voting_threshold, grow=False)
+                for words in per_object]
+    heard = [[] for _ in descriptions]
+    segs = [[] for _ in descriptions]
+    for j, text, words in zip(owner, texts, segmented):
+        heard[j].append(text)
+        segs[j].append(tuple(words))
+    return HeardWords(np.vstack(rows), lexicon.words, tuple(tuple(h) for h in heard),
+                      tuple(tuple(s) for s in segs))

@@ -21,6 +21,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args, AcquireConfig)
     if args.views is not None:
         cfg = cfg.replace(n_views=args.views)
+    if args.words is not None:
+        cfg = cfg.replace(words_from=args.words)
     out = prepare_out(args.out)
     specs = select_specs(load_library(args.library), args.objects)
     wall = time.perf_counter()
@@ -45,6 +47,9 @@ def register(subparsers) -> None:
     add_library_argument(parser)
     parser.add_argument("--views", type=int, default=None, help="viewpoints per object")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--words", choices=("clean", "speech"), default=None,
+                        help="the words modality: the teacher's words as written (clean, the default) "
+                             "or heard as phonemes with errors and segmented (speech)")
     add_config_argument(parser, "acquire")
     add_parallel_arguments(parser, "objects")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

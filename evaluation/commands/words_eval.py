@@ -126,7 +126,7 @@ def plot(results: dict, out) -> None:
         ax[2].set_xticks(x, labels)
         ax[2].set_ylim(0, 1)
         ax[2].set_title(f"categorisation accuracy (MLDA), score {cond[0]['score']}")
-        ax[2].legend(fontsize=8, loc="lower right")
+        ax[2].legend(fontsize=8, loc="upper left", ncol=2)
         fig.tight_layout()
         save_figure(fig, out / "selection.png")
 

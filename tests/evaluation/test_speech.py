@@ -117,3 +117,40 @@ def test_romanisation_stays_in_the_inventory():
     for word in ("plastic", "bottle", "chips", "yellow", "wool", "xylophone", "quiet"):
         r = INV.romanise(word)
         assert r and set(r) <= set(INV.phonemes)
+
+
+def test_heard_words_come_from_segmentation_and_count_their_duplicates():
+    from graspling.evaluation.speech import heard_word_histograms
+
+    descriptions = [("cup", "red", "hard"), ("bear", "soft", "brown"), ("cup", "blue", "hard")] * 4
+    clean = heard_word_histograms(descriptions, 0, error_rate=0.0, sweeps=30, voting_threshold=None)
+    assert clean.histograms.shape == (12, len(clean.lexicon))
+    # without errors every utterance joins back from its words, and the object's words are heard
+    for heard, segmented in zip(clean.heard, clean.segmented):
+        assert ["".join(ws) for ws in segmented] == list(heard)
+    cup = INV.romanise("cup")
+    assert any(cup in "".join(h) for h in clean.heard[0])
+    # exact counts: each object's histogram counts its segmented words
+    assert clean.histograms.sum(axis=1).tolist() == [sum(len(ws) for ws in s) for s in clean.segmented]
+    noisy = heard_word_histograms(descriptions, 0, error_rate=0.2, sweeps=30, voting_threshold=0.5)
+    exact = heard_word_histograms(descriptions, 0, error_rate=0.2, sweeps=30, voting_threshold=None)
+    assert noisy.lexicon == exact.lexicon
+    # voting adds every near word's weight on top of the word itself (weight 1)
+    assert np.all(noisy.histograms >= exact.histograms - 1e-12)
+    assert noisy.histograms.sum() > exact.histograms.sum()
+    with pytest.raises(InvalidConfig):
+        heard_word_histograms(descriptions, 0, sweeps=0)
+
+
+def test_acquisition_can_take_its_words_from_speech():
+    from graspling.evaluation.acquisition import Acquired, AcquireConfig, quantise
+
+    acquired = [Acquired(f"o{j}", "cup" if j % 2 else "bear", words=("cup", "red") if j % 2 else
+                         ("bear", "soft")) for j in range(6)]
+    clean = quantise(acquired, AcquireConfig(), seed=0)
+    assert clean["lexicon"] == ["bear", "cup", "red", "soft"]
+    heard = quantise(acquired, AcquireConfig(words_from="speech", segmentation_sweeps=20), seed=0)
+    assert heard["words"].shape == (6, len(heard["lexicon"])) and heard["words"].sum() > 0
+    assert all(INV.check(w) == w for w in heard["lexicon"])          # phoneme words, not written ones
+    with pytest.raises(InvalidConfig):
+        AcquireConfig(words_from="text")
