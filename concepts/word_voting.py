@@ -14,6 +14,13 @@
   senses and candidate words) gives p(word | this object's other senses)
   (Eq. 9), and per utterance the candidate with the highest likelihood under
   it is kept; the object's word histogram is the sum over its utterances.
+  Scored with the MLDA's own smoothing (``score="likelihood"``), a word no
+  other object has costs the same whatever its length, so candidates that
+  merge words or keep misheard variants are not penalised; ``score="base"``
+  gives each category's word distribution the segmenter's spelling model as
+  base measure, so an unseen string pays for its phonemes and the words the
+  concepts know win (fewer distinct words, smaller distance to the spoken
+  phonemes; see ``graspling words-eval``).
 """
 
 from __future__ import annotations
