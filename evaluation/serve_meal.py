@@ -339,7 +339,7 @@ class MealScenario:
                 wm.record_grasp({"track_id": entry["track_id"], "label": entry["label"],
                                  "success": False, "failure": "no_grasp_planned"})
                 continue
-            # from the park pose to the ready pose above the table by a real motion
+            # from the park pose to the ready pose above the table (an empty-handed transit)
             self.robot.go_ready()
             # a second attempt on the same object starts further down the ranking
             first = min(attempts[key] - 1, len(plan.grasps) - 1)

@@ -41,7 +41,7 @@ utterance N times and make whole phrases words. The MLDA of step 3-i sees
 each other object's candidates as their mean histogram; ``selection_rounds``
 repeats step 3 with the other objects' selections in their place (the paper
 makes one pass). Word selection needs a phoneme error rate and N-best; the
-error rate used (``selection_error_rate``) is 0.2.
+error rate used is ``selection_error_rate`` (0.2 by default).
 """
 
 from __future__ import annotations

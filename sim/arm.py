@@ -570,7 +570,8 @@ class JacoArm:
                        monitor: MonitorFn | None = None) -> MotionRecord:
         """The motion of :meth:`move_to_joints` without stepping the physics: the arm
         is set to each sample of the same ruckig trajectory and the contacts are
-        found there (``performCollisionDetection``) for ``monitor``, which may abort.
+        found there (``performCollisionDetection``) for ``monitor``, which may abort:
+        the arm then stays at the last sample before the one that touched.
 
         For a hand that carries nothing over a scene at rest (a transit to the
         ready or pre-grasp pose): nothing else moves in that time, so the end state
@@ -580,6 +581,7 @@ class JacoArm:
         """
         trajectory = self.plan_to(joint_positions, speed)
         times, q_ref, qd_ref, _ = trajectory.sample(self.time_step)
+        start = self._target.copy()
         aborted = None
         k = 0
         for k, q in enumerate(q_ref):
@@ -590,7 +592,9 @@ class JacoArm:
                 if aborted:
                     break
         steps = k + 1
-        self._target = np.asarray(q_ref[k] if aborted else trajectory.target, float)
+        # an aborted motion stops at the last sample before the contact, not inside it
+        stop = q_ref[k - 1] if k > 0 else start
+        self._target = np.asarray(stop if aborted else trajectory.target, float)
         self._set_joints(self._target)
         self._command(self._target, np.zeros(6))
         log.debug("kinematic motion: %d steps%s", steps, f", aborted: {aborted}" if aborted else "")

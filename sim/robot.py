@@ -70,7 +70,7 @@ class FailureReason(str, enum.Enum):
     UNREACHABLE = "unreachable"                        # IK found no joints for a pose
     COLLISION_ON_APPROACH = "collision_on_approach"    # hit something or pushed the object
     EMPTY_HAND = "empty_hand"                          # fingers closed on nothing
-    SLIPPED = "slipped"                                # lost during lift or carry
+    SLIPPED = "slipped"                                # lost during lift, carry or set-down
 
 
 @dataclass(frozen=True)
@@ -234,10 +234,10 @@ class SimulatedRobot:
     def go_ready(self) -> MotionRecord:
         """Move (by ruckig) to the ready pose, the hand above the table; set along the
         trajectory without physics when ``kinematic_transit`` (the hand must be empty)."""
+        monitor = self._approach_monitor(None, None)
         if self.config.kinematic_transit:
-            return self.arm.move_kinematic(self.arm.config.rest_pose,
-                                           monitor=self._approach_monitor(None, None))
-        return self.arm.move_to_joints(self.arm.config.rest_pose, self._step)
+            return self.arm.move_kinematic(self.arm.config.rest_pose, monitor=monitor)
+        return self.arm.move_to_joints(self.arm.config.rest_pose, self._step, monitor=monitor)
 
     def close(self) -> None:
         """Remove the arm from the world (the world itself stays)."""
@@ -416,7 +416,7 @@ class SimulatedRobot:
                 if contact[2] == arm_body:
                     held = True
                 else:
-                    load += contact[9]
+                    load += contact[9] * contact[7][2]      # what holds it up, not a push
             # a contact may flicker for a step; ten steps (40 ms) without one is a drop
             # (the table carrying an object the hand lost is no set-down)
             loose[0] = 0 if held else loose[0] + 1

@@ -141,7 +141,7 @@ def test_base_score_does_not_merge_a_known_word_into_an_unseen_chunk():
     assert base.histograms[:, base.lexicon.index("zisu")].tolist() == [3.0] * len(labels)
 
 
-def test_further_rounds_score_against_the_other_objects_selections():
+def test_with_further_rounds_the_right_words_are_kept_and_the_rounds_stop_when_none_changes():
     rng = np.random.default_rng(2)
     labels, visual = _two_concepts(rng)
     names = {0: "kupu", 1: "bokusu"}
@@ -158,7 +158,8 @@ def test_further_rounds_score_against_the_other_objects_selections():
                        lambda: MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0),
                        score="base", base=_spelling, n_rounds=4)
     assert all(c == 1 for picks in sel.chosen for c in picks)
-    assert len(sel.changes) <= 3 and (not sel.changes or sel.changes[-1] == 0)
+    # a round that changed nothing ends the rounds: it is the last one recorded
+    assert all(n > 0 for n in sel.changes[:-1]) and (not sel.changes or sel.changes[-1] == 0)
 
 
 def test_select_words_refuses_bad_settings():

@@ -182,10 +182,12 @@ def test_a_kinematic_motion_checks_contacts_on_the_way(scene):
         record = arm.move_kinematic(q, monitor=monitor)
         assert record.aborted == "hit the box"
         assert record.steps < len(record.trajectory.sample(arm.time_step)[0])
-        np.testing.assert_allclose(arm.target, record.commanded[-1])
-        # it stopped where it first touched, not deep inside the box
-        depth = min(c[8] for c in pb.getContactPoints(bodyA=arm.body, bodyB=box, physicsClientId=client))
-        assert depth > -0.01
+        # it stays at the sample before the touching one: not in the box
+        np.testing.assert_allclose(arm.target, record.commanded[-2])
+        np.testing.assert_allclose(arm.joint_positions(), record.commanded[-2], atol=1e-9)
+        pb.performCollisionDetection(physicsClientId=client)
+        touching = pb.getContactPoints(bodyA=arm.body, bodyB=box, physicsClientId=client)
+        assert min((c[8] for c in touching), default=1.0) > -0.005
     finally:
         pb.removeBody(box, physicsClientId=client)
 

@@ -149,8 +149,9 @@ def test_the_grasp_just_checked_is_executed_without_solving_its_ik_again(robot, 
     assert all(np.allclose(args[0][:2], place[:2], atol=2e-3) and args[0][2] > place[2]
                for args in calls)
     # another grasp is planned afresh
+    before = len(calls)
     assert robot.check_reachable(top_grasp(0.40, 0.05, 0.05), place_position=place) is None
-    assert len(calls) > 0
+    assert len(calls) > before
 
 
 def test_closing_on_air_is_an_empty_hand(robot, world):
