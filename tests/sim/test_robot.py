@@ -89,7 +89,10 @@ def test_reset_and_observe_use_the_world(robot, world):
         robot.move_to_pose([2.0, 0.0, 0.2], TOP_DOWN)
 
 
-def test_grasp_from_above_picks_carries_and_places_a_box(robot, world):
+@pytest.mark.parametrize("kinematic_transit", [True, False])
+def test_grasp_from_above_picks_carries_and_places_a_box(world, kinematic_transit):
+    robot = SimulatedRobot(world, config=RobotConfig(kinematic_transit=kinematic_transit))
+    robot.reset()
     box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
     start = world.position(box)
     place = np.array([0.40, -0.15, 0.05])
@@ -114,6 +117,7 @@ def test_grasp_from_above_picks_carries_and_places_a_box(robot, world):
     assert result.to_dict()["failure"] is None
     # the hand's own joints said it held the box all the way
     assert result.sensed_grip == "held"
+    robot.arm.close()
 
 
 def test_unreachable_grasp_fails_before_the_arm_moves(robot, world):
@@ -225,6 +229,24 @@ def test_the_set_down_monitor_names_an_object_that_left_the_hand(robot, world):
     assert monitor() == DROPPED
     assert SimulatedRobot(world, arm=robot.arm, config=RobotConfig(set_down_on_contact=False)
                           )._set_down_monitor(box) is None
+
+
+def test_an_object_lost_on_the_way_down_is_a_slip_at_the_release(robot, world):
+    box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
+    guarded = robot._set_down_monitor
+
+    def losing(target):
+        monitor = guarded(target)
+        # the box leaves the hand as the descent begins: it lands on the table aside
+        pb.resetBasePositionAndOrientation(box, [0.60, 0.30, 0.04], [0, 0, 0, 1],
+                                           physicsClientId=world.client)
+        return monitor
+
+    robot._set_down_monitor = losing
+    result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05), place_position=[0.40, -0.15, 0.05])
+    assert not result.success
+    assert result.failure is FailureReason.SLIPPED and result.stage is GraspStage.RELEASE
+    assert "fell from the hand" in result.message
 
 
 def test_bad_arguments_are_rejected(robot, world):
