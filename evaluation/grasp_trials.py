@@ -91,6 +91,20 @@ OCRTOC_SELECTION = (
     "round_plate_1", "remote_controller_1",
 )
 
+#: 21 other OCRTOC objects of the same five groups, none of them in
+#: :data:`OCRTOC_SELECTION` (other fruit, bottles, bowls, cups, boxes, a marker, a
+#: plate, a remote): the development selection, for choosing settings on objects
+#: like the test set's without looking at the test set (``selection="dev"``).
+OCRTOC_DEV_SELECTION = (
+    "plastic_peach", "plastic_plum", "plastic_strawberry", "bleach_cleanser", "potato_chip_2",
+    "glue_1", "suger_2", "black_marker", "bowl", "green_cup", "gelatin_box", "poker_1",
+    "remote_controller_2", "round_plate_2", "shampoo", "yellow_bowl", "orange_cup", "lipton_tea",
+    "magic_clean", "pink_tea_box", "sugar_box",
+)
+
+#: The named selections of the OCRTOC meshes.
+OCRTOC_SELECTIONS = {"test": OCRTOC_SELECTION, "dev": OCRTOC_DEV_SELECTION}
+
 #: Trial outcomes that are not one of the robot's execution failures.
 NOT_DETECTED = "not_detected"
 NO_GRASP = "no_grasp_planned"
@@ -123,6 +137,9 @@ class GraspTrialsConfig(StageConfig):
     min_cluster_points: int = 10
     #: perception's clustering method (:class:`graspling.perception.ClusteringConfig`)
     segmentation: str = "euclidean"
+    #: which named selection of the OCRTOC meshes (``"test"`` or ``"dev"``,
+    #: :func:`select_objects`); other libraries ignore it
+    selection: str = "test"
     detection_radius: float = 0.15
     #: the robot looks at the table within this distance (m) of ``object_xy`` only:
     #: the camera renders that window of its image (0: the whole image)
@@ -159,6 +176,9 @@ class GraspTrialsConfig(StageConfig):
                 raise InvalidConfig(f"{owner}.{name} must be a positive integer, got {value!r}")
         from graspling.perception.clustering import METHODS
 
+        if self.selection not in OCRTOC_SELECTIONS:
+            raise InvalidConfig(f"{owner}.selection must be one of {tuple(OCRTOC_SELECTIONS)}, "
+                                f"got {self.selection!r}")
         if self.segmentation not in METHODS:
             raise InvalidConfig(f"{owner}.segmentation must be one of {METHODS}, got {self.segmentation!r}")
         require_positive(owner, lift_height=self.lift_height,
@@ -242,17 +262,24 @@ class TrialResult:
 
 
 # -- objects ------------------------------------------------------------------
-def select_objects(library, n: int = 21) -> list:
+def select_objects(library, n: int = 21, selection: str = "test") -> list:
     """The trial objects of a library.
 
-    For the OCRTOC meshes, :data:`OCRTOC_SELECTION`; otherwise ``n`` objects taken
-    round-robin over the categories (first instances of every category, then second
-    instances, ...), so that the set is as varied as the library allows. A library
-    with fewer objects gives all of them.
+    For the OCRTOC meshes, the named ``selection``: ``"test"``
+    (:data:`OCRTOC_SELECTION`) or ``"dev"`` (:data:`OCRTOC_DEV_SELECTION`);
+    otherwise ``n`` objects taken round-robin over the categories (first instances of
+    every category, then second instances, ...), so that the set is as varied as the
+    library allows. A library with fewer objects gives all of them.
     """
+    if selection not in OCRTOC_SELECTIONS:
+        raise InvalidConfig(f"selection must be one of {tuple(OCRTOC_SELECTIONS)}, got {selection!r}")
     names = [spec.name for spec in library]
     if all(name in names for name in OCRTOC_SELECTION):
-        return [library[name] for name in OCRTOC_SELECTION[:n]]
+        chosen = OCRTOC_SELECTIONS[selection]
+        missing = [name for name in chosen if name not in names]
+        if missing:
+            raise InvalidInput(f"the OCRTOC library lacks the {selection!r} selection's {missing}")
+        return [library[name] for name in chosen[:n]]
     by_category: dict[str, list] = {}
     for spec in library:
         by_category.setdefault(spec.category, []).append(spec)
@@ -630,7 +657,7 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
     from .parallel import run_jobs
 
     config = config or GraspTrialsConfig()
-    specs = select_objects(library, config.n_objects)
+    specs = select_objects(library, config.n_objects, config.selection)
     if not specs:
         raise InvalidInput("the object library is empty")
     planners = config.run_planners

@@ -23,6 +23,9 @@ def register(subparsers) -> None:
     p.add_argument("--orientations", type=int, default=6, help="orientations per object")
     p.add_argument("--yaw-step", type=float, default=60.0, help="degrees between orientations")
     p.add_argument("--n-objects", type=int, default=21, help="objects taken from the library")
+    p.add_argument("--selection", choices=("test", "dev"), default=None,
+                   help="for the OCRTOC meshes: the test selection (default) or the development "
+                        "one (21 other objects of the same groups)")
     p.add_argument("--seed", type=int, default=0)
     add_parallel_arguments(p, "objects")
     p.add_argument("--planner", action="append", default=None, metavar="NAME",
@@ -58,12 +61,14 @@ def run(args) -> int:
         changes["planners"] = tuple(dict.fromkeys(args.planner))
     if args.attempts is not None:
         changes["max_attempts"] = args.attempts
+    if args.selection is not None:
+        changes["selection"] = args.selection
     config = base.replace(**changes)
     out = prepare_out(args.out)
     library = load_library(args.library)
     if args.friction is not None:
         library = library.with_friction(args.friction)
-    objects = select_objects(library, config.n_objects)
+    objects = select_objects(library, config.n_objects, config.selection)
     start, cpu = time.perf_counter(), time.process_time()
     with MemoryStore(out / "memory") as store:
         results = run_grasp_trials(library, config, seed=args.seed, memory=store.working,

@@ -7,9 +7,11 @@ import csv
 import numpy as np
 import pytest
 
-from graspling.evaluation.grasp_trials import (OCRTOC_SELECTION, GraspTrialsConfig, TrialResult,
-                                     contact_sheet, execute_first_reachable, run_object_trials,
-                                     select_objects, success_plot, summarise, write_csv)
+from graspling.evaluation.grasp_trials import (OCRTOC_DEV_SELECTION, OCRTOC_SELECTION,
+                                               GraspTrialsConfig, TrialResult, contact_sheet,
+                                               execute_first_reachable, object_group,
+                                               run_object_trials, select_objects, success_plot,
+                                               summarise, write_csv)
 from graspling.errors import InvalidConfig, InvalidInput
 from tests.helpers import shared_path
 
@@ -59,6 +61,14 @@ def test_ocrtoc_selection_names_21_real_objects():
     chosen = select_objects(library, 21)
     assert [s.name for s in chosen] == list(OCRTOC_SELECTION)
     assert len(set(OCRTOC_SELECTION)) == 21
+    # the development selection: 21 others of the same groups, none of the test's
+    dev = select_objects(library, 21, "dev")
+    assert [s.name for s in dev] == list(OCRTOC_DEV_SELECTION)
+    assert len(set(OCRTOC_DEV_SELECTION)) == 21 and not set(OCRTOC_DEV_SELECTION) & set(OCRTOC_SELECTION)
+    assert ({object_group(s.category) for s in dev} == {object_group(s.category) for s in chosen}
+            == {"boxes", "containers", "cylinders", "flat objects", "fruit"})
+    with pytest.raises(InvalidConfig, match="selection"):
+        select_objects(library, 21, "holdout")
 
 
 def test_summary_counts_per_object_strategy_and_failure(results):
@@ -281,6 +291,8 @@ def test_planners_must_be_known_and_distinct():
 def test_the_segmentation_method_is_checked_before_any_trial():
     with pytest.raises(InvalidConfig, match="segmentation"):
         GraspTrialsConfig(segmentation="watershed")
+    with pytest.raises(InvalidConfig, match="selection"):
+        GraspTrialsConfig(selection="holdout")
     assert GraspTrialsConfig(segmentation="convex").segmentation == "convex"
 
 
