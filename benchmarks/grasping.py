@@ -10,9 +10,11 @@ baseline grasp); the planner with all the hand checks and the quality ranking
 
 ``--trials N`` also runs N whole grasp trials (look, plan, reach checks, execute,
 up to three attempts) of the checked planner and N of the baseline on built-in
-objects, one process, and reports wall and CPU seconds per trial and the
-extrapolation to the protocol's 126 + 126 trials on two cores (the machine may be
-shared: the CPU figure is the one to compare).
+objects, one process, as the protocol runs them (each object's orientations in
+one world, the planners taking turns), and reports wall seconds per trial, CPU
+seconds per pair of trials with the world's set-up, and the extrapolation to the
+protocol's 126 + 126 trials on two cores (the machine may be shared: the CPU
+figure is the one to compare).
 
 Prints a table and writes ``grasping.json`` and ``grasping.png`` to ``--out``.
 
@@ -64,26 +66,36 @@ def median_time(fn, repeats: int, cpu: bool = False):
 
 
 def whole_trials(n: int, seed: int) -> dict:
-    """Wall and CPU seconds of ``n`` trials of the checked planner and of the baseline."""
+    """Wall and CPU seconds of ``n`` trials of the checked planner and of the baseline,
+    run as the protocol runs them: each object's orientations in one world, the two
+    planners taking turns (so the world's setup is shared as in a full run)."""
     from graspling.evaluation.grasp_trials import GraspTrialsConfig, run_object_trials
     from graspling.sim.objects import builtin_library
 
     library = builtin_library()
     names = ["can_1", "box_1", "mug_1", "bottle_1", "bowl_1", "ball_1", "cup_1", "marker_1"]
-    out = {}
-    for planner in ("heuristic", "centroid_top"):
-        wall, cpu, successes, trials = 0.0, 0.0, 0, 0
-        for k in range(n):
-            spec = library[names[k % len(names)]]
-            start, start_cpu = time.perf_counter(), time.process_time()
-            [result] = run_object_trials(spec, GraspTrialsConfig(orientations=1), seed + k, [planner])
-            wall += time.perf_counter() - start
-            cpu += time.process_time() - start_cpu
-            successes += result.success
-            trials += 1
-        out[planner] = {"trials": trials, "successes": successes, "wall_s_per_trial": wall / trials,
-                        "cpu_s_per_trial": cpu / trials}
-    per_pair = sum(v["cpu_s_per_trial"] for v in out.values())
+    orientations = min(6, n)
+    objects = -(-n // orientations)
+    planners = ("heuristic", "centroid_top")
+    wall = cpu = 0.0
+    per: dict[str, list] = {planner: [] for planner in planners}
+    for k in range(objects):
+        spec = library[names[k % len(names)]]
+        start, start_cpu = time.perf_counter(), time.process_time()
+        results = run_object_trials(spec, GraspTrialsConfig(orientations=orientations), seed + k,
+                                    planners)
+        wall += time.perf_counter() - start
+        cpu += time.process_time() - start_cpu
+        for result in results:
+            per[result.planner].append(result)
+    trials = objects * orientations
+    out = {planner: {"trials": len(rs), "successes": sum(r.success for r in rs),
+                     "wall_s_per_trial": sum(r.wall_s for r in rs) / len(rs)}
+           for planner, rs in per.items()}
+    # one trial of each planner, world set-up included (the CPU of this process: the
+    # physics and planning run in it)
+    per_pair = cpu / trials
+    out["cpu_s_per_trial_pair"] = per_pair
     out["protocol_126_plus_baseline_cpu_s"] = 126 * per_pair
     out["protocol_126_plus_baseline_on_2_cores_s"] = 126 * per_pair / 2.0
     out["target_s"] = 180.0
@@ -156,10 +168,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.trials:
         summary["whole_trials"] = whole_trials(args.trials, args.seed)
         w = summary["whole_trials"]
-        print(f"whole trials: heuristic {w['heuristic']['cpu_s_per_trial']:.2f} CPU s "
-              f"({w['heuristic']['wall_s_per_trial']:.2f} s wall) per trial, baseline "
-              f"{w['centroid_top']['cpu_s_per_trial']:.2f} CPU s; 126 + 126 trials on 2 cores: "
-              f"{w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s (target < 180 s)")
+        print(f"whole trials: heuristic {w['heuristic']['wall_s_per_trial']:.2f} s, baseline "
+              f"{w['centroid_top']['wall_s_per_trial']:.2f} s wall per trial; a pair "
+              f"{w['cpu_s_per_trial_pair']:.2f} CPU s with the world's set-up; 126 + 126 trials "
+              f"on 2 cores: {w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s (target < 180 s)")
     out = Path(args.out)
     write_json(out / "grasping.json", {
         **run_record("benchmarks/grasping.py", config.to_dict(), seed=args.seed,
