@@ -113,8 +113,9 @@ def voxel_groups(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.
 # The counting sort's table (a pair of int32 per grid cell: 7 MB for a Kinect frame at
 # 1 cm) is kept per thread between calls and left zeroed by the kernel: a fresh one
 # would be mapped and zeroed by the system page by page on every frame, which took
-# longer than the sort itself. Tables larger than this many cells are not kept.
-_KEPT_TABLE_CELLS = 1 << 24
+# longer than the sort itself. Tables larger than this many cells (32 MB) are not
+# kept: a thread holds at most that much between calls.
+_KEPT_TABLE_CELLS = 1 << 22
 _SCRATCH = threading.local()
 
 
