@@ -376,6 +376,15 @@ class _MultimodalLDABase(BaseEstimator):
         self._check_fitted()
         return [self._beta(m) for m in range(len(self.n_features_))]
 
+    def feature_counts(self, modality: int | str) -> np.ndarray:
+        """How often each feature of ``modality`` is assigned to each category,
+        ``(K, W_m)``: the counts that :attr:`beta_` smooths (of the best particle for a
+        particle filter)."""
+        self._check_fitted()
+        m = self._modality_index(modality)
+        n_wk, _, _ = self._model_counts()
+        return np.asarray(n_wk[self._offsets[m]:self._offsets[m + 1]]).T.copy()
+
     def _beta(self, m: int) -> np.ndarray:
         n_wk, n_mk, _ = self._model_counts()
         block = n_wk[self._offsets[m]:self._offsets[m + 1]]

@@ -304,9 +304,8 @@ def _word_distribution(model, query, m: int, score: str, g0: np.ndarray | None,
             background = np.asarray(model.theta_).mean(axis=0) @ np.asarray(model.beta_[m])
             p = p / np.maximum(background, 1e-300)
         return p
-    offsets = np.concatenate([[0], np.cumsum(np.asarray(model.n_features_))]).astype(np.int64)
     counts = np.zeros((model.n_components, g0.size))
-    counts[:, cols] = np.asarray(model.n_wk_)[offsets[m]:offsets[m + 1]].T     # (K, W)
+    counts[:, cols] = model.feature_counts(m)                                  # (K, W)
     theta = np.asarray(model.transform(query, ignore=[m]))[0]
     per_category = (counts + concentration * g0[None, :]) / (counts.sum(axis=1, keepdims=True)
                                                               + concentration)

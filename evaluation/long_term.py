@@ -181,9 +181,7 @@ def _pfomlda(cfg: LongTermConfig, k: int, seed, words: bool = True) -> PFoMLDA:
 
 def _word_block(model: PFoMLDA) -> tuple[np.ndarray, np.ndarray]:
     """beta of the words (K, W) and the word counts (K, W) of the best particle."""
-    offsets = np.concatenate([[0], np.cumsum(np.asarray(model.n_features_))]).astype(np.int64)
-    counts = np.asarray(model.n_wk_)[offsets[3]:offsets[4]].T
-    return np.asarray(model.beta_[3]), counts
+    return np.asarray(model.beta_[3]), model.feature_counts(3)
 
 
 def long_term_run(cfg: LongTermConfig, seed: int, progress=None) -> dict:

@@ -52,6 +52,21 @@ def test_beta_follows_eq_5_and_counts_match_tokens():
         np.testing.assert_allclose(beta.sum(axis=1), 1.0)
 
 
+def test_feature_counts_are_the_modalitys_block_of_the_counts():
+    X, _ = two_category_data()
+    model = MLDA(n_components=2, n_iter=20, pi=0.5, random_state=0).fit(X)
+    np.testing.assert_array_equal(model.feature_counts(0), model.n_wk_[:4].T)
+    np.testing.assert_array_equal(model.feature_counts(1), model.n_wk_[4:7].T)
+    words = model.feature_counts(2)
+    assert words.shape == (2, 2) and words.sum() == X[2].sum()
+    # beta_ smooths exactly these counts (Eq. 5)
+    np.testing.assert_allclose(model.beta_[2], (words + 0.5) / (words.sum(axis=1, keepdims=True) + 2 * 0.5))
+    with pytest.raises(MissingModality):
+        model.feature_counts("smell")
+    with pytest.raises(NotFitted):
+        MLDA(n_components=2).feature_counts(0)
+
+
 def test_transform_recognises_unseen_objects_eq_13():
     X, labels = two_category_data(seed=0)
     model = MLDA(n_components=2, n_iter=60, random_state=0).fit(X)
