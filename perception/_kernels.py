@@ -397,26 +397,27 @@ def _eigenvector_in_plane(a00, a01, a02, a11, a12, a22, ex, ey, ez, value):
     if abs(m00) >= abs(m11):
         if max(abs(m00), abs(m01)) <= 0:
             return ux, uy, uz
-        if abs(m00) >= abs(m01):
-            m01 /= m00
-            m00 = 1 / math.sqrt(1 + m01 * m01)
-            m01 *= m00
-        else:
-            m00 /= m01
-            m01 = 1 / math.sqrt(1 + m00 * m00)
-            m00 *= m01
-        return m01 * ux - m00 * vx, m01 * uy - m00 * vy, m01 * uz - m00 * vz
+        d, o = _unit_row(m00, m01)
+        return o * ux - d * vx, o * uy - d * vy, o * uz - d * vz
     if max(abs(m11), abs(m01)) <= 0:
         return ux, uy, uz
-    if abs(m11) >= abs(m01):
-        m01 /= m11
-        m11 = 1 / math.sqrt(1 + m01 * m01)
-        m01 *= m11
+    d, o = _unit_row(m11, m01)
+    return d * ux - o * vx, d * uy - o * vy, d * uz - o * vz
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _unit_row(d, o):
+    """The row ``(d, o)`` of the 2 x 2 problem scaled to unit length, dividing by the
+    larger of the two first (as Eberly's solver does, for the same rounding)."""
+    if abs(d) >= abs(o):
+        o /= d
+        d = 1 / math.sqrt(1 + o * o)
+        o *= d
     else:
-        m11 /= m01
-        m01 = 1 / math.sqrt(1 + m11 * m11)
-        m11 *= m01
-    return m11 * ux - m01 * vx, m11 * uy - m01 * vy, m11 * uz - m01 * vz
+        d /= o
+        o = 1 / math.sqrt(1 + d * d)
+        d *= o
+    return d, o
 
 
 @njit(cache=True, nogil=True)

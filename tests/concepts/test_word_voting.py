@@ -69,22 +69,17 @@ def test_voting_refuses_a_bad_threshold():
 @pytest.mark.parametrize("score", ["likelihood", "ratio"])
 def test_select_words_picks_the_candidate_the_concepts_expect(score):
     rng = np.random.default_rng(0)
-    n = 24
-    labels = np.repeat([0, 1], n // 2)
-    visual = np.vstack([rng.multinomial(100, [0.45, 0.45, 0.05, 0.05] if c == 0 else
-                                        [0.05, 0.05, 0.45, 0.45]) for c in labels]).astype(float)
-    names = {0: "kupu", 1: "bokusu"}
-    candidates = []
-    for j, c in enumerate(labels):
-        utts = []
-        for i in range(3):
-            # the right word and a misheard one, a different error each time (as a recogniser's)
-            word = names[c]
-            pos = int(rng.integers(len(word)))
-            misheard = word[:pos] + "aeiou"[(i + j) % 5] * 2 + word[pos + 1:]
-            right, wrong = [["zisu", word]], [["zisu", misheard]]
-            utts.append(wrong + right if (i + j) % 2 else right + wrong)
-        candidates.append(utts)
+    labels, visual = _two_concepts(rng)
+    n = len(labels)
+
+    def utterance(word, i, j):
+        # the right word and a misheard one, a different error each time (as a recogniser's)
+        pos = int(rng.integers(len(word)))
+        misheard = word[:pos] + "aeiou"[(i + j) % 5] * 2 + word[pos + 1:]
+        right, wrong = [["zisu", word]], [["zisu", misheard]]
+        return wrong + right if (i + j) % 2 else right + wrong
+
+    candidates = _candidates(labels, utterance)
     sel = select_words(candidates, [visual],
                        lambda: MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0),
                        score=score)
@@ -115,6 +110,15 @@ def _two_concepts(rng, n=24):
     return labels, visual
 
 
+NAMES = {0: "kupu", 1: "bokusu"}
+
+
+def _candidates(labels, utterance):
+    """Three utterances per object, each ``utterance(word, i, j)``'s candidate list
+    (object ``j``'s category word, utterance ``i``)."""
+    return [[utterance(NAMES[c], i, j) for i in range(3)] for j, c in enumerate(labels)]
+
+
 def test_base_score_does_not_merge_a_known_word_into_an_unseen_chunk():
     # every utterance is "zisu" + the object's word; the candidates are a segmentation keeping
     # "zisu" and one merging it with the (misheard, unseen) rest. Under Eq. 11 with the MLDA's
@@ -122,14 +126,12 @@ def test_base_score_does_not_merge_a_known_word_into_an_unseen_chunk():
     # wins; with the spelling model as the base measure the split wins.
     rng = np.random.default_rng(1)
     labels, visual = _two_concepts(rng)
-    names = {0: "kupu", 1: "bokusu"}
-    candidates = []
-    for j, c in enumerate(labels):
-        utts = []
-        for i in range(3):
-            misheard = names[c][:-1] + "aeiou"[(i + 2 * j) % 5] + "n" * (j % 3 + 1)
-            utts.append([["zisu", misheard], ["zisu" + misheard]])
-        candidates.append(utts)
+
+    def utterance(word, i, j):
+        misheard = word[:-1] + "aeiou"[(i + 2 * j) % 5] + "n" * (j % 3 + 1)
+        return [["zisu", misheard], ["zisu" + misheard]]
+
+    candidates = _candidates(labels, utterance)
 
     def model():
         return MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0)
@@ -144,16 +146,13 @@ def test_base_score_does_not_merge_a_known_word_into_an_unseen_chunk():
 def test_with_further_rounds_the_right_words_are_kept_and_the_rounds_stop_when_none_changes():
     rng = np.random.default_rng(2)
     labels, visual = _two_concepts(rng)
-    names = {0: "kupu", 1: "bokusu"}
-    candidates = []
-    for j, c in enumerate(labels):
-        utts = []
-        for i in range(3):
-            word = names[c]
-            misheard = word[:1] + "aeiou"[(i + j) % 5] * 2 + word[2:]
-            # the right word comes second and is outnumbered by variants in round 1's mean
-            utts.append([["zisu", misheard], ["zisu", word]])
-        candidates.append(utts)
+
+    def utterance(word, i, j):
+        misheard = word[:1] + "aeiou"[(i + j) % 5] * 2 + word[2:]
+        # the right word comes second and is outnumbered by variants in round 1's mean
+        return [["zisu", misheard], ["zisu", word]]
+
+    candidates = _candidates(labels, utterance)
     sel = select_words(candidates, [visual],
                        lambda: MLDA(n_components=2, n_iter=60, transform_iter=20, random_state=0),
                        score="base", base=_spelling, n_rounds=4)
