@@ -118,8 +118,17 @@ class GraspConfig(StageConfig):
     table_margin
         The fingers' surface (:meth:`HandGeometry.finger_drops`) and the palm must stay
         this far above the table, m.
-    hand
-        The hand's geometry (:class:`graspling.grasping.hand.HandGeometry`, the JACO2's).
+    rim_grip
+        With the checks on, a hollow object (a slice whose inside lies ``rim_grip``
+        and ``min_rim_drop`` or more below its top, seen from above) also gets top grasps
+        across its wall at both ends of each such slice: the hand preshaped
+        (:meth:`HandGeometry.preshape_angle`: its tips ``preshape_clearance`` clear of
+        a wall ``rim_depth`` thick on either side, so the fingers that go into the
+        cavity do not sweep through it), lowered until its fingers' lowest surface is
+        this far below the rim, and closed across the wall. None: off (the paper).
+    preshape_clearance
+        How far the preshaped fingertips of a rim grasp stand clear of the wall on
+        either side on approach, m.
     """
 
     gripper_max_width: float = 0.12
@@ -149,6 +158,8 @@ class GraspConfig(StageConfig):
     min_contact_alignment: float = 0.0
     min_grip_depth: float | None = None
     table_margin: float = 0.003
+    rim_grip: float | None = None
+    preshape_clearance: float = 0.015
     hand: HandGeometry = field(default_factory=HandGeometry)
 
     @classmethod
@@ -169,11 +180,13 @@ class GraspConfig(StageConfig):
         more below it). The fingers' surfaces may come down to the table (no
         margin): the pads then brush it, as they do when a hand takes a low object.
         The horizontal side grasp's minimum height is left to the checks (the palm's
-        and fingers' clearance from the table). A cloud of fewer than 50 points is
-        not planned on: its box and normals say too little.
+        and fingers' clearance from the table). A hollow object (a bowl, a cup) also
+        gets top grasps across its wall, the fingertips 2 cm below the rim, the hand
+        preshaped to clear a 2 cm wall by 1.5 cm each side. A cloud of fewer than 50
+        points is not planned on: its box and normals say too little.
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
-                  "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
+                  "rim_grip": 0.02, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25, **overrides}
@@ -232,6 +245,12 @@ class GraspConfig(StageConfig):
             raise InvalidConfig(f"{owner}.depth_steps must be an integer in [0, 8], got {self.depth_steps!r}")
         if not isinstance(self.hand, HandGeometry):
             raise InvalidConfig(f"{owner}.hand must be a HandGeometry")
+        require_non_negative(owner, preshape_clearance=self.preshape_clearance)
+        if self.rim_grip is not None:
+            require_positive(owner, rim_grip=self.rim_grip)
+        if self.rim_grip is not None and not self.check_feasibility:
+            raise InvalidConfig(f"{owner}: rim_grip needs check_feasibility (the checks decide "
+                                "which rim grasps the hand can do)")
         for name in ("box_to_table", "fallback", "check_feasibility"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")

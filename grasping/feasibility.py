@@ -10,11 +10,11 @@ object.
 
 For one grasp, :func:`check_grasp`
 
-1. sweeps the open hand (fingers at angle 0 and the palm's face) from the
-   pre-grasp pose to the grasp pose along the approach: it must not enter the
-   object or come nearer the table than a margin;
-2. closes every finger along its path (:meth:`HandGeometry.finger_points`) until it
-   meets the object: every finger must meet it before its joint limit, and no
+1. sweeps the open hand (fingers at the grasp's preshape angle, 0 when fully open,
+   and the palm's face) from the pre-grasp pose to the grasp pose along the
+   approach: it must not enter the object or come nearer the table than a margin;
+2. closes every finger along its path (:meth:`HandGeometry.finger_points`) from that
+   angle until it meets the object: every finger must meet it before its joint limit, and no
    point of a finger's surface up to that contact (the phalanx's cross-section
    around its centre line, :meth:`HandGeometry.finger_drops`) may come nearer the
    table than the margin. So a grasp that closes over a low
@@ -144,6 +144,14 @@ class ObjectModel:
 
             self._tree = cKDTree(local)
 
+    def start_index(self, preshape: float) -> int:
+        """The first closing angle of :attr:`thetas` at or below ``preshape`` (rad), where
+        a preshaped hand's approach and closing begin."""
+        if not preshape > 0.0:
+            return 0
+        step = float(self.thetas[1] - self.thetas[0])
+        return int(min(np.floor(float(preshape) / step + 1e-9), len(self.thetas) - 2))
+
     def drops(self, up: np.ndarray) -> np.ndarray:
         """How far below each point of :attr:`paths` the fingers' surface reaches
         along ``up`` (gripper frame), ``(F, T, S)``: :meth:`HandGeometry.finger_drops`
@@ -266,8 +274,14 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
     # the object's up (z) in the gripper frame sets how far below its centre line
     # each finger point's surface reaches
     drops = model.drops(R[2])
+    paths = model.paths
+    # a preshaped hand approaches with its fingers at that angle and closes from there
+    start = model.start_index(grasp.preshape)
+    if start:
+        paths = np.ascontiguousarray(paths[:, start:])
+        drops = np.ascontiguousarray(drops[:, start:])
     code, where, value, index, contacts, lowest = hand_sweep(
-        model.paths, drops, model.palm, np.ascontiguousarray(R), p, offsets, model.grid,
+        paths, drops, model.palm, np.ascontiguousarray(R), p, offsets, model.grid,
         model.lo, model.voxel, model.table, table_margin, model.chain)
     if code == 1:
         return Feasibility(False, APPROACH_COLLISION,
@@ -290,7 +304,7 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
                            f"finger {where + 1} would reach {value:.3f} m above the table before "
                            f"it meets the object (needs {table_margin:.3f} m): the object is too "
                            "low for this grasp")
-    angles = model.thetas[index]
+    angles = model.thetas[start + index]
     # 3. quality (the antipodal term and the contact check below)
     # nearer the box centre's vertical line (the proxy of the centre of mass) the
     # object turns less in the hand
@@ -369,8 +383,9 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     p = R_obj.T @ (np.asarray(grasp.position, float) - origin)
     approach = R[:, 2]
     n_fingers = len(hand.sides)
-    thetas = model.thetas
-    paths = model.paths @ R.T + p                           # (F, T, S, 3), object frame
+    start = model.start_index(grasp.preshape)
+    thetas = model.thetas[start:]
+    paths = model.paths[:, start:] @ R.T + p                # (F, T, S, 3), object frame
     # the fingers' surface below each centre-line point, along the object's up
     drops = np.stack([hand.section_drops(f, *hand.finger_lines(f, thetas)[1:], R[2])
                       for f in range(n_fingers)])

@@ -245,6 +245,32 @@ class HandGeometry(StageConfig):
         """The tip of finger ``finger`` at proximal angle ``theta`` (gripper frame)."""
         return self.finger_points(finger, [theta], samples=1)[0, -1]
 
+    def distal_gap(self, theta) -> np.ndarray:
+        """Gap between the two sides' distal phalanges, pad to pad across the closing
+        direction, at proximal angles ``theta`` (``(len(theta),)``, m; negative once
+        the tips have crossed): the room an object held between the fingertips has."""
+        plus, minus = np.inf, -np.inf
+        for finger, side in enumerate(self.sides):
+            distal = self.finger_points(finger, theta)[:, 6:, 1]
+            if side > 0:
+                plus = np.minimum(plus, distal.min(axis=1))
+            else:
+                minus = np.maximum(minus, distal.max(axis=1))
+        return plus - minus - 2.0 * self.finger_half_thickness
+
+    def preshape_angle(self, width: float, clearance: float, steps: int = 152) -> float:
+        """The most closed proximal angle whose fingertips still stand ``clearance``
+        clear of an object ``width`` wide on either side (:meth:`distal_gap`): the
+        hand's shape on approach for a fingertip grasp. 0 (open) when even the open
+        hand leaves less room."""
+        thetas = np.linspace(0.0, self.proximal_limit, steps)
+        room = np.flatnonzero(self.distal_gap(thetas) >= width + 2.0 * clearance)
+        # the gap shrinks as the fingers close: the last angle of the first run
+        if len(room) == 0 or room[0] != 0:
+            return 0.0
+        run = np.flatnonzero(np.diff(room) != 1)
+        return float(thetas[room[run[0]] if len(run) else room[-1]])
+
     @property
     def max_opening(self) -> float:
         """Gap between the open fingers' pads across the closing direction, m: the

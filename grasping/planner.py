@@ -20,7 +20,7 @@ import numpy as np
 from graspling.errors import CloudError, GraspPlanningError, InvalidInput
 from .config import GraspConfig
 from .frame import as_table_normal, object_frame, quaternion_from_matrix
-from .strategies import (FALLBACK_ORDER, GEOMETRY, palm_fit, select_strategy,
+from .strategies import (FALLBACK_ORDER, GEOMETRY, palm_fit, rim_candidates, select_strategy,
                          selection_margin, strategy_axes, strategy_candidates)
 from .types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
 
@@ -187,15 +187,16 @@ def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float |
 
 
 def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
-    """Candidate positions of one strategy, with top grasps also at other depths."""
+    """Candidate positions of one strategy, with top grasps also at other depths:
+    ``(position, width, score, moved, candidate index)``."""
     top_grasp = strategy is GraspStrategy.TOP
-    for position, width, score, top in zip(candidates.positions, candidates.widths,
-                                           candidates.scores, candidates.tops):
+    for i, (position, width, score, top) in enumerate(zip(candidates.positions, candidates.widths,
+                                                          candidates.scores, candidates.tops)):
         # a top grasp holds the object at least min_grip_depth below its slice's top
         highest = (top - config.min_grip_depth
                    if top_grasp and config.min_grip_depth is not None else np.inf)
         if position[2] <= highest:
-            yield position, width, score, 0
+            yield position, width, score, 0, i
         if not top_grasp or config.depth_steps == 0:
             continue
         for k in range(1, config.depth_steps + 1):
@@ -203,13 +204,13 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
                 moved = position.copy()
                 moved[2] = position[2] + sign * k * config.depth_step
                 if moved[2] <= highest:
-                    yield moved, width, score, k * config.depth_step
+                    yield moved, width, score, k * config.depth_step, i
 
 
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
                   table_height: float | None, config: GraspConfig) -> GraspPlan:
     """Every candidate of every strategy in ``order``, checked; the feasible ones ranked."""
-    from .feasibility import ObjectModel, check_contacts, check_grasp
+    from .feasibility import ObjectModel
 
     quality_ranking = config.ranking == "quality"
     contact_check = config.min_contact_alignment > 0
@@ -222,16 +223,16 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
         approach, closing = strategy_axes(strategy, config)
-        tried = [(moved, score, _world_grasp(strategy, frame, position, approach, closing, width,
-                                             score, config))
-                 for position, width, score, moved in _depth_variants(strategy, candidates, config)]
-        grasps = [grasp for *_, grasp in tried]
-        # the hand's sweep grasp by grasp, then the contacts' faces of all at once
-        verdicts = check_contacts(
-            grasps, [check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
-                     for grasp in grasps],
-            model, config.min_contact_alignment, antipodal=quality_ranking)
-        for (moved, score, grasp), verdict in zip(tried, verdicts):
+        tried = [(i, moved, score, _world_grasp(strategy, frame, position, approach, closing,
+                                                width, score, config))
+                 for position, width, score, moved, i in _depth_variants(strategy, candidates, config)]
+        verdicts = _verdicts([grasp for *_, grasp in tried], model, config, quality_ranking)
+        if strategy is GraspStrategy.TOP and config.rim_grip is not None:
+            rims = [(-1, 0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
+                                                                   closing, config)]
+            tried += rims
+            verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
+        for (_, moved, score, grasp), verdict in zip(tried, verdicts):
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
                 messages.setdefault(verdict.reason, f"{strategy.value}: {verdict.message}")
@@ -260,6 +261,46 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                  for rank, (priority, _, _, score, grasp, _) in enumerate(feasible)]
     keyed.sort(key=lambda item: (item[0], item[1]))
     return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
+
+
+def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
+                config: GraspConfig) -> list[Grasp]:
+    """Top grasps across the wall of a hollow object (``GraspConfig.rim_grip``): at
+    each rim point of :func:`graspling.grasping.strategies.rim_candidates` (a cavity at
+    least ``rim_grip`` deep), the hand
+    preshaped to clear a wall ``rim_depth`` thick by ``preshape_clearance`` on either
+    side, lowered until its fingers' lowest surface is ``rim_grip`` below the rim's
+    top, one side's fingers inside the cavity and the other's outside."""
+    wall = config.rim_depth
+    theta = config.hand.preshape_angle(wall, config.preshape_clearance)
+    if theta <= 0.0:
+        return []
+    grasps = []
+    heights = None
+    for position in rim_candidates(local, frame.extent, config, wall, config.rim_grip):
+        grasp = _world_grasp(GraspStrategy.TOP, frame, position, approach, closing, wall, 0.0, config)
+        if heights is None:
+            up = (frame.rotation.T @ grasp.rotation_matrix())[2]
+            start = model.start_index(theta)
+            heights = float((model.paths[:, start:] @ up - model.drops(up)[:, start:]).min())
+        lowered = np.array(position)
+        lowered[2] = position[2] - config.rim_grip - heights
+        grasp = _world_grasp(GraspStrategy.TOP, frame, lowered, approach, closing, wall, 0.0, config)
+        grasps.append(dataclasses.replace(grasp, preshape=theta))
+    return grasps
+
+
+def _verdicts(grasps: list, model, config: GraspConfig, quality_ranking: bool) -> list:
+    """The checks' verdicts on grasps of one strategy: the hand's sweep grasp by grasp,
+    then the contacts' faces of all at once."""
+    from .feasibility import check_contacts, check_grasp
+
+    if not grasps:
+        return []
+    return check_contacts(
+        grasps, [check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
+                 for grasp in grasps],
+        model, config.min_contact_alignment, antipodal=quality_ranking)
 
 
 def _with_score(grasp: Grasp, score: float) -> Grasp:

@@ -166,6 +166,30 @@ def rim_drops(local: np.ndarray, axis: int, length: float, n: int, mins: np.ndar
         return maxs[:, 2] - total / count
 
 
+def rim_candidates(local: np.ndarray, extent: np.ndarray, config: GraspConfig,
+                   wall: float, depth: float) -> np.ndarray:
+    """Points on the rim of a hollow object, for top grasps across its wall: both y
+    ends of every top-strategy slice (not at the box's limits) whose inside lies at
+    least ``depth`` (and ``config.min_rim_drop``) below its top (:func:`rim_drops`: a
+    bowl's or a cup's cavity seen from above, deep enough for the fingers that go
+    into it), nearest the box's centre first. ``(K, 3)`` object coordinates: x the
+    slice's centre, y half ``wall`` in from its end, z its top."""
+    geometry = GEOMETRY[GraspStrategy.TOP]
+    length = float(extent[geometry.slice_axis])
+    n = slice_count(length, config)
+    counts, mins, maxs = slice_statistics(local, geometry.slice_axis, length, n)
+    drop = rim_drops(local, geometry.slice_axis, length, n, mins, maxs, config.rim_depth)
+    centres = -length / 2.0 + (np.arange(n) + 0.5) * (length / n)
+    with np.errstate(invalid="ignore"):
+        hollow = (counts >= config.min_points_per_slice) & (drop >= max(config.min_rim_drop, depth, 1e-9))
+    hollow[[0, n - 1]] = False
+    index = np.flatnonzero(hollow)
+    index = index[np.argsort(np.abs(index - n // 2), kind="stable")]
+    positions = [(centres[i], end - side * 0.5 * wall, maxs[i, 2])
+                 for i in index for side, end in ((1.0, maxs[i, 1]), (-1.0, mins[i, 1]))]
+    return np.array(positions, dtype=np.float64).reshape(-1, 3)
+
+
 def slice_index(values: np.ndarray, length: float, n: int) -> np.ndarray:
     step = length / n
     index = np.floor((values + length / 2.0) / step).astype(np.int64)

@@ -66,6 +66,10 @@ class Grasp:
     object_frame: ObjectFrame | None = None
     approach: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
     closing: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    #: proximal finger angle (rad) the hand takes at the pre-grasp pose and approaches
+    #: with (0: fully open): a fingertip grasp of a low object starts half closed, past
+    #: the angle where the tips swing lowest, so they close inwards and up from the table
+    preshape: float = 0.0
 
     def rotation_matrix(self) -> np.ndarray:
         """The gripper frame's rotation: columns (x, y = closing, z = approach)."""
@@ -101,7 +105,7 @@ class Grasp:
                      pre_grasp_position=np.array(self.pre_grasp_position, float),
                      pre_grasp_orientation=roll(self.pre_grasp_orientation), score=self.score,
                      object_frame=self.object_frame, approach=np.array(self.approach, float),
-                     closing=-np.asarray(self.closing, float))
+                     closing=-np.asarray(self.closing, float), preshape=self.preshape)
 
     def to_dict(self) -> dict:
         return {"strategy": self.strategy.value, "position": np.asarray(self.position).tolist(),
@@ -109,7 +113,7 @@ class Grasp:
                 "pre_grasp_position": np.asarray(self.pre_grasp_position).tolist(),
                 "pre_grasp_orientation_xyzw": np.asarray(self.pre_grasp_orientation).tolist(),
                 "score": float(self.score), "approach": np.asarray(self.approach).tolist(),
-                "closing": np.asarray(self.closing).tolist()}
+                "closing": np.asarray(self.closing).tolist(), "preshape": float(self.preshape)}
 
 
 @dataclass(frozen=True)

@@ -238,3 +238,26 @@ def plate_surface(radius, height, n=3000, xy=(0.5, 0.0), rng=None) -> np.ndarray
     z = np.where(r < 0.7 * radius, 0.2 * height,
                  0.2 * height + 0.8 * height * (r - 0.7 * radius) / (0.3 * radius))
     return _place(np.column_stack([r * np.cos(t), r * np.sin(t), z]), xy)
+
+
+def bowl_surface(radius, height, bottom_radius=None, wall=0.004, n=4000, xy=(0.5, 0.0),
+                 rng=None) -> np.ndarray:
+    """An open bowl standing on z = 0: a wall of ``wall`` thickness flaring from
+    ``bottom_radius`` (default half the rim's) at the foot to ``radius`` at the rim
+    ``height`` up, its outer face and its inside (wall and floor, ``wall`` above the
+    table) as a camera above would see them."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    bottom = 0.5 * radius if bottom_radius is None else float(bottom_radius)
+    n_floor = n // 6
+    n_wall = (n - n_floor) // 2
+    t = rng.uniform(0, 2 * np.pi, 2 * n_wall)
+    h = rng.uniform(0.0, 1.0, 2 * n_wall)
+    r = bottom + (radius - bottom) * h
+    # the outer face, then the inner one a wall's thickness in (and up, at the floor)
+    r = np.where(np.arange(2 * n_wall) < n_wall, r, r - wall)
+    z = np.where(np.arange(2 * n_wall) < n_wall, h * height, wall + h * (height - wall))
+    walls = np.column_stack([r * np.cos(t), r * np.sin(t), z])
+    rf = (bottom - wall) * np.sqrt(rng.uniform(0, 1, n_floor))
+    tf = rng.uniform(0, 2 * np.pi, n_floor)
+    floor = np.column_stack([rf * np.cos(tf), rf * np.sin(tf), np.full(n_floor, wall)])
+    return _place(np.concatenate([walls, floor]), xy)

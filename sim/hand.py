@@ -24,6 +24,7 @@ to the hand.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -266,6 +267,30 @@ class JacoHand:
         self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
         self._held[:] = 0.0
         for _ in range(int(0.1 / dt)):          # let them come to rest at the stops
+            step()
+        return (n + int(0.1 / dt)) * dt
+
+    def preshape(self, angle: float, step: Callable[[], None]) -> float:
+        """Bring the fingers to proximal angle ``angle`` (the distal joints at their
+        coupled angle, as while closing freely) at ``opening_velocity`` and hold them
+        there: the hand's shape for approaching a fingertip grasp. Returns the
+        seconds it took; :meth:`close` then closes from there."""
+        cfg = self.config
+        if not (math.isfinite(angle) and 0.0 <= angle < cfg.proximal_limit):
+            raise InvalidConfig(f"preshape angle must lie in [0, {cfg.proximal_limit}) rad, "
+                                f"got {angle!r}")
+        dt = self.arm.time_step
+        proximal, distal = self.joint_angles()
+        start = np.concatenate([proximal, distal])
+        goal = np.array([angle] * 3 + [min(cfg.distal_coupling * angle, cfg.distal_limit)] * 3)
+        duration = float(np.max(np.abs(goal - start))) / cfg.opening_velocity
+        n = max(1, int(np.ceil(duration / dt)))
+        for k in range(1, n + 1):
+            target = start + (goal - start) * min(1.0, k * dt / duration if duration > 0 else 1.0)
+            self._hold_positions(target[:3], target[3:], cfg.max_torque)
+            step()
+        self._held[:] = 0.0
+        for _ in range(int(0.1 / dt)):          # let them come to rest there
             step()
         return (n + int(0.1 / dt)) * dt
 

@@ -545,6 +545,10 @@ class SimulatedRobot:
                      self._approach_monitor(None, None), GraspStage.PRE_GRASP, transit=True)
             move("pre_grasp", plan["pre_grasp"], self.config.transit_speed,
                  self._approach_monitor(None, None), GraspStage.PRE_GRASP, transit=True)
+            preshape = float(getattr(grasp, "preshape", 0.0))
+            if preshape > 0.0:
+                # a fingertip grasp approaches with the fingers half closed
+                timed("open", int(round(self.hand.preshape(preshape, self._step) / dt)))
             stage = GraspStage.APPROACH
             move("approach", paths["approach"], monitor=self._approach_monitor(target, start),
                  abort_stage=GraspStage.APPROACH)

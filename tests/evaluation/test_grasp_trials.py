@@ -201,6 +201,20 @@ def test_one_object_two_orientations_in_simulation():
     # planning speed is measured in benchmarks/grasping.py, not asserted here
 
 
+@pytest.mark.slow
+def test_a_bowl_wider_than_the_hand_is_lifted_by_its_rim():
+    # the OCRTOC bowl is 16 cm across: wider than the hand's 12 cm every way, so the
+    # paper's heuristics have nothing; the rim grasp reaches into it preshaped
+    from graspling.sim.objects import folder_library
+
+    spec = folder_library(shared_path("meshes", "ocrtoc"))["bowl"]
+    config = GraspTrialsConfig(orientations=1, max_attempts=1)
+    [result] = run_object_trials(spec, config, seed=3, planners=["heuristic"])
+    assert result.success, result.message
+    assert result.strategy == "top" and result.grasp["preshape"] > 0.5
+    assert result.width < 0.03                      # across the wall, not the bowl
+
+
 def test_turned_hand_must_be_a_bool():
     with pytest.raises(InvalidConfig, match="turned_hand"):
         GraspTrialsConfig(turned_hand=1)

@@ -3,6 +3,8 @@ meeting the object, quality terms; the checked planner and the antipodal sampler
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -12,7 +14,8 @@ from graspling.errors import InvalidConfig
 from graspling.grasping import (AntipodalConfig, GraspConfig, GraspStrategy, HandGeometry,
                                 ObjectModel, check_grasp, plan_antipodal, plan_grasps)
 from graspling.grasping.planner import _prepare, _table_height
-from graspling.perception.synthetic import box_surface, cylinder_surface, plate_surface
+from graspling.perception.synthetic import (bowl_surface, box_surface, cylinder_surface,
+                                           plate_surface)
 from graspling.perception.types import TablePlane
 
 TABLE = TablePlane(normal=[0.0, 0.0, 1.0], offset=0.0)
@@ -126,6 +129,36 @@ def test_rim_grasps_need_a_rim():
         assert (middle < JACO.min_rim_drop) if solid else (middle >= JACO.min_rim_drop)
 
 
+def test_preshape_angle_leaves_the_asked_room_between_the_fingertips():
+    hand = HandGeometry()
+    for width in (0.005, 0.02, 0.05, 0.08):
+        theta = hand.preshape_angle(width, 0.015)
+        assert 0.0 < theta < hand.proximal_limit
+        room, closer = hand.distal_gap([theta, theta + 0.02])
+        assert room >= width + 0.03 > closer
+    # no room even open: the open hand, not a made-up angle
+    assert hand.preshape_angle(0.2, 0.015) == 0.0
+
+
+def test_a_bowl_wider_than_the_hand_is_taken_across_its_wall():
+    points = bowl_surface(0.08, 0.06, xy=(0.45, 0.0))
+    # 16 cm across: without rim grasps, every grasp is wider than the hand or hits the table
+    assert not plan_grasps(points, TABLE, config=JACO.replace(rim_grip=None))
+    best = plan_grasps(points, TABLE, config=JACO).best
+    assert best.strategy is GraspStrategy.TOP and 0.0 < best.preshape < 1.0
+    radial = float(np.hypot(*(best.position[:2] - [0.45, 0.0])))
+    assert 0.06 < radial < 0.08                      # at the rim, not over the middle
+    verdict = check_grasp(best, model_of(points))
+    assert verdict.ok
+    # one side's fingers meet the wall from the cavity, the other's from outside
+    reach = np.hypot(verdict.contacts[:, 0] - 0.45, verdict.contacts[:, 1])
+    assert reach.min() < radial < reach.max()
+    # the paper's planner has no such grasp
+    assert all(g.preshape == 0.0 for g in plan_grasps(points, TABLE).grasps)
+    with pytest.raises(InvalidConfig):
+        GraspConfig(rim_grip=0.02)                   # needs the checks
+
+
 def test_box_wider_than_the_hand_every_way_is_a_reasoned_no_grasp():
     plan = plan_grasps(box_surface((0.20, 0.20, 0.20), xy=(0.45, 0.0)), TABLE, config=JACO)
     assert not plan and "wider than gripper" in plan.reason
@@ -195,14 +228,17 @@ def test_compiled_sweep_equals_the_numpy_reference(sx, sy, sz, yaw, cylinder, se
     for strategy in FALLBACK_ORDER[GraspStrategy.TOP]:
         candidates = strategy_candidates(strategy, local, frame.extent, JACO)
         approach, closing = strategy_axes(strategy, JACO)
-        for position, width, score, _ in _depth_variants(strategy, candidates, JACO):
+        for position, width, score, *_ in _depth_variants(strategy, candidates, JACO):
             grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, JACO)
-            fast, slow = check_grasp(grasp, model), check_grasp_reference(grasp, model)
-            assert (fast.ok, fast.reason) == (slow.ok, slow.reason)
-            if fast.ok:
-                np.testing.assert_allclose(fast.contacts, slow.contacts, atol=1e-12)
-                assert fast.antipodal == pytest.approx(slow.antipodal, abs=1e-12)
-                assert fast.clearance == pytest.approx(slow.clearance, abs=1e-12)
+            # open, and preshaped as a rim grasp is
+            for shaped in (grasp, dataclasses.replace(grasp, preshape=0.7)):
+                fast, slow = check_grasp(shaped, model), check_grasp_reference(shaped, model)
+                assert (fast.ok, fast.reason) == (slow.ok, slow.reason)
+                if fast.ok:
+                    np.testing.assert_allclose(fast.contacts, slow.contacts, atol=1e-12)
+                    np.testing.assert_allclose(fast.contact_angles, slow.contact_angles)
+                    assert fast.antipodal == pytest.approx(slow.antipodal, abs=1e-12)
+                    assert fast.clearance == pytest.approx(slow.clearance, abs=1e-12)
 
 
 def test_antipodal_far_contact_completed_through_the_unseen_side():

@@ -61,6 +61,30 @@ def test_closing_on_nothing_runs_at_constant_velocity_to_the_joint_limit():
         pb.disconnect(client)
 
 
+def test_a_preshaped_hand_holds_its_angle_and_closes_from_there():
+    client, arm, hand, _, step = _scene()
+    try:
+        hand.preshape(0.7, step)
+        proximal, distal = hand.joint_angles()
+        cfg = hand.config
+        np.testing.assert_allclose(proximal, 0.7, atol=0.02)
+        np.testing.assert_allclose(distal, cfg.distal_coupling * 0.7, atol=0.03)
+        for _ in range(100):                 # the motors keep the shape
+            step()
+        np.testing.assert_allclose(hand.joint_angles()[0], 0.7, atol=0.02)
+        result = hand.close(step)
+        for finger in result.fingers:
+            assert finger.stopped_by == "limit"
+            assert finger.proximal_angles[0] == pytest.approx(0.7, abs=0.03)
+        # the remaining range only: faster than a close from open
+        assert result.duration < 0.8 * cfg.proximal_limit / cfg.closing_velocity
+        with pytest.raises(InvalidConfig, match="preshape"):
+            hand.preshape(cfg.proximal_limit + 0.1, step)
+    finally:
+        arm.close()
+        pb.disconnect(client)
+
+
 def test_fingers_stop_on_an_object_when_the_torque_passes_the_threshold():
     client, arm, hand, box, step = _scene(half_extents=[0.03, 0.03, 0.05])
     try:
