@@ -62,8 +62,10 @@ class HandConfig(StageConfig):
     # Two torque-controlled sides pinching a free object make a neutral equilibrium
     # (the object drifts towards the weaker side). So finger 1, which faces fingers
     # 2 and 3 alone, holds its stop angle stiffly, a wall; fingers 2 and 3 keep
-    # pressing with the stop torque: the squeeze stays defined and the object stays.
+    # pressing with ``squeeze_torque``: the squeeze stays defined and the object stays.
+    # Finger 1 balances the two of them, so they press with at most half its effort.
     squeeze_overshoot: float = 0.3       # rad past the stop angle a pressing finger aims at
+    squeeze_torque: float = 0.4          # N m fingers 2 and 3 keep pressing with once stopped
 
     def validate(self) -> None:
         require_positive("HandConfig", closing_velocity=self.closing_velocity,
@@ -72,7 +74,12 @@ class HandConfig(StageConfig):
                          proximal_stiffness=self.proximal_stiffness,
                          distal_torque=self.distal_torque, timeout=self.timeout,
                          proximal_limit=self.proximal_limit, distal_limit=self.distal_limit,
-                         squeeze_overshoot=self.squeeze_overshoot)
+                         squeeze_overshoot=self.squeeze_overshoot,
+                         squeeze_torque=self.squeeze_torque)
+        if self.squeeze_torque > 0.5 * self.max_torque:
+            raise InvalidConfig(f"HandConfig.squeeze_torque ({self.squeeze_torque}) must be at most "
+                                f"half max_torque ({self.max_torque}): finger 1 holds against "
+                                "fingers 2 and 3 together")
         if self.torque_threshold >= self.max_torque:
             raise InvalidConfig(f"HandConfig.torque_threshold ({self.torque_threshold}) must be "
                                 f"below max_torque ({self.max_torque})")
@@ -192,14 +199,14 @@ class JacoHand:
         """Hand a stopped finger to pybullet's persistent motors, so that the grip
         lasts through later arm motions: finger 1 holds its angles stiffly (up to
         ``max_torque``); fingers 2 and 3 aim ``squeeze_overshoot`` past their stop
-        angle with the force capped at the stop torque, i.e. they keep pressing."""
+        angle with the force capped at ``squeeze_torque``, i.e. they keep pressing."""
         cfg = self.config
         if finger == 0:
             targets, forces = (proximal, distal), (cfg.max_torque, cfg.max_torque)
         else:
             targets = (min(proximal + cfg.squeeze_overshoot, cfg.proximal_limit),
                        min(distal + cfg.squeeze_overshoot, cfg.distal_limit))
-            forces = (cfg.torque_threshold, cfg.distal_torque)
+            forces = (cfg.squeeze_torque, cfg.distal_torque)
         pb.setJointMotorControlArray(self.body, [self.proximal[finger], self.distal[finger]],
                                      pb.POSITION_CONTROL, targetPositions=list(targets),
                                      forces=list(forces), positionGains=[0.5, 0.5],

@@ -181,6 +181,8 @@ def test_bad_hand_config_is_rejected():
         HandConfig(closing_velocity=0.0)
     with pytest.raises(InvalidConfig):
         HandConfig(distal_coupling=-1)
+    with pytest.raises(InvalidConfig, match="squeeze_torque"):
+        HandConfig(squeeze_torque=1.5)          # more than finger 1 can hold against
 
 
 def test_the_fingers_meet_the_object_around_the_grasp_frame():
