@@ -84,6 +84,10 @@ class SchemaMismatch(MemoryStoreError):
     """The store was written by an incompatible version of Graspling."""
 
 
+class AcquisitionMismatch(MemoryStoreError):
+    """The memory holds another run's acquisition (other objects, configuration or seed)."""
+
+
 class MissingRecord(MemoryStoreError, KeyError):
     """A key that should be in the store is not."""
 

@@ -36,7 +36,9 @@ names), ``objects.json`` and ``summary.json``, every object's raw signals in
 ``raw/<name>.npz`` (taxel loads of every grasp, the impulses and the sound of
 the shake), a plot of tactile series with their fits and a spectrogram of a
 shake, and categorises the acquired set with
-batch MLDA as a check. A modality the robot failed to acquire for an object
+batch MLDA as a check. An online MLDA then learns the objects one by one
+(``online_mlda.npz``); with ``--memory`` all of it goes through the Perceptual
+Memory and a killed run resumes (:mod:`graspling.evaluation.acquisition_memory`). A modality the robot failed to acquire for an object
 (no grasp found, object dropped) is left empty: MLDA treats it as unobserved.
 """
 
@@ -91,6 +93,9 @@ class AcquireConfig(StageConfig):
     speech_error_rate: float = 0.1
     segmentation_sweeps: int = 100
     voting_threshold: float = 0.5
+    # the online MLDA that learns the set object by object once it is quantised (Sect. 4.2)
+    online_iter: int = 50            # Gibbs sweeps over each arriving object
+    forgetting_factor: float = 0.1   # lambda of Eq. 12 (the paper's best fixed value)
 
     def validate(self) -> None:
         require_positive("AcquireConfig", n_views=self.n_views, view_radius=self.view_radius,
@@ -99,7 +104,9 @@ class AcquireConfig(StageConfig):
                          lift_height=self.lift_height, visual_words=self.visual_words,
                          haptic_words=self.haptic_words, audio_words=self.audio_words,
                          utterances_per_object=self.utterances_per_object,
-                         segmentation_sweeps=self.segmentation_sweeps)
+                         segmentation_sweeps=self.segmentation_sweeps, online_iter=self.online_iter)
+        if not 0.0 <= self.forgetting_factor <= 1.0:
+            raise InvalidConfig(f"AcquireConfig.forgetting_factor must be in [0, 1], got {self.forgetting_factor}")
         if self.words_from not in ("clean", "speech"):
             raise InvalidConfig(f"AcquireConfig.words_from must be 'clean' or 'speech', got {self.words_from!r}")
         if not 0.0 <= self.speech_error_rate <= 0.9 or not 0.0 <= self.voting_threshold < 1.0:
@@ -308,27 +315,44 @@ def _shake(world, robot, spec, placed, beads, grasp, closing, cfg, out: Acquired
         out.failures.append(f"shaking: {type(exc).__name__}: {exc}")
 
 
-def _histograms(features: list, n_words: int, seed: int, *, standardize: bool) -> np.ndarray:
+def _histograms(features: list, n_words: int, seed: int, *, standardize: bool):
     """One histogram per object over a k-means codebook fitted on every object's features.
 
     ``features[j]`` is a list of (n, D) arrays of object ``j`` (views, grasps, shakes; empty
     when the sense was not acquired). With fewer distinct features than ``n_words`` the
-    codebook has as many words as there are, and the remaining bins stay empty.
+    codebook has as many words as there are, and the remaining bins stay empty. Returns
+    the histograms and the codebook (None when no object has the sense).
     """
     from graspling.perception.dictionary import KMeansCodebook
 
-    hist = np.zeros((len(features), n_words))
     pool = [f for parts in features for f in parts if len(f)]
     if not pool:
-        return hist
+        return np.zeros((len(features), n_words)), None
     stacked = np.vstack(pool)
     n_fit = min(n_words, len(np.unique(stacked, axis=0)))
     book = KMeansCodebook(n_fit, random_state=seed, standardize=standardize).fit(stacked)
-    for j, parts in enumerate(features):
-        for f in parts:
-            if len(f):
-                hist[j, :n_fit] += book.transform(f)
+    return np.vstack([codebook_histogram(book, parts, n_words) for parts in features]), book
+
+
+def codebook_histogram(book, parts: list, n_words: int) -> np.ndarray:
+    """The histogram (length ``n_words``) of one object's feature arrays over ``book``
+    (zeros without a codebook or features; bins past a smaller codebook stay empty)."""
+    hist = np.zeros(n_words)
+    if book is None:
+        return hist
+    for f in parts:
+        if len(f):
+            hist[:book.n_words] += book.transform(f)
     return hist
+
+
+def sense_features(a: Acquired) -> dict[str, list]:
+    """The feature arrays of each perceptual sense of one object, as the codebooks take them:
+    the spin images of every view, the (a, b) fits of every taxel and grasp, the MFCC frames
+    of the shake."""
+    return {"visual": list(a.spin_images),
+            "haptic": [a.haptic_features] if a.haptic_features is not None else [],
+            "audio": [mfcc_frames(a.sound, SAMPLE_RATE)] if a.sound is not None else []}
 
 
 def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
@@ -336,14 +360,17 @@ def quantise(acquired: list[Acquired], cfg: AcquireConfig, seed: int) -> dict:
 
     One codebook class for every sense (:class:`graspling.perception.dictionary.KMeansCodebook`):
     spin images as they are (the visual-word dictionary), the haptic (a, b) fits and the
-    MFCC frames standardised per dimension.
+    MFCC frames standardised per dimension. Returns the histograms of the four senses,
+    ``lexicon``, ``codebooks`` (sense -> codebook or None) and, for heard words, ``heard``.
     """
-    out = {"visual": _histograms([list(a.spin_images) for a in acquired], cfg.visual_words, seed,
-                                 standardize=False),
-           "haptic": _histograms([[a.haptic_features] if a.haptic_features is not None else []
-                                  for a in acquired], cfg.haptic_words, seed, standardize=True),
-           "audio": _histograms([[mfcc_frames(a.sound, SAMPLE_RATE)] if a.sound is not None else []
-                                 for a in acquired], cfg.audio_words, seed, standardize=True)}
+    senses = [sense_features(a) for a in acquired]
+    out, books = {}, {}
+    for sense, n_words, standardize in (("visual", cfg.visual_words, False),
+                                        ("haptic", cfg.haptic_words, True),
+                                        ("audio", cfg.audio_words, True)):
+        out[sense], books[sense] = _histograms([f[sense] for f in senses], n_words, seed,
+                                               standardize=standardize)
+    out["codebooks"] = books
     if cfg.words_from == "speech":
         from .speech import heard_word_histograms
 
@@ -427,10 +454,12 @@ def acquire_objects(library: str, specs, cfg: AcquireConfig, seed: int, *, jobs:
 
 
 def write_acquisition(out: Path, acquired: list[Acquired], specs, cfg: AcquireConfig, seed: int,
-                      library: str, wall_time_s: float) -> dict:
-    """Quantise, write ``histograms.npz``, ``raw/``, ``objects.json``, the figures and
-    ``summary.json``; returns the summary."""
-    hist = quantise(acquired, cfg, seed)
+                      library: str, wall_time_s: float, *, hist: dict | None = None,
+                      extra: dict | None = None) -> dict:
+    """Write ``histograms.npz``, ``raw/``, ``objects.json``, the figures and ``summary.json``
+    (quantising first unless ``hist``, what :func:`quantise` returned, is given; ``extra``
+    goes into the summary); returns the summary."""
+    hist = quantise(acquired, cfg, seed) if hist is None else hist
     categories = sorted({a.category for a in acquired})
     labels = np.array([categories.index(a.category) for a in acquired])
     np.savez_compressed(out / "histograms.npz", visual=hist["visual"], audio=hist["audio"],
@@ -462,7 +491,7 @@ def write_acquisition(out: Path, acquired: list[Acquired], specs, cfg: AcquireCo
                "acquired": {m: int((hist[m].sum(axis=1) > 0).sum()) for m in ("visual", "haptic", "audio", "words")},
                "lexicon": hist["lexicon"], "mlda_check": check,
                "figures": [f.name for f in figures if f is not None],
-               "wall_time_s": wall_time_s}
+               "wall_time_s": wall_time_s, **(extra or {})}
     write_json(out / "summary.json", summary)
     return summary
 

@@ -37,6 +37,10 @@ key                                                record       read by
 ``pm/track/<track_id:016x>\0<category>\0<view>``   (empty)      ``views_of_track(t)``: index scan
 ``pm/model/<name>\0``                              model        a learner state's header
 ``pm/model/<name>\0<field>``                       model_field  one state field; scan for all
+``pm/acq/run``                                     acquisition  ``acquisition()``: objects, config, seed
+``pm/acq/obj/<index:016x>``                        acquired_object  ``acquired_objects()``: scan
+``pm/acq/quant``                                   quantisation ``quantisation()``: codebooks, lexicon
+``pm/acq/learned/<index:016x>``                    learned_object   ``learned_objects()``: scan
 ``wm/obj/<track_id:016x>``                         object       ``objects()``: scan ``wm/obj/``
 ``wm/grasp/<time_ns:016x>``                        grasp        ``grasp_trials(since, until)``
 =================================================  ===========  ==================================
@@ -84,6 +88,19 @@ process between them and gets every prediction back bit for bit)::
   one prefix scan;
 * the visual-word dictionary: ``save_dictionary(centers, params)`` /
   ``load_dictionary() -> Dictionary(centers, params, time_ns)``.
+
+Acquisition
+-----------
+A multimodal acquisition (``graspling acquire --memory DIR``) keeps its run in the
+Perceptual Memory so that a killed run resumes object by object:
+``begin_acquisition(run)`` records the run (its ``objects`` in order, configuration,
+seed) or checks that the stored one is the same (:class:`~graspling.errors.AcquisitionMismatch`
+naming every field that differs); ``store_acquired(index, record)`` stores one object's
+features and raw signals in one synced batch; ``store_quantisation(record)`` the
+codebooks of the complete set; ``store_learned(index, record, learner=(name, state))``
+one object's histograms and the online learner's state after learning it, in one
+synced batch, strictly in order; ``acquired_objects()`` / ``learned_objects()`` read
+them back by index.
 
 Working Memory
 --------------

@@ -23,6 +23,10 @@ CATEGORY = b"pm/cat/"
 VIEW = b"pm/view/"
 TRACK = b"pm/track/"
 MODEL = b"pm/model/"
+ACQUISITION = b"pm/acq/run"          # the acquisition run: objects, configuration, seed
+ACQUIRED = b"pm/acq/obj/"            # one acquired object (raw features and signals) by index
+QUANTISATION = b"pm/acq/quant"       # the codebooks and lexicon of the complete set
+LEARNED = b"pm/acq/learned/"         # one object's histograms as the online learner took them
 
 WM = b"wm/"
 OBJECT = b"wm/obj/"
@@ -109,6 +113,14 @@ def model_prefix(name: bytes) -> bytes:
 def model_field_key(name: bytes, field: bytes) -> bytes:
     # The header is the empty field, so it sorts first and one prefix scan reads all.
     return MODEL + name + SEP + field
+
+
+def acquired_key(index: int) -> bytes:
+    return ACQUIRED + hex16(index)
+
+
+def learned_key(index: int) -> bytes:
+    return LEARNED + hex16(index)
 
 
 def object_key(track_id: int) -> bytes:

@@ -24,6 +24,7 @@ import msgpack
 import numpy as np
 from graspling import __version__
 from graspling.errors import (
+    AcquisitionMismatch,
     CorruptRecord,
     InvalidInput,
     MemoryStoreError,
@@ -144,6 +145,33 @@ def _check_histogram(histogram: object) -> np.ndarray:
     if kind == "f" and h.max() == math.inf:
         raise InvalidInput("histogram contains NaN or infinite values; counts must be finite")
     return h
+
+
+def _differences(stored: Any, asked: Any, where: str = "") -> list[str]:
+    """Where two decoded records differ, as ``"field: stored X, asked Y"`` lines."""
+    if isinstance(stored, dict) and isinstance(asked, dict):
+        out = []
+        for name in sorted(set(stored) | set(asked)):
+            path = f"{where}.{name}" if where else name
+            if name not in stored:
+                out.append(f"{path}: not in the stored run, asked {asked[name]!r}")
+            elif name not in asked:
+                out.append(f"{path}: stored {stored[name]!r}, not in the asked run")
+            else:
+                out.extend(_differences(stored[name], asked[name], path))
+        return out
+    if isinstance(stored, np.ndarray) or isinstance(asked, np.ndarray):
+        same = isinstance(stored, np.ndarray) and isinstance(asked, np.ndarray) and \
+            stored.dtype == asked.dtype and np.array_equal(stored, asked)
+    else:
+        same = type(stored) is type(asked) and stored == asked
+    if same:
+        return []
+    if isinstance(stored, list) and isinstance(asked, list) and len(stored) == len(asked):
+        return [f"{where}[{i}]: stored {a!r}, asked {b!r}"
+                for i, (a, b) in enumerate(zip(stored, asked)) if _differences(a, b)] or \
+            [f"{where}: stored {stored!r}, asked {asked!r}"]
+    return [f"{where}: stored {stored!r}, asked {asked!r}"]
 
 
 def _field(payload: dict[str, Any], name: str, key: bytes) -> Any:
@@ -589,6 +617,153 @@ class PerceptualMemory(PerceptualReads):
         raw = encode("dictionary", {"centers": c, "params": p, "time_ns": time.time_ns()})
         with self._store._write(sync) as txn:
             txn.put(K.DICTIONARY, raw)
+
+    # -- acquisition ---------------------------------------------------------------
+    def begin_acquisition(self, run: Mapping[str, Any], *, sync: bool = True) -> bool:
+        """Record an acquisition run, or check that the stored one is the same run.
+
+        ``run`` must hold ``objects``, the names of the objects in acquisition order;
+        the rest (configuration, seed, library, ...) is compared field by field with
+        a stored run. Returns True when the memory already held this run (a resume).
+
+        Raises
+        ------
+        AcquisitionMismatch
+            The memory holds another run; the message names every field that differs.
+        InvalidInput
+            ``run`` is not a storable mapping, or has no list of object names.
+        """
+        payload = _check_mapping("acquisition run", run, finite=False)
+        objects = payload.get("objects")
+        if not isinstance(objects, (list, tuple)) or not objects or \
+                not all(isinstance(n, str) for n in objects):
+            raise InvalidInput("an acquisition run needs 'objects', a non-empty list of names")
+        if len(set(objects)) != len(objects):
+            raise InvalidInput("an acquisition run names an object twice")
+        raw = encode("acquisition", payload)
+        # compare in the stored form (tuples become lists, numpy scalars numbers)
+        asked = decode(raw, K.ACQUISITION, expect="acquisition")[2]
+        with self._store._write(sync) as txn:
+            stored_raw = txn.get(K.ACQUISITION)
+            if stored_raw is None:
+                txn.put(K.ACQUISITION, raw)
+                return False
+        stored = decode(stored_raw, K.ACQUISITION, expect="acquisition")[2]
+        differences = _differences(stored, asked)
+        if differences:
+            raise AcquisitionMismatch(
+                f"the memory {self._store.path} holds another acquisition run: "
+                + "; ".join(differences)
+                + ". Use another memory folder, or the stored run's objects, configuration and seed")
+        return True
+
+    def acquisition(self) -> dict[str, Any] | None:
+        """The stored acquisition run (see :meth:`begin_acquisition`), or None."""
+        raw = self._r().get(K.ACQUISITION)
+        return None if raw is None else decode(raw, K.ACQUISITION, expect="acquisition")[2]
+
+    def _run_objects(self, txn: Transaction) -> list[str]:
+        raw = txn.get(K.ACQUISITION)
+        if raw is None:
+            raise MissingRecord("no acquisition run is stored; call begin_acquisition first")
+        return list(_field(decode(raw, K.ACQUISITION, expect="acquisition")[2], "objects",
+                           K.ACQUISITION))
+
+    def store_acquired(self, index: int, payload: Mapping[str, Any], *,
+                       sync: bool = True) -> None:
+        """Store acquired object ``index`` of the run (its ``name`` must be the run's
+        ``index``-th): its features and raw signals, in one batch, synced by default.
+
+        Raises
+        ------
+        InvalidInput
+            The index is out of the run's range, the name is not the run's, the object
+            is already stored, or the payload cannot be stored.
+        MissingRecord
+            No acquisition run is stored.
+        """
+        index = K.check_uint("index", index)
+        record = _check_mapping("acquired object", payload, finite=False)
+        raw = encode("acquired_object", {**record, "index": index, "time_ns": time.time_ns()})
+        key = K.acquired_key(index)
+        with self._store._write(sync) as txn:
+            self._check_run_slot(txn, index, record.get("name"))
+            if txn.exists(key):
+                raise InvalidInput(f"acquired object {index} ({record.get('name')!r}) is "
+                                   "already stored; an object is acquired once")
+            txn.put(key, raw)
+
+    def _check_run_slot(self, txn: Transaction, index: int, name: object) -> None:
+        objects = self._run_objects(txn)
+        if index >= len(objects):
+            raise InvalidInput(f"object index {index} is out of the run's {len(objects)} objects")
+        if name != objects[index]:
+            raise InvalidInput(f"object {index} of the run is {objects[index]!r}, not {name!r}")
+
+    def acquired_objects(self) -> dict[int, dict[str, Any]]:
+        """Every stored acquired object by index (one prefix scan)."""
+        return {int(_field(p, "index", k)): p for k, p in
+                ((k, decode(v, k, expect="acquired_object")[2])
+                 for k, v in self._r().scan(K.ACQUIRED))}
+
+    def store_quantisation(self, payload: Mapping[str, Any], *, sync: bool = True) -> None:
+        """Store how the complete set was quantised (codebooks, lexicon), replacing none:
+        a set is quantised once.
+
+        Raises
+        ------
+        InvalidInput
+            A quantisation is already stored, or the payload cannot be stored.
+        MissingRecord
+            No acquisition run is stored.
+        """
+        raw = encode("quantisation", {**_check_mapping("quantisation", payload, finite=False),
+                                      "time_ns": time.time_ns()})
+        with self._store._write(sync) as txn:
+            self._run_objects(txn)
+            if txn.exists(K.QUANTISATION):
+                raise InvalidInput("the acquisition's quantisation is already stored")
+            txn.put(K.QUANTISATION, raw)
+
+    def quantisation(self) -> dict[str, Any] | None:
+        """The stored quantisation (see :meth:`store_quantisation`), or None."""
+        raw = self._r().get(K.QUANTISATION)
+        return None if raw is None else decode(raw, K.QUANTISATION, expect="quantisation")[2]
+
+    def store_learned(self, index: int, payload: Mapping[str, Any], learner: tuple, *,
+                      sync: bool = True) -> None:
+        """Store object ``index``'s histograms as the online learner learned them and the
+        learner's state after it (``learner`` = (name, state[, schema])), in one batch.
+
+        Raises
+        ------
+        InvalidInput
+            Out of range, another name than the run's, already stored, or objects
+            learned out of order (object ``index - 1`` is not stored as learned).
+        MissingRecord
+            No acquisition run is stored.
+        """
+        index = K.check_uint("index", index)
+        record = _check_mapping("learned object", payload, finite=True)
+        raw = encode("learned_object", {**record, "index": index, "time_ns": time.time_ns()})
+        learner_ops = self._learner_args(learner)
+        if learner_ops is None:
+            raise InvalidInput("store_learned needs the learner state after the object")
+        key = K.learned_key(index)
+        with self._store._write(sync) as txn:
+            self._check_run_slot(txn, index, record.get("name"))
+            if txn.exists(key):
+                raise InvalidInput(f"object {index} ({record.get('name')!r}) is already learned")
+            if index and not txn.exists(K.learned_key(index - 1)):
+                raise InvalidInput(f"object {index} cannot be learned before object {index - 1}")
+            self._model_ops(txn, *learner_ops)
+            txn.put(key, raw)
+
+    def learned_objects(self) -> dict[int, dict[str, Any]]:
+        """Every object stored as learned, by index (one prefix scan)."""
+        return {int(_field(p, "index", k)): p for k, p in
+                ((k, decode(v, k, expect="learned_object")[2])
+                 for k, v in self._r().scan(K.LEARNED))}
 
     # -- consistency, bulk ---------------------------------------------------------
     @contextlib.contextmanager

@@ -58,6 +58,10 @@ RECORD_SCHEMAS: dict[str, int] = {
     "dictionary": 1,    # the visual-word dictionary: centres + parameters
     "object": 1,        # an object of the Working Memory, by track id
     "grasp": 1,         # one grasp trial outcome
+    "acquisition": 1,   # an acquisition run: its objects, configuration and seed
+    "acquired_object": 1,  # one acquired object: every modality's features and raw signals
+    "quantisation": 1,  # the codebooks and lexicon an acquisition's set was quantised with
+    "learned_object": 1,   # one object's histograms as the online learner learned them
 }
 
 _ALLOWED_KINDS = frozenset("biufcUS")  # bool, ints, floats, complex, fixed strings

@@ -177,6 +177,41 @@ class KMeansCodebook:
         return np.bincount(words, minlength=self.words_.shape[0]).astype(np.float64)
 
     # -- persistence -------------------------------------------------------
+    def get_state(self) -> dict:
+        """The fitted codebook as named arrays and numbers (for the Perceptual Memory)."""
+        self._require_fitted()
+        return {"class": type(self).__name__, "params": self.get_params(), "words": self.words_,
+                "mean": self.mean_, "scale": self.scale_, "inertia": self.inertia_,
+                "pool_size": self.pool_size_, "n_features": self.n_features_in_}
+
+    @classmethod
+    def from_state(cls, state) -> "KMeansCodebook":
+        """The codebook of a :meth:`get_state` mapping.
+
+        Raises
+        ------
+        DictionaryError
+            The state is of another class, lacks a field or does not fit together.
+        """
+        try:
+            if state["class"] != cls.__name__:
+                raise DictionaryError(f"codebook state is of a {state['class']}, not a {cls.__name__}")
+            book = cls(**state["params"])
+            book.words_ = np.asarray(state["words"], dtype=np.float64)
+            book.mean_ = np.asarray(state["mean"], dtype=np.float64)
+            book.scale_ = np.asarray(state["scale"], dtype=np.float64)
+            book.inertia_ = float(state["inertia"])
+            book.pool_size_ = int(state["pool_size"])
+            book.n_features_in_ = int(state["n_features"])
+        except (KeyError, TypeError) as exc:
+            raise DictionaryError(f"codebook state lacks or mistypes {exc}") from exc
+        d = book.n_features_in_
+        if book.words_.ndim != 2 or book.words_.shape != (book.n_words, d) or \
+                book.mean_.shape != (d,) or book.scale_.shape != (d,):
+            raise DictionaryError(f"codebook state: words {book.words_.shape}, standardisation "
+                                  f"{book.mean_.shape} do not fit n_words={book.n_words}, {d} dims")
+        return book
+
     def save(self, path: str | Path) -> Path:
         """Write the words, standardisation and parameters to one ``.npz`` file."""
         self._require_fitted()
