@@ -17,6 +17,12 @@ Both runs must give the same histograms and model (checked). Wall and CPU second
 the whole-run difference is within the simulator's run-to-run noise on a shared
 machine, so the memory's own seconds are the figure to read.
 
+Measured on the 2-core development machine (shared with other jobs): the quick
+configuration, 4 objects: 30.9 s in memory, 31.0 s with the memory on, of which
+0.065 s inside the memory's calls (0.2 %; 3.9 MB of records); the default one
+(4 views, 5 grasps), 3 objects: 47.0 s and 41.2 s (simulator noise), 0.061 s in
+the memory; a restart on a complete memory reads it all back in 0.02 s.
+
     .venv/bin/python benchmarks/acquisition.py --out out/bench
     .venv/bin/python benchmarks/acquisition.py --objects 6 --full --out out/bench
 """

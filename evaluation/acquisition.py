@@ -38,8 +38,9 @@ the shake), a plot of tactile series with their fits and a spectrogram of a
 shake, and categorises the acquired set with
 batch MLDA as a check. An online MLDA then learns the objects one by one
 (``online_mlda.npz``); with ``--memory`` all of it goes through the Perceptual
-Memory and a killed run resumes (:mod:`graspling.evaluation.acquisition_memory`). A modality the robot failed to acquire for an object
-(no grasp found, object dropped) is left empty: MLDA treats it as unobserved.
+Memory and a killed run resumes (:mod:`graspling.evaluation.acquisition_memory`).
+A modality the robot failed to acquire for an object (no grasp found, object
+dropped) is left empty: MLDA treats it as unobserved.
 """
 
 from __future__ import annotations

@@ -246,6 +246,15 @@ def test_recognition_of_a_new_object_reads_the_model_from_the_memory(tmp_path):
     assert seen.theta.shape == (3,) and abs(seen.theta.sum() - 1) < 1e-9
 
 
+def test_recognise_needs_the_memory_and_objects_outside_the_set(tmp_path, capsys):
+    args = ["acquire", "--objects", "ball_1,mug_1", "--out", str(tmp_path / "o")]
+    assert main([*args, "--recognise", "ball_2"]) == 3
+    assert "--recognise reads the model from the memory" in capsys.readouterr().err
+    assert main([*args, "--memory", str(tmp_path / "m"), "--recognise", "mug_1,cup_1"]) == 3
+    assert "['mug_1']: these objects are in the acquired set" in capsys.readouterr().err
+    assert not (tmp_path / "m").exists()
+
+
 def _child(args, env=None):
     return subprocess.Popen([sys.executable, "-m", "graspling.evaluation.cli", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0,
@@ -325,8 +334,14 @@ def test_acquire_killed_in_simulation_resumes_to_the_uninterrupted_run(tmp_path)
     assert summary["from_memory"] == {"acquired": 1, "quantised": False, "learned": 0}
     assert_same_outputs(tmp_path / "resumed", tmp_path / "plain")
     for name in ("ball_1", "ball_2"):       # the raw-signal files, the first one from the memory
-        a, b = np.load(tmp_path / "resumed" / "raw" / f"{name}.npz"), np.load(tmp_path / "plain" / "raw" / f"{name}.npz")
+        a, b = (np.load(tmp_path / d / "raw" / f"{name}.npz") for d in ("resumed", "plain"))
         assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
     objects = [json.loads((tmp_path / d / "objects.json").read_text()) for d in ("resumed", "plain")]
     assert [{k: v for k, v in o.items() if k != "timings_s"} for o in objects[0]] == \
         [{k: v for k, v in o.items() if k != "timings_s"} for o in objects[1]]
+    # a new object recognised with the model read from the finished memory
+    assert main([*args, "--memory", str(tmp_path / "mem"), "--out", str(tmp_path / "rec"),
+                 "--recognise", "ball_3"]) == 0
+    recognised = json.loads((tmp_path / "rec" / "recognised.json").read_text())
+    assert [r["name"] for r in recognised] == ["ball_3"] and recognised[0]["category"] == "ball"
+    assert "ball" in recognised[0]["words"] and abs(sum(recognised[0]["theta"]) - 1) < 1e-9
