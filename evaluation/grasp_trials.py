@@ -471,12 +471,32 @@ def execute_first_reachable(robot, grasps: Sequence, target_xy, centre, lift_hei
     return -1, None, reasons, None
 
 
-def _same_grasp(a, b, tolerance: float = 0.02) -> bool:
-    """Whether two grasps hold the same point along the same line (either roll)."""
-    return (a.strategy == b.strategy
-            and float(np.linalg.norm(np.asarray(a.position) - np.asarray(b.position))) < tolerance
-            and abs(float(np.dot(a.closing, b.closing))) > 0.9
-            and float(np.dot(a.approach, b.approach)) > 0.9)
+def _same_grasp(a, b, tolerance: float = 0.02, in_object: bool = True) -> bool:
+    """Whether two grasps hold the same point of the object along the same line
+    (either roll). Compared in each grasp's own object frame when both have one
+    (``in_object``): a failed grasp moves the object, and the next look sees it
+    elsewhere, while the same grasp of it (a bottle's neck from above) would fail
+    the same way. The frame is the box's, whose horizontal axes a turned object can
+    flip, so a grasp is also the same as its mirror through the box's vertical
+    axis. ``in_object=False`` compares the world poses: the same grasp where the
+    object lies now."""
+    if a.strategy != b.strategy:
+        return False
+    pa, pb = (np.asarray(g.position, float) for g in (a, b))
+    axes = [(np.asarray(g.approach, float), np.asarray(g.closing, float)) for g in (a, b)]
+    flips = [np.ones(3)]
+    if in_object and a.object_frame is not None and b.object_frame is not None:
+        frames = (a.object_frame, b.object_frame)
+        pa, pb = (f.rotation.T @ (p - f.origin) for f, p in zip(frames, (pa, pb)))
+        axes = [(f.rotation.T @ ap, f.rotation.T @ cl) for f, (ap, cl) in zip(frames, axes)]
+        flips.append(np.array([-1.0, -1.0, 1.0]))
+    (approach_a, closing_a), (approach_b, closing_b) = axes
+    for flip in flips:
+        if (float(np.linalg.norm(pa - flip * pb)) < tolerance
+                and abs(float(np.dot(closing_a, flip * closing_b))) > 0.9
+                and float(np.dot(approach_a, flip * approach_b)) > 0.9):
+            return True
+    return False
 
 
 def view_window(world, config: GraspTrialsConfig, near_xy, height: float = 0.35):
@@ -514,6 +534,13 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
         out["baseline_check"] = baseline_verdict(plan, points, plane, config.grasp)
     ranked = [(rank, g) for rank, g in enumerate(plan.grasps)
               if not any(_same_grasp(g, f) for f in failed)][:config.max_ranked_grasps]
+    if not ranked:
+        # every grasp of the object is one that failed (a small object has few): those
+        # not tried where the object lies now, the failure may have been the
+        # situation's (the object has moved)
+        ranked = [(rank, g) for rank, g in enumerate(plan.grasps)
+                  if not any(_same_grasp(g, f, in_object=False) for f in failed)
+                  ][:config.max_ranked_grasps]
     if not ranked:
         return dict(out, stage="planning", failure=NO_GRASP, cannot_take=True,
                     message="every planned grasp has failed before")

@@ -215,6 +215,23 @@ def test_a_bowl_wider_than_the_hand_is_lifted_by_its_rim():
     assert result.width < 0.03                      # across the wall, not the bowl
 
 
+def test_a_failed_grasp_is_the_same_grasp_of_the_moved_object():
+    from graspling.evaluation.grasp_trials import _same_grasp
+    from graspling.grasping import GraspConfig, plan_grasps
+    from graspling.perception.synthetic import box_surface
+
+    jaco = GraspConfig.for_jaco()
+    box = (0.05, 0.16, 0.20)                 # tall: top grasps, slices along its length
+    here = plan_grasps(box_surface(box, xy=(0.45, 0.0)), (0.0, 0.0, 1.0), config=jaco)
+    # the object pushed 18 cm away and turned by the failed attempt: the same grasps
+    there = plan_grasps(box_surface(box, xy=(0.30, 0.10), yaw=0.3), (0.0, 0.0, 1.0), config=jaco)
+    assert _same_grasp(here.best, there.best) and _same_grasp(here.best, here.best.turned())
+    # another slice of the same box is another grasp
+    others = [g for g in there.grasps if abs(g.position[2] - there.best.position[2]) < 1e-9
+              and np.linalg.norm(g.position - there.best.position) > 0.04]
+    assert others and not any(_same_grasp(here.best, g) for g in others)
+
+
 def test_turned_hand_must_be_a_bool():
     with pytest.raises(InvalidConfig, match="turned_hand"):
         GraspTrialsConfig(turned_hand=1)
