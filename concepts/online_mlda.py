@@ -5,6 +5,19 @@ counts are scaled by (1 - lambda) (Eq. 12), the object's features are sampled
 by Eq. 7 against these counts plus its own, and the converged counts become the
 model (Eq. 10-11). The object's histograms are not kept: they can be discarded
 after the update. lambda = 0 is o-LDA; lambda = 1 forgets everything.
+
+Where Graspling reads the paper (see :func:`online_update`): the "converged
+value" N-hat that joins the model is the chain's average over the sweeps after
+burn-in, not its last state, and an object whose category the model cannot yet
+tell is learned as the mixture of the chains started from each likely category,
+in proportion to the object's posterior over them. An online learner never
+revisits an object, so what a single draw commits to by chance while the model
+is young (an object split across categories feature by feature, the first of a
+new kind merged into a look-alike category) stays in the counts; on the
+synthetic object set of ``mlda-eval`` those early commitments, not the update
+of a mature model, were where the online learner lost its 7-23 points to batch
+MLDA (learning the last ten objects online onto a batch model of the first 40
+lost under 1.5 points).
 """
 
 from __future__ import annotations
@@ -25,7 +38,11 @@ log = logging.getLogger(__name__)
 
 
 #: how an arriving object's tokens get their first categories (see :func:`online_update`)
-INITS = ("object", "sequential", "random")
+INITS = ("mixture", "sequential", "object", "random")
+
+#: categories whose share of the object's one-category posterior is below this are not
+#: started from by the "mixture" update (together they would move under 0.1 % of its counts)
+MIN_MODE_SHARE = 1e-3
 
 
 def forget(n_wk: np.ndarray, n_mk: np.ndarray, forgetting_factor: float) -> None:
@@ -55,63 +72,124 @@ def object_log_likelihoods(tokens: Tokens, n_wk: np.ndarray, n_mk: np.ndarray, p
     return ll
 
 
-def _draw_object_category(tokens, n_wk, n_mk, pi, w_pi, rng) -> tuple[int, float]:
-    ll = object_log_likelihoods(tokens, n_wk, n_mk, pi, w_pi)
+def _one_category_posterior(ll: np.ndarray) -> tuple[np.ndarray, float]:
+    """P(k | object) of a one-category move (the categories are equally likely a priori, as
+    alpha is symmetric for the move), and log P(object) of that one-category mixture."""
     p = np.exp(ll - ll.max())
     log_evidence = float(ll.max() + np.log(p.mean()))
-    return int(rng.choice(p.shape[0], p=p / p.sum())), log_evidence
+    return p / p.sum(), log_evidence
+
+
+def _draw_object_category(tokens, n_wk, n_mk, pi, w_pi, rng) -> tuple[int, float]:
+    p, log_evidence = _one_category_posterior(object_log_likelihoods(tokens, n_wk, n_mk, pi, w_pi))
+    return int(rng.choice(p.shape[0], p=p)), log_evidence
+
+
+def _mean_occupancy(tokens: Tokens, z: np.ndarray, n_dk: np.ndarray, n_wk: np.ndarray,
+                    n_mk: np.ndarray, alpha: np.ndarray, pi: np.ndarray, w_pi: np.ndarray,
+                    n_iter: int, rng: np.random.Generator) -> np.ndarray:
+    """Run ``n_iter`` sweeps of Eq. 7 over the object's tokens (counts updated in place) and
+    return how often each token sat in each category over the second half of them, (T, K).
+
+    This is the converged value of Eq. 10-11 as the chain's average after burn-in (the
+    object's expected counts given the model), rather than its last state: one draw of a
+    mixed-membership object puts every copy of a feature in one category at random, and
+    that draw would stay in the model for good. Without sweeps, the current assignment.
+    """
+    n_tokens, n_topics = tokens.n_tokens, n_dk.shape[1]
+    rows = np.arange(n_tokens)
+    occupancy = np.zeros((n_tokens, n_topics))
+    if n_iter == 0:
+        occupancy[rows, z] = 1.0
+        return occupancy
+    burn_in = n_iter // 2
+    doc = np.zeros(n_tokens, dtype=np.int64)
+    for sweep in range(n_iter):
+        _kernels.gibbs_sweeps(tokens.word, tokens.mod, doc, z, rng.random((1, n_tokens)), n_dk, n_wk, n_mk,
+                              alpha, pi, w_pi)
+        if sweep >= burn_in:
+            occupancy[rows, z] += 1.0
+    return occupancy / (n_iter - burn_in)
+
+
+def _place(tokens: Tokens, z: np.ndarray, n_dk: np.ndarray, n_wk: np.ndarray, n_mk: np.ndarray) -> None:
+    np.add.at(n_dk, (np.zeros(tokens.n_tokens, dtype=np.int64), z), 1.0)
+    np.add.at(n_wk, (tokens.word, z), 1.0)
+    np.add.at(n_mk, (tokens.mod, z), 1.0)
 
 
 def online_update(tokens: Tokens, n_wk: np.ndarray, n_mk: np.ndarray, alpha: np.ndarray,
                   pi: np.ndarray, w_pi: np.ndarray, forgetting_factor: float, n_iter: int,
-                  rng: np.random.Generator, init: str = "sequential") -> np.ndarray:
+                  rng: np.random.Generator, init: str = "mixture") -> tuple[np.ndarray, float]:
     """Learn one object (tokens of a single document) into the counts, in place.
 
     The counts are forgotten (Eq. 12), the object's tokens are given initial
-    categories, then ``n_iter`` sweeps of Eq. 7 follow. ``init``:
+    categories, ``n_iter`` sweeps of Eq. 7 follow, and the object's counts
+    that enter the model are its expected counts: how often each token sat in
+    each category over the sweeps after burn-in (the converged value
+    N-hat of Eq. 10-11 as an average; see :func:`_mean_occupancy`). ``init``:
 
-    * ``"sequential"`` (default): the tokens one after the other in random
-      order, each drawn given the model and the tokens placed before it (the
-      first pass of o-LDA). This also yields log P(object | model), the
-      left-to-right estimate of the object's evidence;
-    * ``"object"``: all tokens to one category drawn in proportion to the
-      Dirichlet-multinomial likelihood of the whole object under each
-      category (a blocked move); the evidence is that of a one-category mixture;
+    * ``"mixture"`` (default): the object's posterior over which category it
+      belongs to, P(k | object), from the Dirichlet-multinomial likelihood of
+      the whole object under each category (:func:`object_log_likelihoods`);
+      a chain is started with all tokens in each category of share at least
+      :data:`MIN_MODE_SHARE`, and their expected counts are added in
+      proportion to those shares. When the model cannot yet tell which
+      category an object belongs to (at the start, or between look-alike
+      categories), the object is shared out instead of committed to one
+      category by chance: a later object can still settle it, which the
+      counts of a single draw never could. The evidence is that of the
+      one-category mixture, log mean_k P(object | k);
+    * ``"sequential"``: the tokens one after the other in random order, each
+      drawn given the model and the tokens placed before it (the first pass
+      of o-LDA). This also yields log P(object | model), the left-to-right
+      estimate of the object's evidence;
+    * ``"object"``: all tokens to one category drawn from P(k | object) (a
+      blocked move); the evidence is that of the one-category mixture;
     * ``"random"``: uniformly at random (the evidence is NaN).
 
     Returns
     -------
-    theta : ndarray (K,), theta of the object (Eq. 11)
+    theta : ndarray (K,), theta of the object (Eq. 11), from its expected counts
     log_evidence : float, log P(object's tokens | model before the update)
     """
     forget(n_wk, n_mk, forgetting_factor)
     n_topics = n_wk.shape[1]
-    doc = np.zeros(tokens.n_tokens, dtype=np.int64)
-    n_dk = np.zeros((1, n_topics))
-    if init == "sequential":
-        z = np.zeros(tokens.n_tokens, dtype=np.int64)
-        order = rng.permutation(tokens.n_tokens).astype(np.int64)
-        log_evidence = _kernels.sequential_assign(tokens.word, tokens.mod, doc, order, z, rng.random(tokens.n_tokens),
-                                   n_dk, n_wk, n_mk, alpha, pi, w_pi)
-    elif init == "object":
-        k, log_evidence = _draw_object_category(tokens, n_wk, n_mk, pi, w_pi, rng)
-        z = np.full(tokens.n_tokens, k, dtype=np.int64)
-        n_dk[0, k] += tokens.n_tokens
-        np.add.at(n_wk[:, k], tokens.word, 1.0)
-        np.add.at(n_mk[:, k], tokens.mod, 1.0)
-    elif init == "random":
-        log_evidence = float("nan")
-        z = rng.integers(n_topics, size=tokens.n_tokens).astype(np.int64)
-        np.add.at(n_dk, (doc, z), 1.0)
-        np.add.at(n_wk, (tokens.word, z), 1.0)
-        np.add.at(n_mk, (tokens.mod, z), 1.0)
+    if init == "mixture":
+        share, log_evidence = _one_category_posterior(object_log_likelihoods(tokens, n_wk, n_mk, pi, w_pi))
+        starts = np.flatnonzero(share >= min(MIN_MODE_SHARE, share.max()))
+        weights = share[starts] / share[starts].sum()
+        occupancy = np.zeros((tokens.n_tokens, n_topics))
+        for k, weight in zip(starts, weights):
+            z = np.full(tokens.n_tokens, k, dtype=np.int64)
+            n_dk, wk, mk = np.zeros((1, n_topics)), n_wk.copy(), n_mk.copy()
+            _place(tokens, z, n_dk, wk, mk)
+            occupancy += weight * _mean_occupancy(tokens, z, n_dk, wk, mk, alpha, pi, w_pi, n_iter, rng)
     else:
-        raise InvalidConfig(f"init must be 'object', 'sequential' or 'random', got {init!r}")
-    if n_iter:
-        u = rng.random((n_iter, tokens.n_tokens))
-        _kernels.gibbs_sweeps(tokens.word, tokens.mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_pi)
+        doc = np.zeros(tokens.n_tokens, dtype=np.int64)
+        n_dk, wk, mk = np.zeros((1, n_topics)), n_wk.copy(), n_mk.copy()
+        if init == "sequential":
+            z = np.zeros(tokens.n_tokens, dtype=np.int64)
+            order = rng.permutation(tokens.n_tokens).astype(np.int64)
+            log_evidence = _kernels.sequential_assign(tokens.word, tokens.mod, doc, order, z,
+                                                      rng.random(tokens.n_tokens), n_dk, wk, mk, alpha, pi, w_pi)
+        elif init == "object":
+            k, log_evidence = _draw_object_category(tokens, n_wk, n_mk, pi, w_pi, rng)
+            z = np.full(tokens.n_tokens, k, dtype=np.int64)
+            _place(tokens, z, n_dk, wk, mk)
+        elif init == "random":
+            log_evidence = float("nan")
+            z = rng.integers(n_topics, size=tokens.n_tokens).astype(np.int64)
+            _place(tokens, z, n_dk, wk, mk)
+        else:
+            raise InvalidConfig(f"init must be one of {INITS}, got {init!r}")
+        occupancy = _mean_occupancy(tokens, z, n_dk, wk, mk, alpha, pi, w_pi, n_iter, rng)
+    # the object's expected counts join the (forgotten) model: N_mwk, N_mk (Eq. 9-10)
+    np.add.at(n_wk, tokens.word, occupancy)
+    np.add.at(n_mk, tokens.mod, occupancy)
+    n_k = occupancy.sum(axis=0)
     # Eq. 11: theta_k = (N_k + alpha) / (sum_k N_k + K alpha), counts of this object
-    return (n_dk[0] + alpha) / (n_dk[0].sum() + alpha.sum()), log_evidence
+    return (n_k + alpha) / (n_k.sum() + alpha.sum()), log_evidence
 
 
 class OnlineMLDA(_MultimodalLDABase):
@@ -122,22 +200,34 @@ class OnlineMLDA(_MultimodalLDABase):
     n_components, alpha, pi, weights, transform_iter, modality_names, random_state
         As in :class:`~graspling.concepts.mlda.MLDA`.
     forgetting_factor : float in [0, 1]
-        lambda of Eq. 12 (the paper's best fixed value is 0.1).
+        lambda of Eq. 12 (the paper's best fixed value is 0.1, on its robot's
+        data). The counts settle at about 1 / lambda objects' worth, while the
+        feature prior W_m pi_m does not shrink: with K categories and a
+        flat prior over a large codebook (pi = 1 over 500 visual words),
+        lambda = 0.1 leaves about one object per category against 500 prior
+        pseudo-counts, and the large codebook stops counting. ``mlda-eval``
+        measures the effect (the forgetting experiment) and uses 0.02.
     n_iter : int
         Gibbs sweeps over the new object's features per update ("until
         convergence" in Algorithm 1).
-    init : {"sequential", "object", "random"}
+    init : {"mixture", "sequential", "object", "random"}
         First categories of an arriving object's tokens (see
         :func:`online_update`). "random" is what Algorithm 1 leaves
-        implicit; "sequential" is o-LDA's incremental first pass and is
-        measured better (``mlda-eval``).
+        implicit; "sequential" is o-LDA's incremental first pass; "mixture"
+        (default) starts a chain from each category the object may belong to
+        and weighs them by the object's posterior, and is measured best (on
+        the synthetic sets of ``mlda-eval``, seeds 0-4, lambda 0.02: 0.79-0.89
+        against batch MLDA's 0.79-0.87, where the sequential first pass
+        keeping the chain's last draw reached 0.57-0.79).
 
     Attributes
     ----------
     n_wk_, n_mk_ : ndarray
         The model: the current (forgotten and updated) counts.
     theta_ : ndarray (n_objects_seen, K)
-        theta of each object at the time it was learned (Eq. 11).
+        theta of each object at the time it was learned (Eq. 11, from its
+        expected counts). ``transform`` infers theta again with the current
+        model (Eq. 13), which is what ``predict`` uses.
     n_objects_seen_ : int
     log_evidence_ : float
         Sum over the learned objects of log P(object | model before it): the
@@ -161,7 +251,7 @@ class OnlineMLDA(_MultimodalLDABase):
     def __init__(self, n_components: int = 10, *, alpha: float | Sequence[float] = 1.0,
                  pi: float | Sequence[float] = 1.0, weights: Any = None,
                  forgetting_factor: float = 0.1, n_iter: int = 50, transform_iter: int = 50,
-                 init: str = "sequential", modality_names: Sequence[str] | None = None,
+                 init: str = "mixture", modality_names: Sequence[str] | None = None,
                  random_state: int | np.random.Generator | None = None):
         self.n_components = n_components
         self.alpha = alpha

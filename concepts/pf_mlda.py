@@ -84,9 +84,13 @@ class PFoMLDA(_MultimodalLDABase):
         The modality of the taught words (default: the last one).
     n_iter : int
         Gibbs sweeps per online update of each particle.
-    init : {"sequential", "object", "random"}
+    init : {"sequential", "mixture", "object", "random"}
         First assignment of an arriving object's tokens in each particle
-        (:func:`~graspling.concepts.online_mlda.online_update`).
+        (:func:`~graspling.concepts.online_mlda.online_update`). The
+        particles keep "sequential": "mixture" starts up to K chains per
+        object, K times the cost for each of the particles, and on the
+        synthetic set it did not raise the filter's accuracy (which its
+        particles' forgetting factors, drawn in [0, 1], dominate).
 
     Attributes
     ----------

@@ -119,7 +119,7 @@ def test_first_assignment_options_and_the_sequential_evidence():
     tokens = tokenize(arrays, model._offsets, model._weights(3))
     alpha = model._alpha_vector()
     results = {}
-    for init in ("sequential", "object", "random"):
+    for init in ("mixture", "sequential", "object", "random"):
         n_wk, n_mk = model.n_wk_.copy(), model.n_mk_.copy()
         theta, evidence = online_update(tokens, n_wk, n_mk, alpha, model._pi, model._w_pi, 0.0, 0,
                                         np.random.default_rng(1), init=init)
@@ -131,6 +131,7 @@ def test_first_assignment_options_and_the_sequential_evidence():
     # its evidence is the one-category mixture's: log mean_k exp(ll_k)
     ll = object_log_likelihoods(tokens, model.n_wk_, model.n_mk_, model._pi, model._w_pi)
     assert results["object"][1] == pytest.approx(np.logaddexp.reduce(ll) - np.log(2))
+    assert results["mixture"][1] == pytest.approx(results["object"][1])
     assert np.isfinite(results["sequential"][1]) and results["sequential"][1] < 0
     assert np.isnan(results["random"][1])
     with pytest.raises(InvalidConfig, match="init"):
@@ -144,3 +145,112 @@ def test_log_evidence_accumulates_over_learned_objects():
     first = model.log_evidence_
     model.partial_fit([x[1:2] for x in X])
     assert model.log_evidence_ < first < 0
+
+
+def _update_inputs(model, X, j):
+    from graspling.concepts.mlda import check_multimodal, tokenize
+
+    arrays, _ = check_multimodal([x[j:j + 1] for x in X])
+    return tokenize(arrays, model._offsets, model._weights(len(X))), model._alpha_vector()
+
+
+def test_mixture_update_shares_an_object_the_model_cannot_place():
+    from graspling.concepts.online_mlda import online_update
+
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, n_iter=20, random_state=0).fit([x[:12] for x in X])
+    home = int(model.predict([x[2:3] for x in X])[0])
+    other = 1 - home
+    tokens, alpha = _update_inputs(model, X, 2)
+    alpha = np.full(3, alpha[0])
+    # three categories: the other one, and the object's own split into two identical halves,
+    # between which the object's posterior cannot choose
+    n_wk = np.stack([model.n_wk_[:, other], model.n_wk_[:, home] / 2, model.n_wk_[:, home] / 2], axis=1)
+    n_mk = np.stack([model.n_mk_[:, other], model.n_mk_[:, home] / 2, model.n_mk_[:, home] / 2], axis=1)
+    before_wk, before_mk = n_wk.copy(), n_mk.copy()
+    theta, _ = online_update(tokens, n_wk, n_mk, alpha, model._pi, model._w_pi, 0.0, 20,
+                             np.random.default_rng(3), init="mixture")
+    added = n_wk - before_wk
+    assert added.sum() == pytest.approx(tokens.n_tokens)
+    # shared between the two look-alikes, not committed to one of them by chance
+    share = added.sum(axis=0) / tokens.n_tokens
+    assert share[1] + share[2] > 0.85
+    assert min(share[1], share[2]) > 0.25
+    np.testing.assert_allclose(theta, (added.sum(axis=0) + alpha) / (tokens.n_tokens + alpha.sum()))
+    # N_mk stays the sum of N_mwk over each modality's features (Eq. 9)
+    for m in range(3):
+        np.testing.assert_allclose((n_mk - before_mk)[m],
+                                   added[model._offsets[m]:model._offsets[m + 1]].sum(axis=0))
+    # a single draw ("object") commits the whole object to one of the two
+    n_wk, n_mk = before_wk.copy(), before_mk.copy()
+    online_update(tokens, n_wk, n_mk, alpha, model._pi, model._w_pi, 0.0, 0, np.random.default_rng(3),
+                  init="object")
+    assert max((n_wk - before_wk).sum(axis=0)[1:]) == pytest.approx(tokens.n_tokens)
+
+
+def test_mixture_update_commits_an_object_the_model_can_place():
+    from graspling.concepts.online_mlda import online_update
+
+    X, labels = two_category_data()
+    model = OnlineMLDA(n_components=2, n_iter=20, random_state=0).fit([x[:12] for x in X])
+    home = model.predict(X)[0]
+    tokens, alpha = _update_inputs(model, X, 1)
+    n_wk, n_mk = model.n_wk_.copy(), model.n_mk_.copy()
+    online_update(tokens, n_wk, n_mk, alpha, model._pi, model._w_pi, 0.0, 20, np.random.default_rng(3))
+    added = (n_wk - model.n_wk_).sum(axis=0)
+    assert labels[1] == labels[0]
+    assert added[home] / tokens.n_tokens > 0.8
+
+
+def test_expected_counts_are_the_average_over_the_sweeps_after_burn_in():
+    from graspling.concepts.online_mlda import _mean_occupancy, _place
+
+    X, _ = two_category_data()
+    model = OnlineMLDA(n_components=2, n_iter=10, random_state=0).fit([x[:6] for x in X])
+    tokens, alpha = _update_inputs(model, X, 7)
+    z = np.zeros(tokens.n_tokens, dtype=np.int64)
+    n_dk, n_wk, n_mk = np.zeros((1, 2)), model.n_wk_.copy(), model.n_mk_.copy()
+    _place(tokens, z, n_dk, n_wk, n_mk)
+    occupancy = _mean_occupancy(tokens, z, n_dk, n_wk, n_mk, alpha, model._pi, model._w_pi, 8,
+                                np.random.default_rng(0))
+    np.testing.assert_allclose(occupancy.sum(axis=1), 1.0)
+    assert set(np.unique(occupancy * 4)) <= set(range(5))   # 4 kept sweeps of 8: quarters
+    # replaying the same draws sweep by sweep gives the same average
+    from graspling.concepts import _kernels
+
+    rng = np.random.default_rng(0)
+    z2 = np.zeros(tokens.n_tokens, dtype=np.int64)
+    n_dk2, n_wk2, n_mk2 = np.zeros((1, 2)), model.n_wk_.copy(), model.n_mk_.copy()
+    _place(tokens, z2, n_dk2, n_wk2, n_mk2)
+    expected = np.zeros_like(occupancy)
+    for sweep in range(8):
+        _kernels.gibbs_sweeps_reference(tokens.word, tokens.mod, np.zeros(tokens.n_tokens, dtype=np.int64), z2,
+                                        rng.random((1, tokens.n_tokens)), n_dk2, n_wk2, n_mk2, alpha,
+                                        model._pi, model._w_pi)
+        if sweep >= 4:
+            expected[np.arange(tokens.n_tokens), z2] += 0.25
+    np.testing.assert_allclose(occupancy, expected)
+
+
+def test_online_learner_is_close_to_batch_on_a_seeded_synthetic_set():
+    """One pass, one object at a time, no histogram kept, against batch MLDA on all objects at
+    once, six seeds (order and sampler): within 5 points on the 50-object set (seed 0), and far
+    above a constant predictor (0.10). The update that kept a chain's last draw from the
+    sequential first pass reached 0.77 here against batch's 0.90."""
+    from graspling.concepts.mlda import MLDA
+    from graspling.evaluation.multimodal import majority_share, make_multimodal_objects
+
+    data = make_multimodal_objects(50, seed=0)
+    X = data.as_list()
+    common = dict(n_components=data.n_categories, alpha=1.0, pi=1.0, weights=(200, 200, 200, 50),
+                  transform_iter=30)
+    batch, online = [], []
+    for seed in range(6):
+        batch.append(categorization_accuracy(data.labels, MLDA(n_iter=200, random_state=seed, **common)
+                                             .fit(X).labels_))
+        model = OnlineMLDA(forgetting_factor=0.02, n_iter=50, random_state=seed, **common)
+        for j in np.random.default_rng(seed).permutation(data.n_objects):
+            model.partial_fit([x[j:j + 1] for x in X])
+        online.append(categorization_accuracy(data.labels, model.predict(X)))
+    assert np.mean(online) >= np.mean(batch) - 0.05
+    assert np.mean(online) >= majority_share(data.labels) + 0.6

@@ -93,8 +93,9 @@ def test_low_effective_sample_size_resamples_whole_particles():
     model.log_weights_ = np.log(np.r_[np.full(5, 1e-6), 1.0, np.full(2, 1e-6)])
     model.log_weights_ -= np.logaddexp.reduce(model.log_weights_)
     counts, alpha, lam = model.particle_n_wk_[5].copy(), model.alphas_[5], model.forgetting_factors_[5]
+    resamples_before = model.n_resamples_
     model._select(model._rng)
-    assert model.n_resamples_ == 1
+    assert model.n_resamples_ == resamples_before + 1
     for i in range(8):  # the counts travel with their own hyperparameters
         np.testing.assert_array_equal(model.particle_n_wk_[i], counts)
         assert model.alphas_[i] == alpha and model.forgetting_factors_[i] == lam
