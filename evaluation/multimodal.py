@@ -119,7 +119,8 @@ def _spread(objects: int, categories: int) -> np.ndarray:
     return base
 
 
-def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: int = 500,
+def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, n_categories: int | None = None,
+                            visual_bins: int = 500,
                             audio_bins: int = 50, haptic_bins: int = 15, n_views: int = 36,
                             features_per_view: int = 30, n_frames: int = 200, n_taxels: int = 162,
                             n_grasps: int = 5, words_per_description: int = 6,
@@ -128,7 +129,10 @@ def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: 
 
     Parameters
     ----------
-    n_objects : int, spread over the 11 categories (at least 11)
+    n_objects : int, spread over the categories (at least one each)
+    n_categories : int, optional
+        Use the first this many of the 11 :data:`CATEGORIES` (default: all); the
+        lexicon holds the words of those only
     visual_bins, audio_bins, haptic_bins : codebook sizes (paper: 500, 50, 15)
     n_views, features_per_view : visual words per object = their product
     n_frames : sound frames kept per shake; n_taxels, n_grasps : haptic features
@@ -144,7 +148,10 @@ def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: 
     >>> data.n_objects, data.n_categories, data.histograms["haptic"].shape
     (50, 11, (50, 15))
     """
-    n_cat = len(CATEGORIES)
+    n_cat = len(CATEGORIES) if n_categories is None else int(n_categories)
+    if not 1 <= n_cat <= len(CATEGORIES):
+        raise InvalidInput(f"n_categories must lie in [1, {len(CATEGORIES)}], got {n_categories}")
+    categories = CATEGORIES[:n_cat]
     if n_objects < n_cat:
         raise InvalidInput(f"need at least {n_cat} objects (one per category), got {n_objects}")
     rng = np.random.default_rng(seed)
@@ -159,7 +166,7 @@ def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: 
     totals = {"visual": n_views * features_per_view, "audio": n_frames, "haptic": n_taxels * n_grasps}
 
     lexicon: list[str] = []
-    for _, _, _, _, words in CATEGORIES:
+    for _, _, _, _, words in categories:
         lexicon.extend(w for w in words if w not in lexicon)
     lexicon.extend(["hard", "soft", "sound", "quiet"])
     lexicon.extend(COLOURS)
@@ -171,7 +178,7 @@ def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: 
     hist["words"] = np.zeros((n_objects, len(lexicon)))
     descriptions = []
     for j, c in enumerate(labels):
-        _, v, a, h, cat_words = CATEGORIES[c]
+        _, v, a, h, cat_words = categories[c]
         for m, p in (("visual", v), ("audio", a), ("haptic", h)):
             proto = rng.dirichlet(object_variation * protos[m][p] + 1e-3)
             mix = (1.0 - noise) * proto + noise * background[m]
@@ -194,7 +201,7 @@ def make_multimodal_objects(n_objects: int = 50, seed: int = 0, *, visual_bins: 
         descriptions.append(tuple(said))
     sizes["words"] = len(lexicon)
     return MultimodalObjectSet(histograms=hist, labels=labels,
-                               category_names=tuple(c[0] for c in CATEGORIES),
+                               category_names=tuple(c[0] for c in categories),
                                lexicon=tuple(lexicon), descriptions=tuple(descriptions),
                                seed=seed, sizes=sizes)
 
@@ -255,7 +262,13 @@ class MLDAEvalConfig(StageConfig):
     batch_init: int = 1                         # MLDA restarts kept by likelihood (n_init)
     online_iter: int = 50
     transform_iter: int = 30
-    forgetting_factor: float = 0.1              # the paper's best fixed lambda
+    # lambda of the online learner. The paper's best fixed value on its robot's data is 0.1;
+    # 0.02 was chosen on the synthetic sets (seeds 0-4, both alpha 1 / pi 1 and alpha 5 / pi 0.1)
+    # as the value of {0, 0.02, 0.05, 0.1} with the smallest largest gap to batch MLDA (0 and
+    # 0.02 tied within half a point; the one nearer the paper's kept). At 0.1 the counts hold
+    # about 10 objects' worth against the visual prior's 500 pseudo-counts per category: 7-15
+    # points under batch with pi = 1 (see concepts.online_mlda, and the forgetting experiment)
+    forgetting_factor: float = 0.02
     n_particles: int = 30
     word_counts: tuple = (5, 20, 35, 50)        # objects given words (Fig. 11-12)
     forgetting_factors: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
@@ -375,6 +388,7 @@ def forgetting_trial(data: MultimodalObjectSet, cfg: MLDAEvalConfig, trial_seed:
 
     for lam in cfg.forgetting_factors:
         run_online(learners["gibbs_online"]().set_params(forgetting_factor=lam), f"lambda={lam:.1f}")
+    run_online(learners["gibbs_online"](), "gibbs_online")   # the configured online learner
     run_online(learners["pfomlda"](), "pfomlda")
     batch = []
     for n in checkpoints:

@@ -8,7 +8,9 @@ in simulation by ``graspling acquire`` (``--data DIR/histograms.npz``):
   batch (scikit-learn's LatentDirichletAllocation on the concatenated
   histograms), Gibbs batch MLDA, Gibbs online MLDA and PFoMLDA (Fig. 11-12);
 * accuracy while learning one object at a time, for forgetting factors
-  0.0-1.0, PFoMLDA and batch Gibbs (Fig. 14);
+  0.0-1.0, PFoMLDA and batch Gibbs (Fig. 14), and the same curves, mean and
+  spread over the trials, for batch, the configured online learner and
+  PFoMLDA alone (``accuracy_vs_objects_seen.png``);
 * precision and recall of recalled words against the threshold coefficient A,
   without and with TF-IDF weighting (Fig. 15);
 * the MDS map of theta over the course of online learning (Fig. 13).
@@ -37,7 +39,7 @@ log = logging.getLogger(__name__)
 
 METHODS = ("vb_batch", "gibbs_batch", "gibbs_online", "pfomlda")
 LABELS = {"vb_batch": "VB batch (sklearn LDA)", "gibbs_batch": "Gibbs batch MLDA",
-          "gibbs_online": "Gibbs online MLDA (lambda 0.1)", "pfomlda": "PFoMLDA"}
+          "gibbs_online": "Gibbs online MLDA", "pfomlda": "PFoMLDA"}
 COLOURS = {"vb_batch": "tab:gray", "gibbs_batch": "tab:blue", "gibbs_online": "tab:orange",
            "pfomlda": "tab:green"}
 
@@ -77,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
         cfg = fit_config_to(cfg, data)
         source = f"objects acquired in simulation ({args.data})"
     else:
-        data = make_multimodal_objects(cfg.n_objects, seed=args.seed)
+        # the synthetic set has as many categories as the learners are given (K)
+        data = make_multimodal_objects(cfg.n_objects, seed=args.seed, n_categories=cfg.n_categories)
         source = "synthetic set"
     seeds = child_seeds(args.seed, cfg.trials)
     timings = {}
@@ -108,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     checkpoints = forgetting[0]["checkpoints"]
     curve_names = list(forgetting[0]["curves"])
     curves = {name: np.mean([t["curves"][name] for t in forgetting], axis=0) for name in curve_names}
+    curve_spread = {name: np.std([t["curves"][name] for t in forgetting], axis=0) for name in curve_names}
     grid = np.array(recall[0]["A"])
     recall_mean = {kind: {key: np.mean([t[kind][key] for t in recall], axis=0)
                           for key in ("precision", "recall", "n_estimated")}
@@ -117,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         _plot_accuracy(out, cfg, acc_summary, source),
         _plot_matrices(out, cfg, data, words[0], source),
         _plot_forgetting(out, checkpoints, curves, cfg, source),
+        _plot_objects_seen(out, checkpoints, curves, curve_spread, cfg, majority_share(data.labels), source),
         _plot_recall(out, grid, recall_mean, data.n_categories, source),
         _plot_mds(out, data, mds, source),
         _plot_likelihood(out, trace, source),
@@ -143,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
         "accuracy_vs_words": acc_summary,
         "forgetting": {"checkpoints": checkpoints,
                        "mean_accuracy": {k: v.tolist() for k, v in curves.items()},
+                       "std_accuracy": {k: v.tolist() for k, v in curve_spread.items()},
+                       "online_forgetting_factor": cfg.forgetting_factor,
                        "final_accuracy": {k: float(v[-1]) for k, v in curves.items()},
                        "words_given_to": cfg.forgetting_words},
         "word_recall": {"at_A_0.3": at(0.3), "at_A_0.5": at(0.5),
@@ -183,12 +190,13 @@ def _plot_accuracy(out, cfg, acc_summary, source):
     for m in METHODS:
         mean = [acc_summary[str(n)][m]["mean"] for n in xs]
         std = [acc_summary[str(n)][m]["std"] for n in xs]
-        ax.errorbar(xs, mean, yerr=std, marker="o", capsize=3, color=COLOURS[m], label=f"{LABELS[m]} (ours)")
+        name = LABELS[m] + (f" (lambda {cfg.forgetting_factor:g})" if m == "gibbs_online" else "")
+        ax.errorbar(xs, mean, yerr=std, marker="o", capsize=3, color=COLOURS[m], label=f"{name} (ours)")
     paper = PAPER["fig12_accuracy"]
     px = [5, 20, max(xs)]
     for m in ("vb_batch", "gibbs_batch", "gibbs_online"):
         ax.plot(px, paper[m], linestyle=":", marker="s", mfc="none", color=COLOURS[m],
-                label=f"{LABELS[m]} (paper Fig. 12, real objects)")
+                label=f"{LABELS[m]}{' (lambda 0.1)' if m == 'gibbs_online' else ''} (paper Fig. 12, real objects)")
     ax.plot([35], [PAPER["online_with_35_words"]], marker="*", ms=12, color=COLOURS["gibbs_online"],
             linestyle="none", label="online, paper Sect. 5.3 (90.8%)")
     ax.set_xlabel("objects given words")
@@ -238,6 +246,8 @@ def _plot_forgetting(out, checkpoints, curves, cfg, source):
     cmap = plt.get_cmap("viridis")
     for i, name in enumerate(lambdas):
         ax.plot(checkpoints, curves[name], color=cmap(i / max(1, len(lambdas) - 1)), lw=1, label=name)
+    ax.plot(checkpoints, curves["gibbs_online"], color=COLOURS["gibbs_online"], lw=2.5,
+            label=f"online, lambda {cfg.forgetting_factor:g} (configured)")
     ax.plot(checkpoints, curves["pfomlda"], color="tab:red", lw=2.5, label="PFoMLDA")
     ax.plot(checkpoints, curves["gibbs_batch"], color="black", lw=2, ls="--", label="Gibbs batch")
     ax.set_xlabel("objects learned")
@@ -249,6 +259,8 @@ def _plot_forgetting(out, checkpoints, curves, cfg, source):
     ax.grid(alpha=0.3)
     lam_values = [float(k.split("=")[1]) for k in lambdas]
     ax2.plot(lam_values, [curves[k][-1] for k in lambdas], marker="o", label="online (ours)")
+    ax2.plot([cfg.forgetting_factor], [curves["gibbs_online"][-1]], "D", color=COLOURS["gibbs_online"],
+             label=f"online, lambda {cfg.forgetting_factor:g} (configured)")
     ax2.axhline(curves["pfomlda"][-1], color="tab:red", label="PFoMLDA (ours)")
     paper = PAPER["forgetting_final_accuracy"]
     ax2.plot([0.0, 0.1], [paper["lambda=0.0"], paper["lambda=0.1"]], "s", mfc="none", color="k",
@@ -261,6 +273,31 @@ def _plot_forgetting(out, checkpoints, curves, cfg, source):
     ax2.grid(alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, out / "accuracy_vs_forgetting.png")
+
+
+def _plot_objects_seen(out, checkpoints, curves, spread, cfg, majority, source):
+    """Accuracy on all objects against the number learned: batch, the configured online
+    learner and PFoMLDA, mean and +- one standard deviation over the trials."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    xs = np.asarray(checkpoints)
+    for name, label, colour in (
+            ("gibbs_batch", "Gibbs batch MLDA (refitted on the objects seen)", COLOURS["gibbs_batch"]),
+            ("gibbs_online", f"Gibbs online MLDA (lambda {cfg.forgetting_factor:g})", COLOURS["gibbs_online"]),
+            ("pfomlda", "PFoMLDA", COLOURS["pfomlda"])):
+        mean, std = np.asarray(curves[name]), np.asarray(spread[name])
+        ax.plot(xs, mean, marker="o", ms=3, color=colour, label=label)
+        ax.fill_between(xs, mean - std, mean + std, color=colour, alpha=0.15, lw=0)
+    ax.axhline(majority, color="gray", ls=":", lw=1, label=f"constant predictor ({majority:.2f})")
+    ax.set_xlabel("objects seen")
+    ax.set_ylabel("accuracy on all objects (Eq. 16)")
+    ax.set_ylim(0, 1.05)
+    ax.set_title(f"Accuracy vs objects seen, words on {cfg.forgetting_words}, {cfg.trials} trials "
+                 f"(mean +- std)\n{source}", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, out / "accuracy_vs_objects_seen.png")
 
 
 def _plot_recall(out, grid, recall_mean, n_test, source):

@@ -55,6 +55,19 @@ def test_as_list_hides_words_of_objects_not_taught():
     assert data.as_list(drop=("words",))[3] is None
 
 
+def test_object_set_with_fewer_categories():
+    data = make_multimodal_objects(50, seed=100, n_categories=10)
+    assert data.n_categories == 10 and data.category_names[-1] == "rattle"
+    assert np.bincount(data.labels).tolist() == [5] * 10
+    assert "tea" not in data.lexicon and "rattle" in data.lexicon
+    assert data.histograms["words"].shape == (50, len(data.lexicon))
+    # all 11 by default, drawn as before
+    full = make_multimodal_objects(50, seed=100)
+    assert full.n_categories == 11 and "tea" in full.lexicon
+    with pytest.raises(InvalidInput, match="n_categories"):
+        make_multimodal_objects(50, n_categories=12)
+
+
 def test_bad_generator_and_config_values():
     with pytest.raises(InvalidInput, match="at least 11"):
         make_multimodal_objects(n_objects=5)
@@ -68,34 +81,38 @@ def test_bad_generator_and_config_values():
 def test_mlda_eval_command_writes_summary_and_figures(tmp_path):
     config = tmp_path / "small.toml"
     config.write_text(
-        "n_objects = 22\ntrials = 1\nbatch_iter = 40\nonline_iter = 15\ntransform_iter = 10\n"
-        "n_particles = 4\nword_counts = [5, 22]\nforgetting_factors = [0.1, 1.0]\n"
-        "forgetting_every = 11\nthreshold_step = 0.1\nmds_snapshots = [1, 22]\nmds_words = 10\n")
+        "n_objects = 33\ntrials = 1\nbatch_iter = 40\nonline_iter = 15\ntransform_iter = 10\n"
+        "n_particles = 4\nword_counts = [5, 33]\nforgetting_factors = [0.1, 1.0]\n"
+        "forgetting_every = 11\nthreshold_step = 0.1\nmds_snapshots = [1, 33]\nmds_words = 10\n")
     out = tmp_path / "out"
     assert main(["mlda-eval", "--out", str(out), "--config", str(config), "--seed", "1"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["command"] == "mlda-eval" and summary["seed"] == 1
     assert summary["data"]["synthetic"] is True
     majority = summary["data"]["majority_share"]
-    assert majority == pytest.approx(2 / 22)   # a constant predictor under Hungarian matching
+    assert majority == pytest.approx(3 / 33)   # a constant predictor under Hungarian matching
     acc = {n: {m: summary["accuracy_vs_words"][n][m]["mean"] for m in
-               ("vb_batch", "gibbs_batch", "gibbs_online", "pfomlda")} for n in ("5", "22")}
+               ("vb_batch", "gibbs_batch", "gibbs_online", "pfomlda")} for n in ("5", "33")}
     # the Gibbs learners are far above a constant predictor (the trends: test_paper_trends)
     for method in ("gibbs_batch", "gibbs_online", "pfomlda"):
-        assert acc["22"][method] >= majority + 0.4
-    assert acc["22"]["vb_batch"] > majority
+        assert acc["33"][method] >= majority + 0.4
+    assert acc["33"]["vb_batch"] > majority
     lik = summary["likelihood"]
     assert lik["accuracy_selected"] == lik["accuracy"][lik["best_init"]]
-    assert summary["forgetting"]["checkpoints"] == [1, 11, 22]
-    assert set(summary["forgetting"]["final_accuracy"]) == {"lambda=0.1", "lambda=1.0", "pfomlda",
-                                                           "gibbs_batch"}
+    assert summary["forgetting"]["checkpoints"] == [1, 11, 22, 33]
+    assert set(summary["forgetting"]["final_accuracy"]) == {"lambda=0.1", "lambda=1.0", "gibbs_online",
+                                                           "pfomlda", "gibbs_batch"}
+    assert summary["forgetting"]["online_forgetting_factor"] == pytest.approx(0.02)
+    spread = summary["forgetting"]["std_accuracy"]
+    assert spread["gibbs_online"] == [0.0] * 4   # one trial
     recall = summary["word_recall"]["at_A_0.5"]
     assert recall["plain"]["n_estimated"] >= recall["tfidf"]["n_estimated"] > 0
     shares = summary["word_recall"]["function_word_share"]
     assert shares["tfidf"]["mean"] < shares["plain"]["mean"]
     for name in summary["figures"]:
         assert (out / name).stat().st_size > 10_000
-    assert len(summary["figures"]) == 6 and "likelihood_per_sweep.png" in summary["figures"]
+    assert len(summary["figures"]) == 7 and "likelihood_per_sweep.png" in summary["figures"]
+    assert "accuracy_vs_objects_seen.png" in summary["figures"]
 
 
 def test_mlda_eval_rejects_a_bad_config(tmp_path, capsys):
@@ -129,8 +146,9 @@ def test_acquired_histograms_load_as_an_object_set(tmp_path):
 
 @pytest.mark.slow
 def test_paper_trends_on_the_synthetic_set():
-    """Sect. 5.3's trends, mean of two trials on the 50-object set: batch beats online with
-    all words, and words on all objects beat words on 5 for the online learners."""
+    """Sect. 5.3's trends, mean of two trials on the 50-object set: with all words the online
+    learner comes within 5 points of batch (the paper's was 8 under, Fig. 12), and words on all
+    objects beat words on 5 for the online learners."""
     from graspling.evaluation.multimodal import accuracy_vs_words_trial
 
     data = make_multimodal_objects(50, seed=0)
@@ -139,6 +157,6 @@ def test_paper_trends_on_the_synthetic_set():
     mean = {n: {m: np.mean([t[n][m]["accuracy"] for t in trials]) for m in trials[0][n]} for n in (5, 50)}
     majority = 5 / 50
     assert mean[50]["gibbs_batch"] >= majority + 0.6
-    assert mean[50]["gibbs_batch"] > mean[50]["gibbs_online"]
+    assert mean[50]["gibbs_online"] >= mean[50]["gibbs_batch"] - 0.05
     assert mean[50]["gibbs_online"] > mean[5]["gibbs_online"]
     assert mean[50]["pfomlda"] > mean[5]["pfomlda"]
