@@ -138,8 +138,12 @@ def online_update(tokens: Tokens, n_wk: np.ndarray, n_mk: np.ndarray, alpha: np.
       category an object belongs to (at the start, or between look-alike
       categories), the object is shared out instead of committed to one
       category by chance: a later object can still settle it, which the
-      counts of a single draw never could. The evidence is that of the
-      one-category mixture, log mean_k P(object | k);
+      counts of a single draw never could. At the start every category is
+      as likely as any other, so the first objects are shared out evenly and
+      the categories part as the evidence grows, as batch MLDA's do from its
+      random start (giving the share of identical categories to one of them
+      instead cost 2-10 points on the synthetic sets).
+      The evidence is that of the one-category mixture, log mean_k P(object | k);
     * ``"sequential"``: the tokens one after the other in random order, each
       drawn given the model and the tokens placed before it (the first pass
       of o-LDA). This also yields log P(object | model), the left-to-right
