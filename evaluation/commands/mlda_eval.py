@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if args.data:
         data = load_object_set(args.data)
         cfg = fit_config_to(cfg, data)
-        source = f"objects acquired in simulation ({args.data})"
+        source = f"objects from {args.data}"
     else:
         # the synthetic set has as many categories as the learners are given (K)
         data = make_multimodal_objects(cfg.n_objects, seed=args.seed, n_categories=cfg.n_categories)
