@@ -28,6 +28,7 @@ theta``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -258,6 +259,7 @@ class HandGeometry(StageConfig):
                 minus = np.maximum(minus, distal.max(axis=1))
         return plus - minus - 2.0 * self.finger_half_thickness
 
+    @functools.lru_cache(maxsize=64)
     def preshape_angle(self, width: float, clearance: float, steps: int = 152) -> float:
         """The most closed proximal angle whose fingertips still stand ``clearance``
         clear of an object ``width`` wide on either side (:meth:`distal_gap`): the

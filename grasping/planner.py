@@ -272,12 +272,15 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
     side, lowered until its fingers' lowest surface is ``rim_grip`` below the rim's
     top, one side's fingers inside the cavity and the other's outside."""
     wall = config.rim_depth
+    rims = rim_candidates(local, frame.extent, config, wall, config.rim_grip)
+    if len(rims) == 0:
+        return []
     theta = config.hand.preshape_angle(wall, config.preshape_clearance)
     if theta <= 0.0:
         return []
     grasps = []
     heights = None
-    for position in rim_candidates(local, frame.extent, config, wall, config.rim_grip):
+    for position in rims:
         grasp = _world_grasp(GraspStrategy.TOP, frame, position, approach, closing, wall, 0.0, config)
         if heights is None:
             up = (frame.rotation.T @ grasp.rotation_matrix())[2]
