@@ -5,6 +5,8 @@ Figures (median of repeats, in one process):
 - one simulated-teacher run over 37 categories on cached features (the view
   histograms are in memory, as after the first run over a dataset): seconds per
   run and per ask, for the Naive Bayes and the instance-based learner;
+- the same Naive Bayes run learning through the Perceptual Memory (``teach
+  --memory``: a synced batch per taught view), as a ratio to the in-memory run;
 - the Naive Bayes learner's ``predict`` + ``partial_fit`` of one view at a time
   (what the teacher does on every ask and correction) against scikit-learn's
   ``MultinomialNB`` doing the same work (told every category up front, as it must
@@ -378,6 +380,26 @@ def main(argv=None) -> int:
         print(f"teacher run ({name}): {seconds:.3f} s median of {args.repeats}, "
               f"{asks} asks -> {1e3 * seconds / max(asks, 1):.3f} ms/ask, "
               f"TLC {run.metrics['TLC']}, {run.stop_reason}")
+
+    # the protocol learning through the Perceptual Memory (teach --memory): every
+    # taught view, the learner's state and the trace in one synced batch per step
+    from graspling.memory import MemoryStore
+
+    with tempfile.TemporaryDirectory() as tmp:
+        seeds, stores = iter(range(1000)), iter(range(1000))
+
+        def remembered():
+            with MemoryStore(Path(tmp) / f"run-{next(stores)}") as store:
+                return teacher.run(IncrementalNaiveBayes(), seed=next(seeds),
+                                   memory=store.perceptual)
+
+        seconds, run = median_time(remembered, args.repeats)
+    in_memory = results["teacher_run_nb"]["seconds_median"]
+    results["teacher_run_nb_memory"] = {
+        "seconds_median": seconds, "asks_last_run": run.metrics["QCI"],
+        "ratio_over_in_memory": seconds / in_memory}
+    print(f"teacher run (nb) through the Perceptual Memory: {seconds:.3f} s median of "
+          f"{args.repeats} = {seconds / in_memory:.2f} x the in-memory run")
 
     rng = np.random.default_rng(0)
     order = rng.permutation(len(views))[:2000]
