@@ -33,10 +33,15 @@ def check_plan(plan, config=CONFIG):
             assert np.all(np.isfinite(array))
         local = rotation.T @ (grasp.position - frame.origin)
         # top grasps may be tried shallower than the paper's depth, up to above a
-        # flat object's top (the fingertips curl down to it); never beside the box
+        # flat object's top (the fingertips curl down to it), and deeper, down to
+        # below a low wide object's bottom: the grasp point is where the closed
+        # fingertips would meet, and a wide object stops them early, high above it
+        # (the checks decide whether they clear the table); never beside the box
         above = config.depth_steps * config.finger_depth / 2.0
+        below = config.depth_steps * config.depth_step
         assert np.all(np.abs(local[:2]) <= frame.extent[:2] / 2 + 1e-9)
-        assert -frame.extent[2] / 2 - 1e-9 <= local[2] <= frame.extent[2] / 2 + above + 1e-9
+        assert (-frame.extent[2] / 2 - below - 1e-9 <= local[2]
+                <= frame.extent[2] / 2 + above + 1e-9)
         gripper = grasp.rotation_matrix()
         np.testing.assert_allclose(gripper.T @ gripper, np.eye(3), atol=1e-9)
         assert np.linalg.det(gripper) > 0
