@@ -17,6 +17,15 @@ if "GRASPLING_CACHE" not in os.environ:
     os.environ["GRASPLING_CACHE"] = tempfile.mkdtemp(prefix="graspling-test-cache-")
     atexit.register(shutil.rmtree, os.environ["GRASPLING_CACHE"], True)
 
+# On CI (``CI`` set, as .ci/run does) the property tests draw the same examples on
+# every run, so that a landing does not hang on a lucky draw; locally every run
+# explores new ones (and keeps what failed in .hypothesis/).
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    _hypothesis_settings.load_profile("ci")
+
 from tests.helpers import SHARED_DATA  # noqa: E402
 
 
