@@ -187,16 +187,15 @@ def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float |
 
 
 def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
-    """Candidate positions of one strategy, with top grasps also at other depths:
-    ``(position, width, score, moved, candidate index)``."""
+    """Candidate positions of one strategy, with top grasps also at other depths."""
     top_grasp = strategy is GraspStrategy.TOP
-    for i, (position, width, score, top) in enumerate(zip(candidates.positions, candidates.widths,
-                                                          candidates.scores, candidates.tops)):
+    for position, width, score, top in zip(candidates.positions, candidates.widths,
+                                           candidates.scores, candidates.tops):
         # a top grasp holds the object at least min_grip_depth below its slice's top
         highest = (top - config.min_grip_depth
                    if top_grasp and config.min_grip_depth is not None else np.inf)
         if position[2] <= highest:
-            yield position, width, score, 0, i
+            yield position, width, score, 0
         if not top_grasp or config.depth_steps == 0:
             continue
         for k in range(1, config.depth_steps + 1):
@@ -204,7 +203,7 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
                 moved = position.copy()
                 moved[2] = position[2] + sign * k * config.depth_step
                 if moved[2] <= highest:
-                    yield moved, width, score, k * config.depth_step, i
+                    yield moved, width, score, k * config.depth_step
 
 
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
@@ -223,16 +222,16 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
         approach, closing = strategy_axes(strategy, config)
-        tried = [(i, moved, score, _world_grasp(strategy, frame, position, approach, closing,
-                                                width, score, config))
-                 for position, width, score, moved, i in _depth_variants(strategy, candidates, config)]
+        tried = [(moved, score, _world_grasp(strategy, frame, position, approach, closing, width,
+                                             score, config))
+                 for position, width, score, moved in _depth_variants(strategy, candidates, config)]
         verdicts = _verdicts([grasp for *_, grasp in tried], model, config, quality_ranking)
         if strategy is GraspStrategy.TOP and config.rim_grip is not None:
-            rims = [(-1, 0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
-                                                                   closing, config)]
+            rims = [(0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
+                                                               closing, config)]
             tried += rims
             verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
-        for (_, moved, score, grasp), verdict in zip(tried, verdicts):
+        for (moved, score, grasp), verdict in zip(tried, verdicts):
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
                 messages.setdefault(verdict.reason, f"{strategy.value}: {verdict.message}")
@@ -278,19 +277,17 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
     theta = config.hand.preshape_angle(wall, config.preshape_clearance)
     if theta <= 0.0:
         return []
-    grasps = []
-    heights = None
-    for position in rims:
-        grasp = _world_grasp(GraspStrategy.TOP, frame, position, approach, closing, wall, 0.0, config)
-        if heights is None:
-            up = (frame.rotation.T @ grasp.rotation_matrix())[2]
-            start = model.start_index(theta)
-            heights = float((model.paths[:, start:] @ up - model.drops(up)[:, start:]).min())
-        lowered = np.array(position)
-        lowered[2] = position[2] - config.rim_grip - heights
-        grasp = _world_grasp(GraspStrategy.TOP, frame, lowered, approach, closing, wall, 0.0, config)
-        grasps.append(dataclasses.replace(grasp, preshape=theta))
-    return grasps
+    # every rim grasp has the top strategy's orientation: the object's up in the gripper
+    # frame, and so the fingers' lowest surface below the grasp point, is the same for all
+    up = (frame.rotation.T @ _world_grasp(GraspStrategy.TOP, frame, rims[0], approach, closing,
+                                          wall, 0.0, config).rotation_matrix())[2]
+    start = model.start_index(theta)
+    lowest = float((model.paths[:, start:] @ up - model.drops(up)[:, start:]).min())
+    lowered = rims.copy()
+    lowered[:, 2] = lowered[:, 2] - config.rim_grip - lowest
+    return [dataclasses.replace(_world_grasp(GraspStrategy.TOP, frame, position, approach, closing,
+                                             wall, 0.0, config), preshape=theta)
+            for position in lowered]
 
 
 def _verdicts(grasps: list, model, config: GraspConfig, quality_ranking: bool) -> list:
