@@ -44,25 +44,75 @@ def _occupied(x, y, z, grid, lo, voxel):
     return grid[i, j, k]
 
 
+@numba.njit(cache=True, nogil=True)
+def _room(x, y, z, shape, lo, voxel):
+    """How far (voxels) the point may move before it can enter an occupied voxel: its
+    distance to the grid, which holds every occupied voxel (0 inside it)."""
+    u = (x - lo[0]) / voxel
+    v = (y - lo[1]) / voxel
+    w = (z - lo[2]) / voxel
+    du = max(0.0, -u, u - shape[0])
+    dv = max(0.0, -v, v - shape[1])
+    dw = max(0.0, -w, w - shape[2])
+    return np.sqrt(du * du + dv * dv + dw * dw)
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
-def _to_object(R, p, g, d):
-    """Gripper-frame point ``g`` in the object frame, moved ``d`` along the approach."""
-    x = R[0, 0] * g[0] + R[0, 1] * g[1] + R[0, 2] * g[2] + p[0] + d * R[0, 2]
-    y = R[1, 0] * g[0] + R[1, 1] * g[1] + R[1, 2] * g[2] + p[1] + d * R[1, 2]
-    z = R[2, 0] * g[0] + R[2, 1] * g[1] + R[2, 2] * g[2] + p[2] + d * R[2, 2]
+def _to_object(R, p, g0, g1, g2, d):
+    """Gripper-frame point ``(g0, g1, g2)`` in the object frame, moved ``d`` along the
+    approach (the coordinates are passed one by one: a row view per point would cost
+    more than the arithmetic)."""
+    x = R[0, 0] * g0 + R[0, 1] * g1 + R[0, 2] * g2 + p[0] + d * R[0, 2]
+    y = R[1, 0] * g0 + R[1, 1] * g1 + R[1, 2] * g2 + p[1] + d * R[1, 2]
+    z = R[2, 0] * g0 + R[2, 1] * g1 + R[2, 2] * g2 + p[2] + d * R[2, 2]
     return x, y, z
 
 
 @numba.njit(cache=True, nogil=True)
-def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin, chain):
-    """The hand checks of :func:`graspling.grasping.feasibility.check_grasp` in one pass.
+def hand_sweep_many(paths, drops, which, palm, Rs, ps, offsets, n_offsets, starts, grid,
+                    travel, lo, voxel, table, margin, chain):
+    """The hand checks of :func:`graspling.grasping.feasibility.check_grasps` for ``G``
+    grasps in one call (:func:`_sweep` each): ``Rs (G, 3, 3)``, ``ps (G, 3)``;
+    ``drops (U, F, T, S)`` the distinct drops, grasp ``g`` taking ``drops[which[g]]``;
+    ``offsets (G, O)`` of which the first ``n_offsets[g]`` count; ``starts (G,)`` the
+    closing angle index each grasp's hand starts from (its preshape); ``travel`` as
+    :func:`_sweep` takes it. Returns the
+    per-grasp ``codes, wheres, values (G,), contact_index (G, F), contacts (G, F, 3),
+    lowest (G,)``, the contact indices counted from each grasp's start."""
+    G, F = Rs.shape[0], paths.shape[0]
+    codes = np.zeros(G, np.int64)
+    wheres = np.zeros(G, np.int64)
+    values = np.zeros(G)
+    index = np.full((G, F), -1, np.int64)
+    contacts = np.zeros((G, F, 3))
+    lowest = np.zeros(G)
+    for g in range(G):
+        code, where, value, idx, cts, low = _sweep(
+            paths, drops[which[g]], palm, Rs[g], ps[g], offsets[g], n_offsets[g], starts[g],
+            grid, travel, lo, voxel, table, margin, chain)
+        codes[g] = code
+        wheres[g] = where
+        values[g] = value
+        index[g] = idx
+        contacts[g] = cts
+        lowest[g] = low
+    return codes, wheres, values, index, contacts, lowest
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(paths, drops, palm, R, p, offsets, n_offsets, start, grid, travel, lo, voxel,
+           table, margin, chain):
+    """The hand checks of :func:`graspling.grasping.feasibility.check_grasp` in one pass,
+    the hand starting at closing angle index ``start`` and approaching along the first
+    ``n_offsets`` of ``offsets``.
 
     ``paths (F, T, S, 3)`` are the fingers' centre-line points at the closing angles,
     ``drops (F, T, S)`` how far below each the finger's surface reaches (up being the
     object's z), and ``palm (P, 3)`` the palm's face, gripper frame (a finger's points
     are lines of ``chain`` points each, knuckle to tip); ``R, p`` map the gripper frame
     into the object frame (z up, the table at height ``table``); ``offsets`` the
-    approach positions behind the grasp (m, <= 0). Returns ``(code, where, value,
+    approach positions behind the grasp (m, <= 0); ``travel (F, S)`` the most each point of each finger moves
+    between two closing angles (voxels). Returns ``(code, where, value,
     contact_index (F,), contacts (F, 3), lowest)``: code 0 feasible, 1 the open fingers
     meet the object on approach (``where`` = offset index), 2 the palm does, 3 the
     open hand's surface comes nearer the table than ``margin`` (``value`` = lowest
@@ -78,18 +128,19 @@ def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin
     contacts = np.zeros((F, 3))
     lowest_open = 1e9
     lowest_palm = 1e9
-    # 1. the open hand (angle index 0) and the palm swept along the approach
-    for o in range(offsets.shape[0]):
+    # 1. the open hand (at its starting angle) and the palm swept along the approach
+    for o in range(n_offsets):
         d = offsets[o]
         for f in range(F):
             for s in range(S):
-                x, y, z = _to_object(R, p, paths[f, 0, s], d)
+                x, y, z = _to_object(R, p, paths[f, start, s, 0], paths[f, start, s, 1],
+                                     paths[f, start, s, 2], d)
                 if _occupied(x, y, z, grid, lo, voxel):
                     return 1, o, 0.0, contact_index, contacts, 0.0
-                if z - drops[f, 0, s] - table < lowest_open:
-                    lowest_open = z - drops[f, 0, s] - table
+                if z - drops[f, start, s] - table < lowest_open:
+                    lowest_open = z - drops[f, start, s] - table
         for s in range(palm.shape[0]):
-            x, y, z = _to_object(R, p, palm[s], d)
+            x, y, z = _to_object(R, p, palm[s, 0], palm[s, 1], palm[s, 2], d)
             if _occupied(x, y, z, grid, lo, voxel):
                 return 2, o, 0.0, contact_index, contacts, 0.0
             if z - table < lowest_palm:
@@ -98,18 +149,32 @@ def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin
         return 3, 0, lowest_open, contact_index, contacts, 0.0
     if lowest_palm < margin:
         return 3, 1, lowest_palm, contact_index, contacts, 0.0
-    # 2. every finger closes until it meets the object, clear of the table
+    # 2. every finger closes until it meets the object, clear of the table; while its
+    # points are outside the grid, the angles they cannot reach it by are only
+    # checked against the table
     lowest = 1e9
     for f in range(F):
         low = 1e9
-        for t in range(T):
+        unchecked = start      # the first angle whose occupancy must be looked at
+        for t in range(start, T):
+            if t < unchecked:
+                for s in range(S):
+                    z = _to_object(R, p, paths[f, t, s, 0], paths[f, t, s, 1], paths[f, t, s, 2],
+                                   0.0)[2]
+                    if z - drops[f, t, s] - table < low:
+                        low = z - drops[f, t, s] - table
+                if low < margin:
+                    return 5, f, low, contact_index, contacts, 0.0
+                continue
             hits = 0
             deepest = -1
             cx = 0.0
             cy = 0.0
             cz = 0.0
+            ahead = 1e9      # angles every point is sure to stay clear for
             for s in range(S):
-                x, y, z = _to_object(R, p, paths[f, t, s], 0.0)
+                x, y, z = _to_object(R, p, paths[f, t, s, 0], paths[f, t, s, 1], paths[f, t, s, 2],
+                                     0.0)
                 if z - drops[f, t, s] - table < low:
                     low = z - drops[f, t, s] - table
                 if _occupied(x, y, z, grid, lo, voxel):
@@ -125,14 +190,21 @@ def hand_sweep(paths, drops, palm, R, p, offsets, grid, lo, voxel, table, margin
                         cx += x
                         cy += y
                         cz += z
+                elif hits == 0:
+                    free = _room(x, y, z, grid.shape, lo, voxel) / travel[f, s]
+                    if free < ahead:
+                        ahead = free
             if low < margin:
                 return 5, f, low, contact_index, contacts, 0.0
             if hits:
-                contact_index[f] = t
+                contact_index[f] = t - start
                 contacts[f, 0] = cx / hits
                 contacts[f, 1] = cy / hits
                 contacts[f, 2] = cz / hits
                 break
+            # point s moves at most travel[f, s] voxels per angle: the next angles
+            # up to ``ahead`` keep every point short of the nearest occupied voxel
+            unchecked = t + 1 + max(int(np.floor(ahead - 1e-9)), 0)
         if contact_index[f] < 0:
             return 4, f, 0.0, contact_index, contacts, 0.0
         if low < lowest:

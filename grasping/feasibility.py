@@ -25,12 +25,13 @@ For one grasp, :func:`check_grasp`
    cloud's normals at the predicted contacts line up with the closing direction),
    distance of the grasp from the box centre, and clearance from the table.
 
-Rejected grasps keep their reason (:attr:`Feasibility.reason`).
+Rejected grasps keep their reason (:attr:`Feasibility.reason`). :func:`check_grasps`
+gives the same verdicts for many grasps of one object in one compiled sweep, as
+the planner checks its candidates.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -38,7 +39,7 @@ import numpy as np
 
 from graspling.errors import InvalidConfig
 
-from ._kernels import hand_sweep
+from ._kernels import hand_sweep_many
 from .hand import HandGeometry
 from .types import Grasp, ObjectFrame
 
@@ -135,6 +136,10 @@ class ObjectModel:
         self.paths = np.ascontiguousarray(np.stack([points for points, *_ in lines]))
         #: points per line of a finger (knuckle to tip)
         self.chain = self.paths.shape[2] // len(hand.width_offsets())
+        #: the most each point of each finger moves from one closing angle to the next
+        #: (voxels, ``(F, S)``): little near the knuckle, most at the tip
+        self.travel = np.ascontiguousarray(np.maximum(
+            np.linalg.norm(np.diff(self.paths, axis=1), axis=-1).max(axis=1) / self.voxel, 1e-12))
         self.palm = np.ascontiguousarray(hand.palm_points())
         self._sections = [rest for _, *rest in lines]
         self._drops: dict[tuple, np.ndarray] = {}
@@ -256,33 +261,98 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
                 min_contact_alignment: float = 0.0) -> Feasibility:
     """The feasibility verdict and quality terms of one grasp (see the module).
 
-    ``antipodal=False`` (with ``min_contact_alignment=0``) leaves the contacts' faces
-    unchecked and the antipodal term at 0, for a caller that checks many grasps'
-    contacts at once with :func:`check_contacts`. With
+    ``antipodal=False`` leaves the antipodal term at 0. With
     ``min_contact_alignment`` > 0 (and normals in ``model``) a finger whose predicted
     contact lies on an observed face turned away from the closing direction by more
     than ``arccos(min_contact_alignment)`` rejects the grasp: a finger that meets
     the top of a low object, not its side, pushes it down or rolls it away."""
-    hand = model.hand
+    return check_grasps([grasp], model, table_margin, approach_step, antipodal,
+                        min_contact_alignment)[0]
+
+
+def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: float = 0.003,
+                 approach_step: float = 0.015, antipodal: bool = True,
+                 min_contact_alignment: float = 0.0) -> list[Feasibility]:
+    """:func:`check_grasp` of many grasps of one object: the same verdicts, from one
+    compiled sweep over all of them and one batch of contact normals."""
+    grasps = list(grasps)
+    if not grasps:
+        return []
     R_obj = model.frame.rotation
     origin = model.frame.origin
+    G = len(grasps)
     # gripper frame -> object frame
-    R = R_obj.T @ grasp.rotation_matrix()
-    p = R_obj.T @ (np.asarray(grasp.position, float) - origin)
-    distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
-    offsets = -np.arange(0.0, distance + 1e-9, approach_step)
-    # the object's up (z) in the gripper frame sets how far below its centre line
-    # each finger point's surface reaches
-    drops = model.drops(R[2])
-    paths = model.paths
-    # a preshaped hand approaches with its fingers at that angle and closes from there
-    start = model.start_index(grasp.preshape)
-    if start:
-        paths = np.ascontiguousarray(paths[:, start:])
-        drops = np.ascontiguousarray(drops[:, start:])
-    code, where, value, index, contacts, lowest = hand_sweep(
-        paths, drops, model.palm, np.ascontiguousarray(R), p, offsets, model.grid,
-        model.lo, model.voxel, model.table, table_margin, model.chain)
+    Rs = np.empty((G, 3, 3))
+    ps = np.empty((G, 3))
+    starts = np.empty(G, np.int64)
+    which = np.empty(G, np.int64)
+    n_offsets = np.empty(G, np.int64)
+    offsets, drops, keys = [], [], {}
+    for g, grasp in enumerate(grasps):
+        R = R_obj.T @ grasp.rotation_matrix()
+        Rs[g] = R
+        ps[g] = R_obj.T @ (np.asarray(grasp.position, float) - origin)
+        distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
+        offsets.append(-np.arange(0.0, distance + 1e-9, approach_step))
+        n_offsets[g] = len(offsets[-1])
+        # a preshaped hand approaches with its fingers at that angle and closes from there
+        starts[g] = model.start_index(grasp.preshape)
+        # the object's up (z) in the gripper frame sets how far below its centre line
+        # each finger point's surface reaches
+        key = tuple(np.round(R[2], 9))
+        if key not in keys:
+            keys[key] = len(drops)
+            drops.append(model.drops(R[2]))
+        which[g] = keys[key]
+    padded = np.zeros((G, int(n_offsets.max())))
+    for g, row in enumerate(offsets):
+        padded[g, :len(row)] = row
+    codes, wheres, values, indices, contacts, lowests = hand_sweep_many(
+        model.paths, np.ascontiguousarray(np.stack(drops)), which, model.palm, Rs, ps, padded,
+        n_offsets, starts, model.grid, model.travel, model.lo, model.voxel,
+        model.table, table_margin, model.chain)
+    # 3. quality: nearer the box centre's vertical line (the proxy of the centre of
+    # mass) the object turns less in the hand
+    half = 0.5 * np.asarray(model.frame.extent, float)
+    reach = float(np.hypot(half[0], half[1])) or 1.0
+    # the observed faces under the contacts, against the closing direction
+    feasible = np.flatnonzero(codes == 0)
+    check_faces = min_contact_alignment > 0.0 and model.has_normals
+    alignment = np.zeros((G, contacts.shape[1]))
+    if len(feasible) and (antipodal or check_faces):
+        F = contacts.shape[1]
+        alignment[feasible] = model.normal_alignment(
+            contacts[feasible].reshape(-1, 3), np.repeat(Rs[feasible, :, 1], F, axis=0)
+        ).reshape(len(feasible), F)
+    terms = _side_mean(alignment, model.hand.sides) if antipodal else np.zeros(G)
+    verdicts = []
+    for g in range(G):
+        code = int(codes[g])
+        if code:
+            verdicts.append(_rejection(code, int(wheres[g]), float(values[g]), offsets[g],
+                                       table_margin))
+            continue
+        if check_faces:
+            worst = int(np.argmin(alignment[g]))
+            if alignment[g, worst] < min_contact_alignment:
+                verdicts.append(Feasibility(
+                    False, CONTACT_NOT_SIDE,
+                    f"finger {worst + 1} would meet a face {_degrees(alignment[g, worst]):.0f} "
+                    "degrees from the closing direction (the object's top, not its side; needs "
+                    f"at most {_degrees(min_contact_alignment):.0f})"))
+                continue
+        centred = 1.0 - min(1.0, float(np.hypot(ps[g, 0], ps[g, 1])) / reach)
+        clearance = min(1.0, (float(lowests[g]) - table_margin) / CLEARANCE_SCALE)
+        local = contacts[g]
+        verdicts.append(Feasibility(True, None, "", local @ R_obj.T + origin,
+                                    model.thetas[starts[g] + indices[g]], float(terms[g]),
+                                    centred, clearance, local))
+    return verdicts
+
+
+def _rejection(code: int, where: int, value: float, offsets: np.ndarray,
+               table_margin: float) -> Feasibility:
+    """The verdict of a sweep that failed with ``code`` (see ``_kernels._sweep``)."""
     if code == 1:
         return Feasibility(False, APPROACH_COLLISION,
                            f"the open fingers meet the object {abs(offsets[where]):.3f} m before "
@@ -299,57 +369,10 @@ def check_grasp(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,
         return Feasibility(False, FINGER_MISSES,
                            f"finger {where + 1} closes to its limit without meeting the object "
                            "(the object is too thin or too low where this finger passes)")
-    if code == 5:
-        return Feasibility(False, FINGER_TABLE,
-                           f"finger {where + 1} would reach {value:.3f} m above the table before "
-                           f"it meets the object (needs {table_margin:.3f} m): the object is too "
-                           "low for this grasp")
-    angles = model.thetas[start + index]
-    # 3. quality (the antipodal term and the contact check below)
-    # nearer the box centre's vertical line (the proxy of the centre of mass) the
-    # object turns less in the hand
-    half = 0.5 * np.asarray(model.frame.extent, float)
-    reach = float(np.hypot(half[0], half[1])) or 1.0
-    centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
-    clearance = min(1.0, (lowest - table_margin) / CLEARANCE_SCALE)
-    world = contacts @ R_obj.T + origin
-    verdict = Feasibility(True, None, "", world, angles, 0.0, centred, clearance, contacts)
-    return check_contacts([grasp], [verdict], model, min_contact_alignment, antipodal)[0]
-
-
-def check_contacts(grasps: Sequence[Grasp], verdicts: Sequence[Feasibility], model: ObjectModel,
-                   min_contact_alignment: float = 0.0, antipodal: bool = True
-                   ) -> list[Feasibility]:
-    """The contact check and the antipodal term of :func:`check_grasp`, for many grasps
-    at once (one neighbour search and one batch of eigenvectors for all their contacts).
-
-    ``verdicts`` are :func:`check_grasp`'s with ``antipodal=False`` and
-    ``min_contact_alignment=0``; the result is what ``check_grasp`` gives with the
-    arguments here: a feasible grasp whose finger meets an observed face turned more
-    than ``arccos(min_contact_alignment)`` from the closing direction is rejected
-    (``contact_not_on_a_side``), and the others get their antipodal term."""
-    check_faces = min_contact_alignment > 0.0 and model.has_normals
-    feasible = [i for i, verdict in enumerate(verdicts) if verdict.ok]
-    out = list(verdicts)
-    if not feasible or not (antipodal or check_faces):
-        return out
-    R_obj = model.frame.rotation
-    alignment = _alignments(model, [verdicts[i].local_contacts for i in feasible],
-                            [(R_obj.T @ grasps[i].rotation_matrix())[:, 1] for i in feasible])
-    for i, row in zip(feasible, alignment):
-        if check_faces:
-            worst = int(np.argmin(row))
-            if row[worst] < min_contact_alignment:
-                out[i] = Feasibility(False, CONTACT_NOT_SIDE,
-                                     f"finger {worst + 1} would meet a face "
-                                     f"{_degrees(row[worst]):.0f} degrees from the closing "
-                                     "direction (the object's top, not its side; needs at most "
-                                     f"{_degrees(min_contact_alignment):.0f})")
-                continue
-        if antipodal:
-            out[i] = dataclasses.replace(verdicts[i],
-                                         antipodal=float(_side_mean(row, model.hand.sides)))
-    return out
+    return Feasibility(False, FINGER_TABLE,
+                       f"finger {where + 1} would reach {value:.3f} m above the table before "
+                       f"it meets the object (needs {table_margin:.3f} m): the object is too "
+                       "low for this grasp")
 
 
 def _side_mean(alignment: np.ndarray, sides) -> np.ndarray:
@@ -360,15 +383,6 @@ def _side_mean(alignment: np.ndarray, sides) -> np.ndarray:
 
 def _degrees(alignment: float) -> float:
     return float(np.degrees(np.arccos(np.clip(alignment, 0.0, 1.0))))
-
-
-def _alignments(model: ObjectModel, contacts, closings) -> np.ndarray:
-    """``|n . closing|`` at every grasp's contacts, ``(grasps, fingers)``, in one batch:
-    ``contacts`` one ``(F, 3)`` array per grasp, ``closings`` one direction per grasp
-    (object frame)."""
-    per = len(contacts[0])
-    directions = np.repeat(np.asarray(closings, float), per, axis=0)
-    return model.normal_alignment(np.concatenate(contacts), directions).reshape(len(contacts), per)
 
 
 def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float = 0.003,

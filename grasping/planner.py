@@ -291,16 +291,12 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
 
 
 def _verdicts(grasps: list, model, config: GraspConfig, quality_ranking: bool) -> list:
-    """The checks' verdicts on grasps of one strategy: the hand's sweep grasp by grasp,
-    then the contacts' faces of all at once."""
-    from .feasibility import check_contacts, check_grasp
+    """The checks' verdicts on grasps of one strategy, all in one sweep."""
+    from .feasibility import check_grasps
 
-    if not grasps:
-        return []
-    return check_contacts(
-        grasps, [check_grasp(grasp, model, table_margin=config.table_margin, antipodal=False)
-                 for grasp in grasps],
-        model, config.min_contact_alignment, antipodal=quality_ranking)
+    return check_grasps(grasps, model, table_margin=config.table_margin,
+                        antipodal=quality_ranking,
+                        min_contact_alignment=config.min_contact_alignment)
 
 
 def _with_score(grasp: Grasp, score: float) -> Grasp:

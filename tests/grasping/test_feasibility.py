@@ -277,3 +277,36 @@ def test_column_dilation_equals_the_euclidean_distance_transform(nx, ny, depth, 
     filled = (levels <= top[..., None]) & (levels >= floor)
     expected = (ndimage.distance_transform_edt(~filled) <= radius) if filled.any() else filled
     np.testing.assert_array_equal(dilated_columns(top, floor, depth, radius), expected)
+
+
+def test_many_grasps_checked_at_once_get_the_verdicts_of_one_at_a_time():
+    from graspling.grasping.feasibility import check_grasp_reference, check_grasps
+    from graspling.grasping.planner import _depth_variants, _world_grasp
+    from graspling.grasping.strategies import FALLBACK_ORDER, strategy_axes, strategy_candidates
+
+    # a lying box: top and side grasps (two orientations), open and preshaped, one batch
+    points = box_surface((0.10, 0.05, 0.07), n=3000, xy=(0.45, 0.05), yaw=-0.3,
+                         rng=np.random.default_rng(3))
+    config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    model = ObjectModel(frame, local, _table_height(frame, local, TABLE), JACO.hand)
+    grasps = []
+    for strategy in FALLBACK_ORDER[GraspStrategy.TOP]:
+        candidates = strategy_candidates(strategy, local, frame.extent, JACO)
+        approach, closing = strategy_axes(strategy, JACO)
+        for position, width, score, _ in _depth_variants(strategy, candidates, JACO):
+            grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, JACO)
+            grasps += [grasp, dataclasses.replace(grasp, preshape=0.6)]
+    batch = check_grasps(grasps, model, min_contact_alignment=0.4)
+    assert len(batch) == len(grasps) > 20
+    assert {v.ok for v in batch} == {True, False}
+    for grasp, verdict in zip(grasps, batch):
+        alone = check_grasp(grasp, model, min_contact_alignment=0.4)
+        assert (verdict.ok, verdict.reason, verdict.message) == (alone.ok, alone.reason,
+                                                                 alone.message)
+        if verdict.ok:
+            np.testing.assert_array_equal(verdict.contacts, alone.contacts)
+            assert (verdict.antipodal, verdict.centred, verdict.clearance) == (
+                alone.antipodal, alone.centred, alone.clearance)
+            slow = check_grasp_reference(grasp, model)
+            np.testing.assert_allclose(verdict.contacts, slow.contacts, atol=1e-12)
+    assert check_grasps([], model) == []
