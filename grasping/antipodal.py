@@ -28,7 +28,7 @@ import numpy as np
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
 from .config import GraspConfig
-from .feasibility import ObjectModel, check_grasp
+from .feasibility import ObjectModel, check_grasps
 from .frame import quaternion_from_matrix
 from .types import Grasp, GraspPlan, GraspStrategy
 
@@ -228,18 +228,20 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     messages: dict[str, str] = {}
     kept: list[tuple[float, Grasp]] = []
     seen: set = set()
-    checks = 0
+    tried: list[tuple[Grasp, float]] = []
     for grasp, moved in _pair_grasps(pairs, frame, grasp_config, up, config, counts):
         key = (tuple(np.round(grasp.position / 0.005).astype(int)),
                tuple(np.round(np.abs(grasp.closing) * 10).astype(int)))
         if key in seen:
             continue
         seen.add(key)
-        if checks >= config.max_checks:
+        if len(tried) >= config.max_checks:
             break
-        checks += 1
-        verdict = check_grasp(grasp, model, table_margin=grasp_config.table_margin,
-                              min_contact_alignment=grasp_config.min_contact_alignment)
+        tried.append((grasp, moved))
+    verdicts = check_grasps([grasp for grasp, _ in tried], model,
+                            table_margin=grasp_config.table_margin,
+                            min_contact_alignment=grasp_config.min_contact_alignment)
+    for (grasp, moved), verdict in zip(tried, verdicts):
         if not verdict.ok:
             counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
             messages.setdefault(verdict.reason, f"antipodal: {verdict.message}")
