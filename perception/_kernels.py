@@ -91,6 +91,46 @@ def column_bounds(values):
 
 
 @njit(cache=True, nogil=True)
+def plane_spread(points, b0, b1):
+    """The points' mean (sequential sums, as NumPy's ``mean(axis=0)``) and the 2 x 2
+    scatter matrix of their coordinates along the plane axes ``b0``, ``b1`` about
+    their mean (two passes, no temporaries)."""
+    n = points.shape[0]
+    total = np.zeros(3)
+    for i in range(n):
+        for j in range(3):
+            total[j] += points[i, j]
+    mean = total / n
+    mu = mean[0] * b0[0] + mean[1] * b0[1] + mean[2] * b0[2]
+    mv = mean[0] * b1[0] + mean[1] * b1[1] + mean[2] * b1[2]
+    scatter = np.zeros((2, 2))
+    for i in range(n):
+        u = points[i, 0] * b0[0] + points[i, 1] * b0[1] + points[i, 2] * b0[2] - mu
+        v = points[i, 0] * b1[0] + points[i, 1] * b1[1] + points[i, 2] * b1[2] - mv
+        scatter[0, 0] += u * u
+        scatter[0, 1] += u * v
+        scatter[1, 1] += v * v
+    scatter[1, 0] = scatter[0, 1]
+    return mean, scatter
+
+
+@njit(cache=True, nogil=True)
+def rotated_bounds(points, rotation):
+    """Per-axis minimum and maximum of ``points @ rotation`` (one pass, no temporary)."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for i in range(points.shape[0]):
+        for j in range(3):
+            v = points[i, 0] * rotation[0, j] + points[i, 1] * rotation[1, j] \
+                + points[i, 2] * rotation[2, j]
+            if v < lo[j]:
+                lo[j] = v
+            if v > hi[j]:
+                hi[j] = v
+    return lo, hi
+
+
+@njit(cache=True, nogil=True)
 def voxel_reduce(points, colors, keys, order):
     """Runs of equal keys in ``order``: their starts, each point's voxel, and the
     mean point (and mean colour, when ``colors`` has rows) of every voxel."""

@@ -15,15 +15,20 @@ def table_aligned_box(points: np.ndarray, plane: TablePlane) -> OrientedBox:
     """The box of ``points`` with z along ``plane.normal`` and x the main axis of their
     projection. The sign of x is fixed to have a non-negative component along the
     plane basis' first axis so that the same cloud always gives the same box."""
+    return _box_and_mean(points, plane)[0]
+
+
+def _box_and_mean(points: np.ndarray, plane: TablePlane) -> tuple[OrientedBox, np.ndarray]:
+    """:func:`table_aligned_box` and the points' mean, from the same pass."""
     points = np.ascontiguousarray(points, dtype=np.float64)
-    basis = plane.basis()
-    uv = points @ basis[:, :2]
+    basis = np.ascontiguousarray(plane.basis())
     main = np.array([1.0, 0.0])
-    if len(points) >= 2:
-        lo, hi = _kernels.column_bounds(uv)
-        if np.max(hi - lo) > 0:
-            centred = uv - uv.mean(axis=0)
-            _, vecs = np.linalg.eigh(centred.T @ centred)
+    mean = np.full(3, np.nan)
+    if len(points):
+        mean, scatter = _kernels.plane_spread(points, np.ascontiguousarray(basis[:, 0]),
+                                              np.ascontiguousarray(basis[:, 1]))
+        if len(points) >= 2 and scatter.any():
+            _, vecs = np.linalg.eigh(scatter)
             main = vecs[:, -1]
     if main[0] < 0 or (main[0] == 0 and main[1] < 0):
         main = -main
@@ -31,6 +36,6 @@ def table_aligned_box(points: np.ndarray, plane: TablePlane) -> OrientedBox:
     z_axis = plane.normal
     y_axis = np.cross(z_axis, x_axis)
     rotation = np.column_stack([x_axis, y_axis, z_axis])
-    low, high = _kernels.column_bounds(np.ascontiguousarray(points @ rotation))
+    low, high = _kernels.rotated_bounds(points, rotation)
     center = rotation @ ((low + high) / 2)
-    return OrientedBox(center, rotation, high - low)
+    return OrientedBox(center, rotation, high - low), mean

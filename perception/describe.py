@@ -62,9 +62,12 @@ def describe_object(obj: ObjectCandidate | PointCloud | np.ndarray,
         raise InvalidInput(f"dictionary must be a VisualWordDictionary, got {type(dictionary).__name__}")
     colors = None
     if cloud.colors is not None:
-        finite = np.isfinite(cloud.points).all(axis=1) & np.isfinite(cloud.colors).all(axis=1)
-        if finite.any():
-            colors = color_histogram(cloud.colors[finite], color_bins)
+        if np.isfinite(cloud.points).all() and np.isfinite(cloud.colors).all():
+            colors = color_histogram(cloud.colors, color_bins)   # the usual case, no copy
+        else:
+            finite = np.isfinite(cloud.points).all(axis=1) & np.isfinite(cloud.colors).all(axis=1)
+            if finite.any():
+                colors = color_histogram(cloud.colors[finite], color_bins)
     if track_id is None and candidate is not None:
         track_id = candidate.track_id
     return ObjectView(histogram, candidate, images, keypoints, colors, track_id, is_key_view)

@@ -21,7 +21,7 @@ import numpy as np
 from graspling.config import StageConfig
 from graspling.errors import EmptyCloud, InvalidConfig, InvalidInput
 from . import _kernels
-from .boxes import table_aligned_box
+from .boxes import _box_and_mean
 from .clustering import ClusteringConfig, euclidean_clusters
 from .constraints import ConstraintConfig, check_edge, check_size
 from .preprocess import PreprocessConfig, preprocess
@@ -184,13 +184,13 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
             if len(members) == 0:
                 continue
             obj = source.select(members)
-            box = table_aligned_box(obj.points, plane)
+            box, centroid = _box_and_mean(obj.points, plane)
             # C_edge on the cluster's voxels: the same answer to within a voxel, on
             # far fewer points than the full-resolution object
             voxels = down.points[above_idx[down_order[down_bounds[k]:down_bounds[k + 1]]]]
             reason = (check_size(box, config.constraints)
                       or check_edge(voxels, hull, config.constraints))
-            candidates.append(ObjectCandidate(obj, obj.points.mean(axis=0), box, cluster_id=k,
+            candidates.append(ObjectCandidate(obj, centroid, box, cluster_id=k,
                                               kept=reason is None, reject_reason=reason))
     t5 = clock()
     if timings is not None:

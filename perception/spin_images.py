@@ -323,9 +323,8 @@ def spin_images(keypoints, keypoint_normals, surface, surface_normals,
 
 def object_surface(cloud: PointCloud, config: DescriptorConfig) -> PointCloud:
     """The object's cloud thinned to ``config.surface_voxel_size`` (finite points only)."""
-    finite = np.isfinite(cloud.points).all(axis=1)
-    if not finite.all():
-        cloud = cloud.select(np.flatnonzero(finite))
+    if not np.isfinite(cloud.points).all():
+        cloud = cloud.select(np.flatnonzero(np.isfinite(cloud.points).all(axis=1)))
     if config.surface_voxel_size > 0 and len(cloud):
         cloud = voxel_grid(cloud, config.surface_voxel_size).cloud
     return cloud

@@ -66,12 +66,15 @@ class TableFit:
 
 
 def fit_plane_least_squares(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Total least-squares plane through points: the normal is the singular vector of
-    the centred points with the smallest singular value. Returns ``(normal, offset)``."""
+    """Total least-squares plane through points: the normal is the eigenvector of the
+    centred points' 3 x 3 scatter matrix with the smallest eigenvalue (the right
+    singular vector of the smallest singular value, without decomposing the N x 3
+    matrix). Returns ``(normal, offset)``."""
     points = np.asarray(points, dtype=np.float64)
     centroid = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - centroid, full_matrices=False)
-    normal = vt[-1]
+    centred = points - centroid
+    _, vectors = np.linalg.eigh(centred.T @ centred)
+    normal = vectors[:, 0]
     return normal, -float(normal @ centroid)
 
 
@@ -124,7 +127,8 @@ def find_table(cloud: PointCloud | np.ndarray, config: TableConfig | None = None
     for attempt in range(config.max_planes):
         if len(remaining) < max(3, config.min_inliers):
             break
-        legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[remaining]))
+        searched = points if len(remaining) == len(points) else points[remaining]
+        legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(searched))
         o3d.utility.random.seed(config.seed + attempt)
         model, inl = legacy.segment_plane(distance_threshold=config.distance_threshold,
                                           ransac_n=config.ransac_n,
@@ -145,7 +149,7 @@ def find_table(cloud: PointCloud | np.ndarray, config: TableConfig | None = None
                 normal_ls, offset_ls = fit_plane_least_squares(points[inliers])
                 if not np.all(np.isfinite(normal_ls)):
                     break
-                dist = np.abs(points[remaining] @ normal_ls + offset_ls)
+                dist = np.abs(searched @ normal_ls + offset_ls)
                 refit_inl = remaining[dist <= config.distance_threshold]
                 # keep the refit only when it explains about as many points: a
                 # least-squares plane can be dragged by outliers RANSAC accepted
