@@ -131,6 +131,20 @@ def rotated_bounds(points, rotation):
 
 
 @njit(cache=True, nogil=True)
+def first_minimum(group, value, n_groups):
+    """Per group the index of its smallest value, the first of equals: what a
+    lexsort by (group, value, index) puts first in each group."""
+    best = np.full(n_groups, np.inf)
+    index = np.full(n_groups, -1, dtype=np.int64)
+    for i in range(group.shape[0]):
+        g = group[i]
+        if value[i] < best[g] or index[g] < 0:
+            best[g] = value[i]
+            index[g] = i
+    return index
+
+
+@njit(cache=True, nogil=True)
 def voxel_reduce(points, colors, keys, order):
     """Runs of equal keys in ``order``: their starts, each point's voxel, and the
     mean point (and mean colour, when ``colors`` has rows) of every voxel."""

@@ -98,13 +98,14 @@ def voxel_keypoints(points: np.ndarray, voxel_size: float = 0.01) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64)
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64)
-    order, starts, voxel_of = voxel_groups(points, voxel_size)
+    _, starts, voxel_of = voxel_groups(points, voxel_size)
     counts = np.diff(starts).astype(np.float64)
     centroid = np.stack([np.bincount(voxel_of, points[:, i], len(counts)) for i in range(3)],
                         axis=1) / counts[:, None]
-    dist = np.einsum("ij,ij->i", points - centroid[voxel_of], points - centroid[voxel_of])
-    ranked = np.lexsort((np.arange(len(points)), dist, voxel_of))
-    return ranked[starts[:-1]]
+    offset = points - centroid[voxel_of]
+    dist = np.einsum("ij,ij->i", offset, offset)
+    # per voxel the nearest point, the first of equals
+    return _kernels.first_minimum(voxel_of, dist, len(counts))
 
 
 # The spin-image and normal kernels release the GIL, and every keypoint's image (every
