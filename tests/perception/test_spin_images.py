@@ -431,3 +431,22 @@ def test_descriptors_with_keypoint_normals_only_equal_those_with_every_normal(rn
     every = spin_images(surface[keys], normals[keys], surface, normals, config.image_width,
                         config.support_length, angle_cos)
     np.testing.assert_array_equal(ours.spin_images, every)
+
+
+@settings(max_examples=60, deadline=None)
+@given(points=arrays(np.float64, st.tuples(st.integers(1, 400), st.just(3)),
+                     elements=st.floats(-0.1, 0.1, allow_nan=False).map(lambda v: round(v, 3))),
+       voxel=st.sampled_from([0.005, 0.01, 0.02]))
+def test_keypoints_are_each_voxels_point_nearest_its_centroid(points, voxel):
+    from graspling.perception.preprocess import voxel_groups
+    from graspling.perception.spin_images import voxel_keypoints
+
+    # the definition: per voxel, sorted by distance to the voxel's centroid, then index
+    _, starts, voxel_of = voxel_groups(points, voxel)
+    counts = np.diff(starts).astype(np.float64)
+    centroid = np.stack([np.bincount(voxel_of, points[:, i], len(counts)) for i in range(3)],
+                        axis=1) / counts[:, None]
+    offset = points - centroid[voxel_of]
+    dist = np.einsum("ij,ij->i", offset, offset)
+    expected = np.lexsort((np.arange(len(points)), dist, voxel_of))[starts[:-1]]
+    np.testing.assert_array_equal(voxel_keypoints(points, voxel), expected)
