@@ -147,7 +147,9 @@ class ObjectModel:
         if normals and len(local) >= 4:
             from scipy.spatial import cKDTree
 
-            self._tree = cKDTree(local)
+            # a few hundred queries per plan: the sliding-midpoint tree, built in half
+            # the time of the median-balanced one, answers them as well
+            self._tree = cKDTree(local, balanced_tree=False, compact_nodes=False)
 
     def start_index(self, preshape: float) -> int:
         """The first closing angle of :attr:`thetas` at or below ``preshape`` (rad), where
