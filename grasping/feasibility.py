@@ -283,29 +283,35 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
     R_obj = model.frame.rotation
     origin = model.frame.origin
     G = len(grasps)
-    # gripper frame -> object frame
-    Rs = np.empty((G, 3, 3))
-    ps = np.empty((G, 3))
-    starts = np.empty(G, np.int64)
-    which = np.empty(G, np.int64)
-    n_offsets = np.empty(G, np.int64)
-    offsets, drops, keys = [], [], {}
-    for g, grasp in enumerate(grasps):
-        R = R_obj.T @ grasp.rotation_matrix()
-        Rs[g] = R
-        ps[g] = R_obj.T @ (np.asarray(grasp.position, float) - origin)
-        distance = float(np.linalg.norm(np.asarray(grasp.pre_grasp_position) - grasp.position))
-        offsets.append(-np.arange(0.0, distance + 1e-9, approach_step))
-        n_offsets[g] = len(offsets[-1])
-        # a preshaped hand approaches with its fingers at that angle and closes from there
-        starts[g] = model.start_index(grasp.preshape)
-        # the object's up (z) in the gripper frame sets how far below its centre line
-        # each finger point's surface reaches
-        key = tuple(np.round(R[2], 9))
-        if key not in keys:
-            keys[key] = len(drops)
-            drops.append(model.drops(R[2]))
-        which[g] = keys[key]
+    # gripper frame -> object frame, for all grasps at once: the gripper's columns are
+    # (closing x approach, closing, approach), as Grasp.rotation_matrix writes them
+    approach = np.array([g.approach for g in grasps], dtype=np.float64).reshape(G, 3)
+    closing = np.array([g.closing for g in grasps], dtype=np.float64).reshape(G, 3)
+    gripper = np.empty((G, 3, 3))
+    gripper[:, 0, 0] = closing[:, 1] * approach[:, 2] - closing[:, 2] * approach[:, 1]
+    gripper[:, 1, 0] = closing[:, 2] * approach[:, 0] - closing[:, 0] * approach[:, 2]
+    gripper[:, 2, 0] = closing[:, 0] * approach[:, 1] - closing[:, 1] * approach[:, 0]
+    gripper[:, :, 1] = closing
+    gripper[:, :, 2] = approach
+    Rs = np.ascontiguousarray(R_obj.T @ gripper)
+    positions = np.array([g.position for g in grasps], dtype=np.float64).reshape(G, 3)
+    ps = np.ascontiguousarray((positions - origin) @ R_obj)
+    distances = np.linalg.norm(
+        np.array([g.pre_grasp_position for g in grasps], dtype=np.float64).reshape(G, 3)
+        - positions, axis=1)
+    # a preshaped hand approaches with its fingers at that angle and closes from there
+    starts = np.array([model.start_index(g.preshape) for g in grasps], dtype=np.int64)
+    # the approach positions behind each grasp (one array per distinct distance)
+    steps: dict[float, np.ndarray] = {}
+    offsets = [steps.setdefault(float(d), -np.arange(0.0, float(d) + 1e-9, approach_step))
+               for d in distances]
+    n_offsets = np.array([len(row) for row in offsets], dtype=np.int64)
+    # the object's up (z) in the gripper frame sets how far below its centre line
+    # each finger point's surface reaches: one set of drops per distinct orientation
+    _, first, which = np.unique(np.round(Rs[:, 2, :], 9), axis=0, return_index=True,
+                                return_inverse=True)
+    which = np.ascontiguousarray(which.reshape(-1), dtype=np.int64)
+    drops = [model.drops(Rs[g, 2]) for g in first]
     padded = np.zeros((G, int(n_offsets.max())))
     for g, row in enumerate(offsets):
         padded[g, :len(row)] = row
