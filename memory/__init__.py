@@ -115,7 +115,7 @@ recognised label), ``get_object``, ``objects() -> {track_id: record}``,
 Examples
 --------
 >>> import tempfile, numpy as np
->>> with MemoryStore(tempfile.mkdtemp()) as store:
+>>> with tempfile.TemporaryDirectory() as folder, MemoryStore(folder) as store:
 ...     pm = store.perceptual
 ...     pm.teach_view("bowl", np.arange(90.0), "bowl_1", {"instance": "bowl_1"},
 ...                   model_update={"word_counts": np.arange(90.0)}, track_id=4)

@@ -426,7 +426,7 @@ class PerceptualMemory(PerceptualReads):
         --------
         >>> import tempfile, numpy as np
         >>> from graspling.memory import MemoryStore
-        >>> with MemoryStore(tempfile.mkdtemp()) as store:
+        >>> with tempfile.TemporaryDirectory() as folder, MemoryStore(folder) as store:
         ...     pm = store.perceptual
         ...     pm.teach_view("mug", np.eye(4)[0], "v1", model_update={"counts": np.eye(4)[0]})
         ...     pm.teach_view("mug", np.eye(4)[1], "v2", model_update={"counts": np.ones(2)})
@@ -581,7 +581,7 @@ class PerceptualMemory(PerceptualReads):
         --------
         >>> import tempfile, numpy as np
         >>> from graspling.memory import MemoryStore
-        >>> with MemoryStore(tempfile.mkdtemp()) as store:
+        >>> with tempfile.TemporaryDirectory() as folder, MemoryStore(folder) as store:
         ...     store.perceptual.save_model("nb", {"counts": np.ones((2, 3)), "classes": ["a", "b"]})
         ...     store.perceptual.load_model("nb")["classes"]
         ['a', 'b']
@@ -774,7 +774,7 @@ class PerceptualMemory(PerceptualReads):
         --------
         >>> import tempfile, numpy as np
         >>> from graspling.memory import MemoryStore
-        >>> with MemoryStore(tempfile.mkdtemp()) as store:
+        >>> with tempfile.TemporaryDirectory() as folder, MemoryStore(folder) as store:
         ...     with store.perceptual.snapshot() as snap:
         ...         store.perceptual.teach_view("cup", np.ones(3), "v1")
         ...         snap.categories(), store.perceptual.categories()

@@ -78,7 +78,7 @@ class MemoryStore:
     Examples
     --------
     >>> import tempfile, numpy as np
-    >>> with MemoryStore(tempfile.mkdtemp()) as store:
+    >>> with tempfile.TemporaryDirectory() as folder, MemoryStore(folder) as store:
     ...     n = store.perceptual.teach_view("mug", np.ones(90), "mug_1")
     ...     store.perceptual.counters()["views"]
     1

@@ -91,7 +91,7 @@ class WorkingMemory(WorkingReads):
     --------
     >>> import tempfile, numpy as np
     >>> from graspling.memory import MemoryStore
-    >>> with MemoryStore(tempfile.mkdtemp()) as store:
+    >>> with tempfile.TemporaryDirectory() as folder, MemoryStore(folder) as store:
     ...     wm = store.working
     ...     wm.put_object(7, {"label": "mug", "center": np.zeros(3)})
     ...     _ = wm.update_object(7, {"label": "cup"})
