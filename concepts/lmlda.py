@@ -46,7 +46,7 @@ from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from graspling.config import require_positive
-from graspling.errors import InvalidConfig, InvalidInput
+from graspling.errors import EmptyView, InvalidConfig, InvalidInput, UnknownCategory, UnknownTerm
 
 from ._validation import check_count, check_fitted, check_histograms, check_labels
 from .mlda import MLDA, MissingModality
@@ -179,7 +179,11 @@ class LMLDA(ClassifierMixin, BaseEstimator):
     def _check_terms(self, terms, n_docs: int, n_terms: int | None) -> np.ndarray:
         if terms is None:
             return np.zeros((n_docs, n_terms))
-        T = check_histograms(terms, n_features=n_terms, owner="LMLDA (terms)")
+        T = check_histograms(terms, owner="LMLDA (terms)")
+        if n_terms is not None and T.shape[1] != n_terms:
+            # a bag over another vocabulary: its columns are not this model's terms
+            raise UnknownTerm(f"LMLDA: bags of {T.shape[1]} grasp terms, but the model's term "
+                              f"vocabulary has {n_terms}")
         if T.shape[0] != n_docs:
             raise InvalidInput(f"LMLDA: {T.shape[0]} rows of terms for {n_docs} documents")
         return T
@@ -202,10 +206,23 @@ class LMLDA(ClassifierMixin, BaseEstimator):
         if not self.has_terms_:
             if X is None:
                 raise MissingModality("LMLDA was trained on appearance only: it needs words")
+            self._check_observed(W.sum(axis=1), words=True, terms=False)
             return self.topic_model_.transform([W])
         T = self._check_terms(terms, W.shape[0], self.n_terms_)
+        self._check_observed(W.sum(axis=1) + T.sum(axis=1), words=X is not None,
+                             terms=terms is not None)
         ignore = [c for c, given in zip(_CUES, (X is not None, terms is not None)) if not given]
         return self.topic_model_.transform([W, T], ignore=ignore)
+
+    @staticmethod
+    def _check_observed(n_observed: np.ndarray, *, words: bool, terms: bool) -> None:
+        # theta of a view with nothing observed is the prior: a class and grasps
+        # "inferred" from it would be the training set's averages, not an answer
+        empty = np.flatnonzero(n_observed == 0)
+        if empty.size:
+            what = " and ".join(n for n, given in (("visual words", words), ("grasp terms", terms))
+                                if given)
+            raise EmptyView(f"LMLDA: view(s) {empty[:10].tolist()} have no {what}")
 
     def _log_likelihood(self, theta: np.ndarray, n_tokens: np.ndarray) -> np.ndarray:
         # log p(c) + sum_k n_dk log theta_ck with n_dk = theta_dk * N_d (the expected
@@ -241,6 +258,17 @@ class LMLDA(ClassifierMixin, BaseEstimator):
             raise MissingModality("LMLDA was trained without terms: it cannot generate them")
         theta = self.transform(X, None)
         return theta @ self.topic_model_.beta_[1]
+
+    def class_terms(self, category) -> np.ndarray:
+        """P(term | class) = sum_k theta_ck eta_k: the grasps of a class (Sect. IV-B: the
+        category inferred first, its most probable grasps then predicted)."""
+        if not self.has_terms_:
+            raise MissingModality("LMLDA was trained without terms: it cannot generate them")
+        match = np.flatnonzero(self.classes_ == np.asarray(category, dtype=self.classes_.dtype))
+        if not match.size or str(self.classes_[match[0]]) != str(category):
+            raise UnknownCategory(f"LMLDA: class {category!r} was never seen in training "
+                                  f"(known: {self.classes_.tolist()})")
+        return self.class_topics_[match[0]] @ self.topic_model_.beta_[1]
 
     def top_terms(self, X, n: int = 5) -> list[list[tuple[int, float]]]:
         """The ``n`` most probable terms of each document, as (term index, probability)."""

@@ -59,6 +59,16 @@ class UnknownCategory(GrasplingError, KeyError):
         return str(self.args[0]) if self.args else "unknown category"
 
 
+class EmptyView(InvalidInput):
+    """A view (document) with nothing observed in the cues given: no visual words,
+    and no grasp terms where those are read too."""
+
+
+class UnknownTerm(InvalidInput):
+    """A grasp term outside the vocabulary (an index past its end, or a bag of terms
+    of another vocabulary's length)."""
+
+
 class DatasetError(InvalidInput):
     """A dataset is empty, malformed or too small for the requested protocol."""
 

@@ -175,6 +175,24 @@ def collect_object(spec, config: LMLDAEvalConfig, seed: int) -> list[ViewExperie
     return out
 
 
+def select_instances(library, n: int) -> list:
+    """The first ``n`` objects (by name) of every category holding at least ``n``.
+
+    Leave-one-instance-out needs several instances of every category: a category
+    with one object would be tested only where it was never trained.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        raise InvalidConfig(f"instances per category must be an integer >= 2, got {n!r}")
+    by_category: dict[str, list] = {}
+    for spec in library:
+        by_category.setdefault(spec.category, []).append(spec)
+    chosen = [spec for specs in by_category.values() if len(specs) >= n
+              for spec in sorted(specs, key=lambda s: s.name)[:n]]
+    if len({s.category for s in chosen}) < 2:
+        raise InvalidInput(f"the library has fewer than two categories of {n} or more objects")
+    return chosen
+
+
 def collect_experience(library, config: LMLDAEvalConfig | None = None, seed: int = 0,
                        jobs: int = 1, scheduler: str | None = None, memory=None,
                        progress: bool = False, categories: Sequence[str] | None = None

@@ -34,7 +34,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from graspling.errors import InvalidConfig, InvalidInput
+from graspling.errors import InvalidConfig, InvalidInput, UnknownTerm
 
 from .types import Grasp, GraspStrategy, ObjectFrame
 
@@ -107,7 +107,7 @@ class GraspTerms:
         """What a term means: strategy, approach axis, where along x and how high, width bin."""
         if isinstance(term, bool) or not isinstance(term, (int, np.integer)) \
                 or not 0 <= term < self.n_terms:
-            raise InvalidInput(f"grasp term {term!r} is not in 0..{self.n_terms - 1}")
+            raise UnknownTerm(f"grasp term {term!r} is not in the vocabulary 0..{self.n_terms - 1}")
         s, a, x, z, w = np.unravel_index(int(term), self.shape)
         return {"strategy": _STRATEGIES[s], "approach": _APPROACHES[a], "along_x": _THIRDS[x],
                 "height": _THIRDS[z], "width_bin": int(w)}
@@ -128,6 +128,6 @@ class GraspTerms:
         """P(term of each grasp) under a term distribution (one row of ``predict_terms``)."""
         proba = np.asarray(term_proba, dtype=np.float64)
         if proba.shape != (self.n_terms,):
-            raise InvalidInput(f"term distribution of shape {proba.shape}, expected "
+            raise UnknownTerm(f"term distribution of shape {proba.shape}, expected "
                                f"({self.n_terms},)")
         return np.array([proba[self.encode(g)] for g in grasps])

@@ -23,6 +23,9 @@ def register(subparsers) -> None:
                     "Writes DIR/summary.json, DIR/lmlda.png and DIR/inferred_grasps.png.")
     add_library_argument(p)
     p.add_argument("--categories", default=None, help="comma-separated categories to use")
+    p.add_argument("--instances", type=int, default=None, metavar="N",
+                   help="only categories with at least N objects, the first N of each by name "
+                        "(e.g. the OCRTOC meshes, whose categories range from 1 to 12 objects)")
     p.add_argument("--orientations", type=int, default=None, help="views per object")
     p.add_argument("--grasps-per-view", type=int, default=None,
                    help="candidates executed on every view")
@@ -41,7 +44,8 @@ def run(args) -> int:
     from graspling.sim.objects import load_library
 
     from ..lmlda_eval import (LMLDAEvalConfig, collect_experience, evaluate, experience_from_npz,
-                              experience_to_npz, plot_inferred_grasps, plot_results)
+                              experience_to_npz, plot_inferred_grasps, plot_results,
+                              select_instances)
     from ..reporting import prepare_out, run_record, write_json
 
     config = load_config(args, LMLDAEvalConfig)
@@ -56,7 +60,10 @@ def run(args) -> int:
     else:
         categories = args.categories.split(",") if args.categories else None
         with MemoryStore(out / "memory") as store:
-            views = collect_experience(load_library(args.library), config, seed=args.seed,
+            library = load_library(args.library)
+            if args.instances is not None:
+                library = select_instances(library, args.instances)
+            views = collect_experience(library, config, seed=args.seed,
                                        jobs=args.jobs, scheduler=args.scheduler,
                                        memory=store.working, progress=True,
                                        categories=categories)
