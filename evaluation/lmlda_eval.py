@@ -11,19 +11,32 @@ paper only proposed it. Two phases:
    pose (the world is reset and the object put down again with the same seed).
    Every execution is a grasp trial written to the Working Memory with its grasp
    term (:class:`graspling.grasping.terms.GraspTerms`) and outcome.
-2. **Learning and use** (:func:`evaluate`, no simulation): instance held out
-   (fold f keeps the f-th instance of every category for testing). A document is
-   one view: its visual words (a dictionary fitted on the training views only)
-   and, for training, the terms of the grasps that succeeded on it. Reported:
+2. **Learning and use** (:func:`evaluate`, no simulation). A document is one
+   view: its visual words (a dictionary fitted on the training views only) and,
+   for training, its bag of grasp terms: the terms of the grasps that held on it
+   and, with ``failure_weight`` > 0, those that failed as terms of their own (a
+   second block of the vocabulary; the paper's terms are the possible grasps only,
+   Graspling adds the impossible ones so that the chooser can tell a grasp often
+   tried and dropped from one that holds). Reported:
 
-   * classification (the paper's Table II settings): train both / test both,
-     train both / test appearance, train appearance / test appearance, train
-     both / test terms;
-   * grasp choice on held-out objects: the heuristic's first reachable grasp
-     against the candidate whose term LM-LDA finds most probable given the view
-     alone (among the executed candidates, so each choice's outcome is the one
-     the simulator gave that very grasp), and the share of views where any
-     executed candidate succeeded (the bound of any re-ranking).
+   * instance held out (fold f keeps the f-th instance of every category for
+     testing, the paper's Sect. V-B): classification in the paper's Table II
+     settings (train both / test both, train both / test appearance, train
+     appearance / test appearance, train both / test terms), and grasp choice on
+     the held-out objects, whose categories the model has learned;
+   * category held out (every category in turn): grasp choice on objects of a
+     category none of whose grasps the model saw;
+   * grasp choice: the heuristic's first reachable grasp against LM-LDA's pick
+     among the same view's executed candidates (the planner's candidates that
+     passed its width and limit rules and the arm's reach, in its order): the
+     term most likely to hold given the view's appearance alone (P(term held) /
+     P(term tried) from the generated term cue, :func:`success_scores`), ties to
+     the planner's order. Each choice's outcome is the one the simulator gave
+     that very grasp; "any" is the share of views where some executed candidate
+     held, the bound of any choice among them. Graspling interprets the issue's
+     chooser (top terms turned back into grasps, checked, executed) this way so
+     that no grasp outside the experience has to be simulated: a top term no
+     checked candidate has is not proposed.
 
 The spread is over ``runs`` seeds of the dictionary and the Gibbs sampler.
 """
@@ -32,6 +45,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -64,7 +78,9 @@ class LMLDAEvalConfig(StageConfig):
     alpha: float = 0.5
     pi: float = 0.1
     kappa: float = 0.1
+    word_weight: float | None = None
     term_weight: float = 20.0
+    failure_weight: float = 1.0
     n_iter: int = 200
     runs: int = 5
     width_bins: int = 3
@@ -79,7 +95,10 @@ class LMLDAEvalConfig(StageConfig):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidConfig(f"{owner}.{name} must be a positive integer, got {value!r}")
         require_positive(owner, alpha=self.alpha, pi=self.pi, kappa=self.kappa,
-                         term_weight=self.term_weight)
+                         term_weight=self.term_weight,
+                         **({} if self.word_weight is None else {"word_weight": self.word_weight}))
+        if not (isinstance(self.failure_weight, (int, float)) and self.failure_weight >= 0):
+            raise InvalidConfig(f"{owner}.failure_weight must be >= 0, got {self.failure_weight!r}")
         if not isinstance(self.trials, GraspTrialsConfig):
             raise InvalidConfig(f"{owner}.trials must be a GraspTrialsConfig")
 
@@ -236,14 +255,52 @@ def instance_folds(views: Sequence[ViewExperience]) -> np.ndarray:
     return np.array([by_category[v.category].index(v.object) for v in views])
 
 
-def _documents(views, dictionary, vocabulary) -> tuple[np.ndarray, np.ndarray]:
+def category_folds(views: Sequence[ViewExperience]) -> np.ndarray:
+    """Fold of each view for the category held out: the index of its category (sorted)."""
+    names = sorted({v.category for v in views})
+    return np.array([names.index(v.category) for v in views])
+
+
+def _documents(views, dictionary, vocabulary, failure_weight: float = 0.0
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Bags of visual words and of grasp terms of ``views``.
+
+    The term bag holds the terms of the grasps that held on the view; with
+    ``failure_weight`` > 0 it has a second block of the same terms for the grasps
+    that failed (column ``n_terms + t``), each counted ``failure_weight`` times.
+    """
     words = np.vstack([dictionary.transform(v.spin_images) for v in views])
-    terms = np.zeros((len(views), vocabulary.n_terms))
+    R = vocabulary.n_terms
+    terms = np.zeros((len(views), 2 * R if failure_weight > 0 else R))
     for i, v in enumerate(views):
         for g in v.grasps:
             if g["success"]:
                 terms[i, g["term"]] += 1.0
+            elif failure_weight > 0:
+                terms[i, R + g["term"]] += failure_weight
     return words, terms
+
+
+def success_scores(term_proba: np.ndarray, n_terms: int) -> np.ndarray:
+    """How likely a grasp of each term holds on a view, from its term distribution.
+
+    With successes only (``term_proba`` of ``n_terms`` columns) the score is the
+    probability of the term itself: the grasps that held on views that look alike.
+    With failures as terms too (``2 * n_terms`` columns) it is the share of the
+    term's mass that is a success, P(t held) / (P(t held) + P(t failed)), so that a
+    grasp often tried and often dropped is not mistaken for a good one.
+    """
+    held = term_proba[..., :n_terms]
+    if term_proba.shape[-1] == n_terms:
+        return held
+    tried = held + term_proba[..., n_terms:]
+    return np.divide(held, tried, out=np.zeros_like(held), where=tried > 0)
+
+
+def choose(executed: Sequence[dict], scores: np.ndarray) -> int:
+    """The candidate LM-LDA picks: the best-scored term, ties to the planner's order."""
+    values = np.array([scores[g["term"]] for g in executed])
+    return int(np.argmax(values))
 
 
 def _dictionary(n_words: int, seed: int):
@@ -252,9 +309,42 @@ def _dictionary(n_words: int, seed: int):
     return VisualWordDictionary(n_words=n_words, random_state=int(seed) % (2 ** 31))
 
 
+def _model_params(config: "LMLDAEvalConfig", run_seed: int) -> dict:
+    return dict(n_topics=config.n_topics, alpha=config.alpha, pi=config.pi, kappa=config.kappa,
+                word_weight=config.word_weight, term_weight=config.term_weight,
+                n_iter=config.n_iter, random_state=int(run_seed) % (2 ** 31))
+
+
+def _grasp_choice(views, test, model, words, vocabulary, choice, examples, n_examples=6):
+    """Add the choices of ``model`` on the ``test`` views to ``choice`` (outcomes)."""
+    proba = model.predict_terms(words)
+    scores = success_scores(proba, vocabulary.n_terms)
+    for row, i in enumerate(test):
+        executed = views[i].grasps
+        if not executed:
+            continue
+        pick = choose(executed, scores[row])
+        choice["heuristic"].append(executed[0]["success"])
+        choice["lmlda"].append(executed[pick]["success"])
+        choice["any"].append(any(g["success"] for g in executed))
+        if len(examples) < n_examples and views[i].category not in {
+                views[e["view"]].category for e in examples}:
+            held = proba[row, :vocabulary.n_terms]
+            ranked = np.argsort(-held, kind="stable")[:5]
+            examples.append({"view": int(i), "pick": pick,
+                             "scores": [float(scores[row, g["term"]]) for g in executed],
+                             "top_terms": [[int(t), float(held[t])] for t in ranked]})
+
+
 def evaluate(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = None,
              seed: int = 0) -> dict[str, Any]:
-    """Classification and grasp choice, instance held out, over ``config.runs`` seeds."""
+    """Classification and grasp choice over ``config.runs`` seeds.
+
+    Instance held out (leave-one-instance-out): classification in the four
+    settings and grasp choice on objects of categories the model has learned.
+    Category held out (every category in turn): grasp choice on objects of a
+    category whose grasps the model never saw.
+    """
     from graspling.concepts import LMLDA
 
     config = config or LMLDAEvalConfig()
@@ -262,14 +352,20 @@ def evaluate(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = N
     if len({v.category for v in views}) < 2:
         raise InvalidInput("the LM-LDA experiment needs views of at least two categories")
     folds = instance_folds(views)
+    held_category = category_folds(views)
     labels = np.array([v.category for v in views])
     vocabulary = _terms(config)
     settings = ("both/both", "both/appearance", "appearance/appearance", "both/terms")
+    choosers = ("heuristic", "lmlda", "any")
     runs = []
+    timing = {"fit_both_s": [], "fit_appearance_s": [], "infer_ms_per_view": []}
     for run_seed in child_seeds(seed, config.runs):
         correct = {s: [] for s in settings}
-        choice = {"heuristic": [], "lmlda": [], "any": []}
-        examples = []
+        choice = {k: [] for k in choosers}
+        unseen = {k: [] for k in choosers}
+        examples: list[dict] = []
+        unseen_examples: list[dict] = []
+        params = _model_params(config, run_seed)
         for fold in np.unique(folds):
             train = np.flatnonzero(folds != fold)
             test = np.flatnonzero(folds == fold)
@@ -277,15 +373,20 @@ def evaluate(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = N
                 continue
             dictionary = _dictionary(config.n_words, run_seed).fit(
                 np.vstack([views[i].spin_images for i in train]))
-            W, T = _documents([views[i] for i in train], dictionary, vocabulary)
-            Wt, Tt = _documents([views[i] for i in test], dictionary, vocabulary)
-            params = dict(n_topics=config.n_topics, alpha=config.alpha, pi=config.pi,
-                          kappa=config.kappa, term_weight=config.term_weight,
-                          n_iter=config.n_iter, random_state=int(run_seed) % (2 ** 31))
+            W, T = _documents([views[i] for i in train], dictionary, vocabulary,
+                              config.failure_weight)
+            Wt, Tt = _documents([views[i] for i in test], dictionary, vocabulary,
+                                config.failure_weight)
+            tick = time.perf_counter()
             both = LMLDA(**params).fit(W, labels[train], terms=T if T.any() else None)
+            timing["fit_both_s"].append(time.perf_counter() - tick)
+            tick = time.perf_counter()
             appearance = LMLDA(**params).fit(W, labels[train])
+            timing["fit_appearance_s"].append(time.perf_counter() - tick)
             truth = labels[test]
+            tick = time.perf_counter()
             correct["both/appearance"] += list(both.predict(Wt) == truth)
+            timing["infer_ms_per_view"].append(1e3 * (time.perf_counter() - tick) / len(test))
             correct["appearance/appearance"] += list(appearance.predict(Wt) == truth)
             with_terms = Tt.sum(axis=1) > 0
             if both.has_terms_:
@@ -293,34 +394,56 @@ def evaluate(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = N
                 if with_terms.any():
                     correct["both/terms"] += list(both.predict(None, terms=Tt[with_terms])
                                                   == truth[with_terms])
-                term_proba = both.predict_terms(Wt)
-                for row, i in enumerate(test):
-                    executed = views[i].grasps
-                    if not executed:
-                        continue
-                    scores = np.array([term_proba[row, g["term"]] for g in executed])
-                    pick = int(np.argmax(scores))        # ties: the planner's order
-                    choice["heuristic"].append(executed[0]["success"])
-                    choice["lmlda"].append(executed[pick]["success"])
-                    choice["any"].append(any(g["success"] for g in executed))
-                    if len(examples) < 6:
-                        examples.append({"view": i, "scores": scores.tolist(), "pick": pick})
+                _grasp_choice(views, test, both, Wt, vocabulary, choice, examples)
+        for category in np.unique(held_category):
+            train = np.flatnonzero(held_category != category)
+            test = np.flatnonzero(held_category == category)
+            if not any(views[i].grasps for i in test):
+                continue
+            dictionary = _dictionary(config.n_words, run_seed).fit(
+                np.vstack([views[i].spin_images for i in train]))
+            W, T = _documents([views[i] for i in train], dictionary, vocabulary,
+                              config.failure_weight)
+            if not T.any():
+                continue
+            Wt, _ = _documents([views[i] for i in test], dictionary, vocabulary)
+            model = LMLDA(**params).fit(W, labels[train], terms=T)
+            _grasp_choice(views, test, model, Wt, vocabulary, unseen, unseen_examples,
+                          n_examples=3)
         runs.append({"accuracy": {s: float(np.mean(v)) if v else None
                                   for s, v in correct.items()},
                      "n_tested": {s: len(v) for s, v in correct.items()},
                      "grasp_success": {k: float(np.mean(v)) if v else None
                                        for k, v in choice.items()},
-                     "n_views_chosen": len(choice["lmlda"]), "examples": examples})
+                     "grasp_success_unseen": {k: float(np.mean(v)) if v else None
+                                              for k, v in unseen.items()},
+                     "n_views_chosen": len(choice["lmlda"]),
+                     "n_views_chosen_unseen": len(unseen["lmlda"]),
+                     "examples": examples, "unseen_examples": unseen_examples})
 
-    def spread(path: tuple[str, str]) -> dict[str, float | None]:
-        values = [r[path[0]][path[1]] for r in runs if r[path[0]][path[1]] is not None]
+    def spread(section: str, key: str) -> dict[str, float | None]:
+        values = [r[section][key] for r in runs if r[section][key] is not None]
+        return {"mean": float(np.mean(values)) if values else None,
+                "std": float(np.std(values)) if values else None}
+
+    def gain(section: str, a: str, b: str) -> dict[str, float | None]:
+        values = [r[section][a] - r[section][b] for r in runs
+                  if r[section][a] is not None and r[section][b] is not None]
         return {"mean": float(np.mean(values)) if values else None,
                 "std": float(np.std(values)) if values else None}
 
     executed = [g for v in views for g in v.grasps]
     return {"runs": runs,
-            "accuracy": {s: spread(("accuracy", s)) for s in settings},
-            "grasp_success": {k: spread(("grasp_success", k)) for k in ("heuristic", "lmlda", "any")},
+            "accuracy": {s: spread("accuracy", s) for s in settings},
+            "gain_both_over_appearance_training": gain("accuracy", "both/appearance",
+                                                       "appearance/appearance"),
+            "grasp_success": {k: spread("grasp_success", k) for k in choosers},
+            "grasp_success_unseen": {k: spread("grasp_success_unseen", k) for k in choosers},
+            "grasp_gain": gain("grasp_success", "lmlda", "heuristic"),
+            "grasp_gain_unseen": gain("grasp_success_unseen", "lmlda", "heuristic"),
+            "timing": {k: float(np.median(v)) if v else None for k, v in timing.items()},
+            "term_vocabulary": {"max_width": vocabulary.max_width,
+                                "width_bins": vocabulary.width_bins},
             "n_views": len(views), "n_objects": len({v.object for v in views}),
             "n_categories": len(set(labels)), "n_folds": int(len(np.unique(folds))),
             "executed_grasps": len(executed),
@@ -347,51 +470,136 @@ def plot_results(result: dict, path: str | Path) -> Path:
     a.set_title("classification: train / test cues")
     a.legend(loc="lower right")
     keys = list(result["grasp_success"])
-    means = [result["grasp_success"][k]["mean"] or 0.0 for k in keys]
-    stds = [result["grasp_success"][k]["std"] or 0.0 for k in keys]
-    b.bar(range(len(keys)), means, yerr=stds, color=["#8c8c8c", "#55a868", "#dd8452"], capsize=4)
-    b.set_xticks(range(len(keys)), ["heuristic\nfirst reachable", "LM-LDA\nfrom appearance",
-                                    "any executed\n(bound)"])
+    colours = ["#8c8c8c", "#55a868", "#dd8452"]
+    for offset, (section, hatch) in enumerate((("grasp_success", None),
+                                               ("grasp_success_unseen", "//"))):
+        if section not in result:
+            continue
+        means = [result[section][k]["mean"] or 0.0 for k in keys]
+        stds = [result[section][k]["std"] or 0.0 for k in keys]
+        x = np.arange(len(keys)) * 2.4 + offset
+        b.bar(x, means, yerr=stds, color=colours, hatch=hatch, edgecolor="white", capsize=4)
+        for xi, m in zip(x, means):
+            b.text(xi, m + 0.02, f"{100 * m:.0f}", ha="center", fontsize=7)
+    ticks = np.arange(len(keys)) * 2.4 + 0.5
+    b.set_xticks(ticks, ["heuristic\nfirst reachable", "LM-LDA\nfrom appearance",
+                         "any executed\n(bound)"])
+    from matplotlib.patches import Patch
+
+    b.legend(handles=[Patch(facecolor="#bbbbbb", label="instance held out (category learned)"),
+                      Patch(facecolor="#bbbbbb", hatch="//", edgecolor="white",
+                            label="category held out (grasps never learned)")],
+             loc="lower right", fontsize=7)
     b.set_ylim(0, 1)
-    b.set_ylabel("grasp success on held-out objects")
-    b.set_title("grasp choice")
+    b.set_ylabel("first-attempt grasp success")
+    b.set_title("grasp choice on held-out objects, same views")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
 
 
-def plot_inferred_grasps(views: Sequence[ViewExperience], result: dict, path: str | Path
-                         ) -> Path | None:
-    """Held-out objects seen from the side (object frame), the executed grasps coloured
-    by the probability LM-LDA gives their terms from appearance; the pick circled."""
+def _term_glyph(ax, meaning: dict, lo: np.ndarray, hi: np.ndarray, max_width: float,
+                width_bins: int, plane: str, colour, shift: float = 0.0) -> None:
+    """One grasp term drawn as a two-finger gripper on a projection of the object box.
+
+    The term says where the hand holds (thirds along x and in height), where it comes
+    from (an axis of the object frame) and how wide it is (a bin): the gripper sits
+    at the centre of that cell, its fingers the bin's middle width apart, its wrist
+    set back along the approach; an approach across the drawing plane is a ring.
+    """
+    thirds = ("low", "middle", "high")
+    centre = lo + (hi - lo) * np.array([(thirds.index(meaning["along_x"]) + 0.5) / 3, 0.5,
+                                        (thirds.index(meaning["height"]) + 0.5) / 3])
+    axes = {"-z": np.array([0, 0, -1.0]), "+x": np.array([1.0, 0, 0]),
+            "-x": np.array([-1.0, 0, 0]), "+y": np.array([0, 1.0, 0]),
+            "-y": np.array([0, -1.0, 0])}
+    approach = axes[meaning["approach"]]
+    u, v = (0, 2) if plane == "xz" else (0, 1)
+    width = max_width * (meaning["width_bin"] + 0.5) / width_bins
+    a = np.array([approach[u], approach[v]])
+    # grippers of the same cell drawn a little apart, across their approach
+    c = np.array([centre[u], centre[v]]) + shift * (np.array([-a[1], a[0]]) if a.any()
+                                                    else np.array([1.0, 0.0]))
+    if np.linalg.norm(a) < 0.5:      # comes along the axis the drawing looks along
+        ax.scatter([c[0]], [c[1]], s=160, facecolors="none", edgecolors=[colour], lw=2, zorder=5)
+        ax.scatter([c[0]], [c[1]], s=12, color=[colour], zorder=5)
+    else:
+        side = np.array([-a[1], a[0]])
+        finger = 0.35 * width
+        for sign in (-1, 1):
+            base = c + sign * side * width / 2
+            ax.plot(*np.c_[base - a * finger, base].tolist(), color=colour, lw=2.5, zorder=5)
+        palm = c - a * finger
+        ax.plot(*np.c_[palm - side * width / 2, palm + side * width / 2].tolist(), color=colour,
+                lw=2.5, zorder=5)
+        ax.annotate("", xy=palm, xytext=palm - a * 0.5 * width,
+                    arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.5}, zorder=5)
+
+
+def plot_inferred_grasps(views: Sequence[ViewExperience], result: dict, path: str | Path,
+                         key: str = "examples") -> Path | None:
+    """The most probable grasps LM-LDA infers from appearance alone for held-out objects
+    (one per category; the paper's Fig. 6-7), drawn on each object's cloud in its frame.
+
+    Top row: side view (x along the main axis, z up); bottom row: seen from above.
+    The three most probable terms are grippers (rank and P(term | appearance));
+    the candidates the robot executed on that view are marks (o held, x failed),
+    LM-LDA's pick among them ringed in red.
+    """
     from .reporting import pyplot
 
-    examples = result["runs"][0]["examples"] if result["runs"] else []
+    examples = result["runs"][0].get(key, []) if result["runs"] else []
     if not examples:
         return None
+    vocabulary = result.get("term_vocabulary", {"max_width": 0.12, "width_bins": 3})
+    from graspling.grasping.terms import GraspTerms
+
+    terms = GraspTerms(**vocabulary)
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(examples), figsize=(3.2 * len(examples), 3.4), squeeze=False)
-    for ax, example in zip(axes[0], examples):
+    colours = ("#d62728", "#1f77b4", "#2ca02c")
+    fig, axes = plt.subplots(2, len(examples), figsize=(3.1 * len(examples), 6.2),
+                             squeeze=False)
+    for col, example in enumerate(examples):
         view = views[example["view"]]
-        if len(view.points):
-            ax.scatter(view.points[:, 0], view.points[:, 2], s=1, c="#999999")
-        scores = np.asarray(example["scores"])
-        top = scores.max() if scores.size and scores.max() > 0 else 1.0
-        for j, g in enumerate(view.grasps):
-            x, _, z = g["position"]
-            colour = plt.cm.viridis(scores[j] / top)
-            ax.scatter([x], [z], s=90, color=colour, marker="o" if g["success"] else "x",
-                       zorder=3)
-            ax.annotate(f"{j + 1}", (x, z), textcoords="offset points", xytext=(5, 4), fontsize=8)
-            if j == example["pick"]:
-                ax.scatter([x], [z], s=260, facecolors="none", edgecolors="red", zorder=4)
-        ax.set_title(f"{view.object} #{view.orientation}", fontsize=9)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (m, main axis)")
-        ax.set_ylabel("z (m)")
-    fig.suptitle("executed grasps (o success, x failure; number = planner rank); "
-                 "colour = P(term | appearance); red ring = LM-LDA's pick", fontsize=9)
+        pts = view.points if len(view.points) else np.zeros((1, 3))
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        for row, (plane, (u, v)) in enumerate((("xz", (0, 2)), ("xy", (0, 1)))):
+            ax = axes[row, col]
+            step = max(1, len(pts) // 1500)
+            ax.scatter(pts[::step, u], pts[::step, v], s=1, c="#b0b0b0", zorder=1)
+            lines = []
+            for rank, (term, p) in enumerate(example["top_terms"][:3]):
+                meaning = terms.decode(int(term))
+                _term_glyph(ax, meaning, lo, hi, terms.max_width, terms.width_bins, plane,
+                            colours[rank], shift=0.004 * (rank - 1))
+                lines.append((f"{rank + 1} {meaning['strategy']} {meaning['approach']} "
+                              f"x:{meaning['along_x'][:3]} z:{meaning['height'][:3]} "
+                              f"w{meaning['width_bin']}  {p:.2f}", colours[rank]))
+            if row == 0:
+                for k, (text, colour) in enumerate(lines):
+                    ax.text(0.02, 0.98 - 0.075 * k, text, transform=ax.transAxes, fontsize=6.5,
+                            color=colour, va="top", weight="bold",
+                            bbox={"facecolor": "white", "alpha": 0.7, "lw": 0, "pad": 0.5})
+            for j, g in enumerate(view.grasps):
+                q = np.asarray(g["position"])
+                ax.scatter([q[u]], [q[v]], s=28, color="k", marker="o" if g["success"] else "x",
+                           zorder=4, lw=1)
+                if j == example["pick"]:
+                    ax.scatter([q[u]], [q[v]], s=150, facecolors="none", edgecolors="red",
+                               lw=1.5, zorder=4)
+            ax.set_aspect("equal")
+            pad = 0.3 * terms.max_width
+            ax.set_xlim(lo[u] - pad, hi[u] + pad)
+            ax.set_ylim(lo[v] - pad, hi[v] + (2.2 if row == 0 else 1.0) * pad)
+            ax.tick_params(labelsize=7)
+            ax.set_xlabel("x (m)", fontsize=8)
+            ax.set_ylabel("z (m)" if plane == "xz" else "y (m)", fontsize=8)
+            if row == 0:
+                ax.set_title(f"{view.object} ({view.category}) #{view.orientation}", fontsize=9)
+    fig.suptitle("top 3 grasp terms inferred from appearance (object held out), rank: strategy "
+                 "approach P(term | view);  o / x: executed candidates that held / failed; "
+                 "red ring: LM-LDA's pick", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

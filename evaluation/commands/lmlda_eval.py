@@ -20,7 +20,10 @@ def register(subparsers) -> None:
                     "(the experience, also in DIR/memory), then, instance held out, reports "
                     "LM-LDA classification (train/test cues as the paper's Table II) and the "
                     "grasp success of LM-LDA's choice from appearance against the heuristic's. "
-                    "Writes DIR/summary.json, DIR/lmlda.png and DIR/inferred_grasps.png.")
+                    "Also, every category held out in turn, the grasp success of LM-LDA's choice "
+                    "on objects of a category whose grasps it never learned. Writes "
+                    "DIR/summary.json, DIR/lmlda.png, DIR/inferred_grasps.png and "
+                    "DIR/inferred_grasps_unseen.png.")
     add_library_argument(p)
     p.add_argument("--categories", default=None, help="comma-separated categories to use")
     p.add_argument("--instances", type=int, default=None, metavar="N",
@@ -77,6 +80,7 @@ def run(args) -> int:
     write_json(out / "summary.json", record)
     plot_results(result, out / "lmlda.png")
     plot_inferred_grasps(views, result, out / "inferred_grasps.png")
+    plot_inferred_grasps(views, result, out / "inferred_grasps_unseen.png", key="unseen_examples")
     acc, grasp = result["accuracy"], result["grasp_success"]
 
     def show(d):
@@ -85,7 +89,13 @@ def run(args) -> int:
     print(f"{result['n_views']} views of {result['n_objects']} objects, "
           f"{result['executed_grasps']} grasps executed ({result['successful_grasps']} held)")
     print("classification (train/test): " + "  ".join(f"{k} {show(v)}" for k, v in acc.items()))
-    print("grasp success on held-out objects: " + "  ".join(f"{k} {show(v)}"
-                                                         for k, v in grasp.items()))
+    print("training with both cues, appearance at test, minus appearance-only training: "
+          + show(result["gain_both_over_appearance_training"]).replace("%", " points"))
+    print("grasp success, instance held out: " + "  ".join(f"{k} {show(v)}"
+                                                         for k, v in grasp.items())
+          + f"  (LM-LDA - heuristic {show(result['grasp_gain'])})")
+    print("grasp success, category held out: "
+          + "  ".join(f"{k} {show(v)}" for k, v in result["grasp_success_unseen"].items())
+          + f"  (LM-LDA - heuristic {show(result['grasp_gain_unseen'])})")
     print(f"wrote {Path(out) / 'summary.json'} and its PNGs ({json.dumps(record['chance'])} majority)")
     return 0

@@ -7,7 +7,7 @@ import pytest
 from sklearn.base import clone
 
 from graspling.concepts import LMLDA, MissingModality
-from graspling.errors import InvalidConfig, InvalidInput
+from graspling.errors import EmptyView, InvalidConfig, InvalidInput, UnknownCategory, UnknownTerm
 from graspling.memory import MemoryStore
 
 
@@ -69,6 +69,45 @@ def test_the_missing_cue_is_generated_from_appearance(fitted):
     assert np.mean(np.isin(best[odd], [3, 4, 5])) >= 0.9
     top = model.top_terms(X[:2], n=3)
     assert len(top) == 2 and len(top[0]) == 3 and top[0][0][0] == best[0]
+
+
+def test_a_class_gives_the_grasps_of_its_kind(fitted):
+    model, (X, T, y) = fitted
+    # the even classes hold grasps 0-2, the odd ones 3-5 (two_cue_data)
+    for c in model.classes_:
+        proba = model.class_terms(c)
+        assert proba.shape == (6,) and np.isclose(proba.sum(), 1.0)
+        own = [0, 1, 2] if int(c[1:]) % 2 == 0 else [3, 4, 5]
+        assert proba[own].sum() >= 0.8
+
+
+def test_views_with_nothing_observed_terms_outside_the_vocabulary_and_unseen_classes_are_named(
+        fitted):
+    model, (X, T, y) = fitted
+    blank = X[:3].copy()
+    blank[1] = 0
+    with pytest.raises(EmptyView, match=r"view\(s\) \[1\] have no visual words"):
+        model.predict(blank)
+    with pytest.raises(EmptyView, match="no visual words"):
+        model.predict_terms(blank)
+    with pytest.raises(EmptyView, match="no grasp terms"):
+        model.predict(None, terms=np.zeros((2, T.shape[1])))
+    # both cues given: a view with words but no terms is still a view
+    assert model.predict(blank[[0]], terms=np.zeros((1, T.shape[1]))).shape == (1,)
+    with pytest.raises(EmptyView, match="visual words and grasp terms"):
+        model.predict(blank, terms=np.zeros((3, T.shape[1])))
+    appearance = LMLDA(n_topics=4, n_iter=20, random_state=0).fit(X, y)
+    with pytest.raises(EmptyView):
+        appearance.predict(blank)
+    with pytest.raises(UnknownTerm, match="term vocabulary has 6"):
+        model.predict(X[:2], terms=np.ones((2, 7)))
+    with pytest.raises(UnknownTerm):
+        LMLDA.from_state(model.get_state()).predict(X[:2], terms=np.ones((2, 5)))
+    with pytest.raises(UnknownCategory, match="never seen"):
+        model.class_terms("c9")
+    with pytest.raises(UnknownCategory):
+        model.class_terms(0)
+    assert all(issubclass(e, InvalidInput) for e in (EmptyView, UnknownTerm))
 
 
 def test_same_seed_same_answers_and_the_memory_round_trip(fitted, tmp_path):

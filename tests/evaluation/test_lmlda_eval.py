@@ -7,10 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from graspling.errors import InvalidInput
-from graspling.evaluation.lmlda_eval import (LMLDAEvalConfig, ViewExperience, evaluate,
-                                             experience_from_npz, experience_to_npz,
-                                             instance_folds)
+from graspling.errors import InvalidConfig, InvalidInput
+from graspling.evaluation.lmlda_eval import (LMLDAEvalConfig, ViewExperience, category_folds,
+                                             choose, evaluate, experience_from_npz,
+                                             experience_to_npz, instance_folds,
+                                             plot_inferred_grasps, plot_results,
+                                             select_instances, success_scores)
 
 
 def synthetic_views(seed=0):
@@ -22,6 +24,25 @@ def synthetic_views(seed=0):
     for category, centre, good, bad in (("a", 1.0, 5, 9), ("b", -1.0, 9, 5)):
         for k in range(3):
             for o in range(3):
+                spin = centre + 0.3 * rng.standard_normal((40, 8))
+                grasps = ({"term": bad, "success": False, "rank": 0, "strategy": "top",
+                           "position": [0.0, 0.0, 0.05], "width": 0.05, "failure": "slipped"},
+                          {"term": good, "success": True, "rank": 1, "strategy": "top",
+                           "position": [0.01, 0.0, 0.05], "width": 0.05, "failure": None})
+                views.append(ViewExperience(f"{category}_{k}", category, o, spin,
+                                            rng.standard_normal((30, 3)) * 0.03, grasps, 4))
+    return views
+
+
+def three_kinds(seed=0):
+    """Three categories: a and c look alike (spin images near +1, c a little off) and
+    hold with term 5, b looks apart (-1) and holds with term 9; the heuristic always
+    tries the grasp that slips first (term 9 on a and c, term 5 on b)."""
+    rng = np.random.default_rng(seed)
+    views = []
+    for category, centre, good, bad in (("a", 1.0, 5, 9), ("b", -1.0, 9, 5), ("c", 1.3, 5, 9)):
+        for k in range(3):
+            for o in range(2):
                 spin = centre + 0.3 * rng.standard_normal((40, 8))
                 grasps = ({"term": bad, "success": False, "rank": 0, "strategy": "top",
                            "position": [0.0, 0.0, 0.05], "width": 0.05, "failure": "slipped"},
@@ -50,6 +71,53 @@ def test_evaluate_learns_which_grasp_goes_with_which_look():
     assert result["grasp_success"]["heuristic"]["mean"] == 0.0
     assert result["grasp_success"]["lmlda"]["mean"] >= 0.9
     assert result["grasp_success"]["any"]["mean"] == 1.0
+
+
+def test_a_category_never_grasped_is_grasped_like_the_ones_it_looks_like(tmp_path):
+    views = three_kinds()
+    assert category_folds(views).tolist() == [0] * 6 + [1] * 6 + [2] * 6
+    result = evaluate(views, LMLDAEvalConfig(n_words=6, n_topics=4, n_iter=40, runs=1), seed=0)
+    unseen = result["grasp_success_unseen"]
+    assert result["runs"][0]["n_views_chosen_unseen"] == 18
+    assert result["grasp_success"]["lmlda"]["mean"] >= 0.9     # categories learned
+    assert unseen["heuristic"]["mean"] == 0.0 and unseen["any"]["mean"] == 1.0
+    # c held out: it looks like a, whose good grasp holds on c too; a held out: like c.
+    # b held out looks like neither and its good grasp is a's bad one, so at most
+    # two thirds of the unseen views can be right
+    assert unseen["lmlda"]["mean"] >= 0.6
+    assert result["grasp_gain_unseen"]["mean"] >= 0.6
+    assert set(result["timing"]) == {"fit_both_s", "fit_appearance_s", "infer_ms_per_view"}
+    assert plot_results(result, tmp_path / "r.png").stat().st_size > 5_000
+    picture = plot_inferred_grasps(views, result, tmp_path / "g.png")
+    assert picture.stat().st_size > 10_000
+    assert plot_inferred_grasps(views, result, tmp_path / "u.png", key="unseen_examples")
+
+
+def test_the_chooser_prefers_the_grasp_that_holds_over_the_one_often_tried():
+    R = 4
+    proba = np.zeros(2 * R)
+    proba[[0, R + 0]] = [0.30, 0.40]    # term 0: tried often, held less than half the time
+    proba[[1, R + 1]] = [0.10, 0.01]    # term 1: tried less, nearly always held
+    proba[[2, R + 2]] = [0.05, 0.15]    # term 2: held a quarter of the time
+    scores = success_scores(proba, R)
+    assert scores[1] > scores[0] > scores[2]
+    executed = [{"term": 0}, {"term": 1}, {"term": 2}]
+    assert choose(executed, scores) == 1
+    assert choose(executed, success_scores(proba[:R] / proba[:R].sum(), R)) == 0
+    assert choose([{"term": 3}, {"term": 3}], scores) == 0       # ties: the planner's order
+
+
+def test_instances_select_categories_with_enough_objects():
+    from types import SimpleNamespace as Spec
+
+    library = [Spec(name=n, category=c) for n, c in
+               (("m2", "mug"), ("m1", "mug"), ("m3", "mug"), ("p1", "plate"), ("b1", "box"),
+                ("b2", "box"))]
+    assert [s.name for s in select_instances(library, 2)] == ["m1", "m2", "b1", "b2"]
+    with pytest.raises(InvalidInput, match="fewer than two categories"):
+        select_instances(library, 3)
+    with pytest.raises(InvalidConfig):
+        select_instances(library, 1)
 
 
 def test_experience_round_trips_through_its_file(tmp_path):
@@ -84,6 +152,8 @@ def test_the_command_collects_experience_in_simulation(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_objects"] == 6 and summary["executed_grasps"] >= 6
     assert (out / "lmlda.png").stat().st_size > 5_000
+    assert (out / "inferred_grasps.png").stat().st_size > 5_000
+    assert "grasp_success_unseen" in summary and "gain_both_over_appearance_training" in summary
     assert (out / "experience.npz").exists()
     from graspling.memory import MemoryStore
 

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from graspling.errors import InvalidConfig, InvalidInput
+from graspling.errors import InvalidConfig, InvalidInput, UnknownTerm
 from graspling.grasping.terms import GraspTerms
 from graspling.grasping.types import Grasp, GraspStrategy, ObjectFrame
 
@@ -75,9 +75,11 @@ def test_bad_input_is_named():
         terms.encode(Grasp(GraspStrategy.TOP, np.zeros(3), QUAT, 0.05, np.zeros(3), QUAT))
     with pytest.raises(InvalidInput, match="non-finite"):
         terms.encode(grasp("top", [np.nan, 0, 0], (0, 0, -1), 0.05, frame))
-    with pytest.raises(InvalidInput, match="not in"):
+    with pytest.raises(UnknownTerm, match="not in the vocabulary"):
         terms.decode(terms.n_terms)
-    with pytest.raises(InvalidInput, match="term distribution"):
+    with pytest.raises(UnknownTerm, match="not in the vocabulary"):
+        terms.decode(-1)
+    with pytest.raises(UnknownTerm, match="term distribution"):
         terms.score([], np.ones(3))
     with pytest.raises(InvalidInput, match="weight"):
         terms.histogram([grasp("top", [0, 0, 0], (0, 0, -1), 0.05, frame)], weights=[-1.0])
