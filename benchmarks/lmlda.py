@@ -3,8 +3,9 @@
 Figures (median of repeats, one process), on synthetic documents of the sizes
 ``graspling lmlda-eval`` trains on for one fold of the built-in library (60
 views in 10 classes, spin-image bags of ``--words`` tokens over 40 visual words,
-a few successful grasps per view over the 405 grasp terms; K = 25, the
-evaluation's 200 training sweeps):
+a few grasps per view over the 405 grasp terms, held and failed ones apart as
+the evaluation keeps them: 810 term columns; K = 25, the evaluation's 200
+training sweeps):
 
   * ``fit`` with both cues and with appearance only (the baseline), total and
     per Gibbs sweep;
@@ -29,8 +30,9 @@ from graspling.concepts import LMLDA
 from graspling.evaluation.multimodal import save_figure
 from graspling.evaluation.reporting import prepare_out, pyplot, run_record, write_json
 
-#: grasp-term vocabulary of the evaluation (3 strategies x 5 approaches x 3 x 3 x 3 widths)
-N_TERMS = 405
+#: term columns of the evaluation: 405 grasp terms (3 strategies x 5 approaches x 3 x 3 x
+#: 3 widths), once for grasps that held and once for grasps that failed
+N_TERMS = 2 * 405
 
 
 def median_time(fn, repeats: int) -> float:
