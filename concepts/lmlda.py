@@ -194,6 +194,16 @@ class LMLDA(ClassifierMixin, BaseEstimator):
 
         ``X`` may be ``None`` (terms only) and ``terms`` may be ``None``
         (appearance only); a document needs something observed in what is given.
+
+        Raises
+        ------
+        EmptyView
+            A view with nothing observed in the cues given (no visual words when
+            classifying from appearance).
+        UnknownTerm
+            Bags of terms over another vocabulary than the model's.
+        MissingModality
+            Terms only, to a model trained on appearance alone.
         """
         check_fitted(self, "topic_model_")
         if X is None and terms is None:
@@ -261,7 +271,13 @@ class LMLDA(ClassifierMixin, BaseEstimator):
 
     def class_terms(self, category) -> np.ndarray:
         """P(term | class) = sum_k theta_ck eta_k: the grasps of a class (Sect. IV-B: the
-        category inferred first, its most probable grasps then predicted)."""
+        category inferred first, its most probable grasps then predicted).
+
+        Raises
+        ------
+        UnknownCategory
+            ``category`` was not among the training labels.
+        """
         if not self.has_terms_:
             raise MissingModality("LMLDA was trained without terms: it cannot generate them")
         match = np.flatnonzero(self.classes_ == np.asarray(category, dtype=self.classes_.dtype))
