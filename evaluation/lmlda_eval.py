@@ -408,8 +408,7 @@ def evaluate(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = N
                 continue
             Wt, _ = _documents([views[i] for i in test], dictionary, vocabulary)
             model = LMLDA(**params).fit(W, labels[train], terms=T)
-            _grasp_choice(views, test, model, Wt, vocabulary, unseen, unseen_examples,
-                          n_examples=3)
+            _grasp_choice(views, test, model, Wt, vocabulary, unseen, unseen_examples)
         runs.append({"accuracy": {s: float(np.mean(v)) if v else None
                                   for s, v in correct.items()},
                      "n_tested": {s: len(v) for s, v in correct.items()},
@@ -575,7 +574,7 @@ def plot_inferred_grasps(views: Sequence[ViewExperience], result: dict, path: st
                             colours[rank], shift=0.004 * (rank - 1))
                 lines.append((f"{rank + 1} {meaning['strategy']} {meaning['approach']} "
                               f"x:{meaning['along_x'][:3]} z:{meaning['height'][:3]} "
-                              f"w{meaning['width_bin']}  {p:.2f}", colours[rank]))
+                              f"w{meaning['width_bin']}  {p:.3f}", colours[rank]))
             if row == 0:
                 for k, (text, colour) in enumerate(lines):
                     ax.text(0.02, 0.98 - 0.075 * k, text, transform=ax.transAxes, fontsize=6.5,
@@ -597,9 +596,9 @@ def plot_inferred_grasps(views: Sequence[ViewExperience], result: dict, path: st
             ax.set_ylabel("z (m)" if plane == "xz" else "y (m)", fontsize=8)
             if row == 0:
                 ax.set_title(f"{view.object} ({view.category}) #{view.orientation}", fontsize=9)
-    fig.suptitle("top 3 grasp terms inferred from appearance (object held out), rank: strategy "
-                 "approach P(term | view);  o / x: executed candidates that held / failed; "
-                 "red ring: LM-LDA's pick", fontsize=9)
+    fig.suptitle("top 3 grasp terms inferred from appearance (object held out): rank, strategy, "
+                 "approach, cell, width bin, P(term | view)\no / x: executed candidates that "
+                 "held / failed; red ring: LM-LDA's pick", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
