@@ -9,9 +9,10 @@ from .hand import HandGeometry
 from .frame import matrix_from_quaternion, object_frame, quaternion_from_matrix
 from .planner import centroid_top_grasp, plan_grasps, require_grasp
 from .strategies import FALLBACK_ORDER, select_strategy
+from .terms import GraspTerms
 from .types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
 
 __all__ = ["FALLBACK_ORDER", "AntipodalConfig", "Feasibility", "Grasp", "GraspConfig",
-           "GraspPlan", "GraspStrategy", "HandGeometry", "ObjectFrame", "ObjectModel",
+           "GraspPlan", "GraspStrategy", "GraspTerms", "HandGeometry", "ObjectFrame", "ObjectModel",
            "centroid_top_grasp", "check_grasp", "check_grasps", "plan_antipodal", "matrix_from_quaternion", "object_frame",
            "plan_grasps", "quaternion_from_matrix", "require_grasp", "select_strategy"]

@@ -14,8 +14,8 @@ is the same term wherever they stand:
 * the width between the fingers, in bins up to the hand's opening.
 
 ``encode`` maps a grasp to its term index, ``decode`` a term back to what it
-means, and ``GraspTerms.score`` ranks a planner's candidates by the
-probability a model gives their terms.
+means, ``GraspTerms.score`` gives a planner's candidates the probability a model
+gives their terms, and ``GraspTerms.rank`` re-orders a plan by it.
 
 >>> import numpy as np
 >>> from graspling.grasping.types import Grasp, GraspStrategy, ObjectFrame
@@ -36,7 +36,7 @@ import numpy as np
 
 from graspling.errors import InvalidConfig, InvalidInput, UnknownTerm
 
-from .types import Grasp, GraspStrategy, ObjectFrame
+from .types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
 
 __all__ = ["GraspTerms"]
 
@@ -131,3 +131,35 @@ class GraspTerms:
             raise UnknownTerm(f"term distribution of shape {proba.shape}, expected "
                                f"({self.n_terms},)")
         return np.array([proba[self.encode(g)] for g in grasps])
+
+    def rank(self, plan: GraspPlan, scores: np.ndarray) -> GraspPlan:
+        """The plan with its grasps re-ordered by the score of their terms, best first
+        (equal scores keep the planner's order): a model's choice among the grasps the
+        planner has already checked for the hand and the table.
+
+        ``scores`` holds one value per term, e.g. a row of
+        :meth:`graspling.concepts.LMLDA.predict_terms` for the object's view (or
+        :func:`graspling.evaluation.lmlda_eval.success_scores` of it).
+
+        >>> import numpy as np
+        >>> from graspling.grasping import GraspConfig, plan_grasps
+        >>> from graspling.perception.synthetic import box_surface
+        >>> plan = plan_grasps(box_surface((0.06, 0.05, 0.12), n=2000), config=GraspConfig.for_jaco())
+        >>> vocabulary = GraspTerms()
+        >>> liked = np.zeros(vocabulary.n_terms)
+        >>> liked[vocabulary.encode(plan.grasps[-1])] = 1.0
+        >>> vocabulary.encode(vocabulary.rank(plan, liked).grasps[0]) == vocabulary.encode(plan.grasps[-1])
+        True
+        """
+        values = np.asarray(scores, dtype=np.float64)
+        if values.shape != (self.n_terms,):
+            raise UnknownTerm(f"term scores of shape {values.shape}, expected ({self.n_terms},)")
+        if not np.isfinite(values).all():
+            raise InvalidInput("term scores must be finite")
+        if not plan.grasps:
+            return plan
+        frame = plan.object_frame
+        per_grasp = np.array([values[self.encode(g, frame if g.object_frame is None else None)]
+                              for g in plan.grasps])
+        order = np.argsort(-per_grasp, kind="stable")
+        return dataclasses.replace(plan, grasps=tuple(plan.grasps[i] for i in order))

@@ -92,3 +92,30 @@ def test_docstring_example():
 
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_rank_orders_a_plan_by_its_grasps_terms_and_keeps_the_planners_order_on_ties():
+    from graspling.grasping import GraspConfig, GraspPlan, plan_grasps
+    from graspling.perception.synthetic import box_surface
+
+    plan = plan_grasps(box_surface((0.06, 0.05, 0.12), n=3000, rng=np.random.default_rng(2)),
+                       config=GraspConfig.for_jaco())
+    vocabulary = GraspTerms()
+    terms = [vocabulary.encode(g) for g in plan.grasps]
+    assert len(set(terms)) >= 2
+    # equal scores everywhere: the planner's order
+    assert vocabulary.rank(plan, np.ones(vocabulary.n_terms)).grasps == plan.grasps
+    # the last grasp's term preferred: every grasp of that term first, in planner order
+    liked = np.zeros(vocabulary.n_terms)
+    liked[terms[-1]] = 1.0
+    ranked = vocabulary.rank(plan, liked)
+    favoured = [g for g, t in zip(plan.grasps, terms) if t == terms[-1]]
+    assert list(ranked.grasps[:len(favoured)]) == favoured
+    assert sorted(map(id, ranked.grasps)) == sorted(map(id, plan.grasps))
+    assert ranked.object_frame is plan.object_frame and ranked.reason == plan.reason
+    with pytest.raises(UnknownTerm):
+        vocabulary.rank(plan, np.ones(vocabulary.n_terms + 1))
+    with pytest.raises(InvalidInput):
+        vocabulary.rank(plan, np.full(vocabulary.n_terms, np.nan))
+    empty = GraspPlan((), plan.object_frame, None, "nothing")
+    assert vocabulary.rank(empty, liked) is empty
