@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import logging
 import math
 import time
@@ -55,7 +56,7 @@ log = logging.getLogger(__name__)
 #: (``GraspTrialsConfig.grasp``, :meth:`GraspConfig.for_jaco` by default), the same
 #: planner with the paper's literal settings (``GraspConfig()``), the centroid-top
 #: baseline and the antipodal sampler.
-PLANNERS = ("heuristic", "paper", "centroid_top", "antipodal")
+PLANNERS = ("heuristic", "paper", "centroid_top", "antipodal", "lmlda")
 BASELINE = "centroid_top"
 
 #: Object groups for the report, by a word of the category (the first that matches).
@@ -160,6 +161,10 @@ class GraspTrialsConfig(StageConfig):
     jobs: int = 1
     grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
+    #: the ``lmlda`` planner's experience: an ``experience.npz`` of ``graspling
+    #: lmlda-eval`` (the robot's own grasps on other objects), from which it learns its
+    #: grasp choice; it ranks the heuristic's checked grasps by it
+    lmlda_experience: str = ""
 
     def validate(self) -> None:
         owner = type(self).__name__
@@ -198,6 +203,9 @@ class GraspTrialsConfig(StageConfig):
             raise InvalidConfig(f"{owner}.grasp must be a GraspConfig")
         if not isinstance(self.antipodal, AntipodalConfig):
             raise InvalidConfig(f"{owner}.antipodal must be an AntipodalConfig")
+        if "lmlda" in planners and not self.lmlda_experience:
+            raise InvalidConfig(f"{owner}: the lmlda planner needs lmlda_experience, the "
+                                "experience.npz of a graspling lmlda-eval run to learn from")
 
     @property
     def run_planners(self) -> tuple[str, ...]:
@@ -404,12 +412,17 @@ class LiftWatcher:
 
 # -- one trial --------------------------------------------------------------------
 def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int = 0,
-             cpu: list | None = None) -> tuple[GraspPlan, float]:
+             cpu: list | None = None, cloud=None) -> tuple[GraspPlan, float]:
     """The plan of ``planner`` for one observed object and the milliseconds it took
-    (wall; the CPU milliseconds are appended to ``cpu`` when given)."""
+    (wall; the CPU milliseconds are appended to ``cpu`` when given). The ``lmlda``
+    planner also needs the object's ``cloud`` (its look: the spin images it ranks by)."""
     start, start_cpu = time.perf_counter(), time.process_time()
     if planner == "heuristic":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
+    elif planner == "lmlda":
+        plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
+        if plan.grasps and cloud is not None:
+            plan = _lmlda_ranked(plan, cloud, config.lmlda_experience)
     elif planner == "paper":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=GraspConfig())
     elif planner == "antipodal":
@@ -422,6 +435,28 @@ def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int =
     if cpu is not None:
         cpu.append((time.process_time() - start_cpu) * 1e3)
     return plan, (time.perf_counter() - start) * 1e3
+
+
+@functools.lru_cache(maxsize=2)
+def _chooser(experience: str):
+    """The grasp choice learned from ``experience`` (trained once per process)."""
+    from .lmlda_eval import experience_from_npz, train_chooser
+
+    return train_chooser(experience_from_npz(experience))
+
+
+def _lmlda_ranked(plan: GraspPlan, cloud, experience: str) -> GraspPlan:
+    """``plan`` in the order LM-LDA's grasp choice gives it for this look; the
+    heuristic's order when the look has no spin image to judge by."""
+    from graspling.errors import EmptyCloud, EmptyView
+    from graspling.perception import DescriptorConfig, compute_spin_images
+
+    try:
+        spin = compute_spin_images(cloud, DescriptorConfig()).spin_images
+        return _chooser(experience).rank(plan, spin)
+    except (EmptyCloud, EmptyView) as exc:
+        log.info("lmlda: heuristic order kept (%s)", exc)
+        return plan
 
 
 def baseline_verdict(plan: GraspPlan, points, plane, config: GraspConfig) -> str | None:
@@ -517,11 +552,13 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
              failed: list, seed: int) -> dict[str, Any]:
     """One look, plan and grasp attempt; the grasps in ``failed`` are left out."""
     frame = robot.observe(view_window(world, config, near_xy))
-    points, plane = observe_object(frame, robot.body, near_xy, config)
-    if points is None:
+    seen, plane = observe_seen(frame, robot.body, near_xy, config)
+    if seen is None:
         return dict(stage="perception", failure=NOT_DETECTED, message=plane, cannot_take=False)
+    points = seen.points
     cpu: list[float] = []
-    plan, planning_ms = plan_for(planner, points, plane, config, seed, cpu)
+    plan, planning_ms = plan_for(planner, points, plane, config, seed, cpu,
+                                 cloud=seen.candidate.cloud)
     out: dict[str, Any] = dict(
         chosen_strategy=None if plan.chosen_strategy is None else plan.chosen_strategy.value,
         candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,

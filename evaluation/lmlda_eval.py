@@ -61,8 +61,8 @@ from .parallel import child_seeds, run_jobs
 
 log = logging.getLogger(__name__)
 
-__all__ = ["LMLDAEvalConfig", "ViewExperience", "collect_experience", "evaluate",
-           "plot_results", "plot_inferred_grasps"]
+__all__ = ["GraspChooser", "LMLDAEvalConfig", "ViewExperience", "collect_experience", "evaluate",
+           "plot_results", "plot_inferred_grasps", "train_chooser"]
 
 
 @dataclass(frozen=True)
@@ -301,6 +301,47 @@ def choose(executed: Sequence[dict], scores: np.ndarray) -> int:
     """The candidate LM-LDA picks: the best-scored term, ties to the planner's order."""
     values = np.array([scores[g["term"]] for g in executed])
     return int(np.argmax(values))
+
+
+@dataclass(frozen=True, eq=False)
+class GraspChooser:
+    """LM-LDA's grasp choice for robot code: a visual-word dictionary, an
+    :class:`graspling.concepts.LMLDA` trained with both cues, and the term vocabulary.
+    :meth:`rank` re-orders a plan's checked grasps by how likely each one's term
+    holds on a view that looks like this one (:func:`success_scores`)."""
+
+    dictionary: Any
+    model: Any
+    vocabulary: Any
+
+    def scores(self, spin_images: np.ndarray) -> np.ndarray:
+        """One score per grasp term for the view with these spin images."""
+        words = self.dictionary.transform(np.asarray(spin_images, dtype=np.float64))
+        proba = self.model.predict_terms(np.asarray(words, dtype=np.float64)[None])
+        return success_scores(proba, self.vocabulary.n_terms)[0]
+
+    def rank(self, plan, spin_images: np.ndarray):
+        """``plan`` with its grasps in LM-LDA's order (ties: the planner's order)."""
+        return self.vocabulary.rank(plan, self.scores(spin_images))
+
+
+def train_chooser(views: Sequence[ViewExperience], config: LMLDAEvalConfig | None = None,
+                  seed: int = 0) -> GraspChooser:
+    """A :class:`GraspChooser` learned from all of ``views`` (the robot's experience,
+    :func:`collect_experience`), with the experiment's settings."""
+    from graspling.concepts import LMLDA
+
+    config = config or LMLDAEvalConfig()
+    views = [v for v in views if len(v.spin_images)]
+    if not views or not any(g["success"] for v in views for g in v.grasps):
+        raise InvalidInput("the experience holds no view with a grasp that held: nothing "
+                           "to learn a grasp choice from")
+    vocabulary = _terms(config)
+    dictionary = _dictionary(config.n_words, seed).fit(np.vstack([v.spin_images for v in views]))
+    words, terms = _documents(views, dictionary, vocabulary, config.failure_weight)
+    model = LMLDA(**_model_params(config, seed)).fit(words, np.array([v.category for v in views]),
+                                                     terms=terms)
+    return GraspChooser(dictionary, model, vocabulary)
 
 
 def _dictionary(n_words: int, seed: int):

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 import time
 
+from graspling.errors import InvalidInput
+
 from ._options import add_config_argument, add_library_argument, add_parallel_arguments, load_config
 
 log = logging.getLogger(__name__)
@@ -31,8 +33,12 @@ def register(subparsers) -> None:
     p.add_argument("--planner", action="append", default=None, metavar="NAME",
                    help="planner to run (repeat for several): heuristic (the bounding-box "
                         "heuristics with the hand checks), paper (the same with the paper's literal "
-                        "settings), centroid_top (the baseline), antipodal (the antipodal sampler); "
-                        "default: all four in the same trials")
+                        "settings), centroid_top (the baseline), antipodal (the antipodal sampler), "
+                        "lmlda (the heuristic's checked grasps in the order LM-LDA learned from "
+                        "--lmlda-experience); default: the first four in the same trials")
+    p.add_argument("--lmlda-experience", default=None, metavar="NPZ",
+                   help="for the lmlda planner: the experience.npz of a graspling lmlda-eval "
+                        "run (the robot's grasps of other objects) to learn the grasp choice from")
     p.add_argument("--attempts", type=int, default=None,
                    help="grasp attempts per trial (closed loop: look again and replan after a "
                         "failure); default 3")
@@ -63,6 +69,12 @@ def run(args) -> int:
         changes["max_attempts"] = args.attempts
     if args.selection is not None:
         changes["selection"] = args.selection
+    if args.lmlda_experience is not None:
+        from pathlib import Path
+
+        if not Path(args.lmlda_experience).is_file():
+            raise InvalidInput(f"--lmlda-experience {args.lmlda_experience} is not a file")
+        changes["lmlda_experience"] = str(Path(args.lmlda_experience).resolve())
     config = base.replace(**changes)
     out = prepare_out(args.out)
     library = load_library(args.library)
