@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import functools
 import logging
 import math
 import time
@@ -412,17 +411,20 @@ class LiftWatcher:
 
 # -- one trial --------------------------------------------------------------------
 def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int = 0,
-             cpu: list | None = None, cloud=None) -> tuple[GraspPlan, float]:
+             cpu: list | None = None, cloud=None, chooser=None) -> tuple[GraspPlan, float]:
     """The plan of ``planner`` for one observed object and the milliseconds it took
     (wall; the CPU milliseconds are appended to ``cpu`` when given). The ``lmlda``
-    planner also needs the object's ``cloud`` (its look: the spin images it ranks by)."""
+    planner also needs a ``chooser`` (:class:`graspling.evaluation.lmlda_eval.GraspChooser`)
+    and the object's ``cloud`` (its look: the spin images it ranks by)."""
     start, start_cpu = time.perf_counter(), time.process_time()
     if planner == "heuristic":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
     elif planner == "lmlda":
+        if chooser is None:
+            raise InvalidInput("the lmlda planner needs a chooser (lmlda_eval.train_chooser)")
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
         if plan.grasps and cloud is not None:
-            plan = _lmlda_ranked(plan, cloud, config.lmlda_experience)
+            plan = _lmlda_ranked(plan, cloud, chooser)
     elif planner == "paper":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=GraspConfig())
     elif planner == "antipodal":
@@ -437,15 +439,7 @@ def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int =
     return plan, (time.perf_counter() - start) * 1e3
 
 
-@functools.lru_cache(maxsize=2)
-def _chooser(experience: str):
-    """The grasp choice learned from ``experience`` (trained once per process)."""
-    from .lmlda_eval import experience_from_npz, train_chooser
-
-    return train_chooser(experience_from_npz(experience))
-
-
-def _lmlda_ranked(plan: GraspPlan, cloud, experience: str) -> GraspPlan:
+def _lmlda_ranked(plan: GraspPlan, cloud, chooser) -> GraspPlan:
     """``plan`` in the order LM-LDA's grasp choice gives it for this look; the
     heuristic's order when the look has no spin image to judge by."""
     from graspling.errors import EmptyCloud, EmptyView
@@ -453,7 +447,7 @@ def _lmlda_ranked(plan: GraspPlan, cloud, experience: str) -> GraspPlan:
 
     try:
         spin = compute_spin_images(cloud, DescriptorConfig()).spin_images
-        return _chooser(experience).rank(plan, spin)
+        return chooser.rank(plan, spin)
     except (EmptyCloud, EmptyView) as exc:
         log.info("lmlda: heuristic order kept (%s)", exc)
         return plan
@@ -549,7 +543,7 @@ def view_window(world, config: GraspTrialsConfig, near_xy, height: float = 0.35)
 
 
 def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near_xy,
-             failed: list, seed: int) -> dict[str, Any]:
+             failed: list, seed: int, chooser=None) -> dict[str, Any]:
     """One look, plan and grasp attempt; the grasps in ``failed`` are left out."""
     frame = robot.observe(view_window(world, config, near_xy))
     seen, plane = observe_seen(frame, robot.body, near_xy, config)
@@ -558,7 +552,7 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
     points = seen.points
     cpu: list[float] = []
     plan, planning_ms = plan_for(planner, points, plane, config, seed, cpu,
-                                 cloud=seen.candidate.cloud)
+                                 cloud=seen.candidate.cloud, chooser=chooser)
     out: dict[str, Any] = dict(
         chosen_strategy=None if plan.chosen_strategy is None else plan.chosen_strategy.value,
         candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,
@@ -613,7 +607,7 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
 
 
 def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planner: str,
-              config: GraspTrialsConfig, seed: int) -> TrialResult:
+              config: GraspTrialsConfig, seed: int, chooser=None) -> TrialResult:
     """Place ``spec`` in its ``orientation``; look, plan with ``planner``, execute; after
     a failure look again and replan without the failed grasps, up to
     ``config.max_attempts`` attempts (closed loop).
@@ -642,7 +636,7 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
             if position[2] < -0.05:
                 break                       # it fell off the table: nothing left to grasp
             watcher.watch(placed.body_id)
-        record = _attempt(world, robot, planner, config, placed, near, failed, seed)
+        record = _attempt(world, robot, planner, config, placed, near, failed, seed, chooser)
         records.append(record)
         if record.get("success"):
             break
@@ -671,8 +665,9 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
 
 
 def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
-                      planners: Sequence[str]) -> list[TrialResult]:
-    """All orientations of one object with every planner, in a world of its own."""
+                      planners: Sequence[str], chooser=None) -> list[TrialResult]:
+    """All orientations of one object with every planner, in a world of its own
+    (``chooser``: the ``lmlda`` planner's grasp choice)."""
     from graspling.sim.robot import RobotConfig, SimulatedRobot
     from graspling.sim.world import TabletopWorld, WorldConfig
 
@@ -687,7 +682,7 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
                 for planner in planners:
                     try:
                         result = run_trial(world, robot, watcher, spec, orientation, planner, config,
-                                           trial_seed)
+                                           trial_seed, chooser)
                     except GrasplingError as exc:
                         # e.g. the object does not settle: the trial cannot start
                         result = TrialResult(object=spec.name, category=spec.category,
@@ -708,7 +703,7 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
 def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int = 0,
                      memory=None, progress: bool = False,
                      partial_path: str | Path | None = None,
-                     scheduler: str | None = None) -> list[TrialResult]:
+                     scheduler: str | None = None, chooser=None) -> list[TrialResult]:
     """Run the protocol on the objects of ``library`` (see :func:`select_objects`).
 
     ``memory`` is a :class:`graspling.memory.WorkingMemory` (or None): every trial outcome is
@@ -716,7 +711,9 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
     ``config.jobs`` local processes, or the Dask scheduler at ``scheduler``), each in
     its own world, so the result does not depend on the number of jobs.
     ``partial_path``: each object's results are appended there (JSON lines) as they
-    arrive, so an interrupted run keeps what it did.
+    arrive, so an interrupted run keeps what it did. ``chooser`` is the ``lmlda``
+    planner's grasp choice (:func:`graspling.evaluation.lmlda_eval.train_chooser` of
+    ``config.lmlda_experience``), needed when that planner runs.
     """
     from .parallel import run_jobs
 
@@ -725,6 +722,9 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
     if not specs:
         raise InvalidInput("the object library is empty")
     planners = config.run_planners
+    if "lmlda" in planners and chooser is None:
+        raise InvalidInput("the lmlda planner needs its chooser: "
+                           "lmlda_eval.train_chooser(experience_from_npz(config.lmlda_experience))")
     results: list[TrialResult] = []
 
     def arrived(index: int, object_results: list[TrialResult]) -> None:
@@ -739,7 +739,8 @@ def run_grasp_trials(library, config: GraspTrialsConfig | None = None, seed: int
                 memory.record_grasp(result.memory_record(), sync=False)
 
     chunks = run_jobs(run_object_trials,
-                      [(spec, config, seed + index, planners) for index, spec in enumerate(specs)],
+                      [(spec, config, seed + index, planners, chooser)
+                       for index, spec in enumerate(specs)],
                       jobs=config.jobs, scheduler=scheduler, progress=progress, desc="grasp trials",
                       unit="object", on_result=arrived)
     for object_results in chunks:

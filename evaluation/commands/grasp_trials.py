@@ -76,6 +76,11 @@ def run(args) -> int:
             raise InvalidInput(f"--lmlda-experience {args.lmlda_experience} is not a file")
         changes["lmlda_experience"] = str(Path(args.lmlda_experience).resolve())
     config = base.replace(**changes)
+    chooser = None
+    if "lmlda" in config.run_planners:
+        from ..lmlda_eval import experience_from_npz, train_chooser
+
+        chooser = train_chooser(experience_from_npz(config.lmlda_experience))
     out = prepare_out(args.out)
     library = load_library(args.library)
     if args.friction is not None:
@@ -85,7 +90,7 @@ def run(args) -> int:
     with MemoryStore(out / "memory") as store:
         results = run_grasp_trials(library, config, seed=args.seed, memory=store.working,
                                    progress=True, partial_path=out / "trials.partial.jsonl",
-                                   scheduler=args.scheduler)
+                                   scheduler=args.scheduler, chooser=chooser)
         recorded = len(store.working.grasp_trials())
     elapsed = time.perf_counter() - start
     planners = config.run_planners

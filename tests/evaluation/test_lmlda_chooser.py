@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from graspling.errors import InvalidConfig, InvalidInput
-from graspling.evaluation.grasp_trials import GraspTrialsConfig, _chooser, plan_for
+from graspling.evaluation.grasp_trials import GraspTrialsConfig, plan_for, run_grasp_trials
+from graspling.evaluation.lmlda_eval import experience_from_npz
 from graspling.evaluation.lmlda_eval import (LMLDAEvalConfig, ViewExperience, experience_to_npz,
                                              success_scores, train_chooser)
 from graspling.grasping import GraspConfig
@@ -65,25 +66,32 @@ def test_the_lmlda_planner_ranks_the_heuristics_checked_grasps(tmp_path):
     path = str(_experience(tmp_path))
     config = GraspTrialsConfig(planners=("heuristic", "lmlda"), lmlda_experience=path)
     cloud = box_surface((0.06, 0.05, 0.12), n=1500, rng=np.random.default_rng(9))
+    chooser = train_chooser(experience_from_npz(path))
     heuristic, _ = plan_for("heuristic", cloud, TABLE, config)
-    ranked, _ = plan_for("lmlda", cloud, TABLE, config, cloud=cloud)
+    ranked, _ = plan_for("lmlda", cloud, TABLE, config, cloud=cloud, chooser=chooser)
     assert sorted(map(id, ranked.grasps)) != [] and len(ranked.grasps) == len(heuristic.grasps)
     assert {g.position.tobytes() for g in ranked.grasps} == \
         {g.position.tobytes() for g in heuristic.grasps}
-    chooser = _chooser(path)
     scores = chooser.scores(compute_spin_images(cloud, DescriptorConfig()).spin_images)
     values = [scores[chooser.vocabulary.encode(g)] for g in ranked.grasps]
     assert values == sorted(values, reverse=True)
     assert values[0] > values[-1]          # the order is not the heuristic's by accident
     # without the look it keeps the heuristic's order
-    unranked, _ = plan_for("lmlda", cloud, TABLE, config)
+    unranked, _ = plan_for("lmlda", cloud, TABLE, config, chooser=chooser)
     assert [g.position.tobytes() for g in unranked.grasps] == \
         [g.position.tobytes() for g in heuristic.grasps]
+    with pytest.raises(InvalidInput, match="chooser"):
+        plan_for("lmlda", cloud, TABLE, config, cloud=cloud)
 
 
-def test_the_lmlda_planner_needs_its_experience():
+def test_the_lmlda_planner_needs_its_experience_and_chooser():
     with pytest.raises(InvalidConfig, match="lmlda_experience"):
         GraspTrialsConfig(planners=("lmlda",))
+    from graspling.sim.objects import load_library
+
+    config = GraspTrialsConfig(planners=("lmlda",), lmlda_experience="experience.npz")
+    with pytest.raises(InvalidInput, match="chooser"):
+        run_grasp_trials(load_library("builtin"), config)
 
 
 def test_success_scores_of_held_and_failed_terms():
