@@ -29,6 +29,10 @@ def register(subparsers) -> None:
     p.add_argument("--instances", type=int, default=None, metavar="N",
                    help="only categories with at least N objects, the first N of each by name "
                         "(e.g. the OCRTOC meshes, whose categories range from 1 to 12 objects)")
+    p.add_argument("--selection", choices=("test", "dev"), default=None,
+                   help="for the OCRTOC meshes: only the grasp trials' test or development "
+                        "selection (experience for the trials' lmlda planner from the objects "
+                        "it is not tested on)")
     p.add_argument("--orientations", type=int, default=None, help="views per object")
     p.add_argument("--grasps-per-view", type=int, default=None,
                    help="candidates executed on every view")
@@ -64,6 +68,10 @@ def run(args) -> int:
         categories = args.categories.split(",") if args.categories else None
         with MemoryStore(out / "memory") as store:
             library = load_library(args.library)
+            if args.selection is not None:
+                from ..grasp_trials import select_objects
+
+                library = select_objects(library, len(library), args.selection)
             if args.instances is not None:
                 library = select_instances(library, args.instances)
             views = collect_experience(library, config, seed=args.seed,
@@ -74,7 +82,7 @@ def run(args) -> int:
     collected = time.perf_counter() - start
     result = evaluate(views, config, seed=args.seed)
     record = run_record("lmlda-eval", config.to_dict(), seed=args.seed, library=str(args.library),
-                        experience=args.experience)
+                        experience=args.experience, selection=args.selection)
     record.update({k: v for k, v in result.items() if k != "runs"}, runs=result["runs"],
                   experience_s=collected, total_s=time.perf_counter() - start)
     write_json(out / "summary.json", record)

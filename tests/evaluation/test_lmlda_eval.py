@@ -145,12 +145,14 @@ def test_the_command_collects_experience_in_simulation(tmp_path, capsys):
     out = tmp_path / "o"
     config = tmp_path / "c.toml"
     config.write_text("[lmlda_eval]\nn_topics = 3\nn_words = 10\nn_iter = 50\n")
+    # --selection names an OCRTOC selection; another library keeps all its objects
     code = main(["lmlda-eval", "--categories", "box,can", "--orientations", "1",
                  "--grasps-per-view", "2", "--runs", "1", "--config", str(config),
-                 "--out", str(out)])
+                 "--selection", "dev", "--out", str(out)])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_objects"] == 6 and summary["executed_grasps"] >= 6
+    assert summary["selection"] == "dev"
     assert (out / "lmlda.png").stat().st_size > 5_000
     assert (out / "inferred_grasps.png").stat().st_size > 5_000
     assert "grasp_success_unseen" in summary and "gain_both_over_appearance_training" in summary
