@@ -21,27 +21,18 @@ Writes lmlda.json and lmlda.png.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 
 import numpy as np
+from _common import median_time
 from graspling.concepts import LMLDA
+from graspling.grasping import GraspTerms
 from graspling.evaluation.multimodal import save_figure
 from graspling.evaluation.reporting import prepare_out, pyplot, run_record, write_json
 
-#: term columns of the evaluation: 405 grasp terms (3 strategies x 5 approaches x 3 x 3 x
-#: 3 widths), once for grasps that held and once for grasps that failed
-N_TERMS = 2 * 405
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+#: term columns of the evaluation: the grasp terms (405: 3 strategies x 5 approaches x
+#: 3 x 3 x 3 widths), once for grasps that held and once for grasps that failed
+N_TERMS = 2 * GraspTerms().n_terms
 
 
 def documents(n_docs: int, n_classes: int, n_words: int, words_per_view: int, seed: int = 0):

@@ -22,11 +22,11 @@ Writes mlda.json and mlda.png.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 
 import numpy as np
+from _common import median_time
 from graspling.concepts import _kernels
 from graspling.concepts.mlda import MLDA
 from graspling.concepts.online_mlda import OnlineMLDA
@@ -41,15 +41,6 @@ REAL_SIZES = (500, 50, 15)
 WEIGHTS_37500 = (300, 200, 150, 100)
 #: the issue's side-by-side run of the lab's program (-O2), 100 restarts x 100 sweeps
 LAB_CPP_100x100_S = (11.1, 11.3)
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def real_sized_set(seed: int = 0) -> list[np.ndarray]:

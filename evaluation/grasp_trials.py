@@ -360,13 +360,6 @@ def observe_seen(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
     return best, plane
 
 
-def observe_object(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
-    """:func:`observe_seen` with the object's points (world frame): ``(points, plane)``,
-    or ``(None, reason)``."""
-    seen, plane = observe_seen(frame, robot_body, near_xy, config)
-    return (None, plane) if seen is None else (seen.points, plane)
-
-
 def set_down_miss(world, placed, target_xy, config: GraspTrialsConfig) -> float | None:
     """How far from ``target_xy`` a released object came to rest (m), or None when it
     rests within ``set_down_tolerance`` of it on the table (a set-down without slipping)."""

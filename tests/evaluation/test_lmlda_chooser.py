@@ -69,7 +69,7 @@ def test_the_lmlda_planner_ranks_the_heuristics_checked_grasps(tmp_path):
     chooser = train_chooser(experience_from_npz(path))
     heuristic, _ = plan_for("heuristic", cloud, TABLE, config)
     ranked, _ = plan_for("lmlda", cloud, TABLE, config, cloud=cloud, chooser=chooser)
-    assert sorted(map(id, ranked.grasps)) != [] and len(ranked.grasps) == len(heuristic.grasps)
+    assert len(ranked.grasps) == len(heuristic.grasps) > 1
     assert {g.position.tobytes() for g in ranked.grasps} == \
         {g.position.tobytes() for g in heuristic.grasps}
     scores = chooser.scores(compute_spin_images(cloud, DescriptorConfig()).spin_images)

@@ -15,15 +15,15 @@ from graspling.evaluation.lmlda_eval import (LMLDAEvalConfig, ViewExperience, ca
                                              select_instances, success_scores)
 
 
-def synthetic_views(seed=0):
-    """Two categories of three objects, three views each. Category a's spin images sit
-    near +1, b's near -1; on a's views the grasp with term 5 holds and term 9 slips,
-    on b's the other way round, and the heuristic always tries the slipping one first."""
+def _views(kinds, orientations, seed):
+    """Three objects of every kind ``(category, centre, good, bad)``, ``orientations``
+    views each: spin images near ``centre``; the grasp with term ``bad`` slips and is
+    tried first, the one with term ``good`` holds."""
     rng = np.random.default_rng(seed)
     views = []
-    for category, centre, good, bad in (("a", 1.0, 5, 9), ("b", -1.0, 9, 5)):
+    for category, centre, good, bad in kinds:
         for k in range(3):
-            for o in range(3):
+            for o in range(orientations):
                 spin = centre + 0.3 * rng.standard_normal((40, 8))
                 grasps = ({"term": bad, "success": False, "rank": 0, "strategy": "top",
                            "position": [0.0, 0.0, 0.05], "width": 0.05, "failure": "slipped"},
@@ -32,25 +32,20 @@ def synthetic_views(seed=0):
                 views.append(ViewExperience(f"{category}_{k}", category, o, spin,
                                             rng.standard_normal((30, 3)) * 0.03, grasps, 4))
     return views
+
+
+def synthetic_views(seed=0):
+    """Two categories of three objects, three views each. Category a's spin images sit
+    near +1, b's near -1; on a's views the grasp with term 5 holds and term 9 slips,
+    on b's the other way round, and the heuristic always tries the slipping one first."""
+    return _views((("a", 1.0, 5, 9), ("b", -1.0, 9, 5)), 3, seed)
 
 
 def three_kinds(seed=0):
     """Three categories: a and c look alike (spin images near +1, c a little off) and
     hold with term 5, b looks apart (-1) and holds with term 9; the heuristic always
     tries the grasp that slips first (term 9 on a and c, term 5 on b)."""
-    rng = np.random.default_rng(seed)
-    views = []
-    for category, centre, good, bad in (("a", 1.0, 5, 9), ("b", -1.0, 9, 5), ("c", 1.3, 5, 9)):
-        for k in range(3):
-            for o in range(2):
-                spin = centre + 0.3 * rng.standard_normal((40, 8))
-                grasps = ({"term": bad, "success": False, "rank": 0, "strategy": "top",
-                           "position": [0.0, 0.0, 0.05], "width": 0.05, "failure": "slipped"},
-                          {"term": good, "success": True, "rank": 1, "strategy": "top",
-                           "position": [0.01, 0.0, 0.05], "width": 0.05, "failure": None})
-                views.append(ViewExperience(f"{category}_{k}", category, o, spin,
-                                            rng.standard_normal((30, 3)) * 0.03, grasps, 4))
-    return views
+    return _views((("a", 1.0, 5, 9), ("b", -1.0, 9, 5), ("c", 1.3, 5, 9)), 2, seed)
 
 
 def test_folds_hold_out_one_instance_of_every_category():
