@@ -1,13 +1,15 @@
 """How far each finger joint of the JACO model goes past its lower limit when pushed.
 
-    python scripts/finger_joint_limits.py [--torque 0.5] [--iterations 50]
+    python scripts/finger_joint_limits.py [--torque 0.5] [--iterations 50] [--passes 1]
 
 Loads the arm's URDF in a fresh pybullet (no world, no object), and for each finger
 joint in turn drives it towards its lower limit with a velocity motor capped at
 ``--torque`` for one simulated second, the other joints held at 0; prints each joint's
-final angle below its limit (0: the limit held). With pybullet's default of 50 solver
-iterations, ``joint_finger_tip_2`` does not hold its limit against 0.2 N m while the
-other distal joints hold 5 N m (a solver effect that 200 iterations remove).
+final angle below its limit (0: the limit held). With 50 solver iterations and
+pybullet's default of one pass over the joint constraints in each (``--passes 1``),
+``joint_finger_tip_2`` does not hold its limit against 0.2 N m while the other distal
+joints hold 5 N m, a solver effect that 200 iterations remove, and so do four passes
+(``WorldConfig.joint_solver_passes``, the worlds' default) at a fraction of the cost.
 """
 
 from __future__ import annotations
@@ -19,10 +21,11 @@ import pybullet as pb
 from graspling.sim import jaco_model
 
 
-def overshoot(torque: float, iterations: int) -> dict[str, float]:
+def overshoot(torque: float, iterations: int, passes: int = 1) -> dict[str, float]:
     client = pb.connect(pb.DIRECT)
     try:
-        pb.setPhysicsEngineParameter(numSolverIterations=iterations, physicsClientId=client)
+        pb.setPhysicsEngineParameter(numSolverIterations=iterations,
+                                     numNonContactInnerIterations=passes, physicsClientId=client)
         body = pb.loadURDF(str(jaco_model.jaco_urdf_path()), [0, 0, 0], useFixedBase=True,
                            flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
         joints = range(pb.getNumJoints(body, physicsClientId=client))
@@ -48,8 +51,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--torque", type=float, default=0.5, help="N m pushing each joint")
     parser.add_argument("--iterations", type=int, default=50, help="pybullet solver iterations")
+    parser.add_argument("--passes", type=int, default=1,
+                        help="passes over the joint constraints in each solver iteration")
     args = parser.parse_args()
-    for name, past in overshoot(args.torque, args.iterations).items():
+    for name, past in overshoot(args.torque, args.iterations, args.passes).items():
         print(f"{name:22s} {max(past, 0.0):6.3f} rad past its lower limit")
 
 

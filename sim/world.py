@@ -51,6 +51,11 @@ class WorldConfig(StageConfig):
     time_step: float = 1.0 / 240.0
     gravity: float = 9.81
     solver_iterations: int = 50
+    #: passes over the joints' motors and limits within each solver iteration; at
+    #: pybullet's default of 1, one finger's distal joint of the hand model does not
+    #: hold its lower limit (scripts/finger_joint_limits.py): pushed by a held object,
+    #: the fingertip folds back through its stop and the object slides out
+    joint_solver_passes: int = 4
     table_size: tuple[float, float] = (1.2, 1.0)
     table_near_edge_x: float = -0.05
     table_thickness: float = 0.04
@@ -81,6 +86,10 @@ class WorldConfig(StageConfig):
             raise InvalidConfig(f"WorldConfig.time_step {self.time_step} s is too coarse for contact (max 0.05)")
         if self.drop_clearance < 0:
             raise InvalidConfig("WorldConfig.drop_clearance must be >= 0")
+        for name in ("solver_iterations", "joint_solver_passes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise InvalidConfig(f"WorldConfig.{name} must be an integer >= 1, got {value!r}")
 
     @property
     def table_bounds(self) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -179,7 +188,9 @@ class TabletopWorld:
         p.resetSimulation(physicsClientId=c)
         p.setGravity(0, 0, -cfg.gravity, physicsClientId=c)
         p.setTimeStep(cfg.time_step, physicsClientId=c)
-        p.setPhysicsEngineParameter(numSolverIterations=cfg.solver_iterations, physicsClientId=c)
+        p.setPhysicsEngineParameter(numSolverIterations=cfg.solver_iterations,
+                                    numNonContactInnerIterations=cfg.joint_solver_passes,
+                                    physicsClientId=c)
         (x0, x1), (y0, y1) = cfg.table_bounds
         half = [(x1 - x0) / 2, (y1 - y0) / 2, cfg.table_thickness / 2]
         centre = [(x0 + x1) / 2, (y0 + y1) / 2, -cfg.table_thickness / 2]

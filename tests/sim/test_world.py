@@ -130,3 +130,38 @@ def test_a_step_hook_runs_only_inside_its_block(world):
             raise RuntimeError("the block fails")
     world.step(2)
     assert len(seen) == 3 and seen == sorted(seen)
+
+
+def test_the_hand_model_holds_its_finger_joint_limits_in_the_worlds_physics(world):
+    """Every finger joint pushed towards its lower limit (0.5 N m, one second) stops
+    there: a distal phalanx that folds back through its stop lets a held object slide
+    out (with one pass over the joint constraints per solver iteration, pybullet lets
+    one of the three distal joints through by more than a radian)."""
+    import pybullet as p
+
+    from graspling.sim import jaco_model
+
+    c = world.client
+    body = p.loadURDF(str(jaco_model.jaco_urdf_path()), [0.0, 0.0, 0.5], useFixedBase=True,
+                      flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+    joints = range(p.getNumJoints(body, physicsClientId=c))
+    fingers = [j for j in joints
+               if p.getJointInfo(body, j, physicsClientId=c)[1].decode().startswith("joint_finger")]
+    assert len(fingers) == 6
+    for j in joints:
+        p.setJointMotorControl2(body, j, p.POSITION_CONTROL, targetPosition=0.0, force=5.0,
+                                physicsClientId=c)
+    for j in fingers:
+        p.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, targetVelocity=-5.0, force=0.5,
+                                physicsClientId=c)
+    world.step(int(round(1.0 / world.config.time_step)))
+    lower = np.array([p.getJointInfo(body, j, physicsClientId=c)[8] for j in fingers])
+    angles = np.array([p.getJointState(body, j, physicsClientId=c)[0] for j in fingers])
+    assert np.all(lower - angles < 0.01), (lower - angles).round(3)
+
+
+@pytest.mark.parametrize("field", ["solver_iterations", "joint_solver_passes"])
+@pytest.mark.parametrize("value", [0, 2.5, True])
+def test_solver_settings_must_be_positive_integers(field, value):
+    with pytest.raises(InvalidConfig, match=field):
+        WorldConfig(**{field: value})
