@@ -14,6 +14,20 @@ hold at least ``PART_SHARE`` of its points, a detection under-segmented when it
 holds at least ``PART_SHARE`` of the points of each of two or more objects. Scenes
 named like the mOSD files (``learn17.pcd``, ``test43.pcd``) are also reported per
 scene group (boxes, stacked, occluded, cylindrical, ...).
+
+Two kinds of labelled objects are left out of the counts, for every method alike
+(:func:`excluded_objects`): objects with fewer than ``MIN_VISIBLE_POINTS`` (150) valid
+points, almost hidden behind others (render-scenes tries viewpoints to show each
+object with at least that many, and keeps the best it found even when one falls
+short), and, in an organised cloud, objects with a labelled pixel within
+``BORDER_PIXELS`` of the image border: only part of them is in view, and the
+detection constraint ``C_edge`` rejects them on purpose (an object at the border of
+the seen table is probably cut off). Such an object is neither a miss when nothing
+finds it nor, when something does, a correct detection; the detection matched to it
+is not counted either, nor an unmatched detection lying mostly on such objects. On
+the rendered development seed 3 (60 scenes) this leaves out 28 of 391 objects, almost
+all cut off by the border, and none of the 112 of the mOSD learn split. The command's
+``--count-truncated`` and ``--min-visible-points 0`` count everything.
 """
 
 from __future__ import annotations
@@ -27,7 +41,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from graspling.errors import DatasetError, GrasplingError
+from graspling.errors import DatasetError, GrasplingError, InvalidInput
 from graspling.perception.detection import DetectionConfig, detect_objects, scene_labels
 from graspling.perception.io import read_cloud, write_cloud
 from graspling.perception.types import PointCloud, TableScene
@@ -36,6 +50,10 @@ log = logging.getLogger(__name__)
 
 IOU_THRESHOLD = 0.5
 PART_SHARE = 0.1  # share of an object's points that counts as "a part of it"
+# Objects with fewer valid points than this are almost hidden and left out of the
+# counts: render-scenes' SceneConfig.min_visible_points, the fewest it means to show.
+MIN_VISIBLE_POINTS = 150
+BORDER_PIXELS = 2  # an object with a labelled pixel this near the image border is cut off
 
 # Scene groups of the mOSD sets, by file number (from the dataset's README).
 MOSD_GROUPS = {
@@ -229,9 +247,46 @@ def _iou_matrix(gt: np.ndarray, pred: np.ndarray, n_gt: int, n_pred: int) -> np.
     return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
 
 
+def excluded_objects(object_index: np.ndarray, n_objects: int, valid: np.ndarray,
+                     grid_shape: tuple[int, int] | None,
+                     min_visible_points: int = MIN_VISIBLE_POINTS,
+                     count_truncated: bool = False) -> np.ndarray:
+    """Which ground-truth objects (1..n_objects of ``object_index``, 0 the rest) are left
+    out of the counts: those with fewer than ``min_visible_points`` valid points (almost
+    hidden), and, in an organised cloud unless ``count_truncated``, those touching the
+    image border (partly out of view, so no segmentation can give their whole extent).
+
+    >>> index = np.array([1, 1, 0, 2, 2, 2, 0, 0, 3])
+    >>> excluded_objects(index, 3, np.ones(9, bool), (3, 3), min_visible_points=3).tolist()
+    [True, True, True]
+    >>> excluded_objects(index, 3, np.ones(9, bool), None, min_visible_points=2).tolist()
+    [False, False, True]
+    """
+    if isinstance(min_visible_points, bool) or not isinstance(min_visible_points, (int, np.integer)) \
+            or min_visible_points < 0:
+        raise InvalidInput(f"min_visible_points must be a non-negative integer, got "
+                           f"{min_visible_points!r}")
+    visible = np.bincount(object_index[valid], minlength=n_objects + 1)[1:]
+    out = visible < min_visible_points
+    if grid_shape is not None and not count_truncated and n_objects:
+        image = object_index.reshape(grid_shape)
+        edge = np.r_[image[:BORDER_PIXELS].ravel(), image[-BORDER_PIXELS:].ravel(),
+                     image[:, :BORDER_PIXELS].ravel(), image[:, -BORDER_PIXELS:].ravel()]
+        out[np.unique(edge[edge > 0]) - 1] = True
+    return out
+
+
 def evaluate_scene(labels: np.ndarray, scene: TableScene | None, n_points: int,
-                   include_rejected: bool = False) -> dict:
-    """Table IoU and object matches of one scene (``scene`` None: nothing detected)."""
+                   include_rejected: bool = False, grid_shape: tuple[int, int] | None = None,
+                   min_visible_points: int = MIN_VISIBLE_POINTS,
+                   count_truncated: bool = False) -> dict:
+    """Table IoU and object matches of one scene (``scene`` None: nothing detected).
+
+    Objects that :func:`excluded_objects` leaves out (``grid_shape`` is the image's,
+    for the border test) take part in the one-to-one matching like the others but in
+    no count: not as objects, and the detection matched to one (IoU >= 0.5), or
+    unmatched with most of its points on such objects, not as a detection either.
+    """
     valid, gt_table, gt_object = ground_truth(labels)
     gt_ids = np.unique(gt_object[valid & (gt_object > 0)])
     gt_index = np.zeros(int(gt_object.max()) + 1, dtype=np.int64)
@@ -253,27 +308,45 @@ def evaluate_scene(labels: np.ndarray, scene: TableScene | None, n_points: int,
     inter = np.count_nonzero(pred_table & gt_table & valid)
     union = np.count_nonzero((pred_table | gt_table) & valid)
     table_iou = inter / union if union else 0.0
+    excluded = excluded_objects(gt, len(gt_ids), valid, grid_shape, min_visible_points,
+                                count_truncated)
     iou = _iou_matrix(gt, pred, len(gt_ids), n_pred)
-    matched = match_one_to_one(iou)
-    over, under = segmentation_errors(gt, pred, len(gt_ids), n_pred)
-    found = int(np.count_nonzero(matched >= IOU_THRESHOLD))
+    matched, column = match_one_to_one(iou, return_columns=True)
+    found = matched >= IOU_THRESHOLD
+    # detections left out: matched to an excluded object, or unmatched and mostly on them
+    on_excluded_object = (gt > 0) & np.r_[False, excluded][gt]
+    dropped = np.zeros(n_pred, dtype=bool)
+    dropped[column[excluded & found]] = True
+    if excluded.any() and n_pred:
+        correct = np.zeros(n_pred, dtype=bool)
+        correct[column[found]] = True
+        on_excluded = np.bincount(pred[on_excluded_object], minlength=n_pred + 1)[1:]
+        size = np.bincount(pred, minlength=n_pred + 1)[1:]
+        dropped |= ~correct & (2 * on_excluded > size)
+    counted = ~excluded
+    over, under = segmentation_errors(np.where(on_excluded_object, 0, gt), pred, len(gt_ids),
+                                      n_pred)
+    n_found = int(np.count_nonzero(found & counted))
     return {
         "table_iou": float(table_iou),
-        "n_gt_objects": int(len(gt_ids)),
-        "n_detected": int(n_pred),
-        "gt_found": found,
-        "detections_correct": found,  # one to one: a found object is one correct detection
+        "n_gt_objects": int(np.count_nonzero(counted)),
+        "n_detected": int(n_pred - np.count_nonzero(dropped)),
+        "gt_found": n_found,
+        "detections_correct": n_found,  # one to one: a found object is one correct detection
+        "excluded_objects": int(np.count_nonzero(excluded)),
+        "excluded_detections": int(np.count_nonzero(dropped)),
         "over_segmented": over,
         "under_segmented": under,
-        "best_iou_per_object": [round(float(v), 4) for v in matched],
-        "mean_best_iou": float(matched.mean()) if len(matched) else 0.0,
+        "best_iou_per_object": [round(float(v), 4) for v in matched[counted]],
+        "mean_best_iou": float(matched[counted].mean()) if counted.any() else 0.0,
     }
 
 
-def match_one_to_one(iou: np.ndarray) -> np.ndarray:
+def match_one_to_one(iou: np.ndarray, return_columns: bool = False):
     """Per ground-truth object (row) the IoU of the detection (column) it is assigned
     by the Hungarian method on ``iou`` (maximum summed IoU, each detection used at most
-    once); 0 for an object left without a detection.
+    once); 0 for an object left without a detection. With ``return_columns`` also the
+    column assigned to each row (-1 for none).
 
     >>> match_one_to_one(np.array([[0.5, 0.5], [0.0, 0.0]])).tolist()
     [0.5, 0.0]
@@ -282,10 +355,12 @@ def match_one_to_one(iou: np.ndarray) -> np.ndarray:
 
     iou = np.asarray(iou, dtype=np.float64)
     matched = np.zeros(iou.shape[0])
+    column = np.full(iou.shape[0], -1, dtype=np.int64)
     if iou.size:
         rows, cols = linear_sum_assignment(iou, maximize=True)
         matched[rows] = iou[rows, cols]
-    return matched
+        column[rows] = cols
+    return (matched, column) if return_columns else matched
 
 
 def natural_key(path: Path) -> list:
@@ -338,8 +413,11 @@ def scene_groups(scenes_dir: str | Path) -> dict[str, str]:
 
 
 def evaluate_file(path: Path, config: DetectionConfig, include_rejected: bool = False,
-                  image_dir: Path | None = None, group: str | None = None) -> dict:
-    """Read, segment and score one labelled scene (one row of the evaluation)."""
+                  image_dir: Path | None = None, group: str | None = None,
+                  min_visible_points: int = MIN_VISIBLE_POINTS,
+                  count_truncated: bool = False) -> dict:
+    """Read, segment and score one labelled scene (one row of the evaluation; the last
+    two arguments as :func:`evaluate_scene`'s)."""
     path = Path(path)
     cloud = read_cloud(path)
     labels = check_labels(cloud.labels, path)
@@ -351,7 +429,8 @@ def evaluate_file(path: Path, config: DetectionConfig, include_rejected: bool = 
         scene, error = None, f"{type(exc).__name__}: {exc}"
     elapsed = time.perf_counter() - start
     row = {"scene": path.name, "group": group or scene_group(path.name),
-           **evaluate_scene(labels, scene, len(cloud), include_rejected),
+           **evaluate_scene(labels, scene, len(cloud), include_rejected, cloud.grid_shape,
+                            min_visible_points, count_truncated),
            "n_rejected": 0 if scene is None else len(scene.rejected),
            "seconds": elapsed, "error": error}
     if image_dir is not None and scene is not None:
@@ -376,6 +455,8 @@ def aggregate(rows: Sequence[dict], by_group: bool = True) -> dict:
         "object_recall": found / n_gt if n_gt else 0.0,
         "gt_objects": n_gt,
         "detected_objects": n_det,
+        "excluded_objects": sum(r.get("excluded_objects", 0) for r in rows),
+        "excluded_detections": sum(r.get("excluded_detections", 0) for r in rows),
         "mean_best_iou": float(np.mean([v for r in rows for v in r["best_iou_per_object"]]))
         if n_gt else 0.0,
         "scenes_without_table": sum(1 for r in rows if r["error"]),
@@ -399,8 +480,12 @@ def _group_summaries(rows: Sequence[dict]) -> dict:
 def evaluate_directory(scenes_dir: str | Path, config: DetectionConfig | None = None,
                        include_rejected: bool = False, jobs: int = 1,
                        image_dir: Path | None = None, scheduler: str | None = None,
-                       progress: bool = True) -> tuple[list[dict], dict]:
+                       progress: bool = True, min_visible_points: int = MIN_VISIBLE_POINTS,
+                       count_truncated: bool = False) -> tuple[list[dict], dict]:
     """Evaluate every labelled scene of a folder; returns ``(rows, summary)``.
+
+    ``min_visible_points`` and ``count_truncated`` say which objects are left out of
+    the counts (see :func:`excluded_objects`), for every method alike.
 
     Scenes run as independent jobs through :func:`graspling.evaluation.parallel.run_jobs`
     (``jobs`` local processes or a Dask ``scheduler``); each job gets the file's path.
@@ -411,14 +496,15 @@ def evaluate_directory(scenes_dir: str | Path, config: DetectionConfig | None = 
     config = config or DetectionConfig()
     files = scene_files(scenes_dir)
     groups = scene_groups(scenes_dir)
-    rows = run_jobs(evaluate_file, [(p, config, include_rejected, image_dir, groups.get(p.name))
-                                    for p in files],
+    rows = run_jobs(evaluate_file, [(p, config, include_rejected, image_dir, groups.get(p.name),
+                                     min_visible_points, count_truncated) for p in files],
                     jobs=jobs, scheduler=scheduler, progress=progress, desc="scenes", unit="scene")
     return rows, aggregate(rows)
 
 
 CSV_COLUMNS = ("scene", "group", "table_iou", "n_gt_objects", "n_detected", "gt_found",
-               "detections_correct", "over_segmented", "under_segmented", "mean_best_iou",
+               "detections_correct", "excluded_objects", "excluded_detections",
+               "over_segmented", "under_segmented", "mean_best_iou",
                "n_rejected", "seconds", "error")
 
 

@@ -80,7 +80,7 @@ def test_iou_counts_object_parts_of_one_decade_together():
 
     scene = TableScene(TablePlane([0, 0, 1.0], 0), PointCloud(np.zeros((2, 3)), indices=np.array([1, 2])),
                        np.zeros((3, 3)), (cand([3, 4, 5], 0), cand([6], 1)))
-    row = evaluate_scene(labels, scene, len(labels))
+    row = evaluate_scene(labels, scene, len(labels), min_visible_points=0)
     assert row["table_iou"] == 1.0
     assert row["best_iou_per_object"] == [1.0, 0.5]
     assert row["gt_found"] == 2
@@ -164,7 +164,8 @@ def _candidates_scene(labels_len, parts):
 def test_two_halves_of_one_object_count_once():
     # object 2 (labels 20) has 4 points; two detections each hold 2 of them (IoU 0.5 each)
     labels = np.array([1, 20, 20, 20, 20])
-    row = evaluate_scene(labels, _candidates_scene(len(labels), [[1, 2], [3, 4]]), len(labels))
+    row = evaluate_scene(labels, _candidates_scene(len(labels), [[1, 2], [3, 4]]), len(labels),
+                         min_visible_points=0)
     assert row["n_detected"] == 2 and row["gt_found"] == 1 and row["detections_correct"] == 1
     assert aggregate([dict(row, error=None)])["object_precision"] == 0.5
 
@@ -215,3 +216,44 @@ def test_groups_come_from_a_scene_manifest(tmp_path, scene_file):
     assert main(["eval-segmentation", str(folder), "--out", str(out), "--jobs", "1"]) == 0
     result = json.loads((out / "result.json").read_text())
     assert set(result["groups"]) == {"sparse"} and result["groups"]["sparse"]["scenes"] == 1
+
+
+def test_objects_cut_off_by_the_image_border_or_almost_hidden_are_left_out():
+    from graspling.errors import InvalidInput
+
+    # a 6 x 7 image: object 2 (labels 20) touches the left border, object 3 is inside,
+    # object 4 shows a single point
+    labels = np.ones((6, 7), dtype=np.int64)
+    labels[2, :2] = labels[3, 0] = 20
+    labels[2:4, 3:5] = 30
+    labels[3, 2] = 40
+    labels = labels.ravel()
+    scene = _candidates_scene(len(labels), [[14, 15, 21], [17, 18, 24, 25], [23]])
+    kwargs = dict(grid_shape=(6, 7), min_visible_points=2)
+    row = evaluate_scene(labels, scene, len(labels), **kwargs)
+    # only object 3 counts, and only its detection: the one on object 2 and the one on
+    # the single-point object 4 are left out with them
+    assert row["n_gt_objects"] == 1 and row["gt_found"] == 1 and row["n_detected"] == 1
+    assert row["excluded_objects"] == 2 and row["excluded_detections"] == 2
+    everything = evaluate_scene(labels, scene, len(labels), grid_shape=(6, 7),
+                                min_visible_points=0, count_truncated=True)
+    assert everything["n_gt_objects"] == 3 and everything["n_detected"] == 3
+    assert everything["excluded_objects"] == 0
+    # an unorganised cloud has no border: object 2 counts, a miss when nothing finds it
+    missed = evaluate_scene(labels, _candidates_scene(len(labels), [[17, 18, 24, 25]]), len(labels),
+                            min_visible_points=2)
+    assert missed["n_gt_objects"] == 2 and missed["gt_found"] == 1 and missed["n_detected"] == 1
+    with pytest.raises(InvalidInput, match="min_visible_points"):
+        evaluate_scene(labels, scene, len(labels), min_visible_points=-1)
+
+
+def test_an_unmatched_detection_lying_on_a_left_out_object_is_not_a_false_one():
+    labels = np.array([[20, 20, 20, 1], [20, 20, 20, 1], [1, 1, 1, 1]]).ravel()
+    # two halves of the truncated object: one matched, the other mostly on it
+    scene = _candidates_scene(len(labels), [[0, 1, 4, 5], [2, 6]])
+    row = evaluate_scene(labels, scene, len(labels), grid_shape=(3, 4), min_visible_points=0)
+    assert row["n_gt_objects"] == 0 and row["n_detected"] == 0
+    assert row["excluded_detections"] == 2
+    counted = evaluate_scene(labels, scene, len(labels), grid_shape=(3, 4), count_truncated=True,
+                             min_visible_points=0)
+    assert counted["n_detected"] == 2 and counted["gt_found"] == 1
