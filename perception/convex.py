@@ -18,6 +18,10 @@ object that a nearer one hides in the middle are joined when every line of sight
 the gap between them is blocked. Degenerate clusters (a few points, a line, a flat
 sheet, incoherent normals) pass through unsplit.
 
+When the cloud has colours, a fragment is merged only into a neighbour of about its
+colour (``color_merge``): small objects pressed against larger ones, the commonest
+merge in rendered clutter, are no longer swallowed by the fragment merging.
+
 On the 45 labelled mOSD learn scenes (``graspling eval-segmentation
 ../shared/data/scenes/mosd/learn --out DIR --method convex|euclidean``, objects as
 label decades, IoU >= 0.5, detection constraints applied), with the pipeline's
@@ -75,6 +79,7 @@ from graspling.config import (StageConfig, require_non_negative, require_positiv
                               require_probability)
 from graspling.errors import CloudError, InvalidConfig
 from . import _kernels
+from .color import rgb_to_lab
 from .spin_images import hybrid_normals
 from .types import PointCloud, TablePlane
 
@@ -190,6 +195,30 @@ class ConvexSegmentationConfig(StageConfig):
         through unsplit.
     min_normal_coherence : float
         See ``min_split_points``; real surfaces give 0.8-1, isotropic noise 0.5.
+    color_weight, color_scale : float
+        When the cloud has colours: weight of the colour difference in the patch
+        assignment, ``color_weight (Delta E / color_scale)^2`` beside the distance and
+        normal terms (CIE L*a*b*, Delta E of CIE76; VCCS's colour term), so that a
+        patch along the contact of two objects of different colours keeps to one of
+        them. Off by default (0): with ``color_merge`` at 25 it gains nothing on the
+        clutter of seed 3 (weight 3: precision / recall 0.831 / 0.810 against 0.833 /
+        0.824 without) nor on the mOSD learn split (0.973 / 0.982 either way), and
+        costs a little time in the patches.
+    color_cut : float
+        Delta E above which a join between two patches is cut whatever its shape (0,
+        the default: off). On the mOSD learn split it cuts printed boxes apart
+        (precision 0.97 -> 0.62 at 15, 0.82 at 22) for little gain on clutter.
+    color_merge : float
+        Delta E within which a fragment's colour must lie of a neighbour's for the
+        fragment to be merged into it (0: any neighbour, as before). A fragment of a
+        colour of its own is a small object touching a larger one (a toy against a
+        box), not a noisy rim: it stays apart, and is kept when it reaches
+        ``min_segment_points``. 25, chosen on rendered clutter (seed 3, 60 scenes)
+        together with the mOSD learn split: precision / recall on the clutter 0.805 /
+        0.774 at 0 (scored by eval-segmentation's rule for hidden and cut-off
+        objects), 0.833 / 0.824 at 25; on the learn split 0.973 / 0.982 at 0, 15, 25
+        and 40 alike (``scripts/segmentation_sweep.py --parameter convex.color_merge``).
+        Without colours in the cloud nothing changes.
     viewpoint : tuple of float
         Sensor position in the cloud's frame; normals are turned towards it.
     """
@@ -224,6 +253,10 @@ class ConvexSegmentationConfig(StageConfig):
     occlusion_height_tolerance: float = 0.015
     min_split_points: int = 50
     min_normal_coherence: float = 0.6
+    color_weight: float = 0.0
+    color_scale: float = 10.0
+    color_cut: float = 0.0
+    color_merge: float = 25.0
     viewpoint: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def validate(self) -> None:
@@ -237,8 +270,11 @@ class ConvexSegmentationConfig(StageConfig):
                          container_rim_band=self.container_rim_band,
                          container_rim_tolerance=self.container_rim_tolerance,
                          occlusion_gap=self.occlusion_gap,
-                         occlusion_height_tolerance=self.occlusion_height_tolerance)
+                         occlusion_height_tolerance=self.occlusion_height_tolerance,
+                         color_scale=self.color_scale)
         require_non_negative(owner, spatial_weight=self.spatial_weight,
+                             color_weight=self.color_weight, color_cut=self.color_cut,
+                             color_merge=self.color_merge,
                              normal_weight=self.normal_weight,
                              smoothness_threshold=self.smoothness_threshold,
                              sanity_offset=self.sanity_offset,
@@ -345,7 +381,8 @@ def _group_means(groups: np.ndarray, n: int, values: np.ndarray, weights: np.nda
 
 # -- patches (supervoxel-like) -------------------------------------------------
 def _patches(centers: np.ndarray, normals: np.ndarray, counts: np.ndarray,
-             voxel_edges: np.ndarray, config: ConvexSegmentationConfig) -> np.ndarray:
+             voxel_edges: np.ndarray, config: ConvexSegmentationConfig,
+             lab: np.ndarray | None = None) -> np.ndarray:
     """Group voxels into small surface patches by position and normal.
 
     Seeds are one voxel per cell of a grid of ``seed_size`` (the voxel nearest the
@@ -370,6 +407,8 @@ def _patches(centers: np.ndarray, normals: np.ndarray, counts: np.ndarray,
     first = np.r_[True, cell_of_voxel[order][1:] != cell_of_voxel[order][:-1]]
     seeds = order[first]
     seed_pos, seed_nrm = centers[seeds].copy(), normals[seeds].copy()
+    use_color = lab is not None and config.color_weight > 0
+    seed_lab = lab[seeds].copy() if use_color else None
     n_seeds = len(seeds)
     # Each voxel chooses among the seeds nearest to it at the start (SLIC's search
     # window), so the tree is queried once; the seeds then move within it.
@@ -383,8 +422,13 @@ def _patches(centers: np.ndarray, normals: np.ndarray, counts: np.ndarray,
         cos = np.einsum("nj,nkj->nk", normals, seed_nrm[near])
         cost = (config.spatial_weight * dist_sq / seed_size ** 2
                 + config.normal_weight * (1.0 - cos) ** 2)
+        if use_color:
+            cost += config.color_weight * np.sum(
+                (lab[:, None, :] - seed_lab[near]) ** 2, axis=2) / config.color_scale ** 2
         assignment = near[np.arange(n), np.argmin(cost, axis=1)]
         members = np.bincount(assignment, minlength=n_seeds) > 0
+        if use_color:
+            seed_lab[members] = _group_means(assignment, n_seeds, lab, weights)[members]
         moved = _group_means(assignment, n_seeds, centers, weights)
         summed = _group_means(assignment, n_seeds, normals, weights)
         length = np.linalg.norm(summed, axis=1)
@@ -496,7 +540,8 @@ def join_is_convex(c1: np.ndarray, n1: np.ndarray, c2: np.ndarray, n2: np.ndarra
 
 # -- merging fragments ----------------------------------------------------------
 def _merge_fragments(segment: np.ndarray, sizes: np.ndarray, seg_edges: np.ndarray,
-                     weights: np.ndarray, min_points: int) -> np.ndarray:
+                     weights: np.ndarray, min_points: int, colors: np.ndarray | None = None,
+                     max_color_difference: float = 0.0) -> np.ndarray:
     """Merge segments smaller than ``min_points`` into the neighbour they share the
     most joins with (smallest first, repeatedly), as LCCP merges small segments."""
     n = len(sizes)
@@ -511,13 +556,25 @@ def _merge_fragments(segment: np.ndarray, sizes: np.ndarray, seg_edges: np.ndarr
                   for i in range(n)]
     parent = np.arange(n)
     size = sizes.astype(np.int64).copy()
+    guard = colors is not None and max_color_difference > 0
+    if guard:
+        colors = np.array(colors, dtype=np.float64)
     pending = sorted((int(size[i]), i) for i in range(n) if size[i] < min_points)
     heapq.heapify(pending)
     while pending:
         s, i = heapq.heappop(pending)
         if parent[i] != i or size[i] != s or size[i] >= min_points or not neighbours[i]:
             continue
-        target = max(neighbours[i].items(), key=lambda kv: (kv[1], size[kv[0]]))[0]
+        options = neighbours[i].items()
+        if guard:
+            options = [(k, w) for k, w in options
+                       if np.linalg.norm(colors[k] - colors[i]) <= max_color_difference]
+            if not options:
+                continue  # no neighbour of its colour: a small object, not a fragment
+        target = max(options, key=lambda kv: (kv[1], size[kv[0]]))[0]
+        if guard:
+            colors[target] = (size[target] * colors[target] + size[i] * colors[i]) / (
+                size[target] + size[i])
         parent[i] = target
         size[target] += size[i]
         for other, w in neighbours[i].items():
@@ -825,7 +882,14 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     voxel_edges = _pairs(centers, config.connect_radius)
     cluster_of_voxel = _components(n_vox, voxel_edges)
     lap("adjacency")
-    patch_of_voxel = _patches(centers, normals, counts, voxel_edges, config)
+    use_color = cloud.colors is not None and (config.color_weight > 0 or config.color_cut > 0
+                                              or config.color_merge > 0)
+    if use_color:
+        voxel_lab = rgb_to_lab(_group_means(voxel_of_point, n_vox, cloud.colors,
+                                            np.ones(len(points))))
+    else:
+        voxel_lab = None
+    patch_of_voxel = _patches(centers, normals, counts, voxel_edges, config, voxel_lab)
     n_patch = int(patch_of_voxel.max()) + 1
     weight = counts.astype(float)
     patch_centers = _group_means(patch_of_voxel, n_patch, centers, weight)
@@ -846,6 +910,9 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     keep = join_is_convex(patch_centers[i], patch_normals[i], patch_centers[j],
                           patch_normals[j], config)
     keep |= ~(patch_ok[i] & patch_ok[j])  # no reliable normal: no evidence to cut
+    if use_color and config.color_cut > 0:
+        patch_lab = _group_means(patch_of_voxel, n_patch, voxel_lab, weight)
+        keep &= np.linalg.norm(patch_lab[i] - patch_lab[j], axis=1) <= config.color_cut
     # Degenerate clusters pass through unsplit: keep every join inside them.
     n_clusters = int(cluster_of_voxel.max()) + 1
     splittable = np.ones(n_clusters, dtype=bool)
@@ -872,8 +939,11 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     segment = _components(n_patch, patch_edges[keep])
     seg_points = np.bincount(segment, patch_points)
     seg_edges, seg_weights = _segment_graph(segment, patch_edges, joins)
+    seg_lab = None
+    if use_color and config.color_merge > 0:
+        seg_lab = _group_means(segment[patch_of_voxel], len(seg_points), voxel_lab, weight)
     merged = _merge_fragments(segment, seg_points, seg_edges, seg_weights,
-                              config.min_fragment_points)
+                              config.min_fragment_points, seg_lab, config.color_merge)
     segment = np.unique(merged[segment], return_inverse=True)[1].ravel()
     seg_of_voxel = segment[patch_of_voxel]
     lap("segments")

@@ -460,3 +460,56 @@ def test_two_different_boxes_behind_one_occluder_stay_apart():
     labels = convex_segments(points, plane)
     assert len(np.unique(labels[labels >= 0])) == 3
     assert best_iou(truth, labels).min() > 0.8
+
+
+# -- colour ------------------------------------------------------------------------------
+def test_fragment_merging_keeps_a_fragment_of_another_colour_apart():
+    sizes = np.array([5.0, 200.0, 300.0])
+    edges = np.array([[0, 1], [0, 2], [1, 2]])
+    weights = np.array([1.0, 9.0, 3.0])
+    lab = np.array([[50.0, 60.0, 0.0], [52.0, 58.0, 0.0], [50.0, 0.0, 0.0]])
+    # without colours the fragment joins segment 2, with whom it shares most joins
+    assert _merge_fragments(np.arange(3), sizes, edges, weights, 50).tolist() == [2, 1, 2]
+    # with them it joins segment 1, the one of its colour (Delta E 2.8 against 60)
+    assert _merge_fragments(np.arange(3), sizes, edges, weights, 50, lab, 25.0).tolist() == [1, 1, 2]
+    # and stays alone when no neighbour has its colour
+    lab[1] = [90.0, -40.0, 30.0]
+    assert _merge_fragments(np.arange(3), sizes, edges, weights, 50, lab, 25.0).tolist() == [0, 1, 2]
+
+
+SMALL_BESIDE_LARGE = [(-0.10, -0.06, 0.0, 0.0, 0.06, 0.12),   # a large box
+                      (0.0, -0.02, 0.0, 0.03, 0.01, 0.03)]    # a 3 cm cube touching it
+
+
+def test_a_small_object_of_its_own_colour_is_not_merged_into_its_neighbour():
+    points, truth, plane = objects_above(SMALL_BESIDE_LARGE)
+    # fragments below 300 points are merged: the cube is one, without colours
+    config = ConvexSegmentationConfig(min_fragment_points=300)
+    grey = np.full((len(points), 3), 0.5)
+    assert segment_convex(PointCloud(points, grey), plane, config).n_segments == 1
+    assert segment_convex(points, plane, config).n_segments == 1
+    red_on_grey = np.where((truth == 2)[:, None], [0.6, 0.6, 0.6], [0.8, 0.1, 0.1])
+    result = segment_convex(PointCloud(points, red_on_grey), plane, config)
+    assert result.n_segments == 2 and best_iou(truth, result.labels).min() > 0.9
+    # the colour guard turned off: merged again
+    off = config.replace(color_merge=0.0)
+    assert segment_convex(PointCloud(points, red_on_grey), plane, off).n_segments == 1
+
+
+def test_colour_in_the_patches_follows_a_colour_edge():
+    points, truth, plane = objects_above(SMALL_BESIDE_LARGE)
+    red_on_grey = PointCloud(points, np.where((truth == 2)[:, None], [0.6, 0.6, 0.6],
+                                              [0.8, 0.1, 0.1]))
+    config = ConvexSegmentationConfig(min_fragment_points=300, color_merge=25.0)
+    shape_only = best_iou(truth, segment_convex(red_on_grey, plane, config).labels)
+    with_colour = best_iou(truth, segment_convex(red_on_grey, plane,
+                                                 config.replace(color_weight=1.0)).labels)
+    # the patches along the contact no longer straddle the two boxes
+    assert with_colour.min() > 0.95 and with_colour.min() > shape_only.min() + 0.03
+
+
+@pytest.mark.parametrize("change", [{"color_weight": -1.0}, {"color_cut": -1.0},
+                                    {"color_merge": -0.5}, {"color_scale": 0.0}])
+def test_colour_parameters_are_validated(change):
+    with pytest.raises(InvalidConfig):
+        ConvexSegmentationConfig(**change)
