@@ -216,8 +216,9 @@ class ConvexSegmentationConfig(StageConfig):
         ``min_segment_points``. 25, chosen on rendered clutter (seed 3, 60 scenes)
         together with the mOSD learn split: precision / recall on the clutter 0.805 /
         0.774 at 0 (scored by eval-segmentation's rule for hidden and cut-off
-        objects), 0.833 / 0.824 at 25; on the learn split 0.973 / 0.982 at 0, 15, 25
-        and 40 alike (``scripts/segmentation_sweep.py --parameter convex.color_merge``).
+        objects), 0.801 / 0.807 at 15, 0.833 / 0.824 at 25, 0.834 / 0.815 at 40; on
+        the learn split 0.973 / 0.982 at 0, 15, 25 and 40 alike
+        (``scripts/segmentation_sweep.py --parameter convex.color_merge``).
         Without colours in the cloud nothing changes.
     viewpoint : tuple of float
         Sensor position in the cloud's frame; normals are turned towards it.
