@@ -13,7 +13,14 @@ baseline run in this same benchmark run):
     lab's C++ MLDA took 11.1-11.3 s for 100 x 100 on the real set on the
     issue's machine: quoted for scale, not measured here;
   * one online update (Eq. 7-12) of one object; one PFoMLDA step (Algorithm 1)
-    of one worded object with 100 particles; recognition of one object.
+    of one worded object with 100 particles, after five objects; recognition
+    of one object;
+  * PFoMLDA with 100 particles over a whole run of the paper's forgetting
+    experiment (the 50 objects in a random order, words on 15 of them), for
+    each ``evidence`` option with the init it is run with: mean, median and
+    slowest time per object. With ``init="mixture"`` the first few objects
+    are the slowest (a chain from each of the K categories while they are
+    still alike).
 
 Usage: python benchmarks/mlda.py [--out out/bench] [--restarts 10]
 Writes mlda.json and mlda.png.
@@ -117,13 +124,34 @@ def main(argv=None) -> int:
     last = [x[49:50] for x in real]
     t_online = median_time(lambda: online.partial_fit(last), args.repeats)
 
-    # one particle-filter step of a worded object (words are needed for the particle weights)
+    # one particle-filter step of a worded object (the default evidence scores every object; the
+    # words' evidence scores worded objects only), after five objects
     pf = PFoMLDA(n_components=k, n_particles=args.particles, weights=WEIGHTS_37500, n_iter=args.online_iter,
                  transform_iter=20, random_state=0)
     for j in range(5):
         pf.partial_fit([x[j:j + 1] for x in X])
     last_worded = [x[49:50] for x in X]
     t_pf = median_time(lambda: pf.partial_fit(last_worded), 3)
+
+    # whole runs of the forgetting experiment's setting, one object at a time
+    pf_runs = {}
+    worded = data.as_list(np.random.default_rng(1).permutation(50)[:15])
+    order = np.random.default_rng(2).permutation(50)
+    for evidence, init in (("all", "mixture"), ("words", "sequential")):
+        run = PFoMLDA(n_components=k, n_particles=args.particles, weights=WEIGHTS_37500, n_iter=args.online_iter,
+                      transform_iter=20, evidence=evidence, init=init, random_state=0)
+        times = []
+        for j in order:
+            start = time.perf_counter()
+            run.partial_fit([x[j:j + 1] for x in worded])
+            times.append(time.perf_counter() - start)
+        pf_runs[f"{evidence}/{init}"] = {"mean_ms": float(np.mean(times)) * 1e3,
+                                         "median_ms": float(np.median(times)) * 1e3,
+                                         "max_ms": float(np.max(times)) * 1e3,
+                                         "slowest_object_index": int(np.argmax(times)),
+                                         "objects_over_target": int(np.sum(np.array(times) > 1.0))}
+    result["pf_run_per_object"] = {"particles": args.particles, "objects": 50, "worded": 15, **{
+        f"{name} {key}": value for name, figures in pf_runs.items() for key, value in figures.items()}}
 
     model = MLDA(n_components=k, alpha=5.0, pi=0.1, weights=REAL_WEIGHTS, n_iter=20, random_state=0).fit(real)
     t_transform = median_time(lambda: model.transform(last), args.repeats)
@@ -156,8 +184,11 @@ def _plot(out, result) -> None:
     ax.set_ylabel("ms per Gibbs sweep")
     ax.set_title(f"One sweep, real set's sizes ({real['n_tokens']} tokens, K = 10)", fontsize=9)
     ax.legend(fontsize=7)
-    ax2.bar(["online update", "PF step / 10"], [result["online_update_ms"], result["pf_step_ms"] / 10],
-            color=["tab:orange", "tab:purple"])
+    run = result["pf_run_per_object"]
+    ax2.bar(["online update", "PF step / 10", "PF run mean / 10", "PF run slowest / 10"],
+            [result["online_update_ms"], result["pf_step_ms"] / 10, run["all/mixture mean_ms"] / 10,
+             run["all/mixture max_ms"] / 10], color=["tab:orange", "tab:purple", "tab:purple", "tab:purple"])
+    ax2.tick_params(axis="x", labelsize=7)
     ax2.axhline(50, color="tab:orange", ls=":", label="online target 50 ms")
     ax2.axhline(100, color="tab:purple", ls=":", label="PF target 1 s (/10)")
     ax2.set_ylabel("ms")

@@ -105,6 +105,31 @@ def gibbs_sweeps_reference(word, mod, doc, z, u, n_dk, n_wk, n_mk, alpha, pi, w_
             inv[m][k_new] = 1.0 / (float(n_mk[m, k_new]) + float(w_pi[m]))
 
 
+@njit(cache=True, nogil=True)
+def occupancy_sweeps(word, mod, doc, z, u, burn_in, n_dk, n_wk, n_mk, alpha, pi, w_pi, occupancy):
+    """:func:`gibbs_sweeps`, one sweep per row of ``u``, adding 1 to ``occupancy[t, z[t]]`` for every
+    token after each sweep from sweep ``burn_in`` on (the online update's expected counts, Eq. 10-11).
+
+    The same draws give the same assignments as ``u.shape[0]`` calls of :func:`gibbs_sweeps` with
+    one row each; one call saves the per-sweep round trip from Python.
+    """
+    n_sweeps, n_tokens = u.shape
+    for s in range(n_sweeps):
+        gibbs_sweeps(word, mod, doc, z, u[s:s + 1], n_dk, n_wk, n_mk, alpha, pi, w_pi)
+        if s >= burn_in:
+            for t in range(n_tokens):
+                occupancy[t, z[t]] += 1.0
+
+
+def occupancy_sweeps_reference(word, mod, doc, z, u, burn_in, n_dk, n_wk, n_mk, alpha, pi, w_pi, occupancy):
+    """Plain-Python twin of :func:`occupancy_sweeps`."""
+    for s in range(u.shape[0]):
+        gibbs_sweeps_reference(word, mod, doc, z, u[s:s + 1], n_dk, n_wk, n_mk, alpha, pi, w_pi)
+        if s >= burn_in:
+            for t in range(u.shape[1]):
+                occupancy[t, int(z[t])] += 1.0
+
+
 # ---------------------------------------------------------------------------
 # Sequential initialisation: each token is assigned given the tokens placed
 # before it (the first pass of o-LDA / incremental Gibbs), instead of at random

@@ -104,11 +104,8 @@ def _mean_occupancy(tokens: Tokens, z: np.ndarray, n_dk: np.ndarray, n_wk: np.nd
         return occupancy
     burn_in = n_iter // 2
     doc = np.zeros(n_tokens, dtype=np.int64)
-    for sweep in range(n_iter):
-        _kernels.gibbs_sweeps(tokens.word, tokens.mod, doc, z, rng.random((1, n_tokens)), n_dk, n_wk, n_mk,
-                              alpha, pi, w_pi)
-        if sweep >= burn_in:
-            occupancy[rows, z] += 1.0
+    _kernels.occupancy_sweeps(tokens.word, tokens.mod, doc, z, rng.random((n_iter, n_tokens)), burn_in,
+                              n_dk, n_wk, n_mk, alpha, pi, w_pi, occupancy)
     return occupancy / (n_iter - burn_in)
 
 

@@ -3,12 +3,44 @@
 Sect. 4.3 and Algorithm 1 of the online MLDA paper; Sect. II-B of the
 long-term learning paper. A particle is a whole online MLDA model: its counts
 N_mwk (and N_mk), its own alpha and forgetting factor lambda, and a weight.
-When an object arrives and the teacher gave words for it, every particle's
-log weight grows by how well it predicts those words from the perceptual
-modalities alone, log P(w^w | w^v, w^a, w^h) (Eq. 14), scored before the
-particle learns the object (see :meth:`PFoMLDA._reweight` for why before).
-The weights accumulate over the worded objects (a particle filter's
-p(y_1..t | particle)). Then
+Every particle's log weight grows, object after object, by how well the
+particle predicted the object before learning it (see
+:meth:`PFoMLDA._reweight` for why before); the weights accumulate (a particle
+filter's p(y_1..t | particle)). What is predicted is ``evidence``:
+
+* ``"all"`` (default): every object, given words or not, scores
+  log P(all its observed tokens | the particle), its tokens of every
+  modality against the particle's counts after the forgetting of Eq. 12,
+  the predictive likelihood by which the particle filter for online LDA
+  weights its particles (Canini, Shi & Griffiths 2009, "Online inference of
+  topics with latent Dirichlet allocation"). The score comes out of the
+  particle's own update (:func:`~graspling.concepts.online_mlda.online_update`),
+  at no extra cost: with ``init="mixture"`` (default) the evidence of the
+  one-category mixture, log mean_k P(object | all its tokens in category
+  k), deterministic given the counts; it does not involve alpha, which is
+  then judged only by what the counts it shaped predict later. With
+  ``init="sequential"``, the left-to-right estimate of the sequential pass
+  under the particle's alpha: one random draw;
+* ``"words"``: the paper's Eq. 14. Only an object the teacher gave words for
+  scores, by how well the particle predicts those words from the perceptual
+  modalities alone, log P(w^w | w^v, w^a, w^h).
+
+Why ``"all"`` is the default: with words on 15 of the 50 objects of the
+paper's forgetting experiment (Sect. 5.4, ``graspling mlda-eval``), the 35
+objects that come without words never reweight a particle under
+``"words"``, so particles that forget too much or smooth badly are not told
+apart: on the synthetic set (seed 1, the development seed) the filter reached
+0.63 against 0.83 for a fixed lambda of 0. Under ``"all"`` every object
+counts, and a particle that forgets more predicts from fewer objects' worth
+of counts; the filter keeps particles of lambda near 0 and reached 0.80
+(``init="mixture"``). The one-sequential-pass estimate of
+``init="sequential"`` is too noisy for this (its spread between draws is
+1-20 nats per object, largest at small alpha): selection favours the
+particles whose draw came out high, small alphas, and the filter reached
+0.50. The figures on the seeds not used for choosing are in the README
+(``mlda-eval``).
+
+Then
 
 * ``selection="resample"`` (default): when the effective sample size
   1 / sum w_i^2 falls below ``ess_threshold`` x n_particles, whole particles
@@ -18,12 +50,13 @@ p(y_1..t | particle)). Then
   uniform;
 * ``selection="best_replaces_worst"``: the paper's step as it reads ("the
   model parameters with high accuracy in word prediction are selected and are
-  used to replace the models with low accuracy"): after every worded object
+  used to replace the models with low accuracy"): after every scored object
   the worst ``replace_fraction`` of the particles become copies of the best
   one (counts, weight and jittered hyperparameters).
 
-Then every particle learns the object (Eq. 7-12). Recognition and recall use
-the particle with the highest weight.
+Every particle learns every object (Eq. 7-12): under ``"words"`` after the
+selection, under ``"all"`` in the same pass that scores it, the selection
+following. Recognition and recall use the particle with the highest weight.
 """
 
 from __future__ import annotations
@@ -46,6 +79,9 @@ log = logging.getLogger(__name__)
 
 #: the particle-selection schemes (see the module docstring)
 SELECTIONS = ("resample", "best_replaces_worst")
+
+#: what reweights the particles (see the module docstring)
+EVIDENCES = ("words", "all")
 
 
 def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -74,6 +110,11 @@ class PFoMLDA(_MultimodalLDABase):
         Standard deviation of the jitter of a copied particle (of log alpha, of lambda).
     selection : {"resample", "best_replaces_worst"}
         How particles are selected (module docstring).
+    evidence : {"words", "all"}
+        What reweights the particles (module docstring): ``"words"``, the
+        paper's Eq. 14 on the objects given words only; ``"all"``, every
+        object's predictive likelihood of all its observed tokens, before
+        the particle learns it.
     ess_threshold : float in (0, 1]
         Resample when the effective sample size falls below this share of
         the particles (``selection="resample"``).
@@ -84,23 +125,28 @@ class PFoMLDA(_MultimodalLDABase):
         The modality of the taught words (default: the last one).
     n_iter : int
         Gibbs sweeps per online update of each particle.
-    init : {"sequential", "mixture", "object", "random"}
+    init : {"mixture", "sequential", "object", "random"}
         First assignment of an arriving object's tokens in each particle
-        (:func:`~graspling.concepts.online_mlda.online_update`). The
-        particles keep "sequential": "mixture" starts up to K chains per
-        object, K times the cost for each of the particles, and on the
-        synthetic set it did not raise the filter's accuracy (which its
-        particles' forgetting factors, drawn in [0, 1], dominate).
+        (:func:`~graspling.concepts.online_mlda.online_update`); with
+        ``evidence="all"`` it also decides how the object is scored (module
+        docstring), and "random", which gives no score, is refused.
+        "mixture" starts a chain from each category the object may belong
+        to: up to K times the cost of "sequential" while the categories are
+        still alike (the first few objects), about twice it after.
 
+    Attributes
+    ----------
     Attributes
     ----------
     particle_n_wk_, particle_n_mk_ : ndarray (n_particles, ...), every particle's counts
     alphas_, forgetting_factors_ : ndarray (n_particles,)
     log_weights_ : ndarray (n_particles,), accumulated log weights (normalised: logsumexp 0)
     particle_weights_ : ndarray (n_particles,), exp(log_weights_)
-    log_scores_ : ndarray (n_particles,), last log P(words | perception) per particle
-    lineage_scores_ : ndarray (n_particles,), that score summed over every worded object of the
+    log_scores_ : ndarray (n_particles,), the last object's score per particle (log P(object)
+        under ``evidence="all"``, log P(words | perception) under ``"words"``)
+    lineage_scores_ : ndarray (n_particles,), that score summed over every scored object of the
         particle's history (carried through resampling; breaks ties of equal weights)
+    n_selections_ : int, objects that reweighted the particles so far
     n_resamples_ : int, resampling (or replacement) steps so far
     best_ : int, the particle used for prediction
     n_wk_, n_mk_ : counts of the best particle
@@ -125,9 +171,10 @@ class PFoMLDA(_MultimodalLDABase):
                  forgetting_range: tuple[float, float] = (0.0, 1.0),
                  alpha_jitter: float = 0.2, forgetting_jitter: float = 0.05,
                  selection: str = "resample", ess_threshold: float = 0.5,
-                 replace_fraction: float = 0.1, pi: float | Sequence[float] = 1.0,
+                 replace_fraction: float = 0.1, evidence: str = "all",
+                 pi: float | Sequence[float] = 1.0,
                  weights: Any = None, word_modality: int | str = -1, n_iter: int = 50,
-                 transform_iter: int = 50, init: str = "sequential",
+                 transform_iter: int = 50, init: str = "mixture",
                  modality_names: Sequence[str] | None = None,
                  random_state: int | np.random.Generator | None = None):
         self.n_components = n_components
@@ -139,6 +186,7 @@ class PFoMLDA(_MultimodalLDABase):
         self.selection = selection
         self.ess_threshold = ess_threshold
         self.replace_fraction = replace_fraction
+        self.evidence = evidence
         self.pi = pi
         self.weights = weights
         self.word_modality = word_modality
@@ -174,6 +222,11 @@ class PFoMLDA(_MultimodalLDABase):
             raise InvalidConfig(f"ess_threshold must lie in (0, 1], got {self.ess_threshold!r}")
         if not 0.0 <= self.replace_fraction < 1.0:
             raise InvalidConfig(f"replace_fraction must lie in [0, 1), got {self.replace_fraction!r}")
+        if self.evidence not in EVIDENCES:
+            raise InvalidConfig(f"evidence must be one of {EVIDENCES}, got {self.evidence!r}")
+        if self.evidence == "all" and self.init == "random":
+            raise InvalidConfig('evidence="all" needs an init that scores the object before learning it '
+                                '("sequential", "mixture" or "object"), got init="random"')
         if self.alpha_jitter < 0 or self.forgetting_jitter < 0:
             raise InvalidConfig("jitters must be non-negative")
         if self.init not in INITS:
@@ -241,7 +294,7 @@ class PFoMLDA(_MultimodalLDABase):
         self.n_resamples_ = 0
 
     def partial_fit(self, X: Any, y: Any = None):
-        """For each object of ``X`` in turn: weight on its words (if any), select, learn (Algorithm 1)."""
+        """For each object of ``X`` in turn: score, learn and select (Algorithm 1; module docstring)."""
         self._check_params()
         arrays, names = self._check_X(X, training=True)
         if not hasattr(self, "particle_n_wk_"):
@@ -259,25 +312,43 @@ class PFoMLDA(_MultimodalLDABase):
 
     def _step(self, tokens: Tokens, perceptual: Tokens, word_hist: np.ndarray) -> None:
         rng = self._rng
-        if word_hist.sum() > 0 and perceptual.n_tokens > 0 and self.n_objects_seen_ > 0:
-            self._reweight(perceptual, word_hist, rng)
+        if self.evidence == "words":
+            if word_hist.sum() > 0 and perceptual.n_tokens > 0 and self.n_objects_seen_ > 0:
+                self._reweight(self._word_log_likelihoods(perceptual, word_hist, rng))
+                self._select(rng)
+            self._learn(tokens, rng)
+        else:
+            # the predictive likelihood of the whole object comes out of each particle's update,
+            # scored against its forgotten counts before the object joins them
+            self._reweight(self._learn(tokens, rng))
             self._select(rng)
-        for i in range(self.n_particles):
-            online_update(tokens, self.particle_n_wk_[i], self.particle_n_mk_[i],
-                          self._alpha_vector(self.alphas_[i]), self._pi, self._w_pi,
-                          float(self.forgetting_factors_[i]), self.n_iter, rng, init=self.init)
         self.n_objects_seen_ += 1
 
-    def _reweight(self, perceptual: Tokens, word_hist: np.ndarray, rng: np.random.Generator) -> None:
-        """log w_i += log P(taught words | perception, particle i), then normalise.
+    def _learn(self, tokens: Tokens, rng: np.random.Generator) -> np.ndarray:
+        """Every particle learns the object (Eq. 7-12); returns each particle's
+        log P(object's tokens | its counts after forgetting, its alpha), from before the update."""
+        log_evidence = np.empty(self.n_particles)
+        for i in range(self.n_particles):
+            log_evidence[i] = online_update(
+                tokens, self.particle_n_wk_[i], self.particle_n_mk_[i], self._alpha_vector(self.alphas_[i]),
+                self._pi, self._w_pi, float(self.forgetting_factors_[i]), self.n_iter, rng, init=self.init)[1]
+        return log_evidence
 
-        The words are scored by the models as they stand before learning the
-        object, i.e. as a prediction (the particle filter's p(y_t | state_{t-1})).
-        Scoring after the update, as Algorithm 1 is drawn, rewards lambda -> 1:
-        a model that forgot everything but the object it has just learned
-        predicts that object's words best.
+    def _reweight(self, log_scores: np.ndarray) -> None:
+        """log w_i += log_scores[i], then normalise.
+
+        The scores are predictions: the models score the object as they stand
+        before learning it (the particle filter's p(y_t | state_{t-1})). With
+        ``evidence="words"``, log P(taught words | perception, particle i)
+        (Eq. 14); scoring after the update, as Algorithm 1 is drawn, rewards
+        lambda -> 1: a model that forgot everything but the object it has just
+        learned predicts that object's words best. With ``evidence="all"``,
+        log P(every observed token of the object | particle i): the counts
+        after the forgetting of Eq. 12 (the state's transition), the object
+        not yet among them, so a particle that forgets more predicts from
+        fewer objects' worth of counts.
         """
-        self.log_scores_ = self._word_log_likelihoods(perceptual, word_hist, rng)
+        self.log_scores_ = np.asarray(log_scores, dtype=np.float64)
         self.lineage_scores_ = self.lineage_scores_ + self.log_scores_
         log_w = self.log_weights_ + self.log_scores_
         self.log_weights_ = log_w - logsumexp(log_w)
@@ -362,6 +433,9 @@ class PFoMLDA(_MultimodalLDABase):
         self.n_selections_ = int(meta.get("n_selections", 0))
         self.n_resamples_ = int(meta.get("n_resamples", 0))
         self._word_m = self._modality_index(self.word_modality)
+        if "evidence" not in meta.get("params", {}):
+            # written before the option existed: such a filter reweighted on the taught words only
+            self.evidence = "words"
 
 
 __all__ = ["PFoMLDA", "systematic_resample", "MissingModality"]

@@ -24,8 +24,8 @@ import numpy as np
 
 from graspling.concepts.clustering_metrics import categorization_accuracy
 from graspling.concepts.mlda import MLDA
-from graspling.concepts.online_mlda import OnlineMLDA
-from graspling.concepts.pf_mlda import PFoMLDA
+from graspling.concepts.online_mlda import INITS, OnlineMLDA
+from graspling.concepts.pf_mlda import EVIDENCES, PFoMLDA
 from graspling.concepts.word_recall import recall_words, tfidf_word_probabilities, word_precision_recall
 from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
@@ -270,6 +270,10 @@ class MLDAEvalConfig(StageConfig):
     # points under batch with pi = 1 (see concepts.online_mlda, and the forgetting experiment)
     forgetting_factor: float = 0.02
     n_particles: int = 30
+    # what reweights PFoMLDA's particles and how its particles start an object (see concepts.pf_mlda):
+    # chosen on seed 1 of the synthetic set, reported on seeds 2-4
+    pf_evidence: str = "all"
+    pf_init: str = "mixture"
     word_counts: tuple = (5, 20, 35, 50)        # objects given words (Fig. 11-12)
     forgetting_factors: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
     forgetting_words: int = 15                  # Sect. 5.4: words on 15 objects
@@ -291,6 +295,10 @@ class MLDAEvalConfig(StageConfig):
             raise InvalidConfig("MLDAEvalConfig.word_counts must lie in [0, n_objects]")
         if any(not 0.0 <= f <= 1.0 for f in self.forgetting_factors):
             raise InvalidConfig("MLDAEvalConfig.forgetting_factors must lie in [0, 1]")
+        if self.pf_evidence not in EVIDENCES:
+            raise InvalidConfig(f"MLDAEvalConfig.pf_evidence must be one of {EVIDENCES}, got {self.pf_evidence!r}")
+        if self.pf_init not in INITS:
+            raise InvalidConfig(f"MLDAEvalConfig.pf_init must be one of {INITS}, got {self.pf_init!r}")
 
 
 def _learners(cfg: MLDAEvalConfig, seed: int) -> dict:
@@ -300,7 +308,8 @@ def _learners(cfg: MLDAEvalConfig, seed: int) -> dict:
         "gibbs_batch": lambda: MLDA(alpha=cfg.alpha, n_iter=cfg.batch_iter, n_init=cfg.batch_init, **common),
         "gibbs_online": lambda: OnlineMLDA(alpha=cfg.alpha, n_iter=cfg.online_iter,
                                            forgetting_factor=cfg.forgetting_factor, **common),
-        "pfomlda": lambda: PFoMLDA(n_particles=cfg.n_particles, n_iter=cfg.online_iter, **common),
+        "pfomlda": lambda: PFoMLDA(n_particles=cfg.n_particles, n_iter=cfg.online_iter,
+                                   evidence=cfg.pf_evidence, init=cfg.pf_init, **common),
     }
 
 

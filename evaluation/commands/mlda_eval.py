@@ -63,6 +63,14 @@ def _mean_std(values) -> dict:
     return {"mean": float(a.mean()), "std": float(a.std())}
 
 
+def _pf_note(cfg) -> str:
+    if cfg.pf_evidence == "all":
+        return ("PFoMLDA weights its particles by every object's likelihood under each particle before "
+                f"it learns the object (evidence 'all', init '{cfg.pf_init}'; see concepts.pf_mlda).")
+    return ("PFoMLDA weights its particles by the taught words' likelihood from perception, before "
+            f"learning, on worded objects only (evidence 'words', Eq. 14, init '{cfg.pf_init}').")
+
+
 def run(args: argparse.Namespace) -> int:
     out = prepare_out(args.out)
     overrides = {}
@@ -144,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
                  f"this run averages {cfg.trials}. Every learner, VB included, gives each modality the "
                  f"same token weight per object {list(cfg.weights)}. A constant predictor scores the "
                  "majority share (data.majority_share). "
-                 "PFoMLDA scores the taught words before learning each object (see concepts.pf_mlda)."),
+                 + _pf_note(cfg)),
         "accuracy_vs_words": acc_summary,
         "forgetting": {"checkpoints": checkpoints,
                        "mean_accuracy": {k: v.tolist() for k, v in curves.items()},
@@ -248,7 +256,7 @@ def _plot_forgetting(out, checkpoints, curves, cfg, source):
         ax.plot(checkpoints, curves[name], color=cmap(i / max(1, len(lambdas) - 1)), lw=1, label=name)
     ax.plot(checkpoints, curves["gibbs_online"], color=COLOURS["gibbs_online"], lw=2.5,
             label=f"online, lambda {cfg.forgetting_factor:g} (configured)")
-    ax.plot(checkpoints, curves["pfomlda"], color="tab:red", lw=2.5, label="PFoMLDA")
+    ax.plot(checkpoints, curves["pfomlda"], color="tab:red", lw=2.5, label=f"PFoMLDA (evidence {cfg.pf_evidence})")
     ax.plot(checkpoints, curves["gibbs_batch"], color="black", lw=2, ls="--", label="Gibbs batch")
     ax.set_xlabel("objects learned")
     ax.set_ylabel("accuracy on all objects")
@@ -261,7 +269,7 @@ def _plot_forgetting(out, checkpoints, curves, cfg, source):
     ax2.plot(lam_values, [curves[k][-1] for k in lambdas], marker="o", label="online (ours)")
     ax2.plot([cfg.forgetting_factor], [curves["gibbs_online"][-1]], "D", color=COLOURS["gibbs_online"],
              label=f"online, lambda {cfg.forgetting_factor:g} (configured)")
-    ax2.axhline(curves["pfomlda"][-1], color="tab:red", label="PFoMLDA (ours)")
+    ax2.axhline(curves["pfomlda"][-1], color="tab:red", label=f"PFoMLDA, evidence {cfg.pf_evidence} (ours)")
     paper = PAPER["forgetting_final_accuracy"]
     ax2.plot([0.0, 0.1], [paper["lambda=0.0"], paper["lambda=0.1"]], "s", mfc="none", color="k",
              label="online, paper (real objects)")
@@ -284,7 +292,7 @@ def _plot_objects_seen(out, checkpoints, curves, spread, cfg, majority, source):
     for name, label, colour in (
             ("gibbs_batch", "Gibbs batch MLDA (refitted on the objects seen)", COLOURS["gibbs_batch"]),
             ("gibbs_online", f"Gibbs online MLDA (lambda {cfg.forgetting_factor:g})", COLOURS["gibbs_online"]),
-            ("pfomlda", "PFoMLDA", COLOURS["pfomlda"])):
+            ("pfomlda", f"PFoMLDA (evidence {cfg.pf_evidence})", COLOURS["pfomlda"])):
         mean, std = np.asarray(curves[name]), np.asarray(spread[name])
         ax.plot(xs, mean, marker="o", ms=3, color=colour, label=label)
         ax.fill_between(xs, mean - std, mean + std, color=colour, alpha=0.15, lw=0)

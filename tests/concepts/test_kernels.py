@@ -154,3 +154,36 @@ def test_compiled_joint_log_likelihood_equals_the_numpy_one():
     offsets = np.array([0, 6, 11])
     assert _kernels.joint_log_likelihood(n_dk, n_wk, n_mk, alpha, pi, offsets) == pytest.approx(
         joint_log_likelihood(n_dk, n_wk, n_mk, alpha, pi, offsets), rel=1e-10)
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_occupancy_sweeps_match_reference_and_one_sweep_calls(seed):
+    rng, word, mod, doc, z, alpha, pi, w_pi, n_docs, n_words = _problem(seed, n_tokens=60, n_docs=1)
+    doc = np.zeros_like(doc)
+    counts = _kernels.count_assignments(word, mod, doc, z, 1, n_words, 2, 3)
+    u = rng.random((6, 60))
+    burn_in = 3
+    runs = {}
+    for name in ("compiled", "reference", "sweep_by_sweep"):
+        z_run, c_run = z.copy(), [c.copy() for c in counts]
+        occupancy = np.zeros((60, 3))
+        if name == "compiled":
+            _kernels.occupancy_sweeps(word, mod, doc, z_run, u, burn_in, *c_run, alpha, pi, w_pi, occupancy)
+        elif name == "reference":
+            _kernels.occupancy_sweeps_reference(word, mod, doc, z_run, u, burn_in, *c_run, alpha, pi, w_pi,
+                                                occupancy)
+        else:
+            for s in range(6):
+                _kernels.gibbs_sweeps(word, mod, doc, z_run, u[s:s + 1], *c_run, alpha, pi, w_pi)
+                if s >= burn_in:
+                    occupancy[np.arange(60), z_run] += 1.0
+        runs[name] = (z_run, c_run, occupancy)
+    z_fast, c_fast, occ_fast = runs["compiled"]
+    for name in ("reference", "sweep_by_sweep"):
+        z_other, c_other, occ_other = runs[name]
+        assert np.array_equal(z_fast, z_other) and np.array_equal(occ_fast, occ_other)
+        for a, b in zip(c_fast, c_other):
+            assert np.array_equal(a, b)
+    # every token is counted once per sweep after burn-in
+    np.testing.assert_array_equal(occ_fast.sum(axis=1), 6 - burn_in)
+    assert occ_fast.max() == 3 and np.unique(occ_fast).size > 2

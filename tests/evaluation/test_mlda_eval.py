@@ -75,6 +75,19 @@ def test_bad_generator_and_config_values():
         MLDAEvalConfig(word_counts=(5, 80))
     with pytest.raises(InvalidConfig, match="forgetting_factors"):
         MLDAEvalConfig(forgetting_factors=(0.1, 1.2))
+    with pytest.raises(InvalidConfig, match="pf_evidence"):
+        MLDAEvalConfig(pf_evidence="perception")
+    with pytest.raises(InvalidConfig, match="pf_init"):
+        MLDAEvalConfig(pf_init="uniform")
+
+
+def test_the_particle_filter_of_the_experiments_follows_the_config():
+    from graspling.evaluation.multimodal import _learners
+
+    model = _learners(MLDAEvalConfig(pf_evidence="words", pf_init="sequential"), 0)["pfomlda"]()
+    assert (model.evidence, model.init) == ("words", "sequential")
+    default = _learners(MLDAEvalConfig(), 0)["pfomlda"]()
+    assert (default.evidence, default.init) == ("all", "mixture")
 
 
 @pytest.mark.slow
