@@ -38,7 +38,18 @@ of counts; the filter keeps particles of lambda near 0 and reached 0.80
 1-20 nats per object, largest at small alpha): selection favours the
 particles whose draw came out high, small alphas, and the filter reached
 0.50. The figures on the seeds not used for choosing are in the README
-(``mlda-eval``).
+(``mlda-eval``): there the filter matches the best fixed lambda.
+
+Where ``"all"`` fails: on objects acquired in simulation (``graspling
+acquire``, 30 objects, codebooks of 50 visual words) the objects' likelihood
+favours forgetting (best particles of lambda near 1; the filter reached 0.38
+against 0.68 for lambda 0 and 0.62 under ``"words"``). The likely cause,
+not yet measured: the objects of a category differ more than the
+Dirichlet-multinomial of its counts expects,
+so the many-object counts of a category predict a new member worse than a
+forgetting particle's wider prediction does. The predictive likelihood
+selects lambda only as far as the model fits the data; ``"words"`` asks the
+question the forgetting factor is for.
 
 Then
 
