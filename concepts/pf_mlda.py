@@ -8,37 +8,37 @@ particle predicted the object before learning it (see
 :meth:`PFoMLDA._reweight` for why before); the weights accumulate (a particle
 filter's p(y_1..t | particle)). What is predicted is ``evidence``:
 
-* ``"all"`` (default): every object, given words or not, scores
+* ``"all"``: every object, given words or not, scores
   log P(all its observed tokens | the particle), its tokens of every
   modality against the particle's counts after the forgetting of Eq. 12,
   the predictive likelihood by which the particle filter for online LDA
   weights its particles (Canini, Shi & Griffiths 2009, "Online inference of
   topics with latent Dirichlet allocation"). The score comes out of the
   particle's own update (:func:`~graspling.concepts.online_mlda.online_update`),
-  at no extra cost: with ``init="mixture"`` (default) the evidence of the
+  at no extra cost: with ``init="mixture"`` the evidence of the
   one-category mixture, log mean_k P(object | all its tokens in category
   k), deterministic given the counts; it does not involve alpha, which is
   then judged only by what the counts it shaped predict later. With
   ``init="sequential"``, the left-to-right estimate of the sequential pass
   under the particle's alpha: one random draw;
-* ``"words"``: the paper's Eq. 14. Only an object the teacher gave words for
+* ``"words"`` (default): the paper's Eq. 14. Only an object the teacher gave words for
   scores, by how well the particle predicts those words from the perceptual
   modalities alone, log P(w^w | w^v, w^a, w^h).
 
-Why ``"all"`` is the default: with words on 15 of the 50 objects of the
-paper's forgetting experiment (Sect. 5.4, ``graspling mlda-eval``), the 35
-objects that come without words never reweight a particle under
-``"words"``, so particles that forget too much or smooth badly are not told
-apart: on the synthetic set (seed 1, the development seed) the filter reached
-0.63 against 0.83 for a fixed lambda of 0. Under ``"all"`` every object
-counts, and a particle that forgets more predicts from fewer objects' worth
-of counts; the filter keeps particles of lambda near 0 and reached 0.80
-(``init="mixture"``). The one-sequential-pass estimate of
+What ``"all"`` gives: with words on 15 of the 50 objects of the paper's
+forgetting experiment (Sect. 5.4, ``graspling mlda-eval``), the 35 objects
+that come without words never reweight a particle under ``"words"``, so
+particles that forget too much or smooth badly are not told apart: on the
+synthetic set (seed 1, the development seed) the filter reached 0.63
+against 0.83 for a fixed lambda of 0. Under ``"all"`` every object counts,
+and a particle that forgets more predicts from fewer objects' worth of
+counts; the filter keeps particles of lambda near 0 and reached 0.80
+(``init="mixture"``); on the seeds not used for choosing it ties the best
+fixed lambda (README, ``mlda-eval``). The one-sequential-pass estimate of
 ``init="sequential"`` is too noisy for this (its spread between draws is
 1-20 nats per object, largest at small alpha): selection favours the
 particles whose draw came out high, small alphas, and the filter reached
-0.50. The figures on the seeds not used for choosing are in the README
-(``mlda-eval``): there the filter matches the best fixed lambda.
+0.50.
 
 Where ``"all"`` fails: on objects acquired in simulation (``graspling
 acquire``, 30 objects, codebooks of 50 visual words) the objects' likelihood
@@ -49,7 +49,7 @@ Dirichlet-multinomial of its counts expects,
 so the many-object counts of a category predict a new member worse than a
 forgetting particle's wider prediction does. The predictive likelihood
 selects lambda only as far as the model fits the data; ``"words"`` asks the
-question the forgetting factor is for.
+question the forgetting factor is for, and stays the default.
 
 Then
 
@@ -182,10 +182,10 @@ class PFoMLDA(_MultimodalLDABase):
                  forgetting_range: tuple[float, float] = (0.0, 1.0),
                  alpha_jitter: float = 0.2, forgetting_jitter: float = 0.05,
                  selection: str = "resample", ess_threshold: float = 0.5,
-                 replace_fraction: float = 0.1, evidence: str = "all",
+                 replace_fraction: float = 0.1, evidence: str = "words",
                  pi: float | Sequence[float] = 1.0,
                  weights: Any = None, word_modality: int | str = -1, n_iter: int = 50,
-                 transform_iter: int = 50, init: str = "mixture",
+                 transform_iter: int = 50, init: str = "sequential",
                  modality_names: Sequence[str] | None = None,
                  random_state: int | np.random.Generator | None = None):
         self.n_components = n_components

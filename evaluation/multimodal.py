@@ -270,10 +270,11 @@ class MLDAEvalConfig(StageConfig):
     # points under batch with pi = 1 (see concepts.online_mlda, and the forgetting experiment)
     forgetting_factor: float = 0.02
     n_particles: int = 30
-    # what reweights PFoMLDA's particles and how its particles start an object (see concepts.pf_mlda):
-    # chosen on seed 1 of the synthetic set, reported on seeds 2-4
-    pf_evidence: str = "all"
-    pf_init: str = "mixture"
+    # what reweights PFoMLDA's particles and how its particles start an object (see
+    # concepts.pf_mlda): the paper's word predictions; "all" with "mixture" ties the best fixed
+    # lambda on the synthetic set's held-out seeds and falls far below it on acquired objects
+    pf_evidence: str = "words"
+    pf_init: str = "sequential"
     word_counts: tuple = (5, 20, 35, 50)        # objects given words (Fig. 11-12)
     forgetting_factors: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
     forgetting_words: int = 15                  # Sect. 5.4: words on 15 objects

@@ -131,14 +131,16 @@ def test_objects_without_words_do_not_select_under_word_evidence():
 def test_all_evidence_scores_every_object_worded_or_not():
     X, _ = two_category_data()
     X[2] = np.zeros_like(X[2])              # no words for any object
-    model = _learn(PFoMLDA(n_components=2, n_particles=6, random_state=0), X, range(16))
-    assert model.evidence == "all" and model.n_selections_ == 16
+    model = _learn(PFoMLDA(n_components=2, n_particles=6, evidence="all", init="mixture", random_state=0),
+                   X, range(16))
+    assert model.n_selections_ == 16
     assert np.ptp(model.lineage_scores_) > 0
 
 
 def test_all_evidence_is_the_predictive_likelihood_before_learning_and_accumulates():
     X, _ = two_category_data()
-    model = _learn(PFoMLDA(n_components=2, n_particles=8, ess_threshold=1e-9, random_state=3), X, [0, 9, 1])
+    model = _learn(PFoMLDA(n_components=2, n_particles=8, ess_threshold=1e-9, evidence="all", init="mixture",
+                           random_state=3), X, [0, 9, 1])
     before = model.log_weights_.copy()
     n_wk, n_mk, lam = model.particle_n_wk_.copy(), model.particle_n_mk_.copy(), model.forgetting_factors_.copy()
     j = 10
@@ -172,13 +174,14 @@ def _stationary_data(seed: int = 0, n_per: int = 12):
 def test_on_a_stationary_set_all_evidence_keeps_the_particles_that_forget_little(seed):
     X, _, order = _stationary_data(seed)
     prior_mean = 0.5                        # forgetting_range (0, 1), uniform
-    model = _learn(PFoMLDA(n_components=3, n_particles=20, n_iter=20, random_state=seed), X, order)
+    model = _learn(PFoMLDA(n_components=3, n_particles=20, n_iter=20, evidence="all", init="mixture",
+                           random_state=seed), X, order)
     weighted_mean = float(model.particle_weights_ @ model.forgetting_factors_)
     assert model.forgetting_factors_[model.best_] < 0.2
     assert weighted_mean < prior_mean - 0.25
     # with no words, the paper's word evidence has nothing to tell the particles apart by
-    words_only = _learn(PFoMLDA(n_components=3, n_particles=20, n_iter=20, evidence="words", init="sequential",
-                                random_state=seed), X, order)
+    words_only = _learn(PFoMLDA(n_components=3, n_particles=20, n_iter=20, random_state=seed), X, order)
+    assert (words_only.evidence, words_only.init) == ("words", "sequential")      # the defaults
     assert words_only.n_selections_ == 0
     assert abs(float(words_only.particle_weights_ @ words_only.forgetting_factors_) - prior_mean) < 0.2
 

@@ -84,10 +84,10 @@ def test_bad_generator_and_config_values():
 def test_the_particle_filter_of_the_experiments_follows_the_config():
     from graspling.evaluation.multimodal import _learners
 
-    model = _learners(MLDAEvalConfig(pf_evidence="words", pf_init="sequential"), 0)["pfomlda"]()
-    assert (model.evidence, model.init) == ("words", "sequential")
+    model = _learners(MLDAEvalConfig(pf_evidence="all", pf_init="mixture"), 0)["pfomlda"]()
+    assert (model.evidence, model.init) == ("all", "mixture")
     default = _learners(MLDAEvalConfig(), 0)["pfomlda"]()
-    assert (default.evidence, default.init) == ("all", "mixture")
+    assert (default.evidence, default.init) == ("words", "sequential")
 
 
 @pytest.mark.slow
