@@ -13,7 +13,9 @@ them.
 
 Two joins go beyond LCCP, because a model-free view cuts some objects apart: the
 two sides of an open container (the inside of its far wall, the outside of its near
-wall) are joined when their top edges lie on one circle, and the two pieces of an
+wall; the walls of a tray, an open box or a book holder, which meet at concave inner
+corners) are joined when their top edges lie on one rim, a circle or the outline of
+a rectangle, and the two pieces of an
 object that a nearer one hides in the middle are joined when every line of sight to
 the gap between them is blocked. Degenerate clusters (a few points, a line, a flat
 sheet, incoherent normals) pass through unsplit.
@@ -174,9 +176,29 @@ class ConvexSegmentationConfig(StageConfig):
         below the top fit one circle to ``container_rim_tolerance`` of its radius
         (RMS distance; each side's own points too). On the learn scenes the
         containers' sides fit to at most 0.07, neighbouring objects to 0.16 or worse.
+        Box-like containers (trays, open boxes, book holders) have a rectangular rim:
+        the two segments are also joined when their top bands lie on the outline of one
+        rectangle (the bounding rectangle, aligned with an edge of their convex hull,
+        whose outline they lie closest to), to ``container_outline_tolerance`` of its
+        smaller half-extent (RMS distance of each side's points, inside points counted
+        by their distance to the nearest side), with half-extents between 0.02 and
+        0.3 m: the walls of a corner lie on it, the filled top faces of two boxes side
+        by side lie inside it (a uniformly filled rectangle gives 0.41 of the
+        half-extent for a square, up to 0.58 for a long one), and two collinear pieces
+        of one wall span no rectangle.
     container_gap, container_rim_band, container_rim_tolerance : float
         See ``container_merge``. A wider gap or tolerance joins more, including
         neighbouring objects of equal height.
+    container_outline_tolerance : float
+        See ``container_merge``. 0.25, chosen on rendered clutter (seed 3, 60 scenes)
+        with the mOSD learn split: precision / recall on the clutter 0.833 / 0.824
+        without the rectangular rim, 0.858 / 0.829 at 0.1, 0.873 / 0.832 at 0.2,
+        0.889 / 0.837 at 0.25, 0.888 / 0.829 at 0.3 and 0.881 / 0.818 at 0.35 (past
+        0.25 the stacked and complex scenes begin to join neighbours); on seed 5
+        0.832 / 0.786 without, 0.850 / 0.788 at 0.25; on the learn split 0.973 /
+        0.982 throughout (``scripts/segmentation_sweep.py --parameter
+        convex.container_outline_tolerance``). The walls of a tray whose inside faces
+        slope fit to about 0.2, so lower tolerances leave trays in pieces.
     occlusion_merge : bool
         Join the pieces of an object that a nearer object cuts in two in the view
         (a box behind a bottle): two segments whose tops and bottoms lie at the same
@@ -249,6 +271,7 @@ class ConvexSegmentationConfig(StageConfig):
     container_gap: float = 0.045
     container_rim_band: float = 0.015
     container_rim_tolerance: float = 0.1
+    container_outline_tolerance: float = 0.25
     occlusion_merge: bool = True
     occlusion_gap: float = 0.15
     occlusion_height_tolerance: float = 0.015
@@ -270,6 +293,7 @@ class ConvexSegmentationConfig(StageConfig):
                          container_gap=self.container_gap,
                          container_rim_band=self.container_rim_band,
                          container_rim_tolerance=self.container_rim_tolerance,
+                         container_outline_tolerance=self.container_outline_tolerance,
                          occlusion_gap=self.occlusion_gap,
                          occlusion_height_tolerance=self.occlusion_height_tolerance,
                          color_scale=self.color_scale)
@@ -685,6 +709,74 @@ def _rim_fit(uv: np.ndarray) -> tuple[float, float]:
     return radius, float(np.sqrt(np.mean(residual ** 2)))
 
 
+def _rim_rectangle(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The rectangle whose outline 2-D points lie closest to: among the bounding
+    rectangles aligned with an edge of the points' convex hull (rotating calipers, as
+    for the smallest-area rectangle, which the outline of an L or a U need not give),
+    the one of least RMS distance from its outline. Returns ``(centre, axes,
+    half_extents)``, ``axes`` its two unit directions as rows and ``half_extents``
+    sorted ascending, or None when ill-posed."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(uv) < 6:
+        return None
+    try:
+        corners = uv[ConvexHull(uv).vertices]
+    except QhullError:
+        return None
+    edges = np.roll(corners, -1, axis=0) - corners
+    angles = np.unique(np.round(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), math.pi / 2), 3))
+    best = None
+    for angle in angles:
+        axes = np.array([[math.cos(angle), math.sin(angle)],
+                         [-math.sin(angle), math.cos(angle)]])
+        local = uv @ axes.T
+        low, high = local.min(axis=0), local.max(axis=0)
+        rectangle = (0.5 * (low + high) @ axes, axes, 0.5 * (high - low))
+        rms = _rectangle_rms(rectangle, uv)
+        if best is None or rms < best[0]:
+            best = (rms, rectangle)
+    centre, axes, half = best[1]
+    order = np.argsort(half)
+    return centre, axes[order], half[order]
+
+
+def _rectangle_rms(rectangle: tuple[np.ndarray, np.ndarray, np.ndarray], uv: np.ndarray
+                   ) -> float:
+    """RMS distance of 2-D points from the outline of a rectangle ``(centre, axes,
+    half_extents)`` (points inside it: the distance to its nearest side)."""
+    centre, axes, half = rectangle
+    local = np.abs((uv - centre) @ axes.T)
+    inside = np.min(half - local, axis=1)
+    outside = np.linalg.norm(np.maximum(local - half, 0.0), axis=1)
+    distance = np.where(inside >= 0.0, inside, outside)
+    return float(np.sqrt(np.mean(distance ** 2)))
+
+
+def _rims_on_one_outline(rim_a: np.ndarray, rim_b: np.ndarray, tolerance: float,
+                         outline_tolerance: float) -> bool:
+    """Whether the top edges of two segments (2-D points along the table) lie on one
+    rim: one circle (a bowl, a pot, a mug) or the outline of one rectangle (a tray, an
+    open box, a book holder), to ``tolerance`` of its radius or of its smaller
+    half-extent (RMS distance of the points of both and of each side alone)."""
+    rim = np.r_[rim_a, rim_b]
+    radius, rms = _rim_fit(rim)
+    limit = tolerance * radius
+    # each side alone must be an arc of a circle too, not a filled top face
+    if (0.02 <= radius <= 0.3 and rms <= limit
+            and max(_rim_fit(rim_a)[1], _rim_fit(rim_b)[1]) <= limit):
+        return True
+    rectangle = _rim_rectangle(rim)
+    if rectangle is None:
+        return False
+    half = rectangle[2]
+    if not (0.02 <= half[0] and half[1] <= 0.3):
+        return False
+    # each side's points on the outline too: a filled top face lies inside it
+    limit = outline_tolerance * half[0]
+    return max(_rectangle_rms(rectangle, rim_a), _rectangle_rms(rectangle, rim_b)) <= limit
+
+
 def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.ndarray,
                      uv: np.ndarray, config: ConvexSegmentationConfig) -> list[tuple[int, int]]:
     """Pairs of segments that are the two sides of one open container (see
@@ -709,13 +801,8 @@ def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.
                 centers[members[b]], distance_upper_bound=config.container_gap)[0]
             if not np.isfinite(gap).any():
                 continue
-            rim = uv[np.r_[rims[a], rims[b]]]
-            radius, rms = _rim_fit(rim)
-            tolerance = config.container_rim_tolerance * radius
-            if not (0.02 <= radius <= 0.3 and rms <= tolerance):
-                continue
-            # each side alone must be an arc of a circle too, not a filled top face
-            if max(_rim_fit(uv[rims[a]])[1], _rim_fit(uv[rims[b]])[1]) <= tolerance:
+            if _rims_on_one_outline(uv[rims[a]], uv[rims[b]], config.container_rim_tolerance,
+                                    config.container_outline_tolerance):
                 pairs.append((a, b))
     return pairs
 

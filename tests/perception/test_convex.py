@@ -89,6 +89,7 @@ def test_config_defaults_are_documented_values_and_round_trip():
     config = ConvexSegmentationConfig()
     assert config.concavity_angle == 25.0 and config.seed_size == 0.03
     assert config.sanity_max_angle == 60.0 and config.sanity_offset == 25.0
+    assert config.container_outline_tolerance == 0.25
     assert ConvexSegmentationConfig.from_dict(config.to_dict()) == config
 
 
@@ -96,7 +97,8 @@ def test_config_defaults_are_documented_values_and_round_trip():
     {"voxel_size": 0.0}, {"seed_size": 0.001}, {"concavity_angle": 95.0},
     {"concavity_angle": 0.0}, {"min_fragment_points": -1}, {"min_split_points": 2.5},
     {"normal_max_nn": 2}, {"viewpoint": (0.0, np.nan, 0.0)}, {"min_normal_coherence": 1.5},
-    {"stack_min_face_fraction": 2.0}, {"connect_radius": -0.01}])
+    {"stack_min_face_fraction": 2.0}, {"connect_radius": -0.01},
+    {"container_outline_tolerance": 0.0}])
 def test_config_rejects_bad_values(change):
     with pytest.raises(InvalidConfig):
         ConvexSegmentationConfig(**change)
@@ -421,6 +423,63 @@ def test_the_two_sides_of_a_container_are_joined_by_their_rim():
     heights3 = np.r_[near_h, far_h + 0.05]
     centers3 = np.column_stack([uv, heights3])
     assert _container_pairs(seg, centers3, heights3, uv, CFG) == []
+
+
+def _open_box(x0, y0, x1, y1, height, wall=0.008):
+    """A tray as boxes: a floor too thin to clear the prism and four thin walls."""
+    return [(x0, y0, 0.0, x1, y1, 0.005),
+            (x0, y0, 0.0, x0 + wall, y1, height), (x1 - wall, y0, 0.0, x1, y1, height),
+            (x0 + wall, y0, 0.0, x1 - wall, y0 + wall, height),
+            (x0 + wall, y1 - wall, 0.0, x1 - wall, y1, height)]
+
+
+@pytest.mark.parametrize("box", [(-0.10, -0.08, 0.10, 0.08, 0.06),
+                                 (-0.06, -0.05, 0.06, 0.05, 0.05)])
+def test_an_open_box_is_one_segment_joined_by_its_rectangular_rim(box):
+    points, _, plane = objects_above(_open_box(*box))
+    # its walls meet at concave inner corners, which the convexity test cuts
+    apart = segment_convex(points, plane, ConvexSegmentationConfig(container_merge=False))
+    assert apart.n_segments >= 3
+    joined = segment_convex(points, plane)
+    assert joined.n_segments == 1
+    assert np.all(joined.labels == 0)
+
+
+def test_two_touching_boxes_of_about_one_height_stay_two():
+    # tops 1 cm apart, within the rim band: only the outline test keeps them apart
+    boxes = [(-0.10, -0.04, 0.0, 0.0, 0.04, 0.08), (0.0, -0.02, 0.0, 0.08, 0.05, 0.07)]
+    points, truth, plane = objects_above(boxes)
+    result = segment_convex(points, plane)
+    assert result.n_segments == 2
+    assert best_iou(truth, result.labels).min() > 0.9
+    # filled top faces lie far inside their common rectangle (RMS about 0.4 to 0.6 of
+    # its smaller half-extent): a tolerance that high would join them
+    lenient = ConvexSegmentationConfig(container_outline_tolerance=0.6)
+    assert segment_convex(points, plane, lenient).n_segments == 1
+
+
+def test_rim_outline_is_the_rectangle_the_points_lie_on():
+    from graspling.perception.convex import _rectangle_rms, _rim_rectangle, _rims_on_one_outline
+
+    rng = np.random.default_rng(3)
+    # the two walls of a corner, an L: the bounding rectangle along the walls (not the
+    # one along the diagonal, of the same area) carries them on its outline
+    leg_a = np.column_stack([rng.uniform(0.0, 0.2, 80), rng.uniform(0.0, 0.006, 80)])
+    leg_b = np.column_stack([rng.uniform(0.0, 0.006, 60), rng.uniform(0.0, 0.15, 60)])
+    rectangle = _rim_rectangle(np.vstack([leg_a, leg_b]))
+    centre, axes, half = rectangle
+    assert np.allclose(half, [0.075, 0.1], atol=0.005)
+    assert np.allclose(np.abs(axes), [[0.0, 1.0], [1.0, 0.0]], atol=1e-3)
+    assert _rectangle_rms(rectangle, leg_a) < 0.005
+    assert _rims_on_one_outline(leg_a, leg_b, 0.1, 0.25)
+    # two filled top faces side by side do not lie on one outline
+    face_a = rng.uniform([0.0, 0.0], [0.1, 0.08], (200, 2))
+    face_b = rng.uniform([0.1, 0.0], [0.18, 0.07], (200, 2))
+    assert not _rims_on_one_outline(face_a, face_b, 0.1, 0.25)
+    # nor do two collinear pieces of one straight wall (no enclosure: a thin strip)
+    strip = np.column_stack([rng.uniform(0.2, 0.4, 80), rng.uniform(0.0, 0.006, 80)])
+    assert not _rims_on_one_outline(leg_a, strip, 0.1, 0.25)
+    assert _rim_rectangle(leg_a[:5]) is None
 
 
 # -- the over- and under-segmentation figures of eval-segmentation ------------------------
