@@ -726,19 +726,21 @@ def _rim_rectangle(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] 
         return None
     edges = np.roll(corners, -1, axis=0) - corners
     angles = np.unique(np.round(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), math.pi / 2), 3))
-    best = None
-    for angle in angles:
-        axes = np.array([[math.cos(angle), math.sin(angle)],
-                         [-math.sin(angle), math.cos(angle)]])
-        local = uv @ axes.T
-        low, high = local.min(axis=0), local.max(axis=0)
-        rectangle = (0.5 * (low + high) @ axes, axes, 0.5 * (high - low))
-        rms = _rectangle_rms(rectangle, uv)
-        if best is None or rms < best[0]:
-            best = (rms, rectangle)
-    centre, axes, half = best[1]
-    order = np.argsort(half)
-    return centre, axes[order], half[order]
+    # the orientations are scored on an even subsample (bounds the time on long rims),
+    # all at once; the extents come from the hull, which holds the extreme points
+    sample = uv[::max(1, len(uv) // 128)]
+    cos, sin = np.cos(angles), np.sin(angles)
+    frames = np.stack([np.stack([cos, sin], axis=1), np.stack([-sin, cos], axis=1)], axis=1)
+    extreme = corners @ frames.transpose(0, 2, 1)
+    low, high = extreme.min(axis=1), extreme.max(axis=1)
+    centres, halves = 0.5 * (low + high), 0.5 * (high - low)
+    local = np.abs(sample @ frames.transpose(0, 2, 1) - centres[:, None, :])
+    inside = np.min(halves[:, None, :] - local, axis=2)
+    outside = np.linalg.norm(np.maximum(local - halves[:, None, :], 0.0), axis=2)
+    rms = np.sqrt(np.mean(np.where(inside >= 0.0, inside, outside) ** 2, axis=1))
+    k = int(np.argmin(rms))
+    order = np.argsort(halves[k])
+    return centres[k] @ frames[k], frames[k][order], halves[k][order]
 
 
 def _rectangle_rms(rectangle: tuple[np.ndarray, np.ndarray, np.ndarray], uv: np.ndarray
