@@ -124,8 +124,8 @@ def main(argv=None) -> int:
     last = [x[49:50] for x in real]
     t_online = median_time(lambda: online.partial_fit(last), args.repeats)
 
-    # one particle-filter step of a worded object (the default evidence scores every object; the
-    # words' evidence scores worded objects only), after five objects
+    # one particle-filter step of a worded object with the default evidence (the words'; "all"
+    # scores every object), after five objects
     pf = PFoMLDA(n_components=k, n_particles=args.particles, weights=WEIGHTS_37500, n_iter=args.online_iter,
                  transform_iter=20, random_state=0)
     for j in range(5):
@@ -185,7 +185,7 @@ def _plot(out, result) -> None:
     ax.set_title(f"One sweep, real set's sizes ({real['n_tokens']} tokens, K = 10)", fontsize=9)
     ax.legend(fontsize=7)
     run = result["pf_run_per_object"]
-    ax2.bar(["online update", "PF step / 10", "PF run mean / 10", "PF run slowest / 10"],
+    ax2.bar(["online update", "PF step / 10", "PF run all mean / 10", "PF run all slowest / 10"],
             [result["online_update_ms"], result["pf_step_ms"] / 10, run["all/mixture mean_ms"] / 10,
              run["all/mixture max_ms"] / 10], color=["tab:orange", "tab:purple", "tab:purple", "tab:purple"])
     ax2.tick_params(axis="x", labelsize=7)

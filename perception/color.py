@@ -55,15 +55,8 @@ def color_histogram(colors, bins: int | tuple[int, int, int] = (8, 4, 4)) -> np.
     return hist / hist.sum()
 
 
-# sRGB (D65) -> XYZ, IEC 61966-2-1
-_RGB_TO_XYZ = np.array([[0.4124564, 0.3575761, 0.1804375],
-                        [0.2126729, 0.7151522, 0.0721750],
-                        [0.0193339, 0.1191920, 0.9503041]])
-_WHITE_D65 = _RGB_TO_XYZ.sum(axis=1)  # the XYZ of RGB white, so that it maps to a = b = 0
-
-
 def rgb_to_lab(colors: np.ndarray) -> np.ndarray:
-    """CIE L*a*b* (D65) of sRGB colours in [0, 1], as OpenCV's ``COLOR_RGB2Lab`` for
+    """CIE L*a*b* (D65) of sRGB colours in [0, 1], by OpenCV's ``COLOR_RGB2Lab`` for
     float input: L in [0, 100], a and b about [-128, 127]. Euclidean distance in it
     is the colour difference Delta E (CIE76), about 2.3 for a just noticeable one.
 
@@ -75,18 +68,12 @@ def rgb_to_lab(colors: np.ndarray) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> rgb_to_lab(np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]])).round(3).tolist()
+    >>> rgb_to_lab(np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]])).round(1).tolist()
     [[100.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     >>> rgb_to_lab(np.array([[1.0, 0.0, 0.0]])).round(1).tolist()
     [[53.2, 80.1, 67.2]]
     """
-    rgb = np.clip(np.asarray(colors, dtype=np.float64), 0.0, 1.0)
-    linear = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
-    xyz = (linear @ _RGB_TO_XYZ.T) / _WHITE_D65
-    # the cube root with the linear segment near black (CIE 1976)
-    f = np.where(xyz > (6.0 / 29.0) ** 3, np.cbrt(xyz), xyz / (3.0 * (6.0 / 29.0) ** 2) + 4.0 / 29.0)
-    lab = np.empty_like(f)
-    lab[:, 0] = 116.0 * f[:, 1] - 16.0
-    lab[:, 1] = 500.0 * (f[:, 0] - f[:, 1])
-    lab[:, 2] = 200.0 * (f[:, 1] - f[:, 2])
-    return lab
+    import cv2
+
+    rgb = np.clip(np.asarray(colors, dtype=np.float32), 0.0, 1.0).reshape(-1, 1, 3)
+    return cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab).reshape(-1, 3).astype(np.float64)

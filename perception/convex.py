@@ -735,9 +735,7 @@ def _rim_rectangle(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] 
     low, high = extreme.min(axis=1), extreme.max(axis=1)
     centres, halves = 0.5 * (low + high), 0.5 * (high - low)
     local = np.abs(sample @ frames.transpose(0, 2, 1) - centres[:, None, :])
-    inside = np.min(halves[:, None, :] - local, axis=2)
-    outside = np.linalg.norm(np.maximum(local - halves[:, None, :], 0.0), axis=2)
-    rms = np.sqrt(np.mean(np.where(inside >= 0.0, inside, outside) ** 2, axis=1))
+    rms = np.sqrt(np.mean(_outline_distance(local, halves[:, None, :]) ** 2, axis=1))
     k = int(np.argmin(rms))
     order = np.argsort(halves[k])
     return centres[k] @ frames[k], frames[k][order], halves[k][order]
@@ -749,10 +747,16 @@ def _rectangle_rms(rectangle: tuple[np.ndarray, np.ndarray, np.ndarray], uv: np.
     half_extents)`` (points inside it: the distance to its nearest side)."""
     centre, axes, half = rectangle
     local = np.abs((uv - centre) @ axes.T)
-    inside = np.min(half - local, axis=1)
-    outside = np.linalg.norm(np.maximum(local - half, 0.0), axis=1)
-    distance = np.where(inside >= 0.0, inside, outside)
-    return float(np.sqrt(np.mean(distance ** 2)))
+    return float(np.sqrt(np.mean(_outline_distance(local, half) ** 2)))
+
+
+def _outline_distance(local: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Distance of points from the outline of a centred rectangle, from their absolute
+    coordinates ``local`` along its axes (last axis) and its ``half`` extents: to the
+    nearest side for a point inside, to the rectangle for one outside."""
+    inside = np.min(half - local, axis=-1)
+    outside = np.linalg.norm(np.maximum(local - half, 0.0), axis=-1)
+    return np.where(inside >= 0.0, inside, outside)
 
 
 def _rims_on_one_outline(rim_a: np.ndarray, rim_b: np.ndarray, tolerance: float,

@@ -35,15 +35,14 @@ def test_bad_colours_raise():
         color_histogram(np.zeros((4, 3)), bins=(0, 1, 1))
 
 
-def test_lab_matches_opencv_and_white_is_neutral():
-    import cv2
-
+def test_lab_gives_the_cie_values_and_white_is_neutral():
     from graspling.perception.color import rgb_to_lab
 
-    rgb = np.random.default_rng(4).uniform(0, 1, (2000, 3))
-    expected = cv2.cvtColor(rgb.astype(np.float32).reshape(-1, 1, 3), cv2.COLOR_RGB2Lab).reshape(-1, 3)
-    np.testing.assert_allclose(rgb_to_lab(rgb), expected, atol=0.5)
-    np.testing.assert_allclose(rgb_to_lab(np.array([[1.0, 1.0, 1.0]])), [[100.0, 0.0, 0.0]], atol=1e-9)
+    # the sRGB primaries' CIE L*a*b* (D65), as published for the sRGB space
+    primaries = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(rgb_to_lab(primaries), [[53.24, 80.09, 67.20], [87.73, -86.18, 83.18],
+                                                       [32.30, 79.19, -107.86]], atol=0.05)
+    np.testing.assert_allclose(rgb_to_lab(np.array([[1.0, 1.0, 1.0]])), [[100.0, 0.0, 0.0]], atol=1e-3)
     # out-of-range values are clipped, as the colours of a noisy sensor may be
     np.testing.assert_allclose(rgb_to_lab(np.array([[1.5, -0.2, 0.0]])),
                                rgb_to_lab(np.array([[1.0, 0.0, 0.0]])))
