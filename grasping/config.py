@@ -129,6 +129,14 @@ class GraspConfig(StageConfig):
     preshape_clearance
         How far the preshaped fingertips of a rim grasp stand clear of the wall on
         either side on approach, m.
+    low_grip
+        With the checks on, an object no top grasp can take without the closing
+        fingers meeting the table (a lying marker: the fingertips reach furthest
+        down half-way through their path, below a 2 cm object's middle) also gets
+        fingertip grasps: the hand preshaped to clear the slice's width by this much
+        on either side (m), so that its fingers start past that lowest point and rise
+        as they close, and lowered until they are ``table_margin`` above the table.
+        None: off (the paper).
     """
 
     gripper_max_width: float = 0.12
@@ -160,6 +168,7 @@ class GraspConfig(StageConfig):
     table_margin: float = 0.003
     rim_grip: float | None = None
     preshape_clearance: float = 0.015
+    low_grip: float | None = None
     hand: HandGeometry = field(default_factory=HandGeometry)
 
     @classmethod
@@ -186,7 +195,7 @@ class GraspConfig(StageConfig):
         points is not planned on: its box and normals say too little.
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
-                  "rim_grip": 0.02, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
+                  "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25, **overrides}
@@ -251,6 +260,11 @@ class GraspConfig(StageConfig):
         if self.rim_grip is not None and not self.check_feasibility:
             raise InvalidConfig(f"{owner}: rim_grip needs check_feasibility (the checks decide "
                                 "which rim grasps the hand can do)")
+        if self.low_grip is not None:
+            require_positive(owner, low_grip=self.low_grip)
+            if not self.check_feasibility:
+                raise InvalidConfig(f"{owner}: low_grip needs check_feasibility (the checks decide "
+                                    "which fingertip grasps the hand can do)")
         for name in ("box_to_table", "fallback", "check_feasibility"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")

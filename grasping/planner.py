@@ -32,6 +32,10 @@ MAX_COORDINATE = 1.0e4
 
 _AXIS_NAMES = "xyz"
 
+#: A fingertip grasp stops this far (m) above the table margin, so that rounding
+#: cannot put the fingers' lowest surface into it.
+_TOUCH_DOWN = 1e-4
+
 
 def _as_object_points(points) -> np.ndarray:
     raw = getattr(points, "points", points)
@@ -231,6 +235,11 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                                                                closing, config)]
             tried += rims
             verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
+        if (strategy is GraspStrategy.TOP and config.low_grip is not None
+                and not any(verdict.ok for verdict in verdicts)):
+            lows = _low_grasps(frame, candidates, model, approach, closing, config)
+            tried += lows
+            verdicts += _verdicts([grasp for *_, grasp in lows], model, config, quality_ranking)
         for (moved, score, grasp), verdict in zip(tried, verdicts):
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
@@ -288,6 +297,39 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
     return [dataclasses.replace(_world_grasp(GraspStrategy.TOP, frame, position, approach, closing,
                                              wall, 0.0, config), preshape=theta)
             for position in lowered]
+
+
+def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
+                config: GraspConfig) -> list[tuple[float, float, Grasp]]:
+    """Fingertip grasps of a low object (``GraspConfig.low_grip``), for when no top
+    grasp at any depth keeps the closing fingers off the table: at each top
+    candidate, the hand preshaped so that its tips stand ``low_grip`` clear of the
+    slice's width on either side (the fingers then start past the point of their
+    path that reaches furthest down, and rise as they close), lowered until the
+    fingers' lowest surface is ``table_margin`` above the table. Returns
+    ``(moved, score, grasp)`` as the other candidates: ``moved`` is the height
+    change from the paper's grasp point. ``min_grip_depth`` does not apply: the
+    fingertips meet the object at the table whatever the grasp point's height."""
+    out = []
+    up = None
+    for position, width, score in zip(candidates.positions, candidates.widths,
+                                      candidates.scores):
+        theta = config.hand.preshape_angle(float(width), config.low_grip)
+        if theta <= 0.0:
+            continue
+        grasp = _world_grasp(GraspStrategy.TOP, frame, position, approach, closing, width,
+                             score, config)
+        if up is None:
+            # one orientation for every top grasp: the object's up in the gripper frame
+            up = (frame.rotation.T @ grasp.rotation_matrix())[2]
+        start = model.start_index(theta)
+        lowest = float((model.paths[:, start:] @ up - model.drops(up)[:, start:]).min())
+        lowered = position.copy()
+        lowered[2] = model.table + config.table_margin + _TOUCH_DOWN - lowest
+        out.append((abs(float(lowered[2] - position[2])), float(score), dataclasses.replace(
+            _world_grasp(GraspStrategy.TOP, frame, lowered, approach, closing, width, score,
+                         config), preshape=theta)))
+    return out
 
 
 def _verdicts(grasps: list, model, config: GraspConfig, quality_ranking: bool) -> list:

@@ -310,3 +310,33 @@ def test_many_grasps_checked_at_once_get_the_verdicts_of_one_at_a_time():
             slow = check_grasp_reference(grasp, model)
             np.testing.assert_allclose(verdict.contacts, slow.contacts, atol=1e-12)
     assert check_grasps([], model) == []
+
+
+def lying_cylinder(radius, length, n=3000, xy=(0.45, 0.0)):
+    """Points on a cylinder lying on z = 0 along x (a marker on the table)."""
+    rng = np.random.default_rng(1)
+    t = rng.uniform(0.0, 2.0 * np.pi, n)
+    u = rng.uniform(-length / 2.0, length / 2.0, n)
+    return np.column_stack([xy[0] + u, xy[1] + radius * np.cos(t), radius + radius * np.sin(t)])
+
+
+def test_a_lying_marker_is_taken_by_its_fingertips():
+    points = lying_cylinder(0.0075, 0.14)
+    # 1.5 cm thick: every top grasp's fingers reach the table half-way through closing
+    plain = plan_grasps(points, TABLE, config=JACO.replace(low_grip=None))
+    assert not plain and plain.rejected["top"].get("finger_hits_table", 0) > 0
+    plan = plan_grasps(points, TABLE, config=JACO)
+    best = plan.best
+    assert best is not None and best.strategy is GraspStrategy.TOP and best.preshape > 0.0
+    # preshaped past the fingers' lowest point: the tips stand clear of the marker
+    room, _ = JACO.hand.distal_gap([best.preshape, best.preshape + 0.01])
+    assert room >= 0.015 + 2 * JACO.low_grip - 1e-3
+    verdict = check_grasp(best, model_of(points), table_margin=JACO.table_margin)
+    assert verdict.ok
+    # lowered until the fingers touch down: no clearance left, contacts on the sides
+    assert verdict.clearance < 0.05
+    assert np.all(verdict.contacts[:, 2] < 0.015) and np.ptp(verdict.contacts[:, 1]) > 0.01
+    with pytest.raises(InvalidConfig):
+        GraspConfig(low_grip=0.01)                   # needs the checks
+    with pytest.raises(InvalidConfig):
+        GraspConfig.for_jaco(low_grip=-0.01)
