@@ -57,6 +57,20 @@ def _expected_points(path: Path) -> int:
     return int(match.group(1))
 
 
+def _labels(raw: np.ndarray, path: Path) -> np.ndarray:
+    """A PCD ``label`` field as integers; a non-finite or fractional label is a
+    corrupt file, not a label to round (a NaN would cast to an arbitrary integer)."""
+    if raw.dtype.kind == "f":
+        finite = np.isfinite(raw)
+        if not finite.all():
+            raise CloudFormatError(f"{path}: {int((~finite).sum())} label(s) are not finite numbers")
+        if np.any(raw != np.round(raw)):
+            raise CloudFormatError(f"{path}: the label field holds fractional values")
+        if raw.size and np.abs(raw).max() > np.iinfo(np.int64).max / 2:
+            raise CloudFormatError(f"{path}: a label is too large for an integer")
+    return raw.astype(np.int64)
+
+
 def read_cloud(path: str | Path) -> PointCloud:
     """Read a PCD or PLY file into a :class:`PointCloud`.
 
@@ -102,16 +116,19 @@ def read_cloud(path: str | Path) -> PointCloud:
             return PointCloud(np.zeros((0, 3)))
         raise CloudFormatError(f"{path}: Open3D could not read any point "
                                f"(header promises {expected})")
-    points = attrs["positions"].numpy().astype(np.float64)
-    if len(points) != expected:
-        raise CloudFormatError(f"{path}: read {len(points)} points, header promises {expected}")
-    colors = None
-    if "colors" in attrs:
-        raw = attrs["colors"].numpy()
-        colors = raw.astype(np.float64) / 255.0 if raw.dtype == np.uint8 else raw.astype(np.float64)
-        colors = np.clip(colors, 0.0, 1.0)
-    normals = attrs["normals"].numpy().astype(np.float64) if "normals" in attrs else None
-    labels = attrs["label"].numpy().reshape(-1).astype(np.int64) if "label" in attrs else None
+    # a damaged binary body can hold signalling NaNs, which the casts turn into plain
+    # NaNs (invalid returns, as an organised cloud has anyway) with a warning
+    with np.errstate(invalid="ignore"):
+        points = attrs["positions"].numpy().astype(np.float64)
+        if len(points) != expected:
+            raise CloudFormatError(f"{path}: read {len(points)} points, header promises {expected}")
+        colors = None
+        if "colors" in attrs:
+            raw = attrs["colors"].numpy()
+            colors = raw.astype(np.float64) / 255.0 if raw.dtype == np.uint8 else raw.astype(np.float64)
+            colors = np.clip(colors, 0.0, 1.0)
+        normals = attrs["normals"].numpy().astype(np.float64) if "normals" in attrs else None
+    labels = _labels(attrs["label"].numpy().reshape(-1), path) if "label" in attrs else None
     grid_shape = None
     if suffix == ".pcd":
         header = _pcd_header(path)

@@ -111,3 +111,17 @@ def test_damaged_files_read_or_raise_a_format_error(tmp_path_factory, suffix, wh
     except CloudFormatError:
         return
     assert cloud.points.ndim == 2 and cloud.points.shape[1] == 3
+
+
+def test_a_label_field_of_nan_or_fractions_is_a_format_error(tmp_path):
+    header = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F F\n"
+              "COUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n")
+    for labels, match in (("1 nan 2", "not finite"), ("1 2.5 2", "fractional")):
+        path = tmp_path / "labels.pcd"
+        rows = "".join(f"{i} 0 0 {value}\n" for i, value in enumerate(labels.split()))
+        path.write_text(header + rows)
+        with pytest.raises(CloudFormatError, match=match):
+            read_cloud(path)
+    # whole numbers stored as floats are labels
+    path.write_text(header + "0 0 0 1\n1 0 0 20\n2 0 0 0\n")
+    assert read_cloud(path).labels.tolist() == [1, 20, 0]
