@@ -310,18 +310,18 @@ def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
     ``(moved, score, grasp)`` as the other candidates: ``moved`` is the height
     change from the paper's grasp point. ``min_grip_depth`` does not apply: the
     fingertips meet the object at the table whatever the grasp point's height."""
+    if len(candidates.widths) == 0:
+        return []
+    # every top grasp has one orientation: the object's up in the gripper frame
+    up = (frame.rotation.T @ _world_grasp(GraspStrategy.TOP, frame, candidates.positions[0],
+                                          approach, closing, candidates.widths[0], 0.0,
+                                          config).rotation_matrix())[2]
     out = []
-    up = None
     for position, width, score in zip(candidates.positions, candidates.widths,
                                       candidates.scores):
         theta = config.hand.preshape_angle(float(width), config.low_grip)
         if theta <= 0.0:
             continue
-        grasp = _world_grasp(GraspStrategy.TOP, frame, position, approach, closing, width,
-                             score, config)
-        if up is None:
-            # one orientation for every top grasp: the object's up in the gripper frame
-            up = (frame.rotation.T @ grasp.rotation_matrix())[2]
         start = model.start_index(theta)
         lowest = float((model.paths[:, start:] @ up - model.drops(up)[:, start:]).min())
         lowered = position.copy()
