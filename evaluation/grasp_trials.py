@@ -855,23 +855,30 @@ def contact_sheet(path: str | Path, results: Sequence[TrialResult], planner: str
 
 
 def success_plot(path: str | Path, summaries: dict[str, dict]) -> Path:
-    """Bar chart of the success rate per object, one bar per planner."""
+    """Bar chart of the success rate per object, one bar per planner: within all
+    attempts (the bar) and at the first attempt (the black tick on it)."""
     from .reporting import pyplot
 
     plt = pyplot()
     names = list(next(iter(summaries.values()))["per_object"])
-    fig, ax = plt.subplots(figsize=(max(8, 0.55 * len(names)), 4.5))
+    fig, ax = plt.subplots(figsize=(max(8, 0.55 * len(names)), 4.8))
     width = 0.8 / len(summaries)
     for k, (planner, summary) in enumerate(summaries.items()):
-        rates = [summary["per_object"].get(n, {}).get("success_rate") or 0.0 for n in names]
-        ax.bar(np.arange(len(names)) + k * width - 0.4 + width / 2, rates, width,
-               label=f"{planner} ({summary['success_rate']:.0%})")
+        per_object = [summary["per_object"].get(n, {}) for n in names]
+        rates = [o.get("success_rate") or 0.0 for o in per_object]
+        firsts = [o.get("first_attempt_rate") or 0.0 for o in per_object]
+        x = np.arange(len(names)) + k * width - 0.4 + width / 2
+        ax.bar(x, rates, width, label=f"{planner} ({summary.get('first_attempt_rate', 0.0):.0%} "
+                                       f"first, {summary['success_rate']:.0%} within)")
+        ax.hlines(firsts, x - width / 2, x + width / 2, colors="k", linewidth=1.2)
     ax.set_xticks(np.arange(len(names)))
     ax.set_xticklabels(names, rotation=60, ha="right", fontsize=8)
     ax.set_ylim(0, 1.05)
-    ax.set_ylabel("success rate over orientations")
-    ax.legend()
-    ax.set_title("Grasp trials (Sect. 8.3)")
+    ax.set_ylabel("success rate over orientations\n(black: first attempt)")
+    # above the axes: inside, it hides the bars of the last objects
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=len(summaries), fontsize=8,
+              frameon=False)
+    ax.set_title("Grasp trials (Sect. 8.3)", pad=22)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

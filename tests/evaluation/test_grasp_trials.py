@@ -116,7 +116,7 @@ def test_success_plot_bars_are_the_per_object_rates(results, tmp_path):
     path = success_plot(tmp_path / "rate.png",
                         {"heuristic": summarise(results), "centroid_top": summarise(results, "centroid_top")})
     image = np.round(matplotlib.image.imread(path)[..., :3] * 255).astype(int)
-    assert image.shape == (495, 880, 3)  # 8 x 4.5 in at 110 dpi
+    assert image.shape == (528, 880, 3)  # 8 x 4.8 in at 110 dpi
     blue = np.all(np.abs(image - [31, 119, 180]) < 8, axis=-1).sum()    # heuristic bars
     orange = np.all(np.abs(image - [255, 127, 14]) < 8, axis=-1).sum()  # baseline bars
     # equal-width bars: the painted areas go as the rates, mug_1 5/6 (plate_1 0) against 1/2
