@@ -1,7 +1,8 @@
 """Planning time of the grasp planners per object, and the time of whole trials.
 
 For synthetic objects of realistic size and point count (a can, a bottle, a
-mug-sized box, a lying box, a plate, a long box that needs the fallback) this
+mug-sized box, a lying box, a plate, a long box that needs the fallback, a lying
+marker that only fingertip grasps can take) this
 times, median of repeats (wall and CPU): the paper's ``plan_grasps`` against two
 baselines in the same process (the same planner with the per-slice statistics of
 the plain per-slice loop, ``slice_statistics_reference``, and the centroid-top
@@ -49,7 +50,17 @@ def objects(n_points: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         "lying_box": box_surface((0.10, 0.05, 0.07), n=n_points, rng=rng, yaw=-0.3),
         "plate": plate_surface(0.12, 0.025, n=n_points, rng=rng, xy=(0.45, -0.1)),
         "long_box_fallback": box_surface((0.20, 0.04, 0.08), n=n_points, rng=rng),
+        # every top grasp's fingers reach the table: the fingertip grasps are checked too
+        "lying_marker": lying_cylinder(0.0075, 0.14, n_points, rng),
     }
+
+
+def lying_cylinder(radius: float, length: float, n: int, rng: np.random.Generator,
+                   xy=(0.45, 0.0)) -> np.ndarray:
+    """Points on a cylinder lying on the table along x (a marker)."""
+    t = rng.uniform(0.0, 2.0 * np.pi, n)
+    u = rng.uniform(-length / 2.0, length / 2.0, n)
+    return np.column_stack([xy[0] + u, xy[1] + radius * np.cos(t), radius + radius * np.sin(t)])
 
 
 def median_time(fn, repeats: int, cpu: bool = False):
