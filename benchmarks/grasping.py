@@ -36,7 +36,8 @@ import graspling.grasping.strategies as strategies
 import numpy as np
 from graspling.evaluation.reporting import run_record, write_json
 from graspling.grasping import GraspConfig, centroid_top_grasp, plan_antipodal, plan_grasps
-from graspling.perception.synthetic import box_surface, cylinder_surface, plate_surface
+from graspling.perception.synthetic import (box_surface, cylinder_surface,
+                                           lying_cylinder_surface, plate_surface)
 from graspling.perception.types import TablePlane
 
 logger = logging.getLogger("benchmarks.grasping")
@@ -51,16 +52,8 @@ def objects(n_points: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         "plate": plate_surface(0.12, 0.025, n=n_points, rng=rng, xy=(0.45, -0.1)),
         "long_box_fallback": box_surface((0.20, 0.04, 0.08), n=n_points, rng=rng),
         # every top grasp's fingers reach the table: the fingertip grasps are checked too
-        "lying_marker": lying_cylinder(0.0075, 0.14, n_points, rng),
+        "lying_marker": lying_cylinder_surface(0.0075, 0.14, n=n_points, rng=rng, xy=(0.45, 0.0)),
     }
-
-
-def lying_cylinder(radius: float, length: float, n: int, rng: np.random.Generator,
-                   xy=(0.45, 0.0)) -> np.ndarray:
-    """Points on a cylinder lying on the table along x (a marker)."""
-    t = rng.uniform(0.0, 2.0 * np.pi, n)
-    u = rng.uniform(-length / 2.0, length / 2.0, n)
-    return np.column_stack([xy[0] + u, xy[1] + radius * np.cos(t), radius + radius * np.sin(t)])
 
 
 def median_time(fn, repeats: int, cpu: bool = False):

@@ -868,7 +868,7 @@ def success_plot(path: str | Path, summaries: dict[str, dict]) -> Path:
         rates = [o.get("success_rate") or 0.0 for o in per_object]
         firsts = [o.get("first_attempt_rate") or 0.0 for o in per_object]
         x = np.arange(len(names)) + k * width - 0.4 + width / 2
-        ax.bar(x, rates, width, label=f"{planner} ({summary.get('first_attempt_rate', 0.0):.0%} "
+        ax.bar(x, rates, width, label=f"{planner} ({summary['first_attempt_rate']:.0%} "
                                        f"first, {summary['success_rate']:.0%} within)")
         ax.hlines(firsts, x - width / 2, x + width / 2, colors="k", linewidth=1.2)
     ax.set_xticks(np.arange(len(names)))

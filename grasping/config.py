@@ -134,9 +134,11 @@ class GraspConfig(StageConfig):
         fingers meeting the table (a lying marker: the fingertips reach furthest
         down half-way through their path, below a 2 cm object's middle) also gets
         fingertip grasps: the hand preshaped to clear the slice's width by this much
-        on either side (m), so that its fingers start past that lowest point and rise
-        as they close, and lowered until they are ``table_margin`` above the table.
-        None: off (the paper).
+        on either side (m) and lowered until its fingers' surface, up to where they
+        meet the slice, is ``table_margin`` above the table. A slice up to about
+        3 cm wide is met past the path's lowest point, so the fingers start on the
+        table and rise as they close; a wider one while they still go down, so they
+        touch the table at its sides. None: off (the paper).
     """
 
     gripper_max_width: float = 0.12
@@ -183,7 +185,8 @@ class GraspConfig(StageConfig):
         proportion to how clearly the box's sizes choose it (fully from a 25%
         margin, the size of a partial view's errors on a 5-10 cm object); a finger
         may not meet the object on a face more than 66 degrees from the closing
-        line, and a top grasp holds the object no higher than its top. The vertical side grasp tilts its
+        line, and a top grasp holds the object no higher than its top (but for the
+        fingertip grasps below). The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
         flat object's rim, and is kept only where there is a rim (the inside 1 cm or
         more below it). The fingers' surfaces may come down to the table (no
@@ -191,8 +194,13 @@ class GraspConfig(StageConfig):
         The horizontal side grasp's minimum height is left to the checks (the palm's
         and fingers' clearance from the table). A hollow object (a bowl, a cup) also
         gets top grasps across its wall, the fingertips 2 cm below the rim, the hand
-        preshaped to clear a 2 cm wall by 1.5 cm each side. A cloud of fewer than 50
-        points is not planned on: its box and normals say too little.
+        preshaped to clear a 2 cm wall by 1.5 cm each side. An object so low that the
+        closing fingers of every top grasp reach the table (a lying marker) gets
+        fingertip grasps: the hand preshaped, its tips 1 cm clear of the object each
+        side, and lowered until the fingers touch down; their grasp point may lie
+        above the object's top, since the fingertips meet its sides at the table. A
+        cloud of fewer than 50 points is not planned on: its box and normals say too
+        little.
         """
         values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,

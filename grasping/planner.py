@@ -213,7 +213,7 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
                   table_height: float | None, config: GraspConfig) -> GraspPlan:
     """Every candidate of every strategy in ``order``, checked; the feasible ones ranked."""
-    from .feasibility import ObjectModel
+    from .feasibility import FINGER_TABLE, ObjectModel
 
     quality_ranking = config.ranking == "quality"
     contact_check = config.min_contact_alignment > 0
@@ -236,7 +236,8 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
             tried += rims
             verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
         if (strategy is GraspStrategy.TOP and config.low_grip is not None
-                and not any(verdict.ok for verdict in verdicts)):
+                and not any(verdict.ok for verdict in verdicts)
+                and any(verdict.reason == FINGER_TABLE for verdict in verdicts)):
             lows = _low_grasps(frame, candidates, model, approach, closing, config)
             tried += lows
             verdicts += _verdicts([grasp for *_, grasp in lows], model, config, quality_ranking)
@@ -286,12 +287,8 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
     theta = config.hand.preshape_angle(wall, config.preshape_clearance)
     if theta <= 0.0:
         return []
-    # every rim grasp has the top strategy's orientation: the object's up in the gripper
-    # frame, and so the fingers' lowest surface below the grasp point, is the same for all
-    up = (frame.rotation.T @ _world_grasp(GraspStrategy.TOP, frame, rims[0], approach, closing,
-                                          wall, 0.0, config).rotation_matrix())[2]
-    start = model.start_index(theta)
-    lowest = float((model.paths[:, start:] @ up - model.drops(up)[:, start:]).min())
+    profile = _top_grasp_profile(frame, model, approach, closing, config)
+    lowest = float(profile[model.start_index(theta):].min())
     lowered = rims.copy()
     lowered[:, 2] = lowered[:, 2] - config.rim_grip - lowest
     return [dataclasses.replace(_world_grasp(GraspStrategy.TOP, frame, position, approach, closing,
@@ -299,23 +296,35 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
             for position in lowered]
 
 
+def _top_grasp_profile(frame: ObjectFrame, model, approach, closing,
+                       config: GraspConfig) -> np.ndarray:
+    """How far the fingers' surface reaches up (object frame, from the grasp point) at
+    each closing angle of ``model.thetas``, lowest over the fingers and their points,
+    for a top grasp: every top grasp has one orientation, so the object's up in the
+    gripper frame, and with it this profile, is the same for all of them."""
+    up = (frame.rotation.T @ _world_grasp(GraspStrategy.TOP, frame, np.zeros(3), approach,
+                                          closing, 0.0, 0.0, config).rotation_matrix())[2]
+    return (model.paths @ up - model.drops(up)).min(axis=(0, 2))
+
+
 def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
                 config: GraspConfig) -> list[tuple[float, float, Grasp]]:
-    """Fingertip grasps of a low object (``GraspConfig.low_grip``), for when no top
-    grasp at any depth keeps the closing fingers off the table: at each top
-    candidate, the hand preshaped so that its tips stand ``low_grip`` clear of the
-    slice's width on either side (the fingers then start past the point of their
-    path that reaches furthest down, and rise as they close), lowered until the
-    fingers' lowest surface is ``table_margin`` above the table. Returns
-    ``(moved, score, grasp)`` as the other candidates: ``moved`` is the height
-    change from the paper's grasp point. ``min_grip_depth`` does not apply: the
-    fingertips meet the object at the table whatever the grasp point's height."""
+    """Fingertip grasps of a low object (``GraspConfig.low_grip``), for when the
+    closing fingers of every top grasp reach the table: at each top candidate, the
+    hand preshaped so that its tips stand ``low_grip`` clear of the slice's width on
+    either side, and lowered until the fingers' lowest surface, from that angle to the
+    one where their tips close to the slice's width (where they meet it), is
+    ``table_margin`` above the table. A slice 3 cm wide or less is met past the
+    lowest point of the fingers' path: they start there, on the table, and rise as
+    they close. A wider one is met while they still go down: they touch the table as
+    they reach its sides. Returns ``(moved, score, grasp)`` as the other candidates:
+    ``moved`` is the height change from the paper's grasp point. ``min_grip_depth``
+    does not apply: the fingertips meet the object at the table whatever the grasp
+    point's height."""
     if len(candidates.widths) == 0:
         return []
-    # every top grasp has one orientation: the object's up in the gripper frame
-    up = (frame.rotation.T @ _world_grasp(GraspStrategy.TOP, frame, candidates.positions[0],
-                                          approach, closing, candidates.widths[0], 0.0,
-                                          config).rotation_matrix())[2]
+    profile = _top_grasp_profile(frame, model, approach, closing, config)
+    gaps = config.hand.distal_gap(model.thetas)
     out = []
     for position, width, score in zip(candidates.positions, candidates.widths,
                                       candidates.scores):
@@ -323,7 +332,10 @@ def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
         if theta <= 0.0:
             continue
         start = model.start_index(theta)
-        lowest = float((model.paths[:, start:] @ up - model.drops(up)[:, start:]).min())
+        # the first angle at which the tips are no wider apart than the slice
+        closed = np.flatnonzero(gaps[start:] <= width)
+        meet = start + (int(closed[0]) if len(closed) else len(gaps) - 1 - start)
+        lowest = float(profile[start:meet + 1].min())
         lowered = position.copy()
         lowered[2] = model.table + config.table_margin + _TOUCH_DOWN - lowest
         out.append((abs(float(lowered[2] - position[2])), float(score), dataclasses.replace(

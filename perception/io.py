@@ -66,8 +66,8 @@ def _labels(raw: np.ndarray, path: Path) -> np.ndarray:
             raise CloudFormatError(f"{path}: {int((~finite).sum())} label(s) are not finite numbers")
         if np.any(raw != np.round(raw)):
             raise CloudFormatError(f"{path}: the label field holds fractional values")
-        if raw.size and np.abs(raw).max() > np.iinfo(np.int64).max / 2:
-            raise CloudFormatError(f"{path}: a label is too large for an integer")
+        if raw.size and np.abs(raw).max() >= 2.0 ** 63:
+            raise CloudFormatError(f"{path}: a label is beyond the 64-bit integers")
     return raw.astype(np.int64)
 
 

@@ -229,6 +229,17 @@ def cylinder_surface(radius, height, n=3000, xy=(0.5, 0.0), rng=None, top=True) 
     return _place(np.concatenate([side, cap]), xy)
 
 
+def lying_cylinder_surface(radius, length, n=3000, xy=(0.5, 0.0), yaw=0.0, rng=None
+                           ) -> np.ndarray:
+    """Points on the round side of a cylinder lying on z = 0 along x (turned by
+    ``yaw``): a marker or a pen on the table."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    t = rng.uniform(0, 2 * np.pi, n)
+    local = np.column_stack([rng.uniform(-length / 2, length / 2, n), radius * np.cos(t),
+                             radius + radius * np.sin(t)])
+    return _place(local, xy, yaw)
+
+
 def plate_surface(radius, height, n=3000, xy=(0.5, 0.0), rng=None) -> np.ndarray:
     """A plate: a shallow disc of ``radius`` whose rim rises to ``height``."""
     rng = np.random.default_rng(0) if rng is None else rng

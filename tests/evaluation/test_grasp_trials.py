@@ -123,6 +123,28 @@ def test_success_plot_bars_are_the_per_object_rates(results, tmp_path):
     assert orange > 1000 and blue / orange == pytest.approx((5 / 6) / (1 / 2), rel=0.03)
 
 
+def test_success_plot_ticks_the_first_attempt_rate_on_each_bar(results, tmp_path):
+    import dataclasses
+
+    import matplotlib.image
+
+    # mug_1 held in 5 of 6 trials, 3 of them at the first attempt
+    firsts = [dataclasses.replace(r, first_success=r.success and r.orientation < 4)
+              for r in results if r.planner == "heuristic"]
+    path = success_plot(tmp_path / "rate.png", {"heuristic": summarise(firsts)})
+    image = np.round(matplotlib.image.imread(path)[..., :3] * 255).astype(int)
+    rows, cols = np.nonzero(np.all(np.abs(image - [31, 119, 180]) < 8, axis=-1))
+    left = cols < cols.min() + 0.5 * (cols.max() - cols.min())      # mug_1's bar, not the legend
+    rows, cols = rows[left & (rows > 60)], cols[left & (rows > 60)]
+    top, bottom = rows.min(), rows.max()
+    # the tick: a dark line across the bar at 3/6 of the axis, which the bar's 5/6 spans
+    tick = int(round(bottom - (3 / 6) / (5 / 6) * (bottom - top)))
+    band = image[tick - 3:tick + 4, cols.min() + 2:cols.max() - 1]
+    assert np.all(band.max(axis=-1) < 60, axis=-1).any()
+    assert not np.all(image[top + 3:tick - 4, cols.min() + 2:cols.max() - 1].max(axis=-1) < 60,
+                      axis=-1).any()
+
+
 def test_memory_record_goes_to_the_working_memory(results, tmp_path):
     from graspling.memory import MemoryStore
 

@@ -15,7 +15,7 @@ from graspling.grasping import (AntipodalConfig, GraspConfig, GraspStrategy, Han
                                 ObjectModel, check_grasp, plan_antipodal, plan_grasps)
 from graspling.grasping.planner import _prepare, _table_height
 from graspling.perception.synthetic import (bowl_surface, box_surface, cylinder_surface,
-                                           plate_surface)
+                                           lying_cylinder_surface, plate_surface)
 from graspling.perception.types import TablePlane
 
 TABLE = TablePlane(normal=[0.0, 0.0, 1.0], offset=0.0)
@@ -312,16 +312,8 @@ def test_many_grasps_checked_at_once_get_the_verdicts_of_one_at_a_time():
     assert check_grasps([], model) == []
 
 
-def lying_cylinder(radius, length, n=3000, xy=(0.45, 0.0)):
-    """Points on a cylinder lying on z = 0 along x (a marker on the table)."""
-    rng = np.random.default_rng(1)
-    t = rng.uniform(0.0, 2.0 * np.pi, n)
-    u = rng.uniform(-length / 2.0, length / 2.0, n)
-    return np.column_stack([xy[0] + u, xy[1] + radius * np.cos(t), radius + radius * np.sin(t)])
-
-
 def test_a_lying_marker_is_taken_by_its_fingertips():
-    points = lying_cylinder(0.0075, 0.14)
+    points = lying_cylinder_surface(0.0075, 0.14, xy=(0.45, 0.0), rng=np.random.default_rng(1))
     # 1.5 cm thick: every top grasp's fingers reach the table half-way through closing
     plain = plan_grasps(points, TABLE, config=JACO.replace(low_grip=None))
     assert not plain and plain.rejected["top"].get("finger_hits_table", 0) > 0
@@ -340,3 +332,20 @@ def test_a_lying_marker_is_taken_by_its_fingertips():
         GraspConfig(low_grip=0.01)                   # needs the checks
     with pytest.raises(InvalidConfig):
         GraspConfig.for_jaco(low_grip=-0.01)
+
+
+def test_a_low_wide_box_is_met_by_the_fingertips_at_its_foot():
+    # 5 cm across and 1.5 cm tall: the preshaped fingers still go down when they reach
+    # its sides, so they touch the table there, below its top edge, not on it
+    points = box_surface((0.10, 0.05, 0.015), xy=(0.45, 0.0))
+    plain = plan_grasps(points, TABLE, config=JACO.replace(low_grip=None))
+    assert plain.rejected["top"].get("finger_hits_table", 0) > 0
+    assert not [g for g in plain.grasps if g.strategy is GraspStrategy.TOP]
+    plan = plan_grasps(points, TABLE, config=JACO)
+    low = [g for g in plan.grasps if g.strategy is GraspStrategy.TOP and g.preshape > 0.0]
+    assert low
+    model = model_of(points)
+    for grasp in low:
+        verdict = check_grasp(grasp, model, table_margin=JACO.table_margin)
+        assert verdict.ok and verdict.clearance < 0.05
+        assert np.all(verdict.contacts[:, 2] < 0.015 - 0.003)

@@ -116,7 +116,8 @@ def test_damaged_files_read_or_raise_a_format_error(tmp_path_factory, suffix, wh
 def test_a_label_field_of_nan_or_fractions_is_a_format_error(tmp_path):
     header = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F F\n"
               "COUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n")
-    for labels, match in (("1 nan 2", "not finite"), ("1 2.5 2", "fractional")):
+    for labels, match in (("1 nan 2", "not finite"), ("1 2.5 2", "fractional"),
+                          ("1 1e30 2", "64-bit")):
         path = tmp_path / "labels.pcd"
         rows = "".join(f"{i} 0 0 {value}\n" for i, value in enumerate(labels.split()))
         path.write_text(header + rows)
