@@ -298,10 +298,11 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
 
 def _top_grasp_profile(frame: ObjectFrame, model, approach, closing,
                        config: GraspConfig) -> np.ndarray:
-    """How far the fingers' surface reaches up (object frame, from the grasp point) at
-    each closing angle of ``model.thetas``, lowest over the fingers and their points,
-    for a top grasp: every top grasp has one orientation, so the object's up in the
-    gripper frame, and with it this profile, is the same for all of them."""
+    """The height of the fingers' lowest surface over the grasp point (along the
+    object's up; negative below it) at each closing angle of ``model.thetas``, lowest
+    over the fingers and their points, for a top grasp: every top grasp has one
+    orientation, so the object's up in the gripper frame, and with it this profile,
+    is the same for all of them."""
     up = (frame.rotation.T @ _world_grasp(GraspStrategy.TOP, frame, np.zeros(3), approach,
                                           closing, 0.0, 0.0, config).rotation_matrix())[2]
     return (model.paths @ up - model.drops(up)).min(axis=(0, 2))
