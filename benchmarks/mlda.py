@@ -15,8 +15,10 @@ baseline run in this same benchmark run):
   * one online update (Eq. 7-12) of one object; one PFoMLDA step (Algorithm 1)
     of one worded object with 100 particles, after five objects; recognition
     of one object;
-  * PFoMLDA with 100 particles over a whole run of the paper's forgetting
-    experiment (the 50 objects in a random order, words on 15 of them), for
+  * PFoMLDA with 100 particles over a whole run in the forgetting experiment's
+    order and word share (the 50 objects of the 37,500-token set in a random
+    order, words on 15 of them; K and the modality weights of the sweep
+    figures above, not mlda-eval's), for
     each ``evidence`` option with the init it is run with: mean, median and
     slowest time per object. With ``init="mixture"`` the first few objects
     are the slowest (a chain from each of the K categories while they are
@@ -133,10 +135,11 @@ def main(argv=None) -> int:
     last_worded = [x[49:50] for x in X]
     t_pf = median_time(lambda: pf.partial_fit(last_worded), 3)
 
-    # whole runs of the forgetting experiment's setting, one object at a time
+    # whole runs in the forgetting experiment's order and word share, one object at a time
     pf_runs = {}
-    worded = data.as_list(np.random.default_rng(1).permutation(50)[:15])
-    order = np.random.default_rng(2).permutation(50)
+    n_objects, n_worded, target_s = data.n_objects, 15, 1.0
+    worded = data.as_list(np.random.default_rng(1).permutation(n_objects)[:n_worded])
+    order = np.random.default_rng(2).permutation(n_objects)
     for evidence, init in (("all", "mixture"), ("words", "sequential")):
         run = PFoMLDA(n_components=k, n_particles=args.particles, weights=WEIGHTS_37500, n_iter=args.online_iter,
                       transform_iter=20, evidence=evidence, init=init, random_state=0)
@@ -149,15 +152,16 @@ def main(argv=None) -> int:
                                          "median_ms": float(np.median(times)) * 1e3,
                                          "max_ms": float(np.max(times)) * 1e3,
                                          "slowest_object_index": int(np.argmax(times)),
-                                         "objects_over_target": int(np.sum(np.array(times) > 1.0))}
-    result["pf_run_per_object"] = {"particles": args.particles, "objects": 50, "worded": 15, **{
+                                         "objects_over_target": int(np.sum(np.array(times) > target_s))}
+    result["pf_run_per_object"] = {"particles": args.particles, "objects": n_objects,
+                                   "worded": n_worded, **{
         f"{name} {key}": value for name, figures in pf_runs.items() for key, value in figures.items()}}
 
     model = MLDA(n_components=k, alpha=5.0, pi=0.1, weights=REAL_WEIGHTS, n_iter=20, random_state=0).fit(real)
     t_transform = median_time(lambda: model.transform(last), args.repeats)
     result.update({"online_update_ms": t_online * 1e3, "online_update_sweeps": args.online_iter,
                    "online_target_ms": 50.0, "pf_step_ms": t_pf * 1e3, "pf_particles": args.particles,
-                   "pf_target_ms": 1000.0, "transform_one_object_ms": t_transform * 1e3})
+                   "pf_target_ms": target_s * 1e3, "transform_one_object_ms": t_transform * 1e3})
 
     for section, values in result.items():
         if isinstance(values, dict):

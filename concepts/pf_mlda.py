@@ -147,8 +147,6 @@ class PFoMLDA(_MultimodalLDABase):
 
     Attributes
     ----------
-    Attributes
-    ----------
     particle_n_wk_, particle_n_mk_ : ndarray (n_particles, ...), every particle's counts
     alphas_, forgetting_factors_ : ndarray (n_particles,)
     log_weights_ : ndarray (n_particles,), accumulated log weights (normalised: logsumexp 0)
@@ -305,7 +303,9 @@ class PFoMLDA(_MultimodalLDABase):
         self.n_resamples_ = 0
 
     def partial_fit(self, X: Any, y: Any = None):
-        """For each object of ``X`` in turn: score, learn and select (Algorithm 1; module docstring)."""
+        """For each object of ``X`` in turn (Algorithm 1; module docstring): with
+        ``evidence="words"`` score a worded object's words, select, then learn; with
+        ``"all"`` score every object while learning it, then select."""
         self._check_params()
         arrays, names = self._check_X(X, training=True)
         if not hasattr(self, "particle_n_wk_"):
@@ -337,7 +337,8 @@ class PFoMLDA(_MultimodalLDABase):
 
     def _learn(self, tokens: Tokens, rng: np.random.Generator) -> np.ndarray:
         """Every particle learns the object (Eq. 7-12); returns each particle's
-        log P(object's tokens | its counts after forgetting, its alpha), from before the update."""
+        log P(object's tokens | its counts after forgetting), from before the update (its
+        alpha enters only under ``init="sequential"``; module docstring)."""
         log_evidence = np.empty(self.n_particles)
         for i in range(self.n_particles):
             log_evidence[i] = online_update(
@@ -444,9 +445,6 @@ class PFoMLDA(_MultimodalLDABase):
         self.n_selections_ = int(meta.get("n_selections", 0))
         self.n_resamples_ = int(meta.get("n_resamples", 0))
         self._word_m = self._modality_index(self.word_modality)
-        if "evidence" not in meta.get("params", {}):
-            # written before the option existed: such a filter reweighted on the taught words only
-            self.evidence = "words"
 
 
 __all__ = ["PFoMLDA", "systematic_resample", "MissingModality"]

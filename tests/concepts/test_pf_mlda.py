@@ -211,17 +211,6 @@ def test_state_round_trip_keeps_the_evidence_setting_and_continues_alike(evidenc
     assert restored.n_selections_ == a.n_selections_
 
 
-def test_state_written_before_the_evidence_option_restores_word_evidence():
-    import json
-
-    X, _ = two_category_data()
-    state = _learn(PFoMLDA(n_components=2, n_particles=4, random_state=7), X, range(6)).get_state()
-    meta = json.loads(bytes(state["params"]).decode("utf-8"))
-    del meta["params"]["evidence"]
-    state["params"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8).copy()
-    assert PFoMLDA().set_state(state).evidence == "words"
-
-
 def test_bad_pf_parameters():
     X, _ = two_category_data()
     with pytest.raises(InvalidConfig, match="n_particles"):
