@@ -300,6 +300,10 @@ class MLDAEvalConfig(StageConfig):
             raise InvalidConfig(f"MLDAEvalConfig.pf_evidence must be one of {EVIDENCES}, got {self.pf_evidence!r}")
         if self.pf_init not in INITS:
             raise InvalidConfig(f"MLDAEvalConfig.pf_init must be one of {INITS}, got {self.pf_init!r}")
+        if self.pf_evidence == "all" and self.pf_init == "random":
+            # as PFoMLDA refuses it, but before any trial has run
+            raise InvalidConfig('MLDAEvalConfig: pf_evidence="all" needs pf_init "sequential", '
+                                '"object" or "mixture" ("random" gives the object no score)')
 
 
 def _learners(cfg: MLDAEvalConfig, seed: int) -> dict:

@@ -79,6 +79,10 @@ def test_bad_generator_and_config_values():
         MLDAEvalConfig(pf_evidence="perception")
     with pytest.raises(InvalidConfig, match="pf_init"):
         MLDAEvalConfig(pf_init="uniform")
+    # refused at once, as PFoMLDA would refuse it inside the first trial
+    with pytest.raises(InvalidConfig, match="random"):
+        MLDAEvalConfig(pf_evidence="all", pf_init="random")
+    MLDAEvalConfig(pf_evidence="words", pf_init="random")
 
 
 def test_the_particle_filter_of_the_experiments_follows_the_config():
