@@ -256,11 +256,15 @@ def excluded_objects(object_index: np.ndarray, n_objects: int, valid: np.ndarray
     hidden), and, in an organised cloud unless ``count_truncated``, those touching the
     image border (partly out of view, so no segmentation can give their whole extent).
 
-    >>> index = np.array([1, 1, 0, 2, 2, 2, 0, 0, 3])
-    >>> excluded_objects(index, 3, np.ones(9, bool), (3, 3), min_visible_points=3).tolist()
-    [True, True, True]
-    >>> excluded_objects(index, 3, np.ones(9, bool), None, min_visible_points=2).tolist()
-    [False, False, True]
+    >>> index = np.zeros((6, 6), int)
+    >>> index[0, 0] = 1                      # one point, on the border
+    >>> index[2:4, 2:4] = 2                  # four points, inside
+    >>> index[2, 5] = index[3, 5] = 3        # two points, on the border
+    >>> index = index.ravel()
+    >>> excluded_objects(index, 3, np.ones(36, bool), (6, 6), min_visible_points=2).tolist()
+    [True, False, True]
+    >>> excluded_objects(index, 3, np.ones(36, bool), None, min_visible_points=2).tolist()
+    [True, False, False]
     """
     if isinstance(min_visible_points, bool) or not isinstance(min_visible_points, (int, np.integer)) \
             or min_visible_points < 0:
@@ -314,7 +318,7 @@ def evaluate_scene(labels: np.ndarray, scene: TableScene | None, n_points: int,
     matched, column = match_one_to_one(iou, return_columns=True)
     found = matched >= IOU_THRESHOLD
     # detections left out: matched to an excluded object, or unmatched and mostly on them
-    on_excluded_object = (gt > 0) & np.r_[False, excluded][gt]
+    on_excluded_object = np.r_[False, excluded][gt]         # label 0 maps to False
     dropped = np.zeros(n_pred, dtype=bool)
     dropped[column[excluded & found]] = True
     if excluded.any() and n_pred:

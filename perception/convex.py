@@ -413,8 +413,10 @@ def _patches(centers: np.ndarray, normals: np.ndarray, counts: np.ndarray,
     Seeds are one voxel per cell of a grid of ``seed_size`` (the voxel nearest the
     cell's mean); each voxel then joins the nearby seed minimising
     ``w_s (d / seed_size)^2 + w_n (1 - n . n_seed)^2`` (the distance of VCCS
-    supervoxels, without colour), and the seeds move to the mean position and normal
-    of their voxels, for ``patch_iterations`` rounds. A patch that is not connected in
+    supervoxels; with ``lab`` and ``config.color_weight`` > 0 also
+    ``color_weight (Delta E / color_scale)^2``, VCCS's colour term), and the seeds
+    move to the mean position and normal of their voxels, for ``patch_iterations``
+    rounds. A patch that is not connected in
     the voxel graph (it jumped a gap) is split into its connected parts, so that a
     patch never bridges two objects that do not touch.
     """
@@ -568,7 +570,11 @@ def _merge_fragments(segment: np.ndarray, sizes: np.ndarray, seg_edges: np.ndarr
                      weights: np.ndarray, min_points: int, colors: np.ndarray | None = None,
                      max_color_difference: float = 0.0) -> np.ndarray:
     """Merge segments smaller than ``min_points`` into the neighbour they share the
-    most joins with (smallest first, repeatedly), as LCCP merges small segments."""
+    most joins with (smallest first, repeatedly), as LCCP merges small segments. With
+    ``colors`` (one L*a*b* mean per segment) and ``max_color_difference`` > 0 only
+    neighbours within that Delta E of the fragment's colour qualify, and a fragment
+    with none stays apart; a merged segment's colour is the size-weighted mean of its
+    parts."""
     n = len(sizes)
     if n < 2 or len(seg_edges) == 0 or min_points <= 0:
         return np.arange(n)
@@ -760,18 +766,23 @@ def _outline_distance(local: np.ndarray, half: np.ndarray) -> np.ndarray:
 
 
 def _rims_on_one_outline(rim_a: np.ndarray, rim_b: np.ndarray, tolerance: float,
-                         outline_tolerance: float) -> bool:
+                         outline_tolerance: float,
+                         side_rms: tuple[float, float] | None = None) -> bool:
     """Whether the top edges of two segments (2-D points along the table) lie on one
     rim: one circle (a bowl, a pot, a mug) or the outline of one rectangle (a tray, an
     open box, a book holder), to ``tolerance`` of its radius or of its smaller
-    half-extent (RMS distance of the points of both and of each side alone)."""
+    half-extent (RMS distance of the points of both and of each side alone).
+    ``side_rms``: each side's own circle-fit RMS, when the caller has it (it pairs
+    one segment with many)."""
     rim = np.r_[rim_a, rim_b]
     radius, rms = _rim_fit(rim)
     limit = tolerance * radius
     # each side alone must be an arc of a circle too, not a filled top face
-    if (0.02 <= radius <= 0.3 and rms <= limit
-            and max(_rim_fit(rim_a)[1], _rim_fit(rim_b)[1]) <= limit):
-        return True
+    if 0.02 <= radius <= 0.3 and rms <= limit:
+        if side_rms is None:
+            side_rms = (_rim_fit(rim_a)[1], _rim_fit(rim_b)[1])
+        if max(side_rms) <= limit:
+            return True
     rectangle = _rim_rectangle(rim)
     if rectangle is None:
         return False
@@ -793,6 +804,16 @@ def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.
     rims = [m[heights[m] > top - config.container_rim_band] for m, top in zip(members, tops)]
     low = [centers[m].min(axis=0) if len(m) else None for m in members]
     high = [centers[m].max(axis=0) if len(m) else None for m in members]
+    # a segment's k-d tree and its rim's own circle fit, computed the first time a pair
+    # needs them (most pairs fail the cheap tests before)
+    trees: dict[int, cKDTree] = {}
+    fits: dict[int, float] = {}
+
+    def side_rms(s: int) -> float:
+        if s not in fits:
+            fits[s] = _rim_fit(uv[rims[s]])[1]
+        return fits[s]
+
     pairs = []
     for a in range(n_seg):
         for b in range(a + 1, n_seg):
@@ -803,12 +824,15 @@ def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.
             if (np.any(low[a] > high[b] + config.container_gap)
                     or np.any(low[b] > high[a] + config.container_gap)):
                 continue
-            gap = cKDTree(centers[members[a]]).query(
-                centers[members[b]], distance_upper_bound=config.container_gap)[0]
+            if a not in trees:
+                trees[a] = cKDTree(centers[members[a]])
+            gap = trees[a].query(centers[members[b]],
+                                 distance_upper_bound=config.container_gap)[0]
             if not np.isfinite(gap).any():
                 continue
             if _rims_on_one_outline(uv[rims[a]], uv[rims[b]], config.container_rim_tolerance,
-                                    config.container_outline_tolerance):
+                                    config.container_outline_tolerance,
+                                    (side_rms(a), side_rms(b))):
                 pairs.append((a, b))
     return pairs
 

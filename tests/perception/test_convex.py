@@ -567,6 +567,20 @@ def test_colour_in_the_patches_follows_a_colour_edge():
     assert with_colour.min() > 0.95 and with_colour.min() > shape_only.min() + 0.03
 
 
+def test_colour_cut_splits_a_two_coloured_box_whatever_its_shape():
+    points, _, plane = objects_above([(-0.10, -0.06, 0.0, 0.10, 0.06, 0.12)])
+    two_tone = PointCloud(points, np.where((points[:, 0] < 0.0)[:, None], [0.8, 0.1, 0.1],
+                                           [0.5, 0.5, 0.5]))
+    config = ConvexSegmentationConfig()
+    assert segment_convex(two_tone, plane, config).n_segments == 1
+    halves = segment_convex(two_tone, plane, config.replace(color_cut=20.0))
+    assert halves.n_segments == 2
+    # the cut follows the colour edge (to within the patches along it): each segment
+    # lies mostly on its own side of x = 0
+    red_share = sorted(float(np.mean(points[halves.labels == k, 0] < 0.0)) for k in range(2))
+    assert red_share[0] < 0.15 and red_share[1] > 0.85, red_share
+
+
 @pytest.mark.parametrize("change", [{"color_weight": -1.0}, {"color_cut": -1.0},
                                     {"color_merge": -0.5}, {"color_scale": 0.0}])
 def test_colour_parameters_are_validated(change):
