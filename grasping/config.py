@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import InvalidConfig
+from .frame import BOX_AXES
 from .hand import HandGeometry
 
 RANKINGS = ("paper", "quality")
@@ -19,7 +20,14 @@ class GraspConfig(StageConfig):
     ----------
     gripper_max_width
         Widest object the open hand can take, metres (JACO: 12 cm, Sect. 7).
-        Candidates wider than this are rejected.
+        Candidates wider than this are rejected (but see ``embrace_width``).
+    embrace_width
+        With the checks on, a candidate up to this wide (m) is kept though wider than
+        ``gripper_max_width`` when the whole box spans no more than this along the
+        closing direction: the open fingers then reach around the object and their
+        tips close on its outer faces (a lying book as wide as the hand). A wider
+        object held across a narrower slice would be held by a curved end (a round
+        plate's chord), which the tips slide off. None: off (the paper).
     palm_width
         Size of the JACO's palm, metres (5 cm, Sect. 7); candidates other than the
         centred one are ranked by how close their width is to it.
@@ -57,6 +65,12 @@ class GraspConfig(StageConfig):
     min_extent
         A box side shorter than this (metres) makes the cloud degenerate (a line, a
         point, or a flat patch lying on the table): empty plan, reason.
+    box_axis
+        The box's x axis: ``"pca"``, the largest variance of the points projected on
+        the table (Sect. 7), or ``"min_area"``, the long side of the smallest-area
+        rectangle around that projection
+        (:func:`graspling.grasping.frame.min_area_axis`), which lies along a box's
+        faces whichever of them the camera sees.
     box_to_table
         When the table plane (with its offset) is known, extend the box down to the
         table: a partial view seen from above misses the object's lower part, but
@@ -142,6 +156,7 @@ class GraspConfig(StageConfig):
     """
 
     gripper_max_width: float = 0.12
+    embrace_width: float | None = None
     palm_width: float = 0.05
     slice_width: float = 0.02
     max_slices: int = 63
@@ -153,6 +168,7 @@ class GraspConfig(StageConfig):
     pre_grasp_distance: float = 0.10
     min_points: int = 10
     min_extent: float = 0.002
+    box_axis: str = "pca"
     box_to_table: bool = True
     side_grasp_min_height: float = 0.0
     vertical_side_tilt_deg: float = 0.0
@@ -177,8 +193,10 @@ class GraspConfig(StageConfig):
     def for_jaco(cls, **overrides) -> "GraspConfig":
         """The paper's planner with the checks a real hand at a table needs.
 
-        Every candidate of every strategy is checked against the JACO2 hand's
-        geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
+        The box's x axis is the long side of the smallest rectangle around the
+        object's points seen from above, not PCA's axis, which the side faces a
+        camera sees tilt by degrees. Every candidate of every strategy is checked
+        against the JACO2 hand's geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
         3 cm above and below the paper's depth, and the feasible ones are ranked by
         quality, the closeness to the box centre weighted most (an object held off
         its centre of mass turns in the hand), Algorithm 1's strategy preferred in
@@ -200,9 +218,13 @@ class GraspConfig(StageConfig):
         side, and lowered until the fingers touch down; their grasp point may lie
         above the object's top, since the fingertips meet its sides at the table. A
         cloud of fewer than 50 points is not planned on: its box and normals say too
-        little.
+        little. An object up to the open fingertips' gap across
+        (:attr:`HandGeometry.tip_opening`, 13 cm; the paper's 12 cm is the gap at
+        the distal joints) is taken by the tips (:attr:`embrace_width`).
         """
-        values = {"vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
+        hand = overrides.get("hand", HandGeometry())
+        values = {"box_axis": "min_area", "embrace_width": hand.tip_opening,
+                  "vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
@@ -236,6 +258,8 @@ class GraspConfig(StageConfig):
         if self.min_width >= self.gripper_max_width:
             raise InvalidConfig(f"{owner}: min_width {self.min_width} must be below "
                                 f"gripper_max_width {self.gripper_max_width}")
+        if self.box_axis not in BOX_AXES:
+            raise InvalidConfig(f"{owner}.box_axis must be one of {BOX_AXES}, got {self.box_axis!r}")
         if self.ranking not in RANKINGS:
             raise InvalidConfig(f"{owner}.ranking must be one of {RANKINGS}, got {self.ranking!r}")
         if self.ranking == "quality" and not self.check_feasibility:
@@ -268,6 +292,11 @@ class GraspConfig(StageConfig):
         if self.rim_grip is not None and not self.check_feasibility:
             raise InvalidConfig(f"{owner}: rim_grip needs check_feasibility (the checks decide "
                                 "which rim grasps the hand can do)")
+        if self.embrace_width is not None:
+            require_positive(owner, embrace_width=self.embrace_width)
+            if not self.check_feasibility:
+                raise InvalidConfig(f"{owner}: embrace_width needs check_feasibility (the checks "
+                                    "decide whether the fingertips reach the object)")
         if self.low_grip is not None:
             require_positive(owner, low_grip=self.low_grip)
             if not self.check_feasibility:

@@ -1,8 +1,9 @@
 """The object-centric frame of Sect. 7 and small rotation helpers.
 
 z is the table normal; x is the axis of largest variance of the object's points
-projected on the table (PCA), its sign chosen to point away from the arm's base;
-y = z x x. The box is the bounding box of the points along these axes and its
+projected on the table (PCA, the paper's) or the long side of the smallest-area
+rectangle around that projection, its sign chosen to point away from the arm's
+base; y = z x x. The box is the bounding box of the points along these axes and its
 centre is the frame's origin (the proxy for the centre of mass of a partly seen
 object).
 """
@@ -10,9 +11,12 @@ object).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
-from graspling.errors import CloudError
+from graspling.errors import CloudError, InvalidInput
 from .types import ObjectFrame
+
+BOX_AXES = ("pca", "min_area")
 
 
 def as_table_normal(table_plane) -> tuple[np.ndarray, float | None]:
@@ -57,6 +61,51 @@ def horizontal_pca_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
+def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Unit direction of the long side of the smallest-area rectangle that holds
+    ``points`` projected on the plane of ``normal``.
+
+    PCA's axis turns towards the sides a camera sees of a box: two faces of a
+    lying book seen at 60 degrees tilt it by a few degrees, and a 12 cm book then
+    measures 12.4 cm across. The smallest rectangle around the convex hull has a
+    side on one hull edge (Freeman and Shapira, 1975), so every edge direction is
+    tried (rotating calipers) and a box's faces are found whichever of them the
+    camera sees. Falls back to :func:`horizontal_pca_axis` for fewer than three
+    points or points on a line.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> angle = np.radians(30.0)
+    >>> corners = np.array([[x, y, 0.0] for x in (-0.09, 0.09) for y in (-0.06, 0.06)])
+    >>> turn = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    >>> axis = min_area_axis(corners @ turn.T, np.array([0.0, 0.0, 1.0]))
+    >>> bool(abs(abs(axis @ [np.cos(angle), np.sin(angle), 0.0]) - 1.0) < 1e-9)
+    True
+    """
+    u, v = _plane_basis(normal)
+    flat = points @ np.column_stack([u, v])
+    try:
+        hull = flat[ConvexHull(flat).vertices] if len(flat) >= 3 else None
+    except QhullError:          # collinear or coincident points: no area to minimise
+        hull = None
+    if hull is None:
+        return horizontal_pca_axis(points, normal)
+    edges = np.roll(hull, -1, axis=0) - hull
+    lengths = np.linalg.norm(edges, axis=1)
+    keep = lengths > 0
+    sides = edges[keep] / lengths[keep, None]                     # (E, 2) unit edge directions
+    along = hull @ sides.T                                        # (H, E)
+    across = hull @ np.column_stack([-sides[:, 1], sides[:, 0]]).T  # (H, E)
+    span_along = np.ptp(along, axis=0)
+    span_across = np.ptp(across, axis=0)
+    best = int(np.argmin(span_along * span_across))
+    major = sides[best] if span_along[best] >= span_across[best] else \
+        np.array([-sides[best, 1], sides[best, 0]])
+    axis = major[0] * u + major[1] * v
+    return axis / np.linalg.norm(axis)
+
+
 def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     u = np.cross(helper, normal)
@@ -65,7 +114,7 @@ def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | None,
-                 arm_base: np.ndarray, box_to_table: bool = True
+                 arm_base: np.ndarray, box_to_table: bool = True, box_axis: str = "pca"
                  ) -> tuple[ObjectFrame, np.ndarray]:
     """The object frame and the points expressed in it.
 
@@ -81,6 +130,10 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
         World position of the arm's base; x points away from it (Sect. 7).
     box_to_table
         Extend the box down to the table when its offset is known.
+    box_axis
+        ``"pca"`` (Sect. 7): x along the largest variance of the projected points;
+        ``"min_area"``: along the long side of their smallest-area rectangle
+        (:func:`min_area_axis`).
 
     Returns
     -------
@@ -89,7 +142,9 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
         points in object coordinates (box centred on the origin).
     """
     z = normal
-    x = horizontal_pca_axis(points, z)
+    if box_axis not in BOX_AXES:
+        raise InvalidInput(f"box_axis must be one of {BOX_AXES}, got {box_axis!r}")
+    x = horizontal_pca_axis(points, z) if box_axis == "pca" else min_area_axis(points, z)
     # Sect. 7: the sign of x is ambiguous after PCA; it is set to point away from
     # the arm base. The radial direction is measured in the table plane.
     radial = np.ascontiguousarray(points.T).mean(axis=1) - arm_base

@@ -72,7 +72,7 @@ def _prepare(points, table_plane, arm_base, config):
     if len(array) < config.min_points:
         return config, None, None, (f"too few points: {len(array)} finite points, "
                                     f"need at least {config.min_points}")
-    frame, local = object_frame(array, normal, offset, base, config.box_to_table)
+    frame, local = object_frame(array, normal, offset, base, config.box_to_table, config.box_axis)
     thin = [f"{_AXIS_NAMES[i]} = {frame.extent[i]:.4f} m"
             for i in range(3) if frame.extent[i] < config.min_extent]
     if thin:

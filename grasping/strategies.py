@@ -235,7 +235,11 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
     reasons[at_limit] = "at_box_limit"
     sparse = (counts < config.min_points_per_slice) & (reasons == "")
     reasons[sparse] = "too_few_points"
-    wide = (reasons == "") & (widths > config.gripper_max_width)
+    limit = config.gripper_max_width
+    if config.embrace_width is not None and float(extent[geometry.width_axis]) <= config.embrace_width:
+        # the open fingers reach around the whole object: their tips close on its faces
+        limit = max(limit, config.embrace_width)
+    wide = (reasons == "") & (widths > limit)
     reasons[wide] = "wider_than_gripper"
     thin = (reasons == "") & (widths < config.min_width)
     reasons[thin] = "thinner_than_min_width"

@@ -349,3 +349,34 @@ def test_a_low_wide_box_is_met_by_the_fingertips_at_its_foot():
         verdict = check_grasp(grasp, model, table_margin=JACO.table_margin)
         assert verdict.ok and verdict.clearance < 0.05
         assert np.all(verdict.contacts[:, 2] < 0.015 - 0.003)
+
+
+def test_open_fingertips_stand_wider_apart_than_the_distal_joints():
+    hand = HandGeometry()
+    assert hand.max_opening < hand.tip_opening < 0.14
+    assert hand.tip_opening == pytest.approx(float(hand.distal_gap([0.0])[0]))
+
+
+def test_a_book_as_wide_as_the_hand_is_embraced_by_the_open_fingertips():
+    # 12.4 cm across: wider than the paper's 12 cm, within the open tips' 13 cm
+    points = box_surface((0.18, 0.124, 0.03), xy=(0.45, 0.0), yaw=0.4)
+    narrow = plan_grasps(points, TABLE, config=JACO.replace(embrace_width=None))
+    assert JACO.embrace_width == HandGeometry().tip_opening
+    assert not [g for g in narrow.grasps if g.strategy is GraspStrategy.TOP]
+    assert narrow.rejected["top"]["wider_than_gripper"] > 0
+    plan = plan_grasps(points, TABLE, config=JACO)
+    best = plan.best
+    assert best.strategy is GraspStrategy.TOP and 0.12 < best.width < 0.13
+    verdict = check_grasp(best, model_of(points))
+    assert verdict.ok
+    along = (verdict.contacts - best.position) @ best.closing
+    assert along[0] > 0.055 and along[1] < -0.055 and along[2] < -0.055   # on its outer faces
+    with pytest.raises(InvalidConfig):
+        GraspConfig(embrace_width=0.13)                                   # needs the checks
+
+
+def test_a_round_plate_wider_than_the_open_fingertips_is_not_held_by_a_chord():
+    # 15.5 cm across: chords of 12-13 cm near its edge are no grasp for the tips
+    points = plate_surface(0.0775, 0.023, xy=(0.45, 0.0))
+    plan = plan_grasps(points, TABLE, config=JACO)
+    assert not [g for g in plan.grasps if g.width > JACO.gripper_max_width]

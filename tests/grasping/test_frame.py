@@ -1,0 +1,77 @@
+"""The object frame's x axis: PCA (Sect. 7) and the smallest-area rectangle."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from graspling.errors import InvalidConfig, InvalidInput
+from graspling.grasping import GraspConfig, object_frame
+from graspling.grasping.frame import horizontal_pca_axis, min_area_axis
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def _turn(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _seen_book(yaw: float, size=(0.18, 0.12, 0.03), seed: int = 0) -> np.ndarray:
+    """A lying book as a camera at one corner sees it: its top and, densely, the two
+    side faces towards the camera."""
+    rng = np.random.default_rng(seed)
+    sx, sy, sz = size
+    top = np.column_stack([rng.uniform(-sx / 2, sx / 2, 3000), rng.uniform(-sy / 2, sy / 2, 3000),
+                           np.full(3000, sz)])
+    long_face = np.column_stack([rng.uniform(-sx / 2, sx / 2, 1500), np.full(1500, sy / 2),
+                                 rng.uniform(0.0, sz, 1500)])
+    short_face = np.column_stack([np.full(1500, sx / 2), rng.uniform(-sy / 2, sy / 2, 1500),
+                                  rng.uniform(0.0, sz, 1500)])
+    local = np.concatenate([top, long_face, short_face])
+    return local @ _turn(yaw).T + np.array([0.5, 0.1, 0.0])
+
+
+def test_min_area_box_lies_along_a_partly_seen_book_where_pca_tilts():
+    yaw = np.radians(25.0)
+    points = _seen_book(yaw)
+    pca, _ = object_frame(points, UP, 0.0, np.zeros(3), box_axis="pca")
+    tight, _ = object_frame(points, UP, 0.0, np.zeros(3), box_axis="min_area")
+    np.testing.assert_allclose(tight.extent, [0.18, 0.12, 0.03], atol=1e-3)
+    assert abs(tight.rotation[:, 0] @ [np.cos(yaw), np.sin(yaw), 0.0]) > np.cos(np.radians(0.5))
+    # the dense side faces turn PCA's axis by degrees, and the 12 cm book measures
+    # more than the hand opens
+    assert pca.extent[1] > 0.13
+    assert abs(pca.rotation[:, 0] @ [np.cos(yaw), np.sin(yaw), 0.0]) < np.cos(np.radians(3.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(length=st.floats(0.02, 0.3), ratio=st.floats(0.1, 0.9), yaw=st.floats(-np.pi, np.pi),
+       seed=st.integers(0, 2 ** 16))
+def test_min_area_axis_finds_the_long_side_of_any_rectangle(length, ratio, yaw, seed):
+    rng = np.random.default_rng(seed)
+    width = length * ratio
+    inside = rng.uniform([-length / 2, -width / 2, 0.0], [length / 2, width / 2, 0.05], (200, 3))
+    corners = np.array([[x, y, 0.0] for x in (-length / 2, length / 2) for y in (-width / 2, width / 2)])
+    points = np.concatenate([inside, corners]) @ _turn(yaw).T + np.array([0.4, -0.2, 0.0])
+    axis = min_area_axis(points, UP)
+    assert abs(np.linalg.norm(axis) - 1.0) < 1e-9 and abs(axis[2]) < 1e-9
+    assert abs(axis @ [np.cos(yaw), np.sin(yaw), 0.0]) > 1.0 - 1e-9
+    frame, _ = object_frame(points, UP, None, np.zeros(3), box_axis="min_area")
+    np.testing.assert_allclose(frame.extent[:2], [length, width], atol=1e-9)
+
+
+def test_min_area_axis_of_points_on_a_line_or_too_few_falls_back_to_pca():
+    line = np.column_stack([np.linspace(0.4, 0.6, 30), np.linspace(0.0, 0.1, 30), np.full(30, 0.02)])
+    np.testing.assert_allclose(min_area_axis(line, UP), horizontal_pca_axis(line, UP))
+    two = line[:2]
+    np.testing.assert_allclose(min_area_axis(two, UP), horizontal_pca_axis(two, UP))
+
+
+def test_unknown_box_axis_is_refused():
+    with pytest.raises(InvalidInput, match="box_axis"):
+        object_frame(_seen_book(0.0), UP, 0.0, np.zeros(3), box_axis="obb")
+    with pytest.raises(InvalidConfig, match="box_axis"):
+        GraspConfig(box_axis="obb")
