@@ -11,12 +11,14 @@ object).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+import cv2
 
 from graspling.errors import CloudError, InvalidInput
 from .types import ObjectFrame
 
 BOX_AXES = ("pca", "min_area")
+#: :func:`min_area_axis` finds the hull of at most about this many of the points
+HULL_POINTS = 4096
 
 
 def as_table_normal(table_plane) -> tuple[np.ndarray, float | None]:
@@ -68,10 +70,11 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     PCA's axis turns towards the sides a camera sees of a box: two faces of a
     lying book seen at 60 degrees tilt it by a few degrees, and a 12 cm book then
     measures 12.4 cm across. The smallest rectangle around the convex hull has a
-    side on one hull edge (Freeman and Shapira, 1975), so every edge direction is
-    tried (rotating calipers) and a box's faces are found whichever of them the
-    camera sees. Falls back to :func:`horizontal_pca_axis` for fewer than three
-    points or points on a line.
+    side on one hull edge (Freeman and Shapira, 1975); OpenCV's rotating calipers
+    (``cv2.minAreaRect``) find it, and a box's faces are found whichever of them
+    the camera sees. The hull of a cloud of more than :data:`HULL_POINTS` points
+    comes from every k-th point. Falls back to :func:`horizontal_pca_axis` for
+    fewer than three points or points on a line.
 
     Examples
     --------
@@ -84,19 +87,30 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     True
     """
     u, v = _plane_basis(normal)
-    flat = points @ np.column_stack([u, v])
-    try:
-        hull = flat[ConvexHull(flat).vertices] if len(flat) >= 3 else None
-    except QhullError:          # collinear or coincident points: no area to minimise
-        hull = None
+    # a dense cloud's hull comes from every k-th point: the axis then moves by at most
+    # the points' spacing over the object's size, and the hull costs a fraction
+    stride = -(-len(points) // HULL_POINTS) if len(points) > HULL_POINTS else 1
+    flat = points[::stride] @ np.column_stack([u, v])
+    flat = flat - flat.mean(axis=0) if len(flat) else flat
+    hull = _hull(flat)
     if hull is None:
         return horizontal_pca_axis(points, normal)
+    # OpenCV's rotating calipers find the rectangle in O(H log H); its float32 side is
+    # then snapped to the hull edges it lies along, whose float64 spans decide
+    corners = cv2.boxPoints(cv2.minAreaRect(hull.astype(np.float32))).astype(np.float64)
+    guess = corners[1] - corners[0]
+    if not np.linalg.norm(guess) > 0:
+        guess = corners[2] - corners[1]
+    guess /= np.linalg.norm(guess)
     edges = np.roll(hull, -1, axis=0) - hull
     lengths = np.linalg.norm(edges, axis=1)
     keep = lengths > 0
-    sides = edges[keep] / lengths[keep, None]                     # (E, 2) unit edge directions
-    along = hull @ sides.T                                        # (H, E)
-    across = hull @ np.column_stack([-sides[:, 1], sides[:, 0]]).T  # (H, E)
+    sides = edges[keep] / lengths[keep, None]                       # (E, 2) unit edge directions
+    # an edge along either side of the rectangle: |sin| or |cos| of its angle to the guess near 0
+    off = np.minimum(np.abs(sides @ guess), np.abs(sides @ [-guess[1], guess[0]]))
+    sides = sides[np.argsort(off)[:8]]
+    along = hull @ sides.T                                          # (H, 8)
+    across = hull @ np.column_stack([-sides[:, 1], sides[:, 0]]).T
     span_along = np.ptp(along, axis=0)
     span_across = np.ptp(across, axis=0)
     best = int(np.argmin(span_along * span_across))
@@ -104,6 +118,21 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
         np.array([-sides[best, 1], sides[best, 0]])
     axis = major[0] * u + major[1] * v
     return axis / np.linalg.norm(axis)
+
+
+def _hull(flat: np.ndarray) -> np.ndarray | None:
+    """Vertices of the convex hull of 2-D points (float64, in order), or None when
+    the points span no area (fewer than three, all on a line)."""
+    if len(flat) < 3:
+        return None
+    index = cv2.convexHull(flat.astype(np.float32), returnPoints=False).reshape(-1)
+    hull = flat[index]
+    if len(hull) < 3:
+        return None
+    area = 0.5 * abs(float(np.sum(hull[:, 0] * np.roll(hull[:, 1], -1)
+                                  - np.roll(hull[:, 0], -1) * hull[:, 1])))
+    scale = float(np.ptp(flat, axis=0).max())
+    return hull if area > 1e-9 * scale * scale else None
 
 
 def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
