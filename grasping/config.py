@@ -24,10 +24,14 @@ class GraspConfig(StageConfig):
     embrace_width
         With the checks on, a candidate up to this wide (m) is kept though wider than
         ``gripper_max_width`` when the whole box spans no more than this along the
-        closing direction: the open fingers then reach around the object and their
-        tips close on its outer faces (a lying book as wide as the hand). A wider
-        object held across a narrower slice would be held by a curved end (a round
-        plate's chord), which the tips slide off. None: off (the paper).
+        closing direction. The open JACO fingers' distal phalanges splay outwards,
+        from 12 cm apart at their joints (:attr:`HandGeometry.max_opening`) to
+        18.6 cm at their tips, so an object lower than the joints at the grasp pose
+        meets them further out, and the swept-volume checks decide whether it fits.
+        The box condition keeps the fingers around the whole object (a lying book
+        as wide as the hand): a wider object held across a narrower slice is held by
+        a curved end (a round plate's chord), which the tips slide off. None: off
+        (the paper).
     palm_width
         Size of the JACO's palm, metres (5 cm, Sect. 7); candidates other than the
         centred one are ranked by how close their width is to it.
@@ -218,12 +222,12 @@ class GraspConfig(StageConfig):
         side, and lowered until the fingers touch down; their grasp point may lie
         above the object's top, since the fingertips meet its sides at the table. A
         cloud of fewer than 50 points is not planned on: its box and normals say too
-        little. An object up to the open fingertips' gap across
-        (:attr:`HandGeometry.tip_opening`, 13 cm; the paper's 12 cm is the gap at
-        the distal joints) is taken by the tips (:attr:`embrace_width`).
+        little. An object up to 13 cm across, lower than the fingers' distal joints,
+        is taken where their splayed distal phalanges stand that far apart
+        (:attr:`embrace_width`; chosen on the built-in objects, whose widest book
+        is 12 cm, while 15.5 cm round plates stay out).
         """
-        hand = overrides.get("hand", HandGeometry())
-        values = {"box_axis": "min_area", "embrace_width": hand.tip_opening,
+        values = {"box_axis": "min_area", "embrace_width": 0.13,
                   "vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
@@ -294,6 +298,9 @@ class GraspConfig(StageConfig):
                                 "which rim grasps the hand can do)")
         if self.embrace_width is not None:
             require_positive(owner, embrace_width=self.embrace_width)
+            if self.embrace_width < self.gripper_max_width:
+                raise InvalidConfig(f"{owner}.embrace_width ({self.embrace_width}) below "
+                                    f"gripper_max_width ({self.gripper_max_width}) would do nothing")
             if not self.check_feasibility:
                 raise InvalidConfig(f"{owner}: embrace_width needs check_feasibility (the checks "
                                     "decide whether the fingertips reach the object)")

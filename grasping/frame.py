@@ -73,7 +73,9 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     side on one hull edge (Freeman and Shapira, 1975); OpenCV's rotating calipers
     (``cv2.minAreaRect``) find it, and a box's faces are found whichever of them
     the camera sees. The hull of a cloud of more than :data:`HULL_POINTS` points
-    comes from every k-th point. Falls back to :func:`horizontal_pca_axis` for
+    comes from every k-th point and the extreme points in 16 directions: the exact
+    hull when its vertices are among those, else one that misses only what the
+    stride skipped between them. Falls back to :func:`horizontal_pca_axis` for
     fewer than three points or points on a line.
 
     Examples
@@ -87,11 +89,15 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     True
     """
     u, v = _plane_basis(normal)
-    # a dense cloud's hull comes from every k-th point: the axis then moves by at most
-    # the points' spacing over the object's size, and the hull costs a fraction
-    stride = -(-len(points) // HULL_POINTS) if len(points) > HULL_POINTS else 1
-    flat = points[::stride] @ np.column_stack([u, v])
+    flat = points @ np.column_stack([u, v])
     flat = flat - flat.mean(axis=0) if len(flat) else flat
+    if len(flat) > HULL_POINTS:
+        # a dense cloud's hull from every k-th point and the extreme points in 16
+        # directions: a thin part (a handle) keeps its tip, and the hull costs a fraction
+        angles = np.arange(16) * (np.pi / 8)
+        extremes = np.argmax(flat @ np.vstack([np.cos(angles), np.sin(angles)]), axis=0)
+        stride = -(-len(flat) // HULL_POINTS)
+        flat = np.concatenate([flat[::stride], flat[extremes]])
     hull = _hull(flat)
     if hull is None:
         return horizontal_pca_axis(points, normal)

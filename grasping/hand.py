@@ -22,8 +22,8 @@ theta``.
 >>> tip = hand.fingertip(0, 0.0)      # finger 1, open
 >>> bool(tip[1] > 0.09), bool(-0.03 < tip[2] < 0.0)
 (True, True)
->>> round(hand.max_opening, 3), round(hand.tip_opening, 3)
-(0.12, 0.131)
+>>> round(hand.max_opening, 3)
+0.12
 """
 
 from __future__ import annotations
@@ -282,15 +282,6 @@ class HandGeometry(StageConfig):
         plus = min(float(p[1]) for p, s in zip(joints, self.sides) if s > 0)
         minus = max(float(p[1]) for p, s in zip(joints, self.sides) if s < 0)
         return plus - minus - 2.0 * self.finger_half_thickness
-
-    @property
-    def tip_opening(self) -> float:
-        """Widest gap between the open fingers' distal pads, m (:meth:`distal_gap` at
-        angle 0): the JACO's open distal phalanges splay outwards, so their tips stand
-        further apart than the joints of :attr:`max_opening`. An object wider than
-        :attr:`max_opening` but within this fits between the open fingers and is met
-        by their tips only."""
-        return float(self.distal_gap(np.zeros(1))[0])
 
     def palm_points(self, rings: int = 2, per_ring: int = 8) -> np.ndarray:
         """Points on the palm's face (a disc of ``palm_radius``), gripper frame."""

@@ -13,8 +13,9 @@ vertical side (flat objects)  -y          z          x                z extent
 
 Each slice (an equal interval of the box along the slice axis) is one candidate;
 the slices at the two limits of the axis are rejected, as are slices wider than
-the gripper; the centred slice comes first, the others follow ranked by how well
-their width fits the palm.
+the gripper (with ``GraspConfig.embrace_width``, up to that width when the whole
+box fits between the open fingers); the centred slice comes first, the others
+follow ranked by how well their width fits the palm.
 """
 
 from __future__ import annotations
@@ -236,9 +237,13 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
     sparse = (counts < config.min_points_per_slice) & (reasons == "")
     reasons[sparse] = "too_few_points"
     limit = config.gripper_max_width
-    if config.embrace_width is not None and float(extent[geometry.width_axis]) <= config.embrace_width:
-        # the open fingers reach around the whole object: their tips close on its faces
-        limit = max(limit, config.embrace_width)
+    if config.embrace_width is not None:
+        # the box's span along the closing direction (a tilted vertical side grasp
+        # closes mostly across y): within the limit, the open fingers reach around
+        # the whole object and close on its outer faces
+        across = float(np.abs(strategy_axes(strategy, config)[1]) @ np.asarray(extent, float))
+        if across <= config.embrace_width:
+            limit = max(limit, config.embrace_width)
     wide = (reasons == "") & (widths > limit)
     reasons[wide] = "wider_than_gripper"
     thin = (reasons == "") & (widths < config.min_width)

@@ -6,10 +6,10 @@ import doctest
 
 import pytest
 
-from graspling.grasping import hand, planner, strategies
+from graspling.grasping import frame, hand, planner, strategies
 
 
-@pytest.mark.parametrize("module", [hand, planner, strategies])
+@pytest.mark.parametrize("module", [frame, hand, planner, strategies])
 def test_docstring_examples(module):
     failures, tried = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert tried > 0 and failures == 0

@@ -351,17 +351,11 @@ def test_a_low_wide_box_is_met_by_the_fingertips_at_its_foot():
         assert np.all(verdict.contacts[:, 2] < 0.015 - 0.003)
 
 
-def test_open_fingertips_stand_wider_apart_than_the_distal_joints():
-    hand = HandGeometry()
-    assert hand.max_opening < hand.tip_opening < 0.14
-    assert hand.tip_opening == pytest.approx(float(hand.distal_gap([0.0])[0]))
-
-
-def test_a_book_as_wide_as_the_hand_is_embraced_by_the_open_fingertips():
-    # 12.4 cm across: wider than the paper's 12 cm, within the open tips' 13 cm
+def test_a_book_as_wide_as_the_hand_is_taken_below_the_distal_joints():
+    # 12.4 cm across: wider than the 12 cm between the open distal joints; held with
+    # its top below them, it meets the splayed distal phalanges further out
     points = box_surface((0.18, 0.124, 0.03), xy=(0.45, 0.0), yaw=0.4)
     narrow = plan_grasps(points, TABLE, config=JACO.replace(embrace_width=None))
-    assert JACO.embrace_width == HandGeometry().tip_opening
     assert not [g for g in narrow.grasps if g.strategy is GraspStrategy.TOP]
     assert narrow.rejected["top"]["wider_than_gripper"] > 0
     plan = plan_grasps(points, TABLE, config=JACO)
@@ -373,10 +367,25 @@ def test_a_book_as_wide_as_the_hand_is_embraced_by_the_open_fingertips():
     assert along[0] > 0.055 and along[1] < -0.055 and along[2] < -0.055   # on its outer faces
     with pytest.raises(InvalidConfig):
         GraspConfig(embrace_width=0.13)                                   # needs the checks
+    with pytest.raises(InvalidConfig, match="embrace_width"):
+        GraspConfig.for_jaco(embrace_width=0.10)                          # below the 12 cm: no effect
 
 
-def test_a_round_plate_wider_than_the_open_fingertips_is_not_held_by_a_chord():
-    # 15.5 cm across: chords of 12-13 cm near its edge are no grasp for the tips
+def test_a_round_plate_wider_than_the_embrace_is_not_held_by_a_chord():
+    # 15.5 cm across: chords of 12-13 cm near its edge are no grasp for the fingertips
     points = plate_surface(0.0775, 0.023, xy=(0.45, 0.0))
     plan = plan_grasps(points, TABLE, config=JACO)
     assert not [g for g in plan.grasps if g.width > JACO.gripper_max_width]
+    assert plan.rejected["top"]["wider_than_gripper"] > 0
+    # with the limit simply raised, the checks would let such a chord through
+    raised = plan_grasps(points, TABLE, config=JACO.replace(gripper_max_width=0.13))
+    assert [g for g in raised.grasps if g.width > JACO.gripper_max_width]
+
+
+def test_a_tilted_rim_pinch_is_not_embraced():
+    # a deep bowl 22 cm across: the tilted vertical side grasp closes mostly across its
+    # width, so the box does not fit between the open fingers along the closing line
+    points = bowl_surface(0.11, 0.125, xy=(0.45, 0.0))
+    plan = plan_grasps(points, TABLE, config=JACO)
+    assert not [g for g in plan.grasps
+                if g.strategy is GraspStrategy.VERTICAL_SIDE and g.width > JACO.gripper_max_width]

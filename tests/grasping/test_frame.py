@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from graspling.errors import InvalidConfig, InvalidInput
 from graspling.grasping import GraspConfig, object_frame
-from graspling.grasping.frame import horizontal_pca_axis, min_area_axis
+from graspling.grasping.frame import HULL_POINTS, horizontal_pca_axis, min_area_axis
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -75,3 +75,24 @@ def test_unknown_box_axis_is_refused():
         object_frame(_seen_book(0.0), UP, 0.0, np.zeros(3), box_axis="obb")
     with pytest.raises(InvalidConfig, match="box_axis"):
         GraspConfig(box_axis="obb")
+
+
+def test_a_dense_cloud_keeps_a_thin_handle_in_its_hull(monkeypatch):
+    # 20,000 points of an oval, and a 15 cm handle of 20 points that every k-th point
+    # of the array skips: its hull would lose the handle and turn the axis
+    rng = np.random.default_rng(3)
+    t = rng.uniform(0.0, 2 * np.pi, 20000)
+    r = np.sqrt(rng.uniform(0.0, 1.0, 20000))
+    points = np.column_stack([0.06 * r * np.cos(t), 0.04 * r * np.sin(t), np.full(20000, 0.02)])
+    reach = np.linspace(0.06, 0.21, 20)
+    handle = np.column_stack([reach * np.cos(0.8), reach * np.sin(0.8), np.full(20, 0.02)])
+    stride = -(-len(points) // HULL_POINTS)
+    points[stride * np.arange(100, 120) + 1] = handle
+    points = points + np.array([0.45, 0.0, 0.0])
+    strided = min_area_axis(points, UP)
+    from graspling.grasping import frame as frame_module
+    skipped = min_area_axis(points[::stride], UP)
+    monkeypatch.setattr(frame_module, "HULL_POINTS", len(points) + 1)
+    exact = min_area_axis(points, UP)
+    assert abs(strided @ exact) > np.cos(np.radians(0.5))
+    assert abs(skipped @ exact) < np.cos(np.radians(10.0))

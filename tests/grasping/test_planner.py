@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from graspling.errors import CloudError, GraspPlanningError, InvalidConfig, InvalidInput
-from graspling.grasping import (GraspConfig, GraspStrategy, HandGeometry, centroid_top_grasp, matrix_from_quaternion,
+from graspling.grasping import (GraspConfig, GraspStrategy, centroid_top_grasp, matrix_from_quaternion,
                       plan_grasps, require_grasp, select_strategy)
 from graspling.grasping.strategies import slice_count
 from graspling.perception.types import TablePlane
@@ -304,12 +304,8 @@ def test_vertical_side_tilt_turns_approach_and_closing_in_the_yz_plane(tilt):
 def test_jaco_preset_keeps_paper_values_and_adds_hand_settings():
     config = GraspConfig.for_jaco()
     assert config.gripper_max_width == 0.12 and config.palm_width == 0.05
-    assert config.embrace_width == HandGeometry().tip_opening and config.box_axis == "min_area"
+    assert config.embrace_width == 0.13 and config.box_axis == "min_area"
     assert GraspConfig().embrace_width is None and GraspConfig().box_axis == "pca"
-    wide = HandGeometry(knuckles=((-0.0028, 0.0363, -0.0653), (-0.0223, -0.0321, -0.0652),
-                                  (0.0223, -0.0321, -0.0652)))
-    assert GraspConfig.for_jaco(hand=wide).embrace_width == pytest.approx(wide.tip_opening)
-    assert wide.tip_opening > HandGeometry().tip_opening + 0.009
     assert config.vertical_side_tilt_deg == 70.0
     assert config.check_feasibility and config.ranking == "quality"
     assert not GraspConfig().check_feasibility and GraspConfig().ranking == "paper"

@@ -46,11 +46,12 @@ def check_plan(plan, config=CONFIG):
         np.testing.assert_allclose(gripper.T @ gripper, np.eye(3), atol=1e-9)
         assert np.linalg.det(gripper) > 0
         assert abs(np.linalg.norm(grasp.orientation) - 1.0) < 1e-9
-        # up to the open fingertips' gap when the whole box fits between them
-        widest = config.gripper_max_width
-        if config.embrace_width is not None:
-            widest = max(widest, config.embrace_width)
-        assert config.min_width <= grasp.width <= widest
+        assert config.min_width <= grasp.width
+        if grasp.width > config.gripper_max_width:
+            # only within the embrace, and only when the whole box fits in it
+            assert config.embrace_width is not None and grasp.width <= config.embrace_width
+            across = np.abs(rotation.T @ grasp.closing) @ frame.extent
+            assert across <= config.embrace_width + 1e-9
         np.testing.assert_allclose(np.linalg.norm(grasp.pre_grasp_position - grasp.position),
                                    config.pre_grasp_distance, atol=1e-9)
     scores = [g.score for g in plan.grasps]
