@@ -74,7 +74,8 @@ class GraspConfig(StageConfig):
         the table (Sect. 7), or ``"min_area"``, the long side of the smallest-area
         rectangle around that projection
         (:func:`graspling.grasping.frame.min_area_axis`), which lies along a box's
-        faces whichever of them the camera sees.
+        faces whichever of them the camera sees, when the points' hull fills 90% of
+        it (a box's footprint; a round one keeps PCA's axis).
     box_to_table
         When the table plane (with its offset) is known, extend the box down to the
         table: a partial view seen from above misses the object's lower part, but
@@ -197,11 +198,11 @@ class GraspConfig(StageConfig):
     def for_jaco(cls, **overrides) -> "GraspConfig":
         """The paper's planner with the checks a real hand at a table needs.
 
-        The box's x axis is the long side of the smallest rectangle around the
-        object's points seen from above, not PCA's axis, which the side faces a
-        camera sees tilt by degrees. Every candidate of every strategy is checked
-        against the JACO2 hand's geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
-        3 cm above and below the paper's depth, and the feasible ones are ranked by
+        The box's x axis of a box-shaped footprint is the long side of the smallest
+        rectangle around the object's points seen from above, not PCA's axis, which
+        the side faces a camera sees tilt by degrees. Every candidate of every
+        strategy is checked against the JACO2 hand's geometry
+        (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to 3 cm above and below the paper's depth, and the feasible ones are ranked by
         quality, the closeness to the box centre weighted most (an object held off
         its centre of mass turns in the hand), Algorithm 1's strategy preferred in
         proportion to how clearly the box's sizes choose it (fully from a 25%

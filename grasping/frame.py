@@ -19,6 +19,11 @@ from .types import ObjectFrame
 BOX_AXES = ("pca", "min_area")
 #: :func:`min_area_axis` finds the hull of at most about this many of the points
 HULL_POINTS = 4096
+#: ``box_axis="min_area"`` keeps the rectangle's axis when the hull fills at least this
+#: share of it: a box's footprint fills it (a seen book 0.98-0.99, a lying remote or
+#: marker 0.94), a round one does not (a disc pi / 4, a plate or bowl seen from
+#: above 0.79-0.80, a bottle with rounded corners 0.84)
+BOX_FILL = 0.9
 
 
 def as_table_normal(table_plane) -> tuple[np.ndarray, float | None]:
@@ -63,7 +68,7 @@ def horizontal_pca_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
-def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
+def min_area_axis(points: np.ndarray, normal: np.ndarray, min_fill: float = 0.0) -> np.ndarray:
     """Unit direction of the long side of the smallest-area rectangle that holds
     ``points`` projected on the plane of ``normal``.
 
@@ -76,7 +81,10 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     comes from every k-th point and the extreme points in 16 directions: the exact
     hull when its vertices are among those, else one that misses only what the
     stride skipped between them. Falls back to :func:`horizontal_pca_axis` for
-    fewer than three points or points on a line.
+    fewer than three points or points on a line, and when the hull fills less
+    than ``min_fill`` of the rectangle: only a box's footprint has faces along the
+    rectangle's sides, while a round one (a plate fills pi / 4 of it) has none and
+    its rectangle turns with a few points of a partial view.
 
     Examples
     --------
@@ -98,7 +106,7 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
         extremes = np.argmax(flat @ np.vstack([np.cos(angles), np.sin(angles)]), axis=0)
         stride = -(-len(flat) // HULL_POINTS)
         flat = np.concatenate([flat[::stride], flat[extremes]])
-    hull = _hull(flat)
+    hull, area = _hull(flat)
     if hull is None:
         return horizontal_pca_axis(points, normal)
     # OpenCV's rotating calipers find the rectangle in O(H log H); its float32 side is
@@ -120,25 +128,27 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     span_along = np.ptp(along, axis=0)
     span_across = np.ptp(across, axis=0)
     best = int(np.argmin(span_along * span_across))
+    if area < min_fill * span_along[best] * span_across[best]:
+        return horizontal_pca_axis(points, normal)
     major = sides[best] if span_along[best] >= span_across[best] else \
         np.array([-sides[best, 1], sides[best, 0]])
     axis = major[0] * u + major[1] * v
     return axis / np.linalg.norm(axis)
 
 
-def _hull(flat: np.ndarray) -> np.ndarray | None:
-    """Vertices of the convex hull of 2-D points (float64, in order), or None when
-    the points span no area (fewer than three, all on a line)."""
+def _hull(flat: np.ndarray) -> tuple[np.ndarray | None, float]:
+    """Vertices of the convex hull of 2-D points (float64, in order) and its area, or
+    None when the points span no area (fewer than three, all on a line)."""
     if len(flat) < 3:
-        return None
+        return None, 0.0
     index = cv2.convexHull(flat.astype(np.float32), returnPoints=False).reshape(-1)
     hull = flat[index]
     if len(hull) < 3:
-        return None
+        return None, 0.0
     area = 0.5 * abs(float(np.sum(hull[:, 0] * np.roll(hull[:, 1], -1)
                                   - np.roll(hull[:, 0], -1) * hull[:, 1])))
     scale = float(np.ptp(flat, axis=0).max())
-    return hull if area > 1e-9 * scale * scale else None
+    return (hull, area) if area > 1e-9 * scale * scale else (None, 0.0)
 
 
 def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -168,7 +178,8 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
     box_axis
         ``"pca"`` (Sect. 7): x along the largest variance of the projected points;
         ``"min_area"``: along the long side of their smallest-area rectangle
-        (:func:`min_area_axis`).
+        (:func:`min_area_axis`) when their hull fills :data:`BOX_FILL` of it, else
+        PCA's.
 
     Returns
     -------
@@ -179,7 +190,8 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
     z = normal
     if box_axis not in BOX_AXES:
         raise InvalidInput(f"box_axis must be one of {BOX_AXES}, got {box_axis!r}")
-    x = horizontal_pca_axis(points, z) if box_axis == "pca" else min_area_axis(points, z)
+    x = horizontal_pca_axis(points, z) if box_axis == "pca" else \
+        min_area_axis(points, z, min_fill=BOX_FILL)
     # Sect. 7: the sign of x is ambiguous after PCA; it is set to point away from
     # the arm base. The radial direction is measured in the table plane.
     radial = np.ascontiguousarray(points.T).mean(axis=1) - arm_base

@@ -96,3 +96,17 @@ def test_a_dense_cloud_keeps_a_thin_handle_in_its_hull(monkeypatch):
     exact = min_area_axis(points, UP)
     assert abs(strided @ exact) > np.cos(np.radians(0.5))
     assert abs(skipped @ exact) < np.cos(np.radians(10.0))
+
+
+def test_a_round_footprint_keeps_the_pca_axis_under_min_area():
+    from graspling.perception.synthetic import plate_surface
+    plate = plate_surface(0.0775, 0.023, xy=(0.45, 0.0)) @ _turn(0.3).T
+    frame, _ = object_frame(plate, UP, 0.0, np.zeros(3), box_axis="min_area")
+    pca = horizontal_pca_axis(plate, UP)
+    assert abs(frame.rotation[:, 0] @ pca) > 1.0 - 1e-12
+    # its own smallest rectangle lies elsewhere: the fill rule made the choice
+    assert abs(min_area_axis(plate, UP) @ pca) < 1.0 - 1e-6
+    # a partly seen book fills its rectangle and keeps it
+    book = _seen_book(np.radians(25.0))
+    frame, _ = object_frame(book, UP, 0.0, np.zeros(3), box_axis="min_area")
+    assert abs(frame.rotation[:, 0] @ min_area_axis(book, UP)) > 1.0 - 1e-12
