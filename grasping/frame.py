@@ -97,15 +97,18 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray, min_fill: float = 0.0)
     True
     """
     u, v = _plane_basis(normal)
-    flat = points @ np.column_stack([u, v])
-    flat = flat - flat.mean(axis=0) if len(flat) else flat
-    if len(flat) > HULL_POINTS:
+    # (2, N) rows: numpy reduces and takes the maximum along contiguous rows fastest
+    columns = np.column_stack([u, v]).T @ np.ascontiguousarray(points.T)
+    if columns.shape[1]:
+        columns -= columns.mean(axis=1, keepdims=True)
+    if columns.shape[1] > HULL_POINTS:
         # a dense cloud's hull from every k-th point and the extreme points in 16
         # directions: a thin part (a handle) keeps its tip, and the hull costs a fraction
         angles = np.arange(16) * (np.pi / 8)
-        extremes = np.argmax(flat @ np.vstack([np.cos(angles), np.sin(angles)]), axis=0)
-        stride = -(-len(flat) // HULL_POINTS)
-        flat = np.concatenate([flat[::stride], flat[extremes]])
+        extremes = np.argmax(np.column_stack([np.cos(angles), np.sin(angles)]) @ columns, axis=1)
+        stride = -(-columns.shape[1] // HULL_POINTS)
+        columns = np.concatenate([columns[:, ::stride], columns[:, extremes]], axis=1)
+    flat = columns.T
     hull, area = _hull(flat)
     if hull is None:
         return horizontal_pca_axis(points, normal)
