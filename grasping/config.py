@@ -75,7 +75,8 @@ class GraspConfig(StageConfig):
         rectangle around that projection
         (:func:`graspling.grasping.frame.min_area_axis`), which lies along a box's
         faces whichever of them the camera sees, when the points' hull fills 90% of
-        it (a box's footprint; a round one keeps PCA's axis).
+        it (a box's footprint; a round one keeps PCA's axis). On the development
+        sets it gained nothing over PCA, so :meth:`for_jaco` keeps PCA's axis.
     box_to_table
         When the table plane (with its offset) is known, extend the box down to the
         table: a partial view seen from above misses the object's lower part, but
@@ -198,10 +199,7 @@ class GraspConfig(StageConfig):
     def for_jaco(cls, **overrides) -> "GraspConfig":
         """The paper's planner with the checks a real hand at a table needs.
 
-        The box's x axis of a box-shaped footprint is the long side of the smallest
-        rectangle around the object's points seen from above, not PCA's axis, which
-        the side faces a camera sees tilt by degrees. Every candidate of every
-        strategy is checked against the JACO2 hand's geometry
+        Every candidate of every strategy is checked against the JACO2 hand's geometry
         (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to 3 cm above and below the paper's depth, and the feasible ones are ranked by
         quality, the closeness to the box centre weighted most (an object held off
         its centre of mass turns in the hand), Algorithm 1's strategy preferred in
@@ -228,7 +226,7 @@ class GraspConfig(StageConfig):
         (:attr:`embrace_width`; chosen on the built-in objects, whose widest book
         is 12 cm, while 15.5 cm round plates stay out).
         """
-        values = {"box_axis": "min_area", "embrace_width": 0.13,
+        values = {"embrace_width": 0.13,
                   "vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
