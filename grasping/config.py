@@ -199,8 +199,9 @@ class GraspConfig(StageConfig):
     def for_jaco(cls, **overrides) -> "GraspConfig":
         """The paper's planner with the checks a real hand at a table needs.
 
-        Every candidate of every strategy is checked against the JACO2 hand's geometry
-        (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to 3 cm above and below the paper's depth, and the feasible ones are ranked by
+        Every candidate of every strategy is checked against the JACO2 hand's
+        geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
+        3 cm above and below the paper's depth, and the feasible ones are ranked by
         quality, the closeness to the box centre weighted most (an object held off
         its centre of mass turns in the hand), Algorithm 1's strategy preferred in
         proportion to how clearly the box's sizes choose it (fully from a 25%

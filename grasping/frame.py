@@ -10,8 +10,8 @@ object).
 
 from __future__ import annotations
 
-import numpy as np
 import cv2
+import numpy as np
 
 from graspling.errors import CloudError, InvalidInput
 from .types import ObjectFrame
