@@ -20,9 +20,10 @@ BOX_AXES = ("pca", "min_area")
 #: :func:`min_area_axis` finds the hull of at most about this many of the points
 HULL_POINTS = 4096
 #: ``box_axis="min_area"`` keeps the rectangle's axis when the hull fills at least this
-#: share of it: a box's footprint fills it (a seen book 0.98-0.99, a lying remote or
-#: marker 0.94), a round one does not (a disc pi / 4, a plate or bowl seen from
-#: above 0.79-0.80, a bottle with rounded corners 0.84)
+#: share of it: a box's footprint fills it (seen books 0.98-0.99, lying remotes and
+#: markers 0.90-0.95), a round one does not (a disc pi / 4, plates and bowls seen from
+#: above 0.79-0.80, a mug 0.77-0.83, a bottle with rounded corners 0.69-0.86;
+#: ``scripts/footprint_fill.py``)
 BOX_FILL = 0.9
 
 
@@ -96,6 +97,32 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray, min_fill: float = 0.0)
     >>> bool(abs(abs(axis @ [np.cos(angle), np.sin(angle), 0.0]) - 1.0) < 1e-9)
     True
     """
+    rectangle = _min_area_rectangle(points, normal)
+    if rectangle is None or rectangle[1] < min_fill:
+        return horizontal_pca_axis(points, normal)
+    return rectangle[0]
+
+
+def footprint_fill(points: np.ndarray, normal: np.ndarray) -> float:
+    """Share of its smallest-area rectangle that the hull of ``points``, projected on
+    the plane of ``normal``, fills: 1 for a box's footprint, pi / 4 for a disc's
+    (:data:`BOX_FILL` is the threshold of ``box_axis="min_area"``); 0 for points
+    that span no area.
+
+    >>> import numpy as np
+    >>> angles = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    >>> disc = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(400)]) * 0.05
+    >>> round(footprint_fill(disc, np.array([0.0, 0.0, 1.0])), 3)
+    0.785
+    """
+    rectangle = _min_area_rectangle(points, normal)
+    return 0.0 if rectangle is None else float(rectangle[1])
+
+
+def _min_area_rectangle(points: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The long side's unit direction of the smallest-area rectangle around the
+    projected points and the share of it their hull fills, or None when they span
+    no area (see :func:`min_area_axis`)."""
     u, v = _plane_basis(normal)
     # (2, N) rows: numpy reduces and takes the maximum along contiguous rows fastest
     columns = np.column_stack([u, v]).T @ np.ascontiguousarray(points.T)
@@ -111,7 +138,7 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray, min_fill: float = 0.0)
     flat = columns.T
     hull, area = _hull(flat)
     if hull is None:
-        return horizontal_pca_axis(points, normal)
+        return None
     # OpenCV's rotating calipers find the rectangle in O(H log H); its float32 side is
     # then snapped to the hull edges it lies along, whose float64 spans decide
     corners = cv2.boxPoints(cv2.minAreaRect(hull.astype(np.float32))).astype(np.float64)
@@ -131,12 +158,10 @@ def min_area_axis(points: np.ndarray, normal: np.ndarray, min_fill: float = 0.0)
     span_along = np.ptp(along, axis=0)
     span_across = np.ptp(across, axis=0)
     best = int(np.argmin(span_along * span_across))
-    if area < min_fill * span_along[best] * span_across[best]:
-        return horizontal_pca_axis(points, normal)
     major = sides[best] if span_along[best] >= span_across[best] else \
         np.array([-sides[best, 1], sides[best, 0]])
     axis = major[0] * u + major[1] * v
-    return axis / np.linalg.norm(axis)
+    return axis / np.linalg.norm(axis), area / (span_along[best] * span_across[best])
 
 
 def _hull(flat: np.ndarray) -> tuple[np.ndarray | None, float]:

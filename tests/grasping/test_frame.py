@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 from graspling.errors import InvalidConfig, InvalidInput
 from graspling.grasping import GraspConfig, object_frame
-from graspling.grasping.frame import HULL_POINTS, horizontal_pca_axis, min_area_axis
+from graspling.grasping.frame import (BOX_FILL, HULL_POINTS, footprint_fill, horizontal_pca_axis,
+                                      min_area_axis)
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -110,3 +111,4 @@ def test_a_round_footprint_keeps_the_pca_axis_under_min_area():
     book = _seen_book(np.radians(25.0))
     frame, _ = object_frame(book, UP, 0.0, np.zeros(3), box_axis="min_area")
     assert abs(frame.rotation[:, 0] @ min_area_axis(book, UP)) > 1.0 - 1e-12
+    assert footprint_fill(plate, UP) < BOX_FILL < footprint_fill(book, UP) <= 1.0 + 1e-12
