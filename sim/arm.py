@@ -37,7 +37,7 @@ import pybullet as pb
 from graspling.config import StageConfig, require_positive
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
 from . import jaco_model
-from .motion import JointTrajectory, MotionLimits, plan_joint_motion
+from .motion import JointTrajectory, MotionLimits, plan_joint_motion, plan_path_motion
 
 log = logging.getLogger(__name__)
 
@@ -506,10 +506,10 @@ class JacoArm:
                     waypoint_spacing: float = 0.02) -> list[JointTrajectory]:
         """A straight-line path of the gripper frame from joints ``start`` (default:
         where the arm is commanded to be) to ``position`` (keeping ``orientation``),
-        at ``speed`` m/s: IK waypoints
-        every ``waypoint_spacing`` metres, joined by ruckig segments that pass each
-        waypoint with the joint velocity of the straight-line motion there (from the
-        Jacobian, scaled into the velocity limits) and stop at the end.
+        at up to ``speed`` m/s: IK waypoints every ``waypoint_spacing`` metres, which
+        the joints pass along one spline timed by one ruckig profile from rest to
+        rest (:func:`graspling.sim.motion.plan_path_motion`), slower where a joint's
+        limits demand it. Returned as a list of one trajectory.
 
         Raises
         ------
@@ -528,33 +528,19 @@ class JacoArm:
         if length < 1e-6:
             q = self.inverse_kinematics(position, orientation, seed=q_start)
             return [plan_joint_motion(q_start, q, self.limits)]
-        direction = offset / length
         n = max(1, int(math.ceil(length / waypoint_spacing)))
-        limits = np.asarray(self.limits.velocity)
-        joints, velocities = [], []
-        previous = q_start
+        joints = [q_start]
         for k in range(1, n + 1):
             waypoint = start + offset * k / n
             try:
-                q = self.inverse_kinematics(waypoint, orientation, seed=previous, search=False)
+                q = self.inverse_kinematics(waypoint, orientation, seed=joints[-1], search=False)
             except IKFailure:
-                q = self.inverse_kinematics(waypoint, orientation, seed=previous)
-            if np.max(np.abs(q - previous)) > 0.6:
+                q = self.inverse_kinematics(waypoint, orientation, seed=joints[-1])
+            if np.max(np.abs(q - joints[-1])) > 0.6:
                 raise MotionError(f"no continuous straight line to {np.round(position, 4).tolist()}: "
                                   f"the IK branch changes at waypoint {k} of {n}")
             joints.append(q)
-            previous = q
-            if k < n:
-                twist = np.concatenate([direction * speed, np.zeros(3)])
-                qd = np.linalg.lstsq(self.jacobian(q), twist, rcond=1e-3)[0]
-                ratio = float(np.max(np.abs(qd) / (0.8 * limits)))
-                velocities.append(qd / ratio if ratio > 1 else qd)
-        velocities.append(np.zeros(6))
-        segments, q0, v0 = [], q_start, np.zeros(6)
-        for q, v in zip(joints, velocities):
-            segments.append(plan_joint_motion(q0, q, self.limits, start_velocity=v0, target_velocity=v))
-            q0, v0 = q, v
-        return segments
+        return [plan_path_motion(joints, length * np.arange(n + 1) / n, self.limits, speed)]
 
     def move_linear(self, position, orientation, step: StepFn, speed: float = 0.05,
                     monitor: MonitorFn | None = None) -> MotionRecord:

@@ -3,8 +3,10 @@
 Every motion of the arm is one ruckig trajectory from the current joint state
 (position, velocity, acceleration) to a target at rest, synchronised so that all
 joints arrive together, within per-joint velocity, acceleration and jerk limits.
-The arm (``sim.arm``) samples it at the simulation rate and tracks it by position
-control.
+A straight line of the gripper is a :class:`PathTrajectory`: the joints follow a
+spline through the line's IK waypoints, and one ruckig profile times the travel
+along it. The arm (``sim.arm``) samples either at the simulation rate and tracks
+it by position control.
 
 Examples
 --------
@@ -24,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
+from scipy.interpolate import CubicSpline
 
 from graspling.errors import InvalidInput, MotionError
 
@@ -101,6 +104,95 @@ class JointTrajectory:
         """The largest absolute velocity each joint reaches (from ruckig's profiles)."""
         _, _, qd, _ = self.sample(1e-3)
         return np.abs(qd).max(axis=0)
+
+
+class PathTrajectory(JointTrajectory):
+    """A joint path through waypoints, travelled once from rest to rest.
+
+    The joints follow the cubic spline ``q(s)`` through the waypoints over the path
+    parameter ``s`` (m, the gripper's distance along its line at the waypoints), and
+    ``s(t)`` is one ruckig profile from 0 to the path's ``length``: the motion
+    never turns back along the path, whatever the joints do between waypoints.
+    ``speed`` is the path speed the profile cruises at, at most the one asked for
+    and lowered where a joint's limits demand it (near a wrist singularity)."""
+
+    def __init__(self, spline: CubicSpline, profile: JointTrajectory, length: float,
+                 speed: float, limits: MotionLimits) -> None:
+        self._spline = spline
+        self._profile = profile
+        self.length = length
+        self.speed = speed
+        self.start = np.asarray(spline(0.0))
+        self.target = np.asarray(spline(length))
+        self.limits = limits
+
+    @property
+    def duration(self) -> float:
+        return self._profile.duration
+
+    def _states(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        profile = [self._profile.at(t) for t in times]
+        s = np.clip([p[0][0] for p in profile], 0.0, self.length)
+        sd = np.array([p[1][0] for p in profile])[:, None]
+        sdd = np.array([p[2][0] for p in profile])[:, None]
+        d1, d2 = self._spline(s, 1), self._spline(s, 2)
+        return self._spline(s), d1 * sd, d2 * sd ** 2 + d1 * sdd
+
+    def at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = min(max(float(time), 0.0), self.duration)
+        q, qd, qdd = self._states(np.array([t]))
+        return q[0], qd[0], qdd[0]
+
+    def sample(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        if not dt > 0:
+            raise InvalidInput(f"PathTrajectory.sample: dt must be positive, got {dt}")
+        steps = max(1, int(math.ceil(self.duration / dt - 1e-9)))
+        times = np.minimum(np.arange(1, steps + 1) * dt, self.duration)
+        return (times, *self._states(times))
+
+
+def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) -> PathTrajectory:
+    """Plan the travel through joint ``waypoints`` (``(K, dofs)``, the first where the
+    arm starts) at the path ``stations`` (``(K,)``, increasing from 0, m) at up to
+    ``speed`` m/s, from rest to rest.
+
+    The path speed, acceleration and jerk are bounded so that every joint stays
+    within ``limits`` along the spline: ``|q'| v`` within the velocity limit, the
+    curvature term ``|q''| v**2`` within half the acceleration limit and the rest
+    of it for ``|q'| a``, the jerk limit over the largest ``|q'|``, with
+    ``q' = dq/ds`` sampled eight times per waypoint interval.
+
+    Raises
+    ------
+    InvalidInput
+        Fewer than two waypoints, stations not increasing from 0, waypoints that
+        are all the same, non-finite values or a speed that is not positive.
+    """
+    q = np.asarray(waypoints, dtype=float)
+    stations = np.asarray(stations, dtype=float).reshape(-1)
+    if q.ndim != 2 or q.shape[1] != limits.dofs or q.shape[0] < 2 or q.shape[0] != stations.shape[0]:
+        raise InvalidInput(f"plan_path_motion: needs at least two waypoints of {limits.dofs} joints "
+                           f"and one station each, got waypoints {q.shape} and stations {stations.shape}")
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(stations))):
+        raise InvalidInput("plan_path_motion: waypoints and stations must be finite")
+    if stations[0] != 0.0 or np.any(np.diff(stations) <= 0):
+        raise InvalidInput(f"plan_path_motion: stations must start at 0 and increase, got {stations.tolist()}")
+    if not (math.isfinite(speed) and speed > 0):
+        raise InvalidInput(f"plan_path_motion: speed must be positive, got {speed}")
+    spline = CubicSpline(stations, q, axis=0)
+    length = float(stations[-1])
+    grid = np.linspace(0.0, length, 8 * (len(stations) - 1) + 1)
+    d1, d2 = np.abs(spline(grid, 1)), np.abs(spline(grid, 2))
+    if not np.any(d1 > 0):
+        raise InvalidInput("plan_path_motion: the waypoints are all the same; no joint moves")
+    velocity, acceleration, jerk = (np.asarray(v, dtype=float) for v in
+                                    (limits.velocity, limits.acceleration, limits.jerk))
+    with np.errstate(divide="ignore", over="ignore"):
+        v = min(speed, float(np.min(velocity / d1)), float(np.min(np.sqrt(0.5 * acceleration / d2))))
+        a = float(np.min((acceleration - d2 * v ** 2) / d1))
+        j = float(np.min(jerk / d1.max(axis=0)))
+    profile = plan_joint_motion([0.0], [length], MotionLimits((v,), (a,), (j,)))
+    return PathTrajectory(spline, profile, length, v, limits)
 
 
 def _vector(name: str, values, dofs: int | None) -> np.ndarray:

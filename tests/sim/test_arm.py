@@ -241,7 +241,7 @@ def test_straight_line_motion_stays_on_the_line_within_the_limits(scene):
     end = np.array([0.45, 0.10, 0.05])
     arm.move_to_pose(start, TOP_DOWN, step)
     record = arm.move_linear(end, TOP_DOWN, step, speed=0.05)
-    assert len(record.segments) >= 7                       # one ruckig segment per 2 cm
+    assert len(record.segments) == 1                       # one spline, one timing profile
     # the planned duration is that of 15 cm at 5 cm/s (plus the ramps at the ends)
     assert 2.8 <= record.planned_duration < 4.0
     direction = (end - start) / np.linalg.norm(end - start)
@@ -268,3 +268,21 @@ def test_ik_recovers_every_pose_the_arm_can_take(scene, offsets):
     reached, quaternion = arm.forward_kinematics(solution)
     assert np.linalg.norm(reached - position) < arm.config.ik_position_tolerance
     assert 2 * math.acos(min(1.0, abs(float(np.dot(quaternion, orientation))))) < arm.config.ik_orientation_tolerance
+
+
+def test_a_straight_line_past_the_wrist_singularity_never_turns_back(scene):
+    """The descent to the place pose of a tilted side grasp (a mug's, from a trial):
+    the wrist turns fast near its singularity. Chained point-to-point segments had
+    to pass every waypoint at the line's joint rates there and looped back and
+    forth (the hand rose and fell, and took 6.7 s for 15 cm at 8 cm/s)."""
+    _, arm, _ = scene
+    arm.reset()
+    carry = np.array([3.53, 3.69, 1.22, 0.38, 0.76, 2.78])
+    start, orientation = arm.forward_kinematics(carry)
+    end = start - np.array([0.0, 0.0, 0.15])
+    segments = arm.plan_linear(end, orientation, 0.08, start=carry)
+    q = np.vstack([segment.sample(0.01)[1] for segment in segments])
+    heights = np.array([arm.forward_kinematics(joints)[0][2] for joints in q])
+    assert np.all(np.diff(heights) <= 1e-4)
+    assert np.linalg.norm(arm.forward_kinematics(q[-1])[0] - end) < 2e-3
+    assert sum(segment.duration for segment in segments) < 0.15 / 0.08 + 1.5
