@@ -50,10 +50,13 @@ FINGER_MISSES = "finger_misses_object"
 FINGER_TABLE = "finger_hits_table"
 CONTACT_NOT_SIDE = "contact_not_on_a_side"
 
-#: The fingers' clearance from the table scores 1 from this height up (m): enough to
-#: stay clear of the table plane's error, while a grasp higher up, holding less of
-#: a low object, earns nothing more for it.
-CLEARANCE_SCALE = 0.005
+#: The fingers' clearance from the table scores 1 from this height up (m): about the
+#: depth noise of a Kinect's table points (1.7 mm RMS about the plane on the real
+#: mOSD scans; the plane's height itself varies by 0.02 mm between fits,
+#: ``scripts/table_plane_noise.py``), while a grasp higher up, holding less of a low
+#: object, earns nothing more for it. (At 5 mm the top grasps of a 3 cm remote
+#: stood 5 mm higher than the checks allow, and 3 of its 6 first attempts slipped.)
+CLEARANCE_SCALE = 0.002
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from graspling.errors import InvalidConfig
 from graspling.grasping import (AntipodalConfig, GraspConfig, GraspStrategy, HandGeometry,
                                 ObjectModel, check_grasp, plan_antipodal, plan_grasps)
+from graspling.grasping.feasibility import CLEARANCE_SCALE
 from graspling.grasping.planner import _prepare, _table_height
 from graspling.perception.synthetic import (bowl_surface, box_surface, cylinder_surface,
                                            lying_cylinder_surface, plate_surface)
@@ -334,6 +335,18 @@ def test_a_lying_marker_is_taken_by_its_fingertips():
         GraspConfig.for_jaco(low_grip=-0.01)
 
 
+def test_a_low_box_is_held_as_low_as_the_fingers_clear_the_table():
+    # 3.8 cm tall: the first depth that clears the table leaves the fingers about
+    # 3 mm above it, more than the table's noise, so no higher depth is preferred
+    points = box_surface((0.20, 0.05, 0.038), xy=(0.45, 0.0))
+    plan = plan_grasps(points, TABLE, config=JACO)
+    first = plan.grasps[0]
+    same_slice = [g for g in plan.grasps if g.strategy is first.strategy
+                  and np.allclose(g.position[:2], first.position[:2], atol=1e-3)]
+    assert first.strategy is GraspStrategy.TOP and len(same_slice) > 1
+    assert first.position[2] == min(g.position[2] for g in same_slice)
+
+
 def test_a_low_wide_box_is_met_by_the_fingertips_at_its_foot():
     # 5 cm across and 1.5 cm tall: the preshaped fingers still go down when they reach
     # its sides, so they touch the table there, below its top edge, not on it
@@ -347,7 +360,8 @@ def test_a_low_wide_box_is_met_by_the_fingertips_at_its_foot():
     model = model_of(points)
     for grasp in low:
         verdict = check_grasp(grasp, model, table_margin=JACO.table_margin)
-        assert verdict.ok and verdict.clearance < 0.05
+        # the fingers come down to within a quarter millimetre of the table
+        assert verdict.ok and verdict.clearance * CLEARANCE_SCALE < 2.5e-4
         assert np.all(verdict.contacts[:, 2] < 0.015 - 0.003)
 
 
