@@ -14,7 +14,7 @@ from .world import PlacedObject, TabletopWorld, WorldConfig
 # the arm, its hand and the robot interface
 from .arm import TOP_DOWN, ArmConfig, JacoArm, MotionRecord
 from .hand import ClosingResult, FingerResult, HandConfig, JacoHand
-from .motion import JointTrajectory, MotionLimits, plan_joint_motion
+from .motion import JointTrajectory, MotionLimits, PathTrajectory, plan_joint_motion, plan_path_motion
 from .robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
 
 __all__ = ["Camera", "CameraConfig", "NoiseConfig", "ObjectLibrary", "ObjectSpec", "PlacedObject",
@@ -23,5 +23,6 @@ __all__ = ["Camera", "CameraConfig", "NoiseConfig", "ObjectLibrary", "ObjectSpec
            "load_library", "look_at", "pybullet_library", "render_dataset", "structured_light_noise",
            "transform_cloud", "viewpoints",
            "TOP_DOWN", "ArmConfig", "JacoArm", "MotionRecord", "ClosingResult", "FingerResult",
-           "HandConfig", "JacoHand", "JointTrajectory", "MotionLimits", "plan_joint_motion",
+           "HandConfig", "JacoHand", "JointTrajectory", "MotionLimits", "PathTrajectory",
+           "plan_joint_motion", "plan_path_motion",
            "ExecutionResult", "FailureReason", "GraspStage", "RobotConfig", "SimulatedRobot"]

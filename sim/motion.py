@@ -167,6 +167,15 @@ def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) ->
     InvalidInput
         Fewer than two waypoints, stations not increasing from 0, waypoints that
         are all the same, non-finite values or a speed that is not positive.
+
+    Examples
+    --------
+    >>> limits = MotionLimits(velocity=(0.6, 0.6), acceleration=(1.0, 1.0), jerk=(5.0, 5.0))
+    >>> path = plan_path_motion([[0.0, 0.0], [0.1, 0.05], [0.3, 0.1]], [0.0, 0.02, 0.04],
+    ...                         limits, speed=0.05)
+    >>> # the first joint speeds up from 5 to 10 rad/m along the path: that bend limits the speed
+    >>> round(path.speed, 3), [round(float(v), 6) for v in path.at(path.duration)[0]]
+    (0.045, [0.3, 0.1])
     """
     q = np.asarray(waypoints, dtype=float)
     stations = np.asarray(stations, dtype=float).reshape(-1)

@@ -1,4 +1,4 @@
-"""The docstring examples of the tactile, haptic and shake modules run as tests."""
+"""The docstring examples of the tactile, haptic, shake and motion modules run as tests."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import doctest
 import pytest
 
 from graspling.perception import haptic
-from graspling.sim import shake, tactile
+from graspling.sim import motion, shake, tactile
 
 
-@pytest.mark.parametrize("module", [tactile, haptic, shake])
+@pytest.mark.parametrize("module", [tactile, haptic, shake, motion])
 def test_docstring_examples(module):
     failures, tried = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert tried > 0 and failures == 0
