@@ -151,6 +151,13 @@ class PathTrajectory(JointTrajectory):
         return (times, *self._states(times))
 
 
+#: a joint whose rate along the path stays below this (rad/m) does not move
+_STILL = 1e-9
+#: caps of the path's acceleration (m/s^2) and jerk (m/s^3) where no joint bounds them
+_PATH_ACCELERATION = 1e3
+_PATH_JERK = 1e5
+
+
 def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) -> PathTrajectory:
     """Plan the travel through joint ``waypoints`` (``(K, dofs)``, the first where the
     arm starts) at the path ``stations`` (``(K,)``, increasing from 0, m) at up to
@@ -192,7 +199,7 @@ def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) ->
     length = float(stations[-1])
     grid = np.linspace(0.0, length, 8 * (len(stations) - 1) + 1)
     d1, d2 = np.abs(spline(grid, 1)), np.abs(spline(grid, 2))
-    if not np.any(d1 > 0):
+    if not np.any(d1 > _STILL):
         raise InvalidInput("plan_path_motion: the waypoints are all the same; no joint moves")
     velocity, acceleration, jerk = (np.asarray(v, dtype=float) for v in
                                     (limits.velocity, limits.acceleration, limits.jerk))
@@ -200,6 +207,8 @@ def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) ->
         v = min(speed, float(np.min(velocity / d1)), float(np.min(np.sqrt(0.5 * acceleration / d2))))
         a = float(np.min((acceleration - d2 * v ** 2) / d1))
         j = float(np.min(jerk / d1.max(axis=0)))
+    # joints that hardly move put no bound of their own on the path
+    a, j = min(a, _PATH_ACCELERATION), min(j, _PATH_JERK)
     profile = plan_joint_motion([0.0], [length], MotionLimits((v,), (a,), (j,)))
     return PathTrajectory(spline, profile, length, v, limits)
 

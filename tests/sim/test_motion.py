@@ -163,7 +163,7 @@ def test_bad_paths_are_rejected():
        st.floats(0.01, 0.3))
 def test_any_path_respects_the_limits_and_arrives(steps, speed):
     q = np.vstack([np.zeros(6), np.cumsum(steps, axis=0)])
-    assume(np.any(q != 0.0))
+    assume(np.max(np.abs(q)) > 1e-6)
     stations = 0.02 * np.arange(len(q))
     path = plan_path_motion(q, stations, LIMITS, speed)
     _, samples, qd, qdd = path.sample(5e-3)
