@@ -130,6 +130,11 @@ class GraspConfig(StageConfig):
         least this far below the top of its slice: a grasp point above the object
         leaves the fingertips only its upper edge (None: no limit, the paper; 0: the
         grasp point within the object's height).
+    edge_margin
+        With the checks on, a top grasp (not a rim or fingertip grasp) whose
+        predicted contact of any finger lies less than this far below its slice's
+        top is rejected: that finger would meet the object's top edge, not its
+        side, and press it out of the hand (None: off, the paper).
     min_contact_alignment
         With the checks on, a finger whose predicted contact lies on an observed face
         turned more than ``arccos(min_contact_alignment)`` from the closing direction
@@ -189,6 +194,7 @@ class GraspConfig(StageConfig):
     depth_penalty: float = 10.0
     min_contact_alignment: float = 0.0
     min_grip_depth: float | None = None
+    edge_margin: float | None = None
     table_margin: float = 0.003
     rim_grip: float | None = None
     preshape_clearance: float = 0.015
@@ -200,8 +206,12 @@ class GraspConfig(StageConfig):
         """The paper's planner with the checks a real hand at a table needs.
 
         Every candidate of every strategy is checked against the JACO2 hand's
-        geometry (:attr:`check_feasibility`), top grasps are tried at 5 mm steps up to
-        3 cm above and below the paper's depth, and the feasible ones are ranked by
+        geometry (:attr:`check_feasibility`). A top grasp holds its slice 6 cm below
+        the top (the palm's face, 7.5 cm behind the grasp point, then stands 1.5 cm
+        above it) and is tried at 5 mm steps up to 3 cm above and below that depth;
+        a depth whose fingers would first meet the slice's top edge is dropped
+        where another depth meets its side (a can's rim, not a book's edge, which
+        is all a book offers). The feasible ones are ranked by
         quality, the closeness to the box centre weighted most (an object held off
         its centre of mass turns in the hand), Algorithm 1's strategy preferred in
         proportion to how clearly the box's sizes choose it (fully from a 25%
@@ -227,7 +237,7 @@ class GraspConfig(StageConfig):
         (:attr:`embrace_width`; chosen on the built-in objects, whose widest book
         is 12 cm, while 15.5 cm round plates stay out).
         """
-        values = {"embrace_width": 0.13,
+        values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
                   "vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
@@ -281,6 +291,8 @@ class GraspConfig(StageConfig):
         require_positive(owner, depth_step=self.depth_step)
         if self.min_grip_depth is not None:
             require_non_negative(owner, min_grip_depth=self.min_grip_depth)
+        if self.edge_margin is not None:
+            require_non_negative(owner, edge_margin=self.edge_margin)
         if not (isinstance(self.min_contact_alignment, (int, float))
                 and 0.0 <= self.min_contact_alignment < 1.0):
             raise InvalidConfig(f"{owner}.min_contact_alignment must lie in [0, 1), "

@@ -49,6 +49,7 @@ APPROACH_TABLE = "approach_hits_table"
 FINGER_MISSES = "finger_misses_object"
 FINGER_TABLE = "finger_hits_table"
 CONTACT_NOT_SIDE = "contact_not_on_a_side"
+FINGER_EDGE = "finger_meets_top_edge"
 
 #: The fingers' clearance from the table scores 1 from this height up (m): about the
 #: depth noise of a Kinect's table points (1.7 mm RMS about the plane on the real

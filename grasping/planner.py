@@ -191,15 +191,17 @@ def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float |
 
 
 def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
-    """Candidate positions of one strategy, with top grasps also at other depths."""
+    """Candidate positions of one strategy, with top grasps also at other depths:
+    ``(position, width, score, moved, top, slice)``, ``top`` the height of the
+    candidate's slice top and ``slice`` its number among the candidates."""
     top_grasp = strategy is GraspStrategy.TOP
-    for position, width, score, top in zip(candidates.positions, candidates.widths,
-                                           candidates.scores, candidates.tops):
+    for slice_, (position, width, score, top) in enumerate(zip(
+            candidates.positions, candidates.widths, candidates.scores, candidates.tops)):
         # a top grasp holds the object at least min_grip_depth below its slice's top
         highest = (top - config.min_grip_depth
                    if top_grasp and config.min_grip_depth is not None else np.inf)
         if position[2] <= highest:
-            yield position, width, score, 0
+            yield position, width, score, 0, top, slice_
         if not top_grasp or config.depth_steps == 0:
             continue
         for k in range(1, config.depth_steps + 1):
@@ -207,7 +209,7 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
                 moved = position.copy()
                 moved[2] = position[2] + sign * k * config.depth_step
                 if moved[2] <= highest:
-                    yield moved, width, score, k * config.depth_step
+                    yield moved, width, score, k * config.depth_step, top, slice_
 
 
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
@@ -226,10 +228,13 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
         approach, closing = strategy_axes(strategy, config)
+        variants = list(_depth_variants(strategy, candidates, config))
         tried = [(moved, score, _world_grasp(strategy, frame, position, approach, closing, width,
                                              score, config))
-                 for position, width, score, moved in _depth_variants(strategy, candidates, config)]
+                 for position, width, score, moved, *_ in variants]
         verdicts = _verdicts([grasp for *_, grasp in tried], model, config, quality_ranking)
+        if strategy is GraspStrategy.TOP and config.edge_margin is not None:
+            verdicts = _off_the_edge(verdicts, variants, config.edge_margin)
         if strategy is GraspStrategy.TOP and config.rim_grip is not None:
             rims = [(0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
                                                                closing, config)]
@@ -342,6 +347,28 @@ def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
         out.append((abs(float(lowered[2] - position[2])), float(score), dataclasses.replace(
             _world_grasp(GraspStrategy.TOP, frame, lowered, approach, closing, width, score,
                          config), preshape=theta)))
+    return out
+
+
+def _off_the_edge(verdicts: list, variants: list, margin: float) -> list:
+    """The verdicts on a slice's depths, with those whose fingers meet the slice's top
+    edge (a predicted contact less than ``margin`` below its top) rejected wherever
+    another depth of the same slice meets its side: the edge is the last resort (a
+    flat object's edges are all there is; a can's rim is not)."""
+    from .feasibility import FINGER_EDGE, Feasibility
+
+    below = [top - float(np.max(verdict.local_contacts[:, 2]))
+             if verdict.ok and verdict.local_contacts is not None else None
+             for verdict, (*_, top, _slice) in zip(verdicts, variants)]
+    sided = {variant[5] for variant, depth in zip(variants, below) if depth is not None and depth >= margin}
+    out = []
+    for verdict, variant, depth in zip(verdicts, variants, below):
+        if depth is not None and depth < margin and variant[5] in sided:
+            verdict = Feasibility(False, FINGER_EDGE,
+                                  f"a finger would meet the object {max(depth, 0.0):.3f} m below its "
+                                  f"slice's top, its edge, where another depth meets its side "
+                                  f"(needs {margin:.3f} m)")
+        out.append(verdict)
     return out
 
 

@@ -294,7 +294,7 @@ def test_many_grasps_checked_at_once_get_the_verdicts_of_one_at_a_time():
     for strategy in FALLBACK_ORDER[GraspStrategy.TOP]:
         candidates = strategy_candidates(strategy, local, frame.extent, JACO)
         approach, closing = strategy_axes(strategy, JACO)
-        for position, width, score, _ in _depth_variants(strategy, candidates, JACO):
+        for position, width, score, *_ in _depth_variants(strategy, candidates, JACO):
             grasp = _world_grasp(strategy, frame, position, approach, closing, width, score, JACO)
             grasps += [grasp, dataclasses.replace(grasp, preshape=0.6)]
     batch = check_grasps(grasps, model, min_contact_alignment=0.4)
@@ -403,3 +403,30 @@ def test_a_tilted_rim_pinch_is_not_embraced():
     plan = plan_grasps(points, TABLE, config=JACO)
     assert not [g for g in plan.grasps
                 if g.strategy is GraspStrategy.VERTICAL_SIDE and g.width > JACO.gripper_max_width]
+
+
+def test_a_deep_top_grasp_whose_fingers_meet_the_top_edge_is_refused():
+    # a 7.4 cm can held 6 cm below its top: the fingers, still open wide, first meet
+    # its top rim; edge_margin keeps only the depths where they meet its side
+    points = cylinder_surface(radius=0.037, height=0.11, xy=(0.45, 0.0))
+    config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    model = ObjectModel(frame, local, _table_height(frame, local, TABLE), JACO.hand)
+    top = float(local[:, 2].max())
+
+    def below_top(plan):
+        return [top - float(check_grasp(g, model, table_margin=0.0).local_contacts[:, 2].max())
+                for g in plan.grasps if g.strategy is GraspStrategy.TOP and g.preshape == 0.0]
+
+    assert JACO.finger_depth == 0.06 and JACO.edge_margin == 0.01
+    loose = plan_grasps(points, TABLE, config=JACO.replace(edge_margin=None))
+    assert min(below_top(loose)) < 0.005
+    strict = plan_grasps(points, TABLE, config=JACO)
+    assert below_top(strict) and min(below_top(strict)) >= 0.01 - 1e-9
+    assert strict.rejected["top"].get("finger_meets_top_edge", 0) > 0
+    # a 3 cm book's edges are all there is: its top grasps stay
+    book = box_surface((0.18, 0.12, 0.03), xy=(0.45, 0.0))
+    kept = plan_grasps(book, TABLE, config=JACO)
+    assert [g for g in kept.grasps if g.strategy is GraspStrategy.TOP]
+    assert "finger_meets_top_edge" not in kept.rejected["top"]
+    with pytest.raises(InvalidConfig, match="edge_margin"):
+        GraspConfig(edge_margin=-0.01)
