@@ -354,18 +354,21 @@ def _off_the_edge(verdicts: list, variants: list, margin: float) -> list:
     """The verdicts on a slice's depths, with those whose fingers meet the slice's top
     edge (a predicted contact less than ``margin`` below its top) rejected wherever
     another depth of the same slice meets its side: the edge is the last resort (a
-    flat object's edges are all there is; a can's rim is not)."""
+    flat object's edges are all there is; a can's rim is not). ``variants`` are
+    :func:`_depth_variants`' tuples, one per verdict."""
     from .feasibility import FINGER_EDGE, Feasibility
 
-    below = [top - float(np.max(verdict.local_contacts[:, 2]))
-             if verdict.ok and verdict.local_contacts is not None else None
-             for verdict, (*_, top, _slice) in zip(verdicts, variants)]
-    sided = {variant[5] for variant, depth in zip(variants, below) if depth is not None and depth >= margin}
+    depths = []                  # (slice, how far below its top the highest contact is)
+    for verdict, (*_, top, slice_) in zip(verdicts, variants):
+        below = (top - float(np.max(verdict.local_contacts[:, 2]))
+                 if verdict.ok and verdict.local_contacts is not None else None)
+        depths.append((slice_, below))
+    sided = {slice_ for slice_, below in depths if below is not None and below >= margin}
     out = []
-    for verdict, variant, depth in zip(verdicts, variants, below):
-        if depth is not None and depth < margin and variant[5] in sided:
+    for verdict, (slice_, below) in zip(verdicts, depths):
+        if below is not None and below < margin and slice_ in sided:
             verdict = Feasibility(False, FINGER_EDGE,
-                                  f"a finger would meet the object {max(depth, 0.0):.3f} m below its "
+                                  f"a finger would meet the object {max(below, 0.0):.3f} m below its "
                                   f"slice's top, its edge, where another depth meets its side "
                                   f"(needs {margin:.3f} m)")
         out.append(verdict)

@@ -192,7 +192,8 @@ def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) ->
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(stations))):
         raise InvalidInput("plan_path_motion: waypoints and stations must be finite")
     if stations[0] != 0.0 or np.any(np.diff(stations) <= 0):
-        raise InvalidInput(f"plan_path_motion: stations must start at 0 and increase, got {stations.tolist()}")
+        raise InvalidInput("plan_path_motion: stations must start at 0 and increase, "
+                           f"got {stations.tolist()}")
     if not (math.isfinite(speed) and speed > 0):
         raise InvalidInput(f"plan_path_motion: speed must be positive, got {speed}")
     spline = CubicSpline(stations, q, axis=0)
