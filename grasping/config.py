@@ -133,8 +133,10 @@ class GraspConfig(StageConfig):
     edge_margin
         With the checks on, a top grasp (not a rim or fingertip grasp) whose
         predicted contact of any finger lies less than this far below its slice's
-        top is rejected: that finger would meet the object's top edge, not its
-        side, and press it out of the hand (None: off, the paper).
+        top is rejected where another depth of the same slice meets its side: that
+        finger would meet the object's top edge, not its side, and press it out of
+        the hand. A slice with only such depths (a flat object's) keeps them
+        (None: off, the paper).
     min_contact_alignment
         With the checks on, a finger whose predicted contact lies on an observed face
         turned more than ``arccos(min_contact_alignment)`` from the closing direction

@@ -359,13 +359,13 @@ def _off_the_edge(verdicts: list, variants: list, margin: float) -> list:
     from .feasibility import FINGER_EDGE, Feasibility
 
     depths = []                  # (slice, how far below its top the highest contact is)
-    for verdict, (*_, top, slice_) in zip(verdicts, variants):
+    for verdict, (*_, top, slice_) in zip(verdicts, variants, strict=True):
         below = (top - float(np.max(verdict.local_contacts[:, 2]))
                  if verdict.ok and verdict.local_contacts is not None else None)
         depths.append((slice_, below))
     sided = {slice_ for slice_, below in depths if below is not None and below >= margin}
     out = []
-    for verdict, (slice_, below) in zip(verdicts, depths):
+    for verdict, (slice_, below) in zip(verdicts, depths, strict=True):
         if below is not None and below < margin and slice_ in sided:
             verdict = Feasibility(False, FINGER_EDGE,
                                   f"a finger would meet the object {max(below, 0.0):.3f} m below its "

@@ -489,7 +489,8 @@ class JacoArm:
                             tuple(segments))
 
     def jacobian(self, joint_positions) -> np.ndarray:
-        """The gripper frame's ``(6, 6)`` geometric Jacobian (linear rows, then angular)."""
+        """The gripper frame's ``(6, 6)`` geometric Jacobian (linear rows, then angular);
+        public API, not used by the straight-line planning any more."""
         q = np.asarray(joint_positions, float)
         kin = self._kin
         self.forward_kinematics(q)

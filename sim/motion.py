@@ -85,20 +85,23 @@ class JointTrajectory:
 
     def at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q, qd, qdd)`` at ``time`` seconds (clamped to the trajectory's span)."""
-        t = min(max(float(time), 0.0), self.duration)
-        q, qd, qdd = self._trajectory.at_time(t)
-        return np.asarray(q), np.asarray(qd), np.asarray(qdd)
+        q, qd, qdd = self._states(np.array([time], dtype=float))
+        return q[0], qd[0], qdd[0]
+
+    def _states(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Q, QD, QDD)`` at ``times`` (clamped to the span), each ``(K, dofs)``."""
+        states = [self._trajectory.at_time(min(max(float(t), 0.0), self.duration)) for t in times]
+        return tuple(np.array([state[k] for state in states], dtype=float).reshape(len(times), -1)
+                     for k in range(3))
 
     def sample(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Times ``t_k = k dt`` up to and including the end, and ``(Q, QD, QDD)`` there,
         each ``(K, dofs)``."""
         if not dt > 0:
-            raise InvalidInput(f"JointTrajectory.sample: dt must be positive, got {dt}")
+            raise InvalidInput(f"{type(self).__name__}.sample: dt must be positive, got {dt}")
         steps = max(1, int(math.ceil(self.duration / dt - 1e-9)))
         times = np.minimum(np.arange(1, steps + 1) * dt, self.duration)
-        states = [self.at(t) for t in times]
-        return (times, np.array([s[0] for s in states]), np.array([s[1] for s in states]),
-                np.array([s[2] for s in states]))
+        return (times, *self._states(times))
 
     def peak_velocity(self) -> np.ndarray:
         """The largest absolute velocity each joint reaches (from ruckig's profiles)."""
@@ -113,8 +116,9 @@ class PathTrajectory(JointTrajectory):
     parameter ``s`` (m, the gripper's distance along its line at the waypoints), and
     ``s(t)`` is one ruckig profile from 0 to the path's ``length``: the motion
     never turns back along the path, whatever the joints do between waypoints.
-    ``speed`` is the path speed the profile cruises at, at most the one asked for
-    and lowered where a joint's limits demand it (near a wrist singularity)."""
+    ``speed`` is the profile's speed limit, at most the one asked for and lowered
+    where a joint's limits demand it (near a wrist singularity); a short path may
+    not reach it."""
 
     def __init__(self, spline: CubicSpline, profile: JointTrajectory, length: float,
                  speed: float, limits: MotionLimits) -> None:
@@ -131,24 +135,10 @@ class PathTrajectory(JointTrajectory):
         return self._profile.duration
 
     def _states(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        profile = [self._profile.at(t) for t in times]
-        s = np.clip([p[0][0] for p in profile], 0.0, self.length)
-        sd = np.array([p[1][0] for p in profile])[:, None]
-        sdd = np.array([p[2][0] for p in profile])[:, None]
+        s, sd, sdd = self._profile._states(times)
+        s = np.clip(s[:, 0], 0.0, self.length)
         d1, d2 = self._spline(s, 1), self._spline(s, 2)
         return self._spline(s), d1 * sd, d2 * sd ** 2 + d1 * sdd
-
-    def at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        t = min(max(float(time), 0.0), self.duration)
-        q, qd, qdd = self._states(np.array([t]))
-        return q[0], qd[0], qdd[0]
-
-    def sample(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        if not dt > 0:
-            raise InvalidInput(f"PathTrajectory.sample: dt must be positive, got {dt}")
-        steps = max(1, int(math.ceil(self.duration / dt - 1e-9)))
-        times = np.minimum(np.arange(1, steps + 1) * dt, self.duration)
-        return (times, *self._states(times))
 
 
 #: a joint whose rate along the path stays below this (rad/m) does not move
@@ -163,11 +153,15 @@ def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) ->
     arm starts) at the path ``stations`` (``(K,)``, increasing from 0, m) at up to
     ``speed`` m/s, from rest to rest.
 
-    The path speed, acceleration and jerk are bounded so that every joint stays
-    within ``limits`` along the spline: ``|q'| v`` within the velocity limit, the
-    curvature term ``|q''| v**2`` within half the acceleration limit and the rest
-    of it for ``|q'| a``, the jerk limit over the largest ``|q'|``, with
-    ``q' = dq/ds`` sampled eight times per waypoint interval.
+    The path speed and acceleration are bounded so that every joint stays within
+    its velocity and acceleration limits along the spline: ``|q'| v`` within the
+    velocity limit, the curvature term ``|q''| v**2`` within half the acceleration
+    limit and the rest of it for ``|q'| a``, with ``q' = dq/ds`` sampled eight
+    times per waypoint interval. The path's jerk is the joint jerk limit over the
+    largest ``|q'|``. That bounds the part of a joint's jerk from the path's own
+    jerk; the curvature terms come on top of it, by up to about a third of the
+    limit near a wrist singularity (the limits' jerk is ours, not Kinova's, and
+    only shapes the profile).
 
     Raises
     ------
@@ -226,7 +220,7 @@ def _vector(name: str, values, dofs: int | None) -> np.ndarray:
 def plan_joint_motion(start, target, limits: MotionLimits, start_velocity=None,
                       start_acceleration=None, target_velocity=None) -> JointTrajectory:
     """Plan the time-optimal synchronised trajectory from ``start`` to ``target``
-    (at rest there unless ``target_velocity`` is given, for chaining segments).
+    (at rest there unless ``target_velocity`` is given, to pass through it moving).
 
     Parameters
     ----------

@@ -463,7 +463,8 @@ class SimulatedRobot:
 
     def _paths(self, plan, grasp_position, place, up, orientation, lift_height) -> dict[str, list]:
         """The straight-line parts of the scenario (approach, lift, put down, retreat),
-        each a chain of ruckig segments, planned before the arm moves."""
+        each a list of trajectories from :meth:`JacoArm.plan_linear`, planned before
+        the arm moves."""
         arm, cfg = self.arm, self.config
         try:
             approach = arm.plan_linear(grasp_position, orientation, cfg.approach_speed, start=plan["pre_grasp"])
@@ -515,7 +516,7 @@ class SimulatedRobot:
 
         def move(name: str, q, speed: float = 1.0, monitor=None, abort_stage=None,
                  transit: bool = False) -> MotionRecord:
-            if isinstance(q, list):       # a straight-line path: ruckig segments
+            if isinstance(q, list):       # a straight-line path (JacoArm.plan_linear)
                 record = self.arm.follow(q, self._step, monitor=monitor)
             elif transit and self.config.kinematic_transit:
                 record = self.arm.move_kinematic(q, speed, monitor=monitor)

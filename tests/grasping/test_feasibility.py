@@ -430,3 +430,24 @@ def test_a_deep_top_grasp_whose_fingers_meet_the_top_edge_is_refused():
     assert "finger_meets_top_edge" not in kept.rejected["top"]
     with pytest.raises(InvalidConfig, match="edge_margin"):
         GraspConfig(edge_margin=-0.01)
+
+
+def test_the_edge_rule_judges_each_slice_by_its_own_depths():
+    # a can beside a 3 cm book: the can's slices have depths that meet its side, the
+    # book's only its top edges, and the book's keep theirs
+    points = np.vstack([cylinder_surface(radius=0.035, height=0.11, xy=(0.40, 0.0)),
+                        box_surface((0.14, 0.12, 0.03), xy=(0.505, 0.0))])
+    config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    model = ObjectModel(frame, local, _table_height(frame, local, TABLE), JACO.hand)
+    plan = plan_grasps(points, TABLE, config=JACO)
+    assert plan.rejected["top"].get("finger_meets_top_edge", 0) > 0
+    book_top = float(local[local[:, 0] > 0.02, 2].max())
+    on_book_edge = []
+    for grasp in plan.grasps:
+        if grasp.strategy is not GraspStrategy.TOP or grasp.preshape > 0.0:
+            continue
+        x = float(frame.rotation[:, 0] @ (np.asarray(grasp.position) - frame.origin))
+        contacts = check_grasp(grasp, model, table_margin=0.0).local_contacts
+        if x > 0.02 and book_top - float(contacts[:, 2].max()) < JACO.edge_margin:
+            on_book_edge.append(grasp)
+    assert on_book_edge

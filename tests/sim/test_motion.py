@@ -119,7 +119,7 @@ def test_a_path_passes_its_waypoints_from_rest_to_rest_and_never_turns_back():
     stations, q = _wrist_path()
     path = plan_path_motion(q, stations, LIMITS, speed=0.08)
     assert isinstance(path, PathTrajectory)
-    times, samples, qd, qdd = path.sample(1e-3)
+    times, samples, qd, _ = path.sample(1e-3)
     np.testing.assert_allclose(path.at(0.0)[0], q[0], atol=1e-12)
     np.testing.assert_allclose(samples[-1], q[-1], atol=1e-9)
     np.testing.assert_allclose(path.at(path.duration)[1], 0.0, atol=1e-9)
