@@ -192,8 +192,8 @@ def _table_height(frame: ObjectFrame, local: np.ndarray, table_plane) -> float |
 
 def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
     """Candidate positions of one strategy, with top grasps also at other depths:
-    ``(position, width, score, moved, top, slice)``, ``top`` the height of the
-    candidate's slice top and ``slice`` its number among the candidates."""
+    ``(position, width, score, moved, slice)``, ``slice`` the candidate's number
+    (its index into ``candidates``)."""
     top_grasp = strategy is GraspStrategy.TOP
     for slice_, (position, width, score, top) in enumerate(zip(
             candidates.positions, candidates.widths, candidates.scores, candidates.tops)):
@@ -201,7 +201,7 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
         highest = (top - config.min_grip_depth
                    if top_grasp and config.min_grip_depth is not None else np.inf)
         if position[2] <= highest:
-            yield position, width, score, 0, top, slice_
+            yield position, width, score, 0, slice_
         if not top_grasp or config.depth_steps == 0:
             continue
         for k in range(1, config.depth_steps + 1):
@@ -209,7 +209,7 @@ def _depth_variants(strategy: GraspStrategy, candidates, config: GraspConfig):
                 moved = position.copy()
                 moved[2] = position[2] + sign * k * config.depth_step
                 if moved[2] <= highest:
-                    yield moved, width, score, k * config.depth_step, top, slice_
+                    yield moved, width, score, k * config.depth_step, slice_
 
 
 def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, order,
@@ -234,7 +234,8 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                  for position, width, score, moved, *_ in variants]
         verdicts = _verdicts([grasp for *_, grasp in tried], model, config, quality_ranking)
         if strategy is GraspStrategy.TOP and config.edge_margin is not None:
-            verdicts = _off_the_edge(verdicts, variants, config.edge_margin)
+            verdicts = _off_the_edge(verdicts, [variant[-1] for variant in variants],
+                                     candidates.tops, config.edge_margin)
         if strategy is GraspStrategy.TOP and config.rim_grip is not None:
             rims = [(0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
                                                                closing, config)]
@@ -350,17 +351,17 @@ def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
     return out
 
 
-def _off_the_edge(verdicts: list, variants: list, margin: float) -> list:
+def _off_the_edge(verdicts: list, slices: list, tops: np.ndarray, margin: float) -> list:
     """The verdicts on a slice's depths, with those whose fingers meet the slice's top
     edge (a predicted contact less than ``margin`` below its top) rejected wherever
     another depth of the same slice meets its side: the edge is the last resort (a
-    flat object's edges are all there is; a can's rim is not). ``variants`` are
-    :func:`_depth_variants`' tuples, one per verdict."""
+    flat object's edges are all there is; a can's rim is not). ``slices`` gives each
+    verdict's candidate, ``tops`` the candidates' slice tops."""
     from .feasibility import FINGER_EDGE, Feasibility
 
     depths = []                  # (slice, how far below its top the highest contact is)
-    for verdict, (*_, top, slice_) in zip(verdicts, variants, strict=True):
-        below = (top - float(np.max(verdict.local_contacts[:, 2]))
+    for verdict, slice_ in zip(verdicts, slices, strict=True):
+        below = (float(tops[slice_]) - float(np.max(verdict.local_contacts[:, 2]))
                  if verdict.ok and verdict.local_contacts is not None else None)
         depths.append((slice_, below))
     sided = {slice_ for slice_, below in depths if below is not None and below >= margin}

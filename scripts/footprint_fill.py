@@ -13,22 +13,17 @@ on it, per orientation; ``box_axis="min_area"`` keeps the rectangle's axis from
 from __future__ import annotations
 
 import argparse
-import json
 import math
-from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from graspling.evaluation import grasp_trials as gt  # noqa: E402
-from graspling.evaluation.parallel import child_seeds  # noqa: E402
-from graspling.grasping.frame import BOX_FILL, footprint_fill  # noqa: E402
-from graspling.sim.objects import load_library  # noqa: E402
-from graspling.sim.robot import RobotConfig, SimulatedRobot  # noqa: E402
-from graspling.sim.world import TabletopWorld, WorldConfig  # noqa: E402
+from graspling.evaluation import grasp_trials as gt
+from graspling.evaluation.parallel import child_seeds
+from graspling.evaluation.reporting import prepare_out, pyplot, run_record, write_json
+from graspling.grasping.frame import BOX_FILL, footprint_fill
+from graspling.sim.objects import load_library
+from graspling.sim.robot import RobotConfig, SimulatedRobot
+from graspling.sim.world import TabletopWorld, WorldConfig
 
 
 def fills(library: str, names: list[str], orientations: int, seed: int, selection: str
@@ -68,10 +63,11 @@ def main() -> None:
     result = fills(args.library, args.objects, args.orientations, args.seed, args.selection)
     for name, values in result.items():
         print(f"{name:24s} " + " ".join(f"{v:.3f}" for v in values))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "footprint_fill.json").write_text(json.dumps(
-        {"argv": vars(args), "box_fill": BOX_FILL, "fills": result}, indent=2))
+    out = prepare_out(args.out)
+    write_json(out / "footprint_fill.json",
+               {**run_record("footprint-fill", vars(args), args.seed), "box_fill": BOX_FILL,
+                "fills": result})
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(4.0, 0.6 * len(result) + 2), 3.8))
     for i, values in enumerate(result.values()):
         ax.scatter(np.full(len(values), i), values, color="tab:blue")

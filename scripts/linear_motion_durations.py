@@ -16,18 +16,13 @@ line. Prints the share of lines that turn back by more than 1 mm and of those ov
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from graspling.evaluation import grasp_trials as gt  # noqa: E402
-from graspling.sim import arm as arm_module  # noqa: E402
-from graspling.sim.objects import load_library  # noqa: E402
+from graspling.evaluation import grasp_trials as gt
+from graspling.evaluation.reporting import prepare_out, pyplot, run_record, write_json
+from graspling.sim import arm as arm_module
+from graspling.sim.objects import load_library
 
 #: a line counts as slow above this many times its length over speed
 SLOW = 1.5
@@ -94,10 +89,11 @@ def main() -> None:
           f"turn back by more than {1e3 * BACK:.0f} mm (worst {1e3 * summary['worst_back_m']:.1f} mm); "
           f"median {summary['median_ratio']:.2f} x length / speed, {100 * summary['slow_share']:.1f}% "
           f"over {SLOW} x, worst {summary['max_ratio']:.2f} x")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "linear_motion_durations.json").write_text(json.dumps(
-        {"argv": vars(args), "summary": summary, "lines": lines}, indent=2))
+    out = prepare_out(args.out)
+    write_json(out / "linear_motion_durations.json",
+               {**run_record("linear-motion-durations", vars(args), args.seed), "summary": summary,
+                "lines": lines})
+    plt = pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(10.0, 3.6))
     left.hist(1e3 * backs, bins=np.linspace(0.0, max(5.0, 1e3 * float(backs.max())) + 0.5, 40),
               color="tab:red")

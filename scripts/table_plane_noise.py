@@ -14,16 +14,12 @@ figures. Writes ``table_plane_noise.json`` and ``table_plane_noise.png`` to ``--
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from graspling.perception import TableConfig, find_table, preprocess, read_cloud  # noqa: E402
+from graspling.evaluation.reporting import prepare_out, pyplot, run_record, write_json
+from graspling.perception import TableConfig, find_table, preprocess, read_cloud
 
 
 def scene_noise(path: Path, fits: int, seed: int) -> dict[str, float]:
@@ -67,10 +63,11 @@ def main() -> None:
     print(f"median height spread {1e3 * summary['height_spread_median_m']:.3f} mm "
           f"(max {1e3 * summary['height_spread_max_m']:.3f}); median points' RMS "
           f"{1e3 * summary['inlier_rms_median_m']:.2f} mm (max {1e3 * summary['inlier_rms_max_m']:.2f})")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "table_plane_noise.json").write_text(json.dumps(
-        {"argv": vars(args), "summary": summary, "scenes": result}, indent=2))
+    out = prepare_out(args.out)
+    write_json(out / "table_plane_noise.json",
+               {**run_record("table-plane-noise", vars(args), args.seed), "summary": summary,
+                "scenes": result})
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.0, 3.6))
     ax.scatter(1e3 * rms, 1e3 * spread, color="tab:blue")
     ax.set_xlabel("table points' RMS distance from the plane (mm)")

@@ -160,8 +160,9 @@ def plan_path_motion(waypoints, stations, limits: MotionLimits, speed: float) ->
     times per waypoint interval. The path's jerk is the joint jerk limit over the
     largest ``|q'|``. That bounds the part of a joint's jerk from the path's own
     jerk; the curvature terms come on top of it, by up to about a third of the
-    limit near a wrist singularity (the limits' jerk is ours, not Kinova's, and
-    only shapes the profile).
+    limit near a wrist singularity (measured on a mug's place descent in
+    ``tests/sim/test_arm.py``; the limits' jerk is ours, not Kinova's, and only
+    shapes the profile).
 
     Raises
     ------

@@ -286,3 +286,21 @@ def test_a_straight_line_past_the_wrist_singularity_never_turns_back(scene):
     assert np.all(np.diff(heights) <= 1e-4)
     assert np.linalg.norm(arm.forward_kinematics(q[-1])[0] - end) < 2e-3
     assert sum(segment.duration for segment in segments) < 0.15 / 0.08 + 1.5
+
+
+def test_a_straight_line_keeps_the_joint_limits_but_for_the_jerk_of_its_bends(scene):
+    """The same descent, sampled finely: velocity and acceleration within the arm's
+    limits; the jerk over them only by the curvature terms that plan_path_motion's
+    bound leaves out (its docstring: up to about a third near a wrist singularity)."""
+    _, arm, _ = scene
+    arm.reset()
+    carry = np.array([3.53, 3.69, 1.22, 0.38, 0.76, 2.78])
+    start, orientation = arm.forward_kinematics(carry)
+    (path,) = arm.plan_linear(start - np.array([0.0, 0.0, 0.15]), orientation, 0.08, start=carry)
+    dt = 1e-4
+    _, _, qd, qdd = path.sample(dt)
+    limits = arm.limits
+    assert np.max(np.abs(qd) / np.asarray(limits.velocity)) <= 1.0 + 1e-6
+    assert np.max(np.abs(qdd) / np.asarray(limits.acceleration)) <= 1.0 + 1e-6
+    jerk = np.max(np.abs(np.diff(qdd, axis=0)) / dt / np.asarray(limits.jerk))
+    assert 1.0 < jerk <= 1.4
