@@ -210,3 +210,158 @@ def _sweep(paths, drops, palm, R, p, offsets, n_offsets, start, grid, travel, lo
         if low < lowest:
             lowest = low
     return 0, 0, 0.0, contact_index, contacts, lowest
+
+
+@numba.njit(cache=True, nogil=True)
+def column_tops(local, pad, voxel, table):
+    """The occupancy grid's placement and height map for
+    :class:`graspling.grasping.feasibility.ObjectModel`, in two passes over the points:
+    the grid's corner ``lo (3,)`` (the points' minimum less ``pad``, its z no higher
+    than ``table``), its ``shape (3,)`` (to the maximum plus ``pad``, whole voxels of
+    edge ``voxel``) and ``top (X, Y)``, the highest voxel level holding a point in
+    each column (-1: none)."""
+    n = local.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for axis in range(3):
+        lo[axis] = np.inf
+        hi[axis] = -np.inf
+    for i in range(n):
+        for axis in range(3):
+            value = local[i, axis]
+            if value < lo[axis]:
+                lo[axis] = value
+            if value > hi[axis]:
+                hi[axis] = value
+    shape = np.empty(3, np.int64)
+    for axis in range(3):
+        lo[axis] = lo[axis] - pad
+        hi[axis] = hi[axis] + pad
+    if table < lo[2]:
+        lo[2] = table
+    for axis in range(3):
+        shape[axis] = max(int(np.ceil((hi[axis] - lo[axis]) / voxel)), 1)
+    top = np.full((shape[0], shape[1]), -1, np.int64)
+    for i in range(n):
+        a = int(np.floor((local[i, 0] - lo[0]) / voxel))
+        b = int(np.floor((local[i, 1] - lo[1]) / voxel))
+        c = int(np.floor((local[i, 2] - lo[2]) / voxel))
+        if c > top[a, b]:
+            top[a, b] = c
+    return lo, shape, top
+
+
+@numba.njit(cache=True, nogil=True)
+def bucket_points(points, cell):
+    """The points sorted into cubic cells of edge ``cell`` (a counting sort, stable):
+    the grid's corner ``lo (3,)`` and size ``dims (3,)``, ``starts`` (one more than the
+    cells; the points of cell ``c`` are ``order[starts[c]:starts[c + 1]]``) and
+    ``order``. Cell ``(i, j, k)`` is number ``(i * dims[1] + j) * dims[2] + k``."""
+    n = points.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for axis in range(3):
+        lo[axis] = np.inf
+        hi[axis] = -np.inf
+    for i in range(n):
+        for axis in range(3):
+            value = points[i, axis]
+            if value < lo[axis]:
+                lo[axis] = value
+            if value > hi[axis]:
+                hi[axis] = value
+    dims = np.empty(3, np.int64)
+    for axis in range(3):
+        dims[axis] = int(np.floor((hi[axis] - lo[axis]) / cell)) + 1
+    keys = np.empty(n, np.int64)
+    starts = np.zeros(dims[0] * dims[1] * dims[2] + 1, np.int64)
+    for i in range(n):
+        a = min(int((points[i, 0] - lo[0]) / cell), dims[0] - 1)
+        b = min(int((points[i, 1] - lo[1]) / cell), dims[1] - 1)
+        c = min(int((points[i, 2] - lo[2]) / cell), dims[2] - 1)
+        keys[i] = (a * dims[1] + b) * dims[2] + c
+        starts[keys[i] + 1] += 1
+    for c in range(1, len(starts)):
+        starts[c] += starts[c - 1]
+    fill = starts[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        order[fill[keys[i]]] = i
+        fill[keys[i]] += 1
+    return lo, dims, starts, order
+
+
+@numba.njit(cache=True, nogil=True)
+def seen_neighbours(points, lo, dims, cell, starts, order, queries, k, radius):
+    """For each query whose nearest point lies within ``radius``: its ``k`` nearest
+    points, nearest first (exact: the cells are searched in growing shells until
+    none outside can hold a nearer one). Returns ``seen (Q,)`` and
+    ``neighbours (Q, k)`` (-1 for a query not seen), with the points bucketed by
+    :func:`bucket_points`."""
+    Q = queries.shape[0]
+    seen = np.zeros(Q, np.bool_)
+    neighbours = np.full((Q, k), -1, np.int64)
+    best = np.empty(k)
+    which = np.empty(k, np.int64)
+    reach = max(dims[0], dims[1], dims[2])
+    for q in range(Q):
+        x, y, z = queries[q, 0], queries[q, 1], queries[q, 2]
+        ci = int(np.floor((x - lo[0]) / cell))
+        cj = int(np.floor((y - lo[1]) / cell))
+        ck = int(np.floor((z - lo[2]) / cell))
+        # shells of cells nearer than this hold none of the grid (a query outside it)
+        gap = max(0, -ci, ci - dims[0] + 1, -cj, cj - dims[1] + 1, -ck, ck - dims[2] + 1)
+        found = 0
+        r = gap
+        while True:
+            for di in range(-r, r + 1):
+                i = ci + di
+                if i < 0 or i >= dims[0]:
+                    continue
+                for dj in range(-r, r + 1):
+                    j = cj + dj
+                    if j < 0 or j >= dims[1]:
+                        continue
+                    for dk in range(-r, r + 1):
+                        if max(abs(di), abs(dj), abs(dk)) != r:
+                            continue
+                        m = ck + dk
+                        if m < 0 or m >= dims[2]:
+                            continue
+                        c = (i * dims[1] + j) * dims[2] + m
+                        for s in range(starts[c], starts[c + 1]):
+                            p = order[s]
+                            dx = points[p, 0] - x
+                            dy = points[p, 1] - y
+                            dz = points[p, 2] - z
+                            d = dx * dx + dy * dy + dz * dz
+                            if found < k:
+                                slot = found
+                                found += 1
+                            elif d < best[k - 1]:
+                                slot = k - 1
+                            else:
+                                continue
+                            # insertion: after every point at the same distance
+                            while slot > 0 and best[slot - 1] > d:
+                                best[slot] = best[slot - 1]
+                                which[slot] = which[slot - 1]
+                                slot -= 1
+                            best[slot] = d
+                            which[slot] = p
+            # a point in a cell outside the shells searched lies at least this far
+            # from the query (more than r cells away along some axis)
+            sure = r * cell
+            if found == k and best[k - 1] <= sure * sure:
+                seen[q] = np.sqrt(best[0]) <= radius
+                break
+            if (found == 0 or np.sqrt(best[0]) > radius) and sure > radius:
+                break                                   # nothing within radius: unseen
+            if r > gap + reach:                         # the whole grid searched
+                seen[q] = found > 0 and np.sqrt(best[0]) <= radius
+                break
+            r += 1
+        if seen[q]:
+            for slot in range(found):
+                neighbours[q, slot] = which[slot]
+    return seen, neighbours

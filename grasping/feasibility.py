@@ -32,14 +32,15 @@ the planner checks its candidates.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from graspling.errors import InvalidConfig
 
-from ._kernels import hand_sweep_many
+from ._kernels import bucket_points, column_tops, hand_sweep_many, seen_neighbours
 from .hand import HandGeometry
 from .types import Grasp, ObjectFrame
 
@@ -109,16 +110,12 @@ class ObjectModel:
         # to a voxel beyond where they are, and the predicted contacts with them
         self.voxel = float(voxel) if voxel is not None else 0.5 * hand.finger_half_thickness
         self.table = float(local[:, 2].min()) if table_height is None else float(table_height)
-        pad = hand.finger_half_thickness + 2 * self.voxel
-        self.lo = local.min(axis=0) - pad
-        self.lo[2] = min(self.lo[2], self.table)
-        hi = local.max(axis=0) + pad
-        shape = np.maximum(np.ceil((hi - self.lo) / self.voxel).astype(int), 1)
-        index = np.floor((local - self.lo) / self.voxel).astype(int)
-        grid = np.zeros(shape, dtype=bool)
-        grid[index[:, 0], index[:, 1], index[:, 2]] = True
-        # fill every column from the table up to its highest observed voxel
-        top = np.where(grid.any(axis=2), shape[2] - 1 - np.argmax(grid[:, :, ::-1], axis=2), -1)
+        # the grid reaches pad beyond the points (and down to the table); each column is
+        # filled from the table up to its highest observed voxel
+        self._points = np.ascontiguousarray(local, dtype=np.float64)   # for the kernels
+        self.lo, shape, top = column_tops(self._points,
+                                          hand.finger_half_thickness + 2 * self.voxel,
+                                          self.voxel, self.table)
         floor = max(int(np.floor((self.table - self.lo[2]) / self.voxel)), 0)
         # dilated by the finger's half thickness (Euclidean, voxel centre to voxel centre)
         grid = dilated_columns(top, floor, int(shape[2]),
@@ -133,27 +130,25 @@ class ObjectModel:
             raise InvalidConfig(f"ObjectModel angle_steps must be an integer of at least 2 "
                                 f"(open and closed), got {angle_steps!r}")
         steps = hand.closing_steps(self.voxel) if angle_steps is None else int(angle_steps)
-        self.thetas = np.linspace(0.0, hand.proximal_limit, steps)
-        # each finger sampled across its width (the outer fingers straddle a small
-        # object: their inner edges meet it, not their centre lines)
-        lines = [hand.finger_lines(f, self.thetas) for f in range(len(hand.sides))]
-        self.paths = np.ascontiguousarray(np.stack([points for points, *_ in lines]))
+        paths = _hand_paths(hand, self.voxel, steps)
+        self.thetas = paths.thetas
+        self.paths = paths.points
         #: points per line of a finger (knuckle to tip)
-        self.chain = self.paths.shape[2] // len(hand.width_offsets())
+        self.chain = paths.chain
         #: the most each point of each finger moves from one closing angle to the next
         #: (voxels, ``(F, S)``): little near the knuckle, most at the tip
-        self.travel = np.ascontiguousarray(np.maximum(
-            np.linalg.norm(np.diff(self.paths, axis=1), axis=-1).max(axis=1) / self.voxel, 1e-12))
-        self.palm = np.ascontiguousarray(hand.palm_points())
-        self._sections = [rest for _, *rest in lines]
+        self.travel = paths.travel
+        self.palm = paths.palm
+        self._sections = paths.sections
         self._drops: dict[tuple, np.ndarray] = {}
-        self._tree = None
+        self._cells = None
         if normals and len(local) >= 4:
-            from scipy.spatial import cKDTree
-
-            # a few hundred queries per plan: the sliding-midpoint tree, built in half
-            # the time of the median-balanced one, answers them as well
-            self._tree = cKDTree(local, balanced_tree=False, compact_nodes=False)
+            # the points bucketed for the few hundred nearest-neighbour queries of a plan
+            # (the cells half the default radius of normal_alignment: a dense cloud's 12
+            # nearest lie within the first shell of cells around a contact); sorting
+            # 20,000 points into them takes a tenth of building a k-d tree
+            self._cell = 0.5 * (hand.finger_half_thickness + self.voxel)
+            self._cells = bucket_points(self._points, self._cell)
 
     def start_index(self, preshape: float) -> int:
         """The first closing angle of :attr:`thetas` at or below ``preshape`` (rad), where
@@ -181,7 +176,7 @@ class ObjectModel:
     @property
     def has_normals(self) -> bool:
         """Whether the observed normals are available (``normals=True``, 4+ points)."""
-        return self._tree is not None
+        return self._cells is not None
 
     def occupied(self, points: np.ndarray) -> np.ndarray:
         """Whether each local point (any leading shape, last axis 3) touches the object."""
@@ -208,21 +203,56 @@ class ObjectModel:
         if radius is None:
             radius = self.hand.finger_half_thickness + self.voxel
         out = np.full(len(points), 0.5)
-        if self._tree is None:
+        if self._cells is None:
             return out
         # the normal of the observed surface there: the least-variance axis of the
         # nearest points (only where it is needed, not for the whole cloud)
         k = min(12, len(self.local))
-        distance, neighbours = self._tree.query(points, k=k)
-        seen = np.flatnonzero(np.atleast_2d(distance.T).T[:, 0] <= radius)
+        lo, dims, starts, order = self._cells
+        queries = np.ascontiguousarray(np.reshape(points, (-1, 3)), dtype=np.float64)
+        near, neighbours = seen_neighbours(self._points, lo, dims, self._cell, starts, order,
+                                           queries, k, float(radius))
+        seen = np.flatnonzero(near)
         if len(seen) == 0:
             return out
-        patches = self.local[np.atleast_2d(neighbours.T).T[seen]]
+        patches = self.local[neighbours[seen]]
         centred = patches - patches.mean(axis=1, keepdims=True)
         _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
         direction = np.broadcast_to(np.asarray(direction, float), points.shape)[seen]
         out[seen] = np.abs(np.einsum("ij,ij->i", vectors[:, :, 0], direction))
         return out
+
+
+class _HandPaths(NamedTuple):
+    """The hand's closing paths and palm in the gripper frame: the same for every
+    object checked with one hand, voxel and number of closing angles."""
+
+    thetas: np.ndarray        # (T,) closing angles, open to the limit
+    points: np.ndarray        # (F, T, S, 3) each finger's lines across its width
+    chain: int                # points per line of a finger (knuckle to tip)
+    travel: np.ndarray        # (F, S) most a point moves between two angles, voxels
+    palm: np.ndarray          # (P, 3) the palm's face
+    sections: list            # per finger, what HandGeometry.section_drops takes
+
+
+@functools.lru_cache(maxsize=8)
+def _hand_paths(hand: HandGeometry, voxel: float, steps: int) -> _HandPaths:
+    """The closing path at ``steps`` angles (no more than a voxel of finger travel apart
+    by default), each finger sampled across its width (the outer fingers straddle a
+    small object: their inner edges meet it, not their centre lines). Kept for the
+    next object; the arrays are read-only, as every model shares them."""
+    thetas = np.linspace(0.0, hand.proximal_limit, steps)
+    lines = [hand.finger_lines(f, thetas) for f in range(len(hand.sides))]
+    points = np.ascontiguousarray(np.stack([line for line, *_ in lines]))
+    travel = np.ascontiguousarray(np.maximum(
+        np.linalg.norm(np.diff(points, axis=1), axis=-1).max(axis=1) / voxel, 1e-12))
+    palm = np.ascontiguousarray(hand.palm_points())
+    sections = [rest for _, *rest in lines]
+    for array in (thetas, points, travel, palm, *(a for rest in sections for a in rest
+                                                  if isinstance(a, np.ndarray))):
+        array.flags.writeable = False
+    return _HandPaths(thetas, points, points.shape[2] // len(hand.width_offsets()), travel, palm,
+                      sections)
 
 
 def dilated_columns(top: np.ndarray, floor: int, depth: int, radius: float) -> np.ndarray:
@@ -297,9 +327,9 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
     gripper[:, 2, 0] = closing[:, 0] * approach[:, 1] - closing[:, 1] * approach[:, 0]
     gripper[:, :, 1] = closing
     gripper[:, :, 2] = approach
-    Rs = np.ascontiguousarray(R_obj.T @ gripper)
+    Rs = np.ascontiguousarray(_rotate_rows(gripper.transpose(0, 2, 1), R_obj).transpose(0, 2, 1))
     positions = np.array([g.position for g in grasps], dtype=np.float64).reshape(G, 3)
-    ps = np.ascontiguousarray((positions - origin) @ R_obj)
+    ps = np.ascontiguousarray(_rotate_rows(positions - origin, R_obj))
     distances = np.linalg.norm(
         np.array([g.pre_grasp_position for g in grasps], dtype=np.float64).reshape(G, 3)
         - positions, axis=1)
@@ -356,10 +386,19 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
         centred = 1.0 - min(1.0, float(np.hypot(ps[g, 0], ps[g, 1])) / reach)
         clearance = min(1.0, (float(lowests[g]) - table_margin) / CLEARANCE_SCALE)
         local = contacts[g]
-        verdicts.append(Feasibility(True, None, "", local @ R_obj.T + origin,
+        verdicts.append(Feasibility(True, None, "", _rotate_rows(local, R_obj.T) + origin,
                                     model.thetas[starts[g] + indices[g]], float(terms[g]),
                                     centred, clearance, local))
     return verdicts
+
+
+def _rotate_rows(rows: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """``rows @ rotation`` over the last axis, summed term by term: the same bits for a
+    row whatever else is in the batch (a matrix product's kernel, chosen by the
+    batch's size and memory alignment, may round differently), so a grasp checked
+    alone and among others gets the same verdict."""
+    return (rows[..., 0:1] * rotation[0] + rows[..., 1:2] * rotation[1]
+            + rows[..., 2:3] * rotation[2])
 
 
 def _rejection(code: int, where: int, value: float, offsets: np.ndarray,

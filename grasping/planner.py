@@ -90,8 +90,16 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _world_grasp(strategy: GraspStrategy, frame: ObjectFrame, local_position: np.ndarray,
                  approach_local, closing_local, width: float, score: float,
                  config: GraspConfig) -> Grasp:
+    return _world_grasps(strategy, frame, np.reshape(local_position, (1, 3)), approach_local,
+                         closing_local, [width], [score], config)[0]
+
+
+def _world_grasps(strategy: GraspStrategy, frame: ObjectFrame, local_positions: np.ndarray,
+                  approach_local, closing_local, widths, scores, config: GraspConfig,
+                  preshape: float = 0.0) -> list[Grasp]:
+    """World-frame grasps of one strategy at ``local_positions`` ``(K, 3)`` (object
+    frame): they share one orientation, computed once."""
     rotation = frame.rotation
-    position = frame.T_world_object[:3, :3] @ local_position + frame.origin
     approach = rotation @ np.asarray(approach_local, dtype=np.float64)
     closing = rotation @ np.asarray(closing_local, dtype=np.float64)
     gripper = np.empty((3, 3))
@@ -99,11 +107,19 @@ def _world_grasp(strategy: GraspStrategy, frame: ObjectFrame, local_position: np
     gripper[:, 1] = closing
     gripper[:, 2] = approach
     quaternion = quaternion_from_matrix(gripper)
-    return Grasp(strategy=strategy, position=position, orientation=quaternion,
-                 width=float(width),
-                 pre_grasp_position=position - config.pre_grasp_distance * approach,
-                 pre_grasp_orientation=quaternion.copy(), score=float(score),
-                 object_frame=frame, approach=approach, closing=closing)
+    local_positions = np.asarray(local_positions, dtype=np.float64).reshape(-1, 3)
+    # one product per row, as a single grasp's: a (K, 3) @ (3, 3) product sums in
+    # another order and moves the poses by an ulp
+    turn = frame.T_world_object[:3, :3]
+    positions = np.array([turn @ local for local in local_positions]).reshape(-1, 3) + frame.origin
+    pre_grasps = positions - config.pre_grasp_distance * approach
+    return [Grasp(strategy=strategy, position=position, orientation=quaternion.copy(),
+                  width=float(width), pre_grasp_position=pre_grasp,
+                  pre_grasp_orientation=quaternion.copy(), score=float(score),
+                  object_frame=frame, approach=approach.copy(), closing=closing.copy(),
+                  preshape=float(preshape))
+            for position, pre_grasp, width, score in zip(positions, pre_grasps, widths, scores,
+                                                         strict=True)]
 
 
 def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
@@ -156,10 +172,8 @@ def plan_grasps(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),
                          candidates.slice_count, candidates.rejected)
             continue
         approach, closing = strategy_axes(strategy, config)
-        grasps = tuple(
-            _world_grasp(strategy, frame, position, approach, closing, width, score, config)
-            for position, width, score in zip(candidates.positions, candidates.widths,
-                                              candidates.scores))
+        grasps = tuple(_world_grasps(strategy, frame, candidates.positions, approach, closing,
+                                     candidates.widths, candidates.scores, config))
         return GraspPlan(grasps, frame, chosen, None, rejected)
     return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, {}), rejected)
 
@@ -229,9 +243,11 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         counts = dict(candidates.rejected)
         approach, closing = strategy_axes(strategy, config)
         variants = list(_depth_variants(strategy, candidates, config))
-        tried = [(moved, score, _world_grasp(strategy, frame, position, approach, closing, width,
-                                             score, config))
-                 for position, width, score, moved, *_ in variants]
+        grasps = _world_grasps(strategy, frame, [variant[0] for variant in variants], approach,
+                               closing, [variant[1] for variant in variants],
+                               [variant[2] for variant in variants], config)
+        tried = [(variant[3], variant[2], grasp)
+                 for variant, grasp in zip(variants, grasps, strict=True)]
         verdicts = _verdicts([grasp for *_, grasp in tried], model, config, quality_ranking)
         if strategy is GraspStrategy.TOP and config.edge_margin is not None:
             verdicts = _off_the_edge(verdicts, [variant[-1] for variant in variants],
@@ -297,9 +313,8 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
     lowest = float(profile[model.start_index(theta):].min())
     lowered = rims.copy()
     lowered[:, 2] = lowered[:, 2] - config.rim_grip - lowest
-    return [dataclasses.replace(_world_grasp(GraspStrategy.TOP, frame, position, approach, closing,
-                                             wall, 0.0, config), preshape=theta)
-            for position in lowered]
+    return _world_grasps(GraspStrategy.TOP, frame, lowered, approach, closing,
+                         [wall] * len(lowered), [0.0] * len(lowered), config, preshape=theta)
 
 
 def _top_grasp_profile(frame: ObjectFrame, model, approach, closing,

@@ -280,6 +280,85 @@ def test_column_dilation_equals_the_euclidean_distance_transform(nx, ny, depth, 
     np.testing.assert_array_equal(dilated_columns(top, floor, depth, radius), expected)
 
 
+@settings(max_examples=80, deadline=None)
+@given(st.integers(4, 400), st.floats(0.002, 0.03), st.floats(0.001, 0.02),
+       st.integers(1, 12), st.booleans(), st.integers(0, 2**31 - 1))
+def test_bucketed_neighbours_equal_a_kd_trees(n, spread, cell, k, clumped, seed):
+    """The grid search of ObjectModel.normal_alignment against scipy's k-d tree: the
+    same nearest points in the same order, for queries inside, beside and far
+    outside the cloud, on spread and on clumped clouds."""
+    from scipy.spatial import cKDTree
+
+    from graspling.grasping._kernels import bucket_points, seen_neighbours
+
+    rng = np.random.default_rng(seed)
+    points = rng.normal(0.0, spread, (n, 3))
+    if clumped:                                        # a few tight clusters, far apart
+        points = points * 0.05 + rng.normal(0.0, 3 * spread, (5, 3))[rng.integers(0, 5, n)]
+    queries = np.concatenate([points[rng.integers(0, n, 20)] + rng.normal(0.0, cell, (20, 3)),
+                              rng.normal(0.0, 4 * spread, (20, 3)),
+                              [[1.0, -1.0, 0.5]]])
+    k = min(k, n)
+    radius = 2.0 * cell
+    lo, dims, starts, order = bucket_points(points, cell)
+    seen, neighbours = seen_neighbours(points, lo, dims, cell, starts, order, queries, k, radius)
+    distance, expected = cKDTree(points).query(queries, k=k)
+    distance = distance.reshape(len(queries), k)
+    expected = expected.reshape(len(queries), k)
+    np.testing.assert_array_equal(seen, distance[:, 0] <= radius)
+    np.testing.assert_array_equal(neighbours[~seen], -1)
+    # the same points at the same distances (ties, if any, in either order)
+    got = np.linalg.norm(points[neighbours[seen]] - queries[seen, None], axis=-1)
+    np.testing.assert_allclose(got, distance[seen], rtol=0, atol=1e-15)
+    same = np.isclose(np.diff(distance[seen], axis=1), 0.0, atol=1e-15)
+    untied = ~np.concatenate([same, np.zeros((len(got), 1), bool)], axis=1) & \
+        ~np.concatenate([np.zeros((len(got), 1), bool), same], axis=1)
+    np.testing.assert_array_equal(neighbours[seen][untied], expected[seen][untied])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 300), st.floats(0.001, 0.01), st.floats(0.0, 0.02), st.floats(-0.2, 0.05),
+       st.integers(0, 2**31 - 1))
+def test_column_tops_equal_the_filled_grid(n, voxel, pad, table, seed):
+    """The one-pass height map of ObjectModel against the boolean grid it replaces."""
+    from graspling.grasping._kernels import column_tops
+
+    rng = np.random.default_rng(seed)
+    local = rng.normal(0.0, 0.05, (n, 3))
+    lo, shape, top = column_tops(local, pad, voxel, table)
+    expected_lo = local.min(axis=0) - pad
+    expected_lo[2] = min(expected_lo[2], table)
+    expected_shape = np.maximum(np.ceil((local.max(axis=0) + pad - expected_lo) / voxel)
+                                .astype(int), 1)
+    np.testing.assert_array_equal(lo, expected_lo)
+    np.testing.assert_array_equal(shape, expected_shape)
+    index = np.floor((local - expected_lo) / voxel).astype(int)
+    grid = np.zeros(expected_shape, dtype=bool)
+    grid[index[:, 0], index[:, 1], index[:, 2]] = True
+    expected_top = np.where(grid.any(axis=2),
+                            expected_shape[2] - 1 - np.argmax(grid[:, :, ::-1], axis=2), -1)
+    np.testing.assert_array_equal(top, expected_top)
+
+
+def test_object_models_share_the_hands_paths_read_only():
+    """The hand's closing paths are computed once per hand and voxel, and no model can
+    change them under another."""
+    hand = HandGeometry()
+    rng = np.random.default_rng(0)
+    models = []
+    for size in (0.05, 0.08):
+        cloud = box_surface((size, 0.04, 0.1), n=800, rng=rng)
+        _, frame, local, _ = _prepare(cloud, TablePlane([0.0, 0.0, 1.0], 0.0), (0.0, 0.0, 0.0),
+                                      GraspConfig.for_jaco())
+        models.append(ObjectModel(frame, local, _table_height(frame, local, TABLE), hand))
+    first, second = models
+    assert first.paths is second.paths and first.thetas is second.thetas
+    with pytest.raises(ValueError):
+        first.paths[0, 0, 0, 0] = 1.0
+    with pytest.raises(ValueError):
+        first.travel[0, 0] = 1.0
+
+
 def test_many_grasps_checked_at_once_get_the_verdicts_of_one_at_a_time():
     from graspling.grasping.feasibility import check_grasp_reference, check_grasps
     from graspling.grasping.planner import _depth_variants, _world_grasp
