@@ -69,6 +69,9 @@ OBJECT_GROUPS: tuple[tuple[str, str], ...] = (
     ("fruit", "fruit"), ("apple", "fruit"), ("orange", "fruit"), ("pear", "fruit"),
     ("lemon", "fruit"), ("banana", "fruit"), ("peach", "fruit"), ("plum", "fruit"),
     ("strawberry", "fruit"), ("ball", "fruit"),
+    ("clamp", "tools"), ("hammer", "tools"), ("screwdriver", "tools"), ("scissors", "tools"),
+    ("spoon", "tools"), ("knife", "tools"), ("fork", "tools"), ("stapler", "tools"),
+    ("drill", "tools"),
 )
 
 
@@ -102,8 +105,23 @@ OCRTOC_DEV_SELECTION = (
     "magic_clean", "pink_tea_box", "sugar_box",
 )
 
+#: 21 further OCRTOC objects, in neither selection above, of the kinds those leave
+#: out and a YCB-like set holds: clamps, hammers, screwdrivers, scissors, a spoon,
+#: markers and tubes lying flat, a stapler, a pen holder, a soap dish, a cracker box,
+#: with a bowl, a cup, a bottle, a jar and a chips can beside them. Harder than the
+#: other two (low, long, uneven objects): a second development set, so that a
+#: setting chosen on ``"dev"`` is seen to hold on kinds it was not chosen on
+#: (``selection="extra"``). The order is the trials' (each object's seed follows it).
+OCRTOC_EXTRA_SELECTION = (
+    "blue_marker", "blue_moon", "correction_fluid", "cracker_box", "doraemon_bowl",
+    "flat_screwdriver", "medium_clamp", "mini_claw_hammer_1", "pen_container_1",
+    "potato_chip_3", "scissors", "soap_dish", "spoon", "stapler_1", "suger_3", "yellow_cup",
+    "red_marker", "toothpaste_1", "phillips_screwdriver", "small_clamp", "two_color_hammer",
+)
+
 #: The named selections of the OCRTOC meshes.
-OCRTOC_SELECTIONS = {"test": OCRTOC_SELECTION, "dev": OCRTOC_DEV_SELECTION}
+OCRTOC_SELECTIONS = {"test": OCRTOC_SELECTION, "dev": OCRTOC_DEV_SELECTION,
+                     "extra": OCRTOC_EXTRA_SELECTION}
 
 #: Trial outcomes that are not one of the robot's execution failures.
 NOT_DETECTED = "not_detected"
@@ -137,7 +155,7 @@ class GraspTrialsConfig(StageConfig):
     min_cluster_points: int = 10
     #: perception's clustering method (:class:`graspling.perception.ClusteringConfig`)
     segmentation: str = "euclidean"
-    #: which named selection of the OCRTOC meshes (``"test"`` or ``"dev"``,
+    #: which named selection of the OCRTOC meshes (``"test"``, ``"dev"`` or ``"extra"``,
     #: :func:`select_objects`); other libraries ignore it
     selection: str = "test"
     detection_radius: float = 0.15
@@ -273,7 +291,8 @@ def select_objects(library, n: int = 21, selection: str = "test") -> list:
     """The trial objects of a library.
 
     For the OCRTOC meshes, the named ``selection``: ``"test"``
-    (:data:`OCRTOC_SELECTION`) or ``"dev"`` (:data:`OCRTOC_DEV_SELECTION`);
+    (:data:`OCRTOC_SELECTION`), ``"dev"`` (:data:`OCRTOC_DEV_SELECTION`) or
+    ``"extra"`` (:data:`OCRTOC_EXTRA_SELECTION`);
     otherwise ``n`` objects taken round-robin over the categories (first instances of
     every category, then second instances, ...), so that the set is as varied as the
     library allows. A library with fewer objects gives all of them.

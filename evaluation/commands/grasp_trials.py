@@ -9,6 +9,10 @@ from graspling.errors import InvalidInput
 
 from ._options import add_config_argument, add_library_argument, add_parallel_arguments, load_config
 
+#: The names of ``graspling.evaluation.grasp_trials.OCRTOC_SELECTIONS``, written out so
+#: that building the parser does not import the simulator (a test checks they agree).
+SELECTIONS = ("test", "dev", "extra")
+
 log = logging.getLogger(__name__)
 
 
@@ -25,9 +29,11 @@ def register(subparsers) -> None:
     p.add_argument("--orientations", type=int, default=6, help="orientations per object")
     p.add_argument("--yaw-step", type=float, default=60.0, help="degrees between orientations")
     p.add_argument("--n-objects", type=int, default=21, help="objects taken from the library")
-    p.add_argument("--selection", choices=("test", "dev"), default=None,
-                   help="for the OCRTOC meshes: the test selection (default) or the development "
-                        "one (21 other objects of the same groups)")
+    p.add_argument("--selection", choices=SELECTIONS, default=None,
+                   help="for the OCRTOC meshes: the test selection (default), the development "
+                        "one (21 other objects of the same groups) or the extra development one "
+                        "(21 further objects of harder kinds: tools, markers and tubes lying "
+                        "flat, a bowl, a cup, bottles)")
     p.add_argument("--seed", type=int, default=0)
     add_parallel_arguments(p, "objects")
     p.add_argument("--planner", action="append", default=None, metavar="NAME",

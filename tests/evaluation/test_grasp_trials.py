@@ -7,7 +7,8 @@ import csv
 import numpy as np
 import pytest
 
-from graspling.evaluation.grasp_trials import (OCRTOC_DEV_SELECTION, OCRTOC_SELECTION,
+from graspling.evaluation.grasp_trials import (OCRTOC_DEV_SELECTION, OCRTOC_EXTRA_SELECTION,
+                                               OCRTOC_SELECTION,
                                                GraspTrialsConfig, TrialResult, contact_sheet,
                                                execute_first_reachable, object_group,
                                                run_object_trials, select_objects, success_plot,
@@ -67,8 +68,21 @@ def test_ocrtoc_selection_names_21_real_objects():
     assert len(set(OCRTOC_DEV_SELECTION)) == 21 and not set(OCRTOC_DEV_SELECTION) & set(OCRTOC_SELECTION)
     assert ({object_group(s.category) for s in dev} == {object_group(s.category) for s in chosen}
             == {"boxes", "containers", "cylinders", "flat objects", "fruit"})
+    # the extra development selection: 21 further objects, in neither of the others
+    extra = select_objects(library, 21, "extra")
+    assert [s.name for s in extra] == list(OCRTOC_EXTRA_SELECTION)
+    assert len(set(OCRTOC_EXTRA_SELECTION)) == 21
+    assert not set(OCRTOC_EXTRA_SELECTION) & (set(OCRTOC_SELECTION) | set(OCRTOC_DEV_SELECTION))
+    assert "tools" in {object_group(s.category) for s in extra}
     with pytest.raises(InvalidConfig, match="selection"):
         select_objects(library, 21, "holdout")
+
+
+def test_the_command_offers_every_named_selection():
+    from graspling.evaluation.commands.grasp_trials import SELECTIONS
+    from graspling.evaluation.grasp_trials import OCRTOC_SELECTIONS
+
+    assert SELECTIONS == tuple(OCRTOC_SELECTIONS)
 
 
 def test_summary_counts_per_object_strategy_and_failure(results):
@@ -331,6 +345,7 @@ def test_object_groups_cover_the_report_groups():
     assert object_group("food_box") == "boxes" and object_group("chips_can") == "cylinders"
     assert object_group("round_plate") == "flat objects" and object_group("mug") == "containers"
     assert object_group("apple") == "fruit" and object_group("widget") == "other"
+    assert object_group("clamp") == "tools" and object_group("screwdriver") == "tools"
 
 
 def test_planners_must_be_known_and_distinct():
