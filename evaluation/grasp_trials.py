@@ -684,7 +684,9 @@ def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
     from graspling.sim.world import TabletopWorld, WorldConfig
 
     results = []
-    with TabletopWorld(WorldConfig(seed=seed)) as world:
+    # pairs in a fixed order: each trial runs as in a fresh world, whichever planners'
+    # trials came before it
+    with TabletopWorld(WorldConfig(seed=seed, deterministic_pairs=True)) as world:
         watcher = LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
                               config.object_xy)
         # every trial starts from a reset, so the robot need not park after a grasp

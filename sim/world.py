@@ -56,6 +56,13 @@ class WorldConfig(StageConfig):
     #: hold its lower limit (scripts/finger_joint_limits.py): pushed by a held object,
     #: the fingertip folds back through its stop and the object slides out
     joint_solver_passes: int = 4
+    #: order the broadphase's overlapping pairs by body (pybullet's
+    #: ``deterministicOverlappingPairs``) instead of by when they first overlapped, so
+    #: that the contact solver sees them in the same order whatever the world held
+    #: before: a trial after the removal of an earlier trial's object then runs as in a
+    #: fresh world. Off, one grasp trial's outcome depended on the trials run before it
+    #: in the same world (a mug set down 5 mm elsewhere); the grasp trials turn it on
+    deterministic_pairs: bool = False
     table_size: tuple[float, float] = (1.2, 1.0)
     table_near_edge_x: float = -0.05
     table_thickness: float = 0.04
@@ -90,6 +97,10 @@ class WorldConfig(StageConfig):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidConfig(f"WorldConfig.{name} must be an integer >= 1, got {value!r}")
+        for name in ("gui", "floor", "deterministic_pairs"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidConfig(f"WorldConfig.{name} must be true or false, "
+                                    f"got {getattr(self, name)!r}")
 
     @property
     def table_bounds(self) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -190,6 +201,7 @@ class TabletopWorld:
         p.setTimeStep(cfg.time_step, physicsClientId=c)
         p.setPhysicsEngineParameter(numSolverIterations=cfg.solver_iterations,
                                     numNonContactInnerIterations=cfg.joint_solver_passes,
+                                    deterministicOverlappingPairs=int(cfg.deterministic_pairs),
                                     physicsClientId=c)
         (x0, x1), (y0, y1) = cfg.table_bounds
         half = [(x1 - x0) / 2, (y1 - y0) / 2, cfg.table_thickness / 2]

@@ -238,6 +238,33 @@ def test_one_object_two_orientations_in_simulation():
 
 
 @pytest.mark.slow
+def test_a_trial_runs_as_in_a_fresh_world_whatever_ran_before():
+    """A planner's trial gives the same physics after another planner's trial in the
+    same world as alone (the grasp trials order the contact pairs): one planner's
+    change cannot move another's figures. Without the fixed order the mug's final
+    position moved by about 5 mm."""
+    from graspling.sim.objects import builtin_library
+
+    spec = builtin_library()["mug_1"]
+    config = GraspTrialsConfig(orientations=2)
+    alone = run_object_trials(spec, config, seed=4, planners=("centroid_top",))
+    after = run_object_trials(spec, config, seed=4, planners=("heuristic", "centroid_top"))
+    after = [r for r in after if r.planner == "centroid_top"]
+    for one, other in zip(alone, after, strict=True):
+        assert (one.success, one.message, one.simulated_s) == (other.success, other.message,
+                                                               other.simulated_s)
+        assert one.sensed_grip == other.sensed_grip and one.grasp == other.grasp
+
+
+def test_the_world_orders_its_contact_pairs_only_when_asked():
+    from graspling.sim.world import WorldConfig
+
+    assert WorldConfig().deterministic_pairs is False
+    with pytest.raises(InvalidConfig, match="deterministic_pairs"):
+        WorldConfig(deterministic_pairs=1)
+
+
+@pytest.mark.slow
 def test_a_bowl_wider_than_the_hand_is_lifted_by_its_rim():
     # the OCRTOC bowl is 16 cm across: wider than the hand's 12 cm every way, so the
     # paper's heuristics have nothing; the rim grasp reaches into it preshaped
