@@ -293,7 +293,8 @@ def seen_neighbours(points, lo, dims, cell, starts, order, queries, k, radius):
     points, nearest first (exact: the cells are searched in growing shells until
     none outside can hold a nearer one). Returns ``seen (Q,)`` and
     ``neighbours (Q, k)`` (-1 for a query not seen), with the points bucketed by
-    :func:`bucket_points`."""
+    :func:`bucket_points`. Needs ``1 <= k <= len(points)`` (the caller's to ensure:
+    with fewer points a seen query's row would end in -1 too)."""
     Q = queries.shape[0]
     seen = np.zeros(Q, np.bool_)
     neighbours = np.full((Q, k), -1, np.int64)

@@ -38,7 +38,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from graspling.errors import InvalidConfig
+from graspling.errors import CloudError, InvalidConfig
 
 from ._kernels import bucket_points, column_tops, hand_sweep_many, seen_neighbours
 from .hand import HandGeometry
@@ -103,6 +103,13 @@ class ObjectModel:
     def __init__(self, frame: ObjectFrame, local: np.ndarray, table_height: float | None,
                  hand: HandGeometry, voxel: float | None = None, normals: bool = True,
                  angle_steps: int | None = None) -> None:
+        points = np.asarray(local)
+        if points.ndim != 2 or points.shape[1:] != (3,) or len(points) == 0:
+            raise CloudError(f"ObjectModel needs (N, 3) object points, N > 0, got shape "
+                             f"{points.shape}")
+        if not np.isfinite(points).all():
+            raise CloudError("ObjectModel's object points must be finite (drop the NaN rows first, "
+                             "as plan_grasps does)")
         self.frame = frame
         self.local = local
         self.hand = hand
@@ -232,7 +239,7 @@ class _HandPaths(NamedTuple):
     chain: int                # points per line of a finger (knuckle to tip)
     travel: np.ndarray        # (F, S) most a point moves between two angles, voxels
     palm: np.ndarray          # (P, 3) the palm's face
-    sections: list            # per finger, what HandGeometry.section_drops takes
+    sections: tuple           # per finger, what HandGeometry.section_drops takes
 
 
 @functools.lru_cache(maxsize=8)
@@ -247,7 +254,7 @@ def _hand_paths(hand: HandGeometry, voxel: float, steps: int) -> _HandPaths:
     travel = np.ascontiguousarray(np.maximum(
         np.linalg.norm(np.diff(points, axis=1), axis=-1).max(axis=1) / voxel, 1e-12))
     palm = np.ascontiguousarray(hand.palm_points())
-    sections = [rest for _, *rest in lines]
+    sections = tuple(tuple(rest) for _, *rest in lines)
     for array in (thetas, points, travel, palm, *(a for rest in sections for a in rest
                                                   if isinstance(a, np.ndarray))):
         array.flags.writeable = False

@@ -357,6 +357,23 @@ def test_object_models_share_the_hands_paths_read_only():
         first.paths[0, 0, 0, 0] = 1.0
     with pytest.raises(ValueError):
         first.travel[0, 0] = 1.0
+    for array in (first.thetas, first.palm, *(a for rest in first._sections for a in rest
+                                              if isinstance(a, np.ndarray))):
+        assert not array.flags.writeable
+    assert isinstance(first._sections, tuple)
+
+
+@pytest.mark.parametrize("local", [np.zeros((0, 3)), np.array([[0.0, 0.0, 0.01], [np.nan, 0.0, 0.0]]),
+                                   np.zeros((5, 2))])
+def test_object_model_refuses_empty_or_non_finite_points(local):
+    """The compiled grid builders index without bounds checks: bad points are refused
+    before they reach them."""
+    from graspling.errors import CloudError
+
+    points = box_surface((0.05, 0.04, 0.1), n=400, rng=np.random.default_rng(1))
+    _, frame, _, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    with pytest.raises(CloudError, match="ObjectModel"):
+        ObjectModel(frame, local, 0.0, HandGeometry())
 
 
 def test_many_grasps_checked_at_once_get_the_verdicts_of_one_at_a_time():
