@@ -9,6 +9,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from graspling._kernels import column_bounds
+
 
 @numba.njit(cache=True, nogil=True)
 def slice_bounds(local: np.ndarray, index: np.ndarray, n: int):
@@ -213,24 +215,6 @@ def _sweep(paths, drops, palm, R, p, offsets, n_offsets, start, grid, travel, lo
 
 
 @numba.njit(cache=True, nogil=True)
-def _bounds(points):
-    """Per-axis minimum and maximum of ``(N, 3)`` points, in one pass."""
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for axis in range(3):
-        lo[axis] = np.inf
-        hi[axis] = -np.inf
-    for i in range(points.shape[0]):
-        for axis in range(3):
-            value = points[i, axis]
-            if value < lo[axis]:
-                lo[axis] = value
-            if value > hi[axis]:
-                hi[axis] = value
-    return lo, hi
-
-
-@numba.njit(cache=True, nogil=True)
 def column_tops(local, pad, voxel, table):
     """The occupancy grid's placement and height map for
     :class:`graspling.grasping.feasibility.ObjectModel`, in two passes over the points:
@@ -239,7 +223,7 @@ def column_tops(local, pad, voxel, table):
     edge ``voxel``) and ``top (X, Y)``, the highest voxel level holding a point in
     each column (-1: none)."""
     n = local.shape[0]
-    lo, hi = _bounds(local)
+    lo, hi = column_bounds(local)
     shape = np.empty(3, np.int64)
     for axis in range(3):
         lo[axis] = lo[axis] - pad
@@ -265,7 +249,7 @@ def bucket_points(points, cell):
     cells; the points of cell ``c`` are ``order[starts[c]:starts[c + 1]]``) and
     ``order``. Cell ``(i, j, k)`` is number ``(i * dims[1] + j) * dims[2] + k``."""
     n = points.shape[0]
-    lo, hi = _bounds(points)
+    lo, hi = column_bounds(points)
     dims = np.empty(3, np.int64)
     for axis in range(3):
         dims[axis] = int(np.floor((hi[axis] - lo[axis]) / cell)) + 1

@@ -7,7 +7,8 @@ Each kernel has a plain NumPy counterpart that the tests compare it to:
   in ``perception.preprocess._*_numpy``), and :func:`voxel_counting`, the same grid
   by a counting sort (reference: :func:`voxel_reduce` after a stable argsort);
 - :func:`column_bounds` - per-column min and max (reference: ``min``/``max`` along
-  axis 0), for the boxes of :mod:`graspling.perception.boxes`;
+  axis 0), for the boxes of :mod:`graspling.perception.boxes` (from
+  :mod:`graspling._kernels`, which the grasp checks share);
 - :func:`members_by_label` - each object's points in the input cloud (reference: a
   stable argsort of the points' labels);
 - :func:`spin_images` - PCL's ``SpinImageEstimation::computeSiForPoint``
@@ -28,6 +29,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from graspling._kernels import column_bounds
 
 _DBL_EPS = np.finfo(np.float64).eps
 _FLT_EPS = float(np.finfo(np.float32).eps)
@@ -69,25 +72,6 @@ def voxel_keys(points, voxel_size):
         cz = np.int64(math.floor(points[i, 2] / voxel_size)) - lo[2]
         keys[i] = (cx * dims[1] + cy) * dims[2] + cz
     return keys, dims
-
-
-@njit(cache=True, nogil=True)
-def column_bounds(values):
-    """Per-column minimum and maximum of an ``(N, D)`` array (one pass)."""
-    n, d = values.shape
-    lo = np.empty(d)
-    hi = np.empty(d)
-    for j in range(d):
-        lo[j] = np.inf
-        hi[j] = -np.inf
-    for i in range(n):
-        for j in range(d):
-            v = values[i, j]
-            if v < lo[j]:
-                lo[j] = v
-            if v > hi[j]:
-                hi[j] = v
-    return lo, hi
 
 
 @njit(cache=True, nogil=True)
