@@ -7,8 +7,9 @@ plans (one of :data:`PLANNERS`), checks the ranked grasps for reach in turn (IK 
 the whole sequence before the arm moves, :meth:`SimulatedRobot.check_reachable`,
 with the hand also rolled half a turn) and executes the first reachable one
 (pre-grasp, approach, close, lift, carry to the place pose, release). After a
-failure it looks again and replans without the grasps that failed, up to
-``max_attempts`` attempts (closed loop); success at the first attempt and within
+failure it looks again (over the camera's whole image when the object is no longer
+where it stood: a slipped grasp drops it elsewhere) and replans without the grasps
+that failed, up to ``max_attempts`` attempts (closed loop); success at the first attempt and within
 the attempts are reported separately. An object the planner refuses before any
 motion (no feasible grasp: too wide or too flat for the hand; nothing reachable)
 is reported as such, with the reason, not as an execution failure.
@@ -159,6 +160,11 @@ class GraspTrialsConfig(StageConfig):
     #: :func:`select_objects`); other libraries ignore it
     selection: str = "test"
     detection_radius: float = 0.15
+    #: after an executed grasp failed, an object not seen again within
+    #: ``detection_radius`` of ``object_xy`` is looked for in the camera's whole image
+    #: (a slipped or dropped object lies where it fell, not where it stood), and the
+    #: detected object nearest ``object_xy`` is taken, wherever it is
+    search_after_failure: bool = True
     #: the robot looks at the table within this distance (m) of ``object_xy`` only:
     #: the camera renders that window of its image (0: the whole image)
     view_half_size: float = 0.25
@@ -214,8 +220,9 @@ class GraspTrialsConfig(StageConfig):
                 raise InvalidConfig(f"{owner}.{name} needs two finite numbers, got {value!r}")
         if min(self.thumbnail_size) < 16:
             raise InvalidConfig(f"{owner}.thumbnail_size is too small: {self.thumbnail_size}")
-        if not isinstance(self.turned_hand, bool):
-            raise InvalidConfig(f"{owner}.turned_hand must be true or false")
+        for name in ("turned_hand", "search_after_failure"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidConfig(f"{owner}.{name} must be true or false")
         if not isinstance(self.grasp, GraspConfig):
             raise InvalidConfig(f"{owner}.grasp must be a GraspConfig")
         if not isinstance(self.antipodal, AntipodalConfig):
@@ -359,23 +366,27 @@ def detect_in_world(frame, robot_body: int, min_cluster_points: int = 20,
     return objects, plane
 
 
-def observe_seen(frame, robot_body: int, near_xy, config: GraspTrialsConfig):
-    """The detected object nearest ``near_xy`` (within ``detection_radius``) as a
+def observe_seen(frame, robot_body: int, near_xy, config: GraspTrialsConfig,
+                 radius: float | None = None):
+    """The detected object nearest ``near_xy`` within ``radius`` (default
+    ``config.detection_radius``; ``math.inf``: wherever it is) as a
     :class:`SeenObject`, and the table plane: ``(seen, plane)``, or ``(None, reason)``
     when there is none."""
+    radius = config.detection_radius if radius is None else float(radius)
     try:
         objects, plane = detect_in_world(frame, robot_body, config.min_cluster_points,
                                          config.segmentation)
     except GrasplingError as exc:
         return None, f"detection failed: {type(exc).__name__}: {exc}"
-    best, best_distance = None, config.detection_radius
+    best, best_distance = None, radius
     for seen in objects:
         distance = float(np.linalg.norm(seen.centroid[:2] - np.asarray(near_xy, float)))
         if distance < best_distance:
             best, best_distance = seen, distance
     if best is None:
-        return None, (f"no object detected within {config.detection_radius} m of "
-                      f"{tuple(near_xy)} ({len(objects)} elsewhere)")
+        where = "anywhere in view" if math.isinf(radius) else f"within {radius} m of"
+        near = tuple(round(float(v), 3) for v in near_xy)
+        return None, f"no object detected {where} {near} ({len(objects)} elsewhere)"
     return best, plane
 
 
@@ -556,9 +567,14 @@ def view_window(world, config: GraspTrialsConfig, near_xy, height: float = 0.35)
 
 def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near_xy,
              failed: list, seed: int, chooser=None) -> dict[str, Any]:
-    """One look, plan and grasp attempt; the grasps in ``failed`` are left out."""
+    """One look, plan and grasp attempt; the grasps in ``failed`` are left out. After
+    a failed grasp (``failed`` not empty) an object no longer near ``near_xy`` is
+    looked for in the whole image (``config.search_after_failure``)."""
     frame = robot.observe(view_window(world, config, near_xy))
     seen, plane = observe_seen(frame, robot.body, near_xy, config)
+    if seen is None and failed and config.search_after_failure:
+        seen, plane = observe_seen(robot.observe(None), robot.body, near_xy, config,
+                                   radius=math.inf)
     if seen is None:
         return dict(stage="perception", failure=NOT_DETECTED, message=plane, cannot_take=False)
     points = seen.points
@@ -676,40 +692,48 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
                        wall_s=time.perf_counter() - wall, attempts=summary, image=image)
 
 
-def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
-                      planners: Sequence[str], chooser=None) -> list[TrialResult]:
-    """All orientations of one object with every planner, in a world of its own
-    (``chooser``: the ``lmlda`` planner's grasp choice)."""
+def _fresh_world_trial(spec, orientation: int, planner: str, config: GraspTrialsConfig,
+                       seed: int, trial_seed: int, chooser=None) -> TrialResult:
+    """One trial in a world and robot made for it (a tenth of a second): the physics
+    engine keeps state that resetting the robot and removing the last trial's object
+    leave behind (a grasp that failed and the park after it changed the next trial's
+    motion by a step), so a trial in a shared world depended on the trials before it."""
     from graspling.sim.robot import RobotConfig, SimulatedRobot
     from graspling.sim.world import TabletopWorld, WorldConfig
 
-    results = []
-    # pairs in a fixed order: each trial runs as in a fresh world, whichever planners'
-    # trials came before it
+    # pairs in a fixed order: the same trial gives the same physics wherever it runs
     with TabletopWorld(WorldConfig(seed=seed, deterministic_pairs=True)) as world:
         watcher = LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
                               config.object_xy)
         # every trial starts from a reset, so the robot need not park after a grasp
         robot = SimulatedRobot(world, config=RobotConfig(return_to_park=False))
         try:
-            for orientation, trial_seed in enumerate(child_seeds(seed, config.orientations)):
-                for planner in planners:
-                    try:
-                        result = run_trial(world, robot, watcher, spec, orientation, planner, config,
-                                           trial_seed, chooser)
-                    except GrasplingError as exc:
-                        # e.g. the object does not settle: the trial cannot start
-                        result = TrialResult(object=spec.name, category=spec.category,
-                                             group=object_group(spec.category),
-                                             orientation=orientation,
-                                             yaw_deg=orientation * config.yaw_step_deg,
-                                             planner=planner, success=False, stage="setup",
-                                             failure=type(exc).__name__, message=str(exc))
-                    log.info("%s #%d %s: %s %s", spec.name, orientation, planner,
-                             "success" if result.success else "failure", result.failure or "")
-                    results.append(result)
+            return run_trial(world, robot, watcher, spec, orientation, planner, config,
+                             trial_seed, chooser)
         finally:
             robot.close()
+
+
+def run_object_trials(spec, config: GraspTrialsConfig, seed: int,
+                      planners: Sequence[str], chooser=None) -> list[TrialResult]:
+    """All orientations of one object with every planner, each trial in a world of its
+    own (``chooser``: the ``lmlda`` planner's grasp choice)."""
+    results = []
+    for orientation, trial_seed in enumerate(child_seeds(seed, config.orientations)):
+        for planner in planners:
+            try:
+                result = _fresh_world_trial(spec, orientation, planner, config, seed, trial_seed,
+                                            chooser)
+            except GrasplingError as exc:
+                # e.g. the object does not settle: the trial cannot start
+                result = TrialResult(object=spec.name, category=spec.category,
+                                     group=object_group(spec.category), orientation=orientation,
+                                     yaw_deg=orientation * config.yaw_step_deg, planner=planner,
+                                     success=False, stage="setup", failure=type(exc).__name__,
+                                     message=str(exc))
+            log.info("%s #%d %s: %s %s", spec.name, orientation, planner,
+                     "success" if result.success else "failure", result.failure or "")
+            results.append(result)
     return results
 
 

@@ -239,10 +239,11 @@ def test_one_object_two_orientations_in_simulation():
 
 @pytest.mark.slow
 def test_a_trial_runs_as_in_a_fresh_world_whatever_ran_before():
-    """A planner's trial gives the same physics after another planner's trial in the
-    same world as alone (the grasp trials order the contact pairs): one planner's
-    change cannot move another's figures. Without the fixed order the mug's final
-    position moved by about 5 mm."""
+    """A planner's trial gives the same physics after another planner's trials as
+    alone (every trial has a world of its own, its contact pairs in a fixed order):
+    one planner's change cannot move another's figures. In one shared world the
+    mug's final position moved by about 5 mm, and after a failed grasp of the bowl
+    and the park that followed it the next trial's motion changed by a step."""
     from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["mug_1"]
@@ -405,3 +406,54 @@ def test_summary_separates_first_attempt_from_within_attempts():
     assert summary["first_attempt_rate"] == pytest.approx(1 / 3)
     assert summary["cannot_take"] == [{"object": "plate_1", "orientation": 0,
                                        "reason": "no feasible grasp: too flat"}]
+
+
+@pytest.mark.slow
+def test_after_a_failed_grasp_the_robot_looks_for_the_object_where_it_fell():
+    """An object 30 cm from where it stood (a slipped grasp dropped it there) is out of
+    the first look's window and radius: before any grasp failed that is "not
+    detected"; after one failed, the robot looks over its whole image and plans on
+    the object where it lies, unless ``search_after_failure`` is off."""
+    from graspling.evaluation.grasp_trials import NOT_DETECTED, _attempt
+    from graspling.grasping import GraspConfig, plan_grasps
+    from graspling.perception.synthetic import box_surface
+    from graspling.sim.objects import builtin_library
+    from graspling.sim.robot import RobotConfig, SimulatedRobot
+    from graspling.sim.world import TabletopWorld, WorldConfig
+
+    spec = builtin_library()["can_1"]
+    failed = [plan_grasps(box_surface((0.066, 0.066, 0.12), xy=(0.45, 0.0)), (0.0, 0.0, 1.0),
+                          config=GraspConfig.for_jaco()).best]
+    fell_at = (0.40, 0.30)
+    with TabletopWorld(WorldConfig(seed=5, deterministic_pairs=True)) as world:
+        robot = SimulatedRobot(world, config=RobotConfig(return_to_park=False))
+        try:
+            robot.reset(observe=False, step=False)
+            placed = world.add_object(spec, xy=fell_at, yaw=0.0, seed=5)
+            near = np.array([0.45, 0.0])
+
+            def attempt(config, failed_before):
+                config = GraspTrialsConfig.from_dict(dict(config, max_ranked_grasps=1))
+                return _attempt(world, robot, "centroid_top", config, placed, near,
+                                failed_before, seed=5)
+
+            first = attempt({}, [])
+            assert first["failure"] == NOT_DETECTED and "within 0.15 m" in first["message"]
+            off = attempt({"search_after_failure": False}, failed)
+            assert off["failure"] == NOT_DETECTED
+            lies = np.asarray(world.object_pose(placed)[:2, 3])
+            assert np.linalg.norm(lies - near) > 0.25
+            again = attempt({}, failed)
+            assert again.get("failure") != NOT_DETECTED, again
+            assert again["points"] > 100
+            # the grasp planned (and tried) is over the object where it fell (the centroid
+            # of its seen side, within its 3.3 cm radius of its axis)
+            position = np.asarray(again["grasp"]["position"][:2])
+            assert np.linalg.norm(position - lies) < 0.033, again["message"]
+        finally:
+            robot.close()
+
+
+def test_search_after_failure_must_be_a_bool():
+    with pytest.raises(InvalidConfig, match="search_after_failure"):
+        GraspTrialsConfig(search_after_failure="yes")
