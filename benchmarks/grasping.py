@@ -11,9 +11,9 @@ baseline grasp); the planner with all the hand checks and the quality ranking
 
 ``--trials N`` also runs N whole grasp trials (look, plan, reach checks, execute,
 up to three attempts) of the checked planner and N of the baseline on built-in
-objects, one process, as the protocol runs them (each object's orientations in
-one world, the planners taking turns), and reports wall seconds per trial, CPU
-seconds per pair of trials with the world's set-up, and the extrapolation to the
+objects, one process, as the protocol runs them (each trial in a world of its
+own, the planners taking turns), and reports wall seconds per trial, CPU
+seconds per pair of trials with the worlds' set-up, and the extrapolation to the
 protocol's 126 + 126 trials on two cores (the machine may be shared: the CPU
 figure is the one to compare).
 
@@ -71,8 +71,8 @@ def median_time(fn, repeats: int, cpu: bool = False):
 
 def whole_trials(n: int, seed: int) -> dict:
     """Wall and CPU seconds of ``n`` trials of the checked planner and of the baseline,
-    run as the protocol runs them: each object's orientations in one world, the two
-    planners taking turns (so the world's setup is shared as in a full run)."""
+    run as the protocol runs them: each trial in a world of its own (its set-up
+    counted), the two planners taking turns."""
     from graspling.evaluation.grasp_trials import GraspTrialsConfig, run_object_trials
     from graspling.sim.objects import builtin_library
 
