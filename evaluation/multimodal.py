@@ -275,6 +275,10 @@ class MLDAEvalConfig(StageConfig):
     # lambda on the synthetic set's held-out seeds and falls far below it on acquired objects
     pf_evidence: str = "words"
     pf_init: str = "sequential"
+    # where PFoMLDA's particles draw their forgetting factors from (uniform, and jittered
+    # within it): the class's default, all of [0, 1]; (0, 0) pins every particle at lambda 0,
+    # leaving the filter to select among the particles' alphas and draws only
+    pf_forgetting_range: tuple = (0.0, 1.0)
     word_counts: tuple = (5, 20, 35, 50)        # objects given words (Fig. 11-12)
     forgetting_factors: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
     forgetting_words: int = 15                  # Sect. 5.4: words on 15 objects
@@ -300,6 +304,12 @@ class MLDAEvalConfig(StageConfig):
             raise InvalidConfig(f"MLDAEvalConfig.pf_evidence must be one of {EVIDENCES}, got {self.pf_evidence!r}")
         if self.pf_init not in INITS:
             raise InvalidConfig(f"MLDAEvalConfig.pf_init must be one of {INITS}, got {self.pf_init!r}")
+        low_high = tuple(self.pf_forgetting_range)
+        if (len(low_high) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                          for v in low_high)
+                or not 0.0 <= low_high[0] <= low_high[1] <= 1.0):
+            raise InvalidConfig("MLDAEvalConfig.pf_forgetting_range must be (low, high) with "
+                                f"0 <= low <= high <= 1, got {self.pf_forgetting_range!r}")
         if self.pf_evidence == "all" and self.pf_init == "random":
             # as PFoMLDA refuses it, but before any trial has run
             raise InvalidConfig('MLDAEvalConfig: pf_evidence="all" needs pf_init "sequential", '
@@ -314,7 +324,9 @@ def _learners(cfg: MLDAEvalConfig, seed: int) -> dict:
         "gibbs_online": lambda: OnlineMLDA(alpha=cfg.alpha, n_iter=cfg.online_iter,
                                            forgetting_factor=cfg.forgetting_factor, **common),
         "pfomlda": lambda: PFoMLDA(n_particles=cfg.n_particles, n_iter=cfg.online_iter,
-                                   evidence=cfg.pf_evidence, init=cfg.pf_init, **common),
+                                   evidence=cfg.pf_evidence, init=cfg.pf_init,
+                                   forgetting_range=tuple(float(v) for v in cfg.pf_forgetting_range),
+                                   **common),
     }
 
 

@@ -64,11 +64,15 @@ def _mean_std(values) -> dict:
 
 
 def _pf_note(cfg) -> str:
+    low, high = (float(v) for v in cfg.pf_forgetting_range)
+    prior = f" Its particles' forgetting factors lie in [{low:g}, {high:g}]."
     if cfg.pf_evidence == "all":
         return ("PFoMLDA weights its particles by every object's likelihood under each particle before "
-                f"it learns the object (evidence 'all', init '{cfg.pf_init}'; see concepts.pf_mlda).")
+                f"it learns the object (evidence 'all', init '{cfg.pf_init}'; see concepts.pf_mlda)."
+                + prior)
     return ("PFoMLDA weights its particles by the taught words' likelihood from perception, before "
-            f"learning, on worded objects only (evidence 'words', Eq. 14, init '{cfg.pf_init}').")
+            f"learning, on worded objects only (evidence 'words', Eq. 14, init '{cfg.pf_init}')."
+            + prior)
 
 
 def run(args: argparse.Namespace) -> int:

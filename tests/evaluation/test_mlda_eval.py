@@ -83,6 +83,9 @@ def test_bad_generator_and_config_values():
     with pytest.raises(InvalidConfig, match="random"):
         MLDAEvalConfig(pf_evidence="all", pf_init="random")
     MLDAEvalConfig(pf_evidence="words", pf_init="random")
+    for bad in ((0.2, 0.1), (0.0, 1.5), (0.1,), ("0", "1"), (True, 1.0)):
+        with pytest.raises(InvalidConfig, match="pf_forgetting_range"):
+            MLDAEvalConfig(pf_forgetting_range=bad)
 
 
 def test_the_particle_filter_of_the_experiments_follows_the_config():
@@ -92,6 +95,9 @@ def test_the_particle_filter_of_the_experiments_follows_the_config():
     assert (model.evidence, model.init) == ("all", "mixture")
     default = _learners(MLDAEvalConfig(), 0)["pfomlda"]()
     assert (default.evidence, default.init) == ("words", "sequential")
+    assert default.forgetting_range == (0.0, 1.0)
+    pinned = MLDAEvalConfig.from_dict({"pf_forgetting_range": [0, 0]})
+    assert _learners(pinned, 0)["pfomlda"]().forgetting_range == (0.0, 0.0)
 
 
 @pytest.mark.slow
