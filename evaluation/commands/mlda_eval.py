@@ -63,6 +63,14 @@ def _mean_std(values) -> dict:
     return {"mean": float(a.mean()), "std": float(a.std())}
 
 
+def _pf_setting(cfg) -> str:
+    """The particle filter's setting for a plot's legend: its evidence, and its
+    forgetting factors' interval when that is not all of [0, 1]."""
+    low, high = (float(v) for v in cfg.pf_forgetting_range)
+    interval = "" if (low, high) == (0.0, 1.0) else f", lambda in [{low:g}, {high:g}]"
+    return f"evidence {cfg.pf_evidence}{interval}"
+
+
 def _pf_note(cfg) -> str:
     low, high = (float(v) for v in cfg.pf_forgetting_range)
     prior = f" Its particles' forgetting factors lie in [{low:g}, {high:g}]."
@@ -260,7 +268,7 @@ def _plot_forgetting(out, checkpoints, curves, cfg, source):
         ax.plot(checkpoints, curves[name], color=cmap(i / max(1, len(lambdas) - 1)), lw=1, label=name)
     ax.plot(checkpoints, curves["gibbs_online"], color=COLOURS["gibbs_online"], lw=2.5,
             label=f"online, lambda {cfg.forgetting_factor:g} (configured)")
-    ax.plot(checkpoints, curves["pfomlda"], color="tab:red", lw=2.5, label=f"PFoMLDA (evidence {cfg.pf_evidence})")
+    ax.plot(checkpoints, curves["pfomlda"], color="tab:red", lw=2.5, label=f"PFoMLDA ({_pf_setting(cfg)})")
     ax.plot(checkpoints, curves["gibbs_batch"], color="black", lw=2, ls="--", label="Gibbs batch")
     ax.set_xlabel("objects learned")
     ax.set_ylabel("accuracy on all objects")
@@ -273,7 +281,7 @@ def _plot_forgetting(out, checkpoints, curves, cfg, source):
     ax2.plot(lam_values, [curves[k][-1] for k in lambdas], marker="o", label="online (ours)")
     ax2.plot([cfg.forgetting_factor], [curves["gibbs_online"][-1]], "D", color=COLOURS["gibbs_online"],
              label=f"online, lambda {cfg.forgetting_factor:g} (configured)")
-    ax2.axhline(curves["pfomlda"][-1], color="tab:red", label=f"PFoMLDA, evidence {cfg.pf_evidence} (ours)")
+    ax2.axhline(curves["pfomlda"][-1], color="tab:red", label=f"PFoMLDA, {_pf_setting(cfg)} (ours)")
     paper = PAPER["forgetting_final_accuracy"]
     ax2.plot([0.0, 0.1], [paper["lambda=0.0"], paper["lambda=0.1"]], "s", mfc="none", color="k",
              label="online, paper (real objects)")
@@ -296,7 +304,7 @@ def _plot_objects_seen(out, checkpoints, curves, spread, cfg, majority, source):
     for name, label, colour in (
             ("gibbs_batch", "Gibbs batch MLDA (refitted on the objects seen)", COLOURS["gibbs_batch"]),
             ("gibbs_online", f"Gibbs online MLDA (lambda {cfg.forgetting_factor:g})", COLOURS["gibbs_online"]),
-            ("pfomlda", f"PFoMLDA (evidence {cfg.pf_evidence})", COLOURS["pfomlda"])):
+            ("pfomlda", f"PFoMLDA ({_pf_setting(cfg)})", COLOURS["pfomlda"])):
         mean, std = np.asarray(curves[name]), np.asarray(spread[name])
         ax.plot(xs, mean, marker="o", ms=3, color=colour, label=label)
         ax.fill_between(xs, mean - std, mean + std, color=colour, alpha=0.15, lw=0)
