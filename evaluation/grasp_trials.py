@@ -9,8 +9,8 @@ with the hand also rolled half a turn) and executes the first reachable one
 (pre-grasp, approach, close, lift, carry to the place pose, release). After a
 failure it looks again (over the camera's whole image when the object is no longer
 where it stood: a slipped grasp drops it elsewhere) and replans without the grasps
-that failed, up to ``max_attempts`` attempts (closed loop); success at the first attempt and within
-the attempts are reported separately. An object the planner refuses before any
+that failed, up to ``max_attempts`` attempts (closed loop); success at the first
+attempt and within the attempts are reported separately. An object the planner refuses before any
 motion (no feasible grasp: too wide or too flat for the hand; nothing reachable)
 is reported as such, with the reason, not as an execution failure.
 
