@@ -23,3 +23,17 @@ def column_bounds(values):
             if v > hi[j]:
                 hi[j] = v
     return lo, hi
+
+
+@njit(cache=True, nogil=True, inline="always")
+def insert_nearest(best, which, slot, d, index):
+    """Put distance ``d`` of point ``index`` into the ascending ``best`` (and ``which``,
+    the points' indices) at ``slot`` or before it: after every entry at the same
+    distance, the entries from there to ``slot - 1`` moving one place on (``slot``'s
+    own entry is overwritten: the caller's free or dropped place)."""
+    while slot > 0 and best[slot - 1] > d:
+        best[slot] = best[slot - 1]
+        which[slot] = which[slot - 1]
+        slot -= 1
+    best[slot] = d
+    which[slot] = index

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from graspling._kernels import column_bounds
+from graspling._kernels import column_bounds, insert_nearest
 
 
 @numba.njit(cache=True, nogil=True)
@@ -324,12 +324,7 @@ def seen_neighbours(points, lo, dims, cell, starts, order, queries, k, radius):
                             else:
                                 continue
                             # insertion: after every point at the same distance
-                            while slot > 0 and best[slot - 1] > d:
-                                best[slot] = best[slot - 1]
-                                which[slot] = which[slot - 1]
-                                slot -= 1
-                            best[slot] = d
-                            which[slot] = p
+                            insert_nearest(best, which, slot, d, p)
             # a point in a cell outside the shells searched lies at least this far
             # from the query (more than r cells away along some axis)
             sure = r * cell

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-from graspling._kernels import column_bounds
+from graspling._kernels import column_bounds, insert_nearest
 
 _DBL_EPS = np.finfo(np.float64).eps
 _FLT_EPS = float(np.finfo(np.float32).eps)
@@ -633,13 +633,7 @@ def surface_normals(points, radius, max_nn, viewpoint, queries):
                             continue
                         nearest_left_out = min(nearest_left_out, best_d[max_nn - 1])
                         found -= 1
-                    slot = found
-                    while slot > 0 and best_d[slot - 1] > d2:
-                        best_d[slot] = best_d[slot - 1]
-                        best_i[slot] = best_i[slot - 1]
-                        slot -= 1
-                    best_d[slot] = d2
-                    best_i[slot] = r
+                    insert_nearest(best_d, best_i, found, d2, r)
                     found += 1
         # every point left out is at least as far as the last one kept: a tie for the
         # last place is one left out at exactly its distance
