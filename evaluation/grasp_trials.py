@@ -694,10 +694,10 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
 
 def _fresh_world_trial(spec, orientation: int, planner: str, config: GraspTrialsConfig,
                        seed: int, trial_seed: int, chooser=None) -> TrialResult:
-    """One trial in a world and robot made for it (a tenth of a second): the physics
-    engine keeps state that resetting the robot and removing the last trial's object
-    leave behind (a grasp that failed and the park after it changed the next trial's
-    motion by a step), so a trial in a shared world depended on the trials before it."""
+    """One trial in a world and robot made for it: the physics engine keeps state that
+    resetting the robot and removing the last trial's object leave behind (after a
+    failed grasp of the bowl and the park that followed it, the next trial's motion
+    changed), so a trial in a shared world depended on the trials before it."""
     from graspling.sim.robot import RobotConfig, SimulatedRobot
     from graspling.sim.world import TabletopWorld, WorldConfig
 

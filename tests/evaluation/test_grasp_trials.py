@@ -243,7 +243,7 @@ def test_a_trial_runs_as_in_a_fresh_world_whatever_ran_before():
     alone (every trial has a world of its own, its contact pairs in a fixed order):
     one planner's change cannot move another's figures. In one shared world the
     mug's final position moved by about 5 mm, and after a failed grasp of the bowl
-    and the park that followed it the next trial's motion changed by a step."""
+    and the park that followed it the next trial's motion changed."""
     from graspling.sim.objects import builtin_library
 
     spec = builtin_library()["mug_1"]
