@@ -304,7 +304,10 @@ class MLDAEvalConfig(StageConfig):
             raise InvalidConfig(f"MLDAEvalConfig.pf_evidence must be one of {EVIDENCES}, got {self.pf_evidence!r}")
         if self.pf_init not in INITS:
             raise InvalidConfig(f"MLDAEvalConfig.pf_init must be one of {INITS}, got {self.pf_init!r}")
-        low_high = tuple(self.pf_forgetting_range)
+        try:
+            low_high = tuple(self.pf_forgetting_range)
+        except TypeError:                       # a single number
+            low_high = ()
         if (len(low_high) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                           for v in low_high)
                 or not 0.0 <= low_high[0] <= low_high[1] <= 1.0):

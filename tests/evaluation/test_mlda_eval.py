@@ -83,7 +83,7 @@ def test_bad_generator_and_config_values():
     with pytest.raises(InvalidConfig, match="random"):
         MLDAEvalConfig(pf_evidence="all", pf_init="random")
     MLDAEvalConfig(pf_evidence="words", pf_init="random")
-    for bad in ((0.2, 0.1), (0.0, 1.5), (0.1,), ("0", "1"), (True, 1.0)):
+    for bad in ((0.2, 0.1), (0.0, 1.5), (0.1,), ("0", "1"), (True, 1.0), 0.5):
         with pytest.raises(InvalidConfig, match="pf_forgetting_range"):
             MLDAEvalConfig(pf_forgetting_range=bad)
 
