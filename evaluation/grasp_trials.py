@@ -10,9 +10,10 @@ with the hand also rolled half a turn) and executes the first reachable one
 failure it looks again (over the camera's whole image when the object is no longer
 where it stood: a slipped grasp drops it elsewhere) and replans without the grasps
 that failed, up to ``max_attempts`` attempts (closed loop); success at the first
-attempt and within the attempts are reported separately. An object the planner refuses before any
-motion (no feasible grasp: too wide or too flat for the hand; nothing reachable)
-is reported as such, with the reason, not as an execution failure.
+attempt and within the attempts are reported separately. An object the planner
+refuses before any motion (no feasible grasp: too wide or too flat for the hand;
+nothing reachable) is reported as such, with the reason, not as an execution
+failure.
 
 A trial succeeds when the object was lifted, carried to the place pose without
 falling from the hand and set down there (it rests within ``set_down_tolerance``
@@ -701,7 +702,7 @@ def _fresh_world_trial(spec, orientation: int, planner: str, config: GraspTrials
     from graspling.sim.robot import RobotConfig, SimulatedRobot
     from graspling.sim.world import TabletopWorld, WorldConfig
 
-    # pairs in a fixed order: the same trial gives the same physics wherever it runs
+    # pairs in a fixed order, as every trial figure since they were ordered was measured
     with TabletopWorld(WorldConfig(seed=seed, deterministic_pairs=True)) as world:
         watcher = LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
                               config.object_xy)

@@ -59,9 +59,10 @@ class WorldConfig(StageConfig):
     #: order the broadphase's overlapping pairs by body (pybullet's
     #: ``deterministicOverlappingPairs``) instead of by when they first overlapped, so
     #: that the contact solver sees them in the same order whatever the world held
-    #: before: a trial after the removal of an earlier trial's object then runs as in a
-    #: fresh world. Off, one grasp trial's outcome depended on the trials run before it
-    #: in the same world (a mug set down 5 mm elsewhere); the grasp trials turn it on
+    #: before. Off, one grasp trial's outcome depended on the trials run before it in
+    #: the same world (a mug set down 5 mm elsewhere). It is not enough on its own: the
+    #: engine keeps other state across a removed object (a failed grasp of a bowl still
+    #: changed the next trial), so the grasp trials make a world per trial, with it on
     deterministic_pairs: bool = False
     table_size: tuple[float, float] = (1.2, 1.0)
     table_near_edge_x: float = -0.05

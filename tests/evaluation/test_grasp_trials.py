@@ -257,6 +257,25 @@ def test_a_trial_runs_as_in_a_fresh_world_whatever_ran_before():
         assert one.sensed_grip == other.sensed_grip and one.grasp == other.grasp
 
 
+@pytest.mark.slow
+def test_a_failed_grasp_does_not_change_the_next_trial():
+    """The case the ordered pairs alone did not mend: in one shared world, the
+    baseline's trial of the OCRTOC bowl in orientation 3 came out otherwise (a success
+    at the first attempt against a failure alone) after the heuristic's failed grasp
+    of it and the park that followed. Every trial now has a world of its own."""
+    from graspling.sim.objects import folder_library
+
+    spec = folder_library(shared_path("meshes", "ocrtoc"))["bowl"]
+    config = GraspTrialsConfig(orientations=4, search_after_failure=False)
+    alone = run_object_trials(spec, config, seed=11, planners=("centroid_top",))
+    after = [r for r in run_object_trials(spec, config, seed=11,
+                                          planners=("heuristic", "centroid_top"))
+             if r.planner == "centroid_top"]
+    for one, other in zip(alone, after, strict=True):
+        assert (one.success, one.first_success, one.message, one.simulated_s) == (
+            other.success, other.first_success, other.message, other.simulated_s)
+
+
 def test_the_world_orders_its_contact_pairs_only_when_asked():
     from graspling.sim.world import WorldConfig
 
