@@ -15,7 +15,10 @@ objects, one process, as the protocol runs them (each trial in a world of its
 own, the planners taking turns), and reports wall seconds per trial, CPU
 seconds per pair of trials with the worlds' set-up, and the extrapolation to the
 protocol's 126 + 126 trials on two cores (the machine may be shared: the CPU
-figure is the one to compare).
+figure is the one to compare). The same trials run again with every motion driven
+through the physics (the approach and the retreat too, which the trials set along
+their paths where the hand touches nothing): the ratio of the two CPU figures is
+the gain of that, and the successes of both are printed side by side.
 
 Prints a table and writes ``grasping.json`` and ``grasping.png`` to ``--out``.
 
@@ -25,6 +28,7 @@ Prints a table and writes ``grasping.json`` and ``grasping.png`` to ``--out``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import statistics
 import sys
@@ -69,37 +73,54 @@ def median_time(fn, repeats: int, cpu: bool = False):
     return statistics.median(samples)
 
 
-def whole_trials(n: int, seed: int) -> dict:
-    """Wall and CPU seconds of ``n`` trials of the checked planner and of the baseline,
-    run as the protocol runs them: each trial in a world of its own (its set-up
-    counted), the two planners taking turns."""
-    from graspling.evaluation.grasp_trials import GraspTrialsConfig, run_object_trials
+def _trials(n: int, seed: int, config) -> dict:
+    """``n`` trials of the checked planner and ``n`` of the baseline under ``config``:
+    the trials per planner, and the CPU seconds of the whole run."""
+    from graspling.evaluation.grasp_trials import run_object_trials
     from graspling.sim.objects import builtin_library
 
     library = builtin_library()
     names = ["can_1", "box_1", "mug_1", "bottle_1", "bowl_1", "ball_1", "cup_1", "marker_1"]
-    orientations = min(6, n)
-    objects = -(-n // orientations)
+    objects = -(-n // config.orientations)
     planners = ("heuristic", "centroid_top")
-    wall = cpu = 0.0
+    cpu = 0.0
     per: dict[str, list] = {planner: [] for planner in planners}
     for k in range(objects):
         spec = library[names[k % len(names)]]
-        start, start_cpu = time.perf_counter(), time.process_time()
-        results = run_object_trials(spec, GraspTrialsConfig(orientations=orientations), seed + k,
-                                    planners)
-        wall += time.perf_counter() - start
+        start_cpu = time.process_time()
+        results = run_object_trials(spec, config, seed + k, planners)
         cpu += time.process_time() - start_cpu
         for result in results:
             per[result.planner].append(result)
-    trials = objects * orientations
+    return {"per": per, "cpu": cpu, "trials": objects * config.orientations}
+
+
+def whole_trials(n: int, seed: int) -> dict:
+    """Wall and CPU seconds of ``n`` trials of the checked planner and of the baseline,
+    run as the protocol runs them: each trial in a world of its own (its set-up
+    counted), the two planners taking turns; and the same trials with every motion
+    driven through the physics (``RobotConfig.kinematic_free_motion`` off: the
+    approach and the retreat too), the naive version the ratio is taken against."""
+    from graspling.evaluation.grasp_trials import GraspTrialsConfig
+    from graspling.sim.robot import RobotConfig
+
+    config = GraspTrialsConfig(orientations=min(6, n))
+    fast = _trials(n, seed, config)
+    driven = _trials(n, seed, dataclasses.replace(
+        config, robot=RobotConfig(kinematic_free_motion=False)))
     out = {planner: {"trials": len(rs), "successes": sum(r.success for r in rs),
+                     "first_successes": sum(r.first_success for r in rs),
                      "wall_s_per_trial": sum(r.wall_s for r in rs) / len(rs)}
-           for planner, rs in per.items()}
+           for planner, rs in fast["per"].items()}
+    out["all_driven"] = {planner: {"successes": sum(r.success for r in rs),
+                                   "first_successes": sum(r.first_success for r in rs)}
+                         for planner, rs in driven["per"].items()}
     # one trial of each planner, world set-up included (the CPU of this process: the
     # physics and planning run in it)
-    per_pair = cpu / trials
+    per_pair = fast["cpu"] / fast["trials"]
     out["cpu_s_per_trial_pair"] = per_pair
+    out["all_driven_cpu_s_per_trial_pair"] = driven["cpu"] / driven["trials"]
+    out["speedup_vs_all_driven"] = out["all_driven_cpu_s_per_trial_pair"] / per_pair
     out["protocol_126_plus_baseline_cpu_s"] = 126 * per_pair
     out["protocol_126_plus_baseline_on_2_cores_s"] = 126 * per_pair / 2.0
     out["target_s"] = 180.0
@@ -174,7 +195,9 @@ def main(argv: list[str] | None = None) -> int:
         w = summary["whole_trials"]
         print(f"whole trials: heuristic {w['heuristic']['wall_s_per_trial']:.2f} s, baseline "
               f"{w['centroid_top']['wall_s_per_trial']:.2f} s wall per trial; a pair "
-              f"{w['cpu_s_per_trial_pair']:.2f} CPU s with the world's set-up; 126 + 126 trials "
+              f"{w['cpu_s_per_trial_pair']:.2f} CPU s with the world's set-up, "
+              f"{w['all_driven_cpu_s_per_trial_pair']:.2f} with every motion driven "
+              f"({w['speedup_vs_all_driven']:.2f}x); 126 + 126 trials "
               f"on 2 cores: {w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s (target < 180 s)")
     out = Path(args.out)
     write_json(out / "grasping.json", {

@@ -49,6 +49,8 @@ from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
 from graspling.grasping import (AntipodalConfig, GraspConfig, GraspPlan, ObjectModel,
                                 check_grasp, centroid_top_grasp, plan_antipodal, plan_grasps)
+from graspling.sim.robot import RobotConfig
+
 from .parallel import child_seeds
 
 log = logging.getLogger(__name__)
@@ -185,6 +187,10 @@ class GraspTrialsConfig(StageConfig):
     jobs: int = 1
     grasp: GraspConfig = field(default_factory=GraspConfig.for_jaco)
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
+    #: the simulated robot of every trial (its speeds, hand and arm settings); every
+    #: trial starts from a reset, so the robot never parks after a grasp whatever
+    #: ``return_to_park`` says
+    robot: RobotConfig = field(default_factory=RobotConfig)
     #: the ``lmlda`` planner's experience: an ``experience.npz`` of ``graspling
     #: lmlda-eval`` (the robot's own grasps on other objects), from which it learns its
     #: grasp choice; it ranks the heuristic's checked grasps by it
@@ -228,6 +234,8 @@ class GraspTrialsConfig(StageConfig):
             raise InvalidConfig(f"{owner}.grasp must be a GraspConfig")
         if not isinstance(self.antipodal, AntipodalConfig):
             raise InvalidConfig(f"{owner}.antipodal must be an AntipodalConfig")
+        if not isinstance(self.robot, RobotConfig):
+            raise InvalidConfig(f"{owner}.robot must be a RobotConfig")
         if "lmlda" in planners and not self.lmlda_experience:
             raise InvalidConfig(f"{owner}: the lmlda planner needs lmlda_experience, the "
                                 "experience.npz of a graspling lmlda-eval run to learn from")
@@ -699,7 +707,7 @@ def _fresh_world_trial(spec, orientation: int, planner: str, config: GraspTrials
     resetting the robot and removing the last trial's object leave behind (after a
     failed grasp of the bowl and the park that followed it, the next trial's motion
     changed), so a trial in a shared world depended on the trials before it."""
-    from graspling.sim.robot import RobotConfig, SimulatedRobot
+    from graspling.sim.robot import SimulatedRobot
     from graspling.sim.world import TabletopWorld, WorldConfig
 
     # pairs in a fixed order, as every trial figure since they were ordered was measured
@@ -707,7 +715,8 @@ def _fresh_world_trial(spec, orientation: int, planner: str, config: GraspTrials
         watcher = LiftWatcher(world, 0.5 * config.lift_height, config.thumbnail_size,
                               config.object_xy)
         # every trial starts from a reset, so the robot need not park after a grasp
-        robot = SimulatedRobot(world, config=RobotConfig(return_to_park=False))
+        robot = SimulatedRobot(world, config=dataclasses.replace(config.robot,
+                                                                 return_to_park=False))
         try:
             return run_trial(world, robot, watcher, spec, orientation, planner, config,
                              trial_seed, chooser)

@@ -6,9 +6,11 @@ pybullet client, solves inverse kinematics with pybullet's null-space solver
 and executes every motion as a ruckig trajectory (``sim.motion``) tracked by
 position control at the simulation rate.
 
-IK and FK run on a private kinematics-only copy of the arm in its own DIRECT
-client, so that asking "where would the hand be" never disturbs the simulated
-world.
+IK and FK run on a private kinematics-only copy of the arm's chain from its base
+to the gripper frame (no fingers) in its own DIRECT client, so that asking "where
+would the hand be" never disturbs the simulated world. Where the hand touches
+nothing, a motion may be set along its samples instead of driven through the
+physics (:meth:`JacoArm.follow`'s ``kinematic``).
 
 Examples
 --------
@@ -79,6 +81,9 @@ class ArmConfig(StageConfig):
     ik_position_tolerance: float = 1e-3     # m
     ik_orientation_tolerance: float = 1e-2  # rad
     settle_tolerance: float = 2e-3      # rad: a motion ends when every joint is this close
+    #: physics steps without a contact after which a ``"when_clear"`` motion is set
+    #: along its samples instead of driven (:meth:`JacoArm.follow`)
+    clear_steps: int = 24
     max_settle_steps: int = 240         # steps of holding the target after the trajectory
     rest_pose: tuple[float, ...] = jaco_model.READY_POSE
     seed: int = 0
@@ -95,7 +100,7 @@ class ArmConfig(StageConfig):
         for name in ("acceleration_limits", "jerk_limits", "rest_pose"):
             if len(getattr(self, name)) != 6:
                 raise InvalidConfig(f"ArmConfig.{name} needs 6 values, got {getattr(self, name)}")
-        for name in ("ik_iterations", "ik_refinements", "max_settle_steps"):
+        for name in ("ik_iterations", "ik_refinements", "max_settle_steps", "clear_steps"):
             if int(getattr(self, name)) < 1:
                 raise InvalidConfig(f"ArmConfig.{name} must be >= 1, got {getattr(self, name)}")
         if int(self.ik_restarts) < 0:
@@ -120,6 +125,8 @@ class MotionRecord:
     final_error: float
     aborted: str | None = None
     segments: tuple = ()
+    #: the steps driven through the physics (None: all of them)
+    driven: int | None = None
 
     @property
     def planned_duration(self) -> float:
@@ -148,14 +155,74 @@ def _check_pose(position, orientation) -> tuple[np.ndarray, np.ndarray]:
     return p, q / np.linalg.norm(q)
 
 
+def chain_urdf(urdf: Path, tip: str = "grasp_frame") -> Path:
+    """A URDF of the links from the root to ``tip`` only (the link named ``tip``, or
+    ending in ``_tip``), written once beside ``urdf``: what inverse kinematics of the
+    gripper frame needs. The fingers hang off that chain and do not move the frame,
+    so pybullet's solvers give the same joints on it, at about half the cost of
+    solving for the fingers' joints too."""
+    import os
+    import tempfile
+    import xml.etree.ElementTree as ET
+
+    urdf = Path(urdf)
+    out = urdf.with_name(f"{urdf.stem}.{tip}_chain.urdf")
+    if out.exists() and out.stat().st_mtime >= urdf.stat().st_mtime:
+        return out
+    try:
+        tree = ET.parse(urdf)
+    except (OSError, ET.ParseError) as exc:
+        raise SimulationError(f"cannot read the arm's URDF {urdf}: {exc}") from exc
+    root = tree.getroot()
+    parent_of = {joint.find("child").get("link"): (joint, joint.find("parent").get("link"))
+                 for joint in root.findall("joint")}
+    ends = [name for name in parent_of if name == tip or name.endswith("_" + tip)]
+    if len(ends) != 1:
+        raise SimulationError(f"{urdf} has {len(ends)} links named {tip!r}; a JACO model needs "
+                              "exactly one")
+    keep, link = set(), ends[0]
+    while link in parent_of:
+        keep.add(link)
+        link = parent_of[link][1]
+    keep.add(link)
+    for joint in root.findall("joint"):
+        if joint.find("child").get("link") not in keep:
+            root.remove(joint)
+    for element in root.findall("link"):
+        if element.get("name") not in keep:
+            root.remove(element)
+    with tempfile.NamedTemporaryFile("wb", dir=out.parent, suffix=".tmp", delete=False) as tmp:
+        tree.write(tmp)
+    os.replace(tmp.name, out)     # atomic: parallel workers never read half a file
+    return out
+
+
 class _Kinematics:
-    """A kinematics-only copy of the arm in a private DIRECT client."""
+    """A kinematics-only copy of the arm's chain from its base to the gripper frame
+    (:func:`chain_urdf`) in a private DIRECT client. ``arm_joints`` and
+    ``grasp_link`` are its own indices; its movable joints are the arm's six."""
 
     def __init__(self, urdf: Path, base_position, base_orientation) -> None:
         self.client = pb.connect(pb.DIRECT)
-        self.body = pb.loadURDF(str(urdf), base_position, base_orientation, useFixedBase=True,
-                                physicsClientId=self.client)
         self._finalizer = weakref.finalize(self, pb.disconnect, self.client)
+        self.body = pb.loadURDF(str(chain_urdf(urdf)), base_position, base_orientation,
+                                useFixedBase=True, physicsClientId=self.client)
+        names, links, movable = {}, {}, []
+        for index in range(pb.getNumJoints(self.body, physicsClientId=self.client)):
+            info = pb.getJointInfo(self.body, index, physicsClientId=self.client)
+            names[info[1].decode()] = index
+            links[info[12].decode()] = index
+            if info[2] != pb.JOINT_FIXED:
+                movable.append(index)
+
+        def find(table: dict[str, int], name: str) -> int:
+            return next(i for n, i in table.items() if n == name or n.endswith("_" + name))
+
+        self.arm_joints = [find(names, n) for n in jaco_model.ARM_JOINT_NAMES]
+        self.grasp_link = find(links, "grasp_frame")
+        if movable != self.arm_joints:
+            raise SimulationError(f"{urdf}: the chain to the gripper frame moves joints "
+                                  f"{movable}, not the arm's six {self.arm_joints}")
 
     def close(self) -> None:
         self._finalizer()
@@ -217,15 +284,7 @@ class JacoArm:
         self.movable_joints = [i for i in range(len(joints))
                                if pb.getJointInfo(self.body, i, physicsClientId=self.client)[2]
                                != pb.JOINT_FIXED]
-        self._arm_slots = [self.movable_joints.index(j) for j in self.arm_joints]
         # limits from our specs (Kinova's continuous joints carry none in the URDF)
-        spec_of = {}
-        for specs, indices in ((jaco_model.ARM_JOINTS, self.arm_joints),
-                               (jaco_model.FINGER_JOINTS, self.finger_joints),
-                               (jaco_model.FINGER_TIP_JOINTS, self.finger_tip_joints)):
-            spec_of.update(zip(indices, specs))
-        self._movable_lower = [spec_of[j].lower if j in spec_of else -math.pi for j in self.movable_joints]
-        self._movable_upper = [spec_of[j].upper if j in spec_of else math.pi for j in self.movable_joints]
         self.lower = np.array([s.lower for s in jaco_model.ARM_JOINTS])
         self.upper = np.array([s.upper for s in jaco_model.ARM_JOINTS])
         self.effort = np.array([s.effort for s in jaco_model.ARM_JOINTS])
@@ -296,9 +355,9 @@ class JacoArm:
         if q.shape != (6,):
             raise InvalidInput(f"forward_kinematics needs 6 joint positions, got {q.shape}")
         kin = self._kin
-        for j, value in zip(self.arm_joints, q):
+        for j, value in zip(kin.arm_joints, q):
             pb.resetJointState(kin.body, j, float(value), physicsClientId=kin.client)
-        state = pb.getLinkState(kin.body, self.grasp_link, computeForwardKinematics=True,
+        state = pb.getLinkState(kin.body, kin.grasp_link, computeForwardKinematics=True,
                                 physicsClientId=kin.client)
         return np.array(state[4]), np.array(state[5])
 
@@ -318,30 +377,28 @@ class JacoArm:
         plain damped-least-squares refinements from that answer, each checked by FK.
         Returns the best joints found and their position and orientation errors."""
         kin = self._kin
-        rest = [0.0] * len(self.movable_joints)
-        for slot, value in zip(self._arm_slots, self.config.rest_pose):
-            rest[slot] = float(value)
-        ranges = [u - l for l, u in zip(self._movable_lower, self._movable_upper)]
+        rest = [float(value) for value in self.config.rest_pose]
+        lower, upper = self.lower.tolist(), self.upper.tolist()
+        ranges = [u - l for l, u in zip(lower, upper)]
         q = seed.copy()
         best = (q, math.inf, math.inf)
         for attempt in range(int(self.config.ik_refinements)):
-            for j, value in zip(self.arm_joints, q):
+            for j, value in zip(kin.arm_joints, q):
                 pb.resetJointState(kin.body, j, float(value), physicsClientId=kin.client)
             if attempt == 0:
                 # the null-space solve pulls towards the rest pose inside the limits ...
                 solution = pb.calculateInverseKinematics(
-                    kin.body, self.grasp_link, list(position), list(orientation),
-                    lowerLimits=self._movable_lower, upperLimits=self._movable_upper,
-                    jointRanges=ranges, restPoses=rest,
+                    kin.body, kin.grasp_link, list(position), list(orientation),
+                    lowerLimits=lower, upperLimits=upper, jointRanges=ranges, restPoses=rest,
                     maxNumIterations=int(self.config.ik_iterations), residualThreshold=1e-6,
                     physicsClientId=kin.client)
             else:
                 # ... but converges loosely; plain DLS from its answer polishes it
                 solution = pb.calculateInverseKinematics(
-                    kin.body, self.grasp_link, list(position), list(orientation),
+                    kin.body, kin.grasp_link, list(position), list(orientation),
                     maxNumIterations=int(self.config.ik_iterations), residualThreshold=1e-7,
                     physicsClientId=kin.client)
-            q = self._wrap_near(np.array([solution[s] for s in self._arm_slots]), seed)
+            q = self._wrap_near(np.asarray(solution[:6], dtype=np.float64), seed)
             reached, quat = self.forward_kinematics(q)
             position_error = float(np.linalg.norm(reached - position))
             angle_error = _quat_angle(quat, orientation)
@@ -358,7 +415,7 @@ class JacoArm:
         kin = self._kin
         floor = self._base_height + self.config.min_link_height
         return all(pb.getLinkState(kin.body, link, physicsClientId=kin.client)[4][2] >= floor
-                   for link in self.arm_joints[1:])
+                   for link in kin.arm_joints[1:])
 
     def _bank_seeds(self, position: np.ndarray, orientation: np.ndarray, k: int) -> np.ndarray:
         """The ``k`` configurations of the seed bank whose gripper poses lie nearest the
@@ -436,35 +493,85 @@ class JacoArm:
         return plan_joint_motion(self._target, q, limits)
 
     def follow(self, trajectory: "JointTrajectory | list[JointTrajectory]", step: StepFn,
-               monitor: MonitorFn | None = None) -> MotionRecord:
+               monitor: MonitorFn | None = None, kinematic: str = "never") -> MotionRecord:
         """Track a trajectory (or consecutive segments of one path) by position control,
         one target per physics step, then hold the end until every joint is within
         ``settle_tolerance`` (or ``max_settle_steps`` pass). ``monitor`` may abort
-        after any step."""
+        after any physics step.
+
+        ``kinematic`` lets the arm skip the physics where nothing touches it:
+
+        - ``"never"``: every sample is driven through the physics;
+        - ``"until_contact"``: the arm is set on each sample (positions and the
+          trajectory's velocities, no physics step) while no link but the base is in
+          contact with anything (:meth:`touching`, after the contacts of that sample
+          are found); from the last sample before the first contact the rest is
+          driven. For a hand that approaches an object at rest: up to the first
+          contact nothing else moves, so the driven motion starts where it would have
+          been, with the velocity it would have had;
+        - ``"when_clear"``: driven, but once the arm has touched nothing for
+          ``clear_steps`` steps, set on the samples as above, and driven again from
+          the last clear sample when it touches something (a hand leaving an object
+          it has released).
+
+        The record's ``steps`` and ``times`` count every sample, set or driven
+        (simulated time as if driven); ``driven`` counts the physics steps; step hooks
+        run on driven steps only.
+        """
+        if kinematic not in ("never", "until_contact", "when_clear"):
+            raise InvalidInput(f"JacoArm.follow: kinematic must be 'never', 'until_contact' or "
+                               f"'when_clear', got {kinematic!r}")
         segments = [trajectory] if isinstance(trajectory, JointTrajectory) else list(trajectory)
         if not segments:
             raise InvalidInput("JacoArm.follow needs at least one trajectory")
         commanded, measured, velocity = [], [], []
         aborted = None
-        steps = 0
+        steps = driven = 0
+        setting = kinematic == "until_contact"
+        clear = 0
+        previous = (self._target.copy(), np.zeros(6))
 
         def one(q, qd) -> str | None:
-            nonlocal steps
+            nonlocal steps, driven
             self._command(q, qd)
             step()
             steps += 1
+            driven += 1
             states = pb.getJointStates(self.body, self.arm_joints, physicsClientId=self.client)
             commanded.append(q)
             measured.append([s[0] for s in states])
             velocity.append([s[1] for s in states])
             return monitor() if monitor is not None else None
 
+        def placed(q, qd) -> bool:
+            """Set the arm on a sample; False (and back on the last one) if it touches."""
+            nonlocal steps
+            self._set_joints(q, qd)
+            pb.performCollisionDetection(physicsClientId=self.client)
+            if self.touching():
+                self._set_joints(*previous)
+                return False
+            steps += 1
+            commanded.append(q)
+            measured.append(list(q))
+            velocity.append(list(qd))
+            return True
+
         for segment in segments:
             _, q_ref, qd_ref, _ = segment.sample(self.time_step)
             for q, qd in zip(q_ref, qd_ref):
+                if setting:
+                    if placed(q, qd):
+                        previous = (q, qd)
+                        continue
+                    setting, clear = False, 0
                 aborted = one(q, qd)
                 if aborted:
                     break
+                previous = (q, qd)
+                if kinematic == "when_clear":
+                    clear = 0 if self.touching() else clear + 1
+                    setting = clear >= self.config.clear_steps
             if aborted:
                 break
         end = np.asarray(segments[-1].target)
@@ -472,6 +579,11 @@ class JacoArm:
             # stop where the arm is: the new target is the measured position
             self._target = np.asarray(measured[-1])
             self._command(self._target, np.zeros(6))
+        elif setting:
+            # set on the last sample: at rest on the target
+            self._target = end
+            self._set_joints(end)
+            self._command(end, np.zeros(6))
         else:
             self._target = end
             for _ in range(int(self.config.max_settle_steps)):
@@ -482,11 +594,18 @@ class JacoArm:
                     break
         measured_arr = np.asarray(measured)
         final_error = float(np.max(np.abs(measured_arr[-1] - end)))
-        log.debug("motion: %d segment(s), %d steps, final joint error %.4f rad%s", len(segments),
-                  steps, final_error, f", aborted: {aborted}" if aborted else "")
+        log.debug("motion: %d segment(s), %d steps (%d driven), final joint error %.4f rad%s",
+                  len(segments), steps, driven, final_error,
+                  f", aborted: {aborted}" if aborted else "")
         return MotionRecord(segments[0], np.arange(1, steps + 1) * self.time_step, np.asarray(commanded),
                             measured_arr, np.asarray(velocity), steps, final_error, aborted,
-                            tuple(segments))
+                            tuple(segments), driven)
+
+    def touching(self) -> bool:
+        """Whether a link of the arm but its base (which sits on the table) is in
+        contact with anything, by the contacts last found."""
+        return any(contact[3] != -1 and contact[2] != self.body
+                   for contact in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client))
 
     def jacobian(self, joint_positions) -> np.ndarray:
         """The gripper frame's ``(6, 6)`` geometric Jacobian (linear rows, then angular);
@@ -494,14 +613,11 @@ class JacoArm:
         q = np.asarray(joint_positions, float)
         kin = self._kin
         self.forward_kinematics(q)
-        full = [0.0] * len(self.movable_joints)
-        for slot, value in zip(self._arm_slots, q):
-            full[slot] = float(value)
-        linear, angular = pb.calculateJacobian(kin.body, self.grasp_link, [0.0, 0.0, 0.0], full,
-                                               [0.0] * len(full), [0.0] * len(full),
+        zeros = [0.0] * 6
+        linear, angular = pb.calculateJacobian(kin.body, kin.grasp_link, [0.0, 0.0, 0.0],
+                                               [float(v) for v in q], zeros, zeros,
                                                physicsClientId=kin.client)
-        J = np.vstack([np.asarray(linear), np.asarray(angular)])
-        return J[:, self._arm_slots]
+        return np.vstack([np.asarray(linear), np.asarray(angular)])
 
     def plan_linear(self, position, orientation, speed: float, start=None,
                     waypoint_spacing: float = 0.02) -> list[JointTrajectory]:
@@ -586,12 +702,12 @@ class JacoArm:
         self._command(self._target, np.zeros(6))
         log.debug("kinematic motion: %d steps%s", steps, f", aborted: {aborted}" if aborted else "")
         return MotionRecord(trajectory, times[:steps], q_ref[:steps], q_ref[:steps],
-                            np.zeros_like(qd_ref[:steps]), steps, 0.0, aborted, (trajectory,))
+                            np.zeros_like(qd_ref[:steps]), steps, 0.0, aborted, (trajectory,), 0)
 
-    def _set_joints(self, q) -> None:
+    def _set_joints(self, q, qd=None) -> None:
+        velocities = [[0.0]] * len(self.arm_joints) if qd is None else [[float(v)] for v in qd]
         pb.resetJointStatesMultiDof(self.body, self.arm_joints, [[float(v)] for v in q],
-                                    targetVelocities=[[0.0]] * len(self.arm_joints),
-                                    physicsClientId=self.client)
+                                    targetVelocities=velocities, physicsClientId=self.client)
 
     def move_to_pose(self, position, orientation, step: StepFn, speed: float = 1.0,
                      monitor: MonitorFn | None = None) -> MotionRecord:

@@ -107,6 +107,13 @@ class RobotConfig(StageConfig):
     #: of driving it through the physics: the same end state and contact checks,
     #: a fifth of the time (:meth:`graspling.sim.arm.JacoArm.move_kinematic`)
     kinematic_transit: bool = True
+    #: the approach is set along its trajectory (contacts found at every sample) up to
+    #: the hand's first contact and driven from there, when the target is at rest; the
+    #: retreat is set along its trajectory once the hand has touched nothing for
+    #: ``ArmConfig.clear_steps`` (:meth:`graspling.sim.arm.JacoArm.follow`). Where the
+    #: hand touches nothing, nothing it does moves anything: the same contacts at a
+    #: fraction of the physics steps
+    kinematic_free_motion: bool = True
     release_settle_time: float = 0.3
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
     park_pose: tuple[float, ...] = jaco_model.PARK_POSE
@@ -136,6 +143,11 @@ class RobotConfig(StageConfig):
                                 f"{self.lift_speed})")
         if len(self.park_pose) != 6:
             raise InvalidConfig(f"RobotConfig.park_pose needs 6 joint positions, got {self.park_pose}")
+        for name in ("kinematic_transit", "kinematic_free_motion", "set_down_on_contact",
+                     "return_to_park"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidConfig(f"RobotConfig.{name} must be true or false, "
+                                    f"got {getattr(self, name)!r}")
         for name in ("transit_speed", "carry_speed", "min_lift_fraction"):
             if getattr(self, name) > 1:
                 raise InvalidConfig(f"RobotConfig.{name} must be <= 1, got {getattr(self, name)}")
@@ -361,6 +373,19 @@ class SimulatedRobot:
         forces = self.hand.finger_contacts(exclude_bodies=[b for b in others if b != body])
         return int(np.count_nonzero(forces > 0.0))
 
+    def _at_rest(self, body: int | None) -> bool:
+        """Whether ``body`` is still, by the world's settle thresholds (None: no target,
+        nothing to wait for)."""
+        if body is None:
+            return True
+        from .world import WorldConfig
+
+        linear, angular = pb.getBaseVelocity(body, physicsClientId=self.client)
+        cfg = getattr(self.world, "config", None)
+        cfg = cfg if isinstance(cfg, WorldConfig) else WorldConfig()
+        return (float(np.linalg.norm(linear)) < cfg.settle_linear_velocity
+                and float(np.linalg.norm(angular)) < cfg.settle_angular_velocity)
+
     def _position(self, body: int) -> np.ndarray:
         return np.array(pb.getBasePositionAndOrientation(body, physicsClientId=self.client)[0])
 
@@ -515,9 +540,11 @@ class SimulatedRobot:
             timings[name] = timings.get(name, 0.0) + steps * dt
 
         def move(name: str, q, speed: float = 1.0, monitor=None, abort_stage=None,
-                 transit: bool = False) -> MotionRecord:
+                 transit: bool = False, kinematic: str = "never") -> MotionRecord:
             if isinstance(q, list):       # a straight-line path (JacoArm.plan_linear)
-                record = self.arm.follow(q, self._step, monitor=monitor)
+                if not self.config.kinematic_free_motion:
+                    kinematic = "never"
+                record = self.arm.follow(q, self._step, monitor=monitor, kinematic=kinematic)
             elif transit and self.config.kinematic_transit:
                 record = self.arm.move_kinematic(q, speed, monitor=monitor)
             else:
@@ -552,7 +579,8 @@ class SimulatedRobot:
                 timed("open", int(round(self.hand.preshape(preshape, self._step) / dt)))
             stage = GraspStage.APPROACH
             move("approach", paths["approach"], monitor=self._approach_monitor(target, start),
-                 abort_stage=GraspStage.APPROACH)
+                 abort_stage=GraspStage.APPROACH,
+                 kinematic="until_contact" if self._at_rest(target) else "never")
             short = float(np.linalg.norm(self.arm.grasp_pose()[0] - grasp_position))
             if short > self.config.blocked_tolerance:
                 raise _Abort(stage, FailureReason.COLLISION_ON_APPROACH,
@@ -605,7 +633,7 @@ class SimulatedRobot:
                                                    orientation, self.config.lift_speed)
                 except (IKFailure, MotionError):
                     retreat = np.asarray(paths["retreat"][-1].target)   # a joint-space move
-            move("retreat", retreat)
+            move("retreat", retreat, kinematic="when_clear")
             settle = int(round(self.config.release_settle_time / dt))
             self.world.step(settle)
             timed("release", settle)

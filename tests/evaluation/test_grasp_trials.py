@@ -172,10 +172,23 @@ def test_memory_record_goes_to_the_working_memory(results, tmp_path):
 
 @pytest.mark.parametrize("values", [{"orientations": 0}, {"lift_height": -1.0},
                                     {"object_xy": (0.4,)}, {"jobs": 1.5},
-                                    {"grasp": {"palm_width": 0.3}}])
+                                    {"grasp": {"palm_width": 0.3}},
+                                    {"robot": {"approach_speed": 0.0}}])
 def test_invalid_trial_config(values):
     with pytest.raises(InvalidConfig):
         GraspTrialsConfig.from_dict(values)
+
+
+def test_the_trials_robot_is_configured_with_the_trials():
+    from graspling.sim.robot import RobotConfig
+
+    config = GraspTrialsConfig.from_dict({"robot": {"kinematic_free_motion": False,
+                                                    "approach_speed": 0.04}})
+    assert config.robot == RobotConfig(kinematic_free_motion=False, approach_speed=0.04)
+    assert config.to_dict()["robot"]["kinematic_free_motion"] is False
+    assert GraspTrialsConfig().robot == RobotConfig()
+    with pytest.raises(InvalidConfig, match="robot"):
+        GraspTrialsConfig(robot={"approach_speed": 0.04})
 
 
 def test_cli_registers_the_commands():

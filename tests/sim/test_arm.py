@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput
-from graspling.sim.arm import TOP_DOWN, ArmConfig, JacoArm, step_function
+from graspling.sim import jaco_model
+from graspling.sim.arm import TOP_DOWN, ArmConfig, JacoArm, chain_urdf, step_function
 
 
 @pytest.fixture(scope="module")
@@ -190,6 +191,127 @@ def test_a_kinematic_motion_checks_contacts_on_the_way(scene):
         assert min((c[8] for c in touching), default=1.0) > -0.005
     finally:
         pb.removeBody(box, physicsClientId=client)
+
+
+def _counting(client):
+    steps = [0]
+
+    def step():
+        steps[0] += 1
+        pb.stepSimulation(physicsClientId=client)
+    return step, steps
+
+
+def test_a_line_set_until_contact_ends_where_the_driven_one_does(scene):
+    client, arm, _ = scene
+    start, end = np.array([0.45, -0.10, 0.25]), np.array([0.45, -0.10, 0.12])
+    q0 = arm.inverse_kinematics(start, TOP_DOWN)
+    path = arm.plan_linear(end, TOP_DOWN, 0.05, start=q0)
+    samples = len(path[0].sample(arm.time_step)[0])
+    arm.reset(q0)
+    step, driven_steps = _counting(client)
+    driven = arm.follow(path, step)
+    arm.reset(q0)
+    step, set_steps = _counting(client)
+    free = arm.follow(path, step, kinematic="until_contact")
+    # nothing in the way: every sample set, no physics step, the same simulated time
+    assert set_steps[0] == 0 and free.driven == 0 and free.steps == samples
+    assert driven.driven == driven_steps[0] >= samples
+    np.testing.assert_allclose(arm.joint_positions(), path[-1].target, atol=1e-9)
+    np.testing.assert_allclose(free.measured[-1], driven.measured[-1], atol=driven.final_error + 1e-3)
+    for _ in range(120):                       # held there by the motors
+        pb.stepSimulation(physicsClientId=client)
+    assert np.max(np.abs(arm.joint_positions() - path[-1].target)) < 0.01
+
+
+def test_a_line_set_until_contact_is_driven_from_the_first_touch(scene):
+    client, arm, _ = scene
+    # wider than the open hand: its fingers come down onto the box's top on the way
+    box = pb.createMultiBody(0.3, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.10, 0.10, 0.03],
+                                                          physicsClientId=client),
+                             basePosition=[0.45, -0.10, 0.03], physicsClientId=client)
+    try:
+        for _ in range(60):
+            pb.stepSimulation(physicsClientId=client)
+        q0 = arm.inverse_kinematics([0.45, -0.10, 0.25], TOP_DOWN)
+        path = arm.plan_linear([0.45, -0.10, 0.02], TOP_DOWN, 0.05, start=q0)
+        samples = len(path[0].sample(arm.time_step)[0])
+        arm.reset(q0)
+        step, steps = _counting(client)
+        record = arm.follow(path, step, kinematic="until_contact")
+        assert 0 < record.driven == steps[0] < record.steps
+        first_driven = record.steps - record.driven
+        assert first_driven < samples                         # set up to the touch only
+        # driven from the last sample before the first contact: not into the box
+        arm.reset(record.commanded[first_driven - 1])
+        pb.performCollisionDetection(physicsClientId=client)
+        depths = [c[8] for c in pb.getContactPoints(bodyA=arm.body, bodyB=box, physicsClientId=client)]
+        assert min(depths, default=1.0) > -0.002
+    finally:
+        pb.removeBody(box, physicsClientId=client)
+
+
+def test_a_line_set_when_clear_is_driven_while_it_touches(scene):
+    client, arm, _ = scene
+    q0 = arm.inverse_kinematics([0.45, -0.10, 0.10], TOP_DOWN)
+    arm.reset(q0)
+    path = arm.plan_linear([0.45, -0.10, 0.25], TOP_DOWN, 0.05, start=q0)
+    step, steps = _counting(client)
+    record = arm.follow(path, step, kinematic="when_clear")
+    # touching nothing, it is driven for clear_steps steps, then set
+    assert record.driven == steps[0] == arm.config.clear_steps
+    np.testing.assert_allclose(arm.joint_positions(), path[-1].target, atol=1e-9)
+    with pytest.raises(InvalidInput, match="kinematic"):
+        arm.follow(path, step, kinematic="sometimes")
+
+
+def test_the_kinematic_chain_holds_the_arm_joints_only(scene):
+    _, arm, _ = scene
+    chain = chain_urdf(arm.urdf_path)
+    client = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(str(chain), useFixedBase=True, physicsClientId=client)
+        infos = [pb.getJointInfo(body, j, physicsClientId=client)
+                 for j in range(pb.getNumJoints(body, physicsClientId=client))]
+        movable = [info[1].decode() for info in infos if info[2] != pb.JOINT_FIXED]
+        assert movable == list(jaco_model.ARM_JOINT_NAMES)
+        assert not any("finger" in info[12].decode() for info in infos)
+    finally:
+        pb.disconnect(client)
+    assert chain_urdf(arm.urdf_path) == chain               # written once
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.0, allow_nan=False), min_size=6, max_size=6))
+def test_the_kinematic_chain_puts_the_gripper_frame_where_the_whole_arm_does(scene, offsets):
+    """FK on the chain-only copy against the world's arm with its fingers, set to the
+    same joints (the world's arm is put back after)."""
+    client, arm, _ = scene
+    q = np.clip(np.asarray(arm.config.rest_pose) + offsets, arm.lower, arm.upper)
+    position, quaternion = arm.forward_kinematics(q)
+    saved = arm.joint_positions()
+    for j, value in zip(arm.arm_joints, q):
+        pb.resetJointState(arm.body, j, float(value), physicsClientId=client)
+    try:
+        world_position, world_quaternion = arm.grasp_pose()
+    finally:
+        arm.reset(saved)
+    np.testing.assert_allclose(position, world_position, atol=1e-9)
+    sign = 1.0 if float(np.dot(quaternion, world_quaternion)) > 0 else -1.0
+    np.testing.assert_allclose(quaternion, sign * world_quaternion, atol=1e-9)
+
+
+def test_a_urdf_without_the_gripper_frame_is_refused(tmp_path):
+    from graspling.errors import SimulationError
+
+    broken = tmp_path / "arm.urdf"
+    broken.write_text('<robot name="x"><link name="base"/></robot>')
+    with pytest.raises(SimulationError, match="grasp_frame"):
+        chain_urdf(broken)
+    garbled = tmp_path / "garbled.urdf"
+    garbled.write_text("<robot")
+    with pytest.raises(SimulationError, match="cannot read"):
+        chain_urdf(garbled)
 
 
 def _frame(approach, closing):

@@ -25,10 +25,12 @@ class PlaneWorld:
                                         physicsClientId=self.client)
         pb.changeDynamics(self.plane, -1, lateralFriction=0.8, physicsClientId=self.client)
         self.captures = 0
+        self.steps = 0
 
     def step(self, n: int = 1) -> None:
         for _ in range(int(n)):
             pb.stepSimulation(physicsClientId=self.client)
+            self.steps += 1
 
     def capture(self):
         self.captures += 1
@@ -91,7 +93,8 @@ def test_reset_and_observe_use_the_world(robot, world):
 
 @pytest.mark.parametrize("kinematic_transit", [True, False])
 def test_grasp_from_above_picks_carries_and_places_a_box(world, kinematic_transit):
-    robot = SimulatedRobot(world, config=RobotConfig(kinematic_transit=kinematic_transit))
+    robot = SimulatedRobot(world, config=RobotConfig(kinematic_transit=kinematic_transit,
+                                                     kinematic_free_motion=kinematic_transit))
     robot.reset()
     box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
     start = world.position(box)
@@ -118,6 +121,33 @@ def test_grasp_from_above_picks_carries_and_places_a_box(world, kinematic_transi
     # the hand's own joints said it held the box all the way
     assert result.sensed_grip == "held"
     robot.arm.close()
+
+
+def test_free_motion_set_along_its_path_keeps_the_grasp_and_saves_physics():
+    # the same box and grasp as above, the approach and retreat driven or set, each
+    # in a world of its own
+    outcomes = {}
+    for free in (False, True):
+        world = PlaneWorld()
+        try:
+            robot = SimulatedRobot(world, config=RobotConfig(kinematic_free_motion=free))
+            robot.reset()
+            box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
+            before = world.steps
+            result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05),
+                                         place_position=[0.40, -0.15, 0.05])
+            outcomes[free] = (result, world.steps - before, world.position(box))
+            robot.arm.close()
+        finally:
+            world.close()
+    (driven, driven_steps, driven_end), (free, free_steps, free_end) = outcomes[False], outcomes[True]
+    assert driven.success and free.success, (driven.message, free.message)
+    # the same simulated time, in far fewer physics steps: the approach and most of
+    # the retreat touch nothing
+    assert free.timings["approach"] == pytest.approx(driven.timings["approach"], abs=0.1)
+    assert free_steps < driven_steps - 0.8 * driven.timings["approach"] / (1 / 240)
+    np.testing.assert_allclose(free_end, driven_end, atol=0.01)
+    assert free.closing.fingers[0].stopped_by == driven.closing.fingers[0].stopped_by == "torque"
 
 
 def test_unreachable_grasp_fails_before_the_arm_moves(robot, world):
@@ -261,6 +291,8 @@ def test_bad_arguments_are_rejected(robot, world):
     with pytest.raises(InvalidConfig, match="hold_tolerance"):
         RobotConfig(hold_tolerance=0.0)
     assert RobotConfig(hold_tolerance=0.03).hold_tolerance == 0.03
+    with pytest.raises(InvalidConfig, match="kinematic_free_motion"):
+        RobotConfig(kinematic_free_motion="no")
 
 
 @pytest.mark.slow
