@@ -73,26 +73,30 @@ def median_time(fn, repeats: int, cpu: bool = False):
     return statistics.median(samples)
 
 
-def _trials(n: int, seed: int, config) -> dict:
-    """``n`` trials of the checked planner and ``n`` of the baseline under ``config``:
-    the trials per planner, and the CPU seconds of the whole run."""
+def _trials(n: int, seed: int, configs: dict) -> dict:
+    """``n`` trials of the checked planner and ``n`` of the baseline under each of
+    ``configs`` (name -> GraspTrialsConfig), object by object, the configurations
+    taking turns on each object (so that a machine whose speed drifts slows them
+    alike): per configuration the results per planner and the CPU seconds."""
     from graspling.evaluation.grasp_trials import run_object_trials
     from graspling.sim.objects import builtin_library
 
     library = builtin_library()
     names = ["can_1", "box_1", "mug_1", "bottle_1", "bowl_1", "ball_1", "cup_1", "marker_1"]
-    objects = -(-n // config.orientations)
     planners = ("heuristic", "centroid_top")
-    cpu = 0.0
-    per: dict[str, list] = {planner: [] for planner in planners}
-    for k in range(objects):
+    out = {name: {"per": {planner: [] for planner in planners}, "cpu": 0.0, "trials": 0}
+           for name in configs}
+    orientations = next(iter(configs.values())).orientations
+    for k in range(-(-n // orientations)):
         spec = library[names[k % len(names)]]
-        start_cpu = time.process_time()
-        results = run_object_trials(spec, config, seed + k, planners)
-        cpu += time.process_time() - start_cpu
-        for result in results:
-            per[result.planner].append(result)
-    return {"per": per, "cpu": cpu, "trials": objects * config.orientations}
+        for name, config in configs.items():
+            start_cpu = time.process_time()
+            results = run_object_trials(spec, config, seed + k, planners)
+            out[name]["cpu"] += time.process_time() - start_cpu
+            out[name]["trials"] += config.orientations
+            for result in results:
+                out[name]["per"][result.planner].append(result)
+    return out
 
 
 def whole_trials(n: int, seed: int) -> dict:
@@ -105,9 +109,14 @@ def whole_trials(n: int, seed: int) -> dict:
     from graspling.sim.robot import RobotConfig
 
     config = GraspTrialsConfig(orientations=min(6, n))
-    fast = _trials(n, seed, config)
-    driven = _trials(n, seed, dataclasses.replace(
-        config, robot=RobotConfig(kinematic_free_motion=False)))
+    configs = {"fast": config,
+               "driven": dataclasses.replace(config, robot=RobotConfig(kinematic_free_motion=False))}
+    # warm up (compiled kernels loaded, the IK seed bank built) so that neither timed
+    # run pays for it
+    _trials(1, seed + 1000, {name: dataclasses.replace(c, orientations=1)
+                             for name, c in configs.items()})
+    runs = _trials(n, seed, configs)
+    fast, driven = runs["fast"], runs["driven"]
     out = {planner: {"trials": len(rs), "successes": sum(r.success for r in rs),
                      "first_successes": sum(r.first_success for r in rs),
                      "wall_s_per_trial": sum(r.wall_s for r in rs) / len(rs)}
