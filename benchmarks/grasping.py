@@ -213,16 +213,23 @@ def main(argv: list[str] | None = None) -> int:
         **run_record("benchmarks/grasping.py", config.to_dict(), seed=args.seed,
                      repeats=args.repeats, trials=args.trials),
         "summary": summary, "rows": rows})
-    _plot(out / "grasping.png", rows)
+    _plot(out / "grasping.png", rows, summary.get("whole_trials"))
     print(f"wrote {out / 'grasping.json'}")
     return 0
 
 
-def _plot(path: Path, rows: list[dict]) -> None:
+def _plot(path: Path, rows: list[dict], trials: dict | None = None) -> None:
+    """Planning times per object; with ``trials`` (the whole-trial figures) a second
+    panel: the protocol's 126 + 126 trials on two cores, extrapolated from the CPU
+    per pair of trials, as run and with every motion driven, against 180 s."""
     from graspling.evaluation.reporting import pyplot
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4))
+    if trials:
+        fig, (ax, side) = plt.subplots(1, 2, figsize=(11, 4),
+                                       gridspec_kw={"width_ratios": [4, 1]})
+    else:
+        fig, ax = plt.subplots(figsize=(9, 4))
     labels = [f"{r['object']}\n{r['points']}" for r in rows]
     x = np.arange(len(rows))
     for k, (key, name) in enumerate((("plan_ms", "paper planner"),
@@ -235,6 +242,17 @@ def _plot(path: Path, rows: list[dict]) -> None:
     ax.set_xticklabels(labels, rotation=70, fontsize=6)
     ax.set_ylabel("ms per object")
     ax.legend(fontsize=7)
+    if trials:
+        seconds = [63 * trials["cpu_s_per_trial_pair"],
+                   63 * trials["all_driven_cpu_s_per_trial_pair"]]
+        side.bar([0, 1], seconds, color=["tab:blue", "tab:gray"])
+        side.axhline(trials["target_s"], color="k", lw=0.8, ls="--",
+                     label=f"{trials['target_s']:.0f} s target")
+        side.set_xticks([0, 1])
+        side.set_xticklabels(["as run", "every motion\ndriven"], fontsize=7)
+        side.set_ylabel("126 + 126 trials on 2 cores (s)")
+        side.set_title(f"whole trials ({trials['speedup_vs_all_driven']:.2f}x)", fontsize=8)
+        side.legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
