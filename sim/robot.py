@@ -373,16 +373,37 @@ class SimulatedRobot:
         forces = self.hand.finger_contacts(exclude_bodies=[b for b in others if b != body])
         return int(np.count_nonzero(forces > 0.0))
 
+    def _world_config(self):
+        """The world's settings (its settle thresholds), or the defaults for a world
+        without a :class:`graspling.sim.world.WorldConfig`."""
+        from .world import WorldConfig
+
+        cfg = getattr(self.world, "config", None)
+        return cfg if isinstance(cfg, WorldConfig) else WorldConfig()
+
+    def _until_at_rest(self, body: int | None, limit: int) -> int:
+        """Step until ``body`` has been still (:meth:`_at_rest`) for the world's
+        ``settle_hold_time``, at most ``limit`` steps; returns the steps taken."""
+        hold = max(1, int(round(self._world_config().settle_hold_time / self.arm.time_step)))
+        calm = steps = 0
+        while steps < limit:
+            if self._at_rest(body):
+                calm += 1
+                if calm >= hold:
+                    break
+            else:
+                calm = 0
+            self._step()
+            steps += 1
+        return steps
+
     def _at_rest(self, body: int | None) -> bool:
         """Whether ``body`` is still, by the world's settle thresholds (None: no target,
         nothing to wait for)."""
         if body is None:
             return True
-        from .world import WorldConfig
-
         linear, angular = pb.getBaseVelocity(body, physicsClientId=self.client)
-        cfg = getattr(self.world, "config", None)
-        cfg = cfg if isinstance(cfg, WorldConfig) else WorldConfig()
+        cfg = self._world_config()
         return (float(np.linalg.norm(linear)) < cfg.settle_linear_velocity
                 and float(np.linalg.norm(angular)) < cfg.settle_angular_velocity)
 
@@ -633,10 +654,15 @@ class SimulatedRobot:
                                                    orientation, self.config.lift_speed)
                 except (IKFailure, MotionError):
                     retreat = np.asarray(paths["retreat"][-1].target)   # a joint-space move
-            move("retreat", retreat, kinematic="when_clear")
+            withdrawn = move("retreat", retreat, kinematic="when_clear")
             settle = int(round(self.config.release_settle_time / dt))
             self.world.step(settle)
-            timed("release", settle)
+            # the physics time the retreat skipped where the hand was clear is given
+            # back to an object still moving (tipping over, rolling away), so that it
+            # is judged where it comes to rest, as after a driven retreat
+            skipped = withdrawn.steps - (withdrawn.driven if withdrawn.driven is not None
+                                         else withdrawn.steps)
+            timed("release", settle + self._until_at_rest(target, skipped))
             if self.config.return_to_park:
                 timed("park", self.park().steps)
             stage = GraspStage.DONE

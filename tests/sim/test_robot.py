@@ -279,6 +279,21 @@ def test_an_object_lost_on_the_way_down_is_a_slip_at_the_release(robot, world):
     assert "fell from the hand" in result.message
 
 
+def test_a_released_object_still_moving_is_given_the_time_to_come_to_rest(robot, world):
+    box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
+    hold = int(round(0.1 * 240))
+    # at rest: only the hold time is stepped
+    assert robot._until_at_rest(box, 500) == hold - 1
+    # pushed: it slides until friction stops it, within the limit
+    pb.resetBaseVelocity(box, [0.5, 0.0, 0.0], physicsClientId=world.client)
+    steps = robot._until_at_rest(box, 500)
+    assert hold < steps < 500
+    assert robot._at_rest(box)
+    # never more than the limit
+    pb.resetBaseVelocity(box, [0.5, 0.0, 0.0], physicsClientId=world.client)
+    assert robot._until_at_rest(box, 10) == 10
+
+
 def test_bad_arguments_are_rejected(robot, world):
     with pytest.raises(InvalidInput, match="lift_height"):
         robot.execute_grasp(top_grasp(0.45, 0.0, 0.05), lift_height=0.0)
