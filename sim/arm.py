@@ -155,12 +155,22 @@ def _check_pose(position, orientation) -> tuple[np.ndarray, np.ndarray]:
     return p, q / np.linalg.norm(q)
 
 
+def _named(table: dict[str, int], name: str, urdf) -> int:
+    """The index of the one joint or link of ``table`` (name -> index) called ``name``:
+    our names, or Kinova's with the model prefix (``"j2n6s300_joint_1"``)."""
+    matches = [i for n, i in table.items() if n == name or n.endswith("_" + name)]
+    if len(matches) != 1:
+        raise SimulationError(f"{urdf} has {len(matches)} joints/links named {name!r}; a JACO "
+                              "model needs exactly one")
+    return matches[0]
+
+
 def chain_urdf(urdf: Path, tip: str = "grasp_frame") -> Path:
-    """A URDF of the links from the root to ``tip`` only (the link named ``tip``, or
-    ending in ``_tip``), written once beside ``urdf``: what inverse kinematics of the
-    gripper frame needs. The fingers hang off that chain and do not move the frame,
-    so pybullet's solvers give the same joints on it, at about half the cost of
-    solving for the fingers' joints too."""
+    """A URDF of the links from the root to the link ``tip`` only (named ``tip``, or
+    ``tip`` with a model prefix), written once beside ``urdf``: what inverse kinematics
+    of the gripper frame needs. The fingers hang off that chain and do not move the
+    frame, so pybullet's solvers give the same joints on it, at less cost than when
+    they solve for the fingers' joints too."""
     import os
     import tempfile
     import xml.etree.ElementTree as ET
@@ -215,11 +225,8 @@ class _Kinematics:
             if info[2] != pb.JOINT_FIXED:
                 movable.append(index)
 
-        def find(table: dict[str, int], name: str) -> int:
-            return next(i for n, i in table.items() if n == name or n.endswith("_" + name))
-
-        self.arm_joints = [find(names, n) for n in jaco_model.ARM_JOINT_NAMES]
-        self.grasp_link = find(links, "grasp_frame")
+        self.arm_joints = [_named(names, n, urdf) for n in jaco_model.ARM_JOINT_NAMES]
+        self.grasp_link = _named(links, "grasp_frame", urdf)
         if movable != self.arm_joints:
             raise SimulationError(f"{urdf}: the chain to the gripper frame moves joints "
                                   f"{movable}, not the arm's six {self.arm_joints}")
@@ -269,12 +276,7 @@ class JacoArm:
         self.link_index = links
 
         def find(table: dict[str, int], name: str) -> int:
-            # our names, or Kinova's with the model prefix ("j2n6s300_joint_1")
-            matches = [i for n, i in table.items() if n == name or n.endswith("_" + name)]
-            if len(matches) != 1:
-                raise SimulationError(f"{self.urdf_path} has {len(matches)} joints/links named "
-                                      f"{name!r}; a JACO model needs exactly one")
-            return matches[0]
+            return _named(table, name, self.urdf_path)
 
         self.arm_joints = [find(joints, n) for n in jaco_model.ARM_JOINT_NAMES]
         self.finger_joints = [find(joints, n) for n in jaco_model.FINGER_JOINT_NAMES]
