@@ -129,6 +129,11 @@ class MotionRecord:
     driven: int | None = None
 
     @property
+    def set_steps(self) -> int:
+        """The samples the arm was set on instead of driven (0 when all were driven)."""
+        return 0 if self.driven is None else self.steps - self.driven
+
+    @property
     def planned_duration(self) -> float:
         """Seconds of the planned trajectory (all segments)."""
         return float(sum(t.duration for t in self.segments)) if self.segments else self.trajectory.duration

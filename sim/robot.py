@@ -660,9 +660,7 @@ class SimulatedRobot:
             # the physics time the retreat skipped where the hand was clear is given
             # back to an object still moving (tipping over, rolling away), so that it
             # is judged where it comes to rest, as after a driven retreat
-            skipped = withdrawn.steps - (withdrawn.driven if withdrawn.driven is not None
-                                         else withdrawn.steps)
-            timed("release", settle + self._until_at_rest(target, skipped))
+            timed("release", settle + self._until_at_rest(target, withdrawn.set_steps))
             if self.config.return_to_park:
                 timed("park", self.park().steps)
             stage = GraspStage.DONE

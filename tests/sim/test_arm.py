@@ -216,6 +216,7 @@ def test_a_line_set_until_contact_ends_where_the_driven_one_does(scene):
     free = arm.follow(path, step, kinematic="until_contact")
     # nothing in the way: every sample set, no physics step, the same simulated time
     assert set_steps[0] == 0 and free.driven == 0 and free.steps == samples
+    assert free.set_steps == samples and driven.set_steps == 0
     assert driven.driven == driven_steps[0] >= samples
     np.testing.assert_allclose(arm.joint_positions(), path[-1].target, atol=1e-9)
     np.testing.assert_allclose(free.measured[-1], driven.measured[-1], atol=driven.final_error + 1e-3)
@@ -251,7 +252,7 @@ def test_a_line_set_until_contact_is_driven_from_the_first_touch(scene):
         pb.removeBody(box, physicsClientId=client)
 
 
-def test_a_line_set_when_clear_is_driven_while_it_touches(scene):
+def test_a_line_set_when_clear_is_driven_until_it_has_been_clear(scene):
     client, arm, _ = scene
     q0 = arm.inverse_kinematics([0.45, -0.10, 0.10], TOP_DOWN)
     arm.reset(q0)
