@@ -373,29 +373,31 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
         alignment[feasible] = model.normal_alignment(
             contacts[feasible].reshape(-1, 3), np.repeat(Rs[feasible, :, 1], F, axis=0)
         ).reshape(len(feasible), F)
-    terms = _side_mean(alignment, model.hand.sides) if antipodal else np.zeros(G)
+    terms = (_side_mean(alignment, model.hand.sides) if antipodal else np.zeros(G)).tolist()
+    # the terms of every grasp at once, element by element as for one grasp alone
+    centred = (1.0 - np.minimum(1.0, np.hypot(ps[:, 0], ps[:, 1]) / reach)).tolist()
+    clearance = np.minimum(1.0, (lowests - table_margin) / CLEARANCE_SCALE).tolist()
+    world = _rotate_rows(contacts, R_obj.T) + origin
+    angles = model.thetas[starts[:, None] + indices]
+    worst = alignment.argmin(axis=1)
+    aside = (alignment[np.arange(G), worst] < min_contact_alignment).tolist() if check_faces \
+        else [False] * G
     verdicts = []
-    for g in range(G):
-        code = int(codes[g])
+    for g, code in enumerate(codes.tolist()):
         if code:
             verdicts.append(_rejection(code, int(wheres[g]), float(values[g]), offsets[g],
                                        table_margin))
             continue
-        if check_faces:
-            worst = int(np.argmin(alignment[g]))
-            if alignment[g, worst] < min_contact_alignment:
-                verdicts.append(Feasibility(
-                    False, CONTACT_NOT_SIDE,
-                    f"finger {worst + 1} would meet a face {_degrees(alignment[g, worst]):.0f} "
-                    "degrees from the closing direction (the object's top, not its side; needs "
-                    f"at most {_degrees(min_contact_alignment):.0f})"))
-                continue
-        centred = 1.0 - min(1.0, float(np.hypot(ps[g, 0], ps[g, 1])) / reach)
-        clearance = min(1.0, (float(lowests[g]) - table_margin) / CLEARANCE_SCALE)
-        local = contacts[g]
-        verdicts.append(Feasibility(True, None, "", _rotate_rows(local, R_obj.T) + origin,
-                                    model.thetas[starts[g] + indices[g]], float(terms[g]),
-                                    centred, clearance, local))
+        if aside[g]:
+            finger = int(worst[g])
+            verdicts.append(Feasibility(
+                False, CONTACT_NOT_SIDE,
+                f"finger {finger + 1} would meet a face {_degrees(alignment[g, finger]):.0f} "
+                "degrees from the closing direction (the object's top, not its side; needs "
+                f"at most {_degrees(min_contact_alignment):.0f})"))
+            continue
+        verdicts.append(Feasibility(True, None, "", world[g], angles[g], terms[g], centred[g],
+                                    clearance[g], contacts[g]))
     return verdicts
 
 

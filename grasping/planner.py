@@ -376,7 +376,7 @@ def _off_the_edge(verdicts: list, slices: list, tops: np.ndarray, margin: float)
 
     depths = []                  # (slice, how far below its top the highest contact is)
     for verdict, slice_ in zip(verdicts, slices, strict=True):
-        below = (float(tops[slice_]) - float(np.max(verdict.local_contacts[:, 2]))
+        below = (float(tops[slice_]) - max(verdict.local_contacts[:, 2].tolist())
                  if verdict.ok and verdict.local_contacts is not None else None)
         depths.append((slice_, below))
     sided = {slice_ for slice_, below in depths if below is not None and below >= margin}
