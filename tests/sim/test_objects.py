@@ -260,6 +260,9 @@ def test_plain_folder_mass_is_volume_times_the_categorys_density(tmp_path):
     box, widget = library["box_a"], library["widget_a"]
     density, word = category_density("box")
     assert word == "box"
+    # a container of pens is a hollow vessel like a cup, not a solid pen
+    assert category_density("pen_container") == (category_density("cup")[0], "container")
+    assert category_density("pen")[1] == "pen"
     assert box.mass == pytest.approx(0.05 * 0.04 * 0.10 * density, rel=1e-6)
     assert widget.mass == pytest.approx(0.02 * 0.02 * 0.05 * DEFAULT_DENSITY, rel=1e-6)
     physics = box.metadata["physics"]
