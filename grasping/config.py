@@ -142,6 +142,14 @@ class GraspConfig(StageConfig):
         turned more than ``arccos(min_contact_alignment)`` from the closing direction
         rejects the grasp (it would meet the top of a low object, not its side).
         0 turns the check off.
+    max_contact_incline
+        With the checks on, a grasp one of whose fingers' predicted contacts lies on
+        an observed face whose normal has a vertical component above this
+        (:attr:`graspling.grasping.feasibility.Feasibility.incline`; 0.5: sloped more
+        than 30 degrees from upright) is rejected wherever another feasible grasp
+        of the object has none: a squeeze on such a face, above or below a lying
+        cylinder's equator, presses the object down out of the hand or up out of
+        it unless friction is high. The last resort otherwise (None: off, the paper).
     table_margin
         The fingers' surface (:meth:`HandGeometry.finger_drops`) and the palm must stay
         this far above the table, m.
@@ -195,6 +203,7 @@ class GraspConfig(StageConfig):
     depth_step: float = 0.01
     depth_penalty: float = 10.0
     min_contact_alignment: float = 0.0
+    max_contact_incline: float | None = None
     min_grip_depth: float | None = None
     edge_margin: float | None = None
     table_margin: float = 0.003
@@ -295,6 +304,12 @@ class GraspConfig(StageConfig):
             require_non_negative(owner, min_grip_depth=self.min_grip_depth)
         if self.edge_margin is not None:
             require_non_negative(owner, edge_margin=self.edge_margin)
+        if self.max_contact_incline is not None and not (
+                isinstance(self.max_contact_incline, (int, float))
+                and not isinstance(self.max_contact_incline, bool)
+                and 0.0 < self.max_contact_incline <= 1.0):
+            raise InvalidConfig(f"{owner}.max_contact_incline must lie in (0, 1] or be None, "
+                                f"got {self.max_contact_incline!r}")
         if not (isinstance(self.min_contact_alignment, (int, float))
                 and 0.0 <= self.min_contact_alignment < 1.0):
             raise InvalidConfig(f"{owner}.min_contact_alignment must lie in [0, 1), "

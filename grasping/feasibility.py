@@ -51,6 +51,7 @@ FINGER_MISSES = "finger_misses_object"
 FINGER_TABLE = "finger_hits_table"
 CONTACT_NOT_SIDE = "contact_not_on_a_side"
 FINGER_EDGE = "finger_meets_top_edge"
+CONTACT_SLOPE = "contact_on_a_sloped_face"
 
 #: The fingers' clearance from the table scores 1 from this height up (m): about the
 #: depth noise of a Kinect's table points (1.7 mm RMS about the plane on the real
@@ -65,7 +66,8 @@ CLEARANCE_SCALE = 0.002
 class Feasibility:
     """The verdict on one grasp: ``ok``, or the ``reason`` key and a ``message``;
     for a feasible grasp the predicted ``contacts`` (world, one per finger), the
-    finger angles at contact, and the three quality terms in [0, 1]."""
+    finger angles at contact, the three quality terms in [0, 1] and how steeply the
+    observed faces under the contacts slope (``incline``)."""
 
     ok: bool
     reason: str | None = None
@@ -76,6 +78,9 @@ class Feasibility:
     centred: float = 0.0
     clearance: float = 0.0
     local_contacts: np.ndarray | None = None
+    #: the largest ``|n_z|`` of the observed faces under the predicted contacts (0: all
+    #: vertical, 1: one is level); NaN when no contact lies on an observed face
+    incline: float = float("nan")
 
 
 class ObjectModel:
@@ -198,25 +203,25 @@ class ObjectModel:
         """Height of local points above the table, m."""
         return points[..., 2] - self.table
 
-    def normal_alignment(self, points: np.ndarray, direction: np.ndarray,
-                         radius: float | None = None) -> np.ndarray:
-        """``|n . direction|`` of the observed normal nearest each local point; 0.5
-        (unknown) where no observed point lies within ``radius`` (an unseen side).
-        ``direction`` is one unit vector or one per point. The default radius is the
-        finger's half thickness plus a voxel: a predicted contact lies that close to
-        the surface it meets (the grid is dilated by the half thickness), so an
-        observed point farther away belongs to another face, not the one under
-        the finger."""
+    def contact_normals(self, points: np.ndarray, radius: float | None = None) -> np.ndarray:
+        """The observed surface's unit normal (sign arbitrary) nearest each local point,
+        ``(N, 3)``; NaN where no observed point lies within ``radius`` (an unseen
+        side) or no normals were asked for. The default radius is the finger's half
+        thickness plus a voxel: a predicted contact lies that close to the surface
+        it meets (the grid is dilated by the half thickness), so an observed point
+        farther away belongs to another face, not the one under the finger."""
         if radius is None:
             radius = self.hand.finger_half_thickness + self.voxel
-        out = np.full(len(points), 0.5)
-        if self._cells is None:
+        queries = np.ascontiguousarray(np.reshape(points, (-1, 3)), dtype=np.float64)
+        # each normal is the first column of its point's eigenvector matrix
+        frames = np.full((len(queries), 3, 3), np.nan)
+        out = frames[:, :, 0]
+        if self._cells is None or len(queries) == 0:
             return out
-        # the normal of the observed surface there: the least-variance axis of the
-        # nearest points (only where it is needed, not for the whole cloud)
+        # the least-variance axis of the nearest points (only where it is needed,
+        # not for the whole cloud)
         k = min(12, len(self.local))
         lo, dims, starts, order = self._cells
-        queries = np.ascontiguousarray(np.reshape(points, (-1, 3)), dtype=np.float64)
         near, neighbours = seen_neighbours(self._points, lo, dims, self._cell, starts, order,
                                            queries, k, float(radius))
         seen = np.flatnonzero(near)
@@ -224,10 +229,15 @@ class ObjectModel:
             return out
         patches = self.local[neighbours[seen]]
         centred = patches - patches.mean(axis=1, keepdims=True)
-        _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
-        direction = np.broadcast_to(np.asarray(direction, float), points.shape)[seen]
-        out[seen] = np.abs(np.einsum("ij,ij->i", vectors[:, :, 0], direction))
+        _, frames[seen] = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
         return out
+
+    def normal_alignment(self, points: np.ndarray, direction: np.ndarray,
+                         radius: float | None = None) -> np.ndarray:
+        """``|n . direction|`` of the observed normal nearest each local point
+        (:meth:`contact_normals`); 0.5 (unknown) where none is seen. ``direction`` is
+        one unit vector or one per point."""
+        return _alignment(self.contact_normals(points, radius), direction, len(points))
 
 
 class _HandPaths(NamedTuple):
@@ -368,11 +378,19 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
     feasible = np.flatnonzero(codes == 0)
     check_faces = min_contact_alignment > 0.0 and model.has_normals
     alignment = np.zeros((G, contacts.shape[1]))
-    if len(feasible) and (antipodal or check_faces):
+    # and against the vertical: a squeeze on a face that slopes up or down (a lying
+    # cylinder above or below its equator) presses the object down out of the hand
+    # or up out of it, where friction cannot hold it
+    incline = np.full(G, np.nan)
+    if len(feasible) and (antipodal or check_faces or model.has_normals):
         F = contacts.shape[1]
-        alignment[feasible] = model.normal_alignment(
-            contacts[feasible].reshape(-1, 3), np.repeat(Rs[feasible, :, 1], F, axis=0)
-        ).reshape(len(feasible), F)
+        normals = model.contact_normals(contacts[feasible].reshape(-1, 3))
+        alignment[feasible] = _alignment(normals, np.repeat(Rs[feasible, :, 1], F, axis=0),
+                                         len(normals)).reshape(len(feasible), F)
+        vertical = np.abs(normals[:, 2]).reshape(len(feasible), F)
+        seen = ~np.isnan(vertical)
+        incline[feasible] = np.where(seen.any(axis=1),
+                                     np.where(seen, vertical, -np.inf).max(axis=1), np.nan)
     terms = (_side_mean(alignment, model.hand.sides) if antipodal else np.zeros(G)).tolist()
     # the terms of every grasp at once, element by element as for one grasp alone
     centred = (1.0 - np.minimum(1.0, np.hypot(ps[:, 0], ps[:, 1]) / reach)).tolist()
@@ -397,7 +415,7 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
                 f"at most {_degrees(min_contact_alignment):.0f})"))
             continue
         verdicts.append(Feasibility(True, None, "", world[g], angles[g], terms[g], centred[g],
-                                    clearance[g], contacts[g]))
+                                    clearance[g], contacts[g], float(incline[g])))
     return verdicts
 
 
@@ -433,6 +451,22 @@ def _rejection(code: int, where: int, value: float, offsets: np.ndarray,
                        f"finger {where + 1} would reach {value:.3f} m above the table before "
                        f"it meets the object (needs {table_margin:.3f} m): the object is too "
                        "low for this grasp")
+
+
+def _alignment(normals: np.ndarray, direction, n: int) -> np.ndarray:
+    """``|n . direction|`` of each row of ``normals`` (0.5, unknown, for a NaN row).
+    The products are summed over the whole array (rows of normals as
+    :meth:`ObjectModel.contact_normals` lays them out, directions contiguous): the
+    kernel NumPy picks depends on the memory layout and rounds by it, so one
+    layout for every call gives a contact the same bits whatever else is checked."""
+    out = np.full(n, 0.5)
+    seen = np.flatnonzero(~np.isnan(normals[:, 0]))
+    if len(seen):
+        direction = np.ascontiguousarray(np.broadcast_to(np.asarray(direction, float),
+                                                         normals.shape))
+        with np.errstate(invalid="ignore"):
+            out[seen] = np.abs(np.einsum("ij,ij->i", normals, direction)[seen])
+    return out
 
 
 def _side_mean(alignment: np.ndarray, sides) -> np.ndarray:

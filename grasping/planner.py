@@ -270,6 +270,8 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                 continue
             feasible.append((priority, strategy, moved, float(score), grasp, verdict))
         rejected[strategy.value] = counts
+    if config.max_contact_incline is not None:
+        feasible = _upright_first(feasible, config.max_contact_incline, rejected, messages)
     if not feasible:
         return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, messages), rejected,
                          messages)
@@ -389,6 +391,29 @@ def _off_the_edge(verdicts: list, slices: list, tops: np.ndarray, margin: float)
                                   f"(needs {margin:.3f} m)")
         out.append(verdict)
     return out
+
+
+def _upright_first(feasible: list, limit: float, rejected: dict, messages: dict) -> list:
+    """The feasible candidates ``(priority, strategy, moved, score, grasp, verdict)``
+    without those whose contacts lie on a face sloped beyond ``limit``
+    (:attr:`GraspConfig.max_contact_incline`), when any other is left; the counts and
+    a message of the rejected ones go into ``rejected`` and ``messages``. A
+    candidate none of whose contacts lies on an observed face is kept."""
+    from .feasibility import CONTACT_SLOPE
+
+    sloped = [entry[5].incline > limit for entry in feasible]     # NaN (unseen) is not
+    if not any(sloped) or all(sloped):
+        return feasible
+    for entry, bad in zip(feasible, sloped, strict=True):
+        if bad:
+            strategy, incline = entry[1], entry[5].incline
+            counts = rejected.setdefault(strategy.value, {})
+            counts[CONTACT_SLOPE] = counts.get(CONTACT_SLOPE, 0) + 1
+            messages.setdefault(CONTACT_SLOPE, (
+                f"{strategy.value}: a finger would press on a face sloped "
+                f"{np.degrees(np.arcsin(min(incline, 1.0))):.0f} degrees from upright (at most "
+                f"{np.degrees(np.arcsin(limit)):.0f}), where another grasp meets upright faces"))
+    return [entry for entry, bad in zip(feasible, sloped, strict=True) if not bad]
 
 
 def _verdicts(grasps: list, model, config: GraspConfig, quality_ranking: bool) -> list:

@@ -404,6 +404,7 @@ def test_many_grasps_checked_at_once_get_the_verdicts_of_one_at_a_time():
             np.testing.assert_array_equal(verdict.contacts, alone.contacts)
             assert (verdict.antipodal, verdict.centred, verdict.clearance) == (
                 alone.antipodal, alone.centred, alone.clearance)
+            np.testing.assert_array_equal(verdict.incline, alone.incline)
             slow = check_grasp_reference(grasp, model)
             np.testing.assert_allclose(verdict.contacts, slow.contacts, atol=1e-12)
     assert check_grasps([], model) == []
@@ -547,3 +548,56 @@ def test_the_edge_rule_judges_each_slice_by_its_own_depths():
         if x > 0.02 and book_top - float(contacts[:, 2].max()) < JACO.edge_margin:
             on_book_edge.append(grasp)
     assert on_book_edge
+
+
+# -- the faces under the contacts ----------------------------------------------------
+def test_contact_normals_are_the_observed_faces_and_nan_off_the_cloud():
+    model = model_of(box_surface((0.08, 0.06, 0.10), n=4000, xy=(0.45, 0.0),
+                                 rng=np.random.default_rng(2)))
+    half = 0.5 * np.asarray(model.frame.extent)
+    side, top, far = [half[0], 0.0, 0.0], [0.0, 0.0, half[2]], [0.5, 0.5, 0.5]
+    normals = model.contact_normals(np.array([side, top, far]))
+    assert abs(normals[0, 0]) > 0.99 and abs(normals[1, 2]) > 0.99
+    assert np.isnan(normals[2]).all()
+    np.testing.assert_allclose(model.normal_alignment(np.array([side, far]), [0.0, 0.0, 1.0]),
+                               [abs(normals[0, 2]), 0.5])
+
+
+@pytest.mark.parametrize("degrees", [0.0, 20.0, 45.0, 70.0])
+def test_a_lying_cylinders_face_slopes_by_the_angle_from_its_equator(degrees):
+    radius = 0.02
+    model = model_of(lying_cylinder_surface(radius, 0.16, n=8000, xy=(0.45, 0.0),
+                                            rng=np.random.default_rng(4)))
+    # the frame's x lies along the cylinder; a point on its seen side at that angle
+    # above the equator (the frame's z is up, the axis at mid-height of the box)
+    axis_z = model.table + radius
+    t = np.radians(degrees)
+    for sign in (1.0, -1.0):
+        point = np.array([0.0, sign * radius * np.cos(t), axis_z + radius * np.sin(t)])
+        normal = model.contact_normals(point[None])[0]
+        assert abs(normal[2]) == pytest.approx(np.sin(t), abs=0.06)
+
+
+def test_grasps_pressing_on_sloped_faces_are_the_last_resort():
+    from graspling.grasping.feasibility import CONTACT_SLOPE
+
+    # a lying tube 2.8 cm thick: some fingertip grasps meet it above or below its equator
+    points = lying_cylinder_surface(0.014, 0.16, n=4000, xy=(0.45, 0.0), yaw=0.3,
+                                    rng=np.random.default_rng(5))
+    model = model_of(points)
+    plain = plan_grasps(points, TABLE, config=JACO)
+    inclines = [check_grasp(g, model, table_margin=JACO.table_margin).incline for g in plain.grasps]
+    limit = float(np.nanmedian(inclines))
+    assert np.nanmin(inclines) <= limit < np.nanmax(inclines)
+    upright = plan_grasps(points, TABLE, config=JACO.replace(max_contact_incline=limit))
+    kept = [check_grasp(g, model, table_margin=JACO.table_margin).incline for g in upright.grasps]
+    assert upright.grasps and all(not (incline > limit) for incline in kept)
+    assert sum(counts.get(CONTACT_SLOPE, 0) for counts in upright.rejected.values()) == \
+        sum(incline > limit for incline in inclines)
+    assert CONTACT_SLOPE in upright.messages
+    # where every grasp presses on a slope, the slopes are all there is: the plan stays
+    last = plan_grasps(points, TABLE, config=JACO.replace(max_contact_incline=1e-6))
+    assert [g.to_dict() for g in last.grasps] == [g.to_dict() for g in plain.grasps]
+    for bad in (0.0, -0.2, 1.5, True, "0.5"):
+        with pytest.raises(InvalidConfig, match="max_contact_incline"):
+            GraspConfig.for_jaco(max_contact_incline=bad)
