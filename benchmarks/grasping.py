@@ -13,7 +13,8 @@ baseline grasp); the planner with all the hand checks and the quality ranking
 up to three attempts) of the checked planner and N of the baseline on built-in
 objects, one process, as the protocol runs them (each trial in a world of its
 own, the planners taking turns), and reports wall seconds per trial, CPU
-seconds per pair of trials with the worlds' set-up, and the extrapolation to the
+seconds per pair of trials with the worlds' set-up (and the share of pybullet's
+physics steps in them), and the extrapolation to the
 protocol's 126 + 126 trials on two cores (the machine may be shared: the CPU
 figure is the one to compare). The same trials run again with every motion driven
 through the physics (the approach and the retreat too, which the trials set along
@@ -77,22 +78,41 @@ def _trials(n: int, seed: int, configs: dict) -> dict:
     """``n`` trials of the checked planner and ``n`` of the baseline under each of
     ``configs`` (name -> GraspTrialsConfig), object by object, the configurations
     taking turns on each object (so that a machine whose speed drifts slows them
-    alike): per configuration the results per planner and the CPU seconds."""
+    alike): per configuration the results per planner, the CPU seconds, and the
+    CPU seconds and count of pybullet's physics steps among them."""
+    import pybullet
+
     from graspling.evaluation.grasp_trials import run_object_trials
     from graspling.sim.objects import builtin_library
+
+    physics = {"cpu": 0.0, "steps": 0}
+    step = pybullet.stepSimulation
+
+    def timed_step(*args, **kwargs):
+        start = time.process_time()
+        try:
+            return step(*args, **kwargs)
+        finally:
+            physics["cpu"] += time.process_time() - start
+            physics["steps"] += 1
 
     library = builtin_library()
     names = ["can_1", "box_1", "mug_1", "bottle_1", "bowl_1", "ball_1", "cup_1", "marker_1"]
     planners = ("heuristic", "centroid_top")
-    out = {name: {"per": {planner: [] for planner in planners}, "cpu": 0.0, "trials": 0}
+    out = {name: {"per": {planner: [] for planner in planners}, "cpu": 0.0, "trials": 0,
+                  "physics_cpu": 0.0, "physics_steps": 0}
            for name in configs}
     orientations = next(iter(configs.values())).orientations
     for k in range(-(-n // orientations)):
         spec = library[names[k % len(names)]]
         for name, config in configs.items():
+            physics.update(cpu=0.0, steps=0)
             start_cpu = time.process_time()
-            results = run_object_trials(spec, config, seed + k, planners)
+            with mock.patch.object(pybullet, "stepSimulation", timed_step):
+                results = run_object_trials(spec, config, seed + k, planners)
             out[name]["cpu"] += time.process_time() - start_cpu
+            out[name]["physics_cpu"] += physics["cpu"]
+            out[name]["physics_steps"] += physics["steps"]
             out[name]["trials"] += config.orientations
             for result in results:
                 out[name]["per"][result.planner].append(result)
@@ -130,6 +150,11 @@ def whole_trials(n: int, seed: int) -> dict:
     out["cpu_s_per_trial_pair"] = per_pair
     out["all_driven_cpu_s_per_trial_pair"] = driven["cpu"] / driven["trials"]
     out["speedup_vs_all_driven"] = out["all_driven_cpu_s_per_trial_pair"] / per_pair
+    # where the time goes: pybullet's physics steps against everything else (look,
+    # plan, IK, set motions, set-up)
+    out["physics_cpu_s_per_trial_pair"] = fast["physics_cpu"] / fast["trials"]
+    out["physics_steps_per_trial_pair"] = fast["physics_steps"] / fast["trials"]
+    out["physics_share"] = fast["physics_cpu"] / fast["cpu"]
     out["protocol_126_plus_baseline_cpu_s"] = 126 * per_pair
     out["protocol_126_plus_baseline_on_2_cores_s"] = 126 * per_pair / 2.0
     out["target_s"] = 180.0
@@ -207,7 +232,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{w['cpu_s_per_trial_pair']:.2f} CPU s with the world's set-up, "
               f"{w['all_driven_cpu_s_per_trial_pair']:.2f} with every motion driven "
               f"({w['speedup_vs_all_driven']:.2f}x); 126 + 126 trials "
-              f"on 2 cores: {w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s (target < 180 s)")
+              f"on 2 cores: {w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s (target < 180 s); "
+              f"physics steps {100 * w['physics_share']:.0f}% of the CPU "
+              f"({w['physics_steps_per_trial_pair']:.0f} steps per pair, "
+              f"{1e3 * w['physics_cpu_s_per_trial_pair'] / w['physics_steps_per_trial_pair']:.2f} ms "
+              f"each)")
     out = Path(args.out)
     write_json(out / "grasping.json", {
         **run_record("benchmarks/grasping.py", config.to_dict(), seed=args.seed,
@@ -246,13 +275,17 @@ def _plot(path: Path, rows: list[dict], trials: dict | None = None) -> None:
         seconds = [63 * trials["cpu_s_per_trial_pair"],
                    63 * trials["all_driven_cpu_s_per_trial_pair"]]
         side.bar([0, 1], seconds, color=["tab:blue", "tab:gray"])
+        # the physics steps' part of the run as it is
+        side.bar([0], [63 * trials["physics_cpu_s_per_trial_pair"]], 0.5, color="tab:orange",
+                 label=f"physics steps ({100 * trials['physics_share']:.0f}%)")
         side.axhline(trials["target_s"], color="k", lw=0.8, ls="--",
                      label=f"{trials['target_s']:.0f} s target")
         side.set_xticks([0, 1])
         side.set_xticklabels(["as run", "every motion\ndriven"], fontsize=7)
         side.set_ylabel("126 + 126 trials on 2 cores (s)")
         side.set_title(f"whole trials ({trials['speedup_vs_all_driven']:.2f}x)", fontsize=8)
-        side.legend(fontsize=7)
+        # below the axes: the bars fill the panel's height
+        side.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.22))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
