@@ -382,7 +382,7 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
     # cylinder above or below its equator) presses the object down out of the hand
     # or up out of it, where friction cannot hold it
     incline = np.full(G, np.nan)
-    if len(feasible) and (antipodal or check_faces or model.has_normals):
+    if len(feasible) and (antipodal or model.has_normals):
         F = contacts.shape[1]
         normals = model.contact_normals(contacts[feasible].reshape(-1, 3))
         alignment[feasible] = _alignment(normals, np.repeat(Rs[feasible, :, 1], F, axis=0),

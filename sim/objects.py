@@ -436,7 +436,8 @@ def _urdf_mass_friction(urdf: Path, name: str) -> tuple[float | None, float | No
 #: holder is a vessel (its scan is closed over the cavity, so most of its volume is
 #: air, as a cup's), not a solid pen.
 CATEGORY_DENSITY: tuple[tuple[str, float], ...] = (
-    ("container", 150.0), ("holder", 150.0), ("pitcher", 100.0), ("chips", 170.0), ("cup", 150.0), ("mug", 300.0), ("bowl", 250.0),
+    ("container", 150.0), ("holder", 150.0),
+    ("pitcher", 100.0), ("chips", 170.0), ("cup", 150.0), ("mug", 300.0), ("bowl", 250.0),
     ("plate", 400.0), ("dish", 300.0), ("box", 500.0), ("can", 900.0), ("jar", 700.0),
     ("bottle", 600.0), ("cleanser", 600.0), ("shampoo", 600.0), ("conditioner", 600.0),
     ("repellent", 600.0), ("tube", 600.0), ("glue", 600.0), ("soap", 900.0),
