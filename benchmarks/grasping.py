@@ -227,16 +227,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.trials:
         summary["whole_trials"] = whole_trials(args.trials, args.seed)
         w = summary["whole_trials"]
+        steps = max(w["physics_steps_per_trial_pair"], 1)
+        step_ms = 1e3 * w["physics_cpu_s_per_trial_pair"] / steps
         print(f"whole trials: heuristic {w['heuristic']['wall_s_per_trial']:.2f} s, baseline "
               f"{w['centroid_top']['wall_s_per_trial']:.2f} s wall per trial; a pair "
               f"{w['cpu_s_per_trial_pair']:.2f} CPU s with the world's set-up, "
               f"{w['all_driven_cpu_s_per_trial_pair']:.2f} with every motion driven "
               f"({w['speedup_vs_all_driven']:.2f}x); 126 + 126 trials "
-              f"on 2 cores: {w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s (target < 180 s); "
-              f"physics steps {100 * w['physics_share']:.0f}% of the CPU "
-              f"({w['physics_steps_per_trial_pair']:.0f} steps per pair, "
-              f"{1e3 * w['physics_cpu_s_per_trial_pair'] / w['physics_steps_per_trial_pair']:.2f} ms "
-              f"each)")
+              f"on 2 cores: {w['protocol_126_plus_baseline_on_2_cores_s']:.0f} s "
+              f"(target < 180 s); physics steps {100 * w['physics_share']:.0f}% of the CPU "
+              f"({w['physics_steps_per_trial_pair']:.0f} steps per pair, {step_ms:.2f} ms each)")
     out = Path(args.out)
     write_json(out / "grasping.json", {
         **run_record("benchmarks/grasping.py", config.to_dict(), seed=args.seed,
