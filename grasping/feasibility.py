@@ -387,10 +387,9 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
         normals = model.contact_normals(contacts[feasible].reshape(-1, 3))
         alignment[feasible] = _alignment(normals, np.repeat(Rs[feasible, :, 1], F, axis=0),
                                          len(normals)).reshape(len(feasible), F)
-        vertical = np.abs(normals[:, 2]).reshape(len(feasible), F)
-        seen = ~np.isnan(vertical)
-        incline[feasible] = np.where(seen.any(axis=1),
-                                     np.where(seen, vertical, -np.inf).max(axis=1), np.nan)
+        # the largest over the seen contacts (fmax skips NaN; all unseen stays NaN)
+        incline[feasible] = np.fmax.reduce(np.abs(normals[:, 2]).reshape(len(feasible), F),
+                                           axis=1)
     terms = (_side_mean(alignment, model.hand.sides) if antipodal else np.zeros(G)).tolist()
     # the terms of every grasp at once, element by element as for one grasp alone
     centred = (1.0 - np.minimum(1.0, np.hypot(ps[:, 0], ps[:, 1]) / reach)).tolist()
@@ -464,8 +463,7 @@ def _alignment(normals: np.ndarray, direction, n: int) -> np.ndarray:
     if len(seen):
         direction = np.ascontiguousarray(np.broadcast_to(np.asarray(direction, float),
                                                          normals.shape))
-        with np.errstate(invalid="ignore"):
-            out[seen] = np.abs(np.einsum("ij,ij->i", normals, direction)[seen])
+        out[seen] = np.abs(np.einsum("ij,ij->i", normals, direction)[seen])
     return out
 
 
