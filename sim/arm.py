@@ -672,9 +672,10 @@ class JacoArm:
         return self.follow(self.plan_linear(position, orientation, speed), step, monitor)
 
     def move_to_joints(self, joint_positions, step: StepFn, speed: float = 1.0,
-                       monitor: MonitorFn | None = None) -> MotionRecord:
-        """Plan with ruckig and execute a joint-space motion to ``joint_positions``."""
-        return self.follow(self.plan_to(joint_positions, speed), step, monitor)
+                       monitor: MonitorFn | None = None, kinematic: str = "never") -> MotionRecord:
+        """Plan with ruckig and execute a joint-space motion to ``joint_positions``
+        (``kinematic`` as in :meth:`follow`)."""
+        return self.follow(self.plan_to(joint_positions, speed), step, monitor, kinematic=kinematic)
 
     def move_kinematic(self, joint_positions, speed: float = 1.0,
                        monitor: MonitorFn | None = None) -> MotionRecord:

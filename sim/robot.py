@@ -36,6 +36,7 @@ from __future__ import annotations
 import enum
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -109,10 +110,11 @@ class RobotConfig(StageConfig):
     kinematic_transit: bool = True
     #: the approach is set along its trajectory (contacts found at every sample) up to
     #: the hand's first contact and driven from there, when the target is at rest; the
-    #: retreat is set along its trajectory once the hand has touched nothing for
-    #: ``ArmConfig.clear_steps`` (:meth:`graspling.sim.arm.JacoArm.follow`). Where the
-    #: hand touches nothing, nothing it does moves anything: the same contacts at a
-    #: fraction of the physics steps
+    #: retreat, the withdrawal after a failed grasp and the park are set along their
+    #: trajectories once the hand has touched nothing for ``ArmConfig.clear_steps``
+    #: (:meth:`graspling.sim.arm.JacoArm.follow`), and the physics time they skip is
+    #: given afterwards to objects still moving. Where the hand touches nothing,
+    #: nothing it does moves anything: the same contacts at a fraction of the steps
     kinematic_free_motion: bool = True
     release_settle_time: float = 0.3
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
@@ -313,8 +315,18 @@ class SimulatedRobot:
         return self.arm.move_to_pose(position, quaternion, self._step, speed=speed)
 
     def park(self) -> MotionRecord:
-        """Move (by ruckig) to the park pose, out of the camera's view."""
-        return self.arm.move_to_joints(self.config.park_pose, self._step)
+        """Move (by ruckig) to the park pose, out of the camera's view.
+
+        With ``kinematic_free_motion`` the motion is driven until the arm has touched
+        nothing for ``ArmConfig.clear_steps`` and set along its trajectory from there
+        (``kinematic="when_clear"``); the physics time so skipped is then given to
+        the objects still moving (one knocked over by a failed grasp), so that the
+        scene is seen where it comes to rest, as after a driven park."""
+        if not self.config.kinematic_free_motion:
+            return self.arm.move_to_joints(self.config.park_pose, self._step)
+        record = self.arm.move_to_joints(self.config.park_pose, self._step, kinematic="when_clear")
+        self._until_at_rest(self._object_bodies(), record.set_steps)
+        return record
 
     def open_hand(self) -> float:
         """Open the fingers; returns the seconds it took."""
@@ -381,13 +393,17 @@ class SimulatedRobot:
         cfg = getattr(self.world, "config", None)
         return cfg if isinstance(cfg, WorldConfig) else WorldConfig()
 
-    def _until_at_rest(self, body: int | None, limit: int) -> int:
-        """Step until ``body`` has been still (:meth:`_at_rest`) for the world's
-        ``settle_hold_time``, at most ``limit`` steps; returns the steps taken."""
+    def _until_at_rest(self, body: int | Sequence[int] | None, limit: int) -> int:
+        """Step until ``body`` (or every one of several) has been still
+        (:meth:`_at_rest`) for the world's ``settle_hold_time``, at most ``limit``
+        steps; returns the steps taken."""
+        if limit <= 0:
+            return 0
+        bodies = [body] if body is None or isinstance(body, int) else list(body)
         hold = max(1, int(round(self._world_config().settle_hold_time / self.arm.time_step)))
         calm = steps = 0
         while steps < limit:
-            if self._at_rest(body):
+            if all(self._at_rest(b) for b in bodies):
                 calm += 1
                 if calm >= hold:
                     break
@@ -677,7 +693,11 @@ class SimulatedRobot:
                 position, quaternion = self.arm.grasp_pose()
                 try:
                     q = self.arm.inverse_kinematics(position + 0.08 * back, quaternion)
-                    timed("recover", self.arm.move_to_joints(q, self._step, speed=0.5).steps)
+                    kinematic = "when_clear" if self.config.kinematic_free_motion else "never"
+                    withdrawn = self.arm.move_to_joints(q, self._step, speed=0.5, kinematic=kinematic)
+                    timed("recover", withdrawn.steps)
+                    # the skipped physics time, to an object the failure set moving
+                    self._until_at_rest(target, withdrawn.set_steps)
                 except IKFailure:
                     log.info("could not withdraw after the failure")
             if self.config.return_to_park and stage is not GraspStage.PLANNING:

@@ -150,6 +150,36 @@ def test_free_motion_set_along_its_path_keeps_the_grasp_and_saves_physics():
     assert free.closing.fingers[0].stopped_by == driven.closing.fingers[0].stopped_by == "torque"
 
 
+def test_park_is_set_where_clear_and_gives_the_skipped_time_to_a_moving_object():
+    # the arm goes from above the table to the park pose while a box slides across
+    # the table; driven or set, the arm ends parked and the box where it comes to rest
+    outcomes = {}
+    for free in (False, True):
+        world = PlaneWorld()
+        try:
+            robot = SimulatedRobot(world, config=RobotConfig(kinematic_free_motion=free))
+            robot.reset()
+            robot.move_to_pose([0.40, 0.20, 0.25], TOP_DOWN)
+            box = world.add_box((0.45, -0.20), [0.03, 0.03, 0.03], friction=0.2)
+            pb.resetBaseVelocity(box, [0.8, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=world.client)
+            before = world.steps
+            record = robot.park()
+            linear, _ = pb.getBaseVelocity(box, physicsClientId=world.client)
+            outcomes[free] = (record, world.steps - before, world.position(box), np.linalg.norm(linear))
+            np.testing.assert_allclose(robot.arm.joint_positions(), robot.config.park_pose, atol=2e-3)
+            robot.arm.close()
+        finally:
+            world.close()
+    (driven, driven_steps, driven_end, _), (free, free_steps, free_end, speed) = outcomes[False], outcomes[True]
+    assert driven.set_steps == 0 and free.set_steps > 0.5 * free.steps
+    assert free.steps == pytest.approx(driven.steps, abs=5)
+    assert free_steps < 0.5 * driven_steps
+    # the box slid ~20 cm (half a second) in either case and is at rest where the driven park left it
+    assert speed < 0.01
+    assert np.linalg.norm(driven_end[:2] - [0.45, -0.20]) > 0.15
+    np.testing.assert_allclose(free_end, driven_end, atol=2e-3)
+
+
 def test_unreachable_grasp_fails_before_the_arm_moves(robot, world):
     before = robot.arm.joint_positions()
     # the check alone, without moving: the whole sequence is out of reach, and why
