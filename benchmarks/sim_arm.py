@@ -11,7 +11,9 @@ steps at 240 Hz):
 - ``arm_moving_monitored``: the same with the approach's contact monitor run
   after every step.
 
-It also times one IK solve and one ruckig plan, and one whole ``execute_grasp``
+It also times one IK solve and one ruckig plan, a 15 cm straight line of the gripper
+(waypoints by Newton steps against the general IK at each, in the same run), and one
+whole ``execute_grasp``
 (a box picked from above and put down), in real seconds against simulated
 seconds. Prints the figures and writes ``sim_arm.json`` to ``--out``.
 
@@ -21,14 +23,17 @@ seconds. Prints the figures and writes ``sim_arm.json`` to ``--out``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import statistics
 import sys
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pybullet as pb
+from graspling.errors import IKFailure, MotionError
 from graspling.evaluation.reporting import pyplot, run_record, write_json
 from graspling.grasping.types import Grasp, GraspStrategy
 from graspling.sim.arm import TOP_DOWN, ArmConfig, JacoArm
@@ -118,6 +123,30 @@ def main(argv: list[str] | None = None) -> int:
         plan_joint_motion(arm.config.rest_pose, q, arm.limits)
         plan_times.append(time.perf_counter() - start)
     results["ik_ms"] = {"median": statistics.median(ik_times) * 1e3, "max": max(ik_times) * 1e3}
+    # the straight lines of a grasp (15 cm up from each target): waypoints by Newton
+    # steps from the last one, against the general IK at every waypoint (the naive
+    # version), both in this run
+    lines = []
+    for target in targets:
+        try:
+            q = arm.inverse_kinematics(target, TOP_DOWN, seed=arm.config.rest_pose)
+            arm.plan_linear(target + [0.0, 0.0, 0.15], TOP_DOWN, 0.08, start=q)
+        except (IKFailure, MotionError):
+            continue            # out of reach at the top: not a line of a grasp
+        lines.append((q, target))
+    line_ms = {}
+    for name, patch in (("newton", contextlib.nullcontext()),
+                        ("general_ik", mock.patch.object(JacoArm, "_newton", lambda self, *a, **k: None))):
+        with patch:
+            times = []
+            for _ in range(3):
+                start = time.process_time()
+                for q, target in lines:
+                    arm.plan_linear(target + [0.0, 0.0, 0.15], TOP_DOWN, 0.08, start=q)
+                times.append((time.process_time() - start) / len(lines) * 1e3)
+        line_ms[name] = statistics.median(times)
+    results["straight_line_ms"] = {**line_ms, "lines": len(lines),
+                                   "speedup": line_ms["general_ik"] / line_ms["newton"]}
     results["ruckig_plan_ms"] = {"median": statistics.median(plan_times) * 1e3,
                                  "max": max(plan_times) * 1e3}
 
@@ -168,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['real_time_factor']:>13.1f}{r['ratio_to_objects_only']:>11.2f}")
     print(f"IK {results['ik_ms']['median']:.2f} ms median, ruckig plan "
           f"{results['ruckig_plan_ms']['median']:.3f} ms median")
+    line = results["straight_line_ms"]
+    print(f"15 cm straight line: {line['newton']:.1f} CPU ms with Newton waypoints, "
+          f"{line['general_ik']:.1f} with the general IK at each ({line['speedup']:.1f}x)")
     g = results["execute_grasp"]
     print(f"execute_grasp: success={g['success']} {g['simulated_seconds']:.1f} s simulated in "
           f"{g['wall_seconds']:.2f} s ({g['real_time_factor']:.1f}x real time)")

@@ -149,6 +149,30 @@ def _quat_angle(q1, q2) -> float:
     return 2.0 * math.acos(min(1.0, dot))
 
 
+def _quat_conjugate(q: np.ndarray) -> np.ndarray:
+    return np.array([-q[0], -q[1], -q[2], q[3]])
+
+
+def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The Hamilton product ``a b`` of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
+
+
+def _rotation_vector(q: np.ndarray) -> np.ndarray:
+    """Axis times angle (rad, at most pi) of the rotation a unit quaternion (x, y, z, w) makes."""
+    if q[3] < 0:
+        q = -q
+    sine = float(np.linalg.norm(q[:3]))
+    if sine < 1e-12:
+        return 2.0 * q[:3]
+    return q[:3] / sine * (2.0 * math.atan2(sine, float(q[3])))
+
+
 def _check_pose(position, orientation) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(position, dtype=float).reshape(-1)
     q = np.asarray(orientation, dtype=float).reshape(-1)
@@ -416,6 +440,42 @@ class JacoArm:
                 break
         return best
 
+    def _newton(self, seed: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+                iterations: int = 8) -> np.ndarray | None:
+        """Joints for a pose close to the one ``seed`` reaches (the next waypoint of a
+        straight line): Newton steps on the gripper frame's pose error through the
+        chain's geometric Jacobian, to 1e-7 m and 1e-6 rad (a 6-joint arm has no null
+        space, so near the seed the answer is the one any converged solver finds).
+        None when it ends farther than a tenth of the IK tolerances, outside the joint
+        limits, or with a link below the table; the caller then solves by
+        :meth:`inverse_kinematics`."""
+        kin = self._kin
+        zeros = [0.0] * 6
+        q = np.asarray(seed, float).copy()
+        target = orientation / np.linalg.norm(orientation)
+        for _ in range(iterations):
+            reached, quat = self.forward_kinematics(q)
+            # the rotation from where the frame is to the target, as a world rotation vector
+            rotation = _rotation_vector(_quat_multiply(target, _quat_conjugate(quat)))
+            angle = float(np.linalg.norm(rotation))
+            error = np.concatenate([position - reached, rotation])
+            if np.linalg.norm(error[:3]) <= 1e-7 and angle <= 1e-6:
+                break
+            linear, angular = pb.calculateJacobian(kin.body, kin.grasp_link, [0.0, 0.0, 0.0],
+                                                   q.tolist(), zeros, zeros, physicsClientId=kin.client)
+            J = np.vstack([np.asarray(linear), np.asarray(angular)])
+            try:
+                q = q + np.linalg.solve(J, error)
+            except np.linalg.LinAlgError:
+                return None                 # singular: leave it to the general solver
+        else:
+            reached, quat = self.forward_kinematics(q)
+        if (np.linalg.norm(position - reached) > 0.1 * self.config.ik_position_tolerance
+                or _quat_angle(quat, target) > 0.1 * self.config.ik_orientation_tolerance
+                or np.any(q < self.lower) or np.any(q > self.upper) or not self._clear_of_table(q)):
+            return None
+        return q
+
     def _clear_of_table(self, q: np.ndarray) -> bool:
         """No link frame below the mounting plane: an elbow under the table is no answer."""
         self.forward_kinematics(q)
@@ -656,10 +716,12 @@ class JacoArm:
         joints = [q_start]
         for k in range(1, n + 1):
             waypoint = start + offset * k / n
-            try:
-                q = self.inverse_kinematics(waypoint, orientation, seed=joints[-1], search=False)
-            except IKFailure:
-                q = self.inverse_kinematics(waypoint, orientation, seed=joints[-1])
+            q = self._newton(joints[-1], waypoint, orientation)
+            if q is None:
+                try:
+                    q = self.inverse_kinematics(waypoint, orientation, seed=joints[-1], search=False)
+                except IKFailure:
+                    q = self.inverse_kinematics(waypoint, orientation, seed=joints[-1])
             if np.max(np.abs(q - joints[-1])) > 0.6:
                 raise MotionError(f"no continuous straight line to {np.round(position, 4).tolist()}: "
                                   f"the IK branch changes at waypoint {k} of {n}")

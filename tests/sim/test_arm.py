@@ -393,6 +393,33 @@ def test_ik_recovers_every_pose_the_arm_can_take(scene, offsets):
     assert 2 * math.acos(min(1.0, abs(float(np.dot(quaternion, orientation))))) < arm.config.ik_orientation_tolerance
 
 
+@given(st.lists(st.floats(-0.5, 0.5, allow_nan=False), min_size=6, max_size=6),
+       st.lists(st.floats(-0.02, 0.02, allow_nan=False), min_size=6, max_size=6))
+def test_a_waypoint_a_step_from_its_seed_is_solved_by_newton_steps(scene, offsets, step):
+    """The straight lines' waypoints: from the joints of a nearby pose, the Newton
+    steps reach the pose of joints up to 0.02 rad away to 1e-4 m, and find those
+    joints (a 6-joint arm's answer near the seed is unique); a pose out of reach
+    gives None, for the general solver to report."""
+    _, arm, _ = scene
+    seed = np.clip(np.asarray(arm.config.rest_pose) + offsets, arm.lower + 0.05, arm.upper - 0.05)
+    q = seed + step
+    position, orientation = arm.forward_kinematics(q)
+    assume(position[2] > 0.05)
+    assume(arm._clear_of_table(q) and arm._clear_of_table(seed))
+    # away from the wrist singularity, where the step's joints are not the only answer
+    linear, angular = pb.calculateJacobian(arm._kin.body, arm._kin.grasp_link, [0.0, 0.0, 0.0],
+                                           [float(v) for v in q], [0.0] * 6, [0.0] * 6,
+                                           physicsClientId=arm._kin.client)
+    assume(np.linalg.svd(np.vstack([linear, angular]), compute_uv=False)[-1] > 0.05)
+    solution = arm._newton(seed, position, orientation)
+    assert solution is not None
+    reached, quaternion = arm.forward_kinematics(solution)
+    assert np.linalg.norm(reached - position) < 1e-4
+    assert 2 * math.acos(min(1.0, abs(float(np.dot(quaternion, orientation))))) < 1e-3
+    np.testing.assert_allclose(solution, q, atol=1e-3)
+    assert arm._newton(seed, position + [2.0, 0.0, 0.0], orientation) is None
+
+
 def test_a_straight_line_past_the_wrist_singularity_never_turns_back(scene):
     """The descent to the place pose of a tilted side grasp (a mug's, from a trial):
     the wrist turns fast near its singularity. Chained point-to-point segments had
