@@ -123,24 +123,31 @@ def test_grasp_from_above_picks_carries_and_places_a_box(world, kinematic_transi
     robot.arm.close()
 
 
-def test_free_motion_set_along_its_path_keeps_the_grasp_and_saves_physics():
-    # the same box and grasp as above, the approach and retreat driven or set, each
-    # in a world of its own
-    outcomes = {}
+def _driven_and_set(run):
+    """``run(world, robot)`` with every motion driven, then with the free motions set
+    (``kinematic_free_motion``), each in a world of its own: the two outcomes."""
+    outcomes = []
     for free in (False, True):
         world = PlaneWorld()
         try:
             robot = SimulatedRobot(world, config=RobotConfig(kinematic_free_motion=free))
             robot.reset()
-            box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
-            before = world.steps
-            result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05),
-                                         place_position=[0.40, -0.15, 0.05])
-            outcomes[free] = (result, world.steps - before, world.position(box))
+            outcomes.append(run(world, robot))
             robot.arm.close()
         finally:
             world.close()
-    (driven, driven_steps, driven_end), (free, free_steps, free_end) = outcomes[False], outcomes[True]
+    return outcomes
+
+
+def test_free_motion_set_along_its_path_keeps_the_grasp_and_saves_physics():
+    # the same box and grasp as above, the approach and retreat driven or set
+    def grasp(world, robot):
+        box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
+        before = world.steps
+        result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05), place_position=[0.40, -0.15, 0.05])
+        return result, world.steps - before, world.position(box)
+
+    (driven, driven_steps, driven_end), (free, free_steps, free_end) = _driven_and_set(grasp)
     assert driven.success and free.success, (driven.message, free.message)
     # the same simulated time, in far fewer physics steps: the approach and most of
     # the retreat touch nothing
@@ -153,24 +160,17 @@ def test_free_motion_set_along_its_path_keeps_the_grasp_and_saves_physics():
 def test_park_is_set_where_clear_and_gives_the_skipped_time_to_a_moving_object():
     # the arm goes from above the table to the park pose while a box slides across
     # the table; driven or set, the arm ends parked and the box where it comes to rest
-    outcomes = {}
-    for free in (False, True):
-        world = PlaneWorld()
-        try:
-            robot = SimulatedRobot(world, config=RobotConfig(kinematic_free_motion=free))
-            robot.reset()
-            robot.move_to_pose([0.40, 0.20, 0.25], TOP_DOWN)
-            box = world.add_box((0.45, -0.20), [0.03, 0.03, 0.03], friction=0.2)
-            pb.resetBaseVelocity(box, [0.8, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=world.client)
-            before = world.steps
-            record = robot.park()
-            linear, _ = pb.getBaseVelocity(box, physicsClientId=world.client)
-            outcomes[free] = (record, world.steps - before, world.position(box), np.linalg.norm(linear))
-            np.testing.assert_allclose(robot.arm.joint_positions(), robot.config.park_pose, atol=2e-3)
-            robot.arm.close()
-        finally:
-            world.close()
-    (driven, driven_steps, driven_end, _), (free, free_steps, free_end, speed) = outcomes[False], outcomes[True]
+    def park(world, robot):
+        robot.move_to_pose([0.40, 0.20, 0.25], TOP_DOWN)
+        box = world.add_box((0.45, -0.20), [0.03, 0.03, 0.03], friction=0.2)
+        pb.resetBaseVelocity(box, [0.8, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=world.client)
+        before = world.steps
+        record = robot.park()
+        linear, _ = pb.getBaseVelocity(box, physicsClientId=world.client)
+        np.testing.assert_allclose(robot.arm.joint_positions(), robot.config.park_pose, atol=2e-3)
+        return record, world.steps - before, world.position(box), np.linalg.norm(linear)
+
+    (driven, driven_steps, driven_end, _), (free, free_steps, free_end, speed) = _driven_and_set(park)
     assert driven.set_steps == 0 and free.set_steps > 0.5 * free.steps
     assert free.steps == pytest.approx(driven.steps, abs=5)
     assert free_steps < 0.5 * driven_steps
