@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from graspling.config import StageConfig, require_non_negative, require_positive
+from graspling.config import StageConfig, require_non_negative, require_positive, require_probability
 from graspling.errors import InvalidConfig
 from .frame import BOX_AXES
 from .hand import HandGeometry
@@ -304,12 +304,10 @@ class GraspConfig(StageConfig):
             require_non_negative(owner, min_grip_depth=self.min_grip_depth)
         if self.edge_margin is not None:
             require_non_negative(owner, edge_margin=self.edge_margin)
-        if self.max_contact_incline is not None and not (
-                isinstance(self.max_contact_incline, (int, float))
-                and not isinstance(self.max_contact_incline, bool)
-                and 0.0 < self.max_contact_incline <= 1.0):
-            raise InvalidConfig(f"{owner}.max_contact_incline must lie in (0, 1] or be None, "
-                                f"got {self.max_contact_incline!r}")
+        if self.max_contact_incline is not None:
+            # a vertical component of a unit normal: in (0, 1]
+            require_positive(owner, max_contact_incline=self.max_contact_incline)
+            require_probability(owner, max_contact_incline=self.max_contact_incline)
         if not (isinstance(self.min_contact_alignment, (int, float))
                 and 0.0 <= self.min_contact_alignment < 1.0):
             raise InvalidConfig(f"{owner}.min_contact_alignment must lie in [0, 1), "

@@ -449,8 +449,6 @@ class JacoArm:
         None when it ends farther than a tenth of the IK tolerances, outside the joint
         limits, or with a link below the table; the caller then solves by
         :meth:`inverse_kinematics`."""
-        kin = self._kin
-        zeros = [0.0] * 6
         q = np.asarray(seed, float).copy()
         target = orientation / np.linalg.norm(orientation)
         for _ in range(iterations):
@@ -461,11 +459,8 @@ class JacoArm:
             error = np.concatenate([position - reached, rotation])
             if np.linalg.norm(error[:3]) <= 1e-7 and angle <= 1e-6:
                 break
-            linear, angular = pb.calculateJacobian(kin.body, kin.grasp_link, [0.0, 0.0, 0.0],
-                                                   q.tolist(), zeros, zeros, physicsClientId=kin.client)
-            J = np.vstack([np.asarray(linear), np.asarray(angular)])
             try:
-                q = q + np.linalg.solve(J, error)
+                q = q + np.linalg.solve(self.jacobian(q), error)
             except np.linalg.LinAlgError:
                 return None                 # singular: leave it to the general solver
         else:
@@ -675,11 +670,11 @@ class JacoArm:
                    for contact in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client))
 
     def jacobian(self, joint_positions) -> np.ndarray:
-        """The gripper frame's ``(6, 6)`` geometric Jacobian (linear rows, then angular);
-        public API, not used by the straight-line planning any more."""
+        """The gripper frame's ``(6, 6)`` geometric Jacobian (linear rows, then angular)
+        at ``joint_positions`` (pybullet computes it from the positions given, whatever
+        the chain's state); the Newton steps of the straight lines' waypoints use it."""
         q = np.asarray(joint_positions, float)
         kin = self._kin
-        self.forward_kinematics(q)
         zeros = [0.0] * 6
         linear, angular = pb.calculateJacobian(kin.body, kin.grasp_link, [0.0, 0.0, 0.0],
                                                [float(v) for v in q], zeros, zeros,

@@ -322,10 +322,16 @@ class SimulatedRobot:
         (``kinematic="when_clear"``); the physics time so skipped is then given to
         the objects still moving (one knocked over by a failed grasp), so that the
         scene is seen where it comes to rest, as after a driven park."""
-        if not self.config.kinematic_free_motion:
-            return self.arm.move_to_joints(self.config.park_pose, self._step)
-        record = self.arm.move_to_joints(self.config.park_pose, self._step, kinematic="when_clear")
-        self._until_at_rest(self._object_bodies(), record.set_steps)
+        return self._move_clear(self.config.park_pose, self._object_bodies())
+
+    def _move_clear(self, q, bodies, speed: float = 1.0) -> MotionRecord:
+        """A joint-space motion of a hand that lets go (the withdrawal after a failed
+        grasp, the park): with ``kinematic_free_motion`` set along its trajectory once
+        the arm has touched nothing for ``ArmConfig.clear_steps``, and the physics time
+        so skipped given afterwards to ``bodies`` while they still move."""
+        kinematic = "when_clear" if self.config.kinematic_free_motion else "never"
+        record = self.arm.move_to_joints(q, self._step, speed=speed, kinematic=kinematic)
+        self._until_at_rest(bodies, record.set_steps)
         return record
 
     def open_hand(self) -> float:
@@ -397,8 +403,6 @@ class SimulatedRobot:
         """Step until ``body`` (or every one of several) has been still
         (:meth:`_at_rest`) for the world's ``settle_hold_time``, at most ``limit``
         steps; returns the steps taken."""
-        if limit <= 0:
-            return 0
         bodies = [body] if body is None or isinstance(body, int) else list(body)
         hold = max(1, int(round(self._world_config().settle_hold_time / self.arm.time_step)))
         calm = steps = 0
@@ -693,11 +697,8 @@ class SimulatedRobot:
                 position, quaternion = self.arm.grasp_pose()
                 try:
                     q = self.arm.inverse_kinematics(position + 0.08 * back, quaternion)
-                    kinematic = "when_clear" if self.config.kinematic_free_motion else "never"
-                    withdrawn = self.arm.move_to_joints(q, self._step, speed=0.5, kinematic=kinematic)
-                    timed("recover", withdrawn.steps)
-                    # the skipped physics time, to an object the failure set moving
-                    self._until_at_rest(target, withdrawn.set_steps)
+                    # the skipped physics time goes to an object the failure set moving
+                    timed("recover", self._move_clear(q, target, speed=0.5).steps)
                 except IKFailure:
                     log.info("could not withdraw after the failure")
             if self.config.return_to_park and stage is not GraspStage.PLANNING:
