@@ -79,7 +79,11 @@ class RobotConfig(StageConfig):
     """How carefully the robot moves in a grasp (speeds are fractions of the arm's limits)."""
 
     transit_speed: float = 1.0
-    carry_speed: float = 0.7
+    #: the carry with the object in hand, at the arm's joint speed limits as the empty
+    #: transits: an object that slips in the hand does so through the hold's creep
+    #: over time, not through the carry's accelerations, so a slower carry only gives
+    #: it longer (at 0.7 the development trials held as often, in more physics steps)
+    carry_speed: float = 1.0
     #: straight-line speeds of the gripper (m/s): a slow approach, a gentle lift
     approach_speed: float = 0.05
     lift_speed: float = 0.08
