@@ -17,9 +17,9 @@ seconds per pair of trials with the worlds' set-up (and the share of pybullet's
 physics steps in them), and the extrapolation to the
 protocol's 126 + 126 trials on two cores (the machine may be shared: the CPU
 figure is the one to compare). The same trials run again with every motion driven
-through the physics (the approach, the retreat, the withdrawal after a failure and
-the park too, which the trials set along their paths where the hand touches
-nothing): the ratio of the two CPU figures is the gain of that, and the successes
+through the physics (the approach, the retreat, the withdrawal after a failure,
+the park and the fingers' opening after a release too, which the trials set along
+their paths where the hand touches nothing): the ratio of the two CPU figures is the gain of that, and the successes
 of both are printed side by side.
 
 Prints a table and writes ``grasping.json`` and ``grasping.png`` to ``--out``.
@@ -125,8 +125,8 @@ def whole_trials(n: int, seed: int) -> dict:
     run as the protocol runs them: each trial in a world of its own (its set-up
     counted), the two planners taking turns; and the same trials with every motion
     driven through the physics (``RobotConfig.kinematic_free_motion`` off: the
-    approach, the retreat, the withdrawal and the park too), the naive version the
-    ratio is taken against."""
+    approach, the retreat, the withdrawal, the park and the opening too), the naive
+    version the ratio is taken against."""
     from graspling.evaluation.grasp_trials import GraspTrialsConfig
     from graspling.sim.robot import RobotConfig
 

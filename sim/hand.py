@@ -170,6 +170,8 @@ class JacoHand:
         self._finger_of_link = link_of_finger   # link index == its joint index in pybullet
         self.last_closing: ClosingResult | None = None
         self._held = np.zeros(3)
+        #: the steps of the last :meth:`open` set instead of driven (``clear_steps``)
+        self.set_steps = 0
 
     # --- state ---------------------------------------------------------------------
     def joint_angles(self) -> tuple[np.ndarray, np.ndarray]:
@@ -258,24 +260,78 @@ class JacoHand:
         self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
         self._held[:] = 0.0
 
-    def open(self, step: Callable[[], None], max_steps: int | None = None) -> float:
+    def open(self, step: Callable[[], None], max_steps: int | None = None,
+             clear_steps: int | None = None) -> float:
         """Open all fingers (position control to 0 at ``opening_velocity``); returns
-        the seconds it took. The motors keep the hand open afterwards."""
+        the seconds it took. The motors keep the hand open afterwards.
+
+        With ``clear_steps`` the opening is driven through the physics until no finger
+        has touched anything for that many steps, and from then on the fingers are
+        set on the rest of their path (the contacts found at each sample, no physics
+        step), driven again from the last clear sample if they touch something: a
+        hand letting go of an object moves nothing once it is clear of it. The steps
+        so set, which the physics skipped, are :attr:`set_steps` afterwards (0 when
+        every step was driven); the seconds returned count them as if driven."""
         dt = self.arm.time_step
         proximal, distal = self.joint_angles()
         start = np.concatenate([proximal, distal])
         duration = float(np.max(start)) / self.config.opening_velocity
         n = max(1, int(np.ceil(duration / dt))) if max_steps is None else int(max_steps)
+        rest = int(0.1 / dt)
+        rate = -start / duration if duration > 0 else np.zeros(6)
+        setting = False
+        clear = 0
+        self.set_steps = 0
+        previous = start
         for k in range(1, n + 1):
             fraction = min(1.0, k * dt / duration) if duration > 0 else 1.0
             target = start * (1.0 - fraction)
+            if setting:
+                if self._placed(target, rate):
+                    self.set_steps += 1
+                    previous = target
+                    continue
+                self._set_fingers(previous, rate)
+                setting, clear = False, 0
             self._hold_positions(target[:3], target[3:], self.config.max_torque)
             step()
+            previous = target
+            if clear_steps is not None:
+                clear = 0 if self.touching() else clear + 1
+                setting = clear >= clear_steps
         self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
         self._held[:] = 0.0
-        for _ in range(int(0.1 / dt)):          # let them come to rest at the stops
-            step()
-        return (n + int(0.1 / dt)) * dt
+        if setting and self._placed(np.zeros(6), np.zeros(6)):
+            # set open, at rest at the stops: the wait for them to come to rest is skipped
+            self.set_steps += rest
+        else:
+            if setting:
+                self._set_fingers(previous, rate)
+                self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
+            for _ in range(rest):          # let them come to rest at the stops
+                step()
+        return (n + rest) * dt
+
+    def touching(self) -> bool:
+        """Whether a finger is in contact with anything, by the contacts last found."""
+        return any(contact[3] in self._finger_of_link and contact[2] != self.body
+                   for contact in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client))
+
+    def _set_fingers(self, angles: np.ndarray, rates: np.ndarray) -> None:
+        pb.resetJointStatesMultiDof(self.body, self.proximal + self.distal,
+                                    [[float(v)] for v in angles],
+                                    targetVelocities=[[float(v)] for v in rates],
+                                    physicsClientId=self.client)
+
+    def _placed(self, angles: np.ndarray, rates: np.ndarray) -> bool:
+        """Set the fingers at ``angles`` and find the contacts there: True when no
+        finger touches anything (the motors then aim there too)."""
+        self._set_fingers(angles, rates)
+        pb.performCollisionDetection(physicsClientId=self.client)
+        if self.touching():
+            return False
+        self._hold_positions(angles[:3], angles[3:], self.config.max_torque)
+        return True
 
     def preshape(self, angle: float, step: Callable[[], None]) -> float:
         """Bring the fingers to proximal angle ``angle`` (the distal joints at their

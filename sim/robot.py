@@ -116,8 +116,9 @@ class RobotConfig(StageConfig):
     #: the hand's first contact and driven from there, when the target is at rest; the
     #: retreat, the withdrawal after a failed grasp and the park are set along their
     #: trajectories once the hand has touched nothing for ``ArmConfig.clear_steps``
-    #: (:meth:`graspling.sim.arm.JacoArm.follow`), and the physics time they skip is
-    #: given afterwards to objects still moving. Where the hand touches nothing,
+    #: (:meth:`graspling.sim.arm.JacoArm.follow`), as are the fingers opening after a
+    #: release or a failure (:meth:`graspling.sim.hand.JacoHand.open`), and the
+    #: physics time they skip is given afterwards to objects still moving. Where the hand touches nothing,
     #: nothing it does moves anything: the same contacts at a fraction of the steps
     kinematic_free_motion: bool = True
     release_settle_time: float = 0.3
@@ -328,15 +329,21 @@ class SimulatedRobot:
         scene is seen where it comes to rest, as after a driven park."""
         return self._move_clear(self.config.park_pose, self._object_bodies())
 
-    def _move_clear(self, q, bodies, speed: float = 1.0) -> MotionRecord:
+    def _move_clear(self, q, bodies, speed: float = 1.0, skipped: int = 0) -> MotionRecord:
         """A joint-space motion of a hand that lets go (the withdrawal after a failed
         grasp, the park): with ``kinematic_free_motion`` set along its trajectory once
         the arm has touched nothing for ``ArmConfig.clear_steps``, and the physics time
-        so skipped given afterwards to ``bodies`` while they still move."""
+        so skipped (with ``skipped`` steps skipped before it, by the hand's opening)
+        given afterwards to ``bodies`` while they still move."""
         kinematic = "when_clear" if self.config.kinematic_free_motion else "never"
         record = self.arm.move_to_joints(q, self._step, speed=speed, kinematic=kinematic)
-        self._until_at_rest(bodies, record.set_steps)
+        self._until_at_rest(bodies, skipped + record.set_steps)
         return record
+
+    def _clear_steps(self) -> int | None:
+        """How long the hand must have touched nothing before the rest of its opening
+        is set instead of driven (None: always driven)."""
+        return self.arm.config.clear_steps if self.config.kinematic_free_motion else None
 
     def open_hand(self) -> float:
         """Open the fingers; returns the seconds it took."""
@@ -669,7 +676,8 @@ class SimulatedRobot:
             timed("place", record.steps)
             if record.aborted == DROPPED:
                 raise _Abort(stage, FailureReason.SLIPPED, "the object fell from the hand on the way down")
-            timed("release", int(round(self.hand.open(self._step) / dt)))
+            timed("release", int(round(self.hand.open(self._step, clear_steps=self._clear_steps()) / dt)))
+            opened = self.hand.set_steps
             retreat = paths["retreat"]
             if record.aborted:
                 # up from where the hand stopped, not from the planned place pose
@@ -684,7 +692,7 @@ class SimulatedRobot:
             # the physics time the retreat skipped where the hand was clear is given
             # back to an object still moving (tipping over, rolling away), so that it
             # is judged where it comes to rest, as after a driven retreat
-            timed("release", settle + self._until_at_rest(target, withdrawn.set_steps))
+            timed("release", settle + self._until_at_rest(target, opened + withdrawn.set_steps))
             if self.config.return_to_park:
                 timed("park", self.park().steps)
             stage = GraspStage.DONE
@@ -695,14 +703,16 @@ class SimulatedRobot:
             log.info("grasp failed at %s: %s (%s)", stage.value, failure.value, message)
             if stage not in (GraspStage.PLANNING, GraspStage.PRE_GRASP):
                 # back off: open the hand and withdraw along the approach
-                timed("recover", int(round(self.hand.open(self._step) / dt)))
+                timed("recover", int(round(self.hand.open(self._step, clear_steps=self._clear_steps())
+                                           / dt)))
+                opened = self.hand.set_steps
                 back = approach_dir / np.linalg.norm(approach_dir) if np.linalg.norm(approach_dir) > 0 \
                     else np.array([0.0, 0.0, 1.0])
                 position, quaternion = self.arm.grasp_pose()
                 try:
                     q = self.arm.inverse_kinematics(position + 0.08 * back, quaternion)
                     # the skipped physics time goes to an object the failure set moving
-                    timed("recover", self._move_clear(q, target, speed=0.5).steps)
+                    timed("recover", self._move_clear(q, target, speed=0.5, skipped=opened).steps)
                 except IKFailure:
                     log.info("could not withdraw after the failure")
             if self.config.return_to_park and stage is not GraspStage.PLANNING:

@@ -180,6 +180,33 @@ def test_park_is_set_where_clear_and_gives_the_skipped_time_to_a_moving_object()
     np.testing.assert_allclose(free_end, driven_end, atol=2e-3)
 
 
+def test_the_release_opening_is_set_once_the_fingers_are_clear():
+    # the hand closes on a box and lets go; driven, or set from the moment the
+    # fingers have touched nothing for clear_steps: the same open hand and box
+    def release(world, robot):
+        box = world.add_box((0.45, 0.0), [0.025, 0.03, 0.04])
+        robot.move_to_pose([0.45, 0.0, 0.20], TOP_DOWN)
+        robot.move_to_pose([0.45, 0.0, 0.05], TOP_DOWN, speed=0.3)
+        closing = robot.close_hand()
+        assert closing.holding
+        before = world.steps
+        clear = robot.arm.config.clear_steps if robot.config.kinematic_free_motion else None
+        seconds = robot.hand.open(robot._step, clear_steps=clear)
+        assert not robot.hand.touching()
+        proximal, distal = robot.hand.joint_angles()
+        np.testing.assert_allclose(np.concatenate([proximal, distal]), 0.0, atol=0.02)
+        return seconds, robot.hand.set_steps, world.steps - before, world.position(box)
+
+    (driven, driven_set, driven_steps, driven_box), (free, free_set, free_steps, free_box) = \
+        _driven_and_set(release)
+    assert driven_set == 0 and driven_steps == round(driven / (1 / 240))
+    # the same simulated time, but the physics stepped only until the fingers were clear
+    assert free == pytest.approx(driven)
+    assert free_set > 0 and free_steps + free_set == driven_steps
+    assert free_steps < 0.5 * driven_steps
+    np.testing.assert_allclose(free_box, driven_box, atol=1e-3)
+
+
 def test_unreachable_grasp_fails_before_the_arm_moves(robot, world):
     before = robot.arm.joint_positions()
     # the check alone, without moving: the whole sequence is out of reach, and why
@@ -260,9 +287,9 @@ def test_the_set_down_stops_where_the_object_touches_the_table(world, guarded):
     released = []
     opening = robot.hand.open
 
-    def record_open(step):
+    def record_open(step, **options):
         released.append(float(robot.arm.grasp_pose()[0][2]))
-        return opening(step)
+        return opening(step, **options)
 
     robot.hand.open = record_open
     place = np.array([0.40, -0.15, 0.02])
