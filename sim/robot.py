@@ -84,9 +84,11 @@ class RobotConfig(StageConfig):
     #: over time, not through the carry's accelerations, so a slower carry only gives
     #: it longer (at 0.7 the development trials held as often, in more physics steps)
     carry_speed: float = 1.0
-    #: straight-line speeds of the gripper (m/s): a slow approach, a gentle lift
+    #: straight-line speeds of the gripper (m/s): a slow approach; the lift, the
+    #: put-down and the retreat (at 0.08 the development trials held as often, in
+    #: 5-8% more simulated time)
     approach_speed: float = 0.05
-    lift_speed: float = 0.08
+    lift_speed: float = 0.12
     #: the target counts as pushed (a collision) when it moves this far during the approach
     push_tolerance: float = 0.02
     #: after the lift, the object must have risen by this fraction of the lift height
