@@ -120,8 +120,9 @@ class RobotConfig(StageConfig):
     #: trajectories once the hand has touched nothing for ``ArmConfig.clear_steps``
     #: (:meth:`graspling.sim.arm.JacoArm.follow`), as are the fingers opening after a
     #: release or a failure (:meth:`graspling.sim.hand.JacoHand.open`), and the
-    #: physics time they skip is given afterwards to objects still moving. Where the hand touches nothing,
-    #: nothing it does moves anything: the same contacts at a fraction of the steps
+    #: physics time they skip is given afterwards to objects still moving. Where the
+    #: hand touches nothing, nothing it does moves anything: the same contacts at a
+    #: fraction of the steps
     kinematic_free_motion: bool = True
     release_settle_time: float = 0.3
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
@@ -678,7 +679,8 @@ class SimulatedRobot:
             timed("place", record.steps)
             if record.aborted == DROPPED:
                 raise _Abort(stage, FailureReason.SLIPPED, "the object fell from the hand on the way down")
-            timed("release", int(round(self.hand.open(self._step, clear_steps=self._clear_steps()) / dt)))
+            opening = self.hand.open(self._step, clear_steps=self._clear_steps())
+            timed("release", int(round(opening / dt)))
             opened = self.hand.set_steps
             retreat = paths["retreat"]
             if record.aborted:
@@ -705,8 +707,8 @@ class SimulatedRobot:
             log.info("grasp failed at %s: %s (%s)", stage.value, failure.value, message)
             if stage not in (GraspStage.PLANNING, GraspStage.PRE_GRASP):
                 # back off: open the hand and withdraw along the approach
-                timed("recover", int(round(self.hand.open(self._step, clear_steps=self._clear_steps())
-                                           / dt)))
+                opening = self.hand.open(self._step, clear_steps=self._clear_steps())
+                timed("recover", int(round(opening / dt)))
                 opened = self.hand.set_steps
                 back = approach_dir / np.linalg.norm(approach_dir) if np.linalg.norm(approach_dir) > 0 \
                     else np.array([0.0, 0.0, 1.0])
@@ -717,6 +719,7 @@ class SimulatedRobot:
                     timed("recover", self._move_clear(q, target, speed=0.5, skipped=opened).steps)
                 except IKFailure:
                     log.info("could not withdraw after the failure")
+                    self._until_at_rest(target, opened)
             if self.config.return_to_park and stage is not GraspStage.PLANNING:
                 timed("park", self.park().steps)
         displacement = self._position(target) - start if target is not None else np.zeros(3)
