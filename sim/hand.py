@@ -314,8 +314,7 @@ class JacoHand:
 
     def touching(self) -> bool:
         """Whether a finger is in contact with anything, by the contacts last found."""
-        return any(contact[3] in self._finger_of_link and contact[2] != self.body
-                   for contact in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client))
+        return bool(self.contact_bodies())
 
     def _set_fingers(self, angles: np.ndarray, rates: np.ndarray) -> None:
         pb.resetJointStatesMultiDof(self.body, self.proximal + self.distal,
