@@ -144,9 +144,14 @@ class MotionRecord:
 
 
 def _quat_angle(q1, q2) -> float:
-    """The rotation angle between two unit quaternions (x, y, z, w), rad."""
-    dot = abs(float(np.dot(np.asarray(q1, float), np.asarray(q2, float))))
-    return 2.0 * math.acos(min(1.0, dot))
+    """The rotation angle between two quaternions (x, y, z, w), rad: normalised, and
+    from the relative rotation's atan2, not the arccosine of their dot product, which
+    near 1 turns pybullet's single-precision quaternions (unit to about 1e-7) into
+    errors of about 1e-3 rad between two equal poses."""
+    a = np.asarray(q1, float)
+    b = np.asarray(q2, float)
+    relative = _quat_multiply(a / np.linalg.norm(a), _quat_conjugate(b / np.linalg.norm(b)))
+    return float(np.linalg.norm(_rotation_vector(relative)))
 
 
 def _quat_conjugate(q: np.ndarray) -> np.ndarray:

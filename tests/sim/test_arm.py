@@ -390,7 +390,24 @@ def test_ik_recovers_every_pose_the_arm_can_take(scene, offsets):
     solution = arm.inverse_kinematics(position, orientation, seed=arm.config.rest_pose)
     reached, quaternion = arm.forward_kinematics(solution)
     assert np.linalg.norm(reached - position) < arm.config.ik_position_tolerance
-    assert 2 * math.acos(min(1.0, abs(float(np.dot(quaternion, orientation))))) < arm.config.ik_orientation_tolerance
+    assert (Rotation.from_quat(quaternion) * Rotation.from_quat(orientation).inv()).magnitude() < arm.config.ik_orientation_tolerance
+
+
+@given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=4, max_size=4),
+       st.floats(0.0, 3.0), st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3))
+def test_the_angle_between_two_quaternions_is_exact_near_zero(components, angle, axis):
+    """The rotation between two poses, as scipy's rotation gives it, also for two
+    equal poses read in single precision (the arccosine of their dot product made
+    about 1e-3 rad of those, a tenth of the IK's orientation tolerance)."""
+    from graspling.sim.arm import _quat_angle
+
+    assume(np.linalg.norm(components) > 0.1 and np.linalg.norm(axis) > 0.1)
+    first = Rotation.from_quat(components)
+    turned = Rotation.from_rotvec(np.asarray(axis) / np.linalg.norm(axis) * angle) * first
+    expected = (turned * first.inv()).magnitude()
+    assert _quat_angle(turned.as_quat(), first.as_quat()) == pytest.approx(expected, abs=1e-9)
+    single = first.as_quat().astype(np.float32).astype(np.float64)
+    assert _quat_angle(single, first.as_quat()) < 1e-6
 
 
 @given(st.lists(st.floats(-0.5, 0.5, allow_nan=False), min_size=6, max_size=6),
@@ -415,7 +432,7 @@ def test_a_waypoint_a_step_from_its_seed_is_solved_by_newton_steps(scene, offset
     assert solution is not None
     reached, quaternion = arm.forward_kinematics(solution)
     assert np.linalg.norm(reached - position) < 1e-4
-    assert 2 * math.acos(min(1.0, abs(float(np.dot(quaternion, orientation))))) < 1e-3
+    assert (Rotation.from_quat(quaternion) * Rotation.from_quat(orientation).inv()).magnitude() < 1e-3
     np.testing.assert_allclose(solution, q, atol=1e-3)
     assert arm._newton(seed, position + [2.0, 0.0, 0.0], orientation) is None
 
