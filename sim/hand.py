@@ -169,7 +169,6 @@ class JacoHand:
             link_of_finger[d] = i
         self._finger_of_link = link_of_finger   # link index == its joint index in pybullet
         self.last_closing: ClosingResult | None = None
-        self._held = np.zeros(3)
         #: the steps of the last :meth:`open` set instead of driven (``clear_steps``)
         self.set_steps = 0
 
@@ -213,7 +212,6 @@ class JacoHand:
                                      pb.POSITION_CONTROL, targetPositions=list(targets),
                                      forces=list(forces), positionGains=[0.5, 0.5],
                                      physicsClientId=self.client)
-        self._held[finger] = forces[0] if finger else cfg.torque_threshold
 
     def _held_torque(self) -> np.ndarray:
         states = pb.getJointStates(self.body, self.proximal, physicsClientId=self.client)
@@ -258,7 +256,6 @@ class JacoHand:
     def hold_open(self) -> None:
         """Command the fingers open (after a teleporting reset); no physics steps."""
         self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
-        self._held[:] = 0.0
 
     def open(self, step: Callable[[], None], max_steps: int | None = None,
              clear_steps: int | None = None) -> float:
@@ -300,7 +297,6 @@ class JacoHand:
                 clear = 0 if self.touching() else clear + 1
                 setting = clear >= clear_steps
         self._hold_positions(np.zeros(3), np.zeros(3), self.config.max_torque)
-        self._held[:] = 0.0
         if setting and self._placed(np.zeros(6), np.zeros(6)):
             # set open, at rest at the stops: the wait for them to come to rest is skipped
             self.set_steps += rest
@@ -351,7 +347,6 @@ class JacoHand:
             target = start + (goal - start) * min(1.0, k * dt / duration if duration > 0 else 1.0)
             self._hold_positions(target[:3], target[3:], cfg.max_torque)
             step()
-        self._held[:] = 0.0
         for _ in range(int(0.1 / dt)):          # let them come to rest there
             step()
         return (n + int(0.1 / dt)) * dt
