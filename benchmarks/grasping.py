@@ -19,8 +19,8 @@ protocol's 126 + 126 trials on two cores (the machine may be shared: the CPU
 figure is the one to compare). The same trials run again with every motion driven
 through the physics (the approach, the retreat, the withdrawal after a failure,
 the park and the fingers' opening after a release too, which the trials set along
-their paths where the hand touches nothing): the ratio of the two CPU figures is the gain of that, and the successes
-of both are printed side by side.
+their paths where the hand touches nothing): the ratio of the two CPU figures is
+the gain of that, and the successes of both are printed side by side.
 
 Prints a table and writes ``grasping.json`` and ``grasping.png`` to ``--out``.
 

@@ -135,8 +135,9 @@ def main(argv: list[str] | None = None) -> int:
             continue            # out of reach at the top: not a line of a grasp
         lines.append((q, target))
     line_ms = {}
-    for name, patch in (("newton", contextlib.nullcontext()),
-                        ("general_ik", mock.patch.object(JacoArm, "_newton", lambda self, *a, **k: None))):
+    # the naive version: no Newton steps, so every waypoint goes to the general IK
+    general_ik = mock.patch.object(JacoArm, "_newton", lambda self, *a, **k: None)
+    for name, patch in (("newton", contextlib.nullcontext()), ("general_ik", general_ik)):
         with patch:
             times = []
             for _ in range(3):

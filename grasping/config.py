@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from graspling.config import StageConfig, require_non_negative, require_positive, require_probability
+from graspling.config import (StageConfig, require_non_negative, require_positive,
+                               require_probability)
 from graspling.errors import InvalidConfig
 from .frame import BOX_AXES
 from .hand import HandGeometry

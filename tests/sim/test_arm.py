@@ -378,6 +378,11 @@ def test_straight_line_motion_stays_on_the_line_within_the_limits(scene):
     assert np.max(np.abs(record.velocity) / np.array(arm.limits.velocity)) <= 1.01
 
 
+def _angle(q1, q2) -> float:
+    """The rotation between two quaternions (x, y, z, w), rad, as scipy computes it."""
+    return float((Rotation.from_quat(q1) * Rotation.from_quat(q2).inv()).magnitude())
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.floats(-0.5, 0.5, allow_nan=False), min_size=6, max_size=6))
 def test_ik_recovers_every_pose_the_arm_can_take(scene, offsets):
@@ -390,7 +395,7 @@ def test_ik_recovers_every_pose_the_arm_can_take(scene, offsets):
     solution = arm.inverse_kinematics(position, orientation, seed=arm.config.rest_pose)
     reached, quaternion = arm.forward_kinematics(solution)
     assert np.linalg.norm(reached - position) < arm.config.ik_position_tolerance
-    assert (Rotation.from_quat(quaternion) * Rotation.from_quat(orientation).inv()).magnitude() < arm.config.ik_orientation_tolerance
+    assert _angle(quaternion, orientation) < arm.config.ik_orientation_tolerance
 
 
 @given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=4, max_size=4),
@@ -404,7 +409,7 @@ def test_the_angle_between_two_quaternions_is_exact_near_zero(components, angle,
     assume(np.linalg.norm(components) > 0.1 and np.linalg.norm(axis) > 0.1)
     first = Rotation.from_quat(components)
     turned = Rotation.from_rotvec(np.asarray(axis) / np.linalg.norm(axis) * angle) * first
-    expected = (turned * first.inv()).magnitude()
+    expected = _angle(turned.as_quat(), first.as_quat())
     assert _quat_angle(turned.as_quat(), first.as_quat()) == pytest.approx(expected, abs=1e-9)
     single = first.as_quat().astype(np.float32).astype(np.float64)
     assert _quat_angle(single, first.as_quat()) < 1e-6
@@ -432,7 +437,7 @@ def test_a_waypoint_a_step_from_its_seed_is_solved_by_newton_steps(scene, offset
     assert solution is not None
     reached, quaternion = arm.forward_kinematics(solution)
     assert np.linalg.norm(reached - position) < 1e-4
-    assert (Rotation.from_quat(quaternion) * Rotation.from_quat(orientation).inv()).magnitude() < 1e-3
+    assert _angle(quaternion, orientation) < 1e-3
     np.testing.assert_allclose(solution, q, atol=1e-3)
     assert arm._newton(seed, position + [2.0, 0.0, 0.0], orientation) is None
 

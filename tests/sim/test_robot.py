@@ -144,7 +144,8 @@ def test_free_motion_set_along_its_path_keeps_the_grasp_and_saves_physics():
     def grasp(world, robot):
         box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
         before = world.steps
-        result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05), place_position=[0.40, -0.15, 0.05])
+        result = robot.execute_grasp(top_grasp(0.45, 0.10, 0.05),
+                                     place_position=[0.40, -0.15, 0.05])
         return result, world.steps - before, world.position(box)
 
     (driven, driven_steps, driven_end), (free, free_steps, free_end) = _driven_and_set(grasp)
@@ -170,7 +171,8 @@ def test_park_is_set_where_clear_and_gives_the_skipped_time_to_a_moving_object()
         np.testing.assert_allclose(robot.arm.joint_positions(), robot.config.park_pose, atol=2e-3)
         return record, world.steps - before, world.position(box), np.linalg.norm(linear)
 
-    (driven, driven_steps, driven_end, _), (free, free_steps, free_end, speed) = _driven_and_set(park)
+    (driven, driven_steps, driven_end, _), (free, free_steps, free_end, speed) = \
+        _driven_and_set(park)
     assert driven.set_steps == 0 and free.set_steps > 0.5 * free.steps
     assert free.steps == pytest.approx(driven.steps, abs=5)
     assert free_steps < 0.5 * driven_steps
@@ -190,8 +192,7 @@ def test_the_release_opening_is_set_once_the_fingers_are_clear():
         closing = robot.close_hand()
         assert closing.holding
         before = world.steps
-        clear = robot.arm.config.clear_steps if robot.config.kinematic_free_motion else None
-        seconds = robot.hand.open(robot._step, clear_steps=clear)
+        seconds = robot.hand.open(robot._step, clear_steps=robot._clear_steps())
         assert not robot.hand.touching()
         proximal, distal = robot.hand.joint_angles()
         np.testing.assert_allclose(np.concatenate([proximal, distal]), 0.0, atol=0.02)
