@@ -66,6 +66,13 @@ class HandConfig(StageConfig):
     # Finger 1 balances the two of them, so they press with at most half its effort.
     squeeze_overshoot: float = 0.3       # rad past the stop angle a pressing finger aims at
     squeeze_torque: float = 0.4          # N m fingers 2 and 3 keep pressing with once stopped
+    # The grip reflex (:meth:`JacoHand.slip_reflex`): once a pressing finger has swung
+    # ``slip_reflex_angle`` past where the closing left it, the object is sliding out
+    # of the hand, and fingers 2 and 3 press with ``slip_torque`` from then on. A
+    # firmer squeeze from the start folds the nearly straight fingertips back on a
+    # wide box; felt slipping, it holds a heavy bottle. 0 turns the reflex off.
+    slip_torque: float = 0.8             # N m
+    slip_reflex_angle: float = 0.03      # rad
 
     def validate(self) -> None:
         require_positive("HandConfig", closing_velocity=self.closing_velocity,
@@ -75,7 +82,12 @@ class HandConfig(StageConfig):
                          distal_torque=self.distal_torque, timeout=self.timeout,
                          proximal_limit=self.proximal_limit, distal_limit=self.distal_limit,
                          squeeze_overshoot=self.squeeze_overshoot,
-                         squeeze_torque=self.squeeze_torque)
+                         squeeze_torque=self.squeeze_torque,
+                         slip_reflex_angle=self.slip_reflex_angle)
+        if not self.slip_torque >= 0.0 or self.slip_torque > 0.5 * self.max_torque:
+            raise InvalidConfig(f"HandConfig.slip_torque ({self.slip_torque}) must lie in [0, half "
+                                f"max_torque ({self.max_torque})]: finger 1 holds against fingers "
+                                "2 and 3 together")
         if self.squeeze_torque > 0.5 * self.max_torque:
             raise InvalidConfig(f"HandConfig.squeeze_torque ({self.squeeze_torque}) must be at most "
                                 f"half max_torque ({self.max_torque}): finger 1 holds against "
@@ -171,6 +183,8 @@ class JacoHand:
         self.last_closing: ClosingResult | None = None
         #: the steps of the last :meth:`open` set instead of driven (``clear_steps``)
         self.set_steps = 0
+        #: whether :meth:`slip_reflex` has firmed the grip since the last :meth:`close`
+        self.firmed = False
 
     # --- state ---------------------------------------------------------------------
     def joint_angles(self) -> tuple[np.ndarray, np.ndarray]:
@@ -212,6 +226,43 @@ class JacoHand:
                                      pb.POSITION_CONTROL, targetPositions=list(targets),
                                      forces=list(forces), positionGains=[0.5, 0.5],
                                      physicsClientId=self.client)
+
+    def slip_reflex(self) -> bool:
+        """Firm the grip when the object starts to slide out of it; True when it did.
+
+        Judged, like :meth:`grip_check`, on the joints alone: once a finger that
+        stopped on torque and keeps pressing (2 or 3) has swung more than
+        ``slip_reflex_angle`` past the angle the closing left it at, the pressing
+        fingers aim ``squeeze_overshoot`` past where they are now with
+        ``slip_torque``, their distal linkage yielding at ``distal_torque`` raised
+        in the same proportion (finger 1 holds its angle, up to ``max_torque``). Once per
+        closing; nothing happens when ``slip_torque`` is not above ``squeeze_torque``.
+        """
+        cfg = self.config
+        closing = self.last_closing
+        if self.firmed or closing is None or not cfg.slip_torque > cfg.squeeze_torque:
+            return False
+        pressing = [f.finger - 1 for f in closing.fingers[1:] if f.stopped_by == "torque"]
+        if not pressing:
+            return False
+        proximal, distal = self.joint_angles()
+        if not any(proximal[i] - closing.fingers[i].proximal_angle > cfg.slip_reflex_angle
+                   for i in pressing):
+            return False
+        # the distal linkage yields at a torque firmed in the same proportion: with
+        # only the proximal joint pressing harder, a fingertip folds back and slides off
+        distal_torque = cfg.distal_torque * cfg.slip_torque / cfg.squeeze_torque
+        for i in pressing:
+            pb.setJointMotorControlArray(
+                self.body, [self.proximal[i], self.distal[i]], pb.POSITION_CONTROL,
+                targetPositions=[min(float(proximal[i]) + cfg.squeeze_overshoot, cfg.proximal_limit),
+                                 min(float(distal[i]) + cfg.squeeze_overshoot, cfg.distal_limit)],
+                forces=[cfg.slip_torque, distal_torque], positionGains=[0.5, 0.5],
+                physicsClientId=self.client)
+        self.firmed = True
+        log.debug("slip felt: fingers %s firmed to %.2f N m", [i + 1 for i in pressing],
+                  cfg.slip_torque)
+        return True
 
     def _held_torque(self) -> np.ndarray:
         states = pb.getJointStates(self.body, self.proximal, physicsClientId=self.client)
@@ -363,6 +414,7 @@ class JacoHand:
         cfg = self.config
         dt = self.arm.time_step
         joints = self.proximal + self.distal
+        self.firmed = False
         # free the proximal joints from pybullet's built-in motors: their torque is ours
         pb.setJointMotorControlArray(self.body, self.proximal, pb.VELOCITY_CONTROL,
                                      targetVelocities=[0.0] * 3, forces=[0.0] * 3,

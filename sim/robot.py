@@ -45,6 +45,7 @@ import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
+from graspling.grasping.types import GraspStrategy
 from . import jaco_model
 from .arm import ArmConfig, JacoArm, MotionRecord
 from .hand import ClosingResult, HandConfig, JacoHand
@@ -125,6 +126,13 @@ class RobotConfig(StageConfig):
     #: fraction of the steps
     kinematic_free_motion: bool = True
     release_settle_time: float = 0.3
+    #: grasps of these strategies hold the object without the grip reflex
+    #: (:meth:`graspling.sim.hand.JacoHand.slip_reflex`): the vertical side grasp
+    #: pinches a wall or a flat object's edge between the fingertips, where the object
+    #: hangs from the pinch and its fingers swing 0.2-0.3 rad as it settles without
+    #: slipping; a firmer squeeze there twists the object out of the hand (the cups'
+    #: rim pinches of the development set)
+    no_reflex_strategies: tuple[str, ...] = ("vertical_side",)
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
     park_pose: tuple[float, ...] = jaco_model.PARK_POSE
     return_to_park: bool = True
@@ -161,6 +169,11 @@ class RobotConfig(StageConfig):
         for name in ("transit_speed", "carry_speed", "min_lift_fraction"):
             if getattr(self, name) > 1:
                 raise InvalidConfig(f"RobotConfig.{name} must be <= 1, got {getattr(self, name)}")
+        known = {s.value for s in GraspStrategy}
+        if (not isinstance(self.no_reflex_strategies, tuple)
+                or not set(self.no_reflex_strategies) <= known):
+            raise InvalidConfig("RobotConfig.no_reflex_strategies must name grasp strategies "
+                                f"({sorted(known)}), got {self.no_reflex_strategies!r}")
 
 
 @dataclass
@@ -343,6 +356,11 @@ class SimulatedRobot:
         self._until_at_rest(bodies, skipped + record.set_steps)
         return record
 
+    def _grip_reflex(self) -> None:
+        """The monitor of the motions with the object in hand: the hand firms its grip
+        when it feels the object slide (:meth:`JacoHand.slip_reflex`); never aborts."""
+        self.hand.slip_reflex()
+
     def _clear_steps(self) -> int | None:
         """How long the hand must have touched nothing before the rest of its opening
         is set instead of driven (None: always driven)."""
@@ -477,20 +495,23 @@ class SimulatedRobot:
             return None
         return monitor
 
-    def _set_down_monitor(self, target: int | None):
+    def _set_down_monitor(self, target: int | None, reflex=None):
         """Stops the descent once the table (whatever is under ``target`` but the hand)
         carries ``set_down_load`` of the object's weight, as a wrist's force sensor
         feels the load leave the hand: a first touch of one corner does not stop it.
         An object that no longer touches the hand for ten steps has fallen out of it
-        on the way down (:data:`DROPPED`)."""
+        on the way down (:data:`DROPPED`). ``reflex`` (the grip reflex, or None) is
+        called first at every step."""
         if target is None or not self.config.set_down_on_contact:
-            return None
+            return reflex
         arm_body = self.arm.body
         weight = pb.getDynamicsInfo(target, -1, physicsClientId=self.client)[0] * 9.81
         needed = self.config.set_down_load * weight
         loose = [0]
 
         def monitor() -> str | None:
+            if reflex is not None:
+                reflex()
             load, held = 0.0, False
             for contact in pb.getContactPoints(bodyA=target, physicsClientId=self.client):
                 if contact[2] == arm_body:
@@ -584,6 +605,8 @@ class SimulatedRobot:
         up = np.array([0.0, 0.0, lift_height])
         target = object_id if object_id is not None else self._nearest_object(grasp_position)
         start = self._position(target) if target is not None else None
+        strategy = getattr(grasp.strategy, "value", grasp.strategy)
+        reflex = None if strategy in self.config.no_reflex_strategies else self._grip_reflex
         timings: dict[str, float] = {}
         stage = GraspStage.PLANNING
         closing = None
@@ -655,7 +678,7 @@ class SimulatedRobot:
             offset = self._offset_in_hand(target)
             z_before = self._position(target)[2]
             stage = GraspStage.LIFT
-            move("lift", paths["lift"])
+            move("lift", paths["lift"], monitor=reflex)
             sensed = feel()
             lifted = float(self._position(target)[2] - z_before)
             held, drift = self._in_hand(target, offset)
@@ -668,14 +691,15 @@ class SimulatedRobot:
                                  f"{message}; only {on_target} finger(s) closed on the object")
                 raise _Abort(stage, FailureReason.SLIPPED, message)
             stage = GraspStage.CARRY
-            move("carry", plan["carry"], self.config.carry_speed)
+            move("carry", plan["carry"], self.config.carry_speed, monitor=reflex)
             sensed = feel()
             held, drift = self._in_hand(target, offset)
             if not held:
                 raise _Abort(stage, FailureReason.SLIPPED, f"object drifted {drift:.3f} m in the hand")
             stage = GraspStage.RELEASE
             # a guarded move: a stop on touching down is the set-down, not a failure
-            record = self.arm.follow(paths["place"], self._step, monitor=self._set_down_monitor(target))
+            record = self.arm.follow(paths["place"], self._step,
+                                     monitor=self._set_down_monitor(target, reflex))
             timed("place", record.steps)
             if record.aborted == DROPPED:
                 raise _Abort(stage, FailureReason.SLIPPED, "the object fell from the hand on the way down")

@@ -174,6 +174,40 @@ def test_the_object_is_held_by_friction_only_and_follows_the_hand():
         pb.disconnect(client)
 
 
+def _lifted(mass: float, friction: float, slip_torque: float) -> tuple[float, bool]:
+    """How far a box rose when lifted 12 cm by the hand with the grip reflex watching,
+    and whether the reflex firmed the grip."""
+    client, arm, _, box, step = _scene(half_extents=[0.03, 0.03, 0.05], mass=mass,
+                                       friction=friction)
+    try:
+        hand = JacoHand(arm, HandConfig(slip_torque=slip_torque))
+        hand.close(step)
+        start = pb.getBasePositionAndOrientation(box, physicsClientId=client)[0][2]
+        target, orientation = arm.grasp_pose()
+
+        def reflex() -> None:
+            hand.slip_reflex()
+
+        arm.move_to_pose(target + [0.0, 0.0, 0.12], orientation, step, speed=0.5, monitor=reflex)
+        end = pb.getBasePositionAndOrientation(box, physicsClientId=client)[0][2]
+        return end - start, hand.firmed
+    finally:
+        arm.close()
+        pb.disconnect(client)
+
+
+def test_the_grip_reflex_holds_a_heavy_slippery_box_the_squeeze_alone_drops():
+    # 0.8 kg at a friction of 0.36 between pad and box: the stop's squeeze lets it
+    # slide out; firmed once it slides, the grip holds it after a short slip
+    dropped, firmed = _lifted(0.8, 0.3, slip_torque=0.0)
+    assert dropped < 0.02 and not firmed
+    held, firmed = _lifted(0.8, 0.3, slip_torque=0.8)
+    assert held > 0.08 and firmed
+    # a light box that does not slide leaves the grip as the closing set it
+    rose, firmed = _lifted(0.2, 1.0, slip_torque=0.8)
+    assert rose > 0.10 and not firmed
+
+
 def test_bad_hand_config_is_rejected():
     with pytest.raises(InvalidConfig, match="torque_threshold"):
         HandConfig(torque_threshold=3.0)
@@ -183,6 +217,10 @@ def test_bad_hand_config_is_rejected():
         HandConfig(distal_coupling=-1)
     with pytest.raises(InvalidConfig, match="squeeze_torque"):
         HandConfig(squeeze_torque=1.5)          # more than finger 1 can hold against
+    with pytest.raises(InvalidConfig, match="slip_torque"):
+        HandConfig(slip_torque=1.2)
+    with pytest.raises(InvalidConfig, match="slip_reflex_angle"):
+        HandConfig(slip_reflex_angle=0.0)
 
 
 def test_the_fingers_meet_the_object_around_the_grasp_frame():

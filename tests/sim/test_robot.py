@@ -10,6 +10,7 @@ import pytest
 from graspling.grasping.types import Grasp, GraspStrategy
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput
 from graspling.sim.arm import TOP_DOWN
+from graspling.sim.hand import HandConfig
 from graspling.sim.robot import ExecutionResult, FailureReason, GraspStage, RobotConfig, SimulatedRobot
 
 
@@ -277,6 +278,24 @@ def test_a_slippery_heavy_object_slips_on_the_lift(robot, world):
     assert result.sensed_grip.startswith("lost")
 
 
+@pytest.mark.parametrize("config, held", [
+    (RobotConfig(), True),
+    (RobotConfig(hand=HandConfig(slip_torque=0.0)), False),
+    (RobotConfig(no_reflex_strategies=("top",)), False)])
+def test_the_grip_reflex_carries_a_heavy_box_the_squeeze_alone_lets_slip(world, config, held):
+    # 0.8 kg at a friction of 0.36 between pads and box
+    box = world.add_box((0.45, 0.0), [0.025, 0.03, 0.04], mass=0.8, friction=0.3)
+    robot = SimulatedRobot(world, config=config)
+    robot.reset()
+    result = robot.execute_grasp(top_grasp(0.45, 0.0, 0.05))
+    robot.arm.close()
+    assert result.success is held, result.message
+    assert robot.hand.firmed is held
+    if not held:
+        assert result.failure is FailureReason.SLIPPED
+        assert world.position(box)[2] < 0.06
+
+
 @pytest.mark.parametrize("guarded", [True, False])
 def test_the_set_down_stops_where_the_object_touches_the_table(world, guarded):
     # the place pose lies 3 cm lower than the grasp, as when the object slid in the
@@ -323,8 +342,8 @@ def test_an_object_lost_on_the_way_down_is_a_slip_at_the_release(robot, world):
     box = world.add_box((0.45, 0.10), [0.025, 0.03, 0.04])
     guarded = robot._set_down_monitor
 
-    def losing(target):
-        monitor = guarded(target)
+    def losing(target, reflex=None):
+        monitor = guarded(target, reflex)
         # the box leaves the hand as the descent begins: it lands on the table aside
         pb.resetBasePositionAndOrientation(box, [0.60, 0.30, 0.04], [0, 0, 0, 1],
                                            physicsClientId=world.client)
@@ -366,6 +385,8 @@ def test_bad_arguments_are_rejected(robot, world):
     assert RobotConfig(hold_tolerance=0.03).hold_tolerance == 0.03
     with pytest.raises(InvalidConfig, match="kinematic_free_motion"):
         RobotConfig(kinematic_free_motion="no")
+    with pytest.raises(InvalidConfig, match="no_reflex_strategies"):
+        RobotConfig(no_reflex_strategies=("sideways",))
 
 
 @pytest.mark.slow
