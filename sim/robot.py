@@ -45,7 +45,6 @@ import pybullet as pb
 
 from graspling.config import StageConfig, require_positive
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
-from graspling.grasping.types import GraspStrategy
 from . import jaco_model
 from .arm import ArmConfig, JacoArm, MotionRecord
 from .hand import ClosingResult, HandConfig, JacoHand
@@ -126,13 +125,12 @@ class RobotConfig(StageConfig):
     #: fraction of the steps
     kinematic_free_motion: bool = True
     release_settle_time: float = 0.3
-    #: grasps of these strategies hold the object without the grip reflex
-    #: (:meth:`graspling.sim.hand.JacoHand.slip_reflex`): the vertical side grasp
-    #: pinches a wall or a flat object's edge between the fingertips, where the object
-    #: hangs from the pinch and its fingers swing 0.2-0.3 rad as it settles without
-    #: slipping; a firmer squeeze there twists the object out of the hand (the cups'
-    #: rim pinches of the development set)
-    no_reflex_strategies: tuple[str, ...] = ("vertical_side",)
+    #: grasps narrower than this (m) hold the object without the grip reflex
+    #: (:meth:`graspling.sim.hand.JacoHand.slip_reflex`): they pinch a wall (a cup's
+    #: rim) or a thin object (a marker) between the fingertips, where the object hangs
+    #: from the pinch and the fingers swing 0.2-0.3 rad as it settles without slipping,
+    #: and a firmer squeeze twists it or pushes it out of the hand
+    reflex_min_width: float = 0.03
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
     park_pose: tuple[float, ...] = jaco_model.PARK_POSE
     return_to_park: bool = True
@@ -153,6 +151,9 @@ class RobotConfig(StageConfig):
                          set_down_load=self.set_down_load,
                          via_ready_threshold=self.via_ready_threshold,
                          transit_clearance=self.transit_clearance)
+        if not self.reflex_min_width >= 0.0:
+            raise InvalidConfig(f"RobotConfig.reflex_min_width must be >= 0 m, got "
+                                f"{self.reflex_min_width!r}")
         if self.hold_tolerance is not None:
             require_positive("RobotConfig", hold_tolerance=self.hold_tolerance)
         if self.approach_speed > 0.3 or self.lift_speed > 0.3:
@@ -169,11 +170,6 @@ class RobotConfig(StageConfig):
         for name in ("transit_speed", "carry_speed", "min_lift_fraction"):
             if getattr(self, name) > 1:
                 raise InvalidConfig(f"RobotConfig.{name} must be <= 1, got {getattr(self, name)}")
-        known = {s.value for s in GraspStrategy}
-        if (not isinstance(self.no_reflex_strategies, tuple)
-                or not set(self.no_reflex_strategies) <= known):
-            raise InvalidConfig("RobotConfig.no_reflex_strategies must name grasp strategies "
-                                f"({sorted(known)}), got {self.no_reflex_strategies!r}")
 
 
 @dataclass
@@ -605,8 +601,7 @@ class SimulatedRobot:
         up = np.array([0.0, 0.0, lift_height])
         target = object_id if object_id is not None else self._nearest_object(grasp_position)
         start = self._position(target) if target is not None else None
-        strategy = getattr(grasp.strategy, "value", grasp.strategy)
-        reflex = None if strategy in self.config.no_reflex_strategies else self._grip_reflex
+        reflex = self._grip_reflex if grasp.width >= self.config.reflex_min_width else None
         timings: dict[str, float] = {}
         stage = GraspStage.PLANNING
         closing = None

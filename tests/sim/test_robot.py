@@ -281,7 +281,7 @@ def test_a_slippery_heavy_object_slips_on_the_lift(robot, world):
 @pytest.mark.parametrize("config, held", [
     (RobotConfig(), True),
     (RobotConfig(hand=HandConfig(slip_torque=0.0)), False),
-    (RobotConfig(no_reflex_strategies=("top",)), False)])
+    (RobotConfig(reflex_min_width=0.07), False)])
 def test_the_grip_reflex_carries_a_heavy_box_the_squeeze_alone_lets_slip(world, config, held):
     # 0.8 kg at a friction of 0.36 between pads and box
     box = world.add_box((0.45, 0.0), [0.025, 0.03, 0.04], mass=0.8, friction=0.3)
@@ -385,8 +385,8 @@ def test_bad_arguments_are_rejected(robot, world):
     assert RobotConfig(hold_tolerance=0.03).hold_tolerance == 0.03
     with pytest.raises(InvalidConfig, match="kinematic_free_motion"):
         RobotConfig(kinematic_free_motion="no")
-    with pytest.raises(InvalidConfig, match="no_reflex_strategies"):
-        RobotConfig(no_reflex_strategies=("sideways",))
+    with pytest.raises(InvalidConfig, match="reflex_min_width"):
+        RobotConfig(reflex_min_width=float("nan"))
 
 
 @pytest.mark.slow
