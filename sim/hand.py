@@ -16,7 +16,9 @@ theta_m`` through a linkage that yields at ``distal_torque`` (the underactuation
 a blocked distal phalanx stops, the proximal one keeps closing, and vice versa).
 A finger stops when ``tau_proximal`` stays above ``torque_threshold`` for
 ``contact_grace`` seconds, or at its joint limit, or at the timeout; then it
-holds the object (see :meth:`JacoHand._hold_finger`). Objects are held by
+holds the object (see :meth:`JacoHand._hold_finger`), and once the object starts
+to slide out of the hand (fingers 2 and 3 swing on past their stop) the pressing
+fingers are firmed (:meth:`JacoHand.slip_reflex`). Objects are held by
 friction between the pads and the object only; no constraint ever ties an object
 to the hand.
 """
@@ -70,7 +72,8 @@ class HandConfig(StageConfig):
     # ``slip_reflex_angle`` past where the closing left it, the object is sliding out
     # of the hand, and fingers 2 and 3 press with ``slip_torque`` from then on. A
     # firmer squeeze from the start folds the nearly straight fingertips back on a
-    # wide box; felt slipping, it holds a heavy bottle. 0 turns the reflex off.
+    # wide box; felt slipping, it holds a heavy bottle. At or below squeeze_torque
+    # (0, say) the reflex is off.
     slip_torque: float = 0.8             # N m
     slip_reflex_angle: float = 0.03      # rad
 
@@ -213,19 +216,27 @@ class JacoHand:
     def _hold_finger(self, finger: int, proximal: float, distal: float) -> None:
         """Hand a stopped finger to pybullet's persistent motors, so that the grip
         lasts through later arm motions: finger 1 holds its angles stiffly (up to
-        ``max_torque``); fingers 2 and 3 aim ``squeeze_overshoot`` past their stop
-        angle with the force capped at ``squeeze_torque``, i.e. they keep pressing."""
+        ``max_torque``); fingers 2 and 3 keep pressing (:meth:`_press`) with
+        ``squeeze_torque``."""
         cfg = self.config
         if finger == 0:
-            targets, forces = (proximal, distal), (cfg.max_torque, cfg.max_torque)
+            pb.setJointMotorControlArray(self.body, [self.proximal[0], self.distal[0]],
+                                         pb.POSITION_CONTROL, targetPositions=[proximal, distal],
+                                         forces=[cfg.max_torque, cfg.max_torque],
+                                         positionGains=[0.5, 0.5], physicsClientId=self.client)
         else:
-            targets = (min(proximal + cfg.squeeze_overshoot, cfg.proximal_limit),
-                       min(distal + cfg.squeeze_overshoot, cfg.distal_limit))
-            forces = (cfg.squeeze_torque, cfg.distal_torque)
-        pb.setJointMotorControlArray(self.body, [self.proximal[finger], self.distal[finger]],
-                                     pb.POSITION_CONTROL, targetPositions=list(targets),
-                                     forces=list(forces), positionGains=[0.5, 0.5],
-                                     physicsClientId=self.client)
+            self._press(finger, proximal, distal, cfg.squeeze_torque, cfg.distal_torque)
+
+    def _press(self, finger: int, proximal: float, distal: float, torque: float,
+               distal_torque: float) -> None:
+        """Finger ``finger`` aims ``squeeze_overshoot`` past the angles given, its
+        joints' force capped at ``torque`` and ``distal_torque``: it keeps pressing."""
+        cfg = self.config
+        pb.setJointMotorControlArray(
+            self.body, [self.proximal[finger], self.distal[finger]], pb.POSITION_CONTROL,
+            targetPositions=[min(float(proximal) + cfg.squeeze_overshoot, cfg.proximal_limit),
+                             min(float(distal) + cfg.squeeze_overshoot, cfg.distal_limit)],
+            forces=[torque, distal_torque], positionGains=[0.5, 0.5], physicsClientId=self.client)
 
     def slip_reflex(self) -> bool:
         """Firm the grip when the object starts to slide out of it; True when it did.
@@ -235,8 +246,9 @@ class JacoHand:
         ``slip_reflex_angle`` past the angle the closing left it at, the pressing
         fingers aim ``squeeze_overshoot`` past where they are now with
         ``slip_torque``, their distal linkage yielding at ``distal_torque`` raised
-        in the same proportion (finger 1 holds its angle, up to ``max_torque``). Once per
-        closing; nothing happens when ``slip_torque`` is not above ``squeeze_torque``.
+        in the same proportion (finger 1 holds its angle, up to ``max_torque``).
+        Once per closing; nothing happens when ``slip_torque`` is not above
+        ``squeeze_torque``.
         """
         cfg = self.config
         closing = self.last_closing
@@ -253,12 +265,7 @@ class JacoHand:
         # only the proximal joint pressing harder, a fingertip folds back and slides off
         distal_torque = cfg.distal_torque * cfg.slip_torque / cfg.squeeze_torque
         for i in pressing:
-            pb.setJointMotorControlArray(
-                self.body, [self.proximal[i], self.distal[i]], pb.POSITION_CONTROL,
-                targetPositions=[min(float(proximal[i]) + cfg.squeeze_overshoot, cfg.proximal_limit),
-                                 min(float(distal[i]) + cfg.squeeze_overshoot, cfg.distal_limit)],
-                forces=[cfg.slip_torque, distal_torque], positionGains=[0.5, 0.5],
-                physicsClientId=self.client)
+            self._press(i, proximal[i], distal[i], cfg.slip_torque, distal_torque)
         self.firmed = True
         log.debug("slip felt: fingers %s firmed to %.2f N m", [i + 1 for i in pressing],
                   cfg.slip_torque)
