@@ -631,7 +631,7 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
     out.update(strategy=grasp.strategy.value, width=float(grasp.width), grasp_rank=attempts[tried][0],
                grasp=grasp.to_dict(), grasp_object=grasp,
                simulated_s=float(sum(outcome.timings.values())), sensed_grip=outcome.sensed_grip,
-               cannot_take=False)
+               grip_firmed=outcome.grip_firmed, cannot_take=False)
     success, failure, stage, message = (outcome.success, outcome.failure and outcome.failure.value,
                                         outcome.stage.value, outcome.message)
     if success:
@@ -842,6 +842,8 @@ def summarise(results: Sequence[TrialResult], planner: str = "heuristic") -> dic
               for a in r.attempts if a.get("sensed_grip") is not None]
     agree = sum((s == "held") == bool(ok or failure == NOT_SET_DOWN) for s, ok, failure in sensed)
     summary["sensed_grip_agreement"] = {"attempts": len(sensed), "agree": agree}
+    firmed = [a.get("success") for r in mine for a in r.attempts if a.get("grip_firmed")]
+    summary["grip_reflex"] = {"attempts": len(firmed), "succeeded": sum(map(bool, firmed))}
     summary["objects_grasped_at_least_once"] = sum(
         v["successes"] > 0 for v in summary["per_object"].values())
     for key in ("planning_ms", "planning_cpu_ms"):

@@ -198,6 +198,8 @@ class ExecutionResult:
     #: what the robot itself felt at the end (:meth:`JacoHand.grip_check`): "held",
     #: "empty: ..." / "lost: ..." or None when the hand never closed
     sensed_grip: str | None = None
+    #: whether the grip reflex firmed the grip (:meth:`JacoHand.slip_reflex`)
+    grip_firmed: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return {"success": self.success, "stage": self.stage.value,
@@ -208,6 +210,7 @@ class ExecutionResult:
                 "lift_height": self.lift_height, "timings": dict(self.timings),
                 "wall_time": self.wall_time, "message": self.message,
                 "sensed_grip": self.sensed_grip,
+                "grip_firmed": self.grip_firmed,
                 "fingers": [f.to_dict() for f in self.closing.fingers] if self.closing else None}
 
 
@@ -746,4 +749,5 @@ class SimulatedRobot:
                                object_displacement=displacement, approach_displacement=pushed,
                                lift_height=lifted, timings=timings,
                                wall_time=time.perf_counter() - wall, closing=closing, message=message,
-                               sensed_grip=sensed)
+                               sensed_grip=sensed,
+                               grip_firmed=closing is not None and self.hand.firmed)

@@ -440,6 +440,15 @@ def test_summary_separates_first_attempt_from_within_attempts():
                                        "reason": "no feasible grasp: too flat"}]
 
 
+def test_summary_counts_the_attempts_the_grip_reflex_firmed():
+    held = TrialResult(**{**make("bottle_1", 0).__dict__, "attempts": (
+        {"success": False, "failure": "slipped", "grip_firmed": True},
+        {"success": True, "grip_firmed": True})})
+    plain = TrialResult(**{**make("bottle_1", 1).__dict__, "attempts": (
+        {"success": True, "grip_firmed": False}, {"success": False, "failure": "slipped"})})
+    assert summarise([held, plain], "heuristic")["grip_reflex"] == {"attempts": 2, "succeeded": 1}
+
+
 @pytest.mark.slow
 def test_after_a_failed_grasp_the_robot_looks_for_the_object_where_it_fell():
     """An object 30 cm from where it stood (a slipped grasp dropped it there) is out of

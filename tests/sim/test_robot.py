@@ -290,7 +290,7 @@ def test_the_grip_reflex_carries_a_heavy_box_the_squeeze_alone_lets_slip(world, 
     result = robot.execute_grasp(top_grasp(0.45, 0.0, 0.05))
     robot.arm.close()
     assert result.success is held, result.message
-    assert robot.hand.firmed is held
+    assert robot.hand.firmed is held and result.grip_firmed is held
     if not held:
         assert result.failure is FailureReason.SLIPPED
         assert world.position(box)[2] < 0.06
