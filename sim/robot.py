@@ -9,7 +9,8 @@ apart from the task, so that a real robot could stand behind the same methods.
 paper: go to the pre-grasp pose behind the grasp along the approach, approach
 the grasp point slowly, close the hand, lift, carry to the place pose and
 release. Every motion is a ruckig trajectory; the object is held by friction
-only.
+only, and from the lift to the release the hand firms its grip when it feels the
+object slide (:meth:`graspling.sim.hand.JacoHand.slip_reflex`).
 
 Examples
 --------
