@@ -129,8 +129,8 @@ class RobotConfig(StageConfig):
     #: grasps narrower than this (m) hold the object without the grip reflex
     #: (:meth:`graspling.sim.hand.JacoHand.slip_reflex`): they pinch a wall (a cup's
     #: rim) or a thin object (a marker) between the fingertips, where the object hangs
-    #: from the pinch and the fingers swing 0.2-0.3 rad as it settles without slipping,
-    #: and a firmer squeeze twists it or pushes it out of the hand
+    #: from the pinch and the fingers swing far past their stop as it settles without
+    #: slipping, and a firmer squeeze twists it or pushes it out of the hand
     reflex_min_width: float = 0.03
     #: where the arm waits, out of the camera's view; reset() and every grasp end there
     park_pose: tuple[float, ...] = jaco_model.PARK_POSE
