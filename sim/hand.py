@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 import pybullet as pb
 
-from graspling.config import StageConfig, require_positive
+from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import InvalidConfig
 
 log = logging.getLogger(__name__)
@@ -87,9 +87,10 @@ class HandConfig(StageConfig):
                          squeeze_overshoot=self.squeeze_overshoot,
                          squeeze_torque=self.squeeze_torque,
                          slip_reflex_angle=self.slip_reflex_angle)
-        if not self.slip_torque >= 0.0 or self.slip_torque > 0.5 * self.max_torque:
-            raise InvalidConfig(f"HandConfig.slip_torque ({self.slip_torque}) must lie in [0, half "
-                                f"max_torque ({self.max_torque})]: finger 1 holds against fingers "
+        require_non_negative("HandConfig", slip_torque=self.slip_torque)
+        if self.slip_torque > 0.5 * self.max_torque:
+            raise InvalidConfig(f"HandConfig.slip_torque ({self.slip_torque}) must be at most half "
+                                f"max_torque ({self.max_torque}): finger 1 holds against fingers "
                                 "2 and 3 together")
         if self.squeeze_torque > 0.5 * self.max_torque:
             raise InvalidConfig(f"HandConfig.squeeze_torque ({self.squeeze_torque}) must be at most "
@@ -150,6 +151,11 @@ class ClosingResult:
     @property
     def n_in_contact(self) -> int:
         return sum(f.in_contact for f in self.fingers)
+
+    def swing(self, proximal: np.ndarray) -> np.ndarray:
+        """How far (rad) each finger's proximal joint at ``proximal`` lies past the
+        angle this closing left it at."""
+        return np.asarray(proximal, float) - np.array([f.proximal_angle for f in self.fingers])
 
     @property
     def holding(self) -> bool:
@@ -258,8 +264,7 @@ class JacoHand:
         if not pressing:
             return False
         proximal, distal = self.joint_angles()
-        if not any(proximal[i] - closing.fingers[i].proximal_angle > cfg.slip_reflex_angle
-                   for i in pressing):
+        if not (closing.swing(proximal)[pressing] > cfg.slip_reflex_angle).any():
             return False
         # the distal linkage yields at a torque firmed in the same proportion: with
         # only the proximal joint pressing harder, a fingertip folds back and slides off
@@ -298,7 +303,8 @@ class JacoHand:
                            f"{[f.stopped_by for f in closing.fingers]} at "
                            f"{[round(f.proximal_angle, 2) for f in closing.fingers]} rad")
         proximal, _ = self.joint_angles()
-        swung = [f.finger for f in stopped if proximal[f.finger - 1] - f.proximal_angle > slip_angle]
+        swing = closing.swing(proximal)
+        swung = [f.finger for f in stopped if swing[f.finger - 1] > slip_angle]
         if len(stopped) - len(swung) < 2 or (swung and len(stopped) - len(swung) < 2):
             return False, (f"lost: finger(s) {swung} swung more than {slip_angle} rad past "
                            "their stop, the object left the hand")

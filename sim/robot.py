@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from graspling.config import StageConfig, require_positive
+from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import IKFailure, InvalidConfig, InvalidInput, MotionError, SimulationError
 from . import jaco_model
 from .arm import ArmConfig, JacoArm, MotionRecord
@@ -152,9 +152,7 @@ class RobotConfig(StageConfig):
                          set_down_load=self.set_down_load,
                          via_ready_threshold=self.via_ready_threshold,
                          transit_clearance=self.transit_clearance)
-        if not self.reflex_min_width >= 0.0:
-            raise InvalidConfig(f"RobotConfig.reflex_min_width must be >= 0 m, got "
-                                f"{self.reflex_min_width!r}")
+        require_non_negative("RobotConfig", reflex_min_width=self.reflex_min_width)
         if self.hold_tolerance is not None:
             require_positive("RobotConfig", hold_tolerance=self.hold_tolerance)
         if self.approach_speed > 0.3 or self.lift_speed > 0.3:
