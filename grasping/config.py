@@ -76,8 +76,16 @@ class GraspConfig(StageConfig):
         rectangle around that projection
         (:func:`graspling.grasping.frame.min_area_axis`), which lies along a box's
         faces whichever of them the camera sees, when the points' hull fills 90% of
-        it (a box's footprint; a round one keeps PCA's axis). On the development
-        sets it gained nothing over PCA, so :meth:`for_jaco` keeps PCA's axis.
+        it (a box's footprint; a round one keeps PCA's axis); or ``"auto"``, PCA's
+        axis unless the projection is nearly square (its smaller variance at least
+        half the larger, :data:`graspling.grasping.frame.SQUARE_VARIANCE_RATIO`),
+        where PCA's axis is an accident of the view, then ``"min_area"``'s. A 7 cm
+        cube seen from a corner gets a box up to 1.41 times too wide from PCA, and
+        Algorithm 1 then takes it for a flat object. :meth:`for_jaco` uses
+        ``"auto"``: on the development sets ``"min_area"`` everywhere changed the
+        markers' and tools' grasps by a degree or two and gained nothing, while
+        ``"auto"`` changes only near-square footprints (the built-in cube, a pen
+        container) and lost no trial.
     box_to_table
         When the table plane (with its offset) is known, extend the box down to the
         table: a partial view seen from above misses the object's lower part, but
@@ -247,14 +255,16 @@ class GraspConfig(StageConfig):
         little. An object up to 13 cm across, lower than the fingers' distal joints,
         is taken where their splayed distal phalanges stand that far apart
         (:attr:`embrace_width`; chosen on the built-in objects, whose widest book
-        is 12 cm, while 15.5 cm round plates stay out).
+        is 12 cm, while 15.5 cm round plates stay out). A nearly square footprint
+        gets its box along its faces (:attr:`box_axis` ``"auto"``).
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
                   "vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
                   "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
-                  "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25, **overrides}
+                  "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25,
+                  "box_axis": "auto", **overrides}
         return cls(**values)
 
     def validate(self) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 from graspling.errors import CloudError, InvalidInput
 from .types import ObjectFrame
 
-BOX_AXES = ("pca", "min_area")
+BOX_AXES = ("pca", "min_area", "auto")
 #: :func:`min_area_axis` finds the hull of at most about this many of the points
 HULL_POINTS = 4096
 #: ``box_axis="min_area"`` keeps the rectangle's axis when the hull fills at least this
@@ -25,6 +25,14 @@ HULL_POINTS = 4096
 #: above 0.79-0.80, a mug 0.77-0.83, a bottle with rounded corners 0.69-0.86;
 #: ``scripts/footprint_fill.py``)
 BOX_FILL = 0.9
+#: ``box_axis="auto"`` takes the rectangle's axis only where PCA's is undetermined:
+#: when the projected points' smaller variance is at least this share of the larger
+#: one. A rectangle's variances are in the ratio of its sides squared, so 0.5 is a
+#: footprint less than 1.41 times as long as it is wide (a 7 cm cube 1.0, a
+#: 9 x 6 cm box 0.44, a lying marker under 0.05); for a square footprint the
+#: eigenvector is an accident of the view and the box comes out up to 1.41 times too
+#: wide, for a long one it already lies along the sides
+SQUARE_VARIANCE_RATIO = 0.5
 
 
 def as_table_normal(table_plane) -> tuple[np.ndarray, float | None]:
@@ -56,6 +64,12 @@ def horizontal_pca_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     Deterministic for isotropic clouds: the eigen solver's first vector is used,
     which for a (near) zero or round covariance is a fixed in-plane direction.
     """
+    return _horizontal_pca(points, normal)[0]
+
+
+def _horizontal_pca(points: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`horizontal_pca_axis` and the ratio of the smaller variance to the
+    larger (1 for a square or round footprint, 0 for points on a line)."""
     u, v = _plane_basis(normal)
     # the 3 x 3 covariance projected on the plane equals the covariance of the
     # projected points, and costs one pass over the cloud
@@ -66,7 +80,8 @@ def horizontal_pca_axis(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     eigenvalues, eigenvectors = np.linalg.eigh(cov)  # ascending
     major = eigenvectors[:, int(np.argmax(eigenvalues))]
     axis = major[0] * u + major[1] * v
-    return axis / np.linalg.norm(axis)
+    ratio = float(eigenvalues[0] / eigenvalues[1]) if eigenvalues[1] > 0.0 else 1.0
+    return axis / np.linalg.norm(axis), ratio
 
 
 def min_area_axis(points: np.ndarray, normal: np.ndarray, min_fill: float = 0.0) -> np.ndarray:
@@ -207,7 +222,9 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
         ``"pca"`` (Sect. 7): x along the largest variance of the projected points;
         ``"min_area"``: along the long side of their smallest-area rectangle
         (:func:`min_area_axis`) when their hull fills :data:`BOX_FILL` of it, else
-        PCA's.
+        PCA's; ``"auto"``: PCA's, unless the footprint is nearly square (variance
+        ratio at least :data:`SQUARE_VARIANCE_RATIO`), where PCA's axis is
+        undetermined, then ``"min_area"``'s.
 
     Returns
     -------
@@ -218,8 +235,12 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
     z = normal
     if box_axis not in BOX_AXES:
         raise InvalidInput(f"box_axis must be one of {BOX_AXES}, got {box_axis!r}")
-    x = horizontal_pca_axis(points, z) if box_axis == "pca" else \
-        min_area_axis(points, z, min_fill=BOX_FILL)
+    if box_axis == "min_area":
+        x = min_area_axis(points, z, min_fill=BOX_FILL)
+    else:
+        x, ratio = _horizontal_pca(points, z)
+        if box_axis == "auto" and ratio >= SQUARE_VARIANCE_RATIO:
+            x = min_area_axis(points, z, min_fill=BOX_FILL)
     # Sect. 7: the sign of x is ambiguous after PCA; it is set to point away from
     # the arm base. The radial direction is measured in the table plane.
     radial = np.ascontiguousarray(points.T).mean(axis=1) - arm_base

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from graspling.errors import InvalidConfig, InvalidInput
 from graspling.grasping import GraspConfig, object_frame
-from graspling.grasping.frame import (BOX_FILL, HULL_POINTS, footprint_fill, horizontal_pca_axis,
+from graspling.grasping.frame import (BOX_FILL, HULL_POINTS, SQUARE_VARIANCE_RATIO, footprint_fill, horizontal_pca_axis,
                                       min_area_axis)
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -112,3 +112,51 @@ def test_a_round_footprint_keeps_the_pca_axis_under_min_area():
     frame, _ = object_frame(book, UP, 0.0, np.zeros(3), box_axis="min_area")
     assert abs(frame.rotation[:, 0] @ min_area_axis(book, UP)) > 1.0 - 1e-12
     assert footprint_fill(plate, UP) < BOX_FILL < footprint_fill(book, UP) <= 1.0 + 1e-12
+
+
+def _seen_cube(yaw: float, side: float = 0.07, seed: int = 0) -> np.ndarray:
+    """A cube on the table seen from one corner: its top and two side faces."""
+    rng = np.random.default_rng(seed)
+    h = side / 2
+    top = np.column_stack([rng.uniform(-h, h, (2000, 2)), np.full(2000, side)])
+    face_x = np.column_stack([np.full(800, -h), rng.uniform(-h, h, 800), rng.uniform(0.0, side, 800)])
+    face_y = np.column_stack([rng.uniform(-h, h, 800), np.full(800, -h), rng.uniform(0.0, side, 800)])
+    return np.concatenate([top, face_x, face_y]) @ _turn(yaw).T + np.array([0.45, 0.0, 0.0])
+
+
+@settings(max_examples=40, deadline=None)
+@given(yaw=st.floats(-np.pi, np.pi), seed=st.integers(0, 2 ** 16))
+def test_auto_box_axis_lies_along_a_seen_cubes_faces(yaw, seed):
+    # a cube's footprint has equal variances in every direction: PCA's axis is an
+    # accident of which faces the camera sees, and its box may come out wider
+    points = _seen_cube(yaw, seed=seed)
+    frame, _ = object_frame(points, UP, 0.0, np.zeros(3), box_axis="auto")
+    np.testing.assert_allclose(frame.extent, [0.07, 0.07, 0.07], atol=2e-3)
+    square = frame.rotation[:2, :2].T @ np.array([np.cos(yaw), np.sin(yaw)])
+    # x lies along one of the faces (the cube's axes, either one)
+    assert np.max(np.abs(square)) > np.cos(np.radians(1.0))
+
+
+def test_auto_box_axis_keeps_pca_for_long_and_round_footprints():
+    book = _seen_book(np.radians(25.0))            # 18 x 12 cm: variance ratio 0.44
+    auto, _ = object_frame(book, UP, 0.0, np.zeros(3), box_axis="auto")
+    pca, _ = object_frame(book, UP, 0.0, np.zeros(3), box_axis="pca")
+    np.testing.assert_allclose(auto.T_world_object, pca.T_world_object)
+    from graspling.perception.synthetic import plate_surface
+    plate = plate_surface(0.0775, 0.023, xy=(0.45, 0.0)) @ _turn(0.3).T
+    auto, _ = object_frame(plate, UP, 0.0, np.zeros(3), box_axis="auto")
+    assert abs(auto.rotation[:, 0] @ horizontal_pca_axis(plate, UP)) > 1.0 - 1e-12
+    # the cube is where the two differ
+    cube = _seen_cube(np.radians(20.0))
+    auto, _ = object_frame(cube, UP, 0.0, np.zeros(3), box_axis="auto")
+    pca, _ = object_frame(cube, UP, 0.0, np.zeros(3), box_axis="pca")
+    assert pca.extent[0] > auto.extent[0] + 0.005
+
+
+def test_the_square_rule_reads_the_footprints_variances():
+    # a 7 x 7 cm footprint turned 20 degrees: PCA's ratio 1, above the rule
+    from graspling.grasping.frame import _horizontal_pca
+    _, ratio = _horizontal_pca(_seen_cube(np.radians(20.0)), UP)
+    assert ratio >= SQUARE_VARIANCE_RATIO
+    _, ratio = _horizontal_pca(_seen_book(np.radians(20.0)), UP)
+    assert ratio < SQUARE_VARIANCE_RATIO

@@ -304,7 +304,7 @@ def test_vertical_side_tilt_turns_approach_and_closing_in_the_yz_plane(tilt):
 def test_jaco_preset_keeps_paper_values_and_adds_hand_settings():
     config = GraspConfig.for_jaco()
     assert config.gripper_max_width == 0.12 and config.palm_width == 0.05
-    assert config.embrace_width == 0.13 and config.box_axis == "pca"
+    assert config.embrace_width == 0.13 and config.box_axis == "auto"
     assert GraspConfig().embrace_width is None and GraspConfig().box_axis == "pca"
     assert config.vertical_side_tilt_deg == 70.0
     assert config.check_feasibility and config.ranking == "quality"
