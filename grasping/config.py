@@ -174,10 +174,11 @@ class GraspConfig(StageConfig):
         How far the preshaped fingertips of a rim grasp stand clear of the wall on
         either side on approach, m.
     low_grip
-        With the checks on, an object no top grasp can take without the closing
-        fingers meeting the table (a lying marker: the fingertips reach furthest
-        down half-way through their path, below a 2 cm object's middle) also gets
-        fingertip grasps: the hand preshaped to clear the slice's width by this much
+        With the checks on, an object where top grasps' closing fingers meet the
+        table (a lying marker: the fingertips reach furthest down half-way through
+        their path, below a 2 cm object's middle; some top grasps may still take a
+        thicker part, a marker's cap) also gets fingertip grasps, ranked with the
+        others, their planned touch-down given full clearance: the hand preshaped to clear the slice's width by this much
         on either side (m) and lowered until its fingers' surface, up to where they
         meet the slice, is ``table_margin`` above the table. A slice up to about
         3 cm wide is met past the path's lowest point, so the fingers start on the
@@ -247,8 +248,8 @@ class GraspConfig(StageConfig):
         and fingers' clearance from the table). A hollow object (a bowl, a cup) also
         gets top grasps across its wall, the fingertips 2 cm below the rim, the hand
         preshaped to clear a 2 cm wall by 1.5 cm each side. An object so low that the
-        closing fingers of every top grasp reach the table (a lying marker) gets
-        fingertip grasps: the hand preshaped, its tips 1 cm clear of the object each
+        closing fingers of top grasps reach the table (a lying marker) gets
+        fingertip grasps too: the hand preshaped, its tips 1 cm clear of the object each
         side, and lowered until the fingers touch down; their grasp point may lie
         above the object's top, since the fingertips meet its sides at the table. A
         cloud of fewer than 50 points is not planned on: its box and normals say too

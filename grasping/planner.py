@@ -258,11 +258,14 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
             tried += rims
             verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
         if (strategy is GraspStrategy.TOP and config.low_grip is not None
-                and not any(verdict.ok for verdict in verdicts)
                 and any(verdict.reason == FINGER_TABLE for verdict in verdicts)):
             lows = _low_grasps(frame, candidates, model, approach, closing, config)
             tried += lows
-            verdicts += _verdicts([grasp for *_, grasp in lows], model, config, quality_ranking)
+            # a fingertip grasp comes down until its fingers touch the table: the
+            # clearance term weighs the risk of an unplanned touch, which it has not
+            verdicts += [dataclasses.replace(verdict, clearance=1.0) if verdict.ok else verdict
+                         for verdict in _verdicts([grasp for *_, grasp in lows], model, config,
+                                                  quality_ranking)]
         for (moved, score, grasp), verdict in zip(tried, verdicts):
             if not verdict.ok:
                 counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
@@ -334,7 +337,7 @@ def _top_grasp_profile(frame: ObjectFrame, model, approach, closing,
 def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
                 config: GraspConfig) -> list[tuple[float, float, Grasp]]:
     """Fingertip grasps of a low object (``GraspConfig.low_grip``), for when the
-    closing fingers of every top grasp reach the table: at each top candidate, the
+    closing fingers of top grasps reach the table: at each top candidate, the
     hand preshaped so that its tips stand ``low_grip`` clear of the slice's width on
     either side, and lowered until the fingers' lowest surface, from that angle to the
     one where their tips close to the slice's width (where they meet it), is

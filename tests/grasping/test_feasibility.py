@@ -432,6 +432,23 @@ def test_a_lying_marker_is_taken_by_its_fingertips():
         GraspConfig.for_jaco(low_grip=-0.01)
 
 
+def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_still_taken_at_its_middle():
+    # a 1.5 cm marker with a 4 cm thick cap at one end: plain top grasps take the cap,
+    # 6 cm off the centre, where it would turn in the hand; the fingertip grasps of
+    # the thin body join them, and the centred one ranks first, its fingers' touch-down
+    # on the table not held against it
+    body = lying_cylinder_surface(0.0075, 0.14, xy=(0.45, 0.0), rng=np.random.default_rng(1))
+    cap = lying_cylinder_surface(0.02, 0.04, n=1500, xy=(0.54, 0.0), rng=np.random.default_rng(2))
+    plan = plan_grasps(np.concatenate([body, cap]), TABLE, config=JACO)
+    top = [g for g in plan.grasps if g.strategy is GraspStrategy.TOP]
+    plain = [g for g in top if g.preshape == 0.0]
+    assert plain and all(g.position[0] > 0.52 for g in plain)
+    centre = plan.object_frame.T_world_object[0, 3]
+    best = plan.best
+    assert best.preshape > 0.0 and abs(best.position[0] - centre) < 0.01
+    assert best.score > max(g.score for g in plain)
+
+
 def test_a_low_box_is_held_as_low_as_the_fingers_clear_the_table():
     # 3.8 cm tall: the first depth that clears the table leaves the fingers about
     # 3 mm above it, more than the table's noise, so no higher depth is preferred
