@@ -139,15 +139,20 @@ def _min_area_rectangle(points: np.ndarray, normal: np.ndarray) -> tuple[np.ndar
     projected points and the share of it their hull fills, or None when they span
     no area (see :func:`min_area_axis`)."""
     u, v = _plane_basis(normal)
-    # (2, N) rows: numpy reduces and takes the maximum along contiguous rows fastest
-    columns = np.column_stack([u, v]).T @ np.ascontiguousarray(points.T)
+    # (2, N) rows: numpy reduces and takes the maximum along contiguous rows fastest;
+    # the products are written out term by term: as matrix products of a few rows by
+    # a long cloud they go to BLAS, whose threads then spin on the other core
+    rows = np.ascontiguousarray(points.T)
+    columns = np.stack([u[0] * rows[0] + u[1] * rows[1] + u[2] * rows[2],
+                        v[0] * rows[0] + v[1] * rows[1] + v[2] * rows[2]])
     if columns.shape[1]:
         columns -= columns.mean(axis=1, keepdims=True)
     if columns.shape[1] > HULL_POINTS:
         # a dense cloud's hull from every k-th point and the extreme points in 16
         # directions: a thin part (a handle) keeps its tip, and the hull costs a fraction
         angles = np.arange(16) * (np.pi / 8)
-        extremes = np.argmax(np.column_stack([np.cos(angles), np.sin(angles)]) @ columns, axis=1)
+        extremes = np.array([np.argmax(np.cos(angle) * columns[0] + np.sin(angle) * columns[1])
+                             for angle in angles])
         stride = -(-columns.shape[1] // HULL_POINTS)
         columns = np.concatenate([columns[:, ::stride], columns[:, extremes]], axis=1)
     flat = columns.T
