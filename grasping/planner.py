@@ -257,9 +257,17 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                                                                closing, config)]
             tried += rims
             verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
-        if (strategy is GraspStrategy.TOP and config.low_grip is not None
-                and any(verdict.reason == FINGER_TABLE for verdict in verdicts)):
-            lows = _low_grasps(frame, candidates, model, approach, closing, config)
+        if strategy is GraspStrategy.TOP and config.low_grip is not None:
+            # a slice none of whose depths the fingers can close on without meeting
+            # the table (a lying marker's body, not its thicker cap) is taken by the
+            # fingertips; the rim grasps appended above are not slices
+            taken = np.zeros(len(candidates.widths), bool)
+            tabled = np.zeros(len(candidates.widths), bool)
+            for variant, verdict in zip(variants, verdicts, strict=False):
+                taken[variant[-1]] |= verdict.ok
+                tabled[variant[-1]] |= verdict.reason == FINGER_TABLE
+            lows = _low_grasps(frame, candidates, model, approach, closing, config,
+                               np.flatnonzero(tabled & ~taken))
             tried += lows
             # a fingertip grasp comes down until its fingers touch the table: the
             # clearance term weighs the risk of an unplanned touch, which it has not
@@ -335,9 +343,10 @@ def _top_grasp_profile(frame: ObjectFrame, model, approach, closing,
 
 
 def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
-                config: GraspConfig) -> list[tuple[float, float, Grasp]]:
-    """Fingertip grasps of a low object (``GraspConfig.low_grip``), for when the
-    closing fingers of top grasps reach the table: at each top candidate, the
+                config: GraspConfig, slices) -> list[tuple[float, float, Grasp]]:
+    """Fingertip grasps of a low object (``GraspConfig.low_grip``), for the top
+    candidates (their indices ``slices``) whose closing fingers reach the table at
+    every depth: at each of them, the
     hand preshaped so that its tips stand ``low_grip`` clear of the slice's width on
     either side, and lowered until the fingers' lowest surface, from that angle to the
     one where their tips close to the slice's width (where they meet it), is
@@ -348,13 +357,13 @@ def _low_grasps(frame: ObjectFrame, candidates, model, approach, closing,
     ``moved`` is the height change from the paper's grasp point. ``min_grip_depth``
     does not apply: the fingertips meet the object at the table whatever the grasp
     point's height."""
-    if len(candidates.widths) == 0:
+    if len(slices) == 0:
         return []
     profile = _top_grasp_profile(frame, model, approach, closing, config)
     gaps = config.hand.distal_gap(model.thetas)
     out = []
-    for position, width, score in zip(candidates.positions, candidates.widths,
-                                      candidates.scores):
+    for position, width, score in zip(candidates.positions[slices], candidates.widths[slices],
+                                      candidates.scores[slices]):
         theta = config.hand.preshape_angle(float(width), config.low_grip)
         if theta <= 0.0:
             continue
