@@ -447,6 +447,11 @@ def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_still_taken_at_its_mid
     best = plan.best
     assert best.preshape > 0.0 and abs(best.position[0] - centre) < 0.01
     assert best.score > max(g.score for g in plain)
+    # a 5 cm can: its lowest depths reach the table, but every slice has a depth
+    # that clears it, so none is taken by the fingertips
+    can = plan_grasps(cylinder_surface(0.033, 0.05, xy=(0.45, 0.0)), TABLE, config=JACO)
+    assert can.rejected["top"].get("finger_hits_table", 0) > 0
+    assert can and all(g.preshape == 0.0 for g in can.grasps)
 
 
 def test_a_low_box_is_held_as_low_as_the_fingers_clear_the_table():
