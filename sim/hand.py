@@ -73,9 +73,11 @@ class HandConfig(StageConfig):
     # of the hand, and fingers 2 and 3 press with ``slip_torque`` from then on. A
     # firmer squeeze from the start folds the nearly straight fingertips back on a
     # wide box; felt slipping, it holds a heavy bottle. At or below squeeze_torque
-    # (0, say) the reflex is off.
+    # (0, say) the reflex is off. The angle lies above what a soft object's give
+    # under the squeeze swings a finger: a paper cup (softness 0.3) swings one by
+    # more than 0.03 rad while it is lifted, and firmed, is squeezed out of the hand.
     slip_torque: float = 0.8             # N m
-    slip_reflex_angle: float = 0.03      # rad
+    slip_reflex_angle: float = 0.06      # rad
 
     def validate(self) -> None:
         require_positive("HandConfig", closing_velocity=self.closing_velocity,
