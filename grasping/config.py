@@ -82,8 +82,8 @@ class GraspConfig(StageConfig):
         where PCA's axis is an accident of the view, then ``"min_area"``'s. A 7 cm
         cube seen from a corner gets a box up to 1.41 times too wide from PCA, and
         Algorithm 1 then takes it for a flat object. :meth:`for_jaco` uses
-        ``"auto"``: on the development sets ``"min_area"`` everywhere changed the
-        markers' and tools' grasps by a degree or two and gained nothing, while
+        ``"auto"``: on the development sets ``"min_area"`` everywhere turned the
+        markers' and tools' boxes slightly and gained nothing, while
         ``"auto"`` changes only near-square footprints (the built-in cube, a pen
         container) and lost no trial.
     box_to_table
@@ -178,8 +178,10 @@ class GraspConfig(StageConfig):
         table (a lying marker: the fingertips reach furthest down half-way through
         their path, below a 2 cm object's middle; some top grasps may still take a
         thicker part, a marker's cap) also gets fingertip grasps, ranked with the
-        others, their planned touch-down given full clearance: the hand preshaped to clear the slice's width by this much
-        on either side (m) and lowered until its fingers' surface, up to where they
+        others, their planned touch-down given full clearance: on each top slice
+        that no depth takes without the fingers meeting the table, the hand
+        preshaped to clear the slice's width by this much on either side (m) and
+        lowered until its fingers' surface, up to where they
         meet the slice, is ``table_margin`` above the table. A slice up to about
         3 cm wide is met past the path's lowest point, so the fingers start on the
         table and rise as they close; a wider one while they still go down, so they
