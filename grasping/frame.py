@@ -245,7 +245,10 @@ def object_frame(points: np.ndarray, normal: np.ndarray, table_offset: float | N
     else:
         x, ratio = _horizontal_pca(points, z)
         if box_axis == "auto" and ratio >= SQUARE_VARIANCE_RATIO:
-            x = min_area_axis(points, z, min_fill=BOX_FILL)
+            # min_area_axis's rule, without its fallback computing PCA's axis again
+            rectangle = _min_area_rectangle(points, z)
+            if rectangle is not None and rectangle[1] >= BOX_FILL:
+                x = rectangle[0]
     # Sect. 7: the sign of x is ambiguous after PCA; it is set to point away from
     # the arm base. The radial direction is measured in the table plane.
     radial = np.ascontiguousarray(points.T).mean(axis=1) - arm_base

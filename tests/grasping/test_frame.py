@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 from graspling.errors import InvalidConfig, InvalidInput
 from graspling.grasping import GraspConfig, object_frame
-from graspling.grasping.frame import (BOX_FILL, HULL_POINTS, SQUARE_VARIANCE_RATIO, footprint_fill, horizontal_pca_axis,
-                                      min_area_axis)
+from graspling.grasping.frame import (BOX_FILL, HULL_POINTS, SQUARE_VARIANCE_RATIO, footprint_fill,
+                                      horizontal_pca_axis, min_area_axis)
 
 UP = np.array([0.0, 0.0, 1.0])
 
