@@ -285,8 +285,24 @@ class TrialResult:
 
     CSV_FIELDS = ("object", "category", "group", "orientation", "yaw_deg", "planner", "success",
                   "first_success", "n_attempts", "cannot_take", "stage", "failure",
-                  "chosen_strategy", "strategy", "width", "candidates", "grasp_rank", "points",
-                  "planning_ms", "simulated_s", "wall_s", "sensed_grip", "plan_reason", "message")
+                  "first_failure", "chosen_strategy", "strategy", "width", "candidates",
+                  "grasp_rank", "points", "planning_ms", "simulated_s", "wall_s", "sensed_grip",
+                  "plan_reason", "message", "first_message")
+
+    @property
+    def first_failure(self) -> str | None:
+        """Why the first attempt failed (None when it succeeded): the headline rate is
+        the first attempt's, while ``failure`` is the trial's last outcome."""
+        if self.first_success:
+            return None
+        return self.attempts[0].get("failure") if self.attempts else self.failure
+
+    @property
+    def first_message(self) -> str:
+        """The first attempt's message ("" when it succeeded)."""
+        if self.first_success:
+            return ""
+        return self.attempts[0].get("message", "") if self.attempts else self.message
 
     def row(self) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self.CSV_FIELDS}
@@ -809,7 +825,8 @@ def _rate(items: Iterable[TrialResult]) -> dict[str, Any]:
 def summarise(results: Sequence[TrialResult], planner: str = "heuristic") -> dict[str, Any]:
     """``trials``, ``successes``, ``success_rate`` (within all attempts),
     ``first_attempt_rate`` and the breakdowns of one planner: per object, group,
-    category, strategy and failure reason; the trials refused before any motion
+    category, strategy and failure reason (the trials' last outcomes; the first
+    attempts' in ``per_first_attempt_failure_reason``); the trials refused before any motion
     (``cannot_take``, with their reasons); how often the hand's own sense of the
     grip agreed with the outcome."""
     mine = [r for r in results if r.planner == planner]
@@ -826,14 +843,19 @@ def summarise(results: Sequence[TrialResult], planner: str = "heuristic") -> dic
         name: _rate(r for r in mine if (r.chosen_strategy or "none") == name)
         for name in sorted({r.chosen_strategy or "none" for r in mine})}
     failures: dict[str, int] = {}
+    first_failures: dict[str, int] = {}
     attempt_failures: dict[str, int] = {}
     for r in mine:
         if not r.success:
             failures[r.failure or "unknown"] = failures.get(r.failure or "unknown", 0) + 1
+        if not r.first_success:
+            first = r.first_failure or "unknown"
+            first_failures[first] = first_failures.get(first, 0) + 1
         for a in r.attempts:
             if not a.get("success") and a.get("failure"):
                 attempt_failures[a["failure"]] = attempt_failures.get(a["failure"], 0) + 1
     summary["per_failure_reason"] = dict(sorted(failures.items()))
+    summary["per_first_attempt_failure_reason"] = dict(sorted(first_failures.items()))
     summary["per_attempt_failure_reason"] = dict(sorted(attempt_failures.items()))
     summary["cannot_take"] = [{"object": r.object, "orientation": r.orientation, "reason": r.message}
                               for r in mine if r.cannot_take]

@@ -110,6 +110,7 @@ def run(args) -> int:
                    "per_object": main["per_object"], "per_group": main["per_group"],
                    "per_strategy": main["per_strategy"],
                    "per_failure_reason": main["per_failure_reason"],
+                   "per_first_attempt_failure_reason": main["per_first_attempt_failure_reason"],
                    "planners": summaries, "wall_time_s": elapsed,
                    "cpu_time_s_main_process": time.process_time() - cpu,
                    "jobs": args.jobs, "scheduler": args.scheduler,

@@ -440,6 +440,31 @@ def test_summary_separates_first_attempt_from_within_attempts():
                                        "reason": "no feasible grasp: too flat"}]
 
 
+def test_a_trial_reports_why_its_first_attempt_failed_beside_its_last_outcome(tmp_path):
+    """The headline rate is the first attempt's: a trial that slipped first and held at
+    the second says "slipped" as its first failure, not its last outcome's nothing."""
+    retried = TrialResult(**{**make("bottle_1", 0).__dict__, "n_attempts": 2, "attempts": (
+        {"success": False, "failure": "slipped", "message": "object rose 0.002 m"},
+        {"success": True, "message": "grasped, carried and released"})})
+    first = TrialResult(**{**make("bottle_1", 1).__dict__, "first_success": True, "attempts": (
+        {"success": True, "message": "grasped, carried and released"},)})
+    refused = TrialResult(**{**make("plate_1", 0, success=False, failure="no_grasp_planned",
+                                    category="plate").__dict__,
+                             "cannot_take": True, "message": "no feasible grasp: too flat"})
+    assert (retried.first_failure, retried.first_message) == ("slipped", "object rose 0.002 m")
+    assert retried.failure is None and retried.success
+    assert (first.first_failure, first.first_message) == (None, "")
+    # a trial recorded without its attempts falls back on its outcome
+    assert (refused.first_failure, refused.first_message) == ("no_grasp_planned",
+                                                             "no feasible grasp: too flat")
+    summary = summarise([retried, first, refused], "heuristic")
+    assert summary["per_first_attempt_failure_reason"] == {"no_grasp_planned": 1, "slipped": 1}
+    assert summary["per_failure_reason"] == {"no_grasp_planned": 1}
+    rows = list(csv.DictReader(open(write_csv(tmp_path / "trials.csv", [retried, first]))))
+    assert [row["first_failure"] for row in rows] == ["slipped", ""]
+    assert rows[0]["first_message"] == "object rose 0.002 m" and rows[0]["failure"] == ""
+
+
 def test_summary_counts_the_attempts_the_grip_reflex_firmed():
     held = TrialResult(**{**make("bottle_1", 0).__dict__, "attempts": (
         {"success": False, "failure": "slipped", "grip_firmed": True},
