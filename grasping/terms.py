@@ -132,14 +132,18 @@ class GraspTerms:
                                f"({self.n_terms},)")
         return np.array([proba[self.encode(g)] for g in grasps])
 
-    def rank(self, plan: GraspPlan, scores: np.ndarray) -> GraspPlan:
+    def rank(self, plan: GraspPlan, scores: np.ndarray, margin: float | None = None) -> GraspPlan:
         """The plan with its grasps re-ordered by the score of their terms, best first
         (equal scores keep the planner's order): a model's choice among the grasps the
         planner has already checked for the hand and the table.
 
         ``scores`` holds one value per term, e.g. a row of
         :meth:`graspling.concepts.LMLDA.predict_terms` for the object's view (or
-        :func:`graspling.evaluation.lmlda_eval.success_scores` of it).
+        :func:`graspling.evaluation.lmlda_eval.success_scores` of it). With a
+        ``margin``, only the grasps whose score exceeds the planner's first grasp's by
+        more than ``margin`` move ahead of it (best first); the others keep the
+        planner's order: the model overrules the planner only where it is clearly
+        more confident.
 
         >>> import numpy as np
         >>> from graspling.grasping import GraspConfig, plan_grasps
@@ -151,6 +155,9 @@ class GraspTerms:
         >>> vocabulary.encode(vocabulary.rank(plan, liked).grasps[0]) == vocabulary.encode(plan.grasps[-1])
         True
         """
+        if margin is not None and (isinstance(margin, bool) or not isinstance(margin, (int, float))
+                                   or not np.isfinite(margin) or margin < 0):
+            raise InvalidInput(f"margin must be a number >= 0 or None, got {margin!r}")
         values = np.asarray(scores, dtype=np.float64)
         if values.shape != (self.n_terms,):
             raise UnknownTerm(f"term scores of shape {values.shape}, expected ({self.n_terms},)")
@@ -161,5 +168,9 @@ class GraspTerms:
         frame = plan.object_frame
         per_grasp = np.array([values[self.encode(g, frame if g.object_frame is None else None)]
                               for g in plan.grasps])
+        if margin is not None:
+            ahead = per_grasp > per_grasp[0] + margin
+            # the confident ones by score, then the planner's order (the first among them)
+            per_grasp = np.where(ahead, per_grasp, -np.inf)
         order = np.argsort(-per_grasp, kind="stable")
         return dataclasses.replace(plan, grasps=tuple(plan.grasps[i] for i in order))

@@ -37,8 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--grasps-per-view", type=int, default=None,
                    help="candidates executed on every view")
     p.add_argument("--runs", type=int, default=None, help="seeds of dictionary and sampler")
-    p.add_argument("--experience", default=None, metavar="NPZ",
-                   help="reuse the experience written by an earlier run (DIR/experience.npz)")
+    p.add_argument("--experience", default=None, metavar="NPZ", action="append",
+                   help="reuse the experience written by an earlier run (DIR/experience.npz); "
+                        "given more than once, the runs' views are pooled")
     p.add_argument("--seed", type=int, default=0)
     add_parallel_arguments(p, "objects")
     add_config_argument(p, "lmlda_eval")
@@ -63,7 +64,7 @@ def run(args) -> int:
     out = prepare_out(args.out)
     start = time.perf_counter()
     if args.experience:
-        views = experience_from_npz(args.experience)
+        views = [view for path in args.experience for view in experience_from_npz(path)]
     else:
         categories = args.categories.split(",") if args.categories else None
         with MemoryStore(out / "memory") as store:

@@ -28,6 +28,10 @@ def test_the_chooser_prefers_the_grasp_that_held_on_views_that_look_alike():
     assert like_a.shape == (chooser.vocabulary.n_terms,)
     # on a's views term 5 held and 9 slipped; on b's the other way round
     assert like_a[5] > like_a[9] and like_b[9] > like_b[5]
+    # the experiment's switch margin goes with the chooser into the trials' ranking
+    assert chooser.margin == 0.4
+    assert train_chooser(synthetic_views(), LMLDAEvalConfig(n_topics=4, n_words=10,
+                                                            switch_margin=0.1)).margin == 0.1
 
 
 def test_a_chooser_needs_a_grasp_that_held():

@@ -102,6 +102,21 @@ def test_the_chooser_prefers_the_grasp_that_holds_over_the_one_often_tried():
     assert choose([{"term": 3}, {"term": 3}], scores) == 0       # ties: the planner's order
 
 
+def test_the_chooser_overrules_the_planners_first_only_by_more_than_the_margin():
+    scores = np.array([0.50, 0.85, 0.95, 0.0])
+    # the best (term 2) scores 0.45 above the planner's first (term 0)
+    assert choose([{"term": 0}, {"term": 1}, {"term": 2}], scores, 0.4) == 2
+    assert choose([{"term": 0}, {"term": 1}, {"term": 2}], scores, 0.45) == 0
+    assert choose([{"term": 0}, {"term": 1}], scores, 0.4) == 0    # 0.35 above: kept
+    # a margin of 0 is the best score, ties to the planner's order
+    assert choose([{"term": 0}, {"term": 1}], scores, 0.0) == 1
+    assert choose([{"term": 0}, {"term": 0}], scores, 0.0) == 0
+    assert LMLDAEvalConfig().switch_margin == 0.4
+    for bad in (-0.1, float("nan"), True, "0.4"):
+        with pytest.raises(InvalidConfig, match="switch_margin"):
+            LMLDAEvalConfig(switch_margin=bad).validate()
+
+
 def test_instances_select_categories_with_enough_objects():
     from types import SimpleNamespace as Spec
 
@@ -131,6 +146,24 @@ def test_one_category_is_refused():
     views = [v for v in synthetic_views() if v.category == "a"]
     with pytest.raises(InvalidInput, match="two categories"):
         evaluate(views, LMLDAEvalConfig(runs=1))
+
+
+def test_the_command_pools_the_experiences_it_is_given(tmp_path, capsys):
+    from graspling.evaluation.cli import main
+
+    views = synthetic_views()
+    first = experience_to_npz(views[:9], tmp_path / "a.npz")
+    second = experience_to_npz(views[9:], tmp_path / "b.npz")
+    config = tmp_path / "c.toml"
+    config.write_text("[lmlda_eval]\nn_topics = 3\nn_words = 6\nn_iter = 40\n")
+    out = tmp_path / "o"
+    assert main(["lmlda-eval", "--experience", str(first), "--experience", str(second),
+                 "--runs", "1", "--config", str(config), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_views"] == 18 and summary["n_categories"] == 2
+    assert summary["experience"] == [str(first), str(second)]
+    assert summary["config"]["switch_margin"] == 0.4
+    assert "18 views" in capsys.readouterr().out
 
 
 @pytest.mark.slow

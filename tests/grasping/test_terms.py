@@ -119,3 +119,14 @@ def test_rank_orders_a_plan_by_its_grasps_terms_and_keeps_the_planners_order_on_
         vocabulary.rank(plan, np.full(vocabulary.n_terms, np.nan))
     empty = GraspPlan((), plan.object_frame, None, "nothing")
     assert vocabulary.rank(empty, liked) is empty
+    # with a margin, only a term scoring more than that above the first grasp's moves
+    # ahead of it; the rest keep the planner's order
+    graded = np.zeros(vocabulary.n_terms)
+    graded[terms[-1]] = 0.5
+    assert vocabulary.rank(plan, graded, margin=0.5).grasps == plan.grasps
+    ahead = vocabulary.rank(plan, graded, margin=0.4).grasps
+    assert list(ahead[:len(favoured)]) == favoured
+    assert [g for g in ahead[len(favoured):]] == [g for g in plan.grasps if g not in favoured]
+    for bad in (-0.1, float("inf"), True):
+        with pytest.raises(InvalidInput, match="margin"):
+            vocabulary.rank(plan, graded, margin=bad)
