@@ -193,7 +193,8 @@ class GraspTrialsConfig(StageConfig):
     robot: RobotConfig = field(default_factory=RobotConfig)
     #: the ``lmlda`` planner's experience: an ``experience.npz`` of ``graspling
     #: lmlda-eval`` (the robot's own grasps on other objects), from which it learns its
-    #: grasp choice; it ranks the heuristic's checked grasps by it
+    #: grasp choice; it ranks the heuristic's checked grasps by it, overruling the
+    #: heuristic's first only by more than ``LMLDAEvalConfig.switch_margin``
     lmlda_experience: str = ""
 
     def validate(self) -> None:
@@ -459,11 +460,14 @@ class LiftWatcher:
 
 # -- one trial --------------------------------------------------------------------
 def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int = 0,
-             cpu: list | None = None, cloud=None, chooser=None) -> tuple[GraspPlan, float]:
+             cpu: list | None = None, cloud=None, chooser=None,
+             failed: Sequence = ()) -> tuple[GraspPlan, float]:
     """The plan of ``planner`` for one observed object and the milliseconds it took
     (wall; the CPU milliseconds are appended to ``cpu`` when given). The ``lmlda``
     planner also needs a ``chooser`` (:class:`graspling.evaluation.lmlda_eval.GraspChooser`)
-    and the object's ``cloud`` (its look: the spin images it ranks by)."""
+    and the object's ``cloud`` (its look: the spin images it ranks by); it ranks the
+    grasps not among ``failed`` (the trial's grasps that failed before), against the
+    first of them, and leaves the failed ones last."""
     start, start_cpu = time.perf_counter(), time.process_time()
     if planner == "heuristic":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
@@ -472,7 +476,7 @@ def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int =
             raise InvalidInput("the lmlda planner needs a chooser (lmlda_eval.train_chooser)")
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=config.grasp)
         if plan.grasps and cloud is not None:
-            plan = _lmlda_ranked(plan, cloud, chooser)
+            plan = _lmlda_ranked(plan, cloud, chooser, failed)
     elif planner == "paper":
         plan = plan_grasps(points, plane, arm_base=(0.0, 0.0, 0.0), config=GraspConfig())
     elif planner == "antipodal":
@@ -487,18 +491,25 @@ def plan_for(planner: str, points, plane, config: GraspTrialsConfig, seed: int =
     return plan, (time.perf_counter() - start) * 1e3
 
 
-def _lmlda_ranked(plan: GraspPlan, cloud, chooser) -> GraspPlan:
-    """``plan`` in the order LM-LDA's grasp choice gives it for this look; the
-    heuristic's order when the look has no spin image to judge by."""
+def _lmlda_ranked(plan: GraspPlan, cloud, chooser, failed: Sequence = ()) -> GraspPlan:
+    """``plan`` in the order LM-LDA's grasp choice gives it for this look, the grasps
+    in ``failed`` left last (the chooser's margin is measured from the first grasp
+    not among them, the one the heuristic would try); the heuristic's order when the
+    look has no spin image to judge by."""
     from graspling.errors import EmptyCloud, EmptyView
     from graspling.perception import DescriptorConfig, compute_spin_images
 
+    fresh = [g for g in plan.grasps if not any(_same_grasp(g, f) for f in failed)]
+    if not fresh:
+        return plan
+    tried = [g for g in plan.grasps if any(_same_grasp(g, f) for f in failed)]
     try:
         spin = compute_spin_images(cloud, DescriptorConfig()).spin_images
-        return chooser.rank(plan, spin)
+        ranked = chooser.rank(dataclasses.replace(plan, grasps=tuple(fresh)), spin)
     except (EmptyCloud, EmptyView) as exc:
         log.info("lmlda: heuristic order kept (%s)", exc)
         return plan
+    return dataclasses.replace(ranked, grasps=ranked.grasps + tuple(tried))
 
 
 def baseline_verdict(plan: GraspPlan, points, plane, config: GraspConfig) -> str | None:
@@ -605,7 +616,7 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
     points = seen.points
     cpu: list[float] = []
     plan, planning_ms = plan_for(planner, points, plane, config, seed, cpu,
-                                 cloud=seen.candidate.cloud, chooser=chooser)
+                                 cloud=seen.candidate.cloud, chooser=chooser, failed=failed)
     out: dict[str, Any] = dict(
         chosen_strategy=None if plan.chosen_strategy is None else plan.chosen_strategy.value,
         candidates=len(plan.grasps), points=len(points), plan_reason=plan.reason,

@@ -59,7 +59,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from graspling.config import StageConfig, require_positive
+from graspling.config import StageConfig, require_non_negative, require_positive
 from graspling.errors import GrasplingError, InvalidConfig, InvalidInput
 
 from .grasp_trials import (GraspTrialsConfig, execute_first_reachable, observe_seen, plan_for,
@@ -110,10 +110,7 @@ class LMLDAEvalConfig(StageConfig):
                          **({} if self.word_weight is None else {"word_weight": self.word_weight}))
         if not (isinstance(self.failure_weight, (int, float)) and self.failure_weight >= 0):
             raise InvalidConfig(f"{owner}.failure_weight must be >= 0, got {self.failure_weight!r}")
-        if (isinstance(self.switch_margin, bool) or not isinstance(self.switch_margin, (int, float))
-                or not math.isfinite(self.switch_margin) or self.switch_margin < 0):
-            raise InvalidConfig(f"{owner}.switch_margin must be a number >= 0, got "
-                                f"{self.switch_margin!r}")
+        require_non_negative(owner, switch_margin=self.switch_margin)
         if not isinstance(self.trials, GraspTrialsConfig):
             raise InvalidConfig(f"{owner}.trials must be a GraspTrialsConfig")
 
@@ -316,6 +313,8 @@ def choose(executed: Sequence[dict], scores: np.ndarray, margin: float | None = 
     """The candidate LM-LDA picks: the best-scored term, ties to the planner's order;
     with a ``margin``, the planner's first unless the best scores more than ``margin``
     above it."""
+    if margin is not None:
+        require_non_negative("choose", margin=margin)
     values = np.array([scores[g["term"]] for g in executed])
     best = int(np.argmax(values))
     if margin is not None and values[best] <= values[0] + margin:
@@ -704,3 +703,23 @@ def experience_from_npz(path: str | Path) -> list[ViewExperience]:
         raise InvalidInput(f"{path} is not an LM-LDA experience file: {exc}") from exc
 
 
+
+
+def pooled_experience(paths: Sequence[str | Path]) -> list[ViewExperience]:
+    """The views of several experience files (:func:`experience_from_npz`), in turn.
+    The same file twice, or an object whose views lie in two files (its instance
+    would then be held out in two folds at once), is an :class:`InvalidInput`."""
+    resolved = [Path(p).resolve() for p in paths]
+    if len(set(resolved)) < len(resolved):
+        raise InvalidInput(f"an experience file is given more than once: {[str(p) for p in paths]}")
+    views: list[ViewExperience] = []
+    owner: dict[str, Path] = {}
+    for path in resolved:
+        these = experience_from_npz(path)
+        for name in dict.fromkeys(v.object for v in these):
+            if name in owner:
+                raise InvalidInput(f"object {name!r} has views in both {owner[name]} and {path}: "
+                                   "pool experiences of different objects")
+            owner[name] = path
+        views.extend(these)
+    return views

@@ -34,6 +34,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from graspling.config import require_non_negative
 from graspling.errors import InvalidConfig, InvalidInput, UnknownTerm
 
 from .types import Grasp, GraspPlan, GraspStrategy, ObjectFrame
@@ -143,7 +144,10 @@ class GraspTerms:
         ``margin``, only the grasps whose score exceeds the planner's first grasp's by
         more than ``margin`` move ahead of it (best first); the others keep the
         planner's order: the model overrules the planner only where it is clearly
-        more confident.
+        more confident. (A margin of 0 is not None: the grasps behind the first keep
+        the planner's order instead of being sorted by score.) Scores of the wrong
+        shape are an :class:`UnknownTerm`, non-finite scores an :class:`InvalidInput`,
+        a negative or non-finite margin an :class:`InvalidConfig`.
 
         >>> import numpy as np
         >>> from graspling.grasping import GraspConfig, plan_grasps
@@ -155,9 +159,8 @@ class GraspTerms:
         >>> vocabulary.encode(vocabulary.rank(plan, liked).grasps[0]) == vocabulary.encode(plan.grasps[-1])
         True
         """
-        if margin is not None and (isinstance(margin, bool) or not isinstance(margin, (int, float))
-                                   or not np.isfinite(margin) or margin < 0):
-            raise InvalidInput(f"margin must be a number >= 0 or None, got {margin!r}")
+        if margin is not None:
+            require_non_negative("GraspTerms.rank", margin=margin)
         values = np.asarray(scores, dtype=np.float64)
         if values.shape != (self.n_terms,):
             raise UnknownTerm(f"term scores of shape {values.shape}, expected ({self.n_terms},)")

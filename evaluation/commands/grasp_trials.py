@@ -115,6 +115,8 @@ def run(args) -> int:
                    "cpu_time_s_main_process": time.process_time() - cpu,
                    "jobs": args.jobs, "scheduler": args.scheduler,
                    "memory_records": recorded})
+    if chooser is not None:
+        record["lmlda_switch_margin"] = chooser.margin
     write_json(out / "summary.json", record)
     write_json(out / "trials.json", to_jsonable_results(results))
     write_csv(out / "trials.csv", results)

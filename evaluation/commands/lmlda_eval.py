@@ -51,8 +51,8 @@ def run(args) -> int:
     from graspling.memory import MemoryStore
     from graspling.sim.objects import load_library
 
-    from ..lmlda_eval import (LMLDAEvalConfig, collect_experience, evaluate, experience_from_npz,
-                              experience_to_npz, plot_inferred_grasps, plot_results,
+    from ..lmlda_eval import (LMLDAEvalConfig, collect_experience, evaluate, experience_to_npz,
+                              plot_inferred_grasps, plot_results, pooled_experience,
                               select_instances)
     from ..reporting import prepare_out, run_record, write_json
 
@@ -64,7 +64,7 @@ def run(args) -> int:
     out = prepare_out(args.out)
     start = time.perf_counter()
     if args.experience:
-        views = [view for path in args.experience for view in experience_from_npz(path)]
+        views = pooled_experience(args.experience)
     else:
         categories = args.categories.split(",") if args.categories else None
         with MemoryStore(out / "memory") as store:
@@ -82,8 +82,9 @@ def run(args) -> int:
         experience_to_npz(views, out / "experience.npz")
     collected = time.perf_counter() - start
     result = evaluate(views, config, seed=args.seed)
+    pooled = args.experience and [str(Path(p).resolve()) for p in args.experience]
     record = run_record("lmlda-eval", config.to_dict(), seed=args.seed, library=str(args.library),
-                        experience=args.experience, selection=args.selection)
+                        experience=pooled, selection=args.selection)
     record.update({k: v for k, v in result.items() if k != "runs"}, runs=result["runs"],
                   experience_s=collected, total_s=time.perf_counter() - start)
     write_json(out / "summary.json", record)

@@ -457,8 +457,10 @@ def test_a_trial_reports_why_its_first_attempt_failed_beside_its_last_outcome(tm
     # a trial recorded without its attempts falls back on its outcome
     assert (refused.first_failure, refused.first_message) == ("no_grasp_planned",
                                                              "no feasible grasp: too flat")
-    summary = summarise([retried, first, refused], "heuristic")
-    assert summary["per_first_attempt_failure_reason"] == {"no_grasp_planned": 1, "slipped": 1}
+    silent = TrialResult(**{**make("bottle_1", 2).__dict__, "attempts": ({"success": False},)})
+    summary = summarise([retried, first, refused, silent], "heuristic")
+    assert summary["per_first_attempt_failure_reason"] == {"no_grasp_planned": 1, "slipped": 1,
+                                                           "unknown": 1}
     assert summary["per_failure_reason"] == {"no_grasp_planned": 1}
     rows = list(csv.DictReader(open(write_csv(tmp_path / "trials.csv", [retried, first]))))
     assert [row["first_failure"] for row in rows] == ["slipped", ""]

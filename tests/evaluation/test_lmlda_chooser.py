@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -80,6 +82,20 @@ def test_the_lmlda_planner_ranks_the_heuristics_checked_grasps(tmp_path):
     values = [scores[chooser.vocabulary.encode(g)] for g in ranked.grasps]
     assert values == sorted(values, reverse=True)
     assert values[0] > values[-1]          # the order is not the heuristic's by accident
+    # after a failed grasp, the others are ranked against the first of them (the one
+    # the heuristic would try next), and the failed one and its like come last
+    from graspling.evaluation.grasp_trials import _same_grasp
+
+    failed = [ranked.grasps[0]]
+    again, _ = plan_for("lmlda", cloud, TABLE, config, cloud=cloud, chooser=chooser,
+                        failed=failed)
+    tried = [g for g in heuristic.grasps if _same_grasp(g, failed[0])]
+    fresh = dataclasses.replace(heuristic, grasps=tuple(g for g in heuristic.grasps
+                                                        if g not in tried))
+    spin = compute_spin_images(cloud, DescriptorConfig()).spin_images
+    expected = chooser.rank(fresh, spin).grasps + tuple(tried)
+    assert [g.position.tobytes() for g in again.grasps] == [g.position.tobytes() for g in expected]
+    assert tried and len(tried) < len(heuristic.grasps)
     # without the look it keeps the heuristic's order
     unranked, _ = plan_for("lmlda", cloud, TABLE, config, chooser=chooser)
     assert [g.position.tobytes() for g in unranked.grasps] == \

@@ -10,7 +10,7 @@ import pytest
 from graspling.errors import InvalidConfig, InvalidInput
 from graspling.evaluation.lmlda_eval import (LMLDAEvalConfig, ViewExperience, category_folds,
                                              choose, evaluate, experience_from_npz,
-                                             experience_to_npz, instance_folds,
+                                             experience_to_npz, instance_folds, pooled_experience,
                                              plot_inferred_grasps, plot_results,
                                              select_instances, success_scores)
 
@@ -65,6 +65,9 @@ def test_evaluate_learns_which_grasp_goes_with_which_look():
     # training objects that look alike
     assert result["grasp_success"]["heuristic"]["mean"] == 0.0
     assert result["grasp_success"]["lmlda"]["mean"] >= 0.9
+    # scores lie in [0, 1]: a margin of 1 never overrules the heuristic's first
+    kept = evaluate(synthetic_views(), config.replace(switch_margin=1.0, runs=1), seed=0)
+    assert kept["grasp_success"]["lmlda"]["mean"] == 0.0
     assert result["grasp_success"]["any"]["mean"] == 1.0
 
 
@@ -164,6 +167,11 @@ def test_the_command_pools_the_experiences_it_is_given(tmp_path, capsys):
     assert summary["experience"] == [str(first), str(second)]
     assert summary["config"]["switch_margin"] == 0.4
     assert "18 views" in capsys.readouterr().out
+    with pytest.raises(InvalidInput, match="more than once"):
+        pooled_experience([first, tmp_path / "." / "a.npz"])
+    both = experience_to_npz(views[6:12], tmp_path / "overlap.npz")
+    with pytest.raises(InvalidInput, match="has views in both"):
+        pooled_experience([first, both])
 
 
 @pytest.mark.slow

@@ -119,14 +119,25 @@ def test_rank_orders_a_plan_by_its_grasps_terms_and_keeps_the_planners_order_on_
         vocabulary.rank(plan, np.full(vocabulary.n_terms, np.nan))
     empty = GraspPlan((), plan.object_frame, None, "nothing")
     assert vocabulary.rank(empty, liked) is empty
-    # with a margin, only a term scoring more than that above the first grasp's moves
-    # ahead of it; the rest keep the planner's order
+    # with a margin, only the terms scoring more than that above the first grasp's
+    # move ahead of it, best first; the rest keep the planner's order
+    distinct = list(dict.fromkeys(terms))
+    assert len(distinct) >= 3, "the box's plan needs three terms for this check"
+    first, low, high = distinct[0], distinct[1], distinct[2]
     graded = np.zeros(vocabulary.n_terms)
-    graded[terms[-1]] = 0.5
-    assert vocabulary.rank(plan, graded, margin=0.5).grasps == plan.grasps
+    graded[[first, low, high]] = [0.2, 0.5, 0.9]
+    by_term = {t: [g for g, u in zip(plan.grasps, terms) if u == t] for t in distinct}
     ahead = vocabulary.rank(plan, graded, margin=0.4).grasps
-    assert list(ahead[:len(favoured)]) == favoured
-    assert [g for g in ahead[len(favoured):]] == [g for g in plan.grasps if g not in favoured]
+    assert list(ahead[:len(by_term[high])]) == by_term[high]            # 0.7 above: ahead
+    assert list(ahead[len(by_term[high]):]) == [g for g in plan.grasps if g not in by_term[high]]
+    assert vocabulary.rank(plan, graded, margin=0.75).grasps == plan.grasps
+    # margin 0 moves both ahead, by score, and keeps the rest in the planner's order
+    # (the first's term, then the unscored ones, as they come); None sorts them all
+    both = by_term[high] + by_term[low]
+    zero = vocabulary.rank(plan, graded, margin=0.0).grasps
+    assert list(zero) == both + [g for g in plan.grasps if g not in both]
+    assert list(vocabulary.rank(plan, graded).grasps) == both + by_term[first] + [
+        g for g, t in zip(plan.grasps, terms) if t not in (first, low, high)]
     for bad in (-0.1, float("inf"), True):
         with pytest.raises(InvalidInput, match="margin"):
             vocabulary.rank(plan, graded, margin=bad)
