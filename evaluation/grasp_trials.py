@@ -499,10 +499,11 @@ def _lmlda_ranked(plan: GraspPlan, cloud, chooser, failed: Sequence = ()) -> Gra
     from graspling.errors import EmptyCloud, EmptyView
     from graspling.perception import DescriptorConfig, compute_spin_images
 
-    fresh = [g for g in plan.grasps if not any(_same_grasp(g, f) for f in failed)]
+    done = [any(_same_grasp(g, f) for f in failed) for g in plan.grasps]
+    fresh = [g for g, gone in zip(plan.grasps, done) if not gone]
     if not fresh:
         return plan
-    tried = [g for g in plan.grasps if any(_same_grasp(g, f) for f in failed)]
+    tried = [g for g, gone in zip(plan.grasps, done) if gone]
     try:
         spin = compute_spin_images(cloud, DescriptorConfig()).spin_images
         ranked = chooser.rank(dataclasses.replace(plan, grasps=tuple(fresh)), spin)
