@@ -309,17 +309,14 @@ def success_scores(term_proba: np.ndarray, n_terms: int) -> np.ndarray:
     return np.divide(held, tried, out=np.zeros_like(held), where=tried > 0)
 
 
-def choose(executed: Sequence[dict], scores: np.ndarray, margin: float | None = None) -> int:
-    """The candidate LM-LDA picks: the best-scored term, ties to the planner's order;
-    with a ``margin``, the planner's first unless the best scores more than ``margin``
-    above it."""
-    if margin is not None:
-        require_non_negative("choose", margin=margin)
+def choose(executed: Sequence[dict], scores: np.ndarray, margin: float = 0.0) -> int:
+    """The candidate LM-LDA picks: the planner's first unless another's term scores
+    more than ``margin`` above it (:func:`graspling.grasping.terms.overrules`), then the
+    best-scored one, ties to the planner's order (margin 0: the best score)."""
+    from graspling.grasping.terms import overrules
+
     values = np.array([scores[g["term"]] for g in executed])
-    best = int(np.argmax(values))
-    if margin is not None and values[best] <= values[0] + margin:
-        return 0
-    return best
+    return int(np.argmax(values)) if overrules(values, margin).any() else 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -379,7 +376,7 @@ def _model_params(config: "LMLDAEvalConfig", run_seed: int) -> dict:
                 n_iter=config.n_iter, random_state=int(run_seed) % (2 ** 31))
 
 
-def _grasp_choice(views, test, model, words, vocabulary, choice, examples, margin=None,
+def _grasp_choice(views, test, model, words, vocabulary, choice, examples, margin=0.0,
                   n_examples=6):
     """Add the choices of ``model`` on the ``test`` views to ``choice`` (outcomes)."""
     proba = model.predict_terms(words)
@@ -701,8 +698,6 @@ def experience_from_npz(path: str | Path) -> list[ViewExperience]:
                     for i, m in enumerate(meta)]
     except (OSError, KeyError, ValueError, TypeError) as exc:
         raise InvalidInput(f"{path} is not an LM-LDA experience file: {exc}") from exc
-
-
 
 
 def pooled_experience(paths: Sequence[str | Path]) -> list[ViewExperience]:

@@ -46,6 +46,17 @@ _APPROACHES = ("-z", "+x", "-x", "+y", "-y")
 _THIRDS = ("low", "middle", "high")
 
 
+def overrules(scores: np.ndarray, margin: float) -> np.ndarray:
+    """Which of the scores of a planner's ranked grasps (``scores[0]`` its first) are
+    more than ``margin`` above the first's: the grasps a learned choice may put ahead
+    of the planner's own (:meth:`GraspTerms.rank`,
+    :func:`graspling.evaluation.lmlda_eval.choose`). A negative or non-finite margin
+    is an :class:`InvalidConfig`."""
+    require_non_negative("overrules", margin=margin)
+    scores = np.asarray(scores, dtype=np.float64)
+    return scores > scores[0] + margin
+
+
 @dataclasses.dataclass(frozen=True)
 class GraspTerms:
     """The vocabulary of grasp terms (its size is ``n_terms``).
@@ -159,8 +170,6 @@ class GraspTerms:
         >>> vocabulary.encode(vocabulary.rank(plan, liked).grasps[0]) == vocabulary.encode(plan.grasps[-1])
         True
         """
-        if margin is not None:
-            require_non_negative("GraspTerms.rank", margin=margin)
         values = np.asarray(scores, dtype=np.float64)
         if values.shape != (self.n_terms,):
             raise UnknownTerm(f"term scores of shape {values.shape}, expected ({self.n_terms},)")
@@ -172,8 +181,7 @@ class GraspTerms:
         per_grasp = np.array([values[self.encode(g, frame if g.object_frame is None else None)]
                               for g in plan.grasps])
         if margin is not None:
-            ahead = per_grasp > per_grasp[0] + margin
             # the confident ones by score, then the planner's order (the first among them)
-            per_grasp = np.where(ahead, per_grasp, -np.inf)
+            per_grasp = np.where(overrules(per_grasp, margin), per_grasp, -np.inf)
         order = np.argsort(-per_grasp, kind="stable")
         return dataclasses.replace(plan, grasps=tuple(plan.grasps[i] for i in order))
