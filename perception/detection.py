@@ -77,6 +77,29 @@ def _points_of_voxels(full: PointCloud, voxel_of: np.ndarray, chosen: np.ndarray
     return full.select(np.flatnonzero(chosen[voxel_of]))
 
 
+def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx: np.ndarray,
+                          labels: np.ndarray, is_table: np.ndarray,
+                          config: DetectionConfig) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`graspling.perception.bottoms.join_through_bottoms` on the downsampled cloud:
+    the clusters around a container's bottom merged, and the bottom's voxels moved
+    from the table (``is_table``, changed in place) to that object. Returns the new
+    ``(above_idx, labels)``."""
+    from .bottoms import DEFAULT_CELL, join_through_bottoms
+
+    uvh = hull.to_plane_frame(down.points[inliers])
+    uv_objects = hull.to_plane_frame(down.points[above_idx])[:, :2]
+    voxel = config.preprocess.voxel_size
+    merged, bottom, bottom_labels = join_through_bottoms(
+        uvh, uv_objects, labels, voxel if voxel > 0 else DEFAULT_CELL,
+        config.clustering.tolerance, config.prism.bottom_height, config.prism.bottom_min_cells)
+    if len(bottom) == 0:
+        return above_idx, labels
+    moved = np.asarray(inliers)[bottom]
+    is_table[moved] = False
+    log.debug("detect_objects: %d bottom voxels joined their containers", len(moved))
+    return np.concatenate([above_idx, moved]), np.concatenate([merged, bottom_labels])
+
+
 def segment_above(cloud_above: PointCloud, plane, config: DetectionConfig) -> np.ndarray:
     """Labels (``-1`` dropped) of the points above the table, by the configured method."""
     clustering = config.clustering
@@ -162,6 +185,11 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     above_idx = above_idx[prism_mask(down.points[above_idx], hull, config.prism)]
     t3 = clock()
     labels = segment_above(down.select(above_idx), plane, config)
+    prism = config.prism
+    if (prism.bottom_height is not None and prism.bottom_height < prism.min_height
+            and config.clustering.method == "euclidean" and len(labels)):
+        above_idx, labels = _join_through_bottoms(down, hull, fit.inliers, above_idx, labels,
+                                                  is_table, config)
     t4 = clock()
 
     voxel_label = np.full(len(down), -1, dtype=np.int64)
@@ -172,7 +200,7 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
         table_cloud = functools.partial(_points_of_voxels, full, grid.voxel_of, is_table)
     else:
         source, point_voxel = down, np.arange(len(down))
-        table_cloud = down.select(fit.inliers)
+        table_cloud = down.select(np.flatnonzero(is_table))
     candidates = []
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters:

@@ -8,21 +8,42 @@ import dataclasses
 
 import numpy as np
 
-from graspling.config import StageConfig, require_non_negative, require_range
-from graspling.errors import NoTableFound
+from graspling.config import StageConfig, require_non_negative, require_positive, require_range
+from graspling.errors import InvalidConfig, NoTableFound
 from .types import TablePlane
 
 
 @dataclasses.dataclass(frozen=True)
 class PrismConfig(StageConfig):
-    """Heights (m) above the table between which points belong to objects."""
+    """Heights (m) above the table between which points belong to objects.
+
+    ``bottom_height`` and ``bottom_min_cells``: an island of the table band's points
+    standing on average at least ``bottom_height`` above the plane, of at least
+    ``bottom_min_cells`` voxel cells, is a container's bottom seen through its
+    opening, and the Euclidean clusters around it one object
+    (:mod:`graspling.perception.bottoms`; the convex segmentation keeps a container
+    whole by its own rules); ``bottom_height=None`` turns this off, and so does a
+    ``min_height`` at or below it (the prism then keeps such bottoms itself).
+    3 mm is about twice the RMS height of a 1 cm voxel on the real mOSD tables
+    (1.7 mm, ``scripts/table_plane_noise.py``): a noisy voxel is raised now and then,
+    a patch of them three cells wide is not (the bowls' bottoms here stand 5 mm up);
+    9 cells is a bottom 3.4 cm across.
+    """
 
     min_height: float = 0.01
     max_height: float = 0.5
+    bottom_height: float | None = 0.003
+    bottom_min_cells: int = 9
 
     def validate(self) -> None:
         require_non_negative("PrismConfig", min_height=self.min_height)
         require_range("PrismConfig", "height", self.min_height, self.max_height)
+        if self.bottom_height is not None:
+            require_positive("PrismConfig", bottom_height=self.bottom_height)
+        if (isinstance(self.bottom_min_cells, bool) or not isinstance(self.bottom_min_cells, int)
+                or self.bottom_min_cells < 1):
+            raise InvalidConfig(f"PrismConfig.bottom_min_cells must be a positive int, got "
+                                f"{self.bottom_min_cells!r}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -1,0 +1,183 @@
+"""Containers split by their own bottom: one object again.
+
+The prism keeps the points at least ``PrismConfig.min_height`` (1 cm) above the
+table, and the table's RANSAC band takes what lies lower. The inside bottom of a
+bowl, a tray or a dish lies lower: a few millimetres above the table. Seen from
+above and in front, such a container's visible points are then its near wall and
+its far wall (with the part of the inside above the band), two clusters more than
+the clustering tolerance apart, while the bottom between them went to the table.
+
+What tells the bottom from the table is that it stands above the plane by its
+thickness, and that the camera sees it through the container's opening, inside the
+walls. So, on a raster of the band's points in the plane (cells one voxel wide):
+
+1. a cell is raised when its points stand on average at least ``bottom_height``
+   above the plane; the raised cells are split into 8-connected patches (on the
+   open table, noise raises a cell here and there, not a patch);
+2. a patch is a bottom when it covers at least ``bottom_min_cells`` cells, is more
+   than two cells wide somewhere (not the ring of voxels at an object's foot, which
+   mix its lowest centimetre with the table), and at most half the cells around it
+   are low table (the open table's raised patches, from noise or a slight warp, lie
+   in low table; a bottom lies in its walls and the cells they hide);
+3. the clusters whose points lie, in the plane, within the clustering tolerance of a
+   bottom, when the bottom lies inside the convex hull of their points, are one
+   object: they are merged, and the bottom's points join it.
+
+A bottom that meets a single cluster is left to the table: that object was not
+split, and its points stay as the segmentation gave them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: cells of the raster, when the detection does not downsample (m)
+DEFAULT_CELL = 0.01
+#: the largest share of low table cells around a bottom: the open table's raised
+#: patches (noise, a slight warp) lie in low table; a bottom lies in its walls, with
+#: low table only where the walls' own lowest voxels leave a gap
+MAX_LOW_BORDER = 0.5
+#: the least share of a bottom's cells inside the hull of the clusters it joins
+MIN_ENCLOSED = 0.8
+
+
+def _enclosed(region_cells: np.ndarray, object_cells: np.ndarray) -> bool:
+    """Whether at least :data:`MIN_ENCLOSED` of the cells lie inside the convex hull of
+    the objects' cells (all in raster units)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(np.unique(object_cells, axis=0).astype(np.float64))
+    except (QhullError, ValueError):
+        return False
+    inside = (region_cells @ hull.equations[:, :2].T + hull.equations[:, 2]).max(axis=1) <= 0.5
+    return bool(inside.mean() >= MIN_ENCLOSED)
+
+
+def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: np.ndarray,
+                         cell: float, tolerance: float, bottom_height: float,
+                         min_cells: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge the clusters joined by a container's bottom (see the module).
+
+    Parameters
+    ----------
+    uvh_table
+        ``(T, 3)`` the table band's points in the plane frame: ``u, v`` in the plane
+        and height above it.
+    uv_objects
+        ``(N, 2)`` the segmented points above the table, in the plane.
+    labels
+        ``(N,)`` their cluster labels, ``-1`` for points in no cluster.
+    cell
+        Raster cell (m), about the voxel size of the points.
+    tolerance
+        How near a cluster must come to a bottom (m, in the plane).
+    bottom_height, min_cells
+        The least mean height (m) and size (cells) of a bottom.
+
+    Returns
+    -------
+    labels
+        The new labels of the ``N`` points: merged clusters share one label; labels
+        stay ``0..K'-1`` numbered by decreasing size, ``-1`` unchanged.
+    bottom
+        Indices into ``uvh_table`` of the points that joined an object.
+    bottom_labels
+        Their labels (in the new numbering).
+
+    Examples
+    --------
+    Two halves of a ring, 4 cm apart, with its bottom (the 109 points within 3 cm of
+    its centre) 5 mm up between them:
+
+    >>> import numpy as np
+    >>> g = np.mgrid[-0.2:0.2:0.005, -0.2:0.2:0.005].reshape(2, -1).T
+    >>> r = np.hypot(*g.T)
+    >>> table = np.column_stack([g, np.where(r < 0.03, 0.005, 0.0)])[(r < 0.03) | (r > 0.06)]
+    >>> ring = g[(r > 0.045) & (r < 0.06) & (np.abs(g[:, 0]) > 0.02)]
+    >>> halves = (ring[:, 0] > 0).astype(np.int64)
+    >>> new, bottom, _ = join_through_bottoms(table, ring, halves, 0.01, 0.02, 0.003, 9)
+    >>> sorted(set(new.tolist())), len(bottom)
+    ([0], 109)
+    """
+    from scipy import ndimage
+
+    labels = np.asarray(labels, dtype=np.int64)
+    empty = np.zeros(0, dtype=np.int64)
+    n_clusters = int(labels.max()) + 1 if len(labels) else 0
+    if n_clusters < 2 or len(uvh_table) == 0:
+        return labels, empty, empty
+    uv = np.asarray(uvh_table[:, :2], dtype=np.float64)
+    uv_objects = np.asarray(uv_objects, dtype=np.float64)
+    lo = np.minimum(uv.min(axis=0), uv_objects.min(axis=0)) - 2 * cell
+    cells = np.floor((uv - lo) / cell).astype(np.int64)
+    shape = tuple(int(v) for v in np.maximum(
+        cells.max(axis=0), np.floor((uv_objects.max(axis=0) - lo) / cell)) + 3)
+    flat = cells[:, 0] * shape[1] + cells[:, 1]
+    # each cell's mean height: raised cells stand a bottom's thickness above the plane
+    counts = np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
+    sums = np.bincount(flat, weights=uvh_table[:, 2], minlength=shape[0] * shape[1]).reshape(shape)
+    occupied = counts > 0
+    raised = occupied & (sums >= bottom_height * np.maximum(counts, 1))
+    low = occupied & ~raised
+    eight = np.ones((3, 3), dtype=bool)
+    regions, n_regions = ndimage.label(raised, structure=eight)
+    if n_regions == 0:
+        return labels, empty, empty
+    sizes = np.bincount(regions.ravel(), minlength=n_regions + 1)
+    wide = np.bincount(regions[ndimage.binary_erosion(raised, structure=eight)],
+                       minlength=n_regions + 1) > 0
+    candidates = []
+    for k in np.flatnonzero((sizes >= min_cells) & wide):
+        if k == 0:
+            continue
+        region = regions == k
+        border = ndimage.binary_dilation(region, structure=eight) & ~region
+        # the open table's raised patches lie in low table; a bottom in the walls
+        if low[border].mean() <= MAX_LOW_BORDER:
+            candidates.append(int(k))
+    if not candidates:
+        return labels, empty, empty
+    region_of = regions[cells[:, 0], cells[:, 1]]
+    # the clusters within the tolerance of each bottom, in the plane
+    reach = max(int(np.ceil(tolerance / cell)), 1)
+    object_cells = np.floor((np.asarray(uv_objects, dtype=np.float64) - lo) / cell).astype(np.int64)
+    inside = np.all((object_cells >= 0) & (object_cells < np.array(shape)), axis=1) & (labels >= 0)
+    parent = np.arange(n_clusters)
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = int(parent[k])
+        return k
+
+    joined_bottoms = []
+    for k in candidates:
+        region = regions == k
+        near = ndimage.binary_dilation(region, iterations=reach, structure=eight)
+        hit = inside.copy()
+        hit[inside] = near[object_cells[inside, 0], object_cells[inside, 1]]
+        touched = np.unique(labels[hit])
+        if len(touched) < 2 or not _enclosed(np.argwhere(region), object_cells[
+                np.isin(labels, touched)]):
+            continue
+        first = root(int(touched[0]))
+        for other in touched[1:]:
+            parent[root(int(other))] = first
+        joined_bottoms.append((k, int(touched[0])))
+    if not joined_bottoms:
+        return labels, empty, empty
+    roots = np.array([root(k) for k in range(n_clusters)])
+    merged = np.where(labels >= 0, roots[np.maximum(labels, 0)], -1)
+    members = [np.flatnonzero(region_of == k) for k, _ in joined_bottoms]
+    bottom = np.concatenate(members)
+    bottom_roots = np.concatenate([np.full(len(m), roots[first], dtype=np.int64)
+                                   for m, (_, first) in zip(members, joined_bottoms)])
+    # renumber by decreasing size (the bottoms counted), as the clusters were
+    size = np.bincount(np.concatenate([merged[merged >= 0], bottom_roots]), minlength=n_clusters)
+    order = np.lexsort((np.arange(n_clusters), -size))
+    rank = np.full(n_clusters, -1, dtype=np.int64)
+    present = order[size[order] > 0]
+    rank[present] = np.arange(len(present))
+    new = np.where(merged >= 0, rank[np.maximum(merged, 0)], -1)
+    return new, bottom, rank[bottom_roots]
