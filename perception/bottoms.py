@@ -19,9 +19,13 @@ walls. So, on a raster of the band's points in the plane (cells one voxel wide):
    mix its lowest centimetre with the table), and at most half the cells around it
    are low table (the open table's raised patches, from noise or a slight warp, lie
    in low table; a bottom lies in its walls and the cells they hide);
-3. the clusters whose points lie, in the plane, within the clustering tolerance of a
-   bottom, when the bottom lies inside the convex hull of their points, are one
-   object: they are merged, and the bottom's points join it.
+3. the clusters whose points lie, in the plane, within ``reach`` of a bottom, when
+   the bottom lies inside the convex hull of their points, are one object: they are
+   merged, and the bottom's points join it. The reach is wider than the clustering
+   tolerance, because the camera does not see the strip of the bottom behind the
+   near wall, nor the inside of that wall: the near wall's top lies as far from the
+   visible bottom as its height hides (2.7 cm for the 5 cm bowls here, seen from
+   about 45 degrees).
 
 A bottom that meets a single cluster is left to the table: that object was not
 split, and its points stay as the segmentation gave them.
@@ -55,7 +59,7 @@ def _enclosed(region_cells: np.ndarray, object_cells: np.ndarray) -> bool:
 
 
 def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: np.ndarray,
-                         cell: float, tolerance: float, bottom_height: float,
+                         cell: float, reach: float, bottom_height: float,
                          min_cells: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge the clusters joined by a container's bottom (see the module).
 
@@ -70,7 +74,7 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
         ``(N,)`` their cluster labels, ``-1`` for points in no cluster.
     cell
         Raster cell (m), about the voxel size of the points.
-    tolerance
+    reach
         How near a cluster must come to a bottom (m, in the plane).
     bottom_height, min_cells
         The least mean height (m) and size (cells) of a bottom.
@@ -96,7 +100,7 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     >>> table = np.column_stack([g, np.where(r < 0.03, 0.005, 0.0)])[(r < 0.03) | (r > 0.06)]
     >>> ring = g[(r > 0.045) & (r < 0.06) & (np.abs(g[:, 0]) > 0.02)]
     >>> halves = (ring[:, 0] > 0).astype(np.int64)
-    >>> new, bottom, _ = join_through_bottoms(table, ring, halves, 0.01, 0.02, 0.003, 9)
+    >>> new, bottom, _ = join_through_bottoms(table, ring, halves, 0.01, 0.04, 0.003, 9)
     >>> sorted(set(new.tolist())), len(bottom)
     ([0], 109)
     """
@@ -139,8 +143,11 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     if not candidates:
         return labels, empty, empty
     region_of = regions[cells[:, 0], cells[:, 1]]
-    # the clusters within the tolerance of each bottom, in the plane
-    reach = max(int(np.ceil(tolerance / cell)), 1)
+    # the clusters within reach of each bottom, in the plane (a disc of cells)
+    radius = max(reach / cell, 1.0)
+    r = int(np.floor(radius))
+    di, dj = np.mgrid[-r:r + 1, -r:r + 1]
+    disc = di * di + dj * dj <= radius * radius
     object_cells = np.floor((np.asarray(uv_objects, dtype=np.float64) - lo) / cell).astype(np.int64)
     inside = np.all((object_cells >= 0) & (object_cells < np.array(shape)), axis=1) & (labels >= 0)
     parent = np.arange(n_clusters)
@@ -154,7 +161,7 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     joined_bottoms = []
     for k in candidates:
         region = regions == k
-        near = ndimage.binary_dilation(region, iterations=reach, structure=eight)
+        near = ndimage.binary_dilation(region, structure=disc)
         hit = inside.copy()
         hit[inside] = near[object_cells[inside, 0], object_cells[inside, 1]]
         touched = np.unique(labels[hit])

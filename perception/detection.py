@@ -91,7 +91,7 @@ def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx
     voxel = config.preprocess.voxel_size
     merged, bottom, bottom_labels = join_through_bottoms(
         uvh, uv_objects, labels, voxel if voxel > 0 else DEFAULT_CELL,
-        config.clustering.tolerance, config.prism.bottom_height, config.prism.bottom_min_cells)
+        config.prism.bottom_reach, config.prism.bottom_height, config.prism.bottom_min_cells)
     if len(bottom) == 0:
         return above_idx, labels
     moved = np.asarray(inliers)[bottom]

@@ -27,19 +27,23 @@ class PrismConfig(StageConfig):
     3 mm is about twice the RMS height of a 1 cm voxel on the real mOSD tables
     (1.7 mm, ``scripts/table_plane_noise.py``): a noisy voxel is raised now and then,
     a patch of them three cells wide is not (the bowls' bottoms here stand 5 mm up);
-    9 cells is a bottom 3.4 cm across.
+    9 cells is a bottom 3.4 cm across. ``bottom_reach``: how far from the bottom (in
+    the plane) the clusters it joins may lie; the near wall hides a strip of the
+    bottom, so it is wider than the clustering tolerance.
     """
 
     min_height: float = 0.01
     max_height: float = 0.5
     bottom_height: float | None = 0.003
     bottom_min_cells: int = 9
+    bottom_reach: float = 0.04
 
     def validate(self) -> None:
         require_non_negative("PrismConfig", min_height=self.min_height)
         require_range("PrismConfig", "height", self.min_height, self.max_height)
         if self.bottom_height is not None:
-            require_positive("PrismConfig", bottom_height=self.bottom_height)
+            require_positive("PrismConfig", bottom_height=self.bottom_height,
+                             bottom_reach=self.bottom_reach)
         if (isinstance(self.bottom_min_cells, bool) or not isinstance(self.bottom_min_cells, int)
                 or self.bottom_min_cells < 1):
             raise InvalidConfig(f"PrismConfig.bottom_min_cells must be a positive int, got "

@@ -9,7 +9,7 @@ from graspling.perception import ClusteringConfig, DetectionConfig, detect_objec
 from graspling.perception.bottoms import join_through_bottoms
 from graspling.perception.prism import PrismConfig
 
-CELL, TOLERANCE, HEIGHT, MIN_CELLS = 0.01, 0.02, 0.003, 9
+CELL, REACH, HEIGHT, MIN_CELLS = 0.01, 0.04, 0.003, 9
 
 
 def _grid(step=0.005, half=0.2):
@@ -29,7 +29,7 @@ def _ring_scene(bottom=0.005, gap=0.02):
 
 def test_the_halves_of_a_container_around_its_bottom_are_joined():
     table, ring, halves = _ring_scene()
-    labels, bottom, bottom_labels = join_through_bottoms(table, ring, halves, CELL, TOLERANCE,
+    labels, bottom, bottom_labels = join_through_bottoms(table, ring, halves, CELL, REACH,
                                                          HEIGHT, MIN_CELLS)
     assert set(labels.tolist()) == {0}
     # the bottom is the raised inside, and it joins the merged object
@@ -40,7 +40,7 @@ def test_the_halves_of_a_container_around_its_bottom_are_joined():
 def test_a_bottom_at_the_table_s_height_joins_nothing():
     # the table seen between two objects, cut off from the rest, is no bottom
     table, ring, halves = _ring_scene(bottom=0.0)
-    labels, bottom, _ = join_through_bottoms(table, ring, halves, CELL, TOLERANCE, HEIGHT,
+    labels, bottom, _ = join_through_bottoms(table, ring, halves, CELL, REACH, HEIGHT,
                                              MIN_CELLS)
     assert np.array_equal(labels, halves) and len(bottom) == 0
 
@@ -54,17 +54,17 @@ def test_a_raised_patch_of_open_table_between_two_objects_joins_nothing():
     table = np.column_stack([g, np.where(patch, 0.004, 0.0)])[~boxes]
     objects = g[boxes]
     halves = (objects[:, 0] > 0).astype(np.int64)
-    labels, bottom, _ = join_through_bottoms(table, objects, halves, CELL, TOLERANCE, HEIGHT,
+    labels, bottom, _ = join_through_bottoms(table, objects, halves, CELL, REACH, HEIGHT,
                                              MIN_CELLS)
     assert np.array_equal(labels, halves) and len(bottom) == 0
 
 
 def test_a_bottom_too_small_or_one_cluster_changes_nothing():
     table, ring, halves = _ring_scene()
-    labels, bottom, _ = join_through_bottoms(table, ring, halves, CELL, TOLERANCE, HEIGHT, 200)
+    labels, bottom, _ = join_through_bottoms(table, ring, halves, CELL, REACH, HEIGHT, 200)
     assert np.array_equal(labels, halves) and len(bottom) == 0
     whole = np.zeros(len(ring), dtype=np.int64)
-    labels, bottom, _ = join_through_bottoms(table, ring, whole, CELL, TOLERANCE, HEIGHT,
+    labels, bottom, _ = join_through_bottoms(table, ring, whole, CELL, REACH, HEIGHT,
                                              MIN_CELLS)
     assert np.array_equal(labels, whole) and len(bottom) == 0
 
@@ -83,7 +83,7 @@ def test_joining_only_merges_whole_clusters(seed, n_clusters, bottom):
     # numbered by decreasing size, as the segmentation gives them
     rank = np.argsort(np.argsort(-np.bincount(labels[labels >= 0]), kind="stable"))
     labels = np.where(labels >= 0, rank[np.maximum(labels, 0)], -1)
-    new, points, point_labels = join_through_bottoms(table, ring, labels, CELL, TOLERANCE,
+    new, points, point_labels = join_through_bottoms(table, ring, labels, CELL, REACH,
                                                      HEIGHT, MIN_CELLS)
     assert np.array_equal(new < 0, labels < 0)
     for k in range(n_clusters):
@@ -105,8 +105,9 @@ def _bowl_cloud(rng, bottom=0.006):
     radius = 0.03 + 0.5 * z             # the wall flares out from a 3 cm foot
     wall = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), z])
     near = np.cos(angle) < -0.2
-    # the camera sees the near wall's outside above 2.5 cm and the far wall's inside
-    seen_wall = wall[(near & (z > 0.025)) | (~near & (np.cos(angle) > 0.3))]
+    # the camera sees the near wall's outside above 3.5 cm, the far wall's inside and the
+    # bottom but for the strip behind the near wall (3 cm and more from that wall)
+    seen_wall = wall[(near & (z > 0.035)) | (~near & (np.cos(angle) > 0.3))]
     b = rng.uniform(-0.03, 0.03, (4000, 2))
     floor = np.column_stack([b, bottom + rng.normal(0, 0.0015, len(b))])[
         (np.hypot(*b.T) < 0.03) & (b[:, 0] > -0.01)]
@@ -131,7 +132,8 @@ def test_detection_finds_a_bowl_whose_bottom_lies_in_the_table_band():
 
 
 @pytest.mark.parametrize("kwargs", [dict(bottom_height=0.0),
-                                    dict(bottom_height=-0.001), dict(bottom_min_cells=0),
+                                    dict(bottom_height=-0.001), dict(bottom_reach=0.0),
+                                    dict(bottom_min_cells=0),
                                     dict(bottom_min_cells=True), dict(bottom_min_cells=2.5)])
 def test_a_bad_bottom_setting_is_a_named_error(kwargs):
     with pytest.raises(InvalidConfig, match="bottom"):
