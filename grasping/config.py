@@ -90,6 +90,11 @@ class GraspConfig(StageConfig):
         When the table plane (with its offset) is known, extend the box down to the
         table: a partial view seen from above misses the object's lower part, but
         the object stands on the table.
+    tip_guard
+        A vertical side grasp holds an object no higher above the table (the box's
+        bottom, with :attr:`box_to_table`) than half its span across the closing
+        fingers: pushed higher, an object as tall as it is wide tips over its base
+        edge before the fingers hold it (False: the slice's middle, the paper).
     side_grasp_min_height
         Horizontal side-grasp candidates held lower than this above the
         box's bottom (the table) are rejected: the palm, about 4 cm in radius around
@@ -203,6 +208,7 @@ class GraspConfig(StageConfig):
     min_extent: float = 0.002
     box_axis: str = "pca"
     box_to_table: bool = True
+    tip_guard: bool = False
     side_grasp_min_height: float = 0.0
     vertical_side_tilt_deg: float = 0.0
     fallback: bool = True
@@ -244,7 +250,9 @@ class GraspConfig(StageConfig):
         fingertip grasps below). The vertical side grasp tilts its
         approach 70 degrees down within the vertical plane, so the palm passes over a
         flat object's rim, and is kept only where there is a rim (the inside 1 cm or
-        more below it). The fingers' surfaces may come down to the table (no
+        more below it); it holds an object no higher above the table than half its
+        span across the closing fingers (a cup as tall as it is wide, pinched at its
+        rim's top, tips over). The fingers' surfaces may come down to the table (no
         margin): the pads then brush it, as they do when a hand takes a low object.
         The horizontal side grasp's minimum height is left to the checks (the palm's
         and fingers' clearance from the table). A hollow object (a bowl, a cup) also
@@ -262,7 +270,7 @@ class GraspConfig(StageConfig):
         gets its box along its faces (:attr:`box_axis` ``"auto"``).
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
-                  "vertical_side_tilt_deg": 70.0, "check_feasibility": True, "min_points": 50,
+                  "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True, "min_points": 50,
                   "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
@@ -350,6 +358,6 @@ class GraspConfig(StageConfig):
             if not self.check_feasibility:
                 raise InvalidConfig(f"{owner}: low_grip needs check_feasibility (the checks decide "
                                     "which fingertip grasps the hand can do)")
-        for name in ("box_to_table", "fallback", "check_feasibility"):
+        for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")

@@ -275,6 +275,14 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
     elif strategy is GraspStrategy.VERTICAL_SIDE:
         # pinch the rim of the flat object on the side the hand comes from (+y)
         positions[:, 1] = np.maximum(maxs[index, 1] - config.rim_depth, mids[index, 1])
+        if config.tip_guard and config.box_to_table:
+            # no higher above the table (the box's bottom) than half the object's span
+            # across the closing fingers: pushed higher than that, an object as tall as
+            # it is wide tips over its base edge before the fingers hold it (a cup seen
+            # with its flanks edge on shows only its rim there, and a grasp at their
+            # middle would pinch the rim's top); a flat object's rim lies lower
+            across = float(np.abs(strategy_axes(strategy, config)[1]) @ np.asarray(extent, float))
+            positions[:, 2] = np.minimum(positions[:, 2], 0.5 * (across - float(extent[2])))
 
     centre_slice = n // 2
     centred = index == centre_slice

@@ -350,3 +350,46 @@ def test_the_strategy_bonus_follows_how_clearly_algorithm_1_chose():
     best_of = lambda plan: max(g.score for g in plan.grasps if g.strategy is chosen)
     # the chosen strategy's grasps score nearly the whole bonus less when the choice is marginal
     assert best_of(full) - best_of(scaled) > 0.8 * GraspConfig.for_jaco().strategy_bonus
+
+
+
+def test_a_vertical_side_grasp_holds_a_tall_object_low_enough_not_to_tip_it():
+    """A cup seen with its flanks edge on: the middle slices hold only rim points, and a
+    grasp at their middle would pinch the rim's top, where the closing fingers tip a
+    cup as tall as it is wide over. The grasp comes down to half the cup's span across
+    the fingers above the table; a flat dish's rim stays where it is."""
+    from graspling.grasping.strategies import strategy_axes, strategy_candidates
+
+    rng = np.random.default_rng(0)
+
+    def hollow(height, width):
+        x = rng.uniform(-0.05, 0.05, 6000)
+        y = rng.choice([-width / 2, width / 2], 6000) + rng.normal(0, 0.001, 6000)
+        z = rng.uniform(-height / 2, height / 2, 6000)
+        flank = np.abs(x) < 0.02
+        z[flank] = rng.uniform(height / 2 - 0.01, height / 2, np.count_nonzero(flank))
+        return np.column_stack([x, y, z]), np.array([0.1, width, height])
+
+    config = GraspConfig.for_jaco()
+    closing = np.abs(strategy_axes(GraspStrategy.VERTICAL_SIDE, config)[1])
+    for (height, width), lowered in (((0.07, 0.075), True), ((0.03, 0.12), False)):
+        local, extent = hollow(height, width)
+        candidates = strategy_candidates(GraspStrategy.VERTICAL_SIDE, local, extent, config)
+        middle = np.abs(candidates.positions[:, 0]) < 0.01
+        assert middle.any()
+        above_table = candidates.positions[middle, 2] + height / 2
+        rim = height - 0.005                  # the middle of the rim's points
+        if lowered:
+            np.testing.assert_allclose(above_table, 0.5 * float(closing @ extent), atol=1e-9)
+            assert np.all(above_table < rim - 0.015)
+        else:
+            np.testing.assert_allclose(above_table, rim, atol=0.002)
+    # without the table under the box (box_to_table off), or as the paper does
+    # (tip_guard off), the rim's middle is kept
+    local, extent = hollow(0.07, 0.075)
+    for off in (dict(box_to_table=False), dict(tip_guard=False)):
+        kept = strategy_candidates(GraspStrategy.VERTICAL_SIDE, local, extent,
+                                   GraspConfig.for_jaco(**off))
+        middle = np.abs(kept.positions[:, 0]) < 0.01
+        np.testing.assert_allclose(kept.positions[middle, 2] + 0.035, 0.065, atol=0.002)
+    assert not GraspConfig().tip_guard
