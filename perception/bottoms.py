@@ -24,8 +24,8 @@ walls. So, on a raster of the band's points in the plane (cells one voxel wide):
    merged, and the bottom's points join it. The reach is wider than the clustering
    tolerance, because the camera does not see the strip of the bottom behind the
    near wall, nor the inside of that wall: the near wall's top lies as far from the
-   visible bottom as its height hides (2.7 cm for the 5 cm bowls here, seen from
-   about 45 degrees).
+   visible bottom as its height hides (2.5-3.2 cm for the development set's 5 cm
+   bowl seen from about 45 degrees, ``scripts/bottom_gaps.py``).
 
 A bottom that meets a single cluster is left to the table: that object was not
 split, and its points stay as the segmentation gave them.
@@ -56,6 +56,68 @@ def _enclosed(region_cells: np.ndarray, object_cells: np.ndarray) -> bool:
         return False
     inside = (region_cells @ hull.equations[:, :2].T + hull.equations[:, 2]).max(axis=1) <= 0.5
     return bool(inside.mean() >= MIN_ENCLOSED)
+
+
+class _Raster:
+    """The cells of the table band's points and of the objects' points in the plane."""
+
+    def __init__(self, uv_table: np.ndarray, uv_objects: np.ndarray, cell: float) -> None:
+        uv = np.asarray(uv_table, dtype=np.float64)
+        uv_objects = np.asarray(uv_objects, dtype=np.float64).reshape(-1, 2)
+        both = np.vstack([uv, uv_objects])
+        self.cell = float(cell)
+        self.lo = both.min(axis=0) - 2 * cell
+        self.cells = np.floor((uv - self.lo) / cell).astype(np.int64)
+        self.shape = tuple(int(v) for v in np.floor((both.max(axis=0) - self.lo) / cell) + 3)
+        self.regions = np.zeros(self.shape, dtype=np.int64)
+
+
+def _patches(raster: _Raster, heights: np.ndarray, bottom_height: float,
+             min_cells: int) -> list[int]:
+    """The labels (in ``raster.regions``, which this fills) of the raised patches that
+    are bottoms (steps 1 and 2 of the module)."""
+    from scipy import ndimage
+
+    shape, cells = raster.shape, raster.cells
+    flat = cells[:, 0] * shape[1] + cells[:, 1]
+    # each cell's mean height: raised cells stand a bottom's thickness above the plane
+    counts = np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
+    sums = np.bincount(flat, weights=heights, minlength=shape[0] * shape[1]).reshape(shape)
+    occupied = counts > 0
+    raised = occupied & (sums >= bottom_height * np.maximum(counts, 1))
+    low = occupied & ~raised
+    eight = np.ones((3, 3), dtype=bool)
+    regions, n_regions = ndimage.label(raised, structure=eight)
+    raster.regions = regions
+    if n_regions == 0:
+        return []
+    sizes = np.bincount(regions.ravel(), minlength=n_regions + 1)
+    wide = np.bincount(regions[ndimage.binary_erosion(raised, structure=eight)],
+                       minlength=n_regions + 1) > 0
+    out = []
+    for k in np.flatnonzero((sizes >= min_cells) & wide):
+        if k == 0:
+            continue
+        region = regions == k
+        border = ndimage.binary_dilation(region, structure=eight) & ~region
+        # the open table's raised patches lie in low table; a bottom in the walls
+        if low[border].mean() <= MAX_LOW_BORDER:
+            out.append(int(k))
+    return out
+
+
+def bottom_patches(uvh_table: np.ndarray, uv_objects: np.ndarray, cell: float,
+                   bottom_height: float, min_cells: int) -> list[np.ndarray]:
+    """The bottoms among the table band's points (steps 1 and 2 of the module): one
+    array of indices into ``uvh_table`` per bottom, whatever clusters lie around it.
+    ``uv_objects`` only widens the raster to the objects' points."""
+    if len(uvh_table) == 0:
+        return []
+    raster = _Raster(uvh_table[:, :2], uv_objects, cell)
+    patches = _patches(raster, np.asarray(uvh_table[:, 2], dtype=np.float64), bottom_height,
+                       min_cells)
+    region_of = raster.regions[raster.cells[:, 0], raster.cells[:, 1]]
+    return [np.flatnonzero(region_of == k) for k in patches]
 
 
 def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: np.ndarray,
@@ -111,38 +173,14 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters < 2 or len(uvh_table) == 0:
         return labels, empty, empty
-    uv = np.asarray(uvh_table[:, :2], dtype=np.float64)
-    uv_objects = np.asarray(uv_objects, dtype=np.float64)
-    lo = np.minimum(uv.min(axis=0), uv_objects.min(axis=0)) - 2 * cell
-    cells = np.floor((uv - lo) / cell).astype(np.int64)
-    shape = tuple(int(v) for v in np.maximum(
-        cells.max(axis=0), np.floor((uv_objects.max(axis=0) - lo) / cell)) + 3)
-    flat = cells[:, 0] * shape[1] + cells[:, 1]
-    # each cell's mean height: raised cells stand a bottom's thickness above the plane
-    counts = np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
-    sums = np.bincount(flat, weights=uvh_table[:, 2], minlength=shape[0] * shape[1]).reshape(shape)
-    occupied = counts > 0
-    raised = occupied & (sums >= bottom_height * np.maximum(counts, 1))
-    low = occupied & ~raised
-    eight = np.ones((3, 3), dtype=bool)
-    regions, n_regions = ndimage.label(raised, structure=eight)
-    if n_regions == 0:
+    raster = _Raster(uvh_table[:, :2], uv_objects, cell)
+    patches = _patches(raster, uvh_table[:, 2], bottom_height, min_cells)
+    if not patches:
         return labels, empty, empty
-    sizes = np.bincount(regions.ravel(), minlength=n_regions + 1)
-    wide = np.bincount(regions[ndimage.binary_erosion(raised, structure=eight)],
-                       minlength=n_regions + 1) > 0
-    candidates = []
-    for k in np.flatnonzero((sizes >= min_cells) & wide):
-        if k == 0:
-            continue
-        region = regions == k
-        border = ndimage.binary_dilation(region, structure=eight) & ~region
-        # the open table's raised patches lie in low table; a bottom in the walls
-        if low[border].mean() <= MAX_LOW_BORDER:
-            candidates.append(int(k))
-    if not candidates:
-        return labels, empty, empty
-    region_of = regions[cells[:, 0], cells[:, 1]]
+    regions = raster.regions
+    region_of = regions[raster.cells[:, 0], raster.cells[:, 1]]
+    candidates = patches
+    lo, shape = raster.lo, raster.shape
     # the clusters within reach of each bottom, in the plane (a disc of cells)
     radius = max(reach / cell, 1.0)
     r = int(np.floor(radius))

@@ -138,3 +138,13 @@ def test_detection_finds_a_bowl_whose_bottom_lies_in_the_table_band():
 def test_a_bad_bottom_setting_is_a_named_error(kwargs):
     with pytest.raises(InvalidConfig, match="bottom"):
         PrismConfig(**kwargs)
+
+
+def test_the_bottom_patches_are_the_raised_inside_whatever_the_clusters():
+    from graspling.perception.bottoms import bottom_patches
+
+    table, ring, _ = _ring_scene()
+    patches = bottom_patches(table, ring, CELL, HEIGHT, MIN_CELLS)
+    assert len(patches) == 1
+    np.testing.assert_array_equal(np.sort(patches[0]), np.flatnonzero(table[:, 2] > 0))
+    assert bottom_patches(_ring_scene(bottom=0.0)[0], ring, CELL, HEIGHT, MIN_CELLS) == []
