@@ -93,8 +93,10 @@ class GraspConfig(StageConfig):
     tip_guard
         A vertical side grasp holds an object no higher above the table (the box's
         bottom, with :attr:`box_to_table`) than half its span across the closing
-        fingers: pushed higher, an object as tall as it is wide tips over its base
-        edge before the fingers hold it (False: the slice's middle, the paper).
+        fingers, and no deeper than :attr:`finger_depth` below its slice's top:
+        pushed higher, an object as tall as it is wide tips over its base edge before
+        the fingers hold it (False: the slice's middle, the paper). Without the
+        table's offset the box's bottom is the lowest point seen.
     side_grasp_min_height
         Horizontal side-grasp candidates held lower than this above the
         box's bottom (the table) are rejected: the palm, about 4 cm in radius around

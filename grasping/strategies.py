@@ -237,11 +237,12 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
     sparse = (counts < config.min_points_per_slice) & (reasons == "")
     reasons[sparse] = "too_few_points"
     limit = config.gripper_max_width
+    # the box's span along the closing direction (a tilted vertical side grasp closes
+    # mostly across y)
+    across = float(np.abs(strategy_axes(strategy, config)[1]) @ np.asarray(extent, float))
     if config.embrace_width is not None:
-        # the box's span along the closing direction (a tilted vertical side grasp
-        # closes mostly across y): within the limit, the open fingers reach around
-        # the whole object and close on its outer faces
-        across = float(np.abs(strategy_axes(strategy, config)[1]) @ np.asarray(extent, float))
+        # within the limit, the open fingers reach around the whole object and close
+        # on its outer faces
         if across <= config.embrace_width:
             limit = max(limit, config.embrace_width)
     wide = (reasons == "") & (widths > limit)
@@ -280,9 +281,12 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
             # across the closing fingers: pushed higher than that, an object as tall as
             # it is wide tips over its base edge before the fingers hold it (a cup seen
             # with its flanks edge on shows only its rim there, and a grasp at their
-            # middle would pinch the rim's top); a flat object's rim lies lower
-            across = float(np.abs(strategy_axes(strategy, config)[1]) @ np.asarray(extent, float))
-            positions[:, 2] = np.minimum(positions[:, 2], 0.5 * (across - float(extent[2])))
+            # middle would pinch the rim's top); a flat object's rim lies lower. Never
+            # deeper than a finger's depth below the slice's top, which the fingers
+            # reach (a tall object's fallback grasp)
+            low = np.minimum(positions[:, 2], 0.5 * (across - float(extent[2])))
+            positions[:, 2] = np.maximum(low, np.minimum(positions[:, 2],
+                                                         maxs[index, 2] - config.finger_depth))
 
     centre_slice = n // 2
     centred = index == centre_slice

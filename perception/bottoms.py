@@ -28,7 +28,11 @@ walls. So, on a raster of the band's points in the plane (cells one voxel wide):
    bowl seen from about 45 degrees, ``scripts/bottom_gaps.py``).
 
 A bottom that meets a single cluster is left to the table: that object was not
-split, and its points stay as the segmentation gave them.
+split, and its points stay as the segmentation gave them. The join works on the
+clusters the segmentation kept: a wall fragment smaller than the clusters' minimum
+size is not there to be joined, and the merged object is not held to their maximum
+size (the detection constraints judge its box afterwards). Distances are measured
+between cells, so the reach holds to within a cell's diagonal.
 """
 
 from __future__ import annotations
@@ -179,7 +183,6 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
         return labels, empty, empty
     regions = raster.regions
     region_of = regions[raster.cells[:, 0], raster.cells[:, 1]]
-    candidates = patches
     lo, shape = raster.lo, raster.shape
     # the clusters within reach of each bottom, in the plane (a disc of cells)
     radius = max(reach / cell, 1.0)
@@ -197,13 +200,19 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
         return k
 
     joined_bottoms = []
-    for k in candidates:
+    for k in patches:
         region = regions == k
-        near = ndimage.binary_dilation(region, structure=disc)
-        hit = inside.copy()
-        hit[inside] = near[object_cells[inside, 0], object_cells[inside, 1]]
+        # the dilation on the patch's box grown by the disc, not on the whole raster
+        cells_k = np.argwhere(region)
+        first_cell = np.maximum(cells_k.min(axis=0) - r, 0)
+        last_cell = np.minimum(cells_k.max(axis=0) + r + 1, np.array(shape))
+        window = region[first_cell[0]:last_cell[0], first_cell[1]:last_cell[1]]
+        near = ndimage.binary_dilation(window, structure=disc)
+        local = object_cells - first_cell
+        hit = inside & np.all((local >= 0) & (local < last_cell - first_cell), axis=1)
+        hit[hit] = near[local[hit, 0], local[hit, 1]]
         touched = np.unique(labels[hit])
-        if len(touched) < 2 or not _enclosed(np.argwhere(region), object_cells[
+        if len(touched) < 2 or not _enclosed(cells_k, object_cells[
                 np.isin(labels, touched)]):
             continue
         first = root(int(touched[0]))

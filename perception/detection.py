@@ -78,12 +78,12 @@ def _points_of_voxels(full: PointCloud, voxel_of: np.ndarray, chosen: np.ndarray
 
 
 def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx: np.ndarray,
-                          labels: np.ndarray, is_table: np.ndarray,
-                          config: DetectionConfig) -> tuple[np.ndarray, np.ndarray]:
+                          labels: np.ndarray,
+                          config: DetectionConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`graspling.perception.bottoms.join_through_bottoms` on the downsampled cloud:
-    the clusters around a container's bottom merged, and the bottom's voxels moved
-    from the table (``is_table``, changed in place) to that object. Returns the new
-    ``(above_idx, labels)``."""
+    the clusters around a container's bottom merged, and the bottom's voxels given to
+    that object. Returns the new ``(above_idx, labels)`` and the voxels that leave the
+    table."""
     from .bottoms import DEFAULT_CELL, join_through_bottoms
 
     uvh = hull.to_plane_frame(down.points[inliers])
@@ -93,11 +93,10 @@ def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx
         uvh, uv_objects, labels, voxel if voxel > 0 else DEFAULT_CELL,
         config.prism.bottom_reach, config.prism.bottom_height, config.prism.bottom_min_cells)
     if len(bottom) == 0:
-        return above_idx, labels
+        return above_idx, labels, bottom
     moved = np.asarray(inliers)[bottom]
-    is_table[moved] = False
     log.debug("detect_objects: %d bottom voxels joined their containers", len(moved))
-    return np.concatenate([above_idx, moved]), np.concatenate([merged, bottom_labels])
+    return np.concatenate([above_idx, moved]), np.concatenate([merged, bottom_labels]), moved
 
 
 def segment_above(cloud_above: PointCloud, plane, config: DetectionConfig) -> np.ndarray:
@@ -188,8 +187,9 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     prism = config.prism
     if (prism.bottom_height is not None and prism.bottom_height < prism.min_height
             and config.clustering.method == "euclidean" and len(labels)):
-        above_idx, labels = _join_through_bottoms(down, hull, fit.inliers, above_idx, labels,
-                                                  is_table, config)
+        above_idx, labels, moved = _join_through_bottoms(down, hull, fit.inliers, above_idx,
+                                                         labels, config)
+        is_table[moved] = False
     t4 = clock()
 
     voxel_label = np.full(len(down), -1, dtype=np.int64)

@@ -21,11 +21,15 @@ import numpy as np
 
 
 def gaps(spec, orientation: int, config, trial_seed: int, seed: int) -> dict:
+    """One orientation of ``spec`` placed as the grasp trials place it: the bottoms the
+    camera's first view holds, their heights and each nearby cluster's distance from
+    them. The detection's steps up to the Euclidean clusters are those of
+    :func:`graspling.perception.detect_objects` with its default configuration."""
     from scipy.spatial import cKDTree
 
     from graspling.evaluation.grasp_trials import view_window
     from graspling.perception import ClusteringConfig, DetectionConfig, PointCloud
-    from graspling.perception.bottoms import bottom_patches
+    from graspling.perception.bottoms import DEFAULT_CELL, bottom_patches
     from graspling.perception.detection import segment_above
     from graspling.perception.preprocess import preprocess
     from graspling.perception.prism import prism_mask, table_hull
@@ -58,7 +62,8 @@ def gaps(spec, orientation: int, config, trial_seed: int, seed: int) -> dict:
     uv_objects = hull.to_plane_frame(down.points[above])[:, :2]
     uvh = hull.to_plane_frame(down.points[fit.inliers])
     prism = detection.prism
-    patches = bottom_patches(uvh, uv_objects, detection.preprocess.voxel_size,
+    voxel = detection.preprocess.voxel_size
+    patches = bottom_patches(uvh, uv_objects, voxel if voxel > 0 else DEFAULT_CELL,
                              prism.bottom_height, prism.bottom_min_cells)
     # the clusters near where the object was put, and each one's least distance (in
     # the plane) from each bottom
@@ -70,6 +75,7 @@ def gaps(spec, orientation: int, config, trial_seed: int, seed: int) -> dict:
     return {"orientation": orientation, "clusters": len(clusters), "bottoms": len(patches),
             "bottom_heights_m": [float(uvh[patch, 2].mean()) for patch in patches],
             "distances_m": distances}
+
 
 def main() -> None:
     from graspling.evaluation.grasp_trials import OCRTOC_SELECTIONS, GraspTrialsConfig

@@ -37,6 +37,23 @@ def test_the_halves_of_a_container_around_its_bottom_are_joined():
     assert set(bottom_labels.tolist()) == {0}
 
 
+def test_a_cluster_away_from_the_bottom_keeps_its_own_label_and_its_rank_by_size():
+    table, ring, halves = _ring_scene()
+    far = _grid()[:400] + np.array([0.1, 0.0])          # a larger object, 10 cm away
+    far = far[np.hypot(*far.T) > 0.1][:200]
+    # numbered by size: the far object 0, the halves 1 and 2
+    points = np.vstack([ring, far])
+    labels = np.concatenate([halves + 1, np.zeros(len(far), dtype=np.int64)])
+    assert len(far) > len(ring) / 2 and len(ring) < 2 * len(far)
+    new, bottom, bottom_labels = join_through_bottoms(table, points, labels, CELL, REACH, HEIGHT,
+                                                      MIN_CELLS)
+    joined = new[:len(ring)]
+    assert len(set(joined.tolist())) == 1 and set(bottom_labels.tolist()) == set(joined.tolist())
+    assert set(new[len(ring):].tolist()) == {1 - joined[0]}
+    # the joined halves with their bottom outnumber the far object: they come first
+    assert joined[0] == 0 and len(bottom) > 0
+
+
 def test_a_bottom_at_the_table_s_height_joins_nothing():
     # the table seen between two objects, cut off from the rest, is no bottom
     table, ring, halves = _ring_scene(bottom=0.0)
