@@ -126,7 +126,8 @@ def bottom_patches(uvh_table: np.ndarray, uv_objects: np.ndarray, cell: float,
 
 def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: np.ndarray,
                          cell: float, reach: float, bottom_height: float,
-                         min_cells: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                         min_cells: int, near: float | None = None,
+                         viewer: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge the clusters joined by a container's bottom (see the module).
 
     Parameters
@@ -140,8 +141,12 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
         ``(N,)`` their cluster labels, ``-1`` for points in no cluster.
     cell
         Raster cell (m), about the voxel size of the points.
-    reach
-        How near a cluster must come to a bottom (m, in the plane).
+    reach, near, viewer
+        How near a cluster must come to a bottom (m, in the plane): within ``near``
+        (default ``reach``) in any direction, and within ``reach`` on the side of the
+        ``viewer`` (the camera's ``(u, v)`` in the plane), where the near wall hides a
+        strip of the bottom. A neighbour beside or behind the container is not
+        joined unless it touches the bottom within ``near``.
     bottom_height, min_cells
         The least mean height (m) and size (cells) of a bottom.
 
@@ -170,7 +175,7 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     >>> sorted(set(new.tolist())), len(bottom)
     ([0], 109)
     """
-    from scipy import ndimage
+    from scipy.spatial import cKDTree
 
     labels = np.asarray(labels, dtype=np.int64)
     empty = np.zeros(0, dtype=np.int64)
@@ -182,15 +187,12 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     if not patches:
         return labels, empty, empty
     regions = raster.regions
+    lo = raster.lo
+    # the clusters within reach of each bottom, in the plane, point to point
+    near = reach if near is None else min(near, reach)
+    uv_objects = np.asarray(uv_objects, dtype=np.float64)
+    object_cells = np.floor((uv_objects - lo) / cell).astype(np.int64)
     region_of = regions[raster.cells[:, 0], raster.cells[:, 1]]
-    lo, shape = raster.lo, raster.shape
-    # the clusters within reach of each bottom, in the plane (a disc of cells)
-    radius = max(reach / cell, 1.0)
-    r = int(np.floor(radius))
-    di, dj = np.mgrid[-r:r + 1, -r:r + 1]
-    disc = di * di + dj * dj <= radius * radius
-    object_cells = np.floor((np.asarray(uv_objects, dtype=np.float64) - lo) / cell).astype(np.int64)
-    inside = np.all((object_cells >= 0) & (object_cells < np.array(shape)), axis=1) & (labels >= 0)
     parent = np.arange(n_clusters)
 
     def root(k: int) -> int:
@@ -202,16 +204,33 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     joined_bottoms = []
     for k in patches:
         region = regions == k
-        # the dilation on the patch's box grown by the disc, not on the whole raster
         cells_k = np.argwhere(region)
-        first_cell = np.maximum(cells_k.min(axis=0) - r, 0)
-        last_cell = np.minimum(cells_k.max(axis=0) + r + 1, np.array(shape))
-        window = region[first_cell[0]:last_cell[0], first_cell[1]:last_cell[1]]
-        near = ndimage.binary_dilation(window, structure=disc)
-        local = object_cells - first_cell
-        hit = inside & np.all((local >= 0) & (local < last_cell - first_cell), axis=1)
-        hit[hit] = near[local[hit, 0], local[hit, 1]]
-        touched = np.unique(labels[hit])
+        points = uvh_table[region_of == k, :2]
+        # the objects' points in the bottom's box grown by the reach, then their
+        # distances from the bottom's points
+        box = (labels >= 0) & np.all((uv_objects >= points.min(axis=0) - reach)
+                                     & (uv_objects <= points.max(axis=0) + reach), axis=1)
+        candidates = np.flatnonzero(box)
+        distance = cKDTree(points).query(uv_objects[candidates], distance_upper_bound=reach)[0]
+        # a cluster whose nearest point lies within ``near`` touches in any direction;
+        # one within the reach only when its points there lie, on average, toward
+        # the camera (within 60 degrees of its side), where the near wall stands
+        centre = points.mean(axis=0)
+        towards = None if viewer is None else np.asarray(viewer, dtype=np.float64) - centre
+        touched = []
+        for label in np.unique(labels[candidates[np.isfinite(distance)]]):
+            mine = labels[candidates] == label
+            nearest = int(np.argmin(np.where(mine, distance, np.inf)))
+            gap = float(distance[nearest])
+            if gap <= near:
+                touched.append(int(label))
+            elif towards is not None and gap <= reach:
+                offset = (uv_objects[candidates[mine & np.isfinite(distance)]] - centre).mean(axis=0)
+                cosine = float(offset @ towards) / max(
+                    float(np.linalg.norm(offset) * np.linalg.norm(towards)), 1e-12)
+                if cosine >= 0.5:
+                    touched.append(int(label))
+        touched = np.array(touched, dtype=np.int64)
         if len(touched) < 2 or not _enclosed(cells_k, object_cells[
                 np.isin(labels, touched)]):
             continue

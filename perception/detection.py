@@ -89,9 +89,13 @@ def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx
     uvh = hull.to_plane_frame(down.points[inliers])
     uv_objects = hull.to_plane_frame(down.points[above_idx])[:, :2]
     voxel = config.preprocess.voxel_size
+    # the cloud is in the sensor's frame (as the range filter takes it): the camera
+    # stands over the plane at the origin's foot
+    viewer = hull.to_plane_frame(np.zeros((1, 3)))[0, :2]
     merged, bottom, bottom_labels = join_through_bottoms(
         uvh, uv_objects, labels, voxel if voxel > 0 else DEFAULT_CELL,
-        config.prism.bottom_reach, config.prism.bottom_height, config.prism.bottom_min_cells)
+        config.prism.bottom_reach, config.prism.bottom_height, config.prism.bottom_min_cells,
+        near=config.clustering.tolerance, viewer=viewer)
     if len(bottom) == 0:
         return above_idx, labels, bottom
     moved = np.asarray(inliers)[bottom]

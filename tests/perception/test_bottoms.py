@@ -133,11 +133,12 @@ def _bowl_cloud(rng, bottom=0.006):
 
 def test_detection_finds_a_bowl_whose_bottom_lies_in_the_table_band():
     rng = np.random.default_rng(3)
-    cloud = _bowl_cloud(rng)
+    # in the sensor's frame: the camera 0.8 m above the table, 0.6 m before the bowl (-x)
+    cloud = _bowl_cloud(rng) + np.array([0.6, 0.0, -0.8])
     config = DetectionConfig(clustering=ClusteringConfig(min_size=5))
     found = detect_objects(cloud, config, up=(0, 0, 1))
     assert len(found.objects) == 1
-    points = found.objects[0].points
+    points = found.objects[0].points - np.array([0.6, 0.0, -0.8])
     # the whole bowl, from its near wall to its far one, bottom included
     assert points[:, 0].min() < -0.04 and points[:, 0].max() > 0.04
     assert np.count_nonzero(points[:, 2] < 0.01) > 100
