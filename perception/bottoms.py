@@ -19,20 +19,22 @@ walls. So, on a raster of the band's points in the plane (cells one voxel wide):
    mix its lowest centimetre with the table), and at most half the cells around it
    are low table (the open table's raised patches, from noise or a slight warp, lie
    in low table; a bottom lies in its walls and the cells they hide);
-3. the clusters whose points lie, in the plane, within ``reach`` of a bottom, when
-   the bottom lies inside the convex hull of their points, are one object: they are
-   merged, and the bottom's points join it. The reach is wider than the clustering
-   tolerance, because the camera does not see the strip of the bottom behind the
-   near wall, nor the inside of that wall: the near wall's top lies as far from the
-   visible bottom as its height hides (2.5-3.2 cm for the development set's 5 cm
-   bowl seen from about 45 degrees, ``scripts/bottom_gaps.py``).
+3. the clusters that come, in the plane, within the clustering tolerance of a
+   bottom, or within ``reach`` of it on the camera's side, are one object when the
+   bottom lies inside the convex hull of their points: they are merged, and the
+   bottom's points join it. The reach on the camera's side is wider, because the
+   camera does not see the strip of the bottom behind the near wall, nor the inside
+   of that wall: the near wall's top lies as far from the visible bottom as its
+   height hides (2.5-3.2 cm for the development set's 5 cm bowl seen from about 45
+   degrees, ``scripts/bottom_gaps.py``). A neighbour beside or behind a container
+   (a book holder against a cup, in rendered clutter) joins only if it touches the bottom within
+   the tolerance.
 
 A bottom that meets a single cluster is left to the table: that object was not
 split, and its points stay as the segmentation gave them. The join works on the
 clusters the segmentation kept: a wall fragment smaller than the clusters' minimum
 size is not there to be joined, and the merged object is not held to their maximum
-size (the detection constraints judge its box afterwards). Distances are measured
-between cells, so the reach holds to within a cell's diagonal.
+size (the detection constraints judge its box afterwards).
 """
 
 from __future__ import annotations

@@ -28,8 +28,9 @@ class PrismConfig(StageConfig):
     (1.7 mm, ``scripts/table_plane_noise.py``): a noisy voxel is raised now and then,
     a patch of them three cells wide is not (the bowls' bottoms here stand 5 mm up);
     9 cells is a bottom 3.4 cm across. ``bottom_reach``: how far from the bottom (in
-    the plane) the clusters it joins may lie; the near wall hides a strip of the
-    bottom, so it is wider than the clustering tolerance.
+    the plane) the clusters it joins may lie on the camera's side (the cloud is in
+    the sensor's frame); the near wall hides a strip of the bottom, so it is wider
+    than the clustering tolerance, which holds on the other sides.
     """
 
     min_height: float = 0.01
