@@ -284,9 +284,9 @@ def strategy_candidates(strategy: GraspStrategy, local: np.ndarray, extent: np.n
             # middle would pinch the rim's top); a flat object's rim lies lower. Never
             # deeper than a finger's depth below the slice's top, which the fingers
             # reach (a tall object's fallback grasp)
-            low = np.minimum(positions[:, 2], 0.5 * (across - float(extent[2])))
-            positions[:, 2] = np.maximum(low, np.minimum(positions[:, 2],
-                                                         maxs[index, 2] - config.finger_depth))
+            lowest = np.maximum(0.5 * (across - float(extent[2])),
+                                maxs[index, 2] - config.finger_depth)
+            positions[:, 2] = np.minimum(positions[:, 2], lowest)
 
     centre_slice = n // 2
     centred = index == centre_slice

@@ -64,43 +64,35 @@ def _enclosed(region_cells: np.ndarray, object_cells: np.ndarray) -> bool:
     return bool(inside.mean() >= MIN_ENCLOSED)
 
 
-class _Raster:
-    """The cells of the table band's points and of the objects' points in the plane."""
-
-    def __init__(self, uv_table: np.ndarray, uv_objects: np.ndarray, cell: float) -> None:
-        uv = np.asarray(uv_table, dtype=np.float64)
-        uv_objects = np.asarray(uv_objects, dtype=np.float64).reshape(-1, 2)
-        both = np.vstack([uv, uv_objects])
-        self.cell = float(cell)
-        self.lo = both.min(axis=0) - 2 * cell
-        self.cells = np.floor((uv - self.lo) / cell).astype(np.int64)
-        self.shape = tuple(int(v) for v in np.floor((both.max(axis=0) - self.lo) / cell) + 3)
-        self.regions = np.zeros(self.shape, dtype=np.int64)
-
-
-def _patches(raster: _Raster, heights: np.ndarray, bottom_height: float,
-             min_cells: int) -> list[int]:
-    """The labels (in ``raster.regions``, which this fills) of the raised patches that
-    are bottoms (steps 1 and 2 of the module)."""
+def _bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, cell: float, bottom_height: float,
+             min_cells: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """Steps 1 and 2 of the module on a raster of cells ``cell`` wide that covers the
+    band's and the objects' points: the raster's corner, each band point's cell and,
+    per bottom, the indices of its band points."""
     from scipy import ndimage
 
-    shape, cells = raster.shape, raster.cells
+    uv = np.asarray(uvh_table[:, :2], dtype=np.float64)
+    both = np.vstack([uv, np.asarray(uv_objects, dtype=np.float64).reshape(-1, 2)])
+    lo = both.min(axis=0) - 2 * cell
+    cells = np.floor((uv - lo) / cell).astype(np.int64)
+    shape = tuple(int(v) for v in np.floor((both.max(axis=0) - lo) / cell) + 3)
     flat = cells[:, 0] * shape[1] + cells[:, 1]
     # each cell's mean height: raised cells stand a bottom's thickness above the plane
     counts = np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
-    sums = np.bincount(flat, weights=heights, minlength=shape[0] * shape[1]).reshape(shape)
+    sums = np.bincount(flat, weights=np.asarray(uvh_table[:, 2], dtype=np.float64),
+                       minlength=shape[0] * shape[1]).reshape(shape)
     occupied = counts > 0
     raised = occupied & (sums >= bottom_height * np.maximum(counts, 1))
     low = occupied & ~raised
     eight = np.ones((3, 3), dtype=bool)
     regions, n_regions = ndimage.label(raised, structure=eight)
-    raster.regions = regions
     if n_regions == 0:
-        return []
+        return lo, cells, []
     sizes = np.bincount(regions.ravel(), minlength=n_regions + 1)
     wide = np.bincount(regions[ndimage.binary_erosion(raised, structure=eight)],
                        minlength=n_regions + 1) > 0
-    out = []
+    region_of = regions[cells[:, 0], cells[:, 1]]
+    members = []
     for k in np.flatnonzero((sizes >= min_cells) & wide):
         if k == 0:
             continue
@@ -108,8 +100,8 @@ def _patches(raster: _Raster, heights: np.ndarray, bottom_height: float,
         border = ndimage.binary_dilation(region, structure=eight) & ~region
         # the open table's raised patches lie in low table; a bottom in the walls
         if low[border].mean() <= MAX_LOW_BORDER:
-            out.append(int(k))
-    return out
+            members.append(np.flatnonzero(region_of == k))
+    return lo, cells, members
 
 
 def bottom_patches(uvh_table: np.ndarray, uv_objects: np.ndarray, cell: float,
@@ -119,11 +111,7 @@ def bottom_patches(uvh_table: np.ndarray, uv_objects: np.ndarray, cell: float,
     ``uv_objects`` only widens the raster to the objects' points."""
     if len(uvh_table) == 0:
         return []
-    raster = _Raster(uvh_table[:, :2], uv_objects, cell)
-    patches = _patches(raster, np.asarray(uvh_table[:, 2], dtype=np.float64), bottom_height,
-                       min_cells)
-    region_of = raster.regions[raster.cells[:, 0], raster.cells[:, 1]]
-    return [np.flatnonzero(region_of == k) for k in patches]
+    return _bottoms(uvh_table, uv_objects, cell, bottom_height, min_cells)[2]
 
 
 def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: np.ndarray,
@@ -184,17 +172,13 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters < 2 or len(uvh_table) == 0:
         return labels, empty, empty
-    raster = _Raster(uvh_table[:, :2], uv_objects, cell)
-    patches = _patches(raster, uvh_table[:, 2], bottom_height, min_cells)
+    lo, cells, patches = _bottoms(uvh_table, uv_objects, cell, bottom_height, min_cells)
     if not patches:
         return labels, empty, empty
-    regions = raster.regions
-    lo = raster.lo
     # the clusters within reach of each bottom, in the plane, point to point
     near = reach if near is None else min(near, reach)
     uv_objects = np.asarray(uv_objects, dtype=np.float64)
     object_cells = np.floor((uv_objects - lo) / cell).astype(np.int64)
-    region_of = regions[raster.cells[:, 0], raster.cells[:, 1]]
     parent = np.arange(n_clusters)
 
     def root(k: int) -> int:
@@ -204,10 +188,8 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
         return k
 
     joined_bottoms = []
-    for k in patches:
-        region = regions == k
-        cells_k = np.argwhere(region)
-        points = uvh_table[region_of == k, :2]
+    for members in patches:
+        points = uvh_table[members, :2]
         # the objects' points in the bottom's box grown by the reach, then their
         # distances from the bottom's points
         box = (labels >= 0) & np.all((uv_objects >= points.min(axis=0) - reach)
@@ -233,21 +215,20 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
                 if cosine >= 0.5:
                     touched.append(int(label))
         touched = np.array(touched, dtype=np.int64)
-        if len(touched) < 2 or not _enclosed(cells_k, object_cells[
+        if len(touched) < 2 or not _enclosed(np.unique(cells[members], axis=0), object_cells[
                 np.isin(labels, touched)]):
             continue
         first = root(int(touched[0]))
         for other in touched[1:]:
             parent[root(int(other))] = first
-        joined_bottoms.append((k, int(touched[0])))
+        joined_bottoms.append((members, int(touched[0])))
     if not joined_bottoms:
         return labels, empty, empty
     roots = np.array([root(k) for k in range(n_clusters)])
     merged = np.where(labels >= 0, roots[np.maximum(labels, 0)], -1)
-    members = [np.flatnonzero(region_of == k) for k, _ in joined_bottoms]
-    bottom = np.concatenate(members)
-    bottom_roots = np.concatenate([np.full(len(m), roots[first], dtype=np.int64)
-                                   for m, (_, first) in zip(members, joined_bottoms)])
+    bottom = np.concatenate([members for members, _ in joined_bottoms])
+    bottom_roots = np.concatenate([np.full(len(members), roots[first], dtype=np.int64)
+                                   for members, first in joined_bottoms])
     # renumber by decreasing size (the bottoms counted), as the clusters were
     size = np.bincount(np.concatenate([merged[merged >= 0], bottom_roots]), minlength=n_clusters)
     order = np.lexsort((np.arange(n_clusters), -size))

@@ -86,6 +86,9 @@ def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx
     table."""
     from .bottoms import DEFAULT_CELL, join_through_bottoms
 
+    if labels.max() < 1:
+        # one cluster or none: nothing to join (the table is not projected)
+        return above_idx, labels, np.zeros(0, dtype=np.int64)
     uvh = hull.to_plane_frame(down.points[inliers])
     uv_objects = hull.to_plane_frame(down.points[above_idx])[:, :2]
     voxel = config.preprocess.voxel_size
