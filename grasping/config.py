@@ -185,7 +185,8 @@ class GraspConfig(StageConfig):
         table (a lying marker: the fingertips reach furthest down half-way through
         their path, below a 2 cm object's middle; some top grasps may still take a
         thicker part, a marker's cap) also gets fingertip grasps, ranked with the
-        others, their planned touch-down given full clearance: on each top slice
+        others (after them with ``fingertip_last``), their planned touch-down given
+        full clearance: on each top slice
         that no depth takes without the fingers meeting the table, the hand
         preshaped to clear the slice's width by this much on either side (m) and
         lowered until its fingers' surface, up to where they
@@ -193,6 +194,13 @@ class GraspConfig(StageConfig):
         3 cm wide is met past the path's lowest point, so the fingers start on the
         table and rise as they close; a wider one while they still go down, so they
         touch the table at its sides. None: off (the paper).
+    fingertip_last
+        With ``low_grip``, the fingertip grasps come after every whole-hand grasp of
+        the object, whatever their quality (each part in its own order): the pads
+        hold an object between them, the tips only between their ends, so where an
+        object offers both (a pair of scissors: its handle's loops and its thin
+        blades; a marker's thick cap and its body) the hand takes the part it can
+        close on. Off: ranked with the others by quality.
     """
 
     gripper_max_width: float = 0.12
@@ -230,6 +238,7 @@ class GraspConfig(StageConfig):
     rim_grip: float | None = None
     preshape_clearance: float = 0.015
     low_grip: float | None = None
+    fingertip_last: bool = False
     hand: HandGeometry = field(default_factory=HandGeometry)
 
     @classmethod
@@ -263,7 +272,9 @@ class GraspConfig(StageConfig):
         closing fingers of top grasps reach the table (a lying marker) gets
         fingertip grasps too: the hand preshaped, its tips 1 cm clear of the object each
         side, and lowered until the fingers touch down; their grasp point may lie
-        above the object's top, since the fingertips meet its sides at the table. A
+        above the object's top, since the fingertips meet its sides at the table.
+        They come after the whole-hand grasps of the object (scissors are taken by
+        their handle's loops, not by a blade's tip). A
         cloud of fewer than 50 points is not planned on: its box and normals say too
         little. An object up to 13 cm across, lower than the fingers' distal joints,
         is taken where their splayed distal phalanges stand that far apart
@@ -273,7 +284,8 @@ class GraspConfig(StageConfig):
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
                   "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True, "min_points": 50,
-                  "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
+                  "rim_grip": 0.02, "low_grip": 0.01, "fingertip_last": True, "ranking": "quality",
+                  "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25,
@@ -360,6 +372,7 @@ class GraspConfig(StageConfig):
             if not self.check_feasibility:
                 raise InvalidConfig(f"{owner}: low_grip needs check_feasibility (the checks decide "
                                     "which fingertip grasps the hand can do)")
-        for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility"):
+        for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility",
+                     "fingertip_last"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")

@@ -273,6 +273,17 @@ class HandGeometry(StageConfig):
         run = np.flatnonzero(np.diff(room) != 1)
         return float(thetas[room[run[0]] if len(run) else room[-1]])
 
+    def pad_tilt(self, theta) -> np.ndarray:
+        """How far the distal pads turn from facing the closing line squarely at
+        proximal angles ``theta`` (rad, ``(len(theta),)``): positive while they also
+        face forward, away from the palm, as the open fingers' pads do; zero where the
+        distal phalanx stands square to the closing line; negative once it has turned
+        past that. A pad pressing on an object's side at a tilt ``a`` pushes the object
+        out of the hand along the approach unless ``tan(a)`` is at most the friction
+        coefficient between them (the friction cone)."""
+        _, distal = self._phalanx_angles(theta)
+        return 0.5 * np.pi - distal
+
     @property
     def max_opening(self) -> float:
         """Gap between the open fingers' pads across the closing direction, m: the

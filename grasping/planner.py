@@ -238,6 +238,7 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
     feasible: list[tuple] = []
+    fingertip: set[int] = set()             # the fingertip grasps' ids
     for priority, strategy in enumerate(order):
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
@@ -269,6 +270,7 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
             lows = _low_grasps(frame, candidates, model, approach, closing, config,
                                np.flatnonzero(tabled & ~taken))
             tried += lows
+            fingertip.update(id(grasp) for *_, grasp in lows)
             # a fingertip grasp comes down until its fingers touch the table: the
             # clearance term weighs the risk of an unplanned touch, which it has not
             verdicts += [dataclasses.replace(verdict, clearance=1.0) if verdict.ok else verdict
@@ -303,8 +305,23 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         # Algorithm 1's strategy order first, then the paper's ranking within one
         keyed = [(priority * 10.0 - score, rank, _with_score(grasp, score))
                  for rank, (priority, _, _, score, grasp, _) in enumerate(feasible)]
+    if config.fingertip_last and fingertip:
+        keyed = _fingertips_after_the_hand(keyed, feasible, fingertip)
     keyed.sort(key=lambda item: (item[0], item[1]))
     return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
+
+
+def _fingertips_after_the_hand(keyed: list, feasible: list, fingertip: set) -> list:
+    """The ranking keys ``(key, rank, grasp)`` (smaller first; ``rank`` indexes
+    ``feasible``) with the fingertip grasps (their grasps' ids in ``fingertip``) after
+    every whole-hand grasp, when there is one: the pads hold an object between them,
+    the tips only between their ends."""
+    whole = [key for key, rank, _ in keyed if id(feasible[rank][4]) not in fingertip]
+    if not whole:
+        return keyed
+    last = max(whole)
+    return [(max(key, last + 1e-9) if id(feasible[rank][4]) in fingertip else key, rank, grasp)
+            for key, rank, grasp in keyed]
 
 
 def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
