@@ -195,12 +195,14 @@ class GraspConfig(StageConfig):
         table and rise as they close; a wider one while they still go down, so they
         touch the table at its sides. None: off (the paper).
     fingertip_last
-        With ``low_grip``, the fingertip grasps come after every whole-hand grasp of
-        the object, whatever their quality (each part in its own order): the pads
-        hold an object between them, the tips only between their ends, so where an
-        object offers both (a pair of scissors: its handle's loops and its thin
-        blades; a marker's thick cap and its body) the hand takes the part it can
-        close on. Off: ranked with the others by quality.
+        With ``low_grip`` and the quality ranking, the fingertip grasps come after
+        every whole-hand grasp of the object, whatever their quality (each part in
+        its own order; a fingertip grasp's score is lowered to the last whole-hand
+        grasp's where it was higher): the pads hold an object between them, the
+        tips only between their ends, so where an object offers both (a pair of
+        scissors: its handle's loops and its thin blades; a marker's thick cap and
+        its body) the hand takes the part it can close on. Off, or with the paper's
+        ranking: ranked with the others. Ignored without ``low_grip``.
     """
 
     gripper_max_width: float = 0.12

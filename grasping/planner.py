@@ -238,7 +238,8 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
     feasible: list[tuple] = []
-    fingertip: set[int] = set()             # the fingertip grasps' ids
+    # the fingertip grasps' ids: they stay alive in ``tried`` until the ranking is done
+    fingertip: set[int] = set()
     for priority, strategy in enumerate(order):
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
@@ -305,23 +306,29 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         # Algorithm 1's strategy order first, then the paper's ranking within one
         keyed = [(priority * 10.0 - score, rank, _with_score(grasp, score))
                  for rank, (priority, _, _, score, grasp, _) in enumerate(feasible)]
-    if config.fingertip_last and fingertip:
-        keyed = _fingertips_after_the_hand(keyed, feasible, fingertip)
     keyed.sort(key=lambda item: (item[0], item[1]))
-    return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
+    grasps = [g for _, _, g in keyed]
+    if config.fingertip_last and quality_ranking and fingertip:
+        grasps = _fingertips_after_the_hand(grasps, [feasible[rank][4] for _, rank, _ in keyed],
+                                            fingertip)
+    return GraspPlan(tuple(grasps), frame, chosen, None, rejected, messages)
 
 
-def _fingertips_after_the_hand(keyed: list, feasible: list, fingertip: set) -> list:
-    """The ranking keys ``(key, rank, grasp)`` (smaller first; ``rank`` indexes
-    ``feasible``) with the fingertip grasps (their grasps' ids in ``fingertip``) after
-    every whole-hand grasp, when there is one: the pads hold an object between them,
-    the tips only between their ends."""
-    whole = [key for key, rank, _ in keyed if id(feasible[rank][4]) not in fingertip]
-    if not whole:
-        return keyed
-    last = max(whole)
-    return [(max(key, last + 1e-9) if id(feasible[rank][4]) in fingertip else key, rank, grasp)
-            for key, rank, grasp in keyed]
+def _fingertips_after_the_hand(grasps: list, checked: list, fingertip: set) -> list:
+    """The ranked ``grasps`` with the fingertip grasps after every whole-hand grasp,
+    when there is one, each part in its order: the pads hold an object between them,
+    the tips only between their ends. ``checked`` holds the grasp each of ``grasps``
+    was checked as, ``fingertip`` the ids of the fingertip grasps among them (alive
+    in the caller's candidate lists while it ranks). A fingertip grasp's score is
+    lowered to the last whole-hand grasp's where it was higher, so the plan's scores
+    still fall from first to last."""
+    tips = [id(grasp) in fingertip for grasp in checked]
+    if all(tips) or not any(tips):
+        return grasps
+    whole = [g for g, tip in zip(grasps, tips, strict=True) if not tip]
+    floor = whole[-1].score
+    return whole + [g if g.score <= floor else _with_score(g, floor)
+                    for g, tip in zip(grasps, tips, strict=True) if tip]
 
 
 def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,

@@ -1,20 +1,23 @@
-"""How wide an object the simulated JACO hand holds at a given pad friction, beside
-what the hand's geometry predicts.
+"""How wide a box the simulated JACO hand holds at a given friction, beside the
+pads' tilt where the fingertips meet it.
 
     python scripts/grip_limits.py --out OUT [--widths 0.04,0.06,0.08,0.10,0.105,0.11]
         [--frictions 0.3,0.8] [--masses 0.1,0.3] [--orientations 3] [--seed 3] [--jobs 2]
 
 Boxes 14 cm long, ``w`` wide and 8 cm tall, made here (no mesh data needed), of each
-mass at each friction, each taken once per orientation as ``graspling grasp-trials``
-takes an object (the same world, robot, camera and checked planner,
+mass and object friction, each taken once per orientation as ``graspling
+grasp-trials`` takes an object (the same world, robot, camera and checked planner,
 ``GraspConfig.for_jaco()``; first attempts only). The hand closes across their width.
+The physics engine multiplies the object's friction by the finger pads'
+(:data:`graspling.sim.jaco_model.FINGER_FRICTION`): the coefficient between them.
 
 Beside the trials, the geometry (:class:`graspling.grasping.hand.HandGeometry`): the
 proximal angle at which the fingertips close to ``w``
-(:meth:`~graspling.grasping.hand.HandGeometry.distal_gap`) and how far the distal
-pads are tilted there from facing the closing line. A pad squeezing a side at a tilt
-``a`` pushes the object out of the hand along the approach unless ``tan(a)`` is at
-most the friction coefficient (its friction cone).
+(:meth:`~graspling.grasping.hand.HandGeometry.distal_gap`) and how far the distal pads
+are tilted there from facing the closing line
+(:meth:`~graspling.grasping.hand.HandGeometry.pad_tilt`). A pad squeezing a side at a
+tilt ``a`` pushes the object out of the hand along the approach unless ``tan(a)`` is
+at most the coefficient between them (its friction cone).
 
 Writes ``grip_limits.json`` (the settings, the geometry and every trial) and
 ``grip_limits.png``.
@@ -45,6 +48,13 @@ def _floats(text: str) -> list[float]:
 
 def _box_name(width: float) -> str:
     return f"box_{round(width * 10000):04d}"
+
+
+def _pad_friction(friction: float) -> float:
+    """The coefficient between the pads and an object of ``friction``."""
+    from graspling.sim.jaco_model import FINGER_FRICTION
+
+    return friction * FINGER_FRICTION
 
 
 def write_box(root: Path, width: float) -> None:
@@ -90,7 +100,9 @@ def geometry(widths) -> list[dict]:
     for width in widths:
         closed = np.flatnonzero(gaps <= width)
         if len(closed) == 0 or closed[0] == 0:
-            out.append({"width": width, "theta": None, "pad_tilt_deg": None})
+            # wider than the open hand's tips, or narrower than its closed ones
+            where = "wider than the open tips" if len(closed) else "narrower than the closed tips"
+            out.append({"width": width, "theta": None, "pad_tilt_deg": None, "note": where})
             continue
         theta = float(thetas[closed[0]])
         out.append({"width": width, "theta": theta,
@@ -112,14 +124,16 @@ def plot(path: Path, widths, frictions, masses, rows, shape) -> None:
             left.plot(np.asarray(widths) * 100, rates, marker="o",
                       label=f"friction {friction:g}, {mass:g} kg")
     left.set(xlabel="box width across the fingers (cm)", ylabel="first attempts held",
-             title="Top grasps of a 14 x w x 8 cm box", ylim=(-0.05, 1.05))
+             title="14 x w x 8 cm boxes, the planner's own grasp", ylim=(-0.05, 1.05))
     left.legend(fontsize=8)
     known = [g for g in shape if g["pad_tilt_deg"] is not None]
     right.plot([g["width"] * 100 for g in known], [g["pad_tilt_deg"] for g in known],
                marker="o", color="black", label="distal pads' tilt where the tips meet the box")
-    for friction, colour in zip(frictions, ("tab:blue", "tab:orange", "tab:green", "tab:red")):
-        right.axhline(np.degrees(np.arctan(friction)), color=colour, linestyle="--",
-                      label=f"friction cone at {friction:g}")
+    colours = plt.cm.viridis(np.linspace(0.0, 0.85, len(frictions)))
+    for friction, colour in zip(frictions, colours, strict=True):
+        pads = _pad_friction(friction)
+        right.axhline(np.degrees(np.arctan(pads)), color=colour, linestyle="--",
+                      label=f"friction cone at {pads:.2f} (object {friction:g})")
     right.set(xlabel="box width across the fingers (cm)", ylabel="degrees",
               title="The hand's geometry")
     right.legend(fontsize=8)
@@ -129,17 +143,27 @@ def plot(path: Path, widths, frictions, masses, rows, shape) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--widths", type=_floats, default=[0.04, 0.06, 0.08, 0.10, 0.105, 0.11])
-    parser.add_argument("--frictions", type=_floats, default=[0.3, 0.8])
-    parser.add_argument("--masses", type=_floats, default=[0.1, 0.3])
-    parser.add_argument("--orientations", type=int, default=3)
+    parser = argparse.ArgumentParser(
+        description="How wide a box the simulated JACO hand holds at a given friction.")
+    parser.add_argument("--widths", type=_floats, default=[0.04, 0.06, 0.08, 0.10, 0.105, 0.11],
+                        help="box widths across the fingers, m, below the box's 0.14 m length")
+    parser.add_argument("--frictions", type=_floats, default=[0.3, 0.8],
+                        help="the boxes' friction coefficients")
+    parser.add_argument("--masses", type=_floats, default=[0.1, 0.3], help="box masses, kg")
+    parser.add_argument("--orientations", type=int, default=3, help="trials per box")
     parser.add_argument("--seed", type=int, default=3)
-    parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", required=True)
+    parser.add_argument("--jobs", type=int, default=2, help="parallel boxes (-1: all cores)")
+    parser.add_argument("--out", required=True, help="output folder")
     args = parser.parse_args()
     if args.orientations < 1:
         parser.error("--orientations must be at least 1")
+    if args.jobs == 0:
+        parser.error("--jobs must not be 0")
+    names = [_box_name(width) for width in args.widths]
+    if len(set(names)) != len(names):
+        parser.error(f"--widths must differ by at least 0.1 mm, got {args.widths}")
+    if max(args.widths) >= BOX_LENGTH:
+        parser.error(f"--widths must stay below the box's length ({BOX_LENGTH} m)")
     from graspling.evaluation.parallel import run_jobs
 
     out = Path(args.out)
@@ -161,14 +185,18 @@ def main() -> None:
                 mine = [r for r in rows if r["width"] == width and r["friction"] == friction
                         and r["mass"] == mass]
                 cells.append(f"mu {friction:g} {mass:g} kg {sum(r['success'] for r in mine)}/{len(mine)}")
-        tilt = ("beyond the open hand" if where["pad_tilt_deg"] is None
+        tilt = (where["note"] if where["pad_tilt_deg"] is None
                 else f"tilt {where['pad_tilt_deg']:.1f} deg")
         print(f"  {width * 100:5.1f} cm ({tilt}): " + "; ".join(cells))
-    cones = {f"{friction:g}": float(np.degrees(np.arctan(friction))) for friction in args.frictions}
-    print("friction cones (deg): " + ", ".join(f"{k}: {v:.1f}" for k, v in cones.items()))
+    cones = {f"{friction:g}": {"pad_friction": _pad_friction(friction),
+                               "cone_deg": float(np.degrees(np.arctan(_pad_friction(friction))))}
+             for friction in args.frictions}
+    print("friction cones, by object friction: " + ", ".join(
+        f"{k}: {v['cone_deg']:.1f} deg (coefficient {v['pad_friction']:.2f})"
+        for k, v in cones.items()))
     payload = {"command": "scripts/grip_limits.py", "settings": vars(args) | {"out": str(out)},
                "box": {"length": BOX_LENGTH, "height": BOX_HEIGHT}, "geometry": shape,
-               "friction_cones_deg": cones, "trials": rows}
+               "friction_cones": cones, "trials": rows}
     (out / "grip_limits.json").write_text(json.dumps(payload, indent=2, default=str))
     plot(out / "grip_limits.png", args.widths, args.frictions, args.masses, rows, shape)
     print(f"wrote {out / 'grip_limits.json'} and {out / 'grip_limits.png'}")

@@ -492,9 +492,12 @@ def test_the_whole_hand_comes_before_the_fingertips_as_near_the_centre():
     # the same grasps, only reordered
     assert sorted(g.position.tobytes() for g in plan.grasps) == \
         sorted(g.position.tobytes() for g in ranked.grasps)
-    # every fingertip grasp after every whole-hand grasp, each part in its own order
+    # every fingertip grasp after every whole-hand grasp, each part in its own order,
+    # the scores still falling from first to last
     kinds = [g.preshape > 0.0 for g in plan.grasps]
     assert kinds == sorted(kinds)
+    scores = [g.score for g in plan.grasps]
+    assert scores == sorted(scores, reverse=True)
     assert [g.position.tobytes() for g in plan.grasps if g.preshape > 0.0] == \
         [g.position.tobytes() for g in ranked.grasps if g.preshape > 0.0]
     with pytest.raises(InvalidConfig, match="fingertip_last"):
