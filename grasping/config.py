@@ -185,8 +185,8 @@ class GraspConfig(StageConfig):
         table (a lying marker: the fingertips reach furthest down half-way through
         their path, below a 2 cm object's middle; some top grasps may still take a
         thicker part, a marker's cap) also gets fingertip grasps, ranked with the
-        others (after them with ``fingertip_last``), their planned touch-down given
-        full clearance: on each top slice
+        others (after the palm-wide ones with ``fingertip_last``), their planned
+        touch-down given full clearance: on each top slice
         that no depth takes without the fingers meeting the table, the hand
         preshaped to clear the slice's width by this much on either side (m) and
         lowered until its fingers' surface, up to where they
@@ -195,14 +195,15 @@ class GraspConfig(StageConfig):
         table and rise as they close; a wider one while they still go down, so they
         touch the table at its sides. None: off (the paper).
     fingertip_last
-        With ``low_grip`` and the quality ranking, the fingertip grasps come after
-        every whole-hand grasp of the object, whatever their quality (each part in
-        its own order; a fingertip grasp's score is lowered to the last whole-hand
-        grasp's where it was higher): the pads hold an object between them, the
-        tips only between their ends, so where an object offers both (a pair of
-        scissors: its handle's loops and its thin blades; a marker's thick cap and
-        its body) the hand takes the part it can close on. Off, or with the paper's
-        ranking: ranked with the others. Ignored without ``low_grip``.
+        With ``low_grip`` and the quality ranking, an object that has fingertip
+        grasps gets its whole-hand grasps at least ``palm_width`` wide first,
+        whatever their quality (each part in its own order; the scores of those
+        moved back are lowered to the last in front where they were higher): across
+        a part that wide the pads hold the object, where the fingertip grasps pinch
+        a thin part between the tips (a pair of scissors: its handle's loops, not a
+        blade). A whole-hand grasp of a part as thin (a hammer's handle, a marker's
+        cap) meets it with the tips too and is ranked with them. Off, or with the
+        paper's ranking: ranked with the others. Ignored without ``low_grip``.
     """
 
     gripper_max_width: float = 0.12
@@ -275,8 +276,8 @@ class GraspConfig(StageConfig):
         fingertip grasps too: the hand preshaped, its tips 1 cm clear of the object each
         side, and lowered until the fingers touch down; their grasp point may lie
         above the object's top, since the fingertips meet its sides at the table.
-        They come after the whole-hand grasps of the object (scissors are taken by
-        their handle's loops, not by a blade's tip). A
+        They come after the object's whole-hand grasps at least as wide as the palm
+        (scissors are taken by their handle's loops, not by a blade's tip). A
         cloud of fewer than 50 points is not planned on: its box and normals say too
         little. An object up to 13 cm across, lower than the fingers' distal joints,
         is taken where their splayed distal phalanges stand that far apart

@@ -310,25 +310,30 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     grasps = [g for _, _, g in keyed]
     if config.fingertip_last and quality_ranking and fingertip:
         grasps = _fingertips_after_the_hand(grasps, [feasible[rank][4] for _, rank, _ in keyed],
-                                            fingertip)
+                                            fingertip, config.palm_width)
     return GraspPlan(tuple(grasps), frame, chosen, None, rejected, messages)
 
 
-def _fingertips_after_the_hand(grasps: list, checked: list, fingertip: set) -> list:
-    """The ranked ``grasps`` with the fingertip grasps after every whole-hand grasp,
-    when there is one, each part in its order: the pads hold an object between them,
-    the tips only between their ends. ``checked`` holds the grasp each of ``grasps``
-    was checked as, ``fingertip`` the ids of the fingertip grasps among them (alive
-    in the caller's candidate lists while it ranks). A fingertip grasp's score is
-    lowered to the last whole-hand grasp's where it was higher, so the plan's scores
-    still fall from first to last."""
+def _fingertips_after_the_hand(grasps: list, checked: list, fingertip: set,
+                               palm_width: float) -> list:
+    """The ranked ``grasps`` with the whole-hand grasps at least ``palm_width`` wide
+    first, when the object also has fingertip grasps, each part in its order: across a
+    part that wide the hand holds the object between its pads, where the fingertip
+    grasps pinch a thin part between the tips (a pair of scissors: its handle's loops,
+    or a blade). A whole-hand grasp of a part as thin as those (a hammer's handle, a
+    marker's cap) meets it with the tips as well and keeps its place by quality.
+    ``checked`` holds the grasp each of ``grasps`` was checked as, ``fingertip`` the
+    ids of the fingertip grasps among them (alive in the caller's candidate lists
+    while it ranks). A moved-back grasp's score is lowered to the last of those in
+    front where it was higher, so the plan's scores still fall from first to last."""
     tips = [id(grasp) in fingertip for grasp in checked]
-    if all(tips) or not any(tips):
+    wide = [not tip and grasp.width >= palm_width for grasp, tip in zip(grasps, tips, strict=True)]
+    if not any(tips) or not any(wide):
         return grasps
-    whole = [g for g, tip in zip(grasps, tips, strict=True) if not tip]
-    floor = whole[-1].score
-    return whole + [g if g.score <= floor else _with_score(g, floor)
-                    for g, tip in zip(grasps, tips, strict=True) if tip]
+    front = [g for g, first in zip(grasps, wide, strict=True) if first]
+    floor = front[-1].score
+    return front + [g if g.score <= floor else _with_score(g, floor)
+                    for g, first in zip(grasps, wide, strict=True) if not first]
 
 
 def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,

@@ -451,27 +451,27 @@ def test_a_lying_marker_is_taken_by_its_fingertips():
         GraspConfig.for_jaco(low_grip=-0.01)
 
 
-def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_taken_by_its_cap_first():
+def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_still_taken_at_its_middle():
     # a 1.5 cm marker with a 4 cm thick cap at one end: plain top grasps take the cap,
-    # 6 cm off the centre; the fingertip grasps of the thin body join them. By quality
-    # alone the centred fingertip grasp ranks first, its fingers' touch-down on the
-    # table not held against it; with fingertip_last the whole hand's grasps of the
-    # cap come first and the fingertip grasps follow, best first
+    # 6 cm off the centre, where it would turn in the hand; the fingertip grasps of
+    # the thin body join them, and the centred one ranks first, its fingers' touch-down
+    # on the table not held against it; the cap, as thin across as the body, meets the
+    # fingers' tips as the body does, so fingertip_last does not put it first
     body = lying_cylinder_surface(0.0075, 0.14, xy=(0.45, 0.0), rng=np.random.default_rng(1))
     cap = lying_cylinder_surface(0.02, 0.04, n=1500, xy=(0.54, 0.0), rng=np.random.default_rng(2))
     points = np.concatenate([body, cap])
-    by_quality = plan_grasps(points, TABLE, config=JACO.replace(fingertip_last=False))
-    top = [g for g in by_quality.grasps if g.strategy is GraspStrategy.TOP]
+    plan = plan_grasps(points, TABLE, config=JACO)
+    top = [g for g in plan.grasps if g.strategy is GraspStrategy.TOP]
     plain = [g for g in top if g.preshape == 0.0]
     assert plain and all(g.position[0] > 0.52 for g in plain)
-    centre = by_quality.object_frame.T_world_object[0, 3]
-    best = by_quality.best
+    assert all(g.width < JACO.palm_width for g in plain)
+    centre = plan.object_frame.T_world_object[0, 3]
+    best = plan.best
     assert best.preshape > 0.0 and abs(best.position[0] - centre) < 0.01
     assert best.score > max(g.score for g in plain)
-    plan = plan_grasps(points, TABLE, config=JACO)
-    kinds = [g.preshape > 0.0 for g in plan.grasps if g.strategy is GraspStrategy.TOP]
-    assert not kinds[0] and kinds == sorted(kinds)      # the hand's, then the tips'
-    assert plan.grasps[len(plain)].position.tobytes() == best.position.tobytes()
+    by_quality = plan_grasps(points, TABLE, config=JACO.replace(fingertip_last=False))
+    assert [g.position.tobytes() for g in by_quality.grasps] == \
+        [g.position.tobytes() for g in plan.grasps]
     # a 5 cm can: its lowest depths reach the table, but every slice has a depth
     # that clears it, so none is taken by the fingertips
     can = plan_grasps(cylinder_surface(0.033, 0.05, xy=(0.45, 0.0)), TABLE, config=JACO)
@@ -479,7 +479,7 @@ def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_taken_by_its_cap_first
     assert can and all(g.preshape == 0.0 for g in can.grasps)
 
 
-def test_the_whole_hand_comes_before_the_fingertips_as_near_the_centre():
+def test_a_palm_wide_whole_hand_grasp_comes_before_the_fingertips():
     # scissors-like: an 8 cm wide, 2.2 cm tall handle and a 1.5 cm thin blade; plain top
     # grasps close across the handle, fingertip grasps take the blade
     handle = box_surface((0.07, 0.08, 0.022), xy=(0.47, 0.0))
@@ -492,10 +492,10 @@ def test_the_whole_hand_comes_before_the_fingertips_as_near_the_centre():
     # the same grasps, only reordered
     assert sorted(g.position.tobytes() for g in plan.grasps) == \
         sorted(g.position.tobytes() for g in ranked.grasps)
-    # every fingertip grasp after every whole-hand grasp, each part in its own order,
-    # the scores still falling from first to last
-    kinds = [g.preshape > 0.0 for g in plan.grasps]
-    assert kinds == sorted(kinds)
+    # the palm-wide whole-hand grasps first, then the others, each part in its own
+    # order, the scores still falling from first to last
+    wide = [g.preshape == 0.0 and g.width >= JACO.palm_width for g in plan.grasps]
+    assert wide == sorted(wide, reverse=True)
     scores = [g.score for g in plan.grasps]
     assert scores == sorted(scores, reverse=True)
     assert [g.position.tobytes() for g in plan.grasps if g.preshape > 0.0] == \
