@@ -185,8 +185,7 @@ class GraspConfig(StageConfig):
         table (a lying marker: the fingertips reach furthest down half-way through
         their path, below a 2 cm object's middle; some top grasps may still take a
         thicker part, a marker's cap) also gets fingertip grasps, ranked with the
-        others (after the palm-wide ones with ``fingertip_last``), their planned
-        touch-down given full clearance: on each top slice
+        others, their planned touch-down given full clearance: on each top slice
         that no depth takes without the fingers meeting the table, the hand
         preshaped to clear the slice's width by this much on either side (m) and
         lowered until its fingers' surface, up to where they
@@ -194,16 +193,6 @@ class GraspConfig(StageConfig):
         3 cm wide is met past the path's lowest point, so the fingers start on the
         table and rise as they close; a wider one while they still go down, so they
         touch the table at its sides. None: off (the paper).
-    fingertip_last
-        With ``low_grip`` and the quality ranking, an object that has fingertip
-        grasps gets its whole-hand grasps at least ``palm_width`` wide first,
-        whatever their quality (each part in its own order; the scores of those
-        moved back are lowered to the last in front where they were higher): across
-        a part that wide the pads hold the object, where the fingertip grasps pinch
-        a thin part between the tips (a pair of scissors: its handle's loops, not a
-        blade). A whole-hand grasp of a part as thin (a hammer's handle, a marker's
-        cap) meets it with the tips too and is ranked with them. Off, or with the
-        paper's ranking: ranked with the others. Ignored without ``low_grip``.
     """
 
     gripper_max_width: float = 0.12
@@ -241,7 +230,6 @@ class GraspConfig(StageConfig):
     rim_grip: float | None = None
     preshape_clearance: float = 0.015
     low_grip: float | None = None
-    fingertip_last: bool = False
     hand: HandGeometry = field(default_factory=HandGeometry)
 
     @classmethod
@@ -275,9 +263,7 @@ class GraspConfig(StageConfig):
         closing fingers of top grasps reach the table (a lying marker) gets
         fingertip grasps too: the hand preshaped, its tips 1 cm clear of the object each
         side, and lowered until the fingers touch down; their grasp point may lie
-        above the object's top, since the fingertips meet its sides at the table.
-        They come after the object's whole-hand grasps at least as wide as the palm
-        (scissors are taken by their handle's loops, not by a blade's tip). A
+        above the object's top, since the fingertips meet its sides at the table. A
         cloud of fewer than 50 points is not planned on: its box and normals say too
         little. An object up to 13 cm across, lower than the fingers' distal joints,
         is taken where their splayed distal phalanges stand that far apart
@@ -287,8 +273,7 @@ class GraspConfig(StageConfig):
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
                   "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True, "min_points": 50,
-                  "rim_grip": 0.02, "low_grip": 0.01, "fingertip_last": True, "ranking": "quality",
-                  "depth_steps": 6, "depth_step": 0.005,
+                  "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25,
@@ -375,7 +360,6 @@ class GraspConfig(StageConfig):
             if not self.check_feasibility:
                 raise InvalidConfig(f"{owner}: low_grip needs check_feasibility (the checks decide "
                                     "which fingertip grasps the hand can do)")
-        for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility",
-                     "fingertip_last"):
+        for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")

@@ -238,8 +238,6 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
     feasible: list[tuple] = []
-    # the fingertip grasps' ids: they stay alive in ``tried`` until the ranking is done
-    fingertip: set[int] = set()
     for priority, strategy in enumerate(order):
         candidates = strategy_candidates(strategy, local, frame.extent, config)
         counts = dict(candidates.rejected)
@@ -271,7 +269,6 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
             lows = _low_grasps(frame, candidates, model, approach, closing, config,
                                np.flatnonzero(tabled & ~taken))
             tried += lows
-            fingertip.update(id(grasp) for *_, grasp in lows)
             # a fingertip grasp comes down until its fingers touch the table: the
             # clearance term weighs the risk of an unplanned touch, which it has not
             verdicts += [dataclasses.replace(verdict, clearance=1.0) if verdict.ok else verdict
@@ -307,33 +304,7 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
         keyed = [(priority * 10.0 - score, rank, _with_score(grasp, score))
                  for rank, (priority, _, _, score, grasp, _) in enumerate(feasible)]
     keyed.sort(key=lambda item: (item[0], item[1]))
-    grasps = [g for _, _, g in keyed]
-    if config.fingertip_last and quality_ranking and fingertip:
-        grasps = _fingertips_after_the_hand(grasps, [feasible[rank][4] for _, rank, _ in keyed],
-                                            fingertip, config.palm_width)
-    return GraspPlan(tuple(grasps), frame, chosen, None, rejected, messages)
-
-
-def _fingertips_after_the_hand(grasps: list, checked: list, fingertip: set,
-                               palm_width: float) -> list:
-    """The ranked ``grasps`` with the whole-hand grasps at least ``palm_width`` wide
-    first, when the object also has fingertip grasps, each part in its order: across a
-    part that wide the hand holds the object between its pads, where the fingertip
-    grasps pinch a thin part between the tips (a pair of scissors: its handle's loops,
-    or a blade). A whole-hand grasp of a part as thin as those (a hammer's handle, a
-    marker's cap) meets it with the tips as well and keeps its place by quality.
-    ``checked`` holds the grasp each of ``grasps`` was checked as, ``fingertip`` the
-    ids of the fingertip grasps among them (alive in the caller's candidate lists
-    while it ranks). A moved-back grasp's score is lowered to the last of those in
-    front where it was higher, so the plan's scores still fall from first to last."""
-    tips = [id(grasp) in fingertip for grasp in checked]
-    wide = [not tip and grasp.width >= palm_width for grasp, tip in zip(grasps, tips, strict=True)]
-    if not any(tips) or not any(wide):
-        return grasps
-    front = [g for g, first in zip(grasps, wide, strict=True) if first]
-    floor = front[-1].score
-    return front + [g if g.score <= floor else _with_score(g, floor)
-                    for g, first in zip(grasps, wide, strict=True) if not first]
+    return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
 
 
 def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,

@@ -147,11 +147,10 @@ def test_pad_tilt_follows_the_distal_phalanx_from_open_to_square_and_past():
     tilt = hand.pad_tilt(thetas)
     # open, the pads face partly forward (away from the palm); closing turns them in
     assert tilt[0] > np.radians(30.0) and np.all(np.diff(tilt) < 0) and tilt[-1] < 0.0
-    # square to the closing line where the distal phalanx points along the approach:
-    # its pad normal (finger_normals) then has no component along the approach
+    # square to the closing line where the pad's normal (finger_normals, computed
+    # from the phalanx's direction) has no component along the approach
     square = thetas[np.argmin(np.abs(tilt))]
-    normal = hand.finger_normals(0, [square])[0, -1]
-    assert abs(normal[2]) < 0.02
+    assert abs(hand.finger_normals(0, [square])[0, -1][2]) < 0.02
     # the wider the object, the more tilted the pads that meet it: a box nearly as
     # wide as the opening is met with its pads outside a 0.3 friction cone
     gaps = hand.distal_gap(thetas)
@@ -455,53 +454,22 @@ def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_still_taken_at_its_mid
     # a 1.5 cm marker with a 4 cm thick cap at one end: plain top grasps take the cap,
     # 6 cm off the centre, where it would turn in the hand; the fingertip grasps of
     # the thin body join them, and the centred one ranks first, its fingers' touch-down
-    # on the table not held against it; the cap, as thin across as the body, meets the
-    # fingers' tips as the body does, so fingertip_last does not put it first
+    # on the table not held against it
     body = lying_cylinder_surface(0.0075, 0.14, xy=(0.45, 0.0), rng=np.random.default_rng(1))
     cap = lying_cylinder_surface(0.02, 0.04, n=1500, xy=(0.54, 0.0), rng=np.random.default_rng(2))
-    points = np.concatenate([body, cap])
-    plan = plan_grasps(points, TABLE, config=JACO)
+    plan = plan_grasps(np.concatenate([body, cap]), TABLE, config=JACO)
     top = [g for g in plan.grasps if g.strategy is GraspStrategy.TOP]
     plain = [g for g in top if g.preshape == 0.0]
     assert plain and all(g.position[0] > 0.52 for g in plain)
-    assert all(g.width < JACO.palm_width for g in plain)
     centre = plan.object_frame.T_world_object[0, 3]
     best = plan.best
     assert best.preshape > 0.0 and abs(best.position[0] - centre) < 0.01
     assert best.score > max(g.score for g in plain)
-    by_quality = plan_grasps(points, TABLE, config=JACO.replace(fingertip_last=False))
-    assert [g.position.tobytes() for g in by_quality.grasps] == \
-        [g.position.tobytes() for g in plan.grasps]
     # a 5 cm can: its lowest depths reach the table, but every slice has a depth
     # that clears it, so none is taken by the fingertips
     can = plan_grasps(cylinder_surface(0.033, 0.05, xy=(0.45, 0.0)), TABLE, config=JACO)
     assert can.rejected["top"].get("finger_hits_table", 0) > 0
     assert can and all(g.preshape == 0.0 for g in can.grasps)
-
-
-def test_a_palm_wide_whole_hand_grasp_comes_before_the_fingertips():
-    # scissors-like: an 8 cm wide, 2.2 cm tall handle and a 1.5 cm thin blade; plain top
-    # grasps close across the handle, fingertip grasps take the blade
-    handle = box_surface((0.07, 0.08, 0.022), xy=(0.47, 0.0))
-    blade = lying_cylinder_surface(0.0075, 0.12, xy=(0.375, 0.0), rng=np.random.default_rng(1))
-    points = np.concatenate([handle, blade])
-    ranked = plan_grasps(points, TABLE, config=JACO.replace(fingertip_last=False))
-    assert ranked.best.preshape > 0.0               # by quality alone, the blade's tips
-    plan = plan_grasps(points, TABLE, config=JACO)
-    assert JACO.fingertip_last and plan.best.preshape == 0.0 and plan.best.width > 0.07
-    # the same grasps, only reordered
-    assert sorted(g.position.tobytes() for g in plan.grasps) == \
-        sorted(g.position.tobytes() for g in ranked.grasps)
-    # the palm-wide whole-hand grasps first, then the others, each part in its own
-    # order, the scores still falling from first to last
-    wide = [g.preshape == 0.0 and g.width >= JACO.palm_width for g in plan.grasps]
-    assert wide == sorted(wide, reverse=True)
-    scores = [g.score for g in plan.grasps]
-    assert scores == sorted(scores, reverse=True)
-    assert [g.position.tobytes() for g in plan.grasps if g.preshape > 0.0] == \
-        [g.position.tobytes() for g in ranked.grasps if g.preshape > 0.0]
-    with pytest.raises(InvalidConfig, match="fingertip_last"):
-        GraspConfig.for_jaco(fingertip_last=1)
 
 
 def test_a_low_box_is_held_as_low_as_the_fingers_clear_the_table():
