@@ -123,9 +123,20 @@ OCRTOC_EXTRA_SELECTION = (
     "red_marker", "toothpaste_1", "phillips_screwdriver", "small_clamp", "two_color_hammer",
 )
 
+#: The 8 OCRTOC objects in none of the selections above of kinds a YCB-like set holds
+#: and a three-finger hand may take: a pitcher, a power drill, a large and an
+#: extra-large clamp, a small marker, a stapler, a knife and a fork (the rest are
+#: books, plates, holders and clear boxes, too flat or too wide). Kept out of every
+#: setting's choice: a check, beside the test selection, on kinds the development
+#: sets have few of (``selection="others"``).
+OCRTOC_OTHER_SELECTION = (
+    "pitcher", "power_drill", "large_clamp", "extra_large_clamp", "small_marker", "stapler_2",
+    "knife", "fork",
+)
+
 #: The named selections of the OCRTOC meshes.
 OCRTOC_SELECTIONS = {"test": OCRTOC_SELECTION, "dev": OCRTOC_DEV_SELECTION,
-                     "extra": OCRTOC_EXTRA_SELECTION}
+                     "extra": OCRTOC_EXTRA_SELECTION, "others": OCRTOC_OTHER_SELECTION}
 
 #: Trial outcomes that are not one of the robot's execution failures.
 NOT_DETECTED = "not_detected"
@@ -159,7 +170,8 @@ class GraspTrialsConfig(StageConfig):
     min_cluster_points: int = 10
     #: perception's clustering method (:class:`graspling.perception.ClusteringConfig`)
     segmentation: str = "euclidean"
-    #: which named selection of the OCRTOC meshes (``"test"``, ``"dev"`` or ``"extra"``,
+    #: which named selection of the OCRTOC meshes (``"test"``, ``"dev"``, ``"extra"`` or
+    #: ``"others"``,
     #: :func:`select_objects`); other libraries ignore it
     selection: str = "test"
     detection_radius: float = 0.15
@@ -325,7 +337,8 @@ def select_objects(library, n: int = 21, selection: str = "test") -> list:
 
     For the OCRTOC meshes, the named ``selection``: ``"test"``
     (:data:`OCRTOC_SELECTION`), ``"dev"`` (:data:`OCRTOC_DEV_SELECTION`) or
-    ``"extra"`` (:data:`OCRTOC_EXTRA_SELECTION`);
+    ``"extra"`` (:data:`OCRTOC_EXTRA_SELECTION`) or ``"others"``
+    (:data:`OCRTOC_OTHER_SELECTION`, 8 objects);
     otherwise ``n`` objects taken round-robin over the categories (first instances of
     every category, then second instances, ...), so that the set is as varied as the
     library allows. A library with fewer objects gives all of them.

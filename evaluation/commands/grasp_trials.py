@@ -11,7 +11,7 @@ from ._options import add_config_argument, add_library_argument, add_parallel_ar
 
 #: The names of ``graspling.evaluation.grasp_trials.OCRTOC_SELECTIONS``, written out so
 #: that building the parser does not import the simulator (a test checks they agree).
-SELECTIONS = ("test", "dev", "extra")
+SELECTIONS = ("test", "dev", "extra", "others")
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +33,9 @@ def register(subparsers) -> None:
                    help="for the OCRTOC meshes: the test selection (default), the development "
                         "one (21 other objects of the same groups) or the extra development one "
                         "(21 further objects of harder kinds: tools, markers and tubes lying "
-                        "flat, a bowl, a cup, bottles)")
+                        "flat, a bowl, a cup, bottles), or the 8 others of kinds a YCB-like set "
+                        "holds (a pitcher, a drill, two clamps, a marker, a stapler, a knife, a "
+                        "fork)")
     p.add_argument("--seed", type=int, default=0)
     add_parallel_arguments(p, "objects")
     p.add_argument("--planner", action="append", default=None, metavar="NAME",

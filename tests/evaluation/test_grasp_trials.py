@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from graspling.evaluation.grasp_trials import (OCRTOC_DEV_SELECTION, OCRTOC_EXTRA_SELECTION,
-                                               OCRTOC_SELECTION,
+                                               OCRTOC_OTHER_SELECTION, OCRTOC_SELECTION,
                                                GraspTrialsConfig, TrialResult, contact_sheet,
                                                execute_first_reachable, object_group,
                                                run_object_trials, select_objects, success_plot,
@@ -74,6 +74,11 @@ def test_ocrtoc_selection_names_21_real_objects():
     assert len(set(OCRTOC_EXTRA_SELECTION)) == 21
     assert not set(OCRTOC_EXTRA_SELECTION) & (set(OCRTOC_SELECTION) | set(OCRTOC_DEV_SELECTION))
     assert "tools" in {object_group(s.category) for s in extra}
+    # the 8 others, in none of the three
+    others = select_objects(library, 21, "others")
+    assert [s.name for s in others] == list(OCRTOC_OTHER_SELECTION)
+    assert len(set(OCRTOC_OTHER_SELECTION)) == 8 and not set(OCRTOC_OTHER_SELECTION) & (
+        set(OCRTOC_SELECTION) | set(OCRTOC_DEV_SELECTION) | set(OCRTOC_EXTRA_SELECTION))
     with pytest.raises(InvalidConfig, match="selection"):
         select_objects(library, 21, "holdout")
 
