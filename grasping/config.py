@@ -272,8 +272,9 @@ class GraspConfig(StageConfig):
         gets its box along its faces (:attr:`box_axis` ``"auto"``).
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
-                  "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True, "min_points": 50,
-                  "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality", "depth_steps": 6, "depth_step": 0.005,
+                  "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True,
+                  "min_points": 50, "rim_grip": 0.02, "low_grip": 0.01, "ranking": "quality",
+                  "depth_steps": 6, "depth_step": 0.005,
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25,

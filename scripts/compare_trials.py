@@ -56,9 +56,10 @@ def compare(before: dict, after: dict) -> dict:
         counts["after_first"] += bool(a["first_success"])
         counts["before_within"] += bool(b["success"])
         counts["after_within"] += bool(a["success"])
-        if first_grasp(b) != first_grasp(a):
+        grasps = first_grasp(b), first_grasp(a)
+        if grasps[0] != grasps[1]:
             changed.append({"object": key[0], "orientation": key[1],
-                            "before": first_grasp(b), "after": first_grasp(a),
+                            "before": grasps[0], "after": grasps[1],
                             "before_first": bool(b["first_success"]),
                             "after_first": bool(a["first_success"])})
     totals = {name: sum(c[name] for c in objects.values())
@@ -67,11 +68,11 @@ def compare(before: dict, after: dict) -> dict:
 
 
 def plot(path: Path, result: dict, labels) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    from graspling.evaluation.reporting import pyplot
+
+    plt = pyplot()
 
     names = list(result["objects"])
     x = np.arange(len(names))
@@ -108,11 +109,11 @@ def main() -> None:
         print(f"  {c['object']} #{c['orientation']}: {c['before']} {c['before_first']} -> "
               f"{c['after']} {c['after_first']}")
     if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        payload = {"command": "scripts/compare_trials.py", "before": args.before,
-                   "after": args.after, "planner": args.planner, **result}
-        (out / "compare_trials.json").write_text(json.dumps(payload, indent=2))
+        from graspling.evaluation.reporting import prepare_out, run_record, write_json
+
+        out = prepare_out(args.out)
+        write_json(out / "compare_trials.json",
+                   {**run_record("scripts/compare_trials.py", vars(args)), **result})
         plot(out / "compare_trials.png", result, (Path(args.before).name, Path(args.after).name))
         print(f"wrote {out / 'compare_trials.json'} and {out / 'compare_trials.png'}")
 

@@ -26,7 +26,6 @@ Writes ``grip_limits.json`` (the settings, the geometry and every trial) and
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import tempfile
 from pathlib import Path
@@ -48,6 +47,13 @@ def _floats(text: str) -> list[float]:
 
 def _box_name(width: float) -> str:
     return f"box_{round(width * 10000):04d}"
+
+
+def _held(rows: list, width: float, friction: float, mass: float) -> tuple[int, int]:
+    """How many of the trials of one box, friction and mass held, and how many there were."""
+    mine = [r["success"] for r in rows
+            if r["width"] == width and r["friction"] == friction and r["mass"] == mass]
+    return sum(mine), len(mine)
 
 
 def _pad_friction(friction: float) -> float:
@@ -111,16 +117,13 @@ def geometry(widths) -> list[dict]:
 
 
 def plot(path: Path, widths, frictions, masses, rows, shape) -> None:
-    import matplotlib
+    from graspling.evaluation.reporting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
     for friction in frictions:
         for mass in masses:
-            rates = [np.mean([r["success"] for r in rows if r["width"] == w
-                              and r["friction"] == friction and r["mass"] == mass]) for w in widths]
+            rates = [np.divide(*_held(rows, w, friction, mass)) for w in widths]
             left.plot(np.asarray(widths) * 100, rates, marker="o",
                       label=f"friction {friction:g}, {mass:g} kg")
     left.set(xlabel="box width across the fingers (cm)", ylabel="first attempts held",
@@ -165,9 +168,9 @@ def main() -> None:
     if max(args.widths) >= BOX_LENGTH:
         parser.error(f"--widths must stay below the box's length ({BOX_LENGTH} m)")
     from graspling.evaluation.parallel import run_jobs
+    from graspling.evaluation.reporting import prepare_out, run_record, write_json
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out(args.out)
     with tempfile.TemporaryDirectory() as tmp:
         for width in args.widths:
             write_box(Path(tmp), width)
@@ -182,9 +185,8 @@ def main() -> None:
         cells = []
         for friction in args.frictions:
             for mass in args.masses:
-                mine = [r for r in rows if r["width"] == width and r["friction"] == friction
-                        and r["mass"] == mass]
-                cells.append(f"mu {friction:g} {mass:g} kg {sum(r['success'] for r in mine)}/{len(mine)}")
+                held, tried = _held(rows, width, friction, mass)
+                cells.append(f"mu {friction:g} {mass:g} kg {held}/{tried}")
         tilt = (where["note"] if where["pad_tilt_deg"] is None
                 else f"tilt {where['pad_tilt_deg']:.1f} deg")
         print(f"  {width * 100:5.1f} cm ({tilt}): " + "; ".join(cells))
@@ -194,10 +196,10 @@ def main() -> None:
     print("friction cones, by object friction: " + ", ".join(
         f"{k}: {v['cone_deg']:.1f} deg (coefficient {v['pad_friction']:.2f})"
         for k, v in cones.items()))
-    payload = {"command": "scripts/grip_limits.py", "settings": vars(args) | {"out": str(out)},
-               "box": {"length": BOX_LENGTH, "height": BOX_HEIGHT}, "geometry": shape,
-               "friction_cones": cones, "trials": rows}
-    (out / "grip_limits.json").write_text(json.dumps(payload, indent=2, default=str))
+    write_json(out / "grip_limits.json", {
+        **run_record("scripts/grip_limits.py", vars(args), seed=args.seed),
+        "box": {"length": BOX_LENGTH, "height": BOX_HEIGHT}, "geometry": shape,
+        "friction_cones": cones, "trials": rows})
     plot(out / "grip_limits.png", args.widths, args.frictions, args.masses, rows, shape)
     print(f"wrote {out / 'grip_limits.json'} and {out / 'grip_limits.png'}")
 
