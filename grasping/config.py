@@ -193,6 +193,15 @@ class GraspConfig(StageConfig):
         3 cm wide is met past the path's lowest point, so the fingers start on the
         table and rise as they close; a wider one while they still go down, so they
         touch the table at its sides. None: off (the paper).
+    centroid_grasp
+        With the checks on, a hollow object wider than the open hand (its box
+        wider than ``gripper_max_width`` across the top grasp's closing line, and
+        a cavity at least ``rim_grip`` deep, as the rim grasps find) also gets the
+        baseline's grasp (:func:`graspling.grasping.centroid_top_grasp`: from above
+        at the points' centroid, the open fingers closing across the whole cloud),
+        checked and ranked with the others. The splayed fingertips reach round a
+        dish's or a bowl's rim that no slice of the box fits between; a solid
+        object as wide offers its fingers no rim to close under. False: the paper.
     """
 
     gripper_max_width: float = 0.12
@@ -230,6 +239,7 @@ class GraspConfig(StageConfig):
     rim_grip: float | None = None
     preshape_clearance: float = 0.015
     low_grip: float | None = None
+    centroid_grasp: bool = False
     hand: HandGeometry = field(default_factory=HandGeometry)
 
     @classmethod
@@ -269,7 +279,9 @@ class GraspConfig(StageConfig):
         is taken where their splayed distal phalanges stand that far apart
         (:attr:`embrace_width`; chosen on the built-in objects, whose widest book
         is 12 cm, while 15.5 cm round plates stay out). A nearly square footprint
-        gets its box along its faces (:attr:`box_axis` ``"auto"``).
+        gets its box along its faces (:attr:`box_axis` ``"auto"``). A hollow object
+        wider than the open hand (a dish, a bowl) also gets the baseline's grasp at
+        its centroid, checked like the others (:attr:`centroid_grasp`).
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
                   "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True,
@@ -278,7 +290,7 @@ class GraspConfig(StageConfig):
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25,
-                  "box_axis": "auto", **overrides}
+                  "box_axis": "auto", "centroid_grasp": True, **overrides}
         return cls(**values)
 
     def validate(self) -> None:
@@ -356,6 +368,14 @@ class GraspConfig(StageConfig):
             if not self.check_feasibility:
                 raise InvalidConfig(f"{owner}: embrace_width needs check_feasibility (the checks "
                                     "decide whether the fingertips reach the object)")
+        if not isinstance(self.centroid_grasp, bool):
+            raise InvalidConfig(f"{owner}.centroid_grasp must be a bool, got {self.centroid_grasp!r}")
+        if self.centroid_grasp and not self.check_feasibility:
+            raise InvalidConfig(f"{owner}: centroid_grasp needs check_feasibility (the baseline's "
+                                "grasp is only kept where the checks pass it)")
+        if self.centroid_grasp and self.rim_grip is None:
+            raise InvalidConfig(f"{owner}: centroid_grasp needs rim_grip (the cavity depth that "
+                                "makes an object hollow)")
         if self.low_grip is not None:
             require_positive(owner, low_grip=self.low_grip)
             if not self.check_feasibility:

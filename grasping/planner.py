@@ -253,8 +253,13 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
             verdicts = _off_the_edge(verdicts, [variant[-1] for variant in variants],
                                      candidates.tops, config.edge_margin)
         if strategy is GraspStrategy.TOP and config.rim_grip is not None:
+            points = rim_candidates(local, frame.extent, config, config.rim_depth, config.rim_grip)
             rims = [(0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
-                                                               closing, config)]
+                                                               closing, config, points)]
+            if (config.centroid_grasp and len(points)
+                    and frame.extent[GEOMETRY[strategy].width_axis] > config.gripper_max_width):
+                # a hollow object wider than the open hand: the baseline's grasp, checked
+                rims.append((0.0, 0.0, _centroid_grasp(GraspStrategy.TOP, frame, local, config)))
             tried += rims
             verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
         if strategy is GraspStrategy.TOP and config.low_grip is not None:
@@ -308,15 +313,14 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
 
 
 def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
-                config: GraspConfig) -> list[Grasp]:
+                config: GraspConfig, rims: np.ndarray) -> list[Grasp]:
     """Top grasps across the wall of a hollow object (``GraspConfig.rim_grip``): at
-    each rim point of :func:`graspling.grasping.strategies.rim_candidates` (a cavity at
-    least ``rim_grip`` deep), the hand
+    each of its rim points ``rims`` (from :func:`graspling.grasping.strategies.rim_candidates`,
+    a cavity at least ``rim_grip`` deep), the hand
     preshaped to clear a wall ``rim_depth`` thick by ``preshape_clearance`` on either
     side, lowered until its fingers' lowest surface is ``rim_grip`` below the rim's
     top, one side's fingers inside the cavity and the other's outside."""
     wall = config.rim_depth
-    rims = rim_candidates(local, frame.extent, config, wall, config.rim_grip)
     if len(rims) == 0:
         return []
     theta = config.hand.preshape_angle(wall, config.preshape_clearance)
@@ -454,13 +458,19 @@ def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 
     config, frame, local, reason = _prepare(points, table_plane, arm_base, config)
     if reason is not None:
         return GraspPlan((), frame, None, reason)
-    centroid = local.mean(axis=0)
+    grasp = _centroid_grasp(GraspStrategy.CENTROID_TOP, frame, local, config)
+    return GraspPlan((grasp,), frame, GraspStrategy.CENTROID_TOP, None)
+
+
+def _centroid_grasp(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
+                    config: GraspConfig) -> Grasp:
+    """From above at the centroid of the object points ``local``, closing along the
+    object's y axis; the width is the cloud's whole y extent, its score the palm fit."""
     width = float(np.ptp(local[:, 1]))
     geometry = GEOMETRY[GraspStrategy.TOP]
     score = float(palm_fit(np.array([width]), config.palm_width)[0])
-    grasp = _world_grasp(GraspStrategy.CENTROID_TOP, frame, centroid, geometry.approach,
-                         geometry.closing, width, score, config)
-    return GraspPlan((grasp,), frame, GraspStrategy.CENTROID_TOP, None)
+    return _world_grasp(strategy, frame, local.mean(axis=0), geometry.approach,
+                        geometry.closing, width, score, config)
 
 
 def require_grasp(plan: GraspPlan) -> Grasp:

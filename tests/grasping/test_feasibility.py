@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 from graspling.errors import InvalidConfig
 from graspling.grasping import (AntipodalConfig, GraspConfig, GraspStrategy, HandGeometry,
-                                ObjectModel, check_grasp, plan_antipodal, plan_grasps)
+                                ObjectModel, centroid_top_grasp, check_grasp, plan_antipodal,
+                                plan_grasps)
 from graspling.grasping.feasibility import CLEARANCE_SCALE
 from graspling.grasping.planner import _prepare, _table_height
 from graspling.perception.synthetic import (bowl_surface, box_surface, cylinder_surface,
@@ -162,7 +163,7 @@ def test_pad_tilt_follows_the_distal_phalanx_from_open_to_square_and_past():
 def test_a_bowl_wider_than_the_hand_is_taken_across_its_wall():
     points = bowl_surface(0.08, 0.06, xy=(0.45, 0.0))
     # 16 cm across: without rim grasps, every grasp is wider than the hand or hits the table
-    assert not plan_grasps(points, TABLE, config=JACO.replace(rim_grip=None))
+    assert not plan_grasps(points, TABLE, config=JACO.replace(rim_grip=None, centroid_grasp=False))
     best = plan_grasps(points, TABLE, config=JACO).best
     assert best.strategy is GraspStrategy.TOP and 0.0 < best.preshape < 1.0
     radial = float(np.hypot(*(best.position[:2] - [0.45, 0.0])))
@@ -531,6 +532,38 @@ def test_a_round_plate_wider_than_the_embrace_is_not_held_by_a_chord():
     # with the limit simply raised, the checks would let such a chord through
     raised = plan_grasps(points, TABLE, config=JACO.replace(gripper_max_width=0.13))
     assert [g for g in raised.grasps if g.width > JACO.gripper_max_width]
+
+
+def test_a_dish_wider_than_every_slice_gets_the_centroid_grasp_checked():
+    # 13.4 cm across and 4.3 cm tall, a soap dish's size: every top slice through its
+    # middle is wider than the open hand, but the fingers reach round its rim from
+    # above its centroid
+    points = bowl_surface(0.067, 0.043, bottom_radius=0.055, xy=(0.45, 0.0))
+    config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    centroid = frame.origin + frame.rotation @ local.mean(axis=0)
+    plan = plan_grasps(points, TABLE, config=JACO)
+    wide = [g for g in plan.grasps if g.width > JACO.embrace_width]
+    assert len(wide) == 1 and wide[0].strategy is GraspStrategy.TOP
+    np.testing.assert_allclose(wide[0].position, centroid, atol=1e-9)
+    assert wide[0].width == pytest.approx(float(np.ptp(local[:, 1])))
+    assert check_grasp(wide[0], model_of(points), table_margin=JACO.table_margin).ok
+    # the baseline plans the same pose, unchecked
+    baseline = centroid_top_grasp(points, TABLE, config=JACO).best
+    np.testing.assert_allclose(baseline.position, wide[0].position, atol=1e-12)
+    np.testing.assert_allclose(baseline.orientation, wide[0].orientation, atol=1e-12)
+    off = plan_grasps(points, TABLE, config=JACO.replace(centroid_grasp=False))
+    assert not [g for g in off.grasps if g.width > JACO.embrace_width]
+
+
+def test_the_centroid_grasp_is_for_hollow_objects_and_the_checked_planner():
+    # a solid box as wide gets none: no rim the fingers could close under
+    box = box_surface((0.14, 0.14, 0.045), xy=(0.45, 0.0))
+    assert not [g for g in plan_grasps(box, TABLE, config=JACO).grasps
+                if g.width > JACO.embrace_width]
+    with pytest.raises(InvalidConfig, match="centroid_grasp"):
+        GraspConfig(centroid_grasp=True)                                  # needs the checks
+    with pytest.raises(InvalidConfig, match="centroid_grasp"):
+        GraspConfig.for_jaco(rim_grip=None)                               # says what is hollow
 
 
 def test_a_tilted_rim_pinch_is_not_embraced():

@@ -19,7 +19,7 @@ PROPERTY = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
 
-def check_plan(plan, config=CONFIG):
+def check_plan(plan, config=CONFIG, points=None):
     if not plan.grasps:
         assert plan.reason
         return
@@ -47,7 +47,12 @@ def check_plan(plan, config=CONFIG):
         assert np.linalg.det(gripper) > 0
         assert abs(np.linalg.norm(grasp.orientation) - 1.0) < 1e-9
         assert config.min_width <= grasp.width
-        if grasp.width > config.gripper_max_width:
+        if grasp.width > config.gripper_max_width and config.centroid_grasp and np.allclose(
+                local, rotation.T @ (np.mean(points, axis=0) - frame.origin), atol=1e-9):
+            # the baseline's grasp, checked: across the whole cloud
+            across = np.ptp((points - frame.origin) @ rotation[:, 1])
+            assert grasp.strategy.value == "top" and abs(grasp.width - across) < 1e-9
+        elif grasp.width > config.gripper_max_width:
             # only within the embrace, and only when the whole box fits in it
             assert config.embrace_width is not None and grasp.width <= config.embrace_width
             across = np.abs(rotation.T @ grasp.closing) @ frame.extent
@@ -83,7 +88,7 @@ def test_random_boxes(sx, sy, sz, yaw, x, y, n, noise, seed):
     points = points + rng.normal(0.0, noise, points.shape)
     plan = plan_grasps(points, TablePlane([0, 0, 1], 0.0))
     check_plan(plan)
-    check_plan(plan_grasps(points, TablePlane([0, 0, 1], 0.0), config=JACO), JACO)
+    check_plan(plan_grasps(points, TablePlane([0, 0, 1], 0.0), config=JACO), JACO, points)
     # (no claim that a large cube gets no grasp: PCA of a square footprint is
     # ambiguous, and a slice through a corner of a turned box can be narrow)
 
