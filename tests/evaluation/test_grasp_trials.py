@@ -305,12 +305,19 @@ def test_the_world_orders_its_contact_pairs_only_when_asked():
 @pytest.mark.slow
 def test_a_bowl_wider_than_the_hand_is_lifted_by_its_rim():
     # the OCRTOC bowl is 16 cm across: wider than the hand's 12 cm every way, so the
-    # paper's heuristics have nothing; the rim grasp reaches into it preshaped
+    # paper's heuristics have nothing. Seen from here, the centroid grasp passes the
+    # checks and goes first, the open fingertips round its rim; without it, the rim
+    # grasp reaches into it preshaped
     from graspling.sim.objects import folder_library
 
     spec = folder_library(shared_path("meshes", "ocrtoc"))["bowl"]
     config = GraspTrialsConfig(orientations=1, max_attempts=1)
     [result] = run_object_trials(spec, config, seed=3, planners=["heuristic"])
+    assert result.success, result.message
+    assert result.strategy == "top" and result.grasp["preshape"] == 0.0
+    assert result.width > 0.15                      # across the whole bowl
+    rim_only = config.replace(grasp=config.grasp.replace(centroid_grasp=False))
+    [result] = run_object_trials(spec, rim_only, seed=3, planners=["heuristic"])
     assert result.success, result.message
     assert result.strategy == "top" and result.grasp["preshape"] > 0.5
     assert result.width < 0.03                      # across the wall, not the bowl
