@@ -21,7 +21,8 @@ class GraspConfig(StageConfig):
     ----------
     gripper_max_width
         Widest object the open hand can take, metres (JACO: 12 cm, Sect. 7).
-        Candidates wider than this are rejected (but see ``embrace_width``).
+        Candidates wider than this are rejected (but see ``embrace_width`` and
+        ``centroid_grasp``).
     embrace_width
         With the checks on, a candidate up to this wide (m) is kept though wider than
         ``gripper_max_width`` when the whole box spans no more than this along the
@@ -200,8 +201,9 @@ class GraspConfig(StageConfig):
         baseline's grasp (:func:`graspling.grasping.centroid_top_grasp`: from above
         at the points' centroid, the open fingers closing across the whole cloud),
         checked and ranked with the others. The splayed fingertips reach round a
-        dish's or a bowl's rim that no slice of the box fits between; a solid
-        object as wide offers its fingers no rim to close under. False: the paper.
+        dish's or a bowl's rim that no slice of the box fits between; an object
+        in whose top no cavity is found (a flat plate, a solid box) gets none, as
+        its fingers would find no rim to close under. False: the paper.
     """
 
     gripper_max_width: float = 0.12
@@ -368,19 +370,19 @@ class GraspConfig(StageConfig):
             if not self.check_feasibility:
                 raise InvalidConfig(f"{owner}: embrace_width needs check_feasibility (the checks "
                                     "decide whether the fingertips reach the object)")
-        if not isinstance(self.centroid_grasp, bool):
-            raise InvalidConfig(f"{owner}.centroid_grasp must be a bool, got {self.centroid_grasp!r}")
-        if self.centroid_grasp and not self.check_feasibility:
-            raise InvalidConfig(f"{owner}: centroid_grasp needs check_feasibility (the baseline's "
-                                "grasp is only kept where the checks pass it)")
-        if self.centroid_grasp and self.rim_grip is None:
-            raise InvalidConfig(f"{owner}: centroid_grasp needs rim_grip (the cavity depth that "
-                                "makes an object hollow)")
+        for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility",
+                     "centroid_grasp"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidConfig(f"{owner}.{name} must be true or false")
+        if self.centroid_grasp:
+            if not self.check_feasibility:
+                raise InvalidConfig(f"{owner}: centroid_grasp needs check_feasibility (the "
+                                    "baseline's grasp is only kept where the checks pass it)")
+            if self.rim_grip is None:
+                raise InvalidConfig(f"{owner}: centroid_grasp needs rim_grip (the cavity depth "
+                                    "that makes an object hollow); or set centroid_grasp=False")
         if self.low_grip is not None:
             require_positive(owner, low_grip=self.low_grip)
             if not self.check_feasibility:
                 raise InvalidConfig(f"{owner}: low_grip needs check_feasibility (the checks decide "
                                     "which fingertip grasps the hand can do)")
-        for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility"):
-            if not isinstance(getattr(self, name), bool):
-                raise InvalidConfig(f"{owner}.{name} must be true or false")

@@ -254,21 +254,23 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                                      candidates.tops, config.edge_margin)
         if strategy is GraspStrategy.TOP and config.rim_grip is not None:
             points = rim_candidates(local, frame.extent, config, config.rim_depth, config.rim_grip)
-            rims = [(0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
-                                                               closing, config, points)]
+            hollow = [(0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
+                                                                 closing, config, points)]
             if (config.centroid_grasp and len(points)
                     and frame.extent[GEOMETRY[strategy].width_axis] > config.gripper_max_width):
                 # a hollow object wider than the open hand: the baseline's grasp, checked
-                rims.append((0.0, 0.0, _centroid_grasp(GraspStrategy.TOP, frame, local, config)))
-            tried += rims
-            verdicts += _verdicts([grasp for *_, grasp in rims], model, config, quality_ranking)
+                hollow.append((0.0, 0.0, _centroid_grasp(strategy, frame, local, approach,
+                                                         closing, config)))
+            tried += hollow
+            verdicts += _verdicts([grasp for *_, grasp in hollow], model, config,
+                                  quality_ranking)
         if strategy is GraspStrategy.TOP and config.low_grip is not None:
             # a slice none of whose depths the fingers can close on without meeting
             # the table (a lying marker's body, not its thicker cap) is taken by the
-            # fingertips; the rim grasps appended above are not slices
+            # fingertips; the rim and centroid grasps appended above are not slices
             taken = np.zeros(len(candidates.widths), bool)
             tabled = np.zeros(len(candidates.widths), bool)
-            for variant, verdict in zip(variants, verdicts, strict=False):
+            for variant, verdict in zip(variants, verdicts[:len(variants)], strict=True):
                 taken[variant[-1]] |= verdict.ok
                 tabled[variant[-1]] |= verdict.reason == FINGER_TABLE
             lows = _low_grasps(frame, candidates, model, approach, closing, config,
@@ -458,19 +460,21 @@ def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 
     config, frame, local, reason = _prepare(points, table_plane, arm_base, config)
     if reason is not None:
         return GraspPlan((), frame, None, reason)
-    grasp = _centroid_grasp(GraspStrategy.CENTROID_TOP, frame, local, config)
+    geometry = GEOMETRY[GraspStrategy.TOP]
+    grasp = _centroid_grasp(GraspStrategy.CENTROID_TOP, frame, local, geometry.approach,
+                            geometry.closing, config)
     return GraspPlan((grasp,), frame, GraspStrategy.CENTROID_TOP, None)
 
 
 def _centroid_grasp(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
-                    config: GraspConfig) -> Grasp:
-    """From above at the centroid of the object points ``local``, closing along the
-    object's y axis; the width is the cloud's whole y extent, its score the palm fit."""
+                    approach, closing, config: GraspConfig) -> Grasp:
+    """At the centroid of the object points ``local``, along the top grasp's
+    ``approach`` and ``closing`` (object frame); the width is the cloud's whole
+    extent across (y), its score the palm fit."""
     width = float(np.ptp(local[:, 1]))
-    geometry = GEOMETRY[GraspStrategy.TOP]
     score = float(palm_fit(np.array([width]), config.palm_width)[0])
-    return _world_grasp(strategy, frame, local.mean(axis=0), geometry.approach,
-                        geometry.closing, width, score, config)
+    return _world_grasp(strategy, frame, local.mean(axis=0), approach, closing, width, score,
+                        config)
 
 
 def require_grasp(plan: GraspPlan) -> Grasp:

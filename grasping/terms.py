@@ -64,7 +64,8 @@ class GraspTerms:
     Parameters
     ----------
     max_width : float
-        The hand's widest opening (m); widths are binned over [0, max_width].
+        The hand's widest opening (m); widths are binned over [0, max_width], and a
+        wider grasp (an embrace, the centroid grasp of a wide bowl) falls in the last bin.
     width_bins : int
         Number of width bins.
     """

@@ -16,6 +16,7 @@ from graspling.grasping import (AntipodalConfig, GraspConfig, GraspStrategy, Han
                                 plan_grasps)
 from graspling.grasping.feasibility import CLEARANCE_SCALE
 from graspling.grasping.planner import _prepare, _table_height
+from graspling.grasping.strategies import rim_candidates
 from graspling.perception.synthetic import (bowl_surface, box_surface, cylinder_surface,
                                            lying_cylinder_surface, plate_surface)
 from graspling.perception.types import TablePlane
@@ -555,11 +556,29 @@ def test_a_dish_wider_than_every_slice_gets_the_centroid_grasp_checked():
     assert not [g for g in off.grasps if g.width > JACO.embrace_width]
 
 
-def test_the_centroid_grasp_is_for_hollow_objects_and_the_checked_planner():
+def _at_centroid(points, plan):
+    config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    centroid = frame.origin + frame.rotation @ local.mean(axis=0)
+    return [g for g in plan.grasps if np.allclose(g.position, centroid, atol=1e-9)]
+
+
+def test_the_centroid_grasp_is_for_hollow_objects_wider_than_the_hand():
     # a solid box as wide gets none: no rim the fingers could close under
     box = box_surface((0.14, 0.14, 0.045), xy=(0.45, 0.0))
-    assert not [g for g in plan_grasps(box, TABLE, config=JACO).grasps
-                if g.width > JACO.embrace_width]
+    assert not _at_centroid(box, plan_grasps(box, TABLE, config=JACO))
+    # nor does a bowl the slices fit, 10 cm across, hollow as it is
+    bowl = bowl_surface(0.05, 0.05, bottom_radius=0.04, xy=(0.45, 0.0))
+    config, frame, local, _ = _prepare(bowl, TABLE, (0.0, 0.0, 0.0), JACO)
+    assert len(rim_candidates(local, frame.extent, JACO, JACO.rim_depth, JACO.rim_grip))
+    plan = plan_grasps(bowl, TABLE, config=JACO)
+    assert plan.grasps and not _at_centroid(bowl, plan)
+    dish = bowl_surface(0.067, 0.043, bottom_radius=0.055, xy=(0.45, 0.0))
+    assert _at_centroid(dish, plan_grasps(dish, TABLE, config=JACO))
+
+
+def test_the_centroid_grasp_needs_the_checks_and_a_cavity_depth():
+    with pytest.raises(InvalidConfig, match="centroid_grasp"):
+        GraspConfig.for_jaco(centroid_grasp=1)                            # not a bool
     with pytest.raises(InvalidConfig, match="centroid_grasp"):
         GraspConfig(centroid_grasp=True)                                  # needs the checks
     with pytest.raises(InvalidConfig, match="centroid_grasp"):

@@ -9,7 +9,8 @@ from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
 from graspling.grasping import GraspConfig, centroid_top_grasp, plan_grasps, quaternion_from_matrix
-from graspling.grasping.strategies import slice_statistics, slice_statistics_reference
+from graspling.grasping.strategies import (rim_candidates, slice_statistics,
+                                           slice_statistics_reference)
 from graspling.perception.types import TablePlane
 from graspling.perception.synthetic import box_surface, cylinder_surface
 
@@ -47,11 +48,17 @@ def check_plan(plan, config=CONFIG, points=None):
         assert np.linalg.det(gripper) > 0
         assert abs(np.linalg.norm(grasp.orientation) - 1.0) < 1e-9
         assert config.min_width <= grasp.width
-        if grasp.width > config.gripper_max_width and config.centroid_grasp and np.allclose(
-                local, rotation.T @ (np.mean(points, axis=0) - frame.origin), atol=1e-9):
-            # the baseline's grasp, checked: across the whole cloud
-            across = np.ptp((points - frame.origin) @ rotation[:, 1])
-            assert grasp.strategy.value == "top" and abs(grasp.width - across) < 1e-9
+        if grasp.width > config.gripper_max_width and config.centroid_grasp:
+            assert points is not None, "check_plan needs the points for the centroid grasp"
+            mine = (points - frame.origin) @ rotation
+        if (grasp.width > config.gripper_max_width and config.centroid_grasp
+                and np.allclose(local, mine.mean(axis=0), atol=1e-9)):
+            # the baseline's grasp, checked: across the whole cloud of a hollow object
+            # wider than the hand
+            assert grasp.strategy.value == "top" and abs(grasp.width - np.ptp(mine[:, 1])) < 1e-9
+            assert frame.extent[1] > config.gripper_max_width
+            assert len(rim_candidates(mine, frame.extent, config, config.rim_depth,
+                                      config.rim_grip))
         elif grasp.width > config.gripper_max_width:
             # only within the embrace, and only when the whole box fits in it
             assert config.embrace_width is not None and grasp.width <= config.embrace_width
