@@ -200,7 +200,9 @@ class GraspConfig(StageConfig):
         a cavity at least ``rim_grip`` deep, as the rim grasps find) also gets the
         baseline's grasp (:func:`graspling.grasping.centroid_top_grasp`: from above
         at the points' centroid, the open fingers closing across the whole cloud),
-        checked and ranked with the others. The splayed fingertips reach round a
+        and its variants at the top grasps' other depths (``depth_steps`` of
+        ``depth_step`` above and below, no higher than ``min_grip_depth`` below
+        the top), checked and ranked with the others. The splayed fingertips reach round a
         dish's or a bowl's rim that no slice of the box fits between; an object
         in whose top no cavity is found (a flat plate, a solid box) gets none, as
         its fingers would find no rim to close under. False: the paper.
@@ -283,7 +285,8 @@ class GraspConfig(StageConfig):
         is 12 cm, while 15.5 cm round plates stay out). A nearly square footprint
         gets its box along its faces (:attr:`box_axis` ``"auto"``). A hollow object
         wider than the open hand (a dish, a bowl) also gets the baseline's grasp at
-        its centroid, checked like the others (:attr:`centroid_grasp`).
+        its centroid, at the top grasps' depths, checked like the others
+        (:attr:`centroid_grasp`).
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
                   "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True,

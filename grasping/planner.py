@@ -258,9 +258,9 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                                                                  closing, config, points)]
             if (config.centroid_grasp and len(points)
                     and frame.extent[GEOMETRY[strategy].width_axis] > config.gripper_max_width):
-                # a hollow object wider than the open hand: the baseline's grasp, checked
-                hollow.append((0.0, 0.0, _centroid_grasp(strategy, frame, local, approach,
-                                                         closing, config)))
+                # a hollow object wider than the open hand: the baseline's grasp, checked,
+                # at the depths a top slice is tried at
+                hollow += _centroid_grasps(strategy, frame, local, approach, closing, config)
             tried += hollow
             verdicts += _verdicts([grasp for *_, grasp in hollow], model, config,
                                   quality_ranking)
@@ -467,14 +467,35 @@ def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 
 
 
 def _centroid_grasp(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
-                    approach, closing, config: GraspConfig) -> Grasp:
-    """At the centroid of the object points ``local``, along the top grasp's
-    ``approach`` and ``closing`` (object frame); the width is the cloud's whole
-    extent across (y), its score the palm fit."""
+                    approach, closing, config: GraspConfig, height: float = 0.0) -> Grasp:
+    """At the centroid of the object points ``local`` (``height`` above it), along the
+    top grasp's ``approach`` and ``closing`` (object frame); the width is the cloud's
+    whole extent across (y), its score the palm fit."""
     width = float(np.ptp(local[:, 1]))
     score = float(palm_fit(np.array([width]), config.palm_width)[0])
-    return _world_grasp(strategy, frame, local.mean(axis=0), approach, closing, width, score,
-                        config)
+    position = local.mean(axis=0)
+    position[2] += height
+    return _world_grasp(strategy, frame, position, approach, closing, width, score, config)
+
+
+def _centroid_grasps(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
+                     approach, closing, config: GraspConfig) -> list[tuple[float, float, Grasp]]:
+    """The centroid grasp (:attr:`GraspConfig.centroid_grasp`) and its variants at the
+    top grasps' other depths (``depth_steps`` of ``depth_step`` above and below), as
+    ``(moved, score, grasp)``; none held higher than ``min_grip_depth`` below the
+    cloud's top."""
+    highest = (float(local[:, 2].max()) - config.min_grip_depth
+               if config.min_grip_depth is not None else np.inf)
+    centre = float(local[:, 2].mean())
+    out = []
+    for k in range(config.depth_steps + 1):
+        for sign in (1.0,) if k == 0 else (1.0, -1.0):
+            moved = k * config.depth_step
+            if centre + sign * moved <= highest:
+                grasp = _centroid_grasp(strategy, frame, local, approach, closing, config,
+                                        sign * moved)
+                out.append((moved, grasp.score, grasp))
+    return out
 
 
 def require_grasp(plan: GraspPlan) -> Grasp:

@@ -165,7 +165,8 @@ def test_a_bowl_wider_than_the_hand_is_taken_across_its_wall():
     points = bowl_surface(0.08, 0.06, xy=(0.45, 0.0))
     # 16 cm across: without rim grasps, every grasp is wider than the hand or hits the table
     assert not plan_grasps(points, TABLE, config=JACO.replace(rim_grip=None, centroid_grasp=False))
-    best = plan_grasps(points, TABLE, config=JACO).best
+    # (seen whole, its centroid grasp also passes the checks; the rim grasps alone here)
+    best = plan_grasps(points, TABLE, config=JACO.replace(centroid_grasp=False)).best
     assert best.strategy is GraspStrategy.TOP and 0.0 < best.preshape < 1.0
     radial = float(np.hypot(*(best.position[:2] - [0.45, 0.0])))
     assert 0.06 < radial < 0.08                      # at the rim, not over the middle
@@ -544,22 +545,31 @@ def test_a_dish_wider_than_every_slice_gets_the_centroid_grasp_checked():
     centroid = frame.origin + frame.rotation @ local.mean(axis=0)
     plan = plan_grasps(points, TABLE, config=JACO)
     wide = [g for g in plan.grasps if g.width > JACO.embrace_width]
-    assert len(wide) == 1 and wide[0].strategy is GraspStrategy.TOP
-    np.testing.assert_allclose(wide[0].position, centroid, atol=1e-9)
-    assert wide[0].width == pytest.approx(float(np.ptp(local[:, 1])))
-    assert check_grasp(wide[0], model_of(points), table_margin=JACO.table_margin).ok
-    # the baseline plans the same pose, unchecked
+    assert wide and all(g.strategy is GraspStrategy.TOP for g in wide)
+    model = model_of(points)
+    for grasp in wide:
+        # at the centroid, or above or below it by the top grasps' depth steps
+        offset = frame.rotation.T @ (grasp.position - centroid)
+        assert np.allclose(offset[:2], 0.0, atol=1e-9)
+        steps = offset[2] / JACO.depth_step
+        assert abs(steps - round(steps)) < 1e-6 and abs(steps) <= JACO.depth_steps
+        assert grasp.width == pytest.approx(float(np.ptp(local[:, 1])))
+        assert check_grasp(grasp, model, table_margin=JACO.table_margin).ok
+    # the baseline plans the same pose unchecked, which the checks pass here
     baseline = centroid_top_grasp(points, TABLE, config=JACO).best
-    np.testing.assert_allclose(baseline.position, wide[0].position, atol=1e-12)
-    np.testing.assert_allclose(baseline.orientation, wide[0].orientation, atol=1e-12)
+    same = [g for g in wide if np.allclose(g.position, baseline.position, atol=1e-12)]
+    assert len(same) == 1
+    np.testing.assert_allclose(baseline.orientation, same[0].orientation, atol=1e-12)
     off = plan_grasps(points, TABLE, config=JACO.replace(centroid_grasp=False))
     assert not [g for g in off.grasps if g.width > JACO.embrace_width]
 
 
 def _at_centroid(points, plan):
+    # the plan's grasps above or below the points' centroid
     config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
     centroid = frame.origin + frame.rotation @ local.mean(axis=0)
-    return [g for g in plan.grasps if np.allclose(g.position, centroid, atol=1e-9)]
+    return [g for g in plan.grasps
+            if np.allclose((frame.rotation.T @ (g.position - centroid))[:2], 0.0, atol=1e-9)]
 
 
 def test_the_centroid_grasp_is_for_hollow_objects_wider_than_the_hand():

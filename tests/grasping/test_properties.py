@@ -52,9 +52,11 @@ def check_plan(plan, config=CONFIG, points=None):
             assert points is not None, "check_plan needs the points for the centroid grasp"
             mine = (points - frame.origin) @ rotation
         if (grasp.width > config.gripper_max_width and config.centroid_grasp
-                and np.allclose(local, mine.mean(axis=0), atol=1e-9)):
-            # the baseline's grasp, checked: across the whole cloud of a hollow object
-            # wider than the hand
+                and np.allclose(local[:2], mine.mean(axis=0)[:2], atol=1e-9)):
+            # the baseline's grasp, checked, at a top grasp's depth steps: across the whole
+            # cloud of a hollow object wider than the hand
+            steps = (local[2] - mine[:, 2].mean()) / config.depth_step
+            assert abs(steps - round(steps)) < 1e-6 and abs(steps) <= config.depth_steps
             assert grasp.strategy.value == "top" and abs(grasp.width - np.ptp(mine[:, 1])) < 1e-9
             assert frame.extent[1] > config.gripper_max_width
             assert len(rim_candidates(mine, frame.extent, config, config.rim_depth,
