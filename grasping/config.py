@@ -202,10 +202,11 @@ class GraspConfig(StageConfig):
         at the points' centroid, the open fingers closing across the whole cloud),
         and its variants at the top grasps' other depths (``depth_steps`` of
         ``depth_step`` above and below, no higher than ``min_grip_depth`` below
-        the top), checked and ranked with the others. The splayed fingertips reach round a
-        dish's or a bowl's rim that no slice of the box fits between; an object
-        in whose top no cavity is found (a flat plate, a solid box) gets none, as
-        its fingers would find no rim to close under. False: the paper.
+        the top), checked and ranked with the others. The splayed fingertips
+        reach round a dish's or a bowl's rim that no slice of the box fits
+        between; an object in whose top no cavity is found (a flat plate, a solid
+        box) gets none, as its fingers would find no rim to close under. False:
+        the paper.
     """
 
     gripper_max_width: float = 0.12
