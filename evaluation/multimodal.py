@@ -31,6 +31,7 @@ from graspling.config import StageConfig, require_positive
 from graspling.errors import InvalidConfig, InvalidInput
 from graspling.perception.haptic import arctan_model, fit_arctan  # noqa: F401  (re-exported)
 from .parallel import child_seeds
+from .reporting import save_figure  # noqa: F401  (re-exported: the figures of mlda-eval and acquire)
 
 MODALITIES = ("visual", "audio", "haptic", "words")
 
@@ -507,15 +508,3 @@ def mds_snapshots(data: MultimodalObjectSet, cfg: MLDAEvalConfig, seed: int) -> 
         frames.append({"n_learned": n, "xy": embedding,
                        "accuracy": categorization_accuracy(data.labels, theta.argmax(axis=1))})
     return {"frames": frames}
-
-
-def save_figure(fig, path, *, dpi: int = 120):
-    """Write ``fig`` to ``path`` as a PNG and close it (the figures of ``mlda-eval`` and ``acquire``).
-
-    Returns ``path``, so a plotting function can end with ``return save_figure(fig, path)``.
-    """
-    import matplotlib.pyplot as plt
-
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path

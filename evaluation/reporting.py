@@ -74,3 +74,15 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig, path, *, dpi: int = 120):
+    """Write ``fig`` to ``path`` as a PNG and close it.
+
+    Returns ``path``, so a plotting function can end with ``return save_figure(fig, path)``.
+    """
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path

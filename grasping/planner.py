@@ -260,7 +260,7 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
                     and frame.extent[GEOMETRY[strategy].width_axis] > config.gripper_max_width):
                 # a hollow object wider than the open hand: the baseline's grasp, checked,
                 # at the depths a top slice is tried at
-                hollow += _centroid_grasps(strategy, frame, local, approach, closing, config)
+                hollow += _centroid_variants(strategy, frame, local, approach, closing, config)
             tried += hollow
             verdicts += _verdicts([grasp for *_, grasp in hollow], model, config,
                                   quality_ranking)
@@ -461,25 +461,26 @@ def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 
     if reason is not None:
         return GraspPlan((), frame, None, reason)
     geometry = GEOMETRY[GraspStrategy.TOP]
-    grasp = _centroid_grasp(GraspStrategy.CENTROID_TOP, frame, local, geometry.approach,
-                            geometry.closing, config)
+    [grasp] = _centroid_grasps(GraspStrategy.CENTROID_TOP, frame, local, geometry.approach,
+                               geometry.closing, config)
     return GraspPlan((grasp,), frame, GraspStrategy.CENTROID_TOP, None)
 
 
-def _centroid_grasp(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
-                    approach, closing, config: GraspConfig, height: float = 0.0) -> Grasp:
-    """At the centroid of the object points ``local`` (``height`` above it), along the
-    top grasp's ``approach`` and ``closing`` (object frame); the width is the cloud's
-    whole extent across (y), its score the palm fit."""
+def _centroid_grasps(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
+                     approach, closing, config: GraspConfig, heights=(0.0,)) -> list[Grasp]:
+    """At the centroid of the object points ``local``, ``heights`` above it (m, one
+    grasp each), along the top grasp's ``approach`` and ``closing`` (object frame);
+    the width is the cloud's whole extent across (y), the score its palm fit."""
     width = float(np.ptp(local[:, 1]))
     score = float(palm_fit(np.array([width]), config.palm_width)[0])
-    position = local.mean(axis=0)
-    position[2] += height
-    return _world_grasp(strategy, frame, position, approach, closing, width, score, config)
+    positions = np.repeat(local.mean(axis=0)[None, :], len(heights), axis=0)
+    positions[:, 2] += np.asarray(heights, dtype=np.float64)
+    return _world_grasps(strategy, frame, positions, approach, closing, [width] * len(heights),
+                         [score] * len(heights), config)
 
 
-def _centroid_grasps(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
-                     approach, closing, config: GraspConfig) -> list[tuple[float, float, Grasp]]:
+def _centroid_variants(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndarray,
+                       approach, closing, config: GraspConfig) -> list[tuple[float, float, Grasp]]:
     """The centroid grasp (:attr:`GraspConfig.centroid_grasp`) and its variants at the
     top grasps' other depths (``depth_steps`` of ``depth_step`` above and below), as
     ``(moved, score, grasp)``; none held higher than ``min_grip_depth`` below the
@@ -487,15 +488,12 @@ def _centroid_grasps(strategy: GraspStrategy, frame: ObjectFrame, local: np.ndar
     highest = (float(local[:, 2].max()) - config.min_grip_depth
                if config.min_grip_depth is not None else np.inf)
     centre = float(local[:, 2].mean())
-    out = []
-    for k in range(config.depth_steps + 1):
-        for sign in (1.0,) if k == 0 else (1.0, -1.0):
-            moved = k * config.depth_step
-            if centre + sign * moved <= highest:
-                grasp = _centroid_grasp(strategy, frame, local, approach, closing, config,
-                                        sign * moved)
-                out.append((moved, grasp.score, grasp))
-    return out
+    moves = [(k * config.depth_step, sign) for k in range(config.depth_steps + 1)
+             for sign in ((1.0,) if k == 0 else (1.0, -1.0))
+             if centre + sign * k * config.depth_step <= highest]
+    grasps = _centroid_grasps(strategy, frame, local, approach, closing, config,
+                              [sign * moved for moved, sign in moves])
+    return [(moved, grasp.score, grasp) for (moved, _), grasp in zip(moves, grasps, strict=True)]
 
 
 def require_grasp(plan: GraspPlan) -> Grasp:

@@ -70,7 +70,7 @@ def compare(before: dict, after: dict) -> dict:
 def plot(path: Path, result: dict, labels) -> None:
     import numpy as np
 
-    from graspling.evaluation.reporting import pyplot
+    from graspling.evaluation.reporting import pyplot, save_figure
 
     plt = pyplot()
 
@@ -83,8 +83,7 @@ def plot(path: Path, result: dict, labels) -> None:
     ax.set(ylabel="first attempts held", title="First attempts per object")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def main() -> None:

@@ -117,7 +117,7 @@ def geometry(widths) -> list[dict]:
 
 
 def plot(path: Path, widths, frictions, masses, rows, shape) -> None:
-    from graspling.evaluation.reporting import pyplot
+    from graspling.evaluation.reporting import pyplot, save_figure
 
     plt = pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -141,8 +141,7 @@ def plot(path: Path, widths, frictions, masses, rows, shape) -> None:
               title="The hand's geometry")
     right.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def main() -> None:
