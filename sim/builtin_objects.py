@@ -80,6 +80,10 @@ class BuiltinShape:
     softness: float = 0.0
     rattle: str | None = None
     parameters: dict = field(default_factory=dict)
+    #: rolling resistance, m (pybullet's rollingFriction: the coefficient of rolling
+    #: resistance times the radius); a ball's centre of mass is at its centre, so
+    #: without it the drop onto the table leaves it rolling
+    rolling_friction: float = 0.0005
 
 
 # -- mesh construction ------------------------------------------------------
@@ -378,9 +382,13 @@ _INSTANCES: list[tuple[str, dict, float, tuple, dict]] = [
     ("box", dict(x=0.090, y=0.060, z=0.050), 0.15, (0.85, 0.55, 0.25, 1), {"rattle": "rice"}),
     ("box", dict(x=0.070, y=0.070, z=0.070), 0.12, (0.55, 0.35, 0.20, 1), {}),
     ("box", dict(x=0.110, y=0.050, z=0.080), 0.20, (0.25, 0.30, 0.65, 1), {"rattle": "beads"}),
-    ("ball", dict(r=0.035), 0.06, (0.90, 0.20, 0.15, 1), {"softness": 0.7, "friction": 1.0}),
-    ("ball", dict(r=0.045), 0.10, (0.95, 0.85, 0.15, 1), {"softness": 0.5, "friction": 1.0}),
-    ("ball", dict(r=0.030), 0.16, (0.20, 0.45, 0.85, 1), {"friction": 0.9}),
+    # balls: rolling resistance about 0.05 of the radius for rubber, 0.03 for plastic
+    ("ball", dict(r=0.035), 0.06, (0.90, 0.20, 0.15, 1), {"softness": 0.7, "friction": 1.0,
+                                                          "rolling_friction": 0.002}),
+    ("ball", dict(r=0.045), 0.10, (0.95, 0.85, 0.15, 1), {"softness": 0.5, "friction": 1.0,
+                                                          "rolling_friction": 0.002}),
+    ("ball", dict(r=0.030), 0.16, (0.20, 0.45, 0.85, 1), {"friction": 0.9,
+                                                          "rolling_friction": 0.001}),
     ("book", dict(x=0.150, y=0.105, z=0.022), 0.25, (0.30, 0.20, 0.55, 1), {}),
     ("book", dict(x=0.180, y=0.120, z=0.030), 0.40, (0.70, 0.15, 0.20, 1), {}),
     ("book", dict(x=0.120, y=0.085, z=0.012), 0.12, (0.20, 0.55, 0.50, 1), {}),
@@ -426,6 +434,7 @@ def builtin_shapes(categories: list[str] | None = None) -> list[BuiltinShape]:
                                    color=tuple(float(c) for c in color),
                                    friction=float(extras.get("friction", 0.8)),
                                    softness=float(extras.get("softness", 0.0)),
+                                   rolling_friction=float(extras.get("rolling_friction", 0.0005)),
                                    rattle=extras.get("rattle"), parameters=dict(params)))
     return shapes
 

@@ -258,7 +258,8 @@ def builtin_library(cache_dir: str | Path | None = None,
         specs.append(ObjectSpec(
             name=shape.instance, category=shape.category, instance=shape.instance,
             visual_mesh=visual, collision_mesh=collision, mass=shape.mass, friction=shape.friction,
-            softness=shape.softness, rattle=shape.rattle, color=shape.color, source="builtin",
+            softness=shape.softness, rolling_friction=shape.rolling_friction, rattle=shape.rattle,
+            color=shape.color, source="builtin",
             metadata={"parameters": shape.parameters}))
     return ObjectLibrary(specs, "builtin")
 
@@ -490,6 +491,63 @@ def mesh_volume(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, st
     return hull, "convex hull"
 
 
+def mesh_mass_centre(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """Centre of mass (mesh coordinates, scaled) of the mesh as a solid of uniform
+    density: the centroid of the volume the closed surface encloses, or of its convex
+    hull when the surface is not closed (as :func:`mesh_volume` finds the volume).
+    """
+    import open3d as o3d
+    from scipy.spatial import ConvexHull, QhullError
+
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    vertices = np.asarray(mesh.vertices, dtype=np.float64) * np.asarray(scale, dtype=np.float64)
+    triangles = np.asarray(mesh.triangles)
+    if len(vertices) < 4:
+        raise ObjectLoadError(f"object {name!r}: mesh {path} has no volume (fewer than 4 vertices)")
+    try:
+        hull = ConvexHull(vertices)
+    except QhullError as exc:
+        raise ObjectLoadError(f"object {name!r}: mesh {path} is flat, it has no volume") from exc
+
+    def solid_centre(corners: np.ndarray, apex: np.ndarray, signed: bool) -> tuple[float, np.ndarray]:
+        # the tetrahedra from ``apex`` to each triangle: their volumes (signed by the
+        # triangles' winding on a closed surface; the hull's facets are not wound
+        # alike, but seen from a point inside they all bound positive volumes)
+        a, b, c = (corners[:, k] - apex for k in range(3))
+        volumes = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+        if not signed:
+            volumes = np.abs(volumes)
+        total = float(volumes.sum())
+        return total, apex + (volumes[:, None] * (a + b + c)).sum(axis=0) / (4.0 * total)
+
+    if len(triangles) and mesh.is_watertight():
+        volume, centre = solid_centre(vertices[triangles], vertices.mean(axis=0), signed=True)
+        if 0.0 < abs(volume) <= float(hull.volume) * 1.0001 and np.all(np.isfinite(centre)):
+            return centre
+    _, centre = solid_centre(vertices[hull.simplices], vertices[hull.vertices].mean(axis=0),
+                             signed=False)
+    return centre
+
+
+@functools.lru_cache(maxsize=512)
+def _cached_mass_centre(path: str, mtime: int, name: str, scale: tuple) -> tuple[float, ...]:
+    return tuple(float(v) for v in mesh_mass_centre(Path(path), name, scale))
+
+
+def body_mass_centre(spec: ObjectSpec) -> list[float]:
+    """Where :func:`create_body` puts the body's centre of mass, in the object frame
+    (:func:`mesh_frame_offset`: origin at the bottom centre of the upright mesh): the
+    mass centre of the shape it collides with (:func:`mesh_mass_centre`), turned
+    upright and shifted as the mesh is."""
+    from scipy.spatial.transform import Rotation
+
+    mesh = Path(spec.collision_mesh if spec.collision_mesh is not None else spec.visual_mesh)
+    centre = np.asarray(_cached_mass_centre(str(mesh.resolve()), mesh.stat().st_mtime_ns,
+                                            spec.name, tuple(float(s) for s in spec.scale3)))
+    upright = Rotation.from_euler("xyz", spec.mesh_rpy).as_matrix() @ centre
+    return [float(v) for v in upright + np.asarray(mesh_frame_offset(spec))]
+
+
 def physical_properties(name: str, category: str, mesh: Path, scale=1.0, *, mass=None,
                         density=None, friction=None, coarse_category: str = "",
                         mass_source: str = "given", friction_source: str = "given") -> dict:
@@ -665,9 +723,12 @@ def create_body(spec: ObjectSpec, client: int, position=(0.0, 0.0, 0.0),
         raise ObjectLoadError(f"object {spec.name!r}: pybullet cannot load {spec.visual_mesh}: {exc}") from exc
     if visual_id < 0 or collision_id < 0:
         raise ObjectLoadError(f"object {spec.name!r}: pybullet cannot load mesh {spec.visual_mesh}")
+    # the centre of mass where the solid's is, not at the frame's origin (the bottom)
     body = p.createMultiBody(baseMass=spec.mass, baseCollisionShapeIndex=collision_id,
                              baseVisualShapeIndex=visual_id, basePosition=list(position),
-                             baseOrientation=list(orientation), physicsClientId=client)
+                             baseOrientation=list(orientation),
+                             baseInertialFramePosition=body_mass_centre(spec),
+                             physicsClientId=client)
     if body < 0:
         raise ObjectLoadError(f"object {spec.name!r}: pybullet refused to create the body")
     dynamics = dict(lateralFriction=spec.friction, rollingFriction=spec.rolling_friction,
@@ -677,6 +738,28 @@ def create_body(spec: ObjectSpec, client: int, position=(0.0, 0.0, 0.0),
         dynamics.update(contactStiffness=contact[0], contactDamping=contact[1])
     p.changeDynamics(body, -1, physicsClientId=client, **dynamics)
     return body
+
+
+def frame_pose(body: int, client: int) -> tuple[tuple, tuple]:
+    """The pose ``(position, quaternion xyzw)`` of a body's object frame (the bottom
+    centre, :func:`mesh_frame_offset`). pybullet's base pose is its centre of mass's,
+    which :func:`create_body` puts where the solid's is."""
+    import pybullet as p
+
+    position, quaternion = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    local = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+    inverse = p.invertTransform(local[0], local[1])
+    return p.multiplyTransforms(position, quaternion, inverse[0], inverse[1])
+
+
+def set_frame_pose(body: int, position, orientation, client: int) -> None:
+    """Put a body's object frame (see :func:`frame_pose`) at ``position`` and
+    ``orientation`` (xyzw)."""
+    import pybullet as p
+
+    local = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+    centre = p.multiplyTransforms(list(position), list(orientation), local[0], local[1])
+    p.resetBasePositionAndOrientation(body, centre[0], centre[1], physicsClientId=client)
 
 
 def with_scale(spec: ObjectSpec, factor: float) -> ObjectSpec:

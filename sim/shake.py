@@ -40,6 +40,7 @@ import numpy as np
 import pybullet as pb
 
 from graspling.errors import InvalidInput, SimulationError
+from .objects import frame_pose
 
 log = logging.getLogger(__name__)
 
@@ -233,7 +234,7 @@ def add_contents(client: int, body: int, spec, seed: int = 0) -> list[int]:
     grid = np.array([(x, y, z) for z in axes[2] for x in axes[0] for y in axes[1]])[: contents.count]
     rng = np.random.default_rng(seed)
     grid = grid + rng.uniform(-0.1, 0.1, grid.shape) * r
-    position, quaternion = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+    position, quaternion = frame_pose(body, client)
     R = np.asarray(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
     shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, physicsClientId=client)
     beads = []

@@ -33,7 +33,7 @@ import numpy as np
 from graspling.config import StageConfig, require_positive
 from graspling.errors import CameraError, InvalidConfig, InvalidInput, ObjectNotSettled, SimulationError
 from .camera import Camera, CameraConfig, NoiseConfig, RGBDFrame, check_pose, look_at
-from .objects import ObjectSpec, create_body
+from .objects import ObjectSpec, create_body, frame_pose, set_frame_pose
 
 log = logging.getLogger(__name__)
 
@@ -268,13 +268,13 @@ class TabletopWorld:
         body = create_body(spec, c, (x, y, 1.0), orientation)
         aabb_min, _ = p.getAABB(body, -1, physicsClientId=c)
         lift = 1.0 - aabb_min[2] + cfg.drop_clearance
-        p.resetBasePositionAndOrientation(body, [x, y, lift], orientation, physicsClientId=c)
+        set_frame_pose(body, [x, y, lift], orientation, c)
         try:
             steps = self._settle(body, spec.name)
         except ObjectNotSettled:
             p.removeBody(body, physicsClientId=c)
             raise
-        position, quaternion = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        position, quaternion = frame_pose(body, c)
         placed = PlacedObject(spec=spec, body_id=body, T_world_object=pose_matrix(position, quaternion),
                               yaw=float(yaw), settle_steps=steps)
         self._objects[body] = placed
@@ -336,12 +336,10 @@ class TabletopWorld:
         del self._objects[body]
 
     def object_pose(self, placed: PlacedObject | int) -> np.ndarray:
-        """Current ``T_world_object`` of a placed object (it may have moved since)."""
-        import pybullet as p
-
+        """Current ``T_world_object`` of a placed object (it may have moved since): its
+        object frame's, at the bottom centre, not its centre of mass's."""
         body = placed.body_id if isinstance(placed, PlacedObject) else int(placed)
-        position, quaternion = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
-        return pose_matrix(position, quaternion)
+        return pose_matrix(*frame_pose(body, self.client))
 
     def reseed(self, seed: int) -> None:
         """Restart the camera's noise from ``seed`` (a trial reproducible on its own)."""

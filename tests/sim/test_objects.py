@@ -302,3 +302,46 @@ def test_friction_set_for_every_object_is_applied_and_recorded(library, world):
     for bad in (0.0, -1.0, float("nan"), True):
         with pytest.raises(InvalidConfig):
             library.with_friction(bad)
+
+
+def test_the_centre_of_mass_is_the_solids_and_poses_stay_the_object_frames(tmp_path, world):
+    import open3d as o3d
+    import pybullet as pb
+
+    from graspling.sim.objects import body_mass_centre, mesh_mass_centre
+
+    # an L of two boxes, 10 x 2 x 2 cm lying and 2 x 2 x 8 cm standing at one end:
+    # closed, its centre of mass lies towards the upright part and above the table
+    lying = o3d.geometry.TriangleMesh.create_box(0.10, 0.02, 0.02)
+    upright = o3d.geometry.TriangleMesh.create_box(0.02, 0.02, 0.08).translate((0.0, 0.0, 0.02))
+    (tmp_path / "tool" / "ell").mkdir(parents=True)
+    path = tmp_path / "tool" / "ell" / "mesh.ply"
+    o3d.io.write_triangle_mesh(str(path), lying + upright)
+    # two closed boxes that touch: not one watertight surface, so the hull's centroid,
+    # which still lies between the two parts' and towards the larger
+    centre = mesh_mass_centre(path, "ell")
+    assert 0.01 < centre[0] < 0.05 and centre[2] > 0.02
+    box_path = tmp_path / "box.ply"
+    o3d.io.write_triangle_mesh(str(box_path), o3d.geometry.TriangleMesh.create_box(0.1, 0.04, 0.02))
+    assert np.allclose(mesh_mass_centre(box_path, "box"), [0.05, 0.02, 0.01], atol=1e-9)
+    # a closed cone's solid: a quarter of its height above the base
+    cone = o3d.geometry.TriangleMesh.create_cone(radius=0.03, height=0.08, resolution=64)
+    o3d.io.write_triangle_mesh(str(tmp_path / "cone.ply"), cone)
+    assert np.allclose(mesh_mass_centre(tmp_path / "cone.ply", "cone"), [0.0, 0.0, 0.02],
+                       atol=2e-4)
+    spec = folder_library(tmp_path)["ell"]
+    local = body_mass_centre(spec)
+    # in the object frame: the bottom centre of the mesh's box is the origin
+    assert np.allclose(local, centre - [0.05, 0.01, 0.0], atol=1e-9)
+    placed = world.add_object(spec, xy=(0.45, 0.05), yaw=0.5)
+    try:
+        # pybullet's base is the centre of mass, the object's pose is still its frame
+        info = pb.getDynamicsInfo(placed.body_id, -1, physicsClientId=world.client)
+        assert np.allclose(info[3], local, atol=1e-6)
+        pose = world.object_pose(placed)
+        assert np.allclose(pose[:2, 3], [0.45, 0.05], atol=0.01) and abs(pose[2, 3]) < 0.005
+        com = np.asarray(pb.getBasePositionAndOrientation(placed.body_id,
+                                                          physicsClientId=world.client)[0])
+        assert np.allclose(com, pose[:3, :3] @ local + pose[:3, 3], atol=1e-6)
+    finally:
+        world.remove_object(placed)

@@ -11,7 +11,7 @@ import pytest
 from graspling.errors import InvalidInput
 from graspling.sim.builtin_objects import HOLLOW_WALL
 from graspling.sim.motion import MotionLimits, plan_joint_motion
-from graspling.sim.objects import builtin_library, create_body
+from graspling.sim.objects import builtin_library, create_body, frame_pose
 from graspling.sim.shake import (CONTENTS, MATERIALS, ImpactRecorder, Impacts, add_contents, cavity,
                        container_material, synthesize_sound)
 
@@ -49,7 +49,8 @@ def _tilt_shake(client, holder, recorder, cycles=2, amplitude=0.6):
 
 
 def _bead_offsets(client, body, beads):
-    position, quaternion = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+    # from the container's object frame (its bottom centre), where the cavity is measured
+    position, quaternion = frame_pose(body, client)
     R = np.asarray(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
     return np.array([R.T @ (np.asarray(pb.getBasePositionAndOrientation(b, physicsClientId=client)[0])
                             - position) for b in beads])
