@@ -190,6 +190,12 @@ class GraspTrialsConfig(StageConfig):
     #: without the grasps that failed (closed loop); success at the first attempt
     #: and within all attempts are reported separately
     max_attempts: int = 3
+    #: after a grasp of the checked planners (heuristic, lmlda) slipped, the next
+    #: attempts count on at most this share of the friction its pads needed
+    #: (:attr:`graspling.grasping.Grasp.friction_demand`, a bound on the coefficient the
+    #: slip revealed): ``GraspConfig.grip_friction`` is lowered to it, so grasps that
+    #: need as much are tried last. None: replan as before the slip
+    slip_friction_factor: float | None = None
     #: planners run in every trial (see :data:`PLANNERS`)
     planners: tuple[str, ...] = ("heuristic", "paper", "centroid_top", "antipodal")
     #: a grasp out of reach is tried again with the hand rolled half a turn about its
@@ -240,6 +246,15 @@ class GraspTrialsConfig(StageConfig):
                 raise InvalidConfig(f"{owner}.{name} needs two finite numbers, got {value!r}")
         if min(self.thumbnail_size) < 16:
             raise InvalidConfig(f"{owner}.thumbnail_size is too small: {self.thumbnail_size}")
+        if self.slip_friction_factor is not None:
+            require_positive(owner, slip_friction_factor=self.slip_friction_factor)
+            if self.slip_friction_factor > 1.0:
+                raise InvalidConfig(f"{owner}.slip_friction_factor must be at most 1 (a slip "
+                                    f"shows the friction is below the demand), got "
+                                    f"{self.slip_friction_factor!r}")
+            if not self.grasp.check_feasibility:
+                raise InvalidConfig(f"{owner}: slip_friction_factor needs grasp.check_feasibility "
+                                    "(the checks predict the friction a grasp needs)")
         for name in ("turned_hand", "search_after_failure"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")
@@ -684,6 +699,25 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
     return dict(out, success=success, failure=failure, stage=stage, message=message)
 
 
+def _after_slip(current: GraspTrialsConfig, config: GraspTrialsConfig, planner: str,
+                record: dict) -> GraspTrialsConfig:
+    """The trial's configuration after an executed attempt ``record``: when its grasp
+    slipped and ``config.slip_friction_factor`` is set, the checked planners count on
+    no more than that share of the friction the grasp needed."""
+    from graspling.sim.robot import FailureReason
+
+    factor = config.slip_friction_factor
+    if (factor is None or planner not in ("heuristic", "lmlda")
+            or record.get("failure") != FailureReason.SLIPPED.value):
+        return current
+    bound = factor * float(record["grasp_object"].friction_demand)
+    if not (math.isfinite(bound) and bound > 0.0):
+        return current                  # its pads faced the palm: the slip says nothing of friction
+    counted = current.grasp.grip_friction
+    return current.replace(grasp=current.grasp.replace(
+        grip_friction=bound if counted is None else min(counted, bound)))
+
+
 def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planner: str,
               config: GraspTrialsConfig, seed: int, chooser=None) -> TrialResult:
     """Place ``spec`` in its ``orientation``; look, plan with ``planner``, execute; after
@@ -706,6 +740,7 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
     near = np.asarray(config.object_xy, dtype=np.float64)
     failed: list = []
     records: list[dict[str, Any]] = []
+    trial_config = config
     for attempt in range(config.max_attempts):
         if attempt:
             # look again: the arm leaves the camera's view; the object may have moved
@@ -714,12 +749,15 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
             if position[2] < -0.05:
                 break                       # it fell off the table: nothing left to grasp
             watcher.watch(placed.body_id)
-        record = _attempt(world, robot, planner, config, placed, near, failed, seed, chooser)
+        record = _attempt(world, robot, planner, trial_config, placed, near, failed, seed,
+                          chooser)
+        record["grip_friction"] = trial_config.grasp.grip_friction
         records.append(record)
         if record.get("success"):
             break
         if record.get("grasp_object") is not None:
             failed.append(record["grasp_object"])
+            trial_config = _after_slip(trial_config, config, planner, record)
         if record.get("cannot_take") or record.get("failure") == NOT_DETECTED:
             break                           # nothing new to try
     last = records[-1]
@@ -994,14 +1032,19 @@ def to_jsonable_results(results: Sequence[TrialResult]) -> list[dict[str, Any]]:
 
 
 def object_records(specs) -> list[dict[str, Any]]:
-    """Name, category, group, mass and friction of each trial object, with where the
-    mass and friction came from (``spec.metadata["physics"]`` for folder objects)."""
+    """Name, category, group, mass, centre of mass (object frame, m above the bottom
+    centre; :func:`graspling.sim.objects.body_mass_centre`) and friction of each trial
+    object, with where the mass and friction came from (``spec.metadata["physics"]``
+    for folder objects)."""
+    from graspling.sim.objects import body_mass_centre
+
     out = []
     for spec in specs:
         physics = dict(spec.metadata.get("physics", {})) if spec.metadata else {}
         physics.setdefault("mass_source", spec.source)
         physics.setdefault("friction_source", spec.source)
         out.append({"name": spec.name, "category": spec.category, "group": object_group(spec.category),
-                    "mass_kg": float(spec.mass), "friction": float(spec.friction), **{
+                    "mass_kg": float(spec.mass), "centre_of_mass_m": body_mass_centre(spec),
+                    "friction": float(spec.friction), **{
                         k: v for k, v in physics.items() if k not in ("mass", "friction")}})
     return out

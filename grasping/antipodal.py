@@ -167,7 +167,7 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     """
     from scipy.spatial import cKDTree
 
-    from .planner import _no_grasp_reason, _prepare, _table_height, _with_score
+    from .planner import _no_grasp_reason, _prepare, _table_height, _with_score, friction_demands
 
     config = AntipodalConfig() if config is None else config
     if not isinstance(config, AntipodalConfig):
@@ -188,7 +188,8 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     tree = cKDTree(thin)
     normals = _normals(thin, tree, config.normal_k)
     rng = np.random.default_rng(config.seed)
-    model = ObjectModel(frame, local, _table_height(frame, local, table_plane), grasp_config.hand)
+    model = ObjectModel(frame, local, _table_height(frame, local, table_plane), grasp_config.hand,
+                        mass_centre=grasp_config.mass_centre)
     opening = min(grasp_config.gripper_max_width, grasp_config.hand.max_opening)
     cone = np.cos(np.arctan(config.friction))
     up = np.array([0.0, 0.0, 1.0])
@@ -241,6 +242,9 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     verdicts = check_grasps([grasp for grasp, _ in tried], model,
                             table_margin=grasp_config.table_margin,
                             min_contact_alignment=grasp_config.min_contact_alignment)
+    feasible = [(grasp, verdict) for (grasp, _), verdict in zip(tried, verdicts) if verdict.ok]
+    demands = iter(friction_demands([g for g, _ in feasible], [v for _, v in feasible],
+                                    grasp_config.hand).tolist())
     for (grasp, moved), verdict in zip(tried, verdicts):
         if not verdict.ok:
             counts[verdict.reason] = counts.get(verdict.reason, 0) + 1
@@ -251,7 +255,7 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
         # first; a grasp moved back, whose fingertips only reach the contacts, when
         # that is infeasible (the clearance term alone would prefer it)
         quality -= grasp_config.depth_penalty * moved
-        kept.append((quality, _with_score(grasp, quality)))
+        kept.append((quality, _with_score(grasp, quality, next(demands))))
     rejected = {GraspStrategy.ANTIPODAL.value: counts}
     if not kept:
         return GraspPlan((), frame, GraspStrategy.ANTIPODAL,

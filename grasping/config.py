@@ -207,6 +207,22 @@ class GraspConfig(StageConfig):
         between; an object in whose top no cavity is found (a flat plate, a solid
         box) gets none, as its fingers would find no rim to close under. False:
         the paper.
+    mass_centre
+        With the checks on, where the quality's closeness term (``centred``)
+        measures a grasp's distance from: ``"box"``, the box centre (the paper's
+        proxy of the centre of mass); ``"columns"``, the centroid of the seen
+        footprint's columns filled from the table up to their highest point, each
+        weighted by its height (the solid the view shows: a hammer's head weighs
+        more than its handle), except for a hollow object (one the rim grasps find
+        a cavity in), whose walls put it near the box centre.
+    grip_friction
+        With the checks on, the friction coefficient between the finger pads and an
+        object that the ranking counts on. A feasible grasp at whose predicted
+        contacts a pad needs more (:meth:`HandGeometry.friction_demand`: the wider
+        the hand stands, the more its pads face forward and squeeze the object out
+        along the approach) is ranked after every grasp that needs no more than
+        this, whatever its quality; it stays in the plan for when no other is left.
+        None: off (the paper).
     """
 
     gripper_max_width: float = 0.12
@@ -245,6 +261,8 @@ class GraspConfig(StageConfig):
     preshape_clearance: float = 0.015
     low_grip: float | None = None
     centroid_grasp: bool = False
+    mass_centre: str = "box"
+    grip_friction: float | None = None
     hand: HandGeometry = field(default_factory=HandGeometry)
 
     @classmethod
@@ -287,7 +305,9 @@ class GraspConfig(StageConfig):
         gets its box along its faces (:attr:`box_axis` ``"auto"``). A hollow object
         wider than the open hand (a dish, a bowl) also gets the baseline's grasp at
         its centroid, at the top grasps' depths, checked like the others
-        (:attr:`centroid_grasp`).
+        (:attr:`centroid_grasp`). The closeness to the centre of mass is measured
+        from the centroid of the seen solid (:attr:`mass_centre` ``"columns"``; the
+        box centre for a hollow object), where a hammer's or a clamp's weight lies.
         """
         values = {"embrace_width": 0.13, "finger_depth": 0.06, "edge_margin": 0.01,
                   "vertical_side_tilt_deg": 70.0, "tip_guard": True, "check_feasibility": True,
@@ -296,7 +316,8 @@ class GraspConfig(StageConfig):
                   "min_contact_alignment": 0.4,
                   "min_grip_depth": 0.0, "min_rim_drop": 0.01, "table_margin": 0.0,
                   "quality_weights": (0.3, 0.5, 0.2), "strategy_margin": 0.25,
-                  "box_axis": "auto", "centroid_grasp": True, **overrides}
+                  "box_axis": "auto", "centroid_grasp": True, "mass_centre": "columns",
+                  **overrides}
         return cls(**values)
 
     def validate(self) -> None:
@@ -385,6 +406,16 @@ class GraspConfig(StageConfig):
             if self.rim_grip is None:
                 raise InvalidConfig(f"{owner}: centroid_grasp needs rim_grip (the cavity depth "
                                     "that makes an object hollow); or set centroid_grasp=False")
+        from .feasibility import MASS_CENTRES
+
+        if self.mass_centre not in MASS_CENTRES:
+            raise InvalidConfig(f"{owner}.mass_centre must be one of {MASS_CENTRES}, got "
+                                f"{self.mass_centre!r}")
+        if self.grip_friction is not None:
+            require_positive(owner, grip_friction=self.grip_friction)
+            if not self.check_feasibility:
+                raise InvalidConfig(f"{owner}: grip_friction needs check_feasibility (the checks "
+                                    "predict the contacts whose pads' tilt it weighs)")
         if self.low_grip is not None:
             require_positive(owner, low_grip=self.low_grip)
             if not self.check_feasibility:

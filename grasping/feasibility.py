@@ -60,6 +60,9 @@ CONTACT_SLOPE = "contact_on_a_sloped_face"
 #: object, earns nothing more for it. (At 5 mm the top grasps of a 3 cm remote
 #: stood 5 mm higher than the checks allow, and 3 of its 6 first attempts slipped.)
 CLEARANCE_SCALE = 0.002
+#: what the quality's ``centred`` term measures a grasp's distance from
+#: (:attr:`graspling.grasping.GraspConfig.mass_centre`)
+MASS_CENTRES = ("box", "columns")
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,7 @@ class ObjectModel:
 
     def __init__(self, frame: ObjectFrame, local: np.ndarray, table_height: float | None,
                  hand: HandGeometry, voxel: float | None = None, normals: bool = True,
-                 angle_steps: int | None = None) -> None:
+                 angle_steps: int | None = None, mass_centre: str = "box") -> None:
         points = np.asarray(local)
         if points.ndim != 2 or points.shape[1:] != (3,) or len(points) == 0:
             raise CloudError(f"ObjectModel needs (N, 3) object points, N > 0, got shape "
@@ -129,6 +132,19 @@ class ObjectModel:
                                           hand.finger_half_thickness + 2 * self.voxel,
                                           self.voxel, self.table)
         floor = max(int(np.floor((self.table - self.lo[2]) / self.voxel)), 0)
+        if mass_centre not in MASS_CENTRES:
+            raise InvalidConfig(f"ObjectModel mass_centre must be one of {MASS_CENTRES}, got "
+                                f"{mass_centre!r}")
+        #: where the quality's ``centred`` term measures from, object frame x, y: the
+        #: box centre (the origin), or the centroid of the seen columns filled down to
+        #: the table (each weighted by its height: the solid the view shows)
+        self.mass_centre = np.zeros(2)
+        if mass_centre == "columns":
+            heights = np.maximum(top - floor + 1, 0).astype(np.float64) * (top >= 0)
+            if heights.sum() > 0:
+                cells = (np.indices(top.shape) + 0.5) * self.voxel          # (2, X, Y)
+                self.mass_centre = (self.lo[:2] + (cells * heights).sum(axis=(1, 2))
+                                    / heights.sum())
         # dilated by the finger's half thickness (Euclidean, voxel centre to voxel centre)
         grid = dilated_columns(top, floor, int(shape[2]),
                                (hand.finger_half_thickness + 1e-9) / self.voxel)
@@ -370,8 +386,8 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
         model.paths, np.ascontiguousarray(np.stack(drops)), which, model.palm, Rs, ps, padded,
         n_offsets, starts, model.grid, model.travel, model.lo, model.voxel,
         model.table, table_margin, model.chain)
-    # 3. quality: nearer the box centre's vertical line (the proxy of the centre of
-    # mass) the object turns less in the hand
+    # 3. quality: nearer the vertical line through the centre of mass (its proxy,
+    # ObjectModel.mass_centre) the object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
     # the observed faces under the contacts, against the closing direction
@@ -392,7 +408,9 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
                                            axis=1)
     terms = (_side_mean(alignment, model.hand.sides) if antipodal else np.zeros(G)).tolist()
     # the terms of every grasp at once, element by element as for one grasp alone
-    centred = (1.0 - np.minimum(1.0, np.hypot(ps[:, 0], ps[:, 1]) / reach)).tolist()
+    centre = model.mass_centre
+    centred = (1.0 - np.minimum(1.0, np.hypot(ps[:, 0] - centre[0], ps[:, 1] - centre[1])
+                                / reach)).tolist()
     clearance = np.minimum(1.0, (lowests - table_margin) / CLEARANCE_SCALE).tolist()
     world = _rotate_rows(contacts, R_obj.T) + origin
     angles = model.thetas[starts[:, None] + indices]
@@ -550,11 +568,12 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     # 3. quality
     closing = R[:, 1]
     antipodal = float(_side_mean(model.normal_alignment(contacts, closing), hand.sides))
-    # nearer the box centre's vertical line (the proxy of the centre of mass) the
-    # object turns less in the hand
+    # nearer the vertical line through the centre of mass (its proxy,
+    # ObjectModel.mass_centre) the object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
-    centred = 1.0 - min(1.0, float(np.hypot(p[0], p[1])) / reach)
+    centred = 1.0 - min(1.0, float(np.hypot(p[0] - model.mass_centre[0],
+                                            p[1] - model.mass_centre[1])) / reach)
     clearance = min(1.0, (lowest - table_margin) / CLEARANCE_SCALE)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, antipodal, centred, clearance)

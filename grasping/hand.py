@@ -284,6 +284,36 @@ class HandGeometry(StageConfig):
         _, distal = self._phalanx_angles(theta)
         return 0.5 * np.pi - distal
 
+    def friction_demand(self, theta, contacts=None) -> np.ndarray:
+        """The friction coefficient each finger's pad needs where it presses, to keep
+        the object from being squeezed out of the hand along the approach: the
+        pad's forward component (along the approach, away from the palm) over its
+        component along the closing line, 0 where it faces back towards the palm.
+
+        ``theta`` are the fingers' proximal angles at contact (``(F,)``, one per
+        finger, or ``(G, F)`` for ``G`` grasps). Without ``contacts`` every finger
+        presses with its distal pad (``tan`` of :meth:`pad_tilt`). With ``contacts``
+        (``theta``'s shape plus 3, gripper frame) each presses with the phalanx whose
+        point lies nearest its contact: a proximal phalanx met while the hand is still
+        open faces more forward than the distal one and needs more. Returns
+        ``theta``'s shape.
+        """
+        theta = np.asarray(theta, dtype=np.float64)
+        if contacts is None:
+            return np.tan(np.clip(self.pad_tilt(theta.reshape(-1)), 0.0, 0.5 * np.pi - 1e-6)
+                          ).reshape(theta.shape)
+        # many grasps at once: theta (G, F), contacts (G, F, 3)
+        angles = theta.reshape(-1, len(self.sides))
+        contacts = np.asarray(contacts, dtype=np.float64).reshape(angles.shape + (3,))
+        demand = np.empty(angles.shape)
+        rows = np.arange(len(angles))
+        for finger in range(len(self.sides)):
+            points = self.finger_points(finger, angles[:, finger])                 # (G, S, 3)
+            nearest = np.argmin(np.linalg.norm(points - contacts[:, finger, None], axis=2), axis=1)
+            normal = self.finger_normals(finger, angles[:, finger])[rows, nearest]  # (G, 3)
+            demand[:, finger] = np.maximum(normal[:, 2], 0.0) / np.maximum(np.abs(normal[:, 1]), 1e-6)
+        return demand.reshape(theta.shape)
+
     @property
     def max_opening(self) -> float:
         """Gap between the open fingers' pads across the closing direction, m: the

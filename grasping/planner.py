@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 
 import numpy as np
 
@@ -234,7 +235,8 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     quality_ranking = config.ranking == "quality"
     contact_check = config.min_contact_alignment > 0
     model = ObjectModel(frame, local, table_height, config.hand,
-                        normals=quality_ranking or contact_check)
+                        normals=quality_ranking or contact_check,
+                        mass_centre=_mass_centre(frame, local, config))
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
     feasible: list[tuple] = []
@@ -293,6 +295,9 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     if not feasible:
         return GraspPlan((), frame, chosen, _no_grasp_reason(config, rejected, messages), rejected,
                          messages)
+    # the friction each grasp's pads need at its predicted contacts, kept on the grasp
+    demands = friction_demands([entry[4] for entry in feasible],
+                               [entry[5] for entry in feasible], config.hand).tolist()
     if quality_ranking:
         weights = np.asarray(config.quality_weights, dtype=np.float64)
         weights = weights / weights.sum()
@@ -305,13 +310,40 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
             quality += bonus * (strategy is chosen)
             # the paper's depth first; the others are there for when it is infeasible
             quality -= config.depth_penalty * moved
-            keyed.append((-quality, rank, _with_score(grasp, quality)))
+            keyed.append((-quality, rank, _with_score(grasp, quality, demands[rank])))
     else:
         # Algorithm 1's strategy order first, then the paper's ranking within one
-        keyed = [(priority * 10.0 - score, rank, _with_score(grasp, score))
+        keyed = [(priority * 10.0 - score, rank, _with_score(grasp, score, demands[rank]))
                  for rank, (priority, _, _, score, grasp, _) in enumerate(feasible)]
-    keyed.sort(key=lambda item: (item[0], item[1]))
+    # grasps whose pads need more friction than counted on go after all others
+    limit = math.inf if config.grip_friction is None else config.grip_friction
+    keyed.sort(key=lambda item: (demands[item[1]] > limit, item[0], item[1]))
     return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
+
+
+def _mass_centre(frame: ObjectFrame, local: np.ndarray, config: GraspConfig) -> str:
+    """:attr:`GraspConfig.mass_centre`, but the box centre for a hollow object (a
+    cavity the rim grasps would find): its seen columns are walls filled to the rim
+    beside a cavity filled to its seen floor, and the near wall's inside is hidden,
+    so their centroid leans towards the walls the camera sees, while the walls
+    standing all round put the centre of mass near the box's centre."""
+    if config.mass_centre == "box" or config.rim_grip is None:
+        return config.mass_centre
+    hollow = len(rim_candidates(local, frame.extent, config, config.rim_depth, config.rim_grip))
+    return "box" if hollow else config.mass_centre
+
+
+def friction_demands(grasps, verdicts, hand) -> np.ndarray:
+    """The most friction any finger's pad needs at each grasp's predicted contacts
+    (:meth:`HandGeometry.friction_demand`, its feasible verdict's contacts brought
+    into the gripper frame): ``(len(grasps),)``."""
+    if not len(grasps):
+        return np.zeros(0)
+    rotations = np.stack([grasp.rotation_matrix() for grasp in grasps])           # (G, 3, 3)
+    offsets = np.stack([np.asarray(v.contacts) - g.position for g, v in zip(grasps, verdicts)])
+    contacts = np.einsum("gfi,gij->gfj", offsets, rotations)
+    angles = np.stack([v.contact_angles for v in verdicts])
+    return hand.friction_demand(angles, contacts).max(axis=1)
 
 
 def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
@@ -443,8 +475,8 @@ def _verdicts(grasps: list, model, config: GraspConfig, quality_ranking: bool) -
                         min_contact_alignment=config.min_contact_alignment)
 
 
-def _with_score(grasp: Grasp, score: float) -> Grasp:
-    return dataclasses.replace(grasp, score=float(score))
+def _with_score(grasp: Grasp, score: float, friction_demand: float) -> Grasp:
+    return dataclasses.replace(grasp, score=float(score), friction_demand=float(friction_demand))
 
 
 def centroid_top_grasp(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0),

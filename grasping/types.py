@@ -12,6 +12,7 @@ the direction in which the fingers close, and x completes a right-handed frame.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +71,10 @@ class Grasp:
     #: with (0: fully open): a fingertip grasp of a low object starts half closed, past
     #: the angle where the tips swing lowest, so they close inwards and up from the table
     preshape: float = 0.0
+    #: the friction coefficient the finger pads need at the contacts the checks
+    #: predict (:func:`graspling.grasping.planner.friction_demands`); NaN when the
+    #: grasp was not checked
+    friction_demand: float = float("nan")
 
     def rotation_matrix(self) -> np.ndarray:
         """The gripper frame's rotation: columns (x, y = closing, z = approach)."""
@@ -105,7 +110,8 @@ class Grasp:
                      pre_grasp_position=np.array(self.pre_grasp_position, float),
                      pre_grasp_orientation=roll(self.pre_grasp_orientation), score=self.score,
                      object_frame=self.object_frame, approach=np.array(self.approach, float),
-                     closing=-np.asarray(self.closing, float), preshape=self.preshape)
+                     closing=-np.asarray(self.closing, float), preshape=self.preshape,
+                     friction_demand=self.friction_demand)
 
     def to_dict(self) -> dict:
         return {"strategy": self.strategy.value, "position": np.asarray(self.position).tolist(),
@@ -113,7 +119,9 @@ class Grasp:
                 "pre_grasp_position": np.asarray(self.pre_grasp_position).tolist(),
                 "pre_grasp_orientation_xyzw": np.asarray(self.pre_grasp_orientation).tolist(),
                 "score": float(self.score), "approach": np.asarray(self.approach).tolist(),
-                "closing": np.asarray(self.closing).tolist(), "preshape": float(self.preshape)}
+                "closing": np.asarray(self.closing).tolist(), "preshape": float(self.preshape),
+                "friction_demand": (None if math.isnan(self.friction_demand)
+                                    else float(self.friction_demand))}
 
 
 @dataclass(frozen=True)

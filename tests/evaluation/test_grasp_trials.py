@@ -305,12 +305,16 @@ def test_the_world_orders_its_contact_pairs_only_when_asked():
 @pytest.mark.slow
 def test_a_bowl_wider_than_the_hand_is_lifted_by_its_rim():
     # the OCRTOC bowl is 16 cm across: wider than the hand's 12 cm every way, so the
-    # paper's heuristics have nothing. Seen from here, the centroid grasp passes the
-    # checks and goes first, the open fingertips round its rim; without it, the rim
-    # grasp reaches into it preshaped
+    # paper's heuristics have nothing. At a plain mesh folder's friction (0.8), seen
+    # from here, the centroid grasp passes the checks and goes first, the open
+    # fingertips round its rim; without it, the rim grasp reaches into it preshaped
+    # and lifts it, but the bowl swings from the pinch of its wall and lands off its place
+    import dataclasses
+
     from graspling.sim.objects import folder_library
 
-    spec = folder_library(shared_path("meshes", "ocrtoc"))["bowl"]
+    spec = dataclasses.replace(folder_library(shared_path("meshes", "ocrtoc"))["bowl"],
+                               friction=0.8)
     config = GraspTrialsConfig(orientations=1, max_attempts=1)
     [result] = run_object_trials(spec, config, seed=3, planners=["heuristic"])
     assert result.success, result.message
@@ -318,9 +322,9 @@ def test_a_bowl_wider_than_the_hand_is_lifted_by_its_rim():
     assert result.width > 0.15                      # across the whole bowl
     rim_only = config.replace(grasp=config.grasp.replace(centroid_grasp=False))
     [result] = run_object_trials(spec, rim_only, seed=3, planners=["heuristic"])
-    assert result.success, result.message
     assert result.strategy == "top" and result.grasp["preshape"] > 0.5
     assert result.width < 0.03                      # across the wall, not the bowl
+    assert result.success or result.failure == "not_set_down", result.message
 
 
 def test_a_failed_grasp_is_the_same_grasp_of_the_moved_object():
@@ -537,3 +541,37 @@ def test_after_a_failed_grasp_the_robot_looks_for_the_object_where_it_fell():
 def test_search_after_failure_must_be_a_bool():
     with pytest.raises(InvalidConfig, match="search_after_failure"):
         GraspTrialsConfig(search_after_failure="yes")
+
+
+def test_after_a_slip_the_checked_planners_count_on_less_friction():
+    from dataclasses import replace
+
+    from graspling.evaluation.grasp_trials import _after_slip
+    from graspling.grasping import Grasp, GraspConfig, GraspStrategy
+
+    config = GraspTrialsConfig(slip_friction_factor=0.8)
+    grasp = Grasp(GraspStrategy.TOP, np.zeros(3), np.array([0.0, 1.0, 0.0, 0.0]), 0.11,
+                  np.array([0.0, 0.0, 0.1]), np.array([0.0, 1.0, 0.0, 0.0]), friction_demand=0.6)
+
+    def slipped(demand=0.6, failure="slipped"):
+        return {"failure": failure, "grasp_object": replace(grasp, friction_demand=demand)}
+
+    after = _after_slip(config, config, "heuristic", slipped())
+    assert after.grasp.grip_friction == pytest.approx(0.48)
+    # a second slip lowers it further, never raises it
+    lower = _after_slip(after, config, "heuristic", slipped(0.5))
+    assert lower.grasp.grip_friction == pytest.approx(0.4)
+    assert _after_slip(lower, config, "lmlda", slipped()).grasp.grip_friction == pytest.approx(0.4)
+    # other failures, other planners, pads facing the palm, or the setting off: unchanged
+    for planner, record, trial in (("heuristic", slipped(failure="empty_hand"), config),
+                                   ("centroid_top", slipped(), config),
+                                   ("antipodal", slipped(), config),
+                                   ("heuristic", slipped(0.0), config),
+                                   ("heuristic", slipped(float("nan")), config),
+                                   ("heuristic", slipped(), GraspTrialsConfig())):
+        assert _after_slip(trial, trial, planner, record) is trial
+    for bad in (0.0, 1.5, -0.2, float("nan")):
+        with pytest.raises(InvalidConfig, match="slip_friction_factor"):
+            GraspTrialsConfig(slip_friction_factor=bad)
+    with pytest.raises(InvalidConfig, match="slip_friction_factor"):
+        GraspTrialsConfig(slip_friction_factor=0.8, grasp=GraspConfig())

@@ -15,7 +15,7 @@ from graspling.grasping import (AntipodalConfig, GraspConfig, GraspStrategy, Han
                                 ObjectModel, centroid_top_grasp, check_grasp, plan_antipodal,
                                 plan_grasps)
 from graspling.grasping.feasibility import CLEARANCE_SCALE
-from graspling.grasping.planner import _prepare, _table_height
+from graspling.grasping.planner import _prepare, _table_height, friction_demands
 from graspling.grasping.strategies import rim_candidates
 from graspling.perception.synthetic import (bowl_surface, box_surface, cylinder_surface,
                                            lying_cylinder_surface, plate_surface)
@@ -455,12 +455,13 @@ def test_a_lying_marker_is_taken_by_its_fingertips():
 
 def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_still_taken_at_its_middle():
     # a 1.5 cm marker with a 4 cm thick cap at one end: plain top grasps take the cap,
-    # 6 cm off the centre, where it would turn in the hand; the fingertip grasps of
-    # the thin body join them, and the centred one ranks first, its fingers' touch-down
-    # on the table not held against it
+    # 6 cm off the box centre; the fingertip grasps of the thin body join them. Held
+    # to the box centre (the paper's proxy of the centre of mass), the centred one
+    # ranks first, its fingers' touch-down on the table not held against it
     body = lying_cylinder_surface(0.0075, 0.14, xy=(0.45, 0.0), rng=np.random.default_rng(1))
     cap = lying_cylinder_surface(0.02, 0.04, n=1500, xy=(0.54, 0.0), rng=np.random.default_rng(2))
-    plan = plan_grasps(np.concatenate([body, cap]), TABLE, config=JACO)
+    marker = np.concatenate([body, cap])
+    plan = plan_grasps(marker, TABLE, config=JACO.replace(mass_centre="box"))
     top = [g for g in plan.grasps if g.strategy is GraspStrategy.TOP]
     plain = [g for g in top if g.preshape == 0.0]
     assert plain and all(g.position[0] > 0.52 for g in plain)
@@ -468,6 +469,10 @@ def test_a_marker_whose_cap_a_plain_top_grasp_can_take_is_still_taken_at_its_mid
     best = plan.best
     assert best.preshape > 0.0 and abs(best.position[0] - centre) < 0.01
     assert best.score > max(g.score for g in plain)
+    # but the cap holds twice the body's volume: measured from the seen solid's
+    # centroid (for_jaco's), the grasp of the cap is the one nearest the weight
+    solid = plan_grasps(marker, TABLE, config=JACO)
+    assert solid.best.preshape == 0.0 and solid.best.position[0] > 0.52
     # a 5 cm can: its lowest depths reach the table, but every slice has a depth
     # that clears it, so none is taken by the fingertips
     can = plan_grasps(cylinder_surface(0.033, 0.05, xy=(0.45, 0.0)), TABLE, config=JACO)
@@ -703,3 +708,91 @@ def test_grasps_pressing_on_sloped_faces_are_the_last_resort():
     for bad in (0.0, -0.2, 1.5, True, "0.5"):
         with pytest.raises(InvalidConfig, match="max_contact_incline"):
             GraspConfig.for_jaco(max_contact_incline=bad)
+
+
+def test_the_pads_need_friction_only_while_they_face_forward():
+    hand = HandGeometry()
+    thetas = np.linspace(0.0, hand.proximal_limit, 200)
+    demand = hand.friction_demand(thetas)
+    tilt = hand.pad_tilt(thetas)
+    assert np.allclose(demand[tilt > 0], np.tan(tilt[tilt > 0]))
+    assert np.all(demand[tilt <= 0] == 0.0) and np.all(np.diff(demand) <= 0)
+    # the open hand's pads need more friction than a 0.3 cone gives
+    assert demand[0] > 1.0
+    # at the contacts: the distal pads' demand where the tips press; a proximal
+    # phalanx met by an object while the hand is still open needs more
+    angles = np.array([[0.2, 0.3, 0.4]])
+    tips = np.stack([hand.finger_points(f, [a])[0, -1] for f, a in enumerate(angles[0])])[None]
+    knuckles = np.stack([hand.finger_points(f, [a])[0, 1] for f, a in enumerate(angles[0])])[None]
+    assert np.allclose(hand.friction_demand(angles, tips), hand.friction_demand(angles))
+    assert np.all(hand.friction_demand(angles, knuckles) > hand.friction_demand(angles, tips))
+
+
+def test_grasps_needing_more_friction_than_counted_on_go_last():
+    # a box 11 cm across its short side: its slices are met by pads tilted forward,
+    # so some of its grasps need more friction than others
+    points = box_surface((0.16, 0.11, 0.07), xy=(0.45, 0.0), yaw=0.2)
+    model = model_of(points)
+    plain = plan_grasps(points, TABLE, config=JACO)
+
+    def demands(plan):
+        verdicts = [check_grasp(g, model, table_margin=JACO.table_margin) for g in plan.grasps]
+        assert all(v.ok for v in verdicts)
+        demands = friction_demands(plan.grasps, verdicts, JACO.hand)
+        # each grasp carries the demand at its predicted contacts
+        assert np.allclose(demands, [g.friction_demand for g in plan.grasps])
+        return demands.tolist()
+
+    before = demands(plain)
+    limit = float(np.median(before))
+    assert min(before) <= limit < max(before)
+    tiered = plan_grasps(points, TABLE, config=JACO.replace(grip_friction=limit))
+    after = demands(tiered)
+    # the same grasps, those within the limit first, each part in the plain order
+    assert sorted(g.to_dict()["position"] for g in tiered.grasps) == \
+        sorted(g.to_dict()["position"] for g in plain.grasps)
+    over = [d > limit for d in after]
+    assert over == sorted(over) and not over[0] and over[-1]
+    keys = [tuple(g.position) + (g.width,) for g in plain.grasps]
+    for part in (False, True):
+        ranks = [keys.index(tuple(g.position) + (g.width,))
+                 for g, o in zip(tiered.grasps, over) if o is part]
+        assert ranks == sorted(ranks)
+    # off, or counting on more friction than any grasp needs: the plain plan
+    loose = plan_grasps(points, TABLE, config=JACO.replace(grip_friction=10.0))
+    assert [g.to_dict() for g in loose.grasps] == [g.to_dict() for g in plain.grasps]
+    for bad in (0.0, -0.1, float("nan"), True, "0.4"):
+        with pytest.raises(InvalidConfig, match="grip_friction"):
+            GraspConfig.for_jaco(grip_friction=bad)
+    with pytest.raises(InvalidConfig, match="grip_friction"):
+        GraspConfig(grip_friction=0.4)                    # needs the checks
+
+
+def test_the_centre_of_mass_proxy_is_the_seen_solids_unless_hollow():
+    from graspling.grasping.planner import _mass_centre
+
+    # a low bar 16 cm long with a block 6 cm tall at its far end: the filled columns'
+    # centroid lies 1.8 cm towards the block (96 cm^3 of bar, 36 more of block)
+    bar = box_surface((0.16, 0.03, 0.02), xy=(0.45, 0.0), rng=np.random.default_rng(0))
+    block = box_surface((0.03, 0.03, 0.06), xy=(0.515, 0.0), rng=np.random.default_rng(1))
+    points = np.concatenate([bar, block])
+    config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
+    table = _table_height(frame, local, TABLE)
+    solid = ObjectModel(frame, local, table, JACO.hand, mass_centre="columns")
+    assert solid.mass_centre[0] == pytest.approx(0.018, abs=0.003)
+    assert abs(solid.mass_centre[1]) < 0.002
+    assert np.all(ObjectModel(frame, local, table, JACO.hand).mass_centre == 0.0)   # the box
+    # the ranking follows: the best grasp lies nearer the block than the box centre
+    near = plan_grasps(points, TABLE, config=JACO).best
+    boxed = plan_grasps(points, TABLE, config=JACO.replace(mass_centre="box")).best
+    assert near.position[0] > boxed.position[0]
+    # a hollow bowl keeps the box centre, whatever its seen walls say
+    bowl = bowl_surface(0.08, 0.06, xy=(0.45, 0.0))
+    config, frame, local, _ = _prepare(bowl, TABLE, (0.0, 0.0, 0.0), JACO)
+    assert _mass_centre(frame, local, JACO) == "box"
+    assert _mass_centre(*_prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)[1:3], JACO) == "columns"
+    for bad in ("centroid", None, 1):
+        with pytest.raises(InvalidConfig, match="mass_centre"):
+            GraspConfig.for_jaco(mass_centre=bad)
+    with pytest.raises(InvalidConfig, match="mass_centre"):
+        ObjectModel(frame, local, None, JACO.hand, mass_centre="middle")
