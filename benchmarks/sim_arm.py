@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     trajectory = plan_joint_motion(q_a, q_b, arm.limits)
     _, q_ref, qd_ref, _ = trajectory.sample(arm.time_step)
     robot = SimulatedRobot(world, arm)
-    monitor = robot._approach_monitor(placed[0].body_id, placed[0].position)
+    # the monitor follows the centre of mass, as the robot tracks it
+    monitor = robot._approach_monitor(placed[0].body_id, robot._position(placed[0].body_id))
 
     def moving(n: int, check=None) -> None:
         arm.reset(q_a)

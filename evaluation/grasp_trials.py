@@ -142,6 +142,8 @@ OCRTOC_SELECTIONS = {"test": OCRTOC_SELECTION, "dev": OCRTOC_DEV_SELECTION,
 NOT_DETECTED = "not_detected"
 NO_GRASP = "no_grasp_planned"
 NOT_SET_DOWN = "not_set_down"
+#: the planners that plan with ``GraspTrialsConfig.grasp`` and its checks
+CHECKED_PLANNERS = ("heuristic", "lmlda")
 
 
 @dataclass(frozen=True)
@@ -190,8 +192,8 @@ class GraspTrialsConfig(StageConfig):
     #: without the grasps that failed (closed loop); success at the first attempt
     #: and within all attempts are reported separately
     max_attempts: int = 3
-    #: after a grasp of the checked planners (heuristic, lmlda) slipped, the next
-    #: attempts count on at most this share of the friction its pads needed
+    #: after a grasp of the heuristic planner slipped, the next attempts count on
+    #: at most this share of the friction its pads needed
     #: (:attr:`graspling.grasping.Grasp.friction_demand`, a bound on the coefficient the
     #: slip revealed): ``GraspConfig.grip_friction`` is lowered to it, so grasps that
     #: need as much are tried last. None: replan as before the slip
@@ -702,12 +704,13 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
 def _after_slip(current: GraspTrialsConfig, config: GraspTrialsConfig, planner: str,
                 record: dict) -> GraspTrialsConfig:
     """The trial's configuration after an executed attempt ``record``: when its grasp
-    slipped and ``config.slip_friction_factor`` is set, the checked planners count on
-    no more than that share of the friction the grasp needed."""
+    slipped and ``config.slip_friction_factor`` is set, the heuristic counts on no
+    more than that share of the friction the grasp needed (the ``lmlda`` planner's
+    own order would undo the ranking it changes)."""
     from graspling.sim.robot import FailureReason
 
     factor = config.slip_friction_factor
-    if (factor is None or planner not in ("heuristic", "lmlda")
+    if (factor is None or planner != "heuristic"
             or record.get("failure") != FailureReason.SLIPPED.value):
         return current
     bound = factor * float(record["grasp_object"].friction_demand)
@@ -751,7 +754,8 @@ def run_trial(world, robot, watcher: LiftWatcher, spec, orientation: int, planne
             watcher.watch(placed.body_id)
         record = _attempt(world, robot, planner, trial_config, placed, near, failed, seed,
                           chooser)
-        record["grip_friction"] = trial_config.grasp.grip_friction
+        if planner in CHECKED_PLANNERS:
+            record["grip_friction"] = trial_config.grasp.grip_friction
         records.append(record)
         if record.get("success"):
             break

@@ -125,7 +125,8 @@ class GraspConfig(StageConfig):
         ``check_feasibility``).
     quality_weights
         Weights of the antipodal quality of the predicted contacts, the closeness of
-        the grasp to the box centre and the fingers' clearance from the table.
+        the grasp to the centre of mass (its proxy: :attr:`mass_centre`) and the
+        fingers' clearance from the table.
     strategy_bonus
         Added to the quality of candidates of Algorithm 1's strategy.
     strategy_margin
@@ -276,8 +277,8 @@ class GraspConfig(StageConfig):
         a depth whose fingers would first meet the slice's top edge is dropped
         where another depth meets its side (a can's rim, not a book's edge, which
         is all a book offers). The feasible ones are ranked by
-        quality, the closeness to the box centre weighted most (an object held off
-        its centre of mass turns in the hand), Algorithm 1's strategy preferred in
+        quality, the closeness to the centre of mass (below) weighted most (an object
+        held off it turns in the hand), Algorithm 1's strategy preferred in
         proportion to how clearly the box's sizes choose it (fully from a 25%
         margin, the size of a partial view's errors on a 5-10 cm object); a finger
         may not meet the object on a face more than 66 degrees from the closing

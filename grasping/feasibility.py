@@ -23,7 +23,9 @@ For one grasp, :func:`check_grasp`
    geometry and the grasp pose, not from a constant;
 3. scores the feasible grasp: antipodal quality of the contacts (how well the
    cloud's normals at the predicted contacts line up with the closing direction),
-   distance of the grasp from the box centre, and clearance from the table.
+   distance of the grasp from the centre of mass's proxy (the box centre, or the
+   seen solid's centroid: :attr:`ObjectModel.centre_of_mass`), and clearance from
+   the table.
 
 Rejected grasps keep their reason (:attr:`Feasibility.reason`). :func:`check_grasps`
 gives the same verdicts for many grasps of one object in one compiled sweep, as
@@ -106,6 +108,10 @@ class ObjectModel:
         Closing angles the fingers are checked at, open to the limit (default
         :meth:`HandGeometry.closing_steps` of the voxel: no finger point moves more
         than a voxel from one to the next).
+    mass_centre
+        Where :attr:`centre_of_mass` lies (:data:`MASS_CENTRES`): ``"box"``, the box
+        centre; ``"columns"``, the centroid of the seen columns filled down to the
+        table, each weighted by its height (:attr:`GraspConfig.mass_centre`).
     """
 
     def __init__(self, frame: ObjectFrame, local: np.ndarray, table_height: float | None,
@@ -135,16 +141,17 @@ class ObjectModel:
         if mass_centre not in MASS_CENTRES:
             raise InvalidConfig(f"ObjectModel mass_centre must be one of {MASS_CENTRES}, got "
                                 f"{mass_centre!r}")
-        #: where the quality's ``centred`` term measures from, object frame x, y: the
-        #: box centre (the origin), or the centroid of the seen columns filled down to
-        #: the table (each weighted by its height: the solid the view shows)
-        self.mass_centre = np.zeros(2)
+        #: the proxy of the centre of mass the quality's ``centred`` term measures
+        #: from, object frame x, y: the box centre (the origin), or the centroid of the
+        #: seen columns filled down to the table (each weighted by its height: the
+        #: solid the view shows)
+        self.centre_of_mass = np.zeros(2)
         if mass_centre == "columns":
             heights = np.maximum(top - floor + 1, 0).astype(np.float64) * (top >= 0)
             if heights.sum() > 0:
                 cells = (np.indices(top.shape) + 0.5) * self.voxel          # (2, X, Y)
-                self.mass_centre = (self.lo[:2] + (cells * heights).sum(axis=(1, 2))
-                                    / heights.sum())
+                self.centre_of_mass = (self.lo[:2] + (cells * heights).sum(axis=(1, 2))
+                                       / heights.sum())
         # dilated by the finger's half thickness (Euclidean, voxel centre to voxel centre)
         grid = dilated_columns(top, floor, int(shape[2]),
                                (hand.finger_half_thickness + 1e-9) / self.voxel)
@@ -387,7 +394,7 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
         n_offsets, starts, model.grid, model.travel, model.lo, model.voxel,
         model.table, table_margin, model.chain)
     # 3. quality: nearer the vertical line through the centre of mass (its proxy,
-    # ObjectModel.mass_centre) the object turns less in the hand
+    # ObjectModel.centre_of_mass) the object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
     # the observed faces under the contacts, against the closing direction
@@ -408,7 +415,7 @@ def check_grasps(grasps: Sequence[Grasp], model: ObjectModel, table_margin: floa
                                            axis=1)
     terms = (_side_mean(alignment, model.hand.sides) if antipodal else np.zeros(G)).tolist()
     # the terms of every grasp at once, element by element as for one grasp alone
-    centre = model.mass_centre
+    centre = model.centre_of_mass
     centred = (1.0 - np.minimum(1.0, np.hypot(ps[:, 0] - centre[0], ps[:, 1] - centre[1])
                                 / reach)).tolist()
     clearance = np.minimum(1.0, (lowests - table_margin) / CLEARANCE_SCALE).tolist()
@@ -569,11 +576,11 @@ def check_grasp_reference(grasp: Grasp, model: ObjectModel, table_margin: float 
     closing = R[:, 1]
     antipodal = float(_side_mean(model.normal_alignment(contacts, closing), hand.sides))
     # nearer the vertical line through the centre of mass (its proxy,
-    # ObjectModel.mass_centre) the object turns less in the hand
+    # ObjectModel.centre_of_mass) the object turns less in the hand
     half = 0.5 * np.asarray(model.frame.extent, float)
     reach = float(np.hypot(half[0], half[1])) or 1.0
-    centred = 1.0 - min(1.0, float(np.hypot(p[0] - model.mass_centre[0],
-                                            p[1] - model.mass_centre[1])) / reach)
+    centred = 1.0 - min(1.0, float(np.hypot(p[0] - model.centre_of_mass[0],
+                                            p[1] - model.centre_of_mass[1])) / reach)
     clearance = min(1.0, (lowest - table_margin) / CLEARANCE_SCALE)
     world = contacts @ R_obj.T + origin
     return Feasibility(True, None, "", world, angles, antipodal, centred, clearance)

@@ -4,8 +4,9 @@ z is the table normal; x is the axis of largest variance of the object's points
 projected on the table (PCA, the paper's) or the long side of the smallest-area
 rectangle around that projection, its sign chosen to point away from the arm's
 base; y = z x x. The box is the bounding box of the points along these axes and its
-centre is the frame's origin (the proxy for the centre of mass of a partly seen
-object).
+centre is the frame's origin (the paper's proxy for the centre of mass of a partly
+seen object; :attr:`graspling.grasping.GraspConfig.mass_centre` offers the seen
+solid's centroid instead).
 """
 
 from __future__ import annotations

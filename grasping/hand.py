@@ -311,7 +311,8 @@ class HandGeometry(StageConfig):
             points = self.finger_points(finger, angles[:, finger])                 # (G, S, 3)
             nearest = np.argmin(np.linalg.norm(points - contacts[:, finger, None], axis=2), axis=1)
             normal = self.finger_normals(finger, angles[:, finger])[rows, nearest]  # (G, 3)
-            demand[:, finger] = np.maximum(normal[:, 2], 0.0) / np.maximum(np.abs(normal[:, 1]), 1e-6)
+            demand[:, finger] = (np.maximum(normal[:, 2], 0.0)
+                                 / np.maximum(np.abs(normal[:, 1]), 1e-6))
         return demand.reshape(theta.shape)
 
     @property

@@ -73,7 +73,8 @@ class Grasp:
     preshape: float = 0.0
     #: the friction coefficient the finger pads need at the contacts the checks
     #: predict (:func:`graspling.grasping.planner.friction_demands`); NaN when the
-    #: grasp was not checked
+    #: grasp was not checked. :meth:`turned` keeps it: the turned hand's own (its
+    #: single finger on the other side) is not checked again
     friction_demand: float = float("nan")
 
     def rotation_matrix(self) -> np.ndarray:

@@ -17,7 +17,11 @@ softness, the contents that rattle when it is shaken). Three sources give specs:
 ``"pybullet"`` or a path). :func:`create_body` puts a spec into a pybullet world.
 
 Object frame: the mesh's coordinates after ``mesh_rpy`` and ``scale`` are applied,
-so that the object stands upright with z up.
+so that the object stands upright with z up, shifted so that its origin is the
+bottom centre of the mesh's box (:func:`mesh_frame_offset`). A body's centre of
+mass is its solid's (:func:`body_mass_centre`), so pybullet's base pose (that of
+the centre of mass) is not the object frame's: :func:`frame_pose` and
+:func:`set_frame_pose` read and set the latter.
 
 Examples
 --------
@@ -465,11 +469,13 @@ def category_density(*names: str) -> tuple[float, str]:
 
 
 def mesh_volume(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, str]:
-    """Volume (m^3) the mesh encloses, scaled, and how it was found.
+    """Volume (m^3) the mesh encloses, scaled, and how it was found: the bulk volume
+    the category densities (:data:`CATEGORY_DENSITY`) are given for.
 
-    The signed volume of the closed triangle surface (divergence theorem), summed
-    over every ``o`` piece for a collision OBJ of convex pieces; the convex hull's
-    volume when the surface is not closed (the signed sum is then meaningless).
+    The signed volume of the closed triangle surface (divergence theorem); the convex
+    hull's volume when the surface is not closed (the signed sum is then
+    meaningless), as for a collision OBJ of convex pieces, whose hull takes in a
+    cup's cavity as the bulk density of a cup expects.
     """
     import open3d as o3d
     from scipy.spatial import ConvexHull, QhullError
@@ -491,61 +497,132 @@ def mesh_volume(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, st
     return hull, "convex hull"
 
 
+@functools.lru_cache(maxsize=512)
+def _cached_volume(path: str, mtime: int, name: str, scale: tuple) -> tuple[float, str]:
+    return mesh_volume(Path(path), name, scale)
+
+
 def mesh_mass_centre(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> np.ndarray:
     """Centre of mass (mesh coordinates, scaled) of the mesh as a solid of uniform
-    density: the centroid of the volume the closed surface encloses, or of its convex
-    hull when the surface is not closed (as :func:`mesh_volume` finds the volume).
-    """
-    import open3d as o3d
+    density (:func:`mesh_solid`): of the material a cup's walls hold, while its mass
+    is its bulk volume's (:func:`mesh_volume`)."""
+    return mesh_solid(path, name, scale)[1]
+
+
+def _tetra_solid(corners: np.ndarray, apex: np.ndarray, signed: bool) -> tuple[float, np.ndarray]:
+    """Volume and centroid of the solid the triangles ``corners (T, 3, 3)`` bound, from
+    the tetrahedra joining each to ``apex``: their volumes signed by the triangles'
+    winding (a closed, consistently wound surface), or all positive (the facets of a
+    convex hull seen from a point inside it, whatever their winding)."""
+    a, b, c = (corners[:, k] - apex for k in range(3))
+    volumes = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    if not signed:
+        volumes = np.abs(volumes)
+    total = float(volumes.sum())
+    if total == 0.0:
+        return 0.0, apex
+    return abs(total), apex + (volumes[:, None] * (a + b + c)).sum(axis=0) / (4.0 * total)
+
+
+def _hull_solid(points: np.ndarray, name: str, path: Path) -> tuple[float, np.ndarray]:
     from scipy.spatial import ConvexHull, QhullError
 
-    mesh = o3d.io.read_triangle_mesh(str(path))
-    vertices = np.asarray(mesh.vertices, dtype=np.float64) * np.asarray(scale, dtype=np.float64)
-    triangles = np.asarray(mesh.triangles)
-    if len(vertices) < 4:
+    if len(points) < 4:
         raise ObjectLoadError(f"object {name!r}: mesh {path} has no volume (fewer than 4 vertices)")
     try:
-        hull = ConvexHull(vertices)
+        hull = ConvexHull(points)
     except QhullError as exc:
         raise ObjectLoadError(f"object {name!r}: mesh {path} is flat, it has no volume") from exc
+    return _tetra_solid(points[hull.simplices], points[hull.vertices].mean(axis=0), signed=False)
 
-    def solid_centre(corners: np.ndarray, apex: np.ndarray, signed: bool) -> tuple[float, np.ndarray]:
-        # the tetrahedra from ``apex`` to each triangle: their volumes (signed by the
-        # triangles' winding on a closed surface; the hull's facets are not wound
-        # alike, but seen from a point inside they all bound positive volumes)
-        a, b, c = (corners[:, k] - apex for k in range(3))
-        volumes = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-        if not signed:
-            volumes = np.abs(volumes)
-        total = float(volumes.sum())
-        return total, apex + (volumes[:, None] * (a + b + c)).sum(axis=0) / (4.0 * total)
 
-    if len(triangles) and mesh.is_watertight():
-        volume, centre = solid_centre(vertices[triangles], vertices.mean(axis=0), signed=True)
-        if 0.0 < abs(volume) <= float(hull.volume) * 1.0001 and np.all(np.isfinite(centre)):
-            return centre
-    _, centre = solid_centre(vertices[hull.simplices], vertices[hull.vertices].mean(axis=0),
-                             signed=False)
-    return centre
+def _obj_pieces(path: Path) -> list[np.ndarray]:
+    """The vertices each ``o`` group of an OBJ's faces uses (one array per group that
+    has faces); [] when the file is not an OBJ or has fewer than two such groups."""
+    if Path(path).suffix.lower() != ".obj":
+        return []
+    vertices, pieces, current = [], [], None
+    with open(path, errors="replace") as handle:
+        for line in handle:
+            if line.startswith("v "):
+                vertices.append(line.split()[1:4])
+            elif line.startswith("o ") or line.startswith("g "):
+                current = set()
+                pieces.append(current)
+            elif line.startswith("f "):
+                if current is None:
+                    current = set()
+                    pieces.append(current)
+                current.update(int(token.split("/")[0]) for token in line.split()[1:])
+    pieces = [piece for piece in pieces if piece]
+    if len(pieces) < 2:
+        return []
+    table = np.asarray(vertices, dtype=np.float64)
+    # OBJ indices count from 1, or back from the end when negative
+    return [table[[i - 1 if i > 0 else len(table) + i for i in sorted(piece)]] for piece in pieces]
+
+
+def mesh_solid(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, np.ndarray, str]:
+    """Volume (m^3), centre of mass (mesh coordinates, scaled; uniform density) and
+    how they were found, for the solid the mesh stands for:
+
+    - ``"convex pieces"``: an OBJ of several ``o`` groups (a collision mesh of convex
+      pieces, what pybullet collides with): each piece's convex hull, their volumes
+      summed and their centroids weighted by them;
+    - ``"closed surface"``: a closed surface (after merging duplicated vertices, as
+      STL files repeat them; consistently wound): the divergence theorem;
+    - ``"convex hull"``: otherwise, the hull of every vertex (an open surface
+      encloses nothing the signed sum could measure).
+    """
+    import open3d as o3d
+
+    path = Path(path)
+    factor = np.asarray(scale, dtype=np.float64)
+    pieces = _obj_pieces(path)
+    if pieces:
+        solids = []
+        for piece in pieces:
+            try:
+                solids.append(_hull_solid(piece * factor, name, path))
+            except ObjectLoadError:
+                continue                # a flat piece bounds no volume
+        volumes = np.array([volume for volume, _ in solids])
+        if len(solids) and volumes.sum() > 0:
+            centres = np.array([c for _, c in solids])
+            centre = (volumes[:, None] * centres).sum(axis=0) / volumes.sum()
+            return float(volumes.sum()), centre, "convex pieces"
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    mesh.remove_duplicated_vertices()
+    vertices = np.asarray(mesh.vertices, dtype=np.float64) * factor
+    hull_volume, hull_centre = _hull_solid(vertices, name, path)
+    if len(mesh.triangles) and mesh.is_watertight() and mesh.is_orientable():
+        mesh.orient_triangles()
+        triangles = np.asarray(mesh.triangles)
+        volume, centre = _tetra_solid(vertices[triangles], vertices.mean(axis=0), signed=True)
+        if 0.0 < volume <= hull_volume * 1.0001 and np.all(np.isfinite(centre)):
+            return volume, centre, "closed surface"
+    return hull_volume, hull_centre, "convex hull"
 
 
 @functools.lru_cache(maxsize=512)
-def _cached_mass_centre(path: str, mtime: int, name: str, scale: tuple) -> tuple[float, ...]:
-    return tuple(float(v) for v in mesh_mass_centre(Path(path), name, scale))
+def _cached_solid(path: str, mtime: int, name: str, scale: tuple) -> tuple[float, tuple, str]:
+    volume, centre, how = mesh_solid(Path(path), name, scale)
+    return volume, tuple(float(v) for v in centre), how
 
 
-def body_mass_centre(spec: ObjectSpec) -> list[float]:
+def body_mass_centre(spec: ObjectSpec, offset=None) -> list[float]:
     """Where :func:`create_body` puts the body's centre of mass, in the object frame
-    (:func:`mesh_frame_offset`: origin at the bottom centre of the upright mesh): the
-    mass centre of the shape it collides with (:func:`mesh_mass_centre`), turned
-    upright and shifted as the mesh is."""
+    (:func:`mesh_frame_offset`: origin at the bottom centre of the upright mesh, or
+    ``offset`` when the caller has it): the centre of mass of the shape it collides
+    with (:func:`mesh_solid`), turned upright and shifted as the mesh is."""
     from scipy.spatial.transform import Rotation
 
     mesh = Path(spec.collision_mesh if spec.collision_mesh is not None else spec.visual_mesh)
-    centre = np.asarray(_cached_mass_centre(str(mesh.resolve()), mesh.stat().st_mtime_ns,
-                                            spec.name, tuple(float(s) for s in spec.scale3)))
-    upright = Rotation.from_euler("xyz", spec.mesh_rpy).as_matrix() @ centre
-    return [float(v) for v in upright + np.asarray(mesh_frame_offset(spec))]
+    _, centre, _ = _cached_solid(str(mesh.resolve()), mesh.stat().st_mtime_ns, spec.name,
+                                 tuple(float(s) for s in spec.scale3))
+    upright = Rotation.from_euler("xyz", spec.mesh_rpy).as_matrix() @ np.asarray(centre)
+    shift = mesh_frame_offset(spec) if offset is None else offset
+    return [float(v) for v in upright + np.asarray(shift, dtype=np.float64)]
 
 
 def physical_properties(name: str, category: str, mesh: Path, scale=1.0, *, mass=None,
@@ -576,11 +653,6 @@ def physical_properties(name: str, category: str, mesh: Path, scale=1.0, *, mass
     else:
         out.update(friction=float(friction), friction_source=friction_source)
     return out
-
-
-@functools.lru_cache(maxsize=512)
-def _cached_volume(path: str, mtime: int, name: str, scale: tuple) -> tuple[float, str]:
-    return mesh_volume(Path(path), name, scale)
 
 
 def load_library(source: str | Path | ObjectLibrary, cache_dir: str | Path | None = None) -> ObjectLibrary:
@@ -687,7 +759,8 @@ def create_body(spec: ObjectSpec, client: int, position=(0.0, 0.0, 0.0),
                 orientation=(0.0, 0.0, 0.0, 1.0), cache_dir: Path | None = None) -> int:
     """Create the object's rigid body in a pybullet world; returns its body id.
 
-    ``orientation`` is a quaternion in pybullet's (x, y, z, w) order.
+    ``position`` and ``orientation`` (a quaternion in pybullet's x, y, z, w order)
+    are the object frame's; the centre of mass is put at :func:`body_mass_centre`.
 
     Raises
     ------
@@ -727,7 +800,7 @@ def create_body(spec: ObjectSpec, client: int, position=(0.0, 0.0, 0.0),
     body = p.createMultiBody(baseMass=spec.mass, baseCollisionShapeIndex=collision_id,
                              baseVisualShapeIndex=visual_id, basePosition=list(position),
                              baseOrientation=list(orientation),
-                             baseInertialFramePosition=body_mass_centre(spec),
+                             baseInertialFramePosition=body_mass_centre(spec, offset),
                              physicsClientId=client)
     if body < 0:
         raise ObjectLoadError(f"object {spec.name!r}: pybullet refused to create the body")

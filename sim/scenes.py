@@ -51,7 +51,8 @@ from graspling.config import StageConfig, require_positive, require_range
 from graspling.errors import (DatasetError, GrasplingError, InvalidConfig, ObjectLoadError,
                               ObjectNotSettled)
 from .camera import CameraConfig, NoiseConfig, look_at
-from .objects import ObjectLibrary, ObjectSpec, create_body, load_library
+from .objects import (ObjectLibrary, ObjectSpec, create_body, frame_pose, load_library,
+                      set_frame_pose)
 from .world import TabletopWorld, WorldConfig
 
 log = logging.getLogger(__name__)
@@ -326,10 +327,11 @@ def _drop(world: TabletopWorld, item, others: list[_Body] = (), clearance: float
     xy = np.asarray(xy, dtype=float)
 
     def place(xy):
-        p.resetBasePositionAndOrientation(me.body, [xy[0], xy[1], 2.0], orientation, physicsClientId=c)
+        # the object frame (its bottom centre) at xy, not pybullet's base (its centre of mass)
+        set_frame_pose(me.body, [xy[0], xy[1], 2.0], orientation, c)
         low, _ = p.getAABB(me.body, -1, physicsClientId=c)
         z = 2.0 - low[2] + z_base + clearance
-        p.resetBasePositionAndOrientation(me.body, [xy[0], xy[1], z], orientation, physicsClientId=c)
+        set_frame_pose(me.body, [xy[0], xy[1], z], orientation, c)
 
     place(xy)
     for _ in range(40):
@@ -337,8 +339,7 @@ def _drop(world: TabletopWorld, item, others: list[_Body] = (), clearance: float
                 any(pt[8] < -0.001 for pt in p.getClosestPoints(me.body, o.body, 0.0, physicsClientId=c))]
         if not hits:
             break
-        away = xy - np.mean([p.getBasePositionAndOrientation(o.body, physicsClientId=c)[0][:2]
-                             for o in hits], axis=0)
+        away = xy - np.mean([frame_pose(o.body, c)[0][:2] for o in hits], axis=0)
         norm = np.linalg.norm(away)
         away = away / norm if norm > 1e-6 else np.array([1.0, 0.0])
         xy = xy + 0.004 * away

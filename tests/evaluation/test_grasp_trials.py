@@ -561,10 +561,10 @@ def test_after_a_slip_the_checked_planners_count_on_less_friction():
     # a second slip lowers it further, never raises it
     lower = _after_slip(after, config, "heuristic", slipped(0.5))
     assert lower.grasp.grip_friction == pytest.approx(0.4)
-    assert _after_slip(lower, config, "lmlda", slipped()).grasp.grip_friction == pytest.approx(0.4)
     # other failures, other planners, pads facing the palm, or the setting off: unchanged
     for planner, record, trial in (("heuristic", slipped(failure="empty_hand"), config),
                                    ("centroid_top", slipped(), config),
+                                   ("lmlda", slipped(), config),
                                    ("antipodal", slipped(), config),
                                    ("heuristic", slipped(0.0), config),
                                    ("heuristic", slipped(float("nan")), config),

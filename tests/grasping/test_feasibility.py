@@ -779,9 +779,9 @@ def test_the_centre_of_mass_proxy_is_the_seen_solids_unless_hollow():
     config, frame, local, _ = _prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)
     table = _table_height(frame, local, TABLE)
     solid = ObjectModel(frame, local, table, JACO.hand, mass_centre="columns")
-    assert solid.mass_centre[0] == pytest.approx(0.018, abs=0.003)
-    assert abs(solid.mass_centre[1]) < 0.002
-    assert np.all(ObjectModel(frame, local, table, JACO.hand).mass_centre == 0.0)   # the box
+    assert solid.centre_of_mass[0] == pytest.approx(0.018, abs=0.003)
+    assert abs(solid.centre_of_mass[1]) < 0.002
+    assert np.all(ObjectModel(frame, local, table, JACO.hand).centre_of_mass == 0.0)   # the box
     # the ranking follows: the best grasp lies nearer the block than the box centre
     near = plan_grasps(points, TABLE, config=JACO).best
     boxed = plan_grasps(points, TABLE, config=JACO.replace(mass_centre="box")).best

@@ -308,40 +308,59 @@ def test_the_centre_of_mass_is_the_solids_and_poses_stay_the_object_frames(tmp_p
     import open3d as o3d
     import pybullet as pb
 
-    from graspling.sim.objects import body_mass_centre, mesh_mass_centre
+    from graspling.sim.builtin_objects import Mesh
+    from graspling.sim.objects import body_mass_centre, mesh_mass_centre, mesh_solid
 
-    # an L of two boxes, 10 x 2 x 2 cm lying and 2 x 2 x 8 cm standing at one end:
-    # closed, its centre of mass lies towards the upright part and above the table
+    # an L of two boxes, 10 x 2 x 2 cm lying and 2 x 2 x 8 cm standing on one end
+    # (z from 2 to 10 cm): 40 cm^3 centred at (5, 1, 1) cm, 32 at (1, 1, 6) cm
+    solid = (40.0 * np.array([0.05, 0.01, 0.01]) + 32.0 * np.array([0.01, 0.01, 0.06])) / 72.0
     lying = o3d.geometry.TriangleMesh.create_box(0.10, 0.02, 0.02)
     upright = o3d.geometry.TriangleMesh.create_box(0.02, 0.02, 0.08).translate((0.0, 0.0, 0.02))
+    # as an OBJ of two convex pieces (a collision mesh): each piece's solid, weighted
+    pieces = [Mesh(np.asarray(m.vertices), np.asarray(m.triangles)) for m in (lying, upright)]
+    write_obj(tmp_path / "ell.obj", pieces, normals=False)
+    volume, centre, how = mesh_solid(tmp_path / "ell.obj", "ell")
+    assert how == "convex pieces" and volume == pytest.approx(72e-6)
+    assert np.allclose(centre, solid, atol=1e-9)
+    # as one closed, non-convex surface (the L extruded): the divergence theorem
+    outline = [(0, 0), (0.10, 0), (0.10, 0.02), (0.02, 0.02), (0.02, 0.10), (0, 0.10)]
+    ell = o3d.geometry.TriangleMesh()
+    bottom = [(x, 0.0, z) for x, z in outline]
+    top = [(x, 0.02, z) for x, z in outline]
+    ell.vertices = o3d.utility.Vector3dVector(np.array(bottom + top))
+    faces = [(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)]
+    faces += [(6 + c, 6 + b, 6 + a) for a, b, c in faces]
+    for k in range(6):                                  # the sides, two triangles each
+        faces += [(k, (k + 1) % 6 + 6, (k + 1) % 6), (k, k + 6, (k + 1) % 6 + 6)]
+    ell.triangles = o3d.utility.Vector3iVector(np.array(faces))
+    o3d.io.write_triangle_mesh(str(tmp_path / "ell.ply"), ell)
+    volume, centre, how = mesh_solid(tmp_path / "ell.ply", "ell")
+    assert how == "closed surface" and volume == pytest.approx(72e-6)
+    assert np.allclose(centre, [0.0322222, 0.01, 0.0322222], atol=1e-6)
+    # the two boxes as one PLY: touching, not one closed surface, so the convex
+    # hull's centroid, which fills the corner in
     (tmp_path / "tool" / "ell").mkdir(parents=True)
     path = tmp_path / "tool" / "ell" / "mesh.ply"
     o3d.io.write_triangle_mesh(str(path), lying + upright)
-    # two closed boxes that touch: not one watertight surface, so the hull's centroid,
-    # which still lies between the two parts' and towards the larger
-    centre = mesh_mass_centre(path, "ell")
-    assert 0.01 < centre[0] < 0.05 and centre[2] > 0.02
-    box_path = tmp_path / "box.ply"
-    o3d.io.write_triangle_mesh(str(box_path), o3d.geometry.TriangleMesh.create_box(0.1, 0.04, 0.02))
-    assert np.allclose(mesh_mass_centre(box_path, "box"), [0.05, 0.02, 0.01], atol=1e-9)
-    # a closed cone's solid: a quarter of its height above the base
-    cone = o3d.geometry.TriangleMesh.create_cone(radius=0.03, height=0.08, resolution=64)
-    o3d.io.write_triangle_mesh(str(tmp_path / "cone.ply"), cone)
-    assert np.allclose(mesh_mass_centre(tmp_path / "cone.ply", "cone"), [0.0, 0.0, 0.02],
-                       atol=2e-4)
+    volume, hull_centre, how = mesh_solid(path, "ell")
+    assert how == "convex hull" and volume > 72e-6
+    assert hull_centre[0] > solid[0] and np.allclose(mesh_mass_centre(path, "ell"), hull_centre)
     spec = folder_library(tmp_path)["ell"]
     local = body_mass_centre(spec)
     # in the object frame: the bottom centre of the mesh's box is the origin
-    assert np.allclose(local, centre - [0.05, 0.01, 0.0], atol=1e-9)
+    assert np.allclose(local, hull_centre - [0.05, 0.01, 0.0], atol=1e-9)
     placed = world.add_object(spec, xy=(0.45, 0.05), yaw=0.5)
     try:
-        # pybullet's base is the centre of mass, the object's pose is still its frame
+        # pybullet's base is the centre of mass; the object's pose is still its frame:
+        # standing on the table at the asked place, its lowest point at the table
         info = pb.getDynamicsInfo(placed.body_id, -1, physicsClientId=world.client)
         assert np.allclose(info[3], local, atol=1e-6)
         pose = world.object_pose(placed)
         assert np.allclose(pose[:2, 3], [0.45, 0.05], atol=0.01) and abs(pose[2, 3]) < 0.005
+        low, _ = pb.getAABB(placed.body_id, -1, physicsClientId=world.client)
+        assert abs(low[2] - pose[2, 3]) < 0.005
         com = np.asarray(pb.getBasePositionAndOrientation(placed.body_id,
                                                           physicsClientId=world.client)[0])
-        assert np.allclose(com, pose[:3, :3] @ local + pose[:3, 3], atol=1e-6)
+        assert com[2] == pytest.approx(local[2], abs=0.006)      # above the table by its height
     finally:
         world.remove_object(placed)

@@ -24,7 +24,7 @@ def _floating(spec, with_contents: bool, seed: int = 0):
     pb.setGravity(0, 0, -9.81, physicsClientId=client)
     pb.setTimeStep(DT, physicsClientId=client)
     body = create_body(spec, client, (0.0, 0.0, 0.3))
-    centre = [0.0, 0.0, 0.05]
+    centre = [0.0, 0.0, 0.05]           # the held point, 5 cm above the centre of mass
     holder = pb.createConstraint(body, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], centre, [0.0, 0.0, 0.35],
                                  physicsClientId=client)
     pb.changeConstraint(holder, maxForce=500.0, physicsClientId=client)
