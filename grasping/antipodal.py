@@ -167,8 +167,8 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     """
     from scipy.spatial import cKDTree
 
-    from .planner import (_mass_centre, _no_grasp_reason, _prepare, _table_height, _with_score,
-                          friction_demands)
+    from .planner import (_mass_centre, _no_grasp_reason, _prepare, _rims, _table_height,
+                          _with_score, friction_demands)
 
     config = AntipodalConfig() if config is None else config
     if not isinstance(config, AntipodalConfig):
@@ -190,7 +190,7 @@ def plan_antipodal(points, table_plane=(0.0, 0.0, 1.0), arm_base=(0.0, 0.0, 0.0)
     normals = _normals(thin, tree, config.normal_k)
     rng = np.random.default_rng(config.seed)
     model = ObjectModel(frame, local, _table_height(frame, local, table_plane), grasp_config.hand,
-                        mass_centre=_mass_centre(frame, local, grasp_config))
+                        mass_centre=_mass_centre(grasp_config, _rims(frame, local, grasp_config)))
     opening = min(grasp_config.gripper_max_width, grasp_config.hand.max_opening)
     cone = np.cos(np.arctan(config.friction))
     up = np.array([0.0, 0.0, 1.0])

@@ -234,9 +234,11 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
 
     quality_ranking = config.ranking == "quality"
     contact_check = config.min_contact_alignment > 0
+    # the rim points of a hollow object: its rim grasps, and where its weight lies
+    rims = _rims(frame, local, config)
     model = ObjectModel(frame, local, table_height, config.hand,
                         normals=quality_ranking or contact_check,
-                        mass_centre=_mass_centre(frame, local, config))
+                        mass_centre=_mass_centre(config, rims))
     rejected: dict[str, dict[str, int]] = {}
     messages: dict[str, str] = {}
     feasible: list[tuple] = []
@@ -255,10 +257,9 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
             verdicts = _off_the_edge(verdicts, [variant[-1] for variant in variants],
                                      candidates.tops, config.edge_margin)
         if strategy is GraspStrategy.TOP and config.rim_grip is not None:
-            points = rim_candidates(local, frame.extent, config, config.rim_depth, config.rim_grip)
             hollow = [(0.0, 0.0, grasp) for grasp in _rim_grasps(frame, local, model, approach,
-                                                                 closing, config, points)]
-            if (config.centroid_grasp and len(points)
+                                                                 closing, config, rims)]
+            if (config.centroid_grasp and len(rims)
                     and frame.extent[GEOMETRY[strategy].width_axis] > config.gripper_max_width):
                 # a hollow object wider than the open hand: the baseline's grasp, checked,
                 # at the depths a top slice is tried at
@@ -321,16 +322,21 @@ def _checked_plan(frame: ObjectFrame, local: np.ndarray, chosen: GraspStrategy, 
     return GraspPlan(tuple(g for _, _, g in keyed), frame, chosen, None, rejected, messages)
 
 
-def _mass_centre(frame: ObjectFrame, local: np.ndarray, config: GraspConfig) -> str:
-    """:attr:`GraspConfig.mass_centre`, but the box centre for a hollow object (a
-    cavity the rim grasps would find): its seen columns are walls filled to the rim
+def _rims(frame: ObjectFrame, local: np.ndarray, config: GraspConfig) -> np.ndarray:
+    """The rim points of a hollow object (:func:`rim_candidates` at ``rim_grip``),
+    ``(0, 3)`` when ``rim_grip`` is off or no cavity is found."""
+    if config.rim_grip is None:
+        return np.zeros((0, 3))
+    return rim_candidates(local, frame.extent, config, config.rim_depth, config.rim_grip)
+
+
+def _mass_centre(config: GraspConfig, rims: np.ndarray) -> str:
+    """:attr:`GraspConfig.mass_centre`, but the box centre for a hollow object (one
+    with ``rims``, :func:`_rims`): its seen columns are walls filled to the rim
     beside a cavity filled to its seen floor, and the near wall's inside is hidden,
     so their centroid leans towards the walls the camera sees, while the walls
     standing all round put the centre of mass near the box's centre."""
-    if config.mass_centre == "box" or config.rim_grip is None:
-        return config.mass_centre
-    hollow = len(rim_candidates(local, frame.extent, config, config.rim_depth, config.rim_grip))
-    return "box" if hollow else config.mass_centre
+    return "box" if len(rims) else config.mass_centre
 
 
 def friction_demands(grasps, verdicts, hand) -> np.ndarray:

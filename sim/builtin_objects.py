@@ -434,7 +434,8 @@ def builtin_shapes(categories: list[str] | None = None) -> list[BuiltinShape]:
                                    color=tuple(float(c) for c in color),
                                    friction=float(extras.get("friction", 0.8)),
                                    softness=float(extras.get("softness", 0.0)),
-                                   rolling_friction=float(extras.get("rolling_friction", 0.0005)),
+                                   rolling_friction=float(extras.get(
+                                       "rolling_friction", BuiltinShape.rolling_friction)),
                                    rattle=extras.get("rattle"), parameters=dict(params)))
     return shapes
 

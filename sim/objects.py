@@ -478,17 +478,11 @@ def mesh_volume(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, st
     cup's cavity as the bulk density of a cup expects.
     """
     import open3d as o3d
-    from scipy.spatial import ConvexHull, QhullError
 
     mesh = o3d.io.read_triangle_mesh(str(path))
     vertices = np.asarray(mesh.vertices, dtype=np.float64) * np.asarray(scale, dtype=np.float64)
     triangles = np.asarray(mesh.triangles)
-    if len(vertices) < 4:
-        raise ObjectLoadError(f"object {name!r}: mesh {path} has no volume (fewer than 4 vertices)")
-    try:
-        hull = float(ConvexHull(vertices).volume)
-    except QhullError as exc:
-        raise ObjectLoadError(f"object {name!r}: mesh {path} is flat, it has no volume") from exc
+    hull = float(_convex_hull(vertices, name, path).volume)
     if len(triangles) and mesh.is_watertight():
         a, b, c = (vertices[triangles[:, k]] for k in range(3))
         signed = abs(float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6.0)
@@ -500,13 +494,6 @@ def mesh_volume(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, st
 @functools.lru_cache(maxsize=512)
 def _cached_volume(path: str, mtime: int, name: str, scale: tuple) -> tuple[float, str]:
     return mesh_volume(Path(path), name, scale)
-
-
-def mesh_mass_centre(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """Centre of mass (mesh coordinates, scaled) of the mesh as a solid of uniform
-    density (:func:`mesh_solid`): of the material a cup's walls hold, while its mass
-    is its bulk volume's (:func:`mesh_volume`)."""
-    return mesh_solid(path, name, scale)[1]
 
 
 def _tetra_solid(corners: np.ndarray, apex: np.ndarray, signed: bool) -> tuple[float, np.ndarray]:
@@ -524,15 +511,21 @@ def _tetra_solid(corners: np.ndarray, apex: np.ndarray, signed: bool) -> tuple[f
     return abs(total), apex + (volumes[:, None] * (a + b + c)).sum(axis=0) / (4.0 * total)
 
 
-def _hull_solid(points: np.ndarray, name: str, path: Path) -> tuple[float, np.ndarray]:
+def _convex_hull(points: np.ndarray, name: str, path: Path):
+    """scipy's convex hull of a mesh's points; :class:`ObjectLoadError` when they bound
+    no volume."""
     from scipy.spatial import ConvexHull, QhullError
 
     if len(points) < 4:
         raise ObjectLoadError(f"object {name!r}: mesh {path} has no volume (fewer than 4 vertices)")
     try:
-        hull = ConvexHull(points)
+        return ConvexHull(points)
     except QhullError as exc:
         raise ObjectLoadError(f"object {name!r}: mesh {path} is flat, it has no volume") from exc
+
+
+def _hull_solid(points: np.ndarray, name: str, path: Path) -> tuple[float, np.ndarray]:
+    hull = _convex_hull(points, name, path)
     return _tetra_solid(points[hull.simplices], points[hull.vertices].mean(axis=0), signed=False)
 
 
@@ -564,7 +557,8 @@ def _obj_pieces(path: Path) -> list[np.ndarray]:
 
 def mesh_solid(path: Path, name: str, scale=(1.0, 1.0, 1.0)) -> tuple[float, np.ndarray, str]:
     """Volume (m^3), centre of mass (mesh coordinates, scaled; uniform density) and
-    how they were found, for the solid the mesh stands for:
+    how they were found, for the solid the mesh stands for (its material: a cup's
+    walls, while its mass is its bulk volume's, :func:`mesh_volume`):
 
     - ``"convex pieces"``: an OBJ of several ``o`` groups (a collision mesh of convex
       pieces, what pybullet collides with): each piece's convex hull, their volumes

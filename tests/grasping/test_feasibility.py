@@ -769,7 +769,7 @@ def test_grasps_needing_more_friction_than_counted_on_go_last():
 
 
 def test_the_centre_of_mass_proxy_is_the_seen_solids_unless_hollow():
-    from graspling.grasping.planner import _mass_centre
+    from graspling.grasping.planner import _mass_centre, _rims
 
     # a low bar 16 cm long with a block 6 cm tall at its far end: the filled columns'
     # centroid lies 1.8 cm towards the block (96 cm^3 of bar, 36 more of block)
@@ -789,8 +789,9 @@ def test_the_centre_of_mass_proxy_is_the_seen_solids_unless_hollow():
     # a hollow bowl keeps the box centre, whatever its seen walls say
     bowl = bowl_surface(0.08, 0.06, xy=(0.45, 0.0))
     config, frame, local, _ = _prepare(bowl, TABLE, (0.0, 0.0, 0.0), JACO)
-    assert _mass_centre(frame, local, JACO) == "box"
-    assert _mass_centre(*_prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)[1:3], JACO) == "columns"
+    assert _mass_centre(JACO, _rims(frame, local, JACO)) == "box"
+    assert _mass_centre(JACO, _rims(*_prepare(points, TABLE, (0.0, 0.0, 0.0), JACO)[1:3], JACO)) \
+        == "columns"
     for bad in ("centroid", None, 1):
         with pytest.raises(InvalidConfig, match="mass_centre"):
             GraspConfig.for_jaco(mass_centre=bad)

@@ -309,7 +309,7 @@ def test_the_centre_of_mass_is_the_solids_and_poses_stay_the_object_frames(tmp_p
     import pybullet as pb
 
     from graspling.sim.builtin_objects import Mesh
-    from graspling.sim.objects import body_mass_centre, mesh_mass_centre, mesh_solid
+    from graspling.sim.objects import body_mass_centre, mesh_solid
 
     # an L of two boxes, 10 x 2 x 2 cm lying and 2 x 2 x 8 cm standing on one end
     # (z from 2 to 10 cm): 40 cm^3 centred at (5, 1, 1) cm, 32 at (1, 1, 6) cm
@@ -344,7 +344,7 @@ def test_the_centre_of_mass_is_the_solids_and_poses_stay_the_object_frames(tmp_p
     o3d.io.write_triangle_mesh(str(path), lying + upright)
     volume, hull_centre, how = mesh_solid(path, "ell")
     assert how == "convex hull" and volume > 72e-6
-    assert hull_centre[0] > solid[0] and np.allclose(mesh_mass_centre(path, "ell"), hull_centre)
+    assert hull_centre[0] > solid[0]
     spec = folder_library(tmp_path)["ell"]
     local = body_mass_centre(spec)
     # in the object frame: the bottom centre of the mesh's box is the origin
