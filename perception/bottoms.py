@@ -30,8 +30,12 @@ walls. So, on a raster of the band's points in the plane (cells one voxel wide):
    (a book holder against a cup, in rendered clutter) joins only if it touches the bottom within
    the tolerance.
 
-A bottom that meets a single cluster is left to the table: that object was not
-split, and its points stay as the segmentation gave them. The join works on the
+A bottom that meets a single cluster is left to the table by the Euclidean
+clustering: that object was not split, and its points stay as the segmentation gave
+them. The convex segmentation joins containers by its own rules, so there the
+bottoms merge no segments; a bottom inside the hull of one segment (a bowl, a plate
+or a tray it found whole) joins that segment instead (``single``), so that the
+object is its walls and its bottom, as labelled in the scenes. The join works on the
 clusters the segmentation kept: a wall fragment smaller than the clusters' minimum
 size is not there to be joined, and the merged object is not held to their maximum
 size (the detection constraints judge its box afterwards).
@@ -117,7 +121,8 @@ def bottom_patches(uvh_table: np.ndarray, uv_objects: np.ndarray, cell: float,
 def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: np.ndarray,
                          cell: float, reach: float, bottom_height: float,
                          min_cells: int, near: float | None = None,
-                         viewer: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                         viewer: np.ndarray | None = None, merge: bool = True,
+                         single: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge the clusters joined by a container's bottom (see the module).
 
     Parameters
@@ -139,6 +144,14 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
         joined unless it touches the bottom within ``near``.
     bottom_height, min_cells
         The least mean height (m) and size (cells) of a bottom.
+    merge
+        Whether the clusters that one bottom joins are merged (with the bottom's
+        points); False leaves such bottoms to the table, for a segmentation that
+        parts containers by its own rules.
+    single
+        Whether a bottom that meets one cluster only, inside that cluster's hull, joins
+        it: the container was not split, but its bottom is still its own (the whole
+        inside of a bowl or a plate, not only its walls).
 
     Returns
     -------
@@ -170,7 +183,7 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
     labels = np.asarray(labels, dtype=np.int64)
     empty = np.zeros(0, dtype=np.int64)
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
-    if n_clusters < 2 or len(uvh_table) == 0:
+    if n_clusters < (1 if single else 2) or len(uvh_table) == 0:
         return labels, empty, empty
     lo, cells, patches = _bottoms(uvh_table, uv_objects, cell, bottom_height, min_cells)
     if not patches:
@@ -215,8 +228,9 @@ def join_through_bottoms(uvh_table: np.ndarray, uv_objects: np.ndarray, labels: 
                 if cosine >= 0.5:
                     touched.append(int(label))
         touched = np.array(touched, dtype=np.int64)
-        if len(touched) < 2 or not _enclosed(np.unique(cells[members], axis=0), object_cells[
-                np.isin(labels, touched)]):
+        if not (len(touched) == 1 and single or len(touched) >= 2 and merge):
+            continue
+        if not _enclosed(np.unique(cells[members], axis=0), object_cells[np.isin(labels, touched)]):
             continue
         first = root(int(touched[0]))
         for other in touched[1:]:

@@ -665,6 +665,12 @@ def _stack_split(heights: np.ndarray, up: np.ndarray, uv: np.ndarray,
             continue
         if heights[upper].max() < level + config.stack_min_height:
             continue
+        # A face that slopes (a lying book tilted on what it leans on) goes on up into
+        # what looks like an upper part: that part is the same face, not an object on it
+        distance = _plane_distance(uv[on_face], heights[on_face], uv[upper], heights[upper],
+                                   math.cos(math.radians(config.stack_face_tolerance)))
+        if np.mean(distance < 0.5 * config.stack_min_height) > 0.5:
+            continue
         # A face seen inside the footprint of what rises above it is enclosed by it
         # (the bottom of a bowl or a mug); a supporting face is seen where the object
         # on it does not cover it, so outside its footprint.
@@ -681,6 +687,20 @@ def _stack_split(heights: np.ndarray, up: np.ndarray, uv: np.ndarray,
                 continue
         return upper
     return None
+
+
+def _plane_distance(face_uv: np.ndarray, face_heights: np.ndarray, uv: np.ndarray,
+                    heights: np.ndarray, min_up: float) -> np.ndarray:
+    """The distances of the points ``(uv, heights)`` from the least-squares plane of
+    the face points ``(face_uv, face_heights)`` (all in the table's frame), or from the
+    level plane through the face where that plane's normal is less than ``min_up``
+    (a cosine) up: a narrow strip of face does not fix its tilt."""
+    face = np.column_stack([face_uv, face_heights])
+    centre = face.mean(axis=0)
+    normal = np.linalg.svd(face - centre, full_matrices=False)[2][-1]
+    if abs(normal[2]) < min_up:
+        normal = np.array([0.0, 0.0, 1.0])
+    return np.abs((np.column_stack([uv, heights]) - centre) @ normal)
 
 
 def _inside_hull(polygon_points: np.ndarray, queries: np.ndarray, margin: float = 0.0

@@ -86,8 +86,9 @@ def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx
     table."""
     from .bottoms import DEFAULT_CELL, join_through_bottoms
 
-    if labels.max() < 1:
-        # one cluster or none: nothing to join (the table is not projected)
+    convex = config.clustering.method == "convex"
+    if labels.max() < (0 if convex else 1):
+        # no cluster (or, to merge, one): nothing to join (the table is not projected)
         return above_idx, labels, np.zeros(0, dtype=np.int64)
     uvh = hull.to_plane_frame(down.points[inliers])
     uv_objects = hull.to_plane_frame(down.points[above_idx])[:, :2]
@@ -98,7 +99,7 @@ def _join_through_bottoms(down: PointCloud, hull, inliers: np.ndarray, above_idx
     merged, bottom, bottom_labels = join_through_bottoms(
         uvh, uv_objects, labels, voxel if voxel > 0 else DEFAULT_CELL,
         config.prism.bottom_reach, config.prism.bottom_height, config.prism.bottom_min_cells,
-        near=config.clustering.tolerance, viewer=viewer)
+        near=config.clustering.tolerance, viewer=viewer, merge=not convex, single=convex)
     if len(bottom) == 0:
         return above_idx, labels, bottom
     moved = np.asarray(inliers)[bottom]
@@ -193,7 +194,7 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
     labels = segment_above(down.select(above_idx), plane, config)
     prism = config.prism
     if (prism.bottom_height is not None and prism.bottom_height < prism.min_height
-            and config.clustering.method == "euclidean" and len(labels)):
+            and len(labels)):
         above_idx, labels, moved = _join_through_bottoms(down, hull, fit.inliers, above_idx,
                                                          labels, config)
         is_table[moved] = False

@@ -86,6 +86,34 @@ def test_a_bottom_too_small_or_one_cluster_changes_nothing():
     assert np.array_equal(labels, whole) and len(bottom) == 0
 
 
+def test_a_bottom_inside_one_cluster_joins_it_when_asked():
+    table, ring, halves = _ring_scene()
+    whole = np.zeros(len(ring), dtype=np.int64)
+    labels, bottom, bottom_labels = join_through_bottoms(table, ring, whole, CELL, REACH,
+                                                         HEIGHT, MIN_CELLS, single=True)
+    assert np.array_equal(labels, whole)
+    assert len(bottom) == np.count_nonzero(table[:, 2] > 0) and set(bottom_labels.tolist()) == {0}
+    # without merging, two halves keep their labels and the bottom stays with the table
+    labels, bottom, _ = join_through_bottoms(table, ring, halves, CELL, REACH, HEIGHT,
+                                             MIN_CELLS, merge=False, single=True)
+    assert np.array_equal(labels, halves) and len(bottom) == 0
+    # a cluster that does not enclose the raised patch does not take it
+    one_half = ring[halves == 1]
+    labels, bottom, _ = join_through_bottoms(table, one_half, np.zeros(len(one_half), np.int64),
+                                             CELL, REACH, HEIGHT, MIN_CELLS, single=True)
+    assert len(bottom) == 0
+
+
+def test_convex_detection_gives_a_whole_bowl_its_bottom():
+    rng = np.random.default_rng(3)
+    cloud = _bowl_cloud(rng) + np.array([0.6, 0.0, -0.8])
+    config = DetectionConfig(clustering=ClusteringConfig(method="convex", min_size=5))
+    found = detect_objects(cloud, config, up=(0, 0, 1))
+    assert len(found.objects) == 1
+    points = found.objects[0].points - np.array([0.6, 0.0, -0.8])
+    assert np.count_nonzero(points[:, 2] < 0.01) > 100
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.integers(2, 5), st.floats(0.0, 0.008))
 def test_joining_only_merges_whole_clusters(seed, n_clusters, bottom):

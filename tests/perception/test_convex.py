@@ -4,6 +4,8 @@ than Euclidean clustering."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -263,6 +265,24 @@ def test_stack_split_leaves_the_bottom_of_a_bowl_alone():
     # what rises above the face (at 0.03 m) goes up; the face stays with what is below
     assert upper is not None
     assert np.array_equal(upper, heights > 0.03 + 0.5 * CFG.stack_min_height)
+
+
+def test_stack_split_leaves_a_sloping_face_whole():
+    # the top of a book lying tilted by 13 degrees: upward-facing voxels rising 6 cm
+    # across it, one face, with nothing standing on it
+    rng = np.random.default_rng(1)
+    uv = rng.uniform([-0.12, -0.08], [0.12, 0.08], (2000, 2))
+    slope = math.tan(math.radians(13.0))
+    heights = 0.03 + slope * (uv[:, 0] + 0.12)
+    up = np.full(len(uv), math.cos(math.radians(13.0)))
+    assert _stack_split(heights, up, uv, CFG) is None
+    # a box standing beside the lower end of a level face is still split off
+    level = np.full(len(uv), 0.03)
+    box_uv = rng.uniform([-0.12, -0.02], [-0.06, 0.02], (800, 2)) + [0.30, 0.0]
+    box_h = rng.uniform(0.05, 0.09, 800)
+    upper = _stack_split(np.r_[level, box_h], np.r_[np.ones(len(uv)), np.zeros(800)],
+                         np.vstack([uv, box_uv]), CFG)
+    assert upper is not None and upper.sum() == 800
 
 
 def test_single_box_stays_one_segment_and_labels_are_deterministic():
