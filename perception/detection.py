@@ -210,6 +210,7 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
         source, point_voxel = down, np.arange(len(down))
         table_cloud = down.select(np.flatnonzero(is_table))
     candidates = []
+    image = cloud.grid_shape if config.object_resolution == "full" else None
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters:
         order, bounds = _kernels.members_by_label(point_voxel, voxel_label, n_clusters)
@@ -224,8 +225,10 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
             # C_edge on the cluster's voxels: the same answer to within a voxel, on
             # far fewer points than the full-resolution object
             voxels = down.points[above_idx[down_order[down_bounds[k]:down_bounds[k + 1]]]]
+            # the image's pixels of an organised cloud tell whether the view cuts it off
+            pixels = obj.grid_indices() if image is not None else None
             reason = (check_size(box, config.constraints)
-                      or check_edge(voxels, hull, config.constraints))
+                      or check_edge(voxels, hull, config.constraints, pixels, image))
             candidates.append(ObjectCandidate(obj, centroid, box, cluster_id=k,
                                               kept=reason is None, reject_reason=reason))
     t5 = clock()
