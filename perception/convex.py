@@ -206,9 +206,22 @@ class ConvexSegmentationConfig(StageConfig):
         ``occlusion_gap`` (m) of each other, and where every line of sight to the
         straight gap between them is blocked by a third segment nearer the sensor.
         Wider gaps or tolerances join more, including distinct objects of the same
-        height standing behind one occluder.
+        height standing behind one occluder. When the cloud has colours, the two
+        pieces must also be of about one hue (``occlusion_chroma``).
     occlusion_gap, occlusion_height_tolerance : float
         See ``occlusion_merge``.
+    occlusion_chroma : float
+        When the cloud has colours: the largest difference of the two pieces' mean
+        chroma (the a*, b* of CIE L*a*b*, lightness left out) for ``occlusion_merge``
+        to join them; 0 turns the test off. In clutter most objects stand on the table
+        at about one height, and two fruits or two boxes behind a bottle are not one
+        object; the two pieces of one object differ in lightness, where their faces
+        turn differently to the light, far more than in hue. 30, chosen on the mOSD
+        learn split together with the rendered clutter of seed 3: there the pieces of
+        one object differ by up to 27 (learn) and 35 (seed 3, one pair of 51), while
+        31 of the 46 pairs of distinct objects that the geometry alone joined on seed 3
+        differ by more; precision / recall on seed 3 0.895 / 0.869 without the test,
+        the learn split's 0.974 / 1.000 unchanged.
     min_split_points : int
         Connected clusters of fewer points than this are returned unsplit (a few
         points have no reliable normals). Clusters that are a line or a flat sheet
@@ -275,6 +288,7 @@ class ConvexSegmentationConfig(StageConfig):
     occlusion_merge: bool = True
     occlusion_gap: float = 0.15
     occlusion_height_tolerance: float = 0.015
+    occlusion_chroma: float = 30.0
     min_split_points: int = 50
     min_normal_coherence: float = 0.6
     color_weight: float = 0.0
@@ -299,7 +313,7 @@ class ConvexSegmentationConfig(StageConfig):
                          color_scale=self.color_scale)
         require_non_negative(owner, spatial_weight=self.spatial_weight,
                              color_weight=self.color_weight, color_cut=self.color_cut,
-                             color_merge=self.color_merge,
+                             color_merge=self.color_merge, occlusion_chroma=self.occlusion_chroma,
                              normal_weight=self.normal_weight,
                              smoothness_threshold=self.smoothness_threshold,
                              sanity_offset=self.sanity_offset,
@@ -858,10 +872,12 @@ def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.
 
 
 def _occlusion_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.ndarray,
-                     config: ConvexSegmentationConfig, samples: int = 9
-                     ) -> list[tuple[int, int]]:
+                     config: ConvexSegmentationConfig, samples: int = 9,
+                     seg_lab: np.ndarray | None = None) -> list[tuple[int, int]]:
     """Pairs of segments that are the two visible pieces of one occluded object (see
-    ``ConvexSegmentationConfig.occlusion_merge``)."""
+    ``ConvexSegmentationConfig.occlusion_merge``); with ``seg_lab`` (each segment's
+    mean L*a*b* colour) the pieces' chroma must differ by at most
+    ``occlusion_chroma``."""
     n_seg = int(seg_of_voxel.max()) + 1 if len(seg_of_voxel) else 0
     if n_seg < 3:
         return []
@@ -879,6 +895,9 @@ def _occlusion_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.
     for a in range(n_seg):
         for b in range(a + 1, n_seg):
             if abs(tops[a] - tops[b]) > tol or abs(bottoms[a] - bottoms[b]) > tol:
+                continue
+            if seg_lab is not None and float(np.linalg.norm(seg_lab[a, 1:] - seg_lab[b, 1:])) \
+                    > config.occlusion_chroma:
                 continue
             gap, nearest = trees[a].query(centers[members[b]],
                                           distance_upper_bound=config.occlusion_gap)
@@ -1123,7 +1142,13 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     lap("containers")
 
     if config.occlusion_merge and n_vox:
-        pairs = _occlusion_pairs(seg_of_voxel, centers, heights, config)
+        occ_lab = None
+        if cloud.colors is not None and config.occlusion_chroma > 0:
+            if voxel_lab is None:
+                voxel_lab = rgb_to_lab(_group_means(voxel_of_point, n_vox, cloud.colors,
+                                                    np.ones(len(points))))
+            occ_lab = _group_means(seg_of_voxel, int(seg_of_voxel.max()) + 1, voxel_lab, weight)
+        pairs = _occlusion_pairs(seg_of_voxel, centers, heights, config, seg_lab=occ_lab)
         if pairs:
             n_seg = int(seg_of_voxel.max()) + 1
             seg_of_voxel = _components(n_seg, np.asarray(pairs, dtype=np.int64))[seg_of_voxel]

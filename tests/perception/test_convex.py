@@ -541,6 +541,28 @@ def test_two_different_boxes_behind_one_occluder_stay_apart():
     assert best_iou(truth, labels).min() > 0.8
 
 
+def _coloured(points, truth, colours):
+    """A cloud of ``points`` with each true object ``k`` in the RGB ``colours[k]``."""
+    rgb = np.array([colours[int(k)] for k in truth], dtype=np.float64)
+    return PointCloud(points, colors=rgb)
+
+
+def test_two_pieces_behind_an_occluder_join_only_when_of_one_hue():
+    # two boxes of one height behind the occluder: joined by geometry alone
+    behind = [(-0.12, 0.06, 0.0, 0.02, 0.14, 0.08), (0.04, 0.06, 0.0, 0.14, 0.14, 0.08)]
+    points, truth, plane = objects_above(behind + [OCCLUDER])
+    # light and dark red (one hue, lit differently) against red and green
+    same = _coloured(points, truth, {2: (0.9, 0.2, 0.2), 3: (0.5, 0.1, 0.1), 4: (0.2, 0.2, 0.9)})
+    other = _coloured(points, truth, {2: (0.9, 0.2, 0.2), 3: (0.2, 0.7, 0.2), 4: (0.2, 0.2, 0.9)})
+    assert len(np.unique(convex_segments(points, plane)[truth != 4])) == 1
+    assert len(np.unique(convex_segments(same, plane)[truth != 4])) == 1
+    apart = convex_segments(other, plane)
+    assert len(np.unique(apart[truth != 4])) == 2 and best_iou(truth, apart).min() > 0.9
+    # the test off: the geometry alone again
+    off = convex_segments(other, plane, ConvexSegmentationConfig(occlusion_chroma=0.0))
+    assert len(np.unique(off[truth != 4])) == 1
+
+
 # -- colour ------------------------------------------------------------------------------
 def test_fragment_merging_keeps_a_fragment_of_another_colour_apart():
     sizes = np.array([5.0, 200.0, 300.0])
