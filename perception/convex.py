@@ -166,6 +166,16 @@ class ConvexSegmentationConfig(StageConfig):
     stack_face_tolerance : float
         Degrees; how close to the table normal a point normal must be for the point to
         count as lying on a table-parallel face.
+    container_floor : bool
+        Join the floor of an open container (a tray, an open box, a soap dish) to its
+        walls: the floor meets them at concave inner corners, so the convexity cuts
+        it off. A segment is a floor when it is flat (its heights span at most
+        ``container_rim_band``) and lies (at least 80 % of its points, along the
+        table) inside the outline of the neighbours whose tops stand at least
+        ``stack_min_height`` above its own and at one rim height (to
+        ``container_rim_band``): the walls, which join it. An object standing in the
+        container rises from the floor, it is not flat, and its top lies at a height
+        of its own.
     container_merge : bool
         Join the parts of an open container (bowl, pot, mug) that the view shows
         apart: the inside of its far wall and the outside of its near wall are
@@ -281,6 +291,7 @@ class ConvexSegmentationConfig(StageConfig):
     stack_min_face_fraction: float = 0.1
     stack_face_tolerance: float = 20.0
     container_merge: bool = True
+    container_floor: bool = True
     container_gap: float = 0.045
     container_rim_band: float = 0.015
     container_rim_tolerance: float = 0.1
@@ -871,6 +882,42 @@ def _container_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.
     return pairs
 
 
+def _floor_pairs(seg_of_voxel: np.ndarray, heights: np.ndarray, uv: np.ndarray,
+                 voxel_edges: np.ndarray, config: ConvexSegmentationConfig
+                 ) -> list[tuple[int, int]]:
+    """Pairs (floor, container) of a container's floor and the segment whose walls
+    enclose it (see ``ConvexSegmentationConfig.container_floor``)."""
+    n_seg = int(seg_of_voxel.max()) + 1 if len(seg_of_voxel) else 0
+    if n_seg < 2 or len(voxel_edges) == 0:
+        return []
+    members = [np.flatnonzero(seg_of_voxel == s) for s in range(n_seg)]
+    tops = np.array([np.percentile(heights[m], 98) if len(m) else -np.inf for m in members])
+    spans = np.array([tops[s] - np.percentile(heights[m], 2) if len(m) else np.inf
+                      for s, m in enumerate(members)])
+    sa, sb = seg_of_voxel[voxel_edges[:, 0]], seg_of_voxel[voxel_edges[:, 1]]
+    cross = sa != sb
+    neighbours: dict[int, set[int]] = {}
+    for a, b in zip(sa[cross].tolist(), sb[cross].tolist()):
+        neighbours.setdefault(a, set()).add(b)
+        neighbours.setdefault(b, set()).add(a)
+    pairs = []
+    for floor in range(n_seg):
+        if spans[floor] > config.container_rim_band or len(members[floor]) < 3:
+            continue
+        walls = sorted((c for c in neighbours.get(floor, ())
+                        if tops[c] >= tops[floor] + config.stack_min_height
+                        and len(members[c]) >= 3), key=lambda c: -len(members[c]))
+        for wall in walls:
+            # the walls of one container: their tops at one rim height (an object
+            # standing in it rises to a height of its own)
+            rim = [c for c in walls if abs(tops[c] - tops[wall]) <= config.container_rim_band]
+            outline = uv[np.concatenate([members[c] for c in rim])]
+            if np.mean(_inside_hull(outline, uv[members[floor]])) >= 0.8:
+                pairs += [(floor, c) for c in rim]
+                break
+    return pairs
+
+
 def _occlusion_pairs(seg_of_voxel: np.ndarray, centers: np.ndarray, heights: np.ndarray,
                      config: ConvexSegmentationConfig, samples: int = 9,
                      seg_lab: np.ndarray | None = None) -> list[tuple[int, int]]:
@@ -1139,6 +1186,12 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
             joined = _components(n_seg, np.asarray(pairs, dtype=np.int64))
             seg_of_voxel = joined[seg_of_voxel]
             log.debug("joined %d container side(s)", len(pairs))
+    if config.container_floor and n_vox:
+        pairs = _floor_pairs(seg_of_voxel, heights, uv, voxel_edges, config)
+        if pairs:
+            n_seg = int(seg_of_voxel.max()) + 1
+            seg_of_voxel = _components(n_seg, np.asarray(pairs, dtype=np.int64))[seg_of_voxel]
+            log.debug("joined %d container floor(s)", len(pairs))
     lap("containers")
 
     if config.occlusion_merge and n_vox:

@@ -465,6 +465,22 @@ def test_an_open_box_is_one_segment_joined_by_its_rectangular_rim(box):
     assert np.all(joined.labels == 0)
 
 
+def test_a_tray_floor_above_the_prism_joins_its_walls_and_a_box_in_it_stays_apart():
+    # a tray with a floor 1.5 cm thick (above the prism), and a box standing in it
+    tray = _open_box(-0.10, -0.08, 0.10, 0.08, 0.06)
+    tray[0] = (-0.10, -0.08, 0.0, 0.10, 0.08, 0.015)
+    points, truth, plane = objects_above(tray)
+    apart = segment_convex(points, plane, ConvexSegmentationConfig(container_floor=False))
+    assert apart.n_segments == 2          # the walls (joined by the rim) and the floor
+    joined = segment_convex(points, plane)
+    assert joined.n_segments == 1
+    # a box standing in the tray rises from the floor to a height of its own
+    points, truth, plane = objects_above(tray + [(-0.03, -0.03, 0.015, 0.03, 0.03, 0.12)])
+    labels = segment_convex(points, plane).labels
+    objects = np.where(truth == 7, 3, 2)           # the tray's parts are one object
+    assert len(np.unique(labels[labels >= 0])) == 2 and best_iou(objects, labels).min() > 0.95
+
+
 def test_two_touching_boxes_of_about_one_height_stay_two():
     # tops 1 cm apart, within the rim band: only the outline test keeps them apart
     boxes = [(-0.10, -0.04, 0.0, 0.0, 0.04, 0.08), (0.0, -0.02, 0.0, 0.08, 0.05, 0.07)]
