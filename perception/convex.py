@@ -126,8 +126,15 @@ class ConvexSegmentationConfig(StageConfig):
         clustering tolerance of this stage (objects further apart never merge).
     concavity_angle : float
         Degrees. A concave join whose normals differ by more than this is cut
-        (LCCP's beta_thresh, 10 degrees). Lower splits more (bowls and the noisy
-        round objects fall apart), higher keeps shallow creases between objects.
+        (LCCP's beta_thresh, whose 10 degrees is the default). Lower splits more
+        (below 6 the mOSD learn split's noisy round objects fall apart: precision
+        0.933 at 4), higher keeps shallow creases between objects (a small object
+        pressed against a larger one). Precision / recall on the rendered clutter of
+        seeds 3 and 5 (``scripts/segmentation_sweep.py --parameter
+        convex.concavity_angle``): 0.904 / 0.907 and 0.885 / 0.864 at 10, 0.908 /
+        0.908 and 0.883 / 0.862 at 12, 0.900 / 0.898 and 0.878 / 0.859 at 15, 0.908 /
+        0.887 and 0.881 / 0.846 at 25 (the earlier default); the learn split 0.974 /
+        1.000 from 6 to 25.
     sanity_check : bool
         Apply LCCP's sanity criterion: a join is also cut when the vector between
         the patches is nearly parallel to the intersection line of their planes
@@ -277,7 +284,7 @@ class ConvexSegmentationConfig(StageConfig):
     normal_weight: float = 4.0
     patch_iterations: int = 3
     connect_radius: float = 0.015
-    concavity_angle: float = 25.0
+    concavity_angle: float = 10.0
     sanity_check: bool = True
     sanity_max_angle: float = 60.0
     sanity_offset: float = 25.0

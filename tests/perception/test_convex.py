@@ -89,7 +89,7 @@ def best_iou(truth: np.ndarray, found: np.ndarray) -> np.ndarray:
 # -- configuration ----------------------------------------------------------------
 def test_config_defaults_are_documented_values_and_round_trip():
     config = ConvexSegmentationConfig()
-    assert config.concavity_angle == 25.0 and config.seed_size == 0.03
+    assert config.concavity_angle == 10.0 and config.seed_size == 0.03
     assert config.sanity_max_angle == 60.0 and config.sanity_offset == 25.0
     assert config.container_outline_tolerance == 0.25
     assert ConvexSegmentationConfig.from_dict(config.to_dict()) == config
@@ -138,13 +138,13 @@ def test_box_edge_is_convex_and_table_corner_is_concave():
 
 
 def test_shallow_concavity_below_the_threshold_is_kept():
-    # a face tilted 10 degrees up towards its flat neighbour: a shallow concave join
-    tilt = np.radians(10.0)
+    # a face tilted 6 degrees up towards its flat neighbour: a shallow concave join
+    tilt = np.radians(6.0)
     tilted = [-np.sin(tilt), 0.0, np.cos(tilt)]
-    flat_patch, tilted_patch = [-0.02, 0, 0], [0.02, 0, 0.0035]
-    assert _one(flat_patch, [0, 0, 1], tilted_patch, tilted)           # 10 < 25 degrees
+    flat_patch, tilted_patch = [-0.02, 0, 0], [0.02, 0, 0.0021]
+    assert _one(flat_patch, [0, 0, 1], tilted_patch, tilted)           # 6 < 10 degrees
     assert not _one(flat_patch, [0, 0, 1], tilted_patch, tilted,
-                    ConvexSegmentationConfig(concavity_angle=5.0))      # 10 > 5 degrees
+                    ConvexSegmentationConfig(concavity_angle=4.0))      # 6 > 4 degrees
 
 
 def test_sanity_criterion_cuts_a_join_along_the_crease_line():
