@@ -153,15 +153,24 @@ class ConvexSegmentationConfig(StageConfig):
         Segments of fewer points than this are merged into the adjacent segment they
         share the most joins with (LCCP's small-segment merging). Higher removes more
         spurious pieces (noisy rims, handles) but swallows small objects that touch a
-        large one.
+        large one. For a cloud without colours (or ``color_merge`` 0).
+    color_fragment_points : int
+        ``min_fragment_points`` for a cloud with colours, where ``color_merge`` keeps
+        a small object of a colour of its own apart, so larger pieces can be merged
+        safely. 200, chosen with ``min_segment_points`` on the mOSD learn split
+        together with the rendered clutter of seeds 3 and 5
+        (``scripts/segmentation_sweep.py``; precision / recall): at 100 and 40 points
+        seed 3 0.904 / 0.907, seed 5 0.885 / 0.864; at 100 and 30 0.892 / 0.918 and
+        0.875 / 0.875; at 200 and 40 0.927 / 0.902 and 0.902 / 0.852; at 200 and 30
+        0.916 / 0.913 and 0.891 / 0.864; at 200 and 20 0.895 / 0.921 and 0.882 /
+        0.880; the learn split 0.974 / 1.000 at 30 and 40, 0.966 at 25, 0.957 at 20.
+        Without colours 200 swallows a small box touching a large one.
     min_segment_points : int
         Segments still smaller than this after merging (isolated specks) are dropped
-        as noise (label -1): the ``min_size`` of Euclidean clustering. 40 (was 100),
-        chosen on the mOSD learn split together with rendered clutter (development
-        seed): a small object standing alone (a can or a toy 1 m away covers 40-100
-        voxels of 1 cm) is kept; recall on the clutter rose from 0.61 to 0.75 at equal
-        precision (0.83), on the learn split precision went from 0.991 to 0.973 at equal
-        recall 0.982 (see ``scripts/segmentation_sweep.py``).
+        as noise (label -1): the ``min_size`` of Euclidean clustering. 30: a small
+        object standing alone (a toy brick or a lemon 1 m away covers 25-60 voxels of
+        1 cm) is kept, while below 30 the specks a fragment merge leaves (a noisy rim
+        of another colour) begin to count as objects (see ``min_fragment_points``).
     stack_split : bool
         Split a segment where a table-parallel face of it lies well below its top
         and the points above that face stand on it (stacked boxes).
@@ -292,7 +301,8 @@ class ConvexSegmentationConfig(StageConfig):
     smoothness_check: bool = True
     smoothness_threshold: float = 0.25
     min_fragment_points: int = 100
-    min_segment_points: int = 40
+    color_fragment_points: int = 200
+    min_segment_points: int = 30
     stack_split: bool = True
     stack_min_height: float = 0.02
     stack_min_face_fraction: float = 0.1
@@ -338,6 +348,7 @@ class ConvexSegmentationConfig(StageConfig):
                              stack_min_face_fraction=self.stack_min_face_fraction)
         require_probability(owner, min_normal_coherence=self.min_normal_coherence)
         for name in ("normal_max_nn", "patch_iterations", "min_fragment_points",
+                     "color_fragment_points",
                      "min_segment_points", "min_split_points"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -1154,7 +1165,8 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     if use_color and config.color_merge > 0:
         seg_lab = _group_means(segment[patch_of_voxel], len(seg_points), voxel_lab, weight)
     merged = _merge_fragments(segment, seg_points, seg_edges, seg_weights,
-                              config.min_fragment_points, seg_lab, config.color_merge)
+                              config.min_fragment_points if seg_lab is None
+                              else config.color_fragment_points, seg_lab, config.color_merge)
     segment = np.unique(merged[segment], return_inverse=True)[1].ravel()
     seg_of_voxel = segment[patch_of_voxel]
     lap("segments")

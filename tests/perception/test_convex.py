@@ -92,6 +92,9 @@ def test_config_defaults_are_documented_values_and_round_trip():
     assert config.concavity_angle == 10.0 and config.seed_size == 0.03
     assert config.sanity_max_angle == 60.0 and config.sanity_offset == 25.0
     assert config.container_outline_tolerance == 0.25
+    assert (config.min_fragment_points, config.color_fragment_points, config.min_segment_points) \
+        == (100, 200, 30)
+    assert config.occlusion_chroma == 30.0 and config.container_floor
     assert ConvexSegmentationConfig.from_dict(config.to_dict()) == config
 
 
@@ -100,7 +103,8 @@ def test_config_defaults_are_documented_values_and_round_trip():
     {"concavity_angle": 0.0}, {"min_fragment_points": -1}, {"min_split_points": 2.5},
     {"normal_max_nn": 2}, {"viewpoint": (0.0, np.nan, 0.0)}, {"min_normal_coherence": 1.5},
     {"stack_min_face_fraction": 2.0}, {"connect_radius": -0.01},
-    {"container_outline_tolerance": 0.0}])
+    {"container_outline_tolerance": 0.0}, {"color_fragment_points": -5},
+    {"occlusion_chroma": -1.0}])
 def test_config_rejects_bad_values(change):
     with pytest.raises(InvalidConfig):
         ConvexSegmentationConfig(**change)
