@@ -188,8 +188,9 @@ class ConvexSegmentationConfig(StageConfig):
         it off. A segment is a floor when it is flat (its heights span at most
         ``container_rim_band``) and lies (at least 80 % of its points, along the
         table) inside the outline of the neighbours whose tops stand at least
-        ``stack_min_height`` above its own and at one rim height (to
-        ``container_rim_band``): the walls, which join it. An object standing in the
+        ``stack_min_height`` above its own and at one rim height (to twice
+        ``container_rim_band``: the far wall's inside is seen to its top, the near
+        wall's top edge is noisy): the walls, which join it. An object standing in the
         container rises from the floor, it is not flat, and its top lies at a height
         of its own.
     container_merge : bool
@@ -928,7 +929,7 @@ def _floor_pairs(seg_of_voxel: np.ndarray, heights: np.ndarray, uv: np.ndarray,
         for wall in walls:
             # the walls of one container: their tops at one rim height (an object
             # standing in it rises to a height of its own)
-            rim = [c for c in walls if abs(tops[c] - tops[wall]) <= config.container_rim_band]
+            rim = [c for c in walls if abs(tops[c] - tops[wall]) <= 2.0 * config.container_rim_band]
             outline = uv[np.concatenate([members[c] for c in rim])]
             if np.mean(_inside_hull(outline, uv[members[floor]])) >= 0.8:
                 pairs += [(floor, c) for c in rim]
