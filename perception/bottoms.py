@@ -33,9 +33,11 @@ walls. So, on a raster of the band's points in the plane (cells one voxel wide):
 A bottom that meets a single cluster is left to the table by the Euclidean
 clustering: that object was not split, and its points stay as the segmentation gave
 them. The convex segmentation joins containers by its own rules, so there the
-bottoms merge no segments; a bottom inside the hull of one segment (a bowl, a plate
-or a tray it found whole) joins that segment instead (``single``), so that the
-object is its walls and its bottom, as labelled in the scenes. The join works on the
+bottoms merge no segments; a bottom that one segment alone comes near, inside that
+segment's hull (a bowl, a plate or a tray it found whole), joins it instead
+(``single``), so that the object is its walls and its bottom, as labelled in the
+scenes. A bottom that a second segment also touches (fruit in a bowl) stays with
+the table. The join works on the
 clusters the segmentation kept: a wall fragment smaller than the clusters' minimum
 size is not there to be joined, and the merged object is not held to their maximum
 size (the detection constraints judge its box afterwards).

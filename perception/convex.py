@@ -11,13 +11,14 @@ components of what remains, merges small fragments back into their best
 neighbour, and finally splits stacked boxes where a table-parallel face separates
 them.
 
-Two joins go beyond LCCP, because a model-free view cuts some objects apart: the
+Three joins go beyond LCCP, because a model-free view cuts some objects apart: the
 two sides of an open container (the inside of its far wall, the outside of its near
 wall; the walls of a tray, an open box or a book holder, which meet at concave inner
 corners) are joined when their top edges lie on one rim, a circle or the outline of
-a rectangle, and the two pieces of an
-object that a nearer one hides in the middle are joined when every line of sight to
-the gap between them is blocked. Degenerate clusters (a few points, a line, a flat
+a rectangle; a container's flat floor joins the walls whose outline encloses it
+(``container_floor``); and the two pieces of an object that a nearer one hides in
+the middle are joined when every line of sight to the gap between them is blocked
+and they are of about one colour. Degenerate clusters (a few points, a line, a flat
 sheet, incoherent normals) pass through unsplit.
 
 When the cloud has colours, a fragment is merged only into a neighbour of about its
@@ -28,8 +29,8 @@ On the 45 labelled mOSD learn scenes (``graspling eval-segmentation
 ../shared/data/scenes/mosd/learn --out DIR --method convex|euclidean``, objects as
 label decades, IoU >= 0.5, detection constraints applied), with the pipeline's
 defaults (1 cm voxels), as first measured (best match per object, before the
-one-to-one scoring and before ``min_segment_points`` went from 100 to 40; with both,
-convex gives 0.973 / 0.982 there):
+one-to-one scoring and before the later changes of the defaults; with the present
+defaults and C_edge judged by the image, convex gives 0.974 / 1.000 there):
 
 ===========  ==================  ==================
 group        euclidean P / R     convex P / R
@@ -42,8 +43,9 @@ all          0.869 / 0.830       0.991 / 0.982
 ===========  ==================  ==================
 
 Objects split over several segments: 8.9 % (euclidean) against 0.9 %; segments
-covering several objects: 9.3 % against 0 %. The two objects convex misses are
-rejected by ``C_edge`` (they touch the cropped table border), not mis-segmented.
+covering several objects: 9.3 % against 0 %. The two objects convex missed then
+were rejected by ``C_edge`` near the table's border; in the image they are seen
+whole, and ``ConstraintConfig.image_margin`` now keeps them.
 
 Time (``benchmarks/perception_convex.py``): the stage costs about 13 ms of CPU per
 mOSD scene on top of the Euclidean chain (whole chain, cloud in memory to
@@ -134,7 +136,8 @@ class ConvexSegmentationConfig(StageConfig):
         convex.concavity_angle``): 0.904 / 0.907 and 0.885 / 0.864 at 10, 0.908 /
         0.908 and 0.883 / 0.862 at 12, 0.900 / 0.898 and 0.878 / 0.859 at 15, 0.908 /
         0.887 and 0.881 / 0.846 at 25 (the earlier default); the learn split 0.974 /
-        1.000 from 6 to 25.
+        1.000 from 6 to 25 (measured before ``color_fragment_points`` and
+        ``min_segment_points`` took their present values).
     sanity_check : bool
         Apply LCCP's sanity criterion: a join is also cut when the vector between
         the patches is nearly parallel to the intersection line of their planes
@@ -167,10 +170,11 @@ class ConvexSegmentationConfig(StageConfig):
         Without colours 200 swallows a small box touching a large one.
     min_segment_points : int
         Segments still smaller than this after merging (isolated specks) are dropped
-        as noise (label -1): the ``min_size`` of Euclidean clustering. 30: a small
-        object standing alone (a toy brick or a lemon 1 m away covers 25-60 voxels of
-        1 cm) is kept, while below 30 the specks a fragment merge leaves (a noisy rim
-        of another colour) begin to count as objects (see ``min_fragment_points``).
+        as noise (label -1): the ``min_size`` of Euclidean clustering. 30: most small
+        objects standing alone are kept (a toy brick or a lemon 1 m away covers 25-60
+        voxels of 1 cm), while below 30 the specks a fragment merge leaves (a noisy
+        rim of another colour) begin to count as objects (see
+        ``color_fragment_points``).
     stack_split : bool
         Split a segment where a table-parallel face of it lies well below its top
         and the points above that face stand on it (stacked boxes).
@@ -186,13 +190,12 @@ class ConvexSegmentationConfig(StageConfig):
         Join the floor of an open container (a tray, an open box, a soap dish) to its
         walls: the floor meets them at concave inner corners, so the convexity cuts
         it off. A segment is a floor when it is flat (its heights span at most
-        ``container_rim_band``) and lies (at least 80 % of its points, along the
-        table) inside the outline of the neighbours whose tops stand at least
-        ``stack_min_height`` above its own and at one rim height (to twice
-        ``container_rim_band``: the far wall's inside is seen to its top, the near
-        wall's top edge is noisy): the walls, which join it. An object standing in the
-        container rises from the floor, it is not flat, and its top lies at a height
-        of its own.
+        ``container_rim_band``) and lies (at least 80 % of its voxels, along the
+        table) inside the outline of one neighbour whose top stands at least
+        ``stack_min_height`` above its own: the container (its walls joined by
+        ``container_merge``), which it joins. An object standing in the container
+        rises from the floor, it is not flat; two objects either side of a flat one
+        (a book between two boxes) do not enclose it each alone.
     container_merge : bool
         Join the parts of an open container (bowl, pot, mug) that the view shows
         apart: the inside of its far wall and the outside of its near wall are
@@ -238,12 +241,14 @@ class ConvexSegmentationConfig(StageConfig):
     occlusion_gap, occlusion_height_tolerance : float
         See ``occlusion_merge``.
     occlusion_chroma : float
-        When the cloud has colours: the largest difference of the two pieces' mean
-        chroma (the a*, b* of CIE L*a*b*, lightness left out) for ``occlusion_merge``
-        to join them; 0 turns the test off. In clutter most objects stand on the table
-        at about one height, and two fruits or two boxes behind a bottle are not one
-        object; the two pieces of one object differ in lightness, where their faces
-        turn differently to the light, far more than in hue. 30, chosen on the mOSD
+        When the cloud has colours: the largest distance of the two pieces' mean
+        colours in the a*, b* plane of CIE L*a*b* (their L* left out) for
+        ``occlusion_merge`` to join them; 0 turns the test off. In clutter most
+        objects stand on the table at about one height, and two fruits or two boxes
+        behind a bottle are not one object; the two pieces of one object differ in
+        lightness, where their faces turn differently to the light, far more than in
+        a*, b* (which still shrink somewhat with the lightness: one red face in
+        shadow at a little over half the brightness lies about 29 away). 30, chosen on the mOSD
         learn split together with the rendered clutter of seed 3: there the pieces of
         one object differ by up to 27 (learn) and 35 (seed 3, one pair of 51), while
         31 of the 46 pairs of distinct objects that the geometry alone joined on seed 3
@@ -927,12 +932,10 @@ def _floor_pairs(seg_of_voxel: np.ndarray, heights: np.ndarray, uv: np.ndarray,
                         if tops[c] >= tops[floor] + config.stack_min_height
                         and len(members[c]) >= 3), key=lambda c: -len(members[c]))
         for wall in walls:
-            # the walls of one container: their tops at one rim height (an object
-            # standing in it rises to a height of its own)
-            rim = [c for c in walls if abs(tops[c] - tops[wall]) <= 2.0 * config.container_rim_band]
-            outline = uv[np.concatenate([members[c] for c in rim])]
-            if np.mean(_inside_hull(outline, uv[members[floor]])) >= 0.8:
-                pairs += [(floor, c) for c in rim]
+            # one container's walls (joined by its rim) enclose the floor on their own;
+            # two objects either side of a flat one do not, each alone
+            if np.mean(_inside_hull(uv[members[wall]], uv[members[floor]])) >= 0.8:
+                pairs.append((floor, wall))
                 break
     return pairs
 

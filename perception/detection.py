@@ -210,7 +210,9 @@ def detect_objects(cloud: PointCloud | np.ndarray, config: DetectionConfig | Non
         source, point_voxel = down, np.arange(len(down))
         table_cloud = down.select(np.flatnonzero(is_table))
     candidates = []
-    image = cloud.grid_shape if config.object_resolution == "full" else None
+    # the image an organised cloud (or one cut from it) came from: its pixels tell
+    # whether the view cuts an object off (C_edge)
+    image = cloud.source_shape
     n_clusters = int(labels.max()) + 1 if len(labels) else 0
     if n_clusters:
         order, bounds = _kernels.members_by_label(point_voxel, voxel_label, n_clusters)

@@ -22,8 +22,8 @@ class PrismConfig(StageConfig):
     ``bottom_min_cells`` voxel cells, is a container's bottom seen through its
     opening, and the Euclidean clusters around it one object
     (:mod:`graspling.perception.bottoms`; the convex segmentation keeps a container
-    whole by its own rules, and gives such a bottom to the one segment whose walls
-    enclose it); ``bottom_height=None`` turns this off, and so does a
+    whole by its own rules, and gives such a bottom to the segment whose walls enclose
+    it when no other segment touches it); ``bottom_height=None`` turns this off, and so does a
     ``min_height`` at or below it (the prism then keeps such bottoms itself).
     3 mm is about twice the RMS height of a 1 cm voxel on the real mOSD tables
     (1.7 mm, ``scripts/table_plane_noise.py``): a noisy voxel is raised now and then,

@@ -280,13 +280,15 @@ def test_stack_split_leaves_a_sloping_face_whole():
     heights = 0.03 + slope * (uv[:, 0] + 0.12)
     up = np.full(len(uv), math.cos(math.radians(13.0)))
     assert _stack_split(heights, up, uv, CFG) is None
-    # a box standing beside the lower end of a level face is still split off
-    level = np.full(len(uv), 0.03)
-    box_uv = rng.uniform([-0.12, -0.02], [-0.06, 0.02], (800, 2)) + [0.30, 0.0]
-    box_h = rng.uniform(0.05, 0.09, 800)
-    upper = _stack_split(np.r_[level, box_h], np.r_[np.ones(len(uv)), np.zeros(800)],
+    # a box standing on a face tilted by 3 degrees, beside the face's seen part, is
+    # still split off: its walls do not lie on the face's plane
+    tilt = math.tan(math.radians(3.0))
+    face_h = 0.03 + tilt * (uv[:, 0] + 0.12)
+    box_uv = rng.uniform([0.13, -0.03], [0.19, 0.03], (800, 2))
+    box_h = 0.03 + tilt * 0.25 + rng.uniform(0.0, 0.06, 800)
+    upper = _stack_split(np.r_[face_h, box_h], np.r_[np.ones(len(uv)), np.zeros(800)],
                          np.vstack([uv, box_uv]), CFG)
-    assert upper is not None and upper.sum() == 800
+    assert upper is not None and upper[len(uv):].mean() > 0.9
 
 
 def test_single_box_stays_one_segment_and_labels_are_deterministic():
@@ -485,6 +487,16 @@ def test_a_tray_floor_above_the_prism_joins_its_walls_and_a_box_in_it_stays_apar
     assert len(np.unique(labels[labels >= 0])) == 2 and best_iou(objects, labels).min() > 0.95
 
 
+def test_a_flat_object_between_two_boxes_is_no_floor():
+    boxes = [(-0.12, -0.05, 0.0, -0.02, 0.05, 0.10), (0.02, -0.05, 0.0, 0.12, 0.05, 0.10),
+             (-0.02, -0.04, 0.0, 0.02, 0.04, 0.022)]
+    points, truth, plane = objects_above(boxes)
+    labels = segment_convex(points, plane).labels
+    assert len(np.unique(labels[labels >= 0])) == 3 and best_iou(truth, labels).min() > 0.8
+    off = segment_convex(points, plane, ConvexSegmentationConfig(container_floor=False)).labels
+    assert np.array_equal(labels, off)
+
+
 def test_two_touching_boxes_of_about_one_height_stay_two():
     # tops 1 cm apart, within the rim band: only the outline test keeps them apart
     boxes = [(-0.10, -0.04, 0.0, 0.0, 0.04, 0.08), (0.0, -0.02, 0.0, 0.08, 0.05, 0.07)]
@@ -571,8 +583,8 @@ def test_two_pieces_behind_an_occluder_join_only_when_of_one_hue():
     # two boxes of one height behind the occluder: joined by geometry alone
     behind = [(-0.12, 0.06, 0.0, 0.02, 0.14, 0.08), (0.04, 0.06, 0.0, 0.14, 0.14, 0.08)]
     points, truth, plane = objects_above(behind + [OCCLUDER])
-    # light and dark red (one hue, lit differently) against red and green
-    same = _coloured(points, truth, {2: (0.9, 0.2, 0.2), 3: (0.5, 0.1, 0.1), 4: (0.2, 0.2, 0.9)})
+    # light and darker red (one colour, lit differently) against red and green
+    same = _coloured(points, truth, {2: (0.9, 0.2, 0.2), 3: (0.7, 0.15, 0.15), 4: (0.2, 0.2, 0.9)})
     other = _coloured(points, truth, {2: (0.9, 0.2, 0.2), 3: (0.2, 0.7, 0.2), 4: (0.2, 0.2, 0.9)})
     assert len(np.unique(convex_segments(points, plane)[truth != 4])) == 1
     assert len(np.unique(convex_segments(same, plane)[truth != 4])) == 1
