@@ -920,8 +920,10 @@ def _floor_pairs(seg_of_voxel: np.ndarray, heights: np.ndarray, uv: np.ndarray,
                       for s, m in enumerate(members)])
     sa, sb = seg_of_voxel[voxel_edges[:, 0]], seg_of_voxel[voxel_edges[:, 1]]
     cross = sa != sb
+    # the distinct segment pairs first: a scene has thousands of voxel joins, few pairs
+    keys = np.unique(np.minimum(sa[cross], sb[cross]) * n_seg + np.maximum(sa[cross], sb[cross]))
     neighbours: dict[int, set[int]] = {}
-    for a, b in zip(sa[cross].tolist(), sb[cross].tolist()):
+    for a, b in zip((keys // n_seg).tolist(), (keys % n_seg).tolist()):
         neighbours.setdefault(a, set()).add(b)
         neighbours.setdefault(b, set()).add(a)
     pairs = []
