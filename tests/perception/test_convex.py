@@ -325,6 +325,23 @@ def test_the_detection_chain_uses_the_convex_method_on_request():
         assert np.bincount(truth).max() / len(truth) > 0.9
 
 
+def test_an_object_seen_whole_near_the_table_s_edge_is_kept_in_an_image():
+    from graspling.perception.detection import DetectionConfig, detect_objects
+
+    # a box 1.5 cm from the table's left edge, well inside the image
+    points, labels, plane = render_boxes([(-0.485, 0.0, 0.0, -0.40, 0.06, 0.06)], size=(320, 240))
+    rows, cols = np.divmod(np.flatnonzero(labels == 2), 320)
+    assert min(rows.min(), cols.min(), 239 - rows.max(), 319 - cols.max()) > 10
+    image = PointCloud(points, grid_shape=(240, 320))
+    for resolution in ("full", "voxel"):
+        config = DetectionConfig(object_resolution=resolution)
+        assert [c.kept for c in detect_objects(image, config, up=plane.normal).candidates] == [True]
+    # the same points without their image: the hull alone judges, and C_edge rejects it
+    loose = PointCloud(points[np.isfinite(points).all(axis=1)])
+    [candidate] = detect_objects(loose, DetectionConfig(), up=plane.normal).candidates
+    assert not candidate.kept and candidate.reject_reason.startswith("C_edge")
+
+
 # -- degenerate input passes through unsplit ---------------------------------------------
 PLANE = TablePlane([0.0, 0.0, 1.0], 0.8)  # table at z = -0.8, sensor at the origin
 
@@ -593,6 +610,23 @@ def test_two_pieces_behind_an_occluder_join_only_when_of_one_hue():
     # the test off: the geometry alone again
     off = convex_segments(other, plane, ConvexSegmentationConfig(occlusion_chroma=0.0))
     assert len(np.unique(off[truth != 4])) == 1
+
+
+def test_with_colours_larger_fragments_merge_but_only_into_their_colour():
+    # a 2.5 x 2.4 cm box (about 150 points) against a large one
+    boxes = [(-0.10, -0.07, 0.0, 0.10, 0.07, 0.08), (0.10, -0.012, 0.0, 0.125, 0.012, 0.045)]
+    points, truth, plane = objects_above(boxes)
+    small = np.count_nonzero(truth == 3)
+    config = ConvexSegmentationConfig()
+    assert config.min_fragment_points < small < config.color_fragment_points
+    # no colours: above min_fragment_points it is a segment of its own
+    assert segment_convex(points, plane).n_segments == 2
+    # colours: below color_fragment_points it merges into a neighbour of its colour...
+    same = _coloured(points, truth, {2: (0.8, 0.2, 0.2), 3: (0.8, 0.2, 0.2)})
+    assert segment_convex(same, plane).n_segments == 1
+    # ...and stays apart from one of another colour
+    other = _coloured(points, truth, {2: (0.8, 0.2, 0.2), 3: (0.2, 0.7, 0.2)})
+    assert segment_convex(other, plane).n_segments == 2
 
 
 # -- colour ------------------------------------------------------------------------------
