@@ -918,12 +918,10 @@ def _floor_pairs(seg_of_voxel: np.ndarray, heights: np.ndarray, uv: np.ndarray,
     tops = np.array([np.percentile(heights[m], 98) if len(m) else -np.inf for m in members])
     spans = np.array([tops[s] - np.percentile(heights[m], 2) if len(m) else np.inf
                       for s, m in enumerate(members)])
-    sa, sb = seg_of_voxel[voxel_edges[:, 0]], seg_of_voxel[voxel_edges[:, 1]]
-    cross = sa != sb
-    # the distinct segment pairs first: a scene has thousands of voxel joins, few pairs
-    keys = np.unique(np.minimum(sa[cross], sb[cross]) * n_seg + np.maximum(sa[cross], sb[cross]))
+    # the distinct pairs of adjacent segments (a scene has thousands of voxel joins)
+    seg_edges, _ = _segment_graph(seg_of_voxel, voxel_edges, np.ones(len(voxel_edges)))
     neighbours: dict[int, set[int]] = {}
-    for a, b in zip((keys // n_seg).tolist(), (keys % n_seg).tolist()):
+    for a, b in seg_edges.tolist():
         neighbours.setdefault(a, set()).add(b)
         neighbours.setdefault(b, set()).add(a)
     pairs = []
@@ -1110,8 +1108,9 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
     voxel_edges = _pairs(centers, config.connect_radius)
     cluster_of_voxel = _components(n_vox, voxel_edges)
     lap("adjacency")
-    use_color = cloud.colors is not None and (config.color_weight > 0 or config.color_cut > 0
-                                              or config.color_merge > 0)
+    use_color = cloud.colors is not None and (
+        config.color_weight > 0 or config.color_cut > 0 or config.color_merge > 0
+        or (config.occlusion_merge and config.occlusion_chroma > 0))
     if use_color:
         voxel_lab = rgb_to_lab(_group_means(voxel_of_point, n_vox, cloud.colors,
                                             np.ones(len(points))))
@@ -1221,10 +1220,7 @@ def segment_convex(cloud_above: PointCloud | np.ndarray, plane: TablePlane,
 
     if config.occlusion_merge and n_vox:
         occ_lab = None
-        if cloud.colors is not None and config.occlusion_chroma > 0:
-            if voxel_lab is None:
-                voxel_lab = rgb_to_lab(_group_means(voxel_of_point, n_vox, cloud.colors,
-                                                    np.ones(len(points))))
+        if use_color and config.occlusion_chroma > 0:
             occ_lab = _group_means(seg_of_voxel, int(seg_of_voxel.max()) + 1, voxel_lab, weight)
         pairs = _occlusion_pairs(seg_of_voxel, centers, heights, config, seg_lab=occ_lab)
         if pairs:
