@@ -196,8 +196,12 @@ class GraspTrialsConfig(StageConfig):
     #: at most this share of the friction its pads needed
     #: (:attr:`graspling.grasping.Grasp.friction_demand`, a bound on the coefficient the
     #: slip revealed): ``GraspConfig.grip_friction`` is lowered to it, so grasps that
-    #: need as much are tried last. None: replan as before the slip
-    slip_friction_factor: float | None = None
+    #: need as much are tried last. Half: the demand is predicted on the seen points,
+    #: and a bowl's rim that the view cuts short makes squeezes of it look easier than
+    #: they are. A slip of a grasp whose pads faced the palm (no demand), or of one
+    #: the checks did not predict contacts for, changes nothing. The first attempts
+    #: are the same whatever its value. None: replan as before the slip
+    slip_friction_factor: float | None = 0.5
     #: planners run in every trial (see :data:`PLANNERS`)
     planners: tuple[str, ...] = ("heuristic", "paper", "centroid_top", "antipodal")
     #: a grasp out of reach is tried again with the hand rolled half a turn about its
@@ -254,9 +258,6 @@ class GraspTrialsConfig(StageConfig):
                 raise InvalidConfig(f"{owner}.slip_friction_factor must be at most 1 (a slip "
                                     f"shows the friction is below the demand), got "
                                     f"{self.slip_friction_factor!r}")
-            if not self.grasp.check_feasibility:
-                raise InvalidConfig(f"{owner}: slip_friction_factor needs grasp.check_feasibility "
-                                    "(the checks predict the friction a grasp needs)")
         for name in ("turned_hand", "search_after_failure"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")

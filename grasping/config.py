@@ -179,6 +179,15 @@ class GraspConfig(StageConfig):
         a wall ``rim_depth`` thick on either side, so the fingers that go into the
         cavity do not sweep through it), lowered until its fingers' lowest surface is
         this far below the rim, and closed across the wall. None: off (the paper).
+    rim_pair_outside
+        With ``rim_grip``, each rim grasp turns the hand about its approach so that
+        its two-finger side presses the wall's outside and the single finger its
+        inside (:func:`graspling.grasping.planner._rim_grasps`). False (the
+        default, and :meth:`for_jaco`'s): every rim grasp in the top grasps' one
+        orientation, the pair inside the cavity at one end of each slice. The pair
+        outside holds a 12 cm bowl where the pair inside lets it slip at a low
+        friction, but the bowl then hangs tilted from the pinch and is set down
+        5 cm or more from its place; the README gives the figures.
     preshape_clearance
         How far the preshaped fingertips of a rim grasp stand clear of the wall on
         either side on approach, m.
@@ -259,6 +268,7 @@ class GraspConfig(StageConfig):
     edge_margin: float | None = None
     table_margin: float = 0.003
     rim_grip: float | None = None
+    rim_pair_outside: bool = False
     preshape_clearance: float = 0.015
     low_grip: float | None = None
     centroid_grasp: bool = False
@@ -397,7 +407,7 @@ class GraspConfig(StageConfig):
                 raise InvalidConfig(f"{owner}: embrace_width needs check_feasibility (the checks "
                                     "decide whether the fingertips reach the object)")
         for name in ("box_to_table", "tip_guard", "fallback", "check_feasibility",
-                     "centroid_grasp"):
+                     "centroid_grasp", "rim_pair_outside"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfig(f"{owner}.{name} must be true or false")
         if self.centroid_grasp:

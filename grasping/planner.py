@@ -359,19 +359,41 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
     a cavity at least ``rim_grip`` deep), the hand
     preshaped to clear a wall ``rim_depth`` thick by ``preshape_clearance`` on either
     side, lowered until its fingers' lowest surface is ``rim_grip`` below the rim's
-    top, one side's fingers inside the cavity and the other's outside."""
+    top, one side's fingers inside the cavity and the other's outside.
+
+    With ``GraspConfig.rim_pair_outside`` the hand is turned about its approach at
+    each rim point so that its two-finger side (fingers 2 and 3, the single finger
+    facing them) lies outside the wall and the single finger inside: the pair, a
+    knuckle spacing apart along the rim, then presses the convex outside, where a
+    bowl hanging from the pinch pushes it, and the single finger its middle from
+    inside. Otherwise every rim grasp keeps the top grasps' one orientation, which
+    puts the pair inside the cavity at one end of each slice."""
     wall = config.rim_depth
     if len(rims) == 0:
         return []
     theta = config.hand.preshape_angle(wall, config.preshape_clearance)
     if theta <= 0.0:
         return []
+    # turning the hand about the approach leaves the object's up in the gripper frame,
+    # and so the fingers' lowest surface over the grasp point, as it was
     profile = _top_grasp_profile(frame, model, approach, closing, config)
     lowest = float(profile[model.start_index(theta):].min())
     lowered = rims.copy()
     lowered[:, 2] = lowered[:, 2] - config.rim_grip - lowest
-    return _world_grasps(GraspStrategy.TOP, frame, lowered, approach, closing,
-                         [wall] * len(lowered), [0.0] * len(lowered), config, preshape=theta)
+    # the single finger lies on the closing direction's positive side: at a rim point
+    # on the box's +y end it stands outside the wall unless the closing line is turned
+    turned = (lowered[:, 1] > 0.0) if config.rim_pair_outside else np.zeros(len(lowered), bool)
+    grasps: list = [None] * len(lowered)
+    for flip in (False, True):
+        index = np.flatnonzero(turned == flip)
+        if len(index) == 0:
+            continue
+        made = _world_grasps(GraspStrategy.TOP, frame, lowered[index], approach,
+                             -np.asarray(closing) if flip else closing, [wall] * len(index),
+                             [0.0] * len(index), config, preshape=theta)
+        for i, grasp in zip(index, made, strict=True):
+            grasps[i] = grasp
+    return grasps
 
 
 def _top_grasp_profile(frame: ObjectFrame, model, approach, closing,

@@ -568,10 +568,16 @@ def test_after_a_slip_the_checked_planners_count_on_less_friction():
                                    ("antipodal", slipped(), config),
                                    ("heuristic", slipped(0.0), config),
                                    ("heuristic", slipped(float("nan")), config),
-                                   ("heuristic", slipped(), GraspTrialsConfig())):
+                                   ("heuristic", slipped(), GraspTrialsConfig(
+                                       slip_friction_factor=None))):
         assert _after_slip(trial, trial, planner, record) is trial
     for bad in (0.0, 1.5, -0.2, float("nan")):
         with pytest.raises(InvalidConfig, match="slip_friction_factor"):
             GraspTrialsConfig(slip_friction_factor=bad)
-    with pytest.raises(InvalidConfig, match="slip_friction_factor"):
-        GraspTrialsConfig(slip_friction_factor=0.8, grasp=GraspConfig())
+    # on by default, at half the slipped grasp's demand
+    default = GraspTrialsConfig()
+    assert _after_slip(default, default, "heuristic", slipped()).grasp.grip_friction \
+        == pytest.approx(0.3)
+    # the paper's planner predicts no demand (NaN): its slips change nothing
+    paper = GraspTrialsConfig(grasp=GraspConfig())
+    assert _after_slip(paper, paper, "heuristic", slipped(float("nan"))) is paper

@@ -181,6 +181,32 @@ def test_a_bowl_wider_than_the_hand_is_taken_across_its_wall():
         GraspConfig(rim_grip=0.02)                   # needs the checks
 
 
+def _rim_sides(config):
+    """For each rim grasp of a 16 cm bowl: how much farther from the bowl's axis the
+    pair's knuckles stand than the single finger's (positive: the pair outside)."""
+    points = bowl_surface(0.08, 0.06, xy=(0.45, 0.0))
+    rims = [g for g in plan_grasps(points, TABLE, config=config).grasps if g.preshape > 0.0]
+    knuckles = np.asarray(config.hand.knuckles)
+    sides = []
+    for grasp in rims:
+        world = grasp.position + knuckles @ grasp.rotation_matrix().T
+        reach = np.hypot(world[:, 0] - 0.45, world[:, 1])
+        sides.append(float(reach[1:].mean() - reach[0]))
+    return np.array(sides)
+
+
+def test_rim_grasps_put_the_finger_pair_outside_the_wall():
+    config = JACO.replace(centroid_grasp=False, rim_pair_outside=True)
+    sides = _rim_sides(config)
+    # rim grasps at both ends of the slices, every one with the pair outside
+    assert len(sides) >= 4 and np.all(sides > 0.02)
+    # in the top grasps' one orientation half of them have the pair in the cavity
+    single = _rim_sides(config.replace(rim_pair_outside=False))
+    assert np.any(single > 0.02) and np.any(single < -0.02)
+    with pytest.raises(InvalidConfig):
+        GraspConfig(rim_pair_outside=1)
+
+
 def test_box_wider_than_the_hand_every_way_is_a_reasoned_no_grasp():
     plan = plan_grasps(box_surface((0.20, 0.20, 0.20), xy=(0.45, 0.0)), TABLE, config=JACO)
     assert not plan and "wider than gripper" in plan.reason
