@@ -200,7 +200,7 @@ class GraspTrialsConfig(StageConfig):
     #: and a bowl's rim that the view cuts short makes squeezes of it look easier than
     #: they are. A slip of a grasp whose pads faced the palm (no demand), or of one
     #: the checks did not predict contacts for, changes nothing. The first attempts
-    #: are the same whatever its value. None: replan as before the slip
+    #: are the same whatever its value. 0 or None: replan as before the slip
     slip_friction_factor: float | None = 0.5
     #: planners run in every trial (see :data:`PLANNERS`)
     planners: tuple[str, ...] = ("heuristic", "paper", "centroid_top", "antipodal")
@@ -253,7 +253,7 @@ class GraspTrialsConfig(StageConfig):
         if min(self.thumbnail_size) < 16:
             raise InvalidConfig(f"{owner}.thumbnail_size is too small: {self.thumbnail_size}")
         if self.slip_friction_factor is not None:
-            require_positive(owner, slip_friction_factor=self.slip_friction_factor)
+            require_non_negative(owner, slip_friction_factor=self.slip_friction_factor)
             if self.slip_friction_factor > 1.0:
                 raise InvalidConfig(f"{owner}.slip_friction_factor must be at most 1 (a slip "
                                     f"shows the friction is below the demand), got "
@@ -705,13 +705,13 @@ def _attempt(world, robot, planner: str, config: GraspTrialsConfig, placed, near
 def _after_slip(current: GraspTrialsConfig, config: GraspTrialsConfig, planner: str,
                 record: dict) -> GraspTrialsConfig:
     """The trial's configuration after an executed attempt ``record``: when its grasp
-    slipped and ``config.slip_friction_factor`` is set, the heuristic counts on no
+    slipped and ``config.slip_friction_factor`` is set (not 0), the heuristic counts on no
     more than that share of the friction the grasp needed (the ``lmlda`` planner's
     own order would undo the ranking it changes)."""
     from graspling.sim.robot import FailureReason
 
     factor = config.slip_friction_factor
-    if (factor is None or planner != "heuristic"
+    if (not factor or planner != "heuristic"
             or record.get("failure") != FailureReason.SLIPPED.value):
         return current
     bound = factor * float(record["grasp_object"].friction_demand)

@@ -569,9 +569,11 @@ def test_after_a_slip_the_checked_planners_count_on_less_friction():
                                    ("heuristic", slipped(0.0), config),
                                    ("heuristic", slipped(float("nan")), config),
                                    ("heuristic", slipped(), GraspTrialsConfig(
-                                       slip_friction_factor=None))):
+                                       slip_friction_factor=None)),
+                                   ("heuristic", slipped(), GraspTrialsConfig(
+                                       slip_friction_factor=0.0))):
         assert _after_slip(trial, trial, planner, record) is trial
-    for bad in (0.0, 1.5, -0.2, float("nan")):
+    for bad in (1.5, -0.2, float("nan")):
         with pytest.raises(InvalidConfig, match="slip_friction_factor"):
             GraspTrialsConfig(slip_friction_factor=bad)
     # on by default, at half the slipped grasp's demand
