@@ -716,7 +716,9 @@ def _after_slip(current: GraspTrialsConfig, config: GraspTrialsConfig, planner: 
         return current
     bound = factor * float(record["grasp_object"].friction_demand)
     if not (math.isfinite(bound) and bound > 0.0):
-        return current                  # its pads faced the palm: the slip says nothing of friction
+        # its pads faced the palm (0), or no checks predicted its contacts (NaN): the
+        # slip says nothing of friction
+        return current
     counted = current.grasp.grip_friction
     return current.replace(grasp=current.grasp.replace(
         grip_friction=bound if counted is None else min(counted, bound)))

@@ -187,7 +187,9 @@ class GraspConfig(StageConfig):
         orientation, the pair inside the cavity at one end of each slice. The pair
         outside holds a 12 cm bowl where the pair inside lets it slip at a low
         friction, but the bowl then hangs tilted from the pinch and is set down
-        5 cm or more from its place; the README gives the figures.
+        5 cm or more from its place; the README gives the figures. A grasp tried
+        again turned half a turn because it is out of reach
+        (``GraspTrialsConfig.turned_hand``) has its pair inside again.
     preshape_clearance
         How far the preshaped fingertips of a rim grasp stand clear of the wall on
         either side on approach, m.

@@ -380,20 +380,14 @@ def _rim_grasps(frame: ObjectFrame, local: np.ndarray, model, approach, closing,
     lowest = float(profile[model.start_index(theta):].min())
     lowered = rims.copy()
     lowered[:, 2] = lowered[:, 2] - config.rim_grip - lowest
-    # the single finger lies on the closing direction's positive side: at a rim point
-    # on the box's +y end it stands outside the wall unless the closing line is turned
-    turned = (lowered[:, 1] > 0.0) if config.rim_pair_outside else np.zeros(len(lowered), bool)
-    grasps: list = [None] * len(lowered)
-    for flip in (False, True):
-        index = np.flatnonzero(turned == flip)
-        if len(index) == 0:
-            continue
-        made = _world_grasps(GraspStrategy.TOP, frame, lowered[index], approach,
-                             -np.asarray(closing) if flip else closing, [wall] * len(index),
-                             [0.0] * len(index), config, preshape=theta)
-        for i, grasp in zip(index, made, strict=True):
-            grasps[i] = grasp
-    return grasps
+    grasps = _world_grasps(GraspStrategy.TOP, frame, lowered, approach, closing,
+                           [wall] * len(lowered), [0.0] * len(lowered), config, preshape=theta)
+    if not config.rim_pair_outside:
+        return grasps
+    # the single finger lies on the closing direction's positive side, outside the wall
+    # at each slice's +y end (rim_candidates gives it first of the slice's two ends):
+    # there the hand is turned half a turn about its approach
+    return [grasp.turned() if i % 2 == 0 else grasp for i, grasp in enumerate(grasps)]
 
 
 def _top_grasp_profile(frame: ObjectFrame, model, approach, closing,

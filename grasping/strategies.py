@@ -173,8 +173,9 @@ def rim_candidates(local: np.ndarray, extent: np.ndarray, config: GraspConfig,
     ends of every top-strategy slice (not at the box's limits) whose inside lies at
     least ``depth`` (and ``config.min_rim_drop``) below its top (:func:`rim_drops`: a
     bowl's or a cup's cavity seen from above, deep enough for the fingers that go
-    into it), nearest the box's centre first. ``(K, 3)`` object coordinates: x the
-    slice's centre, y half ``wall`` in from its end, z its top."""
+    into it), nearest the box's centre first, each slice's +y end before its -y end.
+    ``(K, 3)`` object coordinates: x the slice's centre, y half ``wall`` in from its
+    end, z its top."""
     geometry = GEOMETRY[GraspStrategy.TOP]
     length = float(extent[geometry.slice_axis])
     n = slice_count(length, config)

@@ -580,6 +580,13 @@ def test_after_a_slip_the_checked_planners_count_on_less_friction():
     default = GraspTrialsConfig()
     assert _after_slip(default, default, "heuristic", slipped()).grasp.grip_friction \
         == pytest.approx(0.3)
-    # the paper's planner predicts no demand (NaN): its slips change nothing
+    # the paper's settings predict no contacts, so no demand (NaN): their slips
+    # change nothing, and the default factor is accepted with them
+    from graspling.grasping import plan_grasps
+    from graspling.perception.synthetic import box_surface
+
+    plan = plan_grasps(box_surface((0.06, 0.06, 0.12), xy=(0.45, 0.0)), (0.0, 0.0, 1.0),
+                       config=GraspConfig())
+    assert plan.grasps and all(np.isnan(g.friction_demand) for g in plan.grasps)
     paper = GraspTrialsConfig(grasp=GraspConfig())
     assert _after_slip(paper, paper, "heuristic", slipped(float("nan"))) is paper
